@@ -1,0 +1,18 @@
+# Source this file (". env.sh") to use the ACM workspace from a shell: it
+# prepares ROS 2 Jazzy from the project's venv and the built workspace.
+# Created by tools/setup.sh's build; run `make setup` first on a fresh clone.
+_acm_top=$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)
+if [ ! -f "$_acm_top/install/setup.bash" ]; then
+  echo "env.sh: $_acm_top/install/setup.bash is missing; run 'make setup' first" >&2
+  return 1 2>/dev/null || exit 1
+fi
+# shellcheck disable=SC1091
+source "$_acm_top/install/setup.bash"
+export ROS_DISTRO=jazzy
+export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
+# Keep DDS discovery on this machine unless the user asked otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+unset ROS_LOCALHOST_ONLY
+# Headless plots.
+export MPLBACKEND=${MPLBACKEND:-Agg}
+unset _acm_top

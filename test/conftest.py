@@ -1,0 +1,76 @@
+"""Fixtures shared by the whole suite: an isolated ROS domain and real node processes.
+
+Integration tests start every node as its own process with ``sys.executable``
+(the venv's interpreter, which finds the ROS libraries by itself), in a new
+session, on this run's own ``ROS_DOMAIN_ID`` with discovery kept on localhost,
+and stop it with SIGINT to its process group (SIGKILL after a timeout).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+TOP = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from helpers.procs import NodeProcess, ros_environment  # noqa: E402
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if not os.environ.get('AMENT_PREFIX_PATH'):
+        raise pytest.UsageError(
+            'the workspace environment is not set: run the suite with `make test` '
+            '(or `source env.sh` first)'
+        )
+
+
+@pytest.fixture(scope='session')
+def ros_domain() -> Iterator[int]:
+    """A ROS domain id claimed for this test session (domain_coordinator)."""
+    from domain_coordinator import domain_id
+
+    with domain_id() as did:
+        os.environ['ROS_DOMAIN_ID'] = str(did)
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        os.environ.pop('ROS_LOCALHOST_ONLY', None)
+        yield did
+
+
+@pytest.fixture
+def spawn(ros_domain: int, tmp_path: Path) -> Iterator:
+    """Factory: ``spawn(argv, name=...)`` starts a process; all are stopped at teardown.
+
+    Each process must exit cleanly (code 0) on SIGINT, or the test fails.
+    """
+    started: list[NodeProcess] = []
+
+    def _spawn(argv: list[str], *, name: str, env: dict[str, str] | None = None) -> NodeProcess:
+        proc = NodeProcess(argv, name=name, log_dir=tmp_path, env=ros_environment(env))
+        started.append(proc)
+        return proc
+
+    yield _spawn
+    problems = []
+    for proc in reversed(started):
+        rc = proc.stop()
+        if rc != 0 and not proc.expected_exit:
+            problems.append(f'{proc.name} exited with {rc}:\n{proc.tail()}')
+    if problems:
+        pytest.fail('\n'.join(problems))
+
+
+@pytest.fixture
+def rclpy_node(ros_domain: int) -> Iterator:
+    """An rclpy node in the test process, on its own context, with a spinning executor."""
+    from helpers.procs import TestNode
+
+    node = TestNode()
+    try:
+        yield node
+    finally:
+        node.close()

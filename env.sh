@@ -13,6 +13,8 @@ export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 # Keep DDS discovery on this machine unless the user asked otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 unset ROS_LOCALHOST_ONLY
+# Compiled numba kernels of the simulator are cached here (first start compiles).
+export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$_acm_top/.cache/numba}
 # Headless plots.
 export MPLBACKEND=${MPLBACKEND:-Agg}
 unset _acm_top

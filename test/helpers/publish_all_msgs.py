@@ -46,7 +46,8 @@ def build() -> dict[str, object]:
                    current_1_a=[0.1, 0.2], current_2_a=[0.3, 0.4])
     ss = SampledSignal(start_time_ns=50_000_000, sample_rate_hz=5000.0, sequence=5,
                        quantity='engine_displacement', unit='m', data=[1e-4, -1e-4, 0.5e-4])
-    bd = BlockDone(node='/mount_sim', block_end_ns=60_000_000, sequence=6)
+    bd = BlockDone(node='/mount_sim', block_end_ns=60_000_000, sequence=6,
+                   topics=['/lab/transmitted_force', '/acm/coil_sense'], published=[6, 6])
     return {'PulseTrain': pt, 'EngineState': es, 'HarmonicEstimate': he, 'CoilCommand': cc,
             'CoilSense': cs, 'SampledSignal': ss, 'BlockDone': bd}
 

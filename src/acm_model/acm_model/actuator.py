@@ -38,6 +38,7 @@ __all__ = [
     'ideal_gap_inductance',
     'magnetic_stiffness',
     'maxwell_force',
+    'maxwell_force_scalar',
     'runner_displacement_from_carrier',
     'runner_displacement_harmonic',
     'runner_stiffness_eq14',
@@ -83,6 +84,21 @@ def maxwell_force(
     i1 = np.asarray(i1_a, dtype=float)
     i2 = np.asarray(i2_a, dtype=float)
     return km * i1**2 / g1**2 - km * i2**2 / g2**2
+
+
+def maxwell_force_scalar(
+    force_constant: float, nominal_gap: float, min_gap: float, i1: float, i2: float, x_r: float
+) -> float:
+    """Eq. 13 for scalars in plain arithmetic, so simulator kernels can compile it (numba).
+
+    Same law and end-stop gap limit as :func:`maxwell_force`, with the constants
+    passed in: ``force_constant`` k_m [N m^2/A^2], gaps [m], currents [A].
+    """
+    g1 = nominal_gap - x_r
+    g1 = min_gap if g1 < min_gap else g1
+    g2 = nominal_gap + x_r
+    g2 = min_gap if g2 < min_gap else g2
+    return force_constant * (i1 * i1 / (g1 * g1) - i2 * i2 / (g2 * g2))
 
 
 def magnetic_stiffness(

@@ -347,10 +347,14 @@ def runner_compliance(params: MountParams, freq_hz: np.ndarray | float) -> np.nd
 
 
 class DiscreteMount:
-    """Exact zero-order-hold discretisation of :func:`state_space` for a fixed step.
+    """Exact discretisation of :func:`state_space` for a fixed step.
 
-    Inputs are held constant over each step (the simulator updates ``f_c``,
-    which depends on the runner position, once per step).
+    Each input is either held constant over a step (zero-order hold) or
+    interpolated linearly between step boundaries (first-order hold, the
+    exact solution for piecewise-linear inputs). The simulator drives the
+    displacements ``x``, ``y``, ``v_y`` with first-order hold (they are
+    sampled signals) and the actuator force ``f_c``, which it updates once per
+    step from the runner position, with zero-order hold.
 
     Parameters
     ----------
@@ -358,6 +362,15 @@ class DiscreteMount:
         Mount parameters.
     dt_s : float
         Integration step [s], > 0.
+    foh_inputs : tuple of str
+        Names of the inputs (of :data:`INPUTS`) that use first-order hold;
+        the others use zero-order hold. Default: none (all ZOH).
+
+    Notes
+    -----
+    ``expm([[A, B, 0], [0, 0, I], [0, 0, 0]] dt)`` gives ``Phi``, ``Gamma_1``
+    and ``Gamma_2`` with ``z_{k+1} = Phi z_k + Gamma_1 u_k + Gamma_2 (u_{k+1} -
+    u_k)`` (Franklin, Powell & Workman, Digital Control, Section 6.3).
 
     Examples
     --------
@@ -366,22 +379,31 @@ class DiscreteMount:
     >>> out = m.step([1e-4, 0.0, 0.0, 0.0])   # one step of x = 0.1 mm
     """
 
-    def __init__(self, params: MountParams, *, dt_s: float) -> None:
+    def __init__(self, params: MountParams, *, dt_s: float,
+                 foh_inputs: tuple[str, ...] = ()) -> None:
         if not np.isfinite(dt_s) or dt_s <= 0.0:
             raise ParameterError(f'integration step must be > 0 s, got {dt_s!r}')
+        unknown = [n for n in foh_inputs if n not in INPUTS]
+        if unknown:
+            raise ParameterError(f'unknown input {unknown[0]!r}: inputs are {INPUTS}')
         self.params = params
         self.dt_s = float(dt_s)
         ss = state_space(params)
         n, m = ss.b.shape
-        aug = np.zeros((n + m, n + m))
+        aug = np.zeros((n + 2 * m, n + 2 * m))
         aug[:n, :n] = ss.a * dt_s
-        aug[:n, n:] = ss.b * dt_s
+        aug[:n, n:n + m] = ss.b * dt_s
+        aug[n:n + m, n + m:] = np.eye(m)
         e = scipy.linalg.expm(aug)
         self.ad = e[:n, :n]
-        self.bd = e[:n, n:]
+        self.bd = e[:n, n:n + m]
+        self.bd1 = e[:n, n + m:].copy()
+        foh = np.array([name in foh_inputs for name in INPUTS])
+        self.bd1[:, ~foh] = 0.0
         self.c = ss.c
         self.d = ss.d
         self.state = np.zeros(n)
+        self._u_prev: np.ndarray | None = None
 
     def reset(self, state: np.ndarray | None = None) -> None:
         """Set the state [x_c, x_t, v_c, v_t] (SI), zero by default."""
@@ -391,13 +413,16 @@ class DiscreteMount:
         """Outputs :data:`OUTPUTS` for the current state and input ``u``."""
         return self.c @ self.state + self.d @ np.asarray(u, dtype=float)
 
-    def step(self, u: np.ndarray) -> np.ndarray:
+    def step(self, u: np.ndarray, u_next: np.ndarray | None = None) -> np.ndarray:
         """Outputs at the start of the step, then advance the state by one step.
 
         Parameters
         ----------
         u : array_like, shape (4,)
-            ``[x, y, v_y, f_c]`` held over the step [m, m, m/s, N].
+            ``[x, y, v_y, f_c]`` at the start of the step [m, m, m/s, N].
+        u_next : array_like, shape (4,), optional
+            Inputs at the end of the step, for the first-order-hold inputs;
+            by default equal to ``u``.
 
         Returns
         -------
@@ -405,8 +430,9 @@ class DiscreteMount:
             ``[F_x, F_y, x_c, x_r, x_t, P]`` at the start of the step.
         """
         u = np.asarray(u, dtype=float)
+        du = 0.0 if u_next is None else np.asarray(u_next, dtype=float) - u
         w = self.c @ self.state + self.d @ u
-        self.state = self.ad @ self.state + self.bd @ u
+        self.state = self.ad @ self.state + self.bd @ u + self.bd1 @ du
         return w
 
     def simulate(self, u: np.ndarray) -> np.ndarray:
@@ -415,7 +441,8 @@ class DiscreteMount:
         Parameters
         ----------
         u : array_like, shape (n_steps, 4)
-            Inputs per step.
+            Inputs at the step boundaries; first-order-hold inputs are
+            interpolated towards the next row (the last row is held).
 
         Returns
         -------
@@ -426,9 +453,11 @@ class DiscreteMount:
         if u.ndim != 2 or u.shape[1] != 4:
             raise ParameterError(f'inputs must have shape (n, 4), got {u.shape}')
         out = np.empty((u.shape[0], self.c.shape[0]))
+        du = np.zeros_like(u)
+        du[:-1] = u[1:] - u[:-1]
         z = self.state
         for k in range(u.shape[0]):
             out[k] = self.c @ z + self.d @ u[k]
-            z = self.ad @ z + self.bd @ u[k]
+            z = self.ad @ z + self.bd @ u[k] + self.bd1 @ du[k]
         self.state = z
         return out

@@ -1,0 +1,479 @@
+"""The simulated ACM: hydraulic mount, two-coil actuator, coil amplifier, lab sensors.
+
+Physics comes from :mod:`acm_model` (one model, one place): the linear mount
+of Eqs. 1-6 as its exact discretisation (:class:`acm_model.mount.DiscreteMount`,
+first-order hold on the displacements, zero-order hold on the actuator force),
+the actuator force of Eq. 13 (:func:`acm_model.actuator.maxwell_force_scalar`,
+compiled here with numba) with the runner displacement of the current step,
+and the coil electrics ``L(g) = L_0 g_0 / g``. This module adds what only a
+simulator needs:
+
+* the **coil amplifier**: per coil a digital PI current loop at the
+  integration rate with optional voltage feed-forward, an H-bridge output
+  limited to +-V_supply, a current limit of I_max on the reference, and the
+  coil current integrated exactly over each step for the held voltage
+  (``L di/dt = v - (R + dL/dt) i``, so the motional EMF of the moving runner
+  is included);
+* an optional **carrier** added to each coil's current reference (a small
+  sine at a few kHz), so the inductance and from it the gap can be measured
+  from the amplifier's own voltage and current (Eq. 26);
+* **end stops**: the pole faces (with a shim of ``min_gap``) stop the runner
+  at ``+-(g_0 - min_gap)``: a hard, inelastic contact solved exactly per step
+  (the contact force is whatever lands the runner on the stop), so a runner
+  that snaps to a pole under too much bias stays there, as a real one does;
+* the **fail-safe**: where no valid command covers a step, the current
+  reference ramps to zero at ``I_max / failsafe_ramp_s`` (4 A to 0 in 10 ms by
+  default, so the coil current is zero well within 20 ms);
+* the **chassis**: fixed (the paper's exciter test) or a mass-spring-damper
+  moved by the transmitted force.
+
+Time is integer nanoseconds. The integration step must divide the block.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from acm_model.actuator import maxwell_force_scalar
+from acm_model.errors import ParameterError
+from acm_model.mount import INPUTS, DiscreteMount
+from acm_model.params import ActuatorParams, MountParams
+from acm_model.settings import setting
+
+__all__ = ['CommandSchedule', 'MountBlock', 'MountPlant', 'MountSettings', 'resample_linear']
+
+_force = numba.njit(cache=True)(maxwell_force_scalar)
+
+
+@dataclass(frozen=True)
+class MountSettings:
+    """Settings of the simulated ACM (``mount_sim``)."""
+
+    integration_rate_hz: float = setting(
+        20000.0, unit='Hz', low=5000.0, high=200000.0,
+        description='integration and amplifier loop rate; a block must be whole steps')
+    supply_voltage_v: float = setting(
+        13.5, unit='V', low=1.0, high=60.0, description='coil amplifier supply voltage')
+    current_loop_bandwidth_hz: float = setting(
+        1500.0, unit='Hz', low=50.0, high=5000.0,
+        description='bandwidth of the amplifier PI current loop (at the nominal inductance)')
+    current_loop_integral_hz: float = setting(
+        150.0, unit='Hz', low=0.0, high=2000.0,
+        description='corner of the integral part of the current loop (0: proportional only)')
+    use_voltage_feedforward: bool = setting(
+        True, unit='', description='add the command\'s voltage feed-forward to the current loop')
+    command_rate_hz: float = setting(
+        20000.0, unit='Hz', low=1000.0, high=200000.0,
+        description='sample rate the amplifier accepts for coil commands (others are rejected)')
+    failsafe_ramp_s: float = setting(
+        0.010, unit='s', low=0.001, high=0.020,
+        description='ramp time of the current reference from I_max to zero without a command')
+    carrier_frequency_hz: float = setting(
+        0.0, unit='Hz', low=0.0, high=10000.0,
+        description='inductance-sensing carrier added to both current references (0: off)')
+    carrier_amplitude_a: float = setting(
+        0.05, unit='A', low=0.0, high=0.5, description='amplitude of the sensing carrier current')
+    chassis: str = setting(
+        'fixed', unit='', choices=('fixed', 'mass_spring'),
+        description='chassis side: fixed base (exciter test) or a mass-spring-damper')
+    chassis_mass_kg: float = setting(
+        40.0, unit='kg', low=0.1, high=1.0e4, description='effective chassis mass at the mount')
+    chassis_frequency_hz: float = setting(
+        35.0, unit='Hz', low=1.0, high=500.0, description='natural frequency of the chassis mode')
+    chassis_damping_ratio: float = setting(
+        0.05, unit='1', low=0.0, high=1.0, description='damping ratio of the chassis mode')
+    output_rate_hz: float = setting(
+        20000.0, unit='Hz', low=1000.0, high=200000.0,
+        description='sample rate of /lab/* and /acm/coil_sense (divides the integration rate)')
+
+    def validate(self) -> None:
+        ratio = self.integration_rate_hz / self.output_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise ParameterError(
+                f'output_rate_hz = {self.output_rate_hz:g} must divide integration_rate_hz '
+                f'= {self.integration_rate_hz:g}')
+
+
+@dataclass(frozen=True)
+class MountBlock:
+    """Outputs of one block, sampled at ``rate_hz`` from ``start_ns``."""
+
+    start_ns: int
+    rate_hz: float
+    transmitted_force_n: np.ndarray      # F_y, chassis side (load cell) [N]
+    engine_force_n: np.ndarray           # F_x, force on the engine [N]
+    runner_displacement_m: np.ndarray    # x_r relative to the base [m]
+    actuator_force_n: np.ndarray         # f_c, Eq. 13 (magnetic force only) [N]
+    current_1_a: np.ndarray
+    current_2_a: np.ndarray
+    voltage_1_v: np.ndarray
+    voltage_2_v: np.ndarray
+    chassis_displacement_m: np.ndarray   # y [m]
+    failsafe_steps: int                  # steps of the block without a valid command
+    voltage_saturated_steps: int         # steps with a coil voltage at the supply limit
+    end_stop_steps: int                  # steps with the runner on an end stop
+
+
+@numba.njit(cache=True)
+def _run_block(
+    n, dt, ad, bd, bd1, c, d, z, st, x_in, ref1, ref2, vff1, vff2, valid,
+    km, g0, gmin, l0g0, r_coil, vs, imax, kp, ki, ramp_rate, car_a, car_w, t0,
+    travel, chassis_dyn, m_ch, k_ch, c_ch,
+    out_fy, out_fx, out_xr, out_fc, out_i1, out_i2, out_v1, out_v2, out_y,
+):
+    # st: [i1, i2, int1, int2, ref_last1, ref_last2, y, vy]
+    nfs = 0
+    nsat = 0
+    nstop = 0
+    w = np.empty(6)
+    u = np.empty(4)
+    du = np.zeros(4)
+    znew = np.empty(4)
+    for k in range(n):
+        i1 = st[0]
+        i2 = st[1]
+        y = st[6]
+        vy = st[7]
+        xr = z[0] - y
+        vr = z[2] - vy
+        # -- amplifier references (fail-safe ramp without a valid command) --
+        if valid[k]:
+            r1 = min(max(ref1[k], 0.0), imax)
+            r2 = min(max(ref2[k], 0.0), imax)
+            f1 = vff1[k]
+            f2 = vff2[k]
+        else:
+            r1 = max(st[4] - ramp_rate * dt, 0.0)
+            r2 = max(st[5] - ramp_rate * dt, 0.0)
+            f1 = 0.0
+            f2 = 0.0
+            nfs += 1
+        st[4] = r1
+        st[5] = r2
+        if car_a > 0.0 and (r1 > 0.0 or valid[k]):
+            r1 += car_a * math.sin(car_w * (t0 + k * dt))
+        if car_a > 0.0 and (r2 > 0.0 or valid[k]):
+            r2 += car_a * math.sin(car_w * (t0 + k * dt))
+        # -- PI current loops with feed-forward, H-bridge limited to +-vs --
+        e1 = r1 - i1
+        e2 = r2 - i2
+        v1 = f1 + kp * e1 + st[2]
+        v2 = f2 + kp * e2 + st[3]
+        sat1 = v1 > vs or v1 < -vs
+        sat2 = v2 > vs or v2 < -vs
+        if i1 > imax:
+            v1 = -vs
+            sat1 = True
+        if i2 > imax:
+            v2 = -vs
+            sat2 = True
+        v1 = min(max(v1, -vs), vs)
+        v2 = min(max(v2, -vs), vs)
+        if not sat1:
+            st[2] += ki * e1 * dt
+        if not sat2:
+            st[3] += ki * e2 * dt
+        if sat1 or sat2:
+            nsat += 1
+        # -- actuator force with the runner position of this step --
+        fc = _force(km, g0, gmin, i1, i2, xr)
+        # -- hard end stops (pole faces with a shim): where the runner would
+        # pass the stop during the step, the net force on it (coils plus
+        # contact) is the one that lands it exactly on the stop --
+        u[0] = x_in[k]
+        u[1] = y
+        u[2] = vy
+        u[3] = fc
+        du[0] = x_in[k + 1] - x_in[k]
+        xr_next = -y
+        for b in range(4):
+            xr_next += ad[0, b] * z[b] + bd[0, b] * u[b] + bd1[0, b] * du[b]
+        if xr_next > travel:
+            u[3] = fc + (travel - xr_next) / bd[0, 3]
+            nstop += 1
+        elif xr_next < -travel:
+            u[3] = fc + (-travel - xr_next) / bd[0, 3]
+            nstop += 1
+        # -- mount: outputs at the step start, then advance --
+        for a in range(6):
+            acc = 0.0
+            for b in range(4):
+                acc += c[a, b] * z[b] + d[a, b] * u[b]
+            w[a] = acc
+        for a in range(4):
+            acc = 0.0
+            for b in range(4):
+                acc += ad[a, b] * z[b] + bd[a, b] * u[b] + bd1[a, b] * du[b]
+            znew[a] = acc
+        for a in range(4):
+            z[a] = znew[a]
+        # -- coil electrics, exact for the held voltage over the step --
+        g1 = max(g0 - xr, gmin)
+        g2 = max(g0 + xr, gmin)
+        l1 = l0g0 / g1
+        l2 = l0g0 / g2
+        ldot1 = l0g0 / (g1 * g1) * vr        # dL1/dt = -L0g0/g1^2 * dg1/dt, dg1/dt = -vr
+        ldot2 = -l0g0 / (g2 * g2) * vr
+        st[0] = _coil_step(i1, v1, r_coil + ldot1, l1, dt)
+        st[1] = _coil_step(i2, v2, r_coil + ldot2, l2, dt)
+        # -- chassis --
+        fy = w[1]
+        if chassis_dyn:
+            acc_y = (fy - k_ch * y - c_ch * vy) / m_ch
+            vy_new = vy + acc_y * dt
+            st[6] = y + vy_new * dt
+            st[7] = vy_new
+        out_fy[k] = fy
+        out_fx[k] = w[0]
+        out_xr[k] = xr
+        out_fc[k] = fc
+        out_i1[k] = i1
+        out_i2[k] = i2
+        out_v1[k] = v1
+        out_v2[k] = v2
+        out_y[k] = y
+    return nfs, nsat, nstop
+
+
+@numba.njit(cache=True)
+def _coil_step(i, v, r_eff, ind, dt):
+    a = r_eff * dt / ind
+    if abs(a) < 1e-9:
+        return i + (v - r_eff * i) * dt / ind
+    i_inf = v / r_eff
+    return i_inf + (i - i_inf) * math.exp(-a)
+
+
+def resample_linear(
+    t_ns: np.ndarray, sample_start_ns: int, rate_hz: float, samples: np.ndarray,
+    prev_tail: tuple[int, float] | None,
+) -> np.ndarray:
+    """Linear interpolation of a sampled block at times ``t_ns``.
+
+    Before the first sample the previous block's last sample (``prev_tail``:
+    time, value) is used; past the last sample the last two samples are
+    extrapolated linearly (at most one sample interval).
+    """
+    ts = sample_start_ns + np.arange(len(samples)) * (1e9 / rate_hz)
+    vals = np.asarray(samples, dtype=float)
+    if prev_tail is not None:
+        ts = np.concatenate(([prev_tail[0]], ts))
+        vals = np.concatenate(([prev_tail[1]], vals))
+    if len(ts) == 1:
+        return np.full(len(t_ns), vals[0])
+    out = np.interp(t_ns, ts, vals)
+    beyond = t_ns > ts[-1]
+    if np.any(beyond):
+        slope = (vals[-1] - vals[-2]) / (ts[-1] - ts[-2])
+        out[beyond] = vals[-1] + slope * (t_ns[beyond] - ts[-1])
+    return out
+
+
+@dataclass
+class _Window:
+    start_ns: int
+    rate_hz: float
+    i1: np.ndarray
+    i2: np.ndarray
+    v1: np.ndarray
+    v2: np.ndarray
+    enable: bool
+
+
+class CommandSchedule:
+    """The amplifier's command memory: overlapping windows, newest wins from its start.
+
+    Parameters
+    ----------
+    rate_hz : float
+        The only command sample rate accepted [Hz].
+    max_current_a : float
+        I_max [A]; larger samples are clamped and counted.
+    """
+
+    def __init__(self, *, rate_hz: float, max_current_a: float) -> None:
+        self.rate_hz = rate_hz
+        self.max_current_a = max_current_a
+        self._windows: list[_Window] = []
+        self.accepted = 0
+        self.rejected = 0
+        self.clamped_samples = 0
+        self.last_reject_reason = ''
+
+    def offer(self, *, start_ns: int, rate_hz: float, current_1_a, current_2_a,
+              voltage_ff_1_v, voltage_ff_2_v, enable: bool) -> bool:
+        """Validate and store a command window; return whether it was accepted."""
+        i1 = np.asarray(current_1_a, dtype=float)
+        i2 = np.asarray(current_2_a, dtype=float)
+        v1 = np.asarray(voltage_ff_1_v, dtype=float)
+        v2 = np.asarray(voltage_ff_2_v, dtype=float)
+        reason = ''
+        if not math.isfinite(rate_hz) or abs(rate_hz - self.rate_hz) > 1e-6 * self.rate_hz:
+            reason = f'sample rate {rate_hz!r} Hz, expected {self.rate_hz:g} Hz'
+        elif len(i1) == 0 or len(i1) != len(i2):
+            reason = f'current arrays of lengths {len(i1)} and {len(i2)}'
+        elif len(v1) not in (0, len(i1)) or len(v2) not in (0, len(i1)):
+            reason = f'voltage feed-forward lengths {len(v1)}, {len(v2)} for {len(i1)} samples'
+        elif not (np.all(np.isfinite(i1)) and np.all(np.isfinite(i2))
+                  and np.all(np.isfinite(v1)) and np.all(np.isfinite(v2))):
+            reason = 'NaN or infinite samples'
+        if reason:
+            self.rejected += 1
+            self.last_reject_reason = reason
+            return False
+        over = (i1 > self.max_current_a) | (i1 < 0) | (i2 > self.max_current_a) | (i2 < 0)
+        self.clamped_samples += int(np.count_nonzero(over))
+        i1 = np.clip(i1, 0.0, self.max_current_a)
+        i2 = np.clip(i2, 0.0, self.max_current_a)
+        if len(v1) == 0:
+            v1 = np.zeros_like(i1)
+        if len(v2) == 0:
+            v2 = np.zeros_like(i1)
+        self._windows.append(_Window(int(start_ns), rate_hz, i1, i2, v1, v2, bool(enable)))
+        self.accepted += 1
+        return True
+
+    def sample(self, t_ns: np.ndarray) -> tuple[np.ndarray, ...]:
+        """References at times ``t_ns``: (i1, i2, vff1, vff2, valid)."""
+        n = len(t_ns)
+        i1 = np.zeros(n)
+        i2 = np.zeros(n)
+        v1 = np.zeros(n)
+        v2 = np.zeros(n)
+        valid = np.zeros(n, dtype=np.bool_)
+        for w in self._windows:  # oldest first; newer windows overwrite from their start
+            idx = np.floor((t_ns - w.start_ns) * (w.rate_hz / 1e9) + 1e-9).astype(np.int64)
+            inside = (idx >= 0) & (idx < len(w.i1))
+            from_start = t_ns >= w.start_ns
+            # A newer window replaces older ones from its start on, even where it ends sooner.
+            valid[from_start] = False
+            i1[from_start] = 0.0
+            i2[from_start] = 0.0
+            v1[from_start] = 0.0
+            v2[from_start] = 0.0
+            if not w.enable:
+                inside[:] = False
+                # A disabled command is a valid command for zero current.
+                valid[from_start & (idx < len(w.i1))] = True
+                continue
+            j = idx[inside]
+            i1[inside] = w.i1[j]
+            i2[inside] = w.i2[j]
+            v1[inside] = w.v1[j]
+            v2[inside] = w.v2[j]
+            valid[inside] = True
+        return i1, i2, v1, v2, valid
+
+    def forget_before(self, t_ns: int) -> None:
+        """Drop windows that ended before ``t_ns`` (and are superseded)."""
+        keep = []
+        for w in self._windows:
+            end = w.start_ns + len(w.i1) * 1e9 / w.rate_hz
+            if end > t_ns:
+                keep.append(w)
+        self._windows = keep
+
+
+class MountPlant:
+    """The ACM simulator core: one call per block.
+
+    Parameters
+    ----------
+    settings : MountSettings
+        Simulator settings.
+    mount : MountParams
+        Mount parameters (Table 2 layout).
+    actuator : ActuatorParams
+        Actuator parameters (Table 3 layout).
+    """
+
+    def __init__(self, settings: MountSettings, mount: MountParams,
+                 actuator: ActuatorParams) -> None:
+        self.settings = settings
+        self.mount = mount
+        self.actuator = actuator
+        self.dt_ns = round(1e9 / settings.integration_rate_hz)
+        if abs(self.dt_ns - 1e9 / settings.integration_rate_hz) > 1e-6:
+            raise ParameterError(
+                f'integration_rate_hz = {settings.integration_rate_hz:g} gives a step that is not '
+                'a whole number of nanoseconds')
+        self.dt = self.dt_ns * 1e-9
+        fixed = settings.chassis == 'fixed'
+        foh = ('x', 'y', 'v_y') if fixed else ('x',)
+        self._dm = DiscreteMount(mount, dt_s=self.dt, foh_inputs=foh)
+        assert INPUTS == ('x', 'y', 'v_y', 'f_c')
+        self.z = np.zeros(4)
+        self.st = np.zeros(8)
+        self.schedule = CommandSchedule(rate_hz=settings.command_rate_hz,
+                                        max_current_a=actuator.max_current_a)
+        l_nom = actuator.coil_inductance_h
+        self.kp = 2 * math.pi * settings.current_loop_bandwidth_hz * l_nom
+        self.ki = 2 * math.pi * settings.current_loop_integral_hz * self.kp
+        self._x_tail: tuple[int, float] | None = None
+        self.time_ns: int | None = None
+        w = 2 * math.pi * settings.chassis_frequency_hz
+        self._k_ch = settings.chassis_mass_kg * w * w
+        self._c_ch = 2 * settings.chassis_damping_ratio * settings.chassis_mass_kg * w
+
+    @property
+    def coil_currents_a(self) -> tuple[float, float]:
+        """Present coil currents [A]."""
+        return float(self.st[0]), float(self.st[1])
+
+    def advance(self, start_ns: int, end_ns: int, *, x_start_ns: int, x_rate_hz: float,
+                x_m: np.ndarray) -> MountBlock:
+        """Integrate ``[start_ns, end_ns)`` driven by engine displacement samples.
+
+        Parameters
+        ----------
+        start_ns, end_ns : int
+            The block [ns]; its length must be a whole number of steps.
+        x_start_ns : int
+            Time of ``x_m[0]`` [ns].
+        x_rate_hz : float
+            Sample rate of ``x_m`` [Hz].
+        x_m : numpy.ndarray
+            Engine-side displacement samples [m] (NaN samples are refused).
+        """
+        if self.time_ns is not None and start_ns != self.time_ns:
+            raise ParameterError(f'block starts at {start_ns} ns, simulator is at {self.time_ns}')
+        span = end_ns - start_ns
+        if span <= 0 or span % self.dt_ns:
+            raise ParameterError(
+                f'block length {span} ns is not a positive multiple of the step {self.dt_ns} ns')
+        x_m = np.asarray(x_m, dtype=float)
+        if len(x_m) == 0 or not np.all(np.isfinite(x_m)):
+            raise ParameterError('engine displacement block is empty or not finite')
+        n = span // self.dt_ns
+        t_steps = start_ns + np.arange(n + 1, dtype=np.int64) * self.dt_ns
+        x_in = resample_linear(t_steps.astype(float), x_start_ns, x_rate_hz, x_m, self._x_tail)
+        self._x_tail = (x_start_ns + (len(x_m) - 1) * 1e9 / x_rate_hz, float(x_m[-1]))
+        ref1, ref2, vff1, vff2, valid = self.schedule.sample(t_steps[:-1])
+        if not self.settings.use_voltage_feedforward:
+            vff1 = np.zeros(n)
+            vff2 = np.zeros(n)
+        s = self.settings
+        out = [np.empty(n) for _ in range(9)]
+        fixed = s.chassis == 'fixed'
+        nfs, nsat, nstop = _run_block(
+            n, self.dt, self._dm.ad, self._dm.bd, self._dm.bd1, self._dm.c, self._dm.d,
+            self.z, self.st, x_in, ref1, ref2, vff1, vff2, valid,
+            self.actuator.force_constant_n_m2_per_a2, self.actuator.nominal_gap_m,
+            self.actuator.min_gap_m, self.actuator.coil_inductance_h * self.actuator.nominal_gap_m,
+            self.actuator.coil_resistance_ohm, s.supply_voltage_v, self.actuator.max_current_a,
+            self.kp, self.ki, self.actuator.max_current_a / s.failsafe_ramp_s,
+            s.carrier_amplitude_a if s.carrier_frequency_hz > 0 else 0.0,
+            2 * math.pi * s.carrier_frequency_hz, start_ns * 1e-9,
+            self.actuator.travel_m,
+            not fixed, s.chassis_mass_kg, self._k_ch, self._c_ch, *out,
+        )
+        self.time_ns = end_ns
+        self.schedule.forget_before(end_ns)
+        dec = round(s.integration_rate_hz / s.output_rate_hz)
+        fy, fx, xr, fc, i1, i2, v1, v2, y = (a[::dec].copy() for a in out)
+        return MountBlock(start_ns, s.output_rate_hz, fy, fx, xr, fc, i1, i2, v1, v2, y,
+                          int(nfs), int(nsat), int(nstop))

@@ -1,0 +1,221 @@
+"""``mount_sim``: the simulated ACM (mount, actuator, coil amplifier, lab sensors) as a ROS node.
+
+Subscribes ``/lab/engine_displacement`` (the exciter input) and
+``/acm/coil_command``; publishes ``/lab/transmitted_force`` (the load cell),
+``/lab/engine_force`` and ``/lab/runner_displacement`` (truth for evaluation),
+``/acm/coil_sense`` (what the amplifier measures itself) and ``/diagnostics``.
+One output block per displacement block. In sim time it takes part in the
+block protocol of :mod:`acm_tools.sim_sync` (the command it applies to a block
+is the one the controller computed after the previous block).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from acm_model.errors import ModelError
+from acm_model.params import load_actuator_params, load_mount_params
+from acm_model.settings import setting
+from acm_msgs.msg import CoilCommand, CoilSense, SampledSignal
+from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
+from acm_tools import diagnostics, qos
+from acm_tools.ros_settings import declare_settings, read_settings
+from acm_tools.sim_sync import BlockGate, BlockSync
+
+__all__ = ['main']
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """ROS-side settings of mount_sim (beside :class:`MountSettings`)."""
+
+    mount_params_file: str = setting(
+        '', unit='', description='mount parameter YAML (Table 2 layout); empty: Table 2')
+    actuator_params_file: str = setting(
+        '', unit='', description='actuator parameter YAML (Table 3 layout); empty: Table 3')
+    sync_blocks: bool = setting(
+        True, unit='', description='take part in the sim-time block protocol (false: wall time)')
+    block_timeout_s: float = setting(
+        2.0, unit='s', low=0.01, high=60.0,
+        description='wall-clock wait for a block\'s inputs before going on without them')
+    drop_after_misses: int = setting(
+        3, unit='1', low=1, high=1000,
+        description='consecutive misses after which a silent upstream node is not waited for')
+    diagnostics_period_blocks: int = setting(
+        10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks')
+
+
+def _stamp(msg, t_ns: int) -> None:
+    msg.header.stamp.sec = int(t_ns // 1_000_000_000)
+    msg.header.stamp.nanosec = int(t_ns % 1_000_000_000)
+
+
+class MountSimNode(Node):
+    """Thin ROS shell around :class:`MountPlant`."""
+
+    OUTPUTS = ('transmitted_force', 'engine_force', 'runner_displacement', 'coil_sense')
+
+    def __init__(self) -> None:
+        super().__init__('mount_sim')
+        declare_settings(self, MountSettings)
+        declare_settings(self, NodeSettings)
+        self.cfg = read_settings(self, MountSettings)
+        self.ncfg = read_settings(self, NodeSettings)
+        mount = load_mount_params(self.ncfg.mount_params_file or None)
+        actuator = load_actuator_params(self.ncfg.actuator_params_file or None)
+        self.plant = MountPlant(self.cfg, mount, actuator)
+        t = qos.TOPICS
+        self.pubs = {
+            'transmitted_force': self.create_publisher(SampledSignal, t['transmitted_force'],
+                                                       qos.DATA),
+            'engine_force': self.create_publisher(SampledSignal, t['engine_force'], qos.DATA),
+            'runner_displacement': self.create_publisher(SampledSignal,
+                                                         t['runner_displacement'], qos.DATA),
+            'coil_sense': self.create_publisher(CoilSense, t['coil_sense'], qos.DATA),
+        }
+        self.sync = BlockSync(self, outputs=[t[k] for k in self.OUTPUTS],
+                              inputs={t['engine_displacement']: 0, t['coil_command']: 1})
+        self.gate = BlockGate(self, self.sync, process=self._process,
+                              wait=self.ncfg.sync_blocks,
+                              block_timeout_s=self.ncfg.block_timeout_s,
+                              drop_after_misses=self.ncfg.drop_after_misses)
+        self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='acm_mount')
+        self._x_blocks: dict[int, SampledSignal] = {}
+        self._next_start: int | None = None
+        self.bad_displacement = 0
+        self.sequence = 0
+        self.failsafe_steps_total = 0
+        self.saturated_steps_total = 0
+        self._failsafe_now = False
+        self.create_subscription(SampledSignal, t['engine_displacement'], self._on_x, qos.DATA)
+        self.create_subscription(CoilCommand, t['coil_command'], self._on_command, qos.DATA)
+        self.sync.start_hello(
+            ready=lambda: self.count_publishers(t['engine_displacement']) > 0)
+        self.get_logger().info(
+            f'mount_sim ready: {self.cfg.integration_rate_hz:g} Hz integration, '
+            f'{self.cfg.supply_voltage_v:g} V supply, chassis {self.cfg.chassis}, '
+            f'{"sim-time block protocol" if self.ncfg.sync_blocks else "wall time"}')
+
+    # -- inputs ----------------------------------------------------------------
+    def _on_x(self, msg: SampledSignal) -> None:
+        self.sync.received(qos.TOPICS['engine_displacement'])
+        n = len(msg.data)
+        if n == 0 or not (msg.sample_rate_hz > 0.0) or msg.unit not in ('m', ''):
+            self.bad_displacement += 1
+            return
+        start = int(msg.start_time_ns)
+        end = start + round(n * 1e9 / msg.sample_rate_hz)
+        if self._next_start is not None and start != self._next_start:
+            self.bad_displacement += 1
+            self.get_logger().warn(
+                f'displacement block at {start} ns does not continue the simulation at '
+                f'{self._next_start} ns; dropped', throttle_duration_sec=5.0)
+            return
+        self._next_start = end
+        self._x_blocks[start] = msg
+        self.gate.submit(start, end)
+
+    def _on_command(self, msg: CoilCommand) -> None:
+        self.sync.received(qos.TOPICS['coil_command'])
+        self.plant.schedule.offer(
+            start_ns=msg.start_time_ns, rate_hz=msg.sample_rate_hz,
+            current_1_a=msg.current_1_a, current_2_a=msg.current_2_a,
+            voltage_ff_1_v=msg.voltage_ff_1_v, voltage_ff_2_v=msg.voltage_ff_2_v,
+            enable=msg.enable)
+        self.gate.poll()
+
+    # -- one block ---------------------------------------------------------------
+    def _process(self, start_ns: int, end_ns: int) -> None:
+        msg = self._x_blocks.pop(start_ns)
+        try:
+            out = self.plant.advance(start_ns, end_ns, x_start_ns=msg.start_time_ns,
+                                     x_rate_hz=msg.sample_rate_hz, x_m=msg.data)
+        except ModelError as exc:
+            self.bad_displacement += 1
+            self.get_logger().error(f'block {start_ns} ns refused: {exc}')
+            self.plant.time_ns = end_ns
+            return
+        self.sequence += 1
+        self.failsafe_steps_total += out.failsafe_steps
+        self.saturated_steps_total += out.voltage_saturated_steps
+        self._failsafe_now = out.failsafe_steps > 0 and self.sequence > 1
+        for key, data, quantity, unit, frame in (
+            ('transmitted_force', out.transmitted_force_n, 'transmitted_force', 'N', 'load_cell'),
+            ('engine_force', out.engine_force_n, 'engine_force', 'N', 'engine_side'),
+            ('runner_displacement', out.runner_displacement_m, 'runner_displacement', 'm',
+             'runner'),
+        ):
+            m = SampledSignal(start_time_ns=out.start_ns, sample_rate_hz=out.rate_hz,
+                              sequence=self.sequence, quantity=quantity, unit=unit,
+                              data=data.tolist())
+            _stamp(m, end_ns)
+            m.header.frame_id = frame
+            self.pubs[key].publish(m)
+            self.sync.published(qos.TOPICS[key])
+        cs = CoilSense(start_time_ns=out.start_ns, sample_rate_hz=out.rate_hz,
+                       sequence=self.sequence,
+                       state=CoilSense.STATE_FAILSAFE if out.failsafe_steps else
+                       CoilSense.STATE_ACTIVE,
+                       supply_voltage_v=self.cfg.supply_voltage_v,
+                       carrier_frequency_hz=self.cfg.carrier_frequency_hz,
+                       voltage_1_v=out.voltage_1_v.tolist(), voltage_2_v=out.voltage_2_v.tolist(),
+                       current_1_a=out.current_1_a.tolist(), current_2_a=out.current_2_a.tolist())
+        _stamp(cs, end_ns)
+        cs.header.frame_id = 'acm_amplifier'
+        self.pubs['coil_sense'].publish(cs)
+        self.sync.published(qos.TOPICS['coil_sense'])
+        if self.sequence % self.ncfg.diagnostics_period_blocks == 0 or out.failsafe_steps:
+            self._publish_diagnostics(end_ns, out)
+
+    def _publish_diagnostics(self, t_ns: int, out) -> None:
+        s = self.plant.schedule
+        level = diagnostics.OK
+        msg = 'following commands'
+        if out.failsafe_steps:
+            level = diagnostics.WARN
+            msg = 'fail-safe: no valid coil command, currents ramped to zero'
+        if s.rejected or self.gate.deadline_misses or self.bad_displacement:
+            level = diagnostics.WARN if level == diagnostics.OK else level
+        i1, i2 = self.plant.coil_currents_a
+        self.diag.publish(level, msg, {
+            'blocks': self.sequence,
+            'commands_accepted': s.accepted,
+            'commands_rejected': s.rejected,
+            'last_reject_reason': s.last_reject_reason,
+            'clamped_current_samples': s.clamped_samples,
+            'failsafe_steps_total': self.failsafe_steps_total,
+            'voltage_saturated_steps_total': self.saturated_steps_total,
+            'deadline_misses': self.gate.deadline_misses,
+            'last_missing_inputs': ' '.join(self.gate.last_missing),
+            'bad_displacement_blocks': self.bad_displacement,
+            'coil_1_current_a': f'{i1:.4f}',
+            'coil_2_current_a': f'{i2:.4f}',
+        }, stamp_ns=t_ns)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run acm_plant_sim mount_sim``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MountSimNode()
+        rclpy.spin(node)
+    except ModelError as exc:
+        print(f'mount_sim: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,390 @@
+"""The sim-time block protocol of the ACM graph.
+
+Time advances in fixed blocks (10 ms by default). The **time source**
+(``engine_sim``, or ``replay``) publishes the data of block ``k`` (covering
+``[t_k, t_k+1)``), then its own ``BlockDone`` for ``t_k+1``, then ``/clock =
+t_k+1``. Every **participant** (``mount_sim``, ``estimator``, ``controller``,
+...) waits until its inputs for the block are complete, computes, publishes
+its outputs, and then publishes ``acm_msgs/BlockDone`` on ``/sim/block_done``
+with the block end and the cumulative count of messages it has published on
+each output topic. The time source starts block ``k+1`` only when every
+participant has reported block ``k`` done (or the wall-clock ``block timeout``
+has passed: the miss is counted in ``/diagnostics`` and the graph goes on with
+what it has, as a real amplifier would).
+
+Inputs are complete when, for each input topic, every live upstream
+participant that publishes that topic has reported the required block done
+*and* as many messages as it says it published on the topic have arrived. The
+counts make the protocol independent of the order in which DDS delivers
+messages of different topics. The required block is the current one for
+ordinary inputs (``lag_blocks = 0``) and the previous one for inputs that close
+the loop (``lag_blocks = 1``, e.g. ``mount_sim``'s coil command, computed from
+the previous block's pulses: the one block of pipeline latency the controller
+compensates).
+
+Upstream publishers that do not take part in the protocol (a vehicle gateway,
+a tool) are not waited for. A participant that stops answering is waited for
+up to the timeout each block, and dropped after ``drop_after_misses``
+consecutive misses until it answers again, so a crashed node slows the graph
+only briefly. With the same inputs and no timeouts, every node sees the same
+messages for each block on every run: the results are deterministic whatever
+the CPU load. In wall-time mode nobody waits; ``BlockDone`` is still sent.
+
+Start-up: participants publish a hello (``BlockDone`` with ``sequence = 0``
+and ``block_end_ns = -1``) every 0.2 s until their first block, once each of
+their input topics has a publisher. The time source waits for a hello from
+each expected participant (bounded by its start-up timeout) and a short
+settling time before the first block.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from acm_msgs.msg import BlockDone
+from acm_tools import qos
+
+__all__ = ['BlockSync', 'TimeSource', 'UpstreamRecord']
+
+HELLO_BLOCK_NS = -1
+
+
+@dataclass
+class UpstreamRecord:
+    """What one participant has reported: recent block ends with their counts."""
+
+    done: deque = field(default_factory=lambda: deque(maxlen=64))  # (block_end_ns, counts)
+    topics: tuple[str, ...] = ()
+    misses: int = 0
+    dropped: bool = False
+
+    def counts_at(self, block_end_ns: int) -> dict[str, int] | None:
+        for end, counts in reversed(self.done):
+            if end == block_end_ns:
+                return counts
+            if end < block_end_ns:
+                return None
+        return None
+
+    def last_end(self) -> int | None:
+        return self.done[-1][0] if self.done else None
+
+
+class BlockSync:
+    """Participant side of the protocol: counts, upstream tracking, BlockDone.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The participant.
+    outputs : iterable of str
+        Output topics whose published messages this helper counts
+        (call :meth:`published` after each publish).
+    inputs : mapping of str to int
+        Input topics and their lag in blocks (0 or 1). Call :meth:`received`
+        from each input's subscription callback.
+    """
+
+    def __init__(self, node: Node, *, outputs: Iterable[str], inputs: Mapping[str, int]) -> None:
+        self.node = node
+        self.name = node.get_fully_qualified_name()
+        self.outputs = tuple(outputs)
+        self.inputs = dict(inputs)
+        self._published = dict.fromkeys(self.outputs, 0)
+        self._received = dict.fromkeys(self.inputs, 0)
+        # Messages a late-joining participant can never receive (published
+        # before it subscribed): learnt at the first timeout, see note_timeout.
+        self._offset = dict.fromkeys(self.inputs, 0)
+        self._shortfall: dict[str, int] = {}
+        self.upstream: dict[str, UpstreamRecord] = {}
+        self.sequence = 0
+        self._pub = node.create_publisher(BlockDone, qos.TOPICS['block_done'], qos.SYNC)
+        self._sub = node.create_subscription(BlockDone, qos.TOPICS['block_done'],
+                                             self._on_done, qos.SYNC)
+        self._graph_cache: dict[str, set[str]] = {}
+        self._graph_time = -1.0
+        self._hello_timer = None
+        self.on_upstream_done: Callable[[], None] | None = None
+
+    # -- counting ------------------------------------------------------------
+    def published(self, topic: str, n: int = 1) -> None:
+        """Count ``n`` messages published on output ``topic``."""
+        self._published[topic] += n
+
+    def received(self, topic: str) -> None:
+        """Count one message received on input ``topic``."""
+        self._received[topic] += 1
+
+    # -- upstream ------------------------------------------------------------
+    def _on_done(self, msg: BlockDone) -> None:
+        if msg.node == self.name:
+            return
+        rec = self.upstream.setdefault(msg.node, UpstreamRecord())
+        rec.topics = tuple(msg.topics)
+        if msg.block_end_ns != HELLO_BLOCK_NS:
+            rec.done.append((msg.block_end_ns, dict(zip(msg.topics, msg.published, strict=False))))
+            rec.misses = 0
+            rec.dropped = False
+        if self.on_upstream_done is not None:
+            self.on_upstream_done()
+
+    def _publishers_of(self, topic: str, refresh: bool) -> set[str]:
+        now = time.monotonic()
+        if refresh or now - self._graph_time > 1.0:
+            self._graph_cache = {}
+            self._graph_time = now
+        if topic not in self._graph_cache:
+            infos = self.node.get_publishers_info_by_topic(topic)
+            names = set()
+            for i in infos:
+                ns = i.node_namespace.rstrip('/')
+                names.add(f'{ns}/{i.node_name}')
+            self._graph_cache[topic] = names
+        return self._graph_cache[topic]
+
+    def missing_inputs(self, block_end_ns: int, block_ns: int, *, refresh: bool = False,
+                       first_block_end_ns: int | None = None) -> list[str]:
+        """Upstream participants whose data for the block has not all arrived.
+
+        Parameters
+        ----------
+        block_end_ns : int
+            End of the block about to be processed [ns].
+        block_ns : int
+            Block length [ns], for inputs with a lag.
+        refresh : bool
+            Re-read the ROS graph (who publishes what) instead of the cache.
+        first_block_end_ns : int, optional
+            End of the first block of the run; lagged inputs that refer to a
+            block before it are complete by definition.
+
+        Returns
+        -------
+        list of str
+            ``'node:topic'`` entries still missing; empty when ready.
+        """
+        live = self._publishers_of(qos.TOPICS['block_done'], refresh)
+        missing = []
+        self._shortfall = {}
+        for topic, lag in self.inputs.items():
+            required = block_end_ns - lag * block_ns
+            if first_block_end_ns is not None and required < first_block_end_ns:
+                continue
+            expected = 0
+            for pub in self._publishers_of(topic, refresh):
+                if pub == self.name or pub not in live:
+                    continue
+                rec = self.upstream.get(pub)
+                if rec is None or rec.dropped:
+                    continue
+                counts = rec.counts_at(required)
+                if counts is None:
+                    missing.append(f'{pub}:{topic}')
+                    continue
+                expected += counts.get(topic, 0)
+            have = self._received[topic] + self._offset[topic]
+            if have < expected:
+                self._shortfall[topic] = expected - have
+                missing.append(f'*:{topic} ({have}/{expected})')
+        return missing
+
+    def note_timeout(self, missing: list[str], drop_after_misses: int) -> None:
+        """Count a deadline miss against each named upstream node; drop chronic ones.
+
+        A count shortfall that outlives the timeout is taken as messages
+        published before this node subscribed (a late join, or a lost
+        message): it is absorbed once so the following blocks are checked
+        strictly again.
+        """
+        for topic, short in self._shortfall.items():
+            self._offset[topic] += short
+        self._shortfall = {}
+        for entry in missing:
+            node = entry.split(':', 1)[0]
+            rec = self.upstream.get(node)
+            if rec is not None:
+                rec.misses += 1
+                if rec.misses >= drop_after_misses:
+                    rec.dropped = True
+
+    # -- downstream ----------------------------------------------------------
+    def _message(self, block_end_ns: int, sequence: int) -> BlockDone:
+        m = BlockDone(node=self.name, block_end_ns=int(block_end_ns), sequence=sequence)
+        m.topics = list(self.outputs)
+        m.published = [self._published[t] for t in self.outputs]
+        if block_end_ns >= 0:
+            m.header.stamp.sec = int(block_end_ns // 1_000_000_000)
+            m.header.stamp.nanosec = int(block_end_ns % 1_000_000_000)
+        return m
+
+    def done(self, block_end_ns: int) -> None:
+        """Report the block done (after all outputs of the block were published)."""
+        self.sequence += 1
+        self._stop_hello()
+        self._pub.publish(self._message(block_end_ns, self.sequence))
+
+    def start_hello(self, ready: Callable[[], bool] | None = None) -> None:
+        """Announce this participant every 0.2 s (wall) until its first block."""
+        def _hello() -> None:
+            if ready is None or ready():
+                self._pub.publish(self._message(HELLO_BLOCK_NS, 0))
+
+        self._hello_timer = self.node.create_timer(
+            0.2, _hello, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _stop_hello(self) -> None:
+        if self._hello_timer is not None:
+            self._hello_timer.cancel()
+            self.node.destroy_timer(self._hello_timer)
+            self._hello_timer = None
+
+    def inputs_have_publishers(self) -> bool:
+        """True when every input topic has at least one publisher in the graph."""
+        return all(self.node.count_publishers(t) > 0 for t in self.inputs)
+
+
+class TimeSource:
+    """Time-source side: waits for every expected participant to finish each block.
+
+    Parameters
+    ----------
+    sync : BlockSync
+        The time source's own BlockSync (its upstream records hold the
+        participants' reports).
+    participants : iterable of str
+        Node names to wait for (``'mount_sim'`` or ``'/mount_sim'``).
+    block_timeout_s : float
+        Wall-clock time to wait for a block before going on [s].
+    drop_after_misses : int
+        Consecutive misses after which a participant is no longer waited for.
+    """
+
+    def __init__(self, sync: BlockSync, *, participants: Iterable[str], block_timeout_s: float,
+                 drop_after_misses: int) -> None:
+        self.sync = sync
+        self.participants = tuple(p if p.startswith('/') else '/' + p for p in participants)
+        self.block_timeout_s = block_timeout_s
+        self.drop_after_misses = drop_after_misses
+        self.deadline_misses = 0
+
+    def missing_hellos(self) -> list[str]:
+        return [p for p in self.participants if p not in self.sync.upstream]
+
+    def wait_startup(self, spin_once: Callable[[float], None], *, timeout_s: float,
+                     settle_s: float) -> list[str]:
+        """Spin until every participant said hello; return those that did not."""
+        deadline = time.monotonic() + timeout_s
+        while self.missing_hellos() and time.monotonic() < deadline:
+            spin_once(0.05)
+        settle_end = time.monotonic() + settle_s
+        while time.monotonic() < settle_end:
+            spin_once(0.02)
+        return self.missing_hellos()
+
+    def pending(self, block_end_ns: int) -> list[str]:
+        out = []
+        for p in self.participants:
+            rec = self.sync.upstream.get(p)
+            if rec is not None and rec.dropped:
+                continue
+            last = rec.last_end() if rec is not None else None
+            if last is None or last < block_end_ns:
+                out.append(p)
+        return out
+
+    def wait_block(self, block_end_ns: int, spin_once: Callable[[float], None]) -> list[str]:
+        """Spin until all participants reported ``block_end_ns``; return the late ones."""
+        deadline = time.monotonic() + self.block_timeout_s
+        while True:
+            waiting = self.pending(block_end_ns)
+            if not waiting:
+                return []
+            if time.monotonic() > deadline:
+                self.deadline_misses += 1
+                for p in waiting:
+                    rec = self.sync.upstream.setdefault(p, UpstreamRecord())
+                    rec.misses += 1
+                    if rec.misses >= self.drop_after_misses:
+                        rec.dropped = True
+                return waiting
+            spin_once(0.01)
+
+
+class BlockGate:
+    """Runs a participant's per-block work in order, once the block's inputs are complete.
+
+    The node calls :meth:`submit` when the data that defines a block has
+    arrived (e.g. a displacement block) and :meth:`poll` from every input
+    callback; a steady 2 ms timer polls too. In sim time (``wait=True``) a
+    block is processed when :meth:`BlockSync.missing_inputs` is empty, or
+    after ``block_timeout_s`` of wall time (a deadline miss, counted); in wall
+    time it is processed at once. After processing, the gate publishes the
+    participant's BlockDone.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The participant.
+    sync : BlockSync
+        Its protocol helper.
+    process : callable
+        ``process(start_ns, end_ns)``: the block's work, publishing outputs
+        and counting them with ``sync.published``.
+    wait : bool
+        Take part in the sim-time protocol (wait for complete inputs).
+    block_timeout_s : float
+        Wall-clock patience per block [s].
+    drop_after_misses : int
+        See :meth:`BlockSync.note_timeout`.
+    """
+
+    def __init__(self, node: Node, sync: BlockSync, *, process: Callable[[int, int], None],
+                 wait: bool, block_timeout_s: float, drop_after_misses: int) -> None:
+        self.node = node
+        self.sync = sync
+        self.process = process
+        self.wait = wait
+        self.block_timeout_s = block_timeout_s
+        self.drop_after_misses = drop_after_misses
+        self._due: deque[tuple[int, int, float]] = deque()
+        self.first_end_ns: int | None = None
+        self.deadline_misses = 0
+        self.last_missing: list[str] = []
+        self.processed = 0
+        sync.on_upstream_done = self.poll
+        self._timer = node.create_timer(0.002, self.poll,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def submit(self, start_ns: int, end_ns: int) -> None:
+        """A block ``[start_ns, end_ns)`` is due."""
+        if self.first_end_ns is None:
+            self.first_end_ns = end_ns
+        self._due.append((start_ns, end_ns, time.monotonic()))
+        self.poll()
+
+    def poll(self) -> None:
+        """Process every due block whose inputs are complete (or whose wait timed out)."""
+        while self._due:
+            start_ns, end_ns, since = self._due[0]
+            if self.wait:
+                missing = self.sync.missing_inputs(end_ns, end_ns - start_ns,
+                                                   first_block_end_ns=self.first_end_ns)
+                if missing and time.monotonic() - since > 0.05:
+                    missing = self.sync.missing_inputs(end_ns, end_ns - start_ns, refresh=True,
+                                                       first_block_end_ns=self.first_end_ns)
+                if missing:
+                    if time.monotonic() - since < self.block_timeout_s:
+                        return
+                    self.deadline_misses += 1
+                    self.last_missing = missing
+                    self.sync.note_timeout(missing, self.drop_after_misses)
+            self._due.popleft()
+            self.process(start_ns, end_ns)
+            self.processed += 1
+            self.sync.done(end_ns)

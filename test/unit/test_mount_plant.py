@@ -1,0 +1,208 @@
+"""The simulated ACM core (acm_plant_sim.core.mount_plant) against acm_model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acm_model import actuator, mount
+from acm_model.errors import ParameterError
+from acm_model.params import load_actuator_params, load_mount_params
+from acm_plant_sim.core.mount_plant import CommandSchedule, MountPlant, MountSettings
+
+BLOCK_NS = 10_000_000
+RATE = 20000.0
+
+
+@pytest.fixture(scope='module')
+def params():
+    return load_mount_params(), load_actuator_params()
+
+
+def _run(plant, seconds, x_of_t, command_of_block=None):
+    out = []
+    n = round(BLOCK_NS * RATE / 1e9)
+    for b in range(round(seconds / (BLOCK_NS * 1e-9))):
+        s = b * BLOCK_NS
+        t = (s + np.arange(n) * (1e9 / RATE)) * 1e-9
+        if command_of_block is not None:
+            command_of_block(plant, s)
+        out.append(plant.advance(s, s + BLOCK_NS, x_start_ns=s, x_rate_hz=RATE, x_m=x_of_t(t)))
+    return out
+
+
+def _cat(blocks, name):
+    return np.concatenate([getattr(b, name) for b in blocks])
+
+
+def _phasor(t, sig, f):
+    basis = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)])
+    (c, s), *_ = np.linalg.lstsq(basis, sig, rcond=None)
+    return complex(c, -s)
+
+
+def _thd(t, sig, f, n_harm=10):
+    fund = abs(_phasor(t, sig, f))
+    harm = np.sqrt(sum(abs(_phasor(t, sig, k * f)) ** 2 for k in range(2, n_harm + 1)))
+    return harm / fund
+
+
+@pytest.mark.parametrize('freq_hz', [5.0, 20.0, 50.0, 100.0])
+def test_passive_mount_matches_model_frequency_response(params, freq_hz):
+    mp, ap = params
+    plant = MountPlant(MountSettings(), mp, ap)
+    amp = 1e-4
+    blocks = _run(plant, 1.5, lambda t: amp * np.cos(2 * np.pi * freq_hz * t))
+    t = np.arange(len(_cat(blocks, 'transmitted_force_n'))) / RATE
+    m = t > 0.8
+    r = mount.frequency_response(mp, freq_hz)
+    for name, h in (('transmitted_force_n', r.kyx[0]), ('engine_force_n', r.kxx[0])):
+        got = _phasor(t[m], _cat(blocks, name)[m], freq_hz) / amp
+        assert abs(got) == pytest.approx(abs(h), rel=0.02), name
+        assert abs(np.degrees(np.angle(got / h))) < 2.0, name
+    assert np.all(_cat(blocks, 'current_1_a') == 0.0)
+
+
+def _command(plant, start_ns, i1, i2, *, n=600):
+    t = (start_ns + np.arange(n) * (1e9 / RATE)) * 1e-9
+    plant.schedule.offer(start_ns=start_ns, rate_hz=RATE, current_1_a=i1(t), current_2_a=i2(t),
+                         voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True)
+
+
+def _force_thd(params, mode, freq_hz, force_n):
+    mp, ap = params
+    km = ap.force_constant_n_m2_per_a2
+    g0 = ap.nominal_gap_m
+    w = 2 * np.pi * freq_hz
+    xr = actuator.runner_displacement_harmonic(mp, force_n, freq_hz)
+
+    def f_des(t):
+        return force_n * np.sin(w * t)
+
+    def x_pred(t):
+        return np.imag(xr * np.exp(1j * w * t))
+
+    if mode == 'shaped':  # Eqs. 17-18 with the damped runner motion
+        def i1(t):
+            return np.sqrt(np.maximum(f_des(t), 0) / km) * (g0 - x_pred(t))
+
+        def i2(t):
+            return np.sqrt(np.maximum(-f_des(t), 0) / km) * (g0 + x_pred(t))
+    else:  # naive: half-wave sine currents, peak set for the peak force at the nominal gap
+        ipk = np.sqrt(force_n / km) * g0
+
+        def i1(t):
+            return ipk * np.maximum(np.sin(w * t), 0)
+
+        def i2(t):
+            return ipk * np.maximum(-np.sin(w * t), 0)
+
+    # A 60 V supply and a fast current loop: this test looks at the force law
+    # and the runner motion, not at the supply limit.
+    plant = MountPlant(MountSettings(supply_voltage_v=60.0, current_loop_bandwidth_hz=4000.0),
+                       mp, ap)
+    blocks = _run(plant, 1.2, lambda t: 0 * t,
+                  lambda p, s: _command(p, s, i1, i2))
+    t = np.arange(len(_cat(blocks, 'actuator_force_n'))) / RATE
+    m = t > 0.6  # after the inertia-track transient (5 Hz, tau 57 ms)
+    thd = _thd(t[m], _cat(blocks, 'actuator_force_n')[m], freq_hz)
+    return thd, _cat(blocks, 'current_1_a'), sum(b.end_stop_steps for b in blocks)
+
+
+@pytest.mark.parametrize('freq_hz', [25.0, 50.0, 100.0])
+def test_shaped_current_force_has_much_lower_distortion_than_naive(params, freq_hz):
+    thd_naive, _, _ = _force_thd(params, 'naive', freq_hz, 25.0)
+    thd_shaped, i1, stops = _force_thd(params, 'shaped', freq_hz, 25.0)
+    print(f'\nforce THD at {freq_hz:g} Hz, 25 N: naive {thd_naive:.1%}, shaped {thd_shaped:.2%}')
+    assert thd_naive > 0.15  # a half-wave sine current gives a squared, rectified force
+    assert thd_shaped < 0.01
+    assert i1.max() <= 4.0 and stops == 0
+
+
+def test_naive_current_beyond_pull_in_snaps_runner_to_the_pole_and_shaped_does_not(params):
+    # Quasi-static pull-in of f = F0 g0^2 / (g0 - x)^2 against the runner
+    # stiffness K: no equilibrium once F0 > 4 K g0 / 27 (about 32 N here).
+    _, _, stops_naive = _force_thd(params, 'naive', 25.0, 40.0)
+    _, _, stops_shaped = _force_thd(params, 'shaped', 25.0, 40.0)
+    assert stops_naive > 100
+    assert stops_shaped == 0
+
+
+def test_failsafe_ramps_currents_to_zero_within_20_ms(params):
+    mp, ap = params
+    plant = MountPlant(MountSettings(), mp, ap)
+
+    def cmd(p, s):
+        if s < 50 * BLOCK_NS:  # commands stop after 0.5 s; the last window ends 30 ms later
+            _command(p, s, lambda t: 1.5 + 0 * t, lambda t: 1.0 + 0 * t)
+
+    blocks = _run(plant, 0.7, lambda t: 0 * t, cmd)
+    i1 = _cat(blocks, 'current_1_a')
+    t = np.arange(len(i1)) / RATE
+    assert i1[(t > 0.3) & (t < 0.5)].min() > 1.45
+    expiry = 0.5 + 600 / RATE - BLOCK_NS * 1e-9  # end of the last window
+    after = t > expiry + 0.020
+    assert np.abs(i1[after]).max() < 1e-3
+    assert np.abs(_cat(blocks, 'current_2_a')[after]).max() < 1e-3
+    assert sum(b.failsafe_steps for b in blocks) > 0
+
+
+def test_schedule_rejects_bad_commands_and_clamps_currents():
+    s = CommandSchedule(rate_hz=RATE, max_current_a=4.0)
+    ok = dict(start_ns=0, rate_hz=RATE, voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True)
+    assert not s.offer(current_1_a=[1.0, np.nan], current_2_a=[0.0, 0.0], **ok)
+    assert 'NaN' in s.last_reject_reason
+    assert not s.offer(current_1_a=[1.0, 1.0], current_2_a=[0.0], **ok)
+    bad_rate = dict(ok, rate_hz=10000.0)
+    assert not s.offer(current_1_a=[1.0], current_2_a=[0.0], **bad_rate)
+    assert 'sample rate' in s.last_reject_reason
+    assert s.offer(current_1_a=[9.0, 2.0], current_2_a=[0.0, -1.0], **ok)
+    assert s.rejected == 3 and s.clamped_samples == 2
+    i1, i2, _, _, valid = s.sample(np.array([0.0, 50_000.0, 100_000.0]))
+    np.testing.assert_allclose(i1, [4.0, 2.0, 0.0])
+    np.testing.assert_allclose(i2, [0.0, 0.0, 0.0])
+    assert valid.tolist() == [True, True, False]
+
+
+def test_newer_window_replaces_older_from_its_start():
+    s = CommandSchedule(rate_hz=RATE, max_current_a=4.0)
+    kw = dict(rate_hz=RATE, voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True)
+    s.offer(start_ns=0, current_1_a=[1.0] * 10, current_2_a=[0.0] * 10, **kw)
+    s.offer(start_ns=200_000, current_1_a=[2.0] * 2, current_2_a=[0.0] * 2, **kw)
+    i1, _, _, _, valid = s.sample(np.arange(8) * 50_000.0)
+    np.testing.assert_allclose(i1, [1, 1, 1, 1, 2, 2, 0, 0])
+    assert valid.tolist() == [True] * 6 + [False] * 2
+
+
+def test_block_must_continue_and_be_whole_steps(params):
+    mp, ap = params
+    plant = MountPlant(MountSettings(), mp, ap)
+    x = np.zeros(200)
+    plant.advance(0, BLOCK_NS, x_start_ns=0, x_rate_hz=RATE, x_m=x)
+    with pytest.raises(ParameterError, match='simulator is at'):
+        plant.advance(2 * BLOCK_NS, 3 * BLOCK_NS, x_start_ns=0, x_rate_hz=RATE, x_m=x)
+    with pytest.raises(ParameterError, match='multiple of the step'):
+        plant.advance(BLOCK_NS, BLOCK_NS + 12_345, x_start_ns=0, x_rate_hz=RATE, x_m=x)
+    with pytest.raises(ParameterError, match='not finite'):
+        plant.advance(BLOCK_NS, 2 * BLOCK_NS, x_start_ns=0, x_rate_hz=RATE, x_m=x * np.nan)
+
+
+def test_mass_spring_chassis_moves_and_changes_the_force(params):
+    mp, ap = params
+    fixed = MountPlant(MountSettings(), mp, ap)
+    soft = MountPlant(MountSettings(chassis='mass_spring'), mp, ap)
+    x = lambda t: 1e-4 * np.sin(2 * np.pi * 30 * t)  # noqa: E731 - near the chassis mode
+    bf = _run(fixed, 0.8, x)
+    bs = _run(soft, 0.8, x)
+    assert np.abs(_cat(bs, 'chassis_displacement_m')).max() > 1e-6
+    assert np.all(_cat(bf, 'chassis_displacement_m') == 0)
+    assert not np.allclose(_cat(bf, 'transmitted_force_n'), _cat(bs, 'transmitted_force_n'))
+
+
+def test_scalar_force_law_equals_model(params):
+    _, ap = params
+    xs = np.linspace(-2e-3, 2e-3, 41)
+    vec = actuator.maxwell_force(ap, 2.5, 1.5, xs)
+    sca = [actuator.maxwell_force_scalar(ap.force_constant_n_m2_per_a2, ap.nominal_gap_m,
+                                         ap.min_gap_m, 2.5, 1.5, x) for x in xs]
+    np.testing.assert_allclose(vec, sca, rtol=1e-12)

@@ -15,6 +15,8 @@
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

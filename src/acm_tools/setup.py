@@ -27,7 +27,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'acm-bench=acm_tools.bench:main',
+            'record = acm_tools.bag.record_node:main',
+            'replay = acm_tools.bag.replay_node:main',
+            'acm-report = acm_tools.bag.report:main',
+            'bag-repair = acm_tools.bag.record_node:repair_main',
         ],
     },
 )

@@ -143,6 +143,29 @@ class TestNode:
 
         self.node.create_subscription(msg_type, topic, _cb, qos)
 
+    def observe(self, topics: dict[str, Any]) -> str:
+        """Subscribe to ``topics`` (name -> message type) as a block-protocol observer.
+
+        The time source must list the returned node name among its
+        participants: it then starts only once every topic here has a
+        publisher, and never runs ahead of what this node has received.
+        """
+        from acm_tools import qos
+        from acm_tools.sim_sync import BlockObserver, ParticipantSettings
+
+        self.observer = BlockObserver(self.node, topics=topics.keys(),
+                                      settings=ParticipantSettings(block_timeout_s=10.0))
+        for topic, msg_type in topics.items():
+            self.received.setdefault(topic, [])
+
+            def _cb(msg: Any, topic: str = topic) -> None:
+                with self._lock:
+                    self.received[topic].append(msg)
+                self.observer.received(topic)
+
+            self.node.create_subscription(msg_type, topic, _cb, qos.DATA)
+        return self.node.get_name()
+
     def messages(self, topic: str) -> list[Any]:
         with self._lock:
             return list(self.received.get(topic, []))

@@ -121,8 +121,8 @@ class EngineSimNode(Node):
                            window_start_ns=start, window_end_ns=end, sequence=self.sequence,
                            edge_time_ns=(edges + t_offset_ns).tolist())
             if sensor == PulseTrain.SENSOR_CAS:
-                m.teeth_per_rev = 60
-                m.missing_teeth = 2
+                m.teeth_per_rev = int(self.sim.wheel.teeth_per_rev)
+                m.missing_teeth = int(self.sim.wheel.missing_teeth)
             _to_time(m.header.stamp, end)
             m.header.frame_id = 'crank_wheel' if key == 'cas' else 'camshaft'
             self.pubs[key].publish(m)

@@ -25,7 +25,7 @@ from acm_msgs.msg import CoilCommand, CoilSense, SampledSignal
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 from acm_tools import diagnostics, qos
 from acm_tools.ros_settings import declare_settings, read_settings
-from acm_tools.sim_sync import BlockGate, BlockSync
+from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
 
 __all__ = ['main']
 
@@ -38,16 +38,6 @@ class NodeSettings:
         '', unit='', description='mount parameter YAML (Table 2 layout); empty: Table 2')
     actuator_params_file: str = setting(
         '', unit='', description='actuator parameter YAML (Table 3 layout); empty: Table 3')
-    sync_blocks: bool = setting(
-        True, unit='', description='take part in the sim-time block protocol (false: wall time)')
-    block_timeout_s: float = setting(
-        2.0, unit='s', low=0.01, high=60.0,
-        description='wall-clock wait for a block\'s inputs before going on without them')
-    drop_after_misses: int = setting(
-        3, unit='1', low=1, high=1000,
-        description='consecutive misses after which a silent upstream node is not waited for')
-    diagnostics_period_blocks: int = setting(
-        10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks')
 
 
 def _stamp(msg, t_ns: int) -> None:
@@ -64,8 +54,10 @@ class MountSimNode(Node):
         super().__init__('mount_sim')
         declare_settings(self, MountSettings)
         declare_settings(self, NodeSettings)
+        declare_settings(self, ParticipantSettings)
         self.cfg = read_settings(self, MountSettings)
         self.ncfg = read_settings(self, NodeSettings)
+        self.pcfg = read_settings(self, ParticipantSettings)
         mount = load_mount_params(self.ncfg.mount_params_file or None)
         actuator = load_actuator_params(self.ncfg.actuator_params_file or None)
         self.plant = MountPlant(self.cfg, mount, actuator)
@@ -80,10 +72,7 @@ class MountSimNode(Node):
         }
         self.sync = BlockSync(self, outputs=[t[k] for k in self.OUTPUTS],
                               inputs={t['engine_displacement']: 0, t['coil_command']: 1})
-        self.gate = BlockGate(self, self.sync, process=self._process,
-                              wait=self.ncfg.sync_blocks,
-                              block_timeout_s=self.ncfg.block_timeout_s,
-                              drop_after_misses=self.ncfg.drop_after_misses)
+        self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='acm_mount')
         self._x_blocks: dict[int, SampledSignal] = {}
         self._next_start: int | None = None
@@ -99,7 +88,7 @@ class MountSimNode(Node):
         self.get_logger().info(
             f'mount_sim ready: {self.cfg.integration_rate_hz:g} Hz integration, '
             f'{self.cfg.supply_voltage_v:g} V supply, chassis {self.cfg.chassis}, '
-            f'{"sim-time block protocol" if self.ncfg.sync_blocks else "wall time"}')
+            f'{"sim-time block protocol" if self.pcfg.sync_blocks else "wall time"}')
 
     # -- inputs ----------------------------------------------------------------
     def _on_x(self, msg: SampledSignal) -> None:
@@ -169,7 +158,7 @@ class MountSimNode(Node):
         cs.header.frame_id = 'acm_amplifier'
         self.pubs['coil_sense'].publish(cs)
         self.sync.published(qos.TOPICS['coil_sense'])
-        if self.sequence % self.ncfg.diagnostics_period_blocks == 0 or out.failsafe_steps:
+        if self.sequence % self.pcfg.diagnostics_period_blocks == 0 or out.failsafe_steps:
             self._publish_diagnostics(end_ns, out)
 
     def _publish_diagnostics(self, t_ns: int, out) -> None:

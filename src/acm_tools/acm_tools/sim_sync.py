@@ -47,10 +47,27 @@ from dataclasses import dataclass, field
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from acm_model.settings import setting
 from acm_msgs.msg import BlockDone
 from acm_tools import qos
 
-__all__ = ['BlockSync', 'TimeSource', 'UpstreamRecord']
+__all__ = ['BlockGate', 'BlockSync', 'ParticipantSettings', 'TimeSource', 'UpstreamRecord']
+
+
+@dataclass(frozen=True)
+class ParticipantSettings:
+    """ROS parameters every block-protocol participant has."""
+
+    sync_blocks: bool = setting(
+        True, unit='', description='take part in the sim-time block protocol (false: wall time)')
+    block_timeout_s: float = setting(
+        2.0, unit='s', low=0.01, high=60.0,
+        description="wall-clock wait for a block's inputs before going on without them")
+    drop_after_misses: int = setting(
+        3, unit='1', low=1, high=1000,
+        description='consecutive misses after which a silent upstream node is not waited for')
+    diagnostics_period_blocks: int = setting(
+        10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks')
 
 HELLO_BLOCK_NS = -1
 
@@ -336,22 +353,18 @@ class BlockGate:
     process : callable
         ``process(start_ns, end_ns)``: the block's work, publishing outputs
         and counting them with ``sync.published``.
-    wait : bool
-        Take part in the sim-time protocol (wait for complete inputs).
-    block_timeout_s : float
-        Wall-clock patience per block [s].
-    drop_after_misses : int
-        See :meth:`BlockSync.note_timeout`.
+    settings : ParticipantSettings
+        Whether to wait (sim time) and for how long.
     """
 
     def __init__(self, node: Node, sync: BlockSync, *, process: Callable[[int, int], None],
-                 wait: bool, block_timeout_s: float, drop_after_misses: int) -> None:
+                 settings: ParticipantSettings) -> None:
         self.node = node
         self.sync = sync
         self.process = process
-        self.wait = wait
-        self.block_timeout_s = block_timeout_s
-        self.drop_after_misses = drop_after_misses
+        self.wait = settings.sync_blocks
+        self.block_timeout_s = settings.block_timeout_s
+        self.drop_after_misses = settings.drop_after_misses
         self._due: deque[tuple[int, int, float]] = deque()
         self.first_end_ns: int | None = None
         self.deadline_misses = 0
@@ -388,3 +401,45 @@ class BlockGate:
             self.process(start_ns, end_ns)
             self.processed += 1
             self.sync.done(end_ns)
+
+
+class BlockObserver:
+    """A participant that only listens: it acknowledges each block once it has all of it.
+
+    Recorders and test probes use it so that the time source neither starts
+    before their subscriptions are matched (the hello waits for a publisher
+    on every observed topic) nor runs ahead of what they have received, so no
+    message is lost. Blocks are taken from ``/clock`` ticks (the time source
+    publishes ``/clock`` after the block's data and its BlockDone).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The listening node. Its subscription callbacks must call
+        :meth:`received` for each observed topic.
+    topics : iterable of str
+        Observed topics (each taken as a lag-0 input).
+    settings : ParticipantSettings
+        Waiting behaviour.
+    """
+
+    def __init__(self, node: Node, *, topics: Iterable[str],
+                 settings: ParticipantSettings) -> None:
+        from rosgraph_msgs.msg import Clock as ClockMsg
+
+        self.sync = BlockSync(node, outputs=(), inputs=dict.fromkeys(topics, 0))
+        self.gate = BlockGate(node, self.sync, process=lambda s, e: None, settings=settings)
+        self._last_tick: int | None = None
+        node.create_subscription(ClockMsg, qos.TOPICS['clock'], self._on_clock, qos.CLOCK)
+        self.sync.start_hello(ready=self.sync.inputs_have_publishers)
+
+    def received(self, topic: str) -> None:
+        """Count a message on an observed topic."""
+        self.sync.received(topic)
+        self.gate.poll()
+
+    def _on_clock(self, msg) -> None:
+        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if self._last_tick is not None and t > self._last_tick:
+            self.gate.submit(self._last_tick, t)
+        self._last_tick = t if self._last_tick is None or t > self._last_tick else self._last_tick

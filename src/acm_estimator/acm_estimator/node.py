@@ -1,0 +1,218 @@
+"""``estimator``: the sensorless firing-harmonic estimator as a ROS node.
+
+Subscribes ``/engine/cas``, ``/engine/cam`` and ``/vehicle/engine_state`` only
+(never ``/lab/*``: the sensorless rule); publishes ``/acm/harmonic`` (the
+chassis-force harmonics to cancel, through the gain map), ``/engine/crank_state``
+(the decoded crankshaft as a sensor_msgs/JointState) and ``/diagnostics``. The
+method lives in :mod:`acm_estimator.core`; this module only converts messages.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from acm_estimator.core.decoder import Status
+from acm_estimator.core.errors import EstimatorError
+from acm_estimator.core.estimator import Estimator, HarmonicResult
+from acm_estimator.core.gain_map import load_gain_map
+from acm_estimator.core.settings import EstimatorSettings
+from acm_estimator.core.tooth_learning import load_tooth_table, save_tooth_table
+from acm_model.errors import ModelError
+from acm_model.settings import setting
+from acm_msgs.msg import EngineState, HarmonicEstimate, PulseTrain
+from acm_tools import diagnostics, qos
+from acm_tools.ros_settings import declare_settings, read_settings
+from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
+
+__all__ = ['default_gain_map_file', 'main']
+
+
+def default_gain_map_file() -> str:
+    """The gain map shipped with the package (pre-built from the simulator's lab bags)."""
+    return str(resources.files('acm_estimator') / 'data' / 'gain_map.yaml')
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """ROS-side settings of the estimator (beside :class:`EstimatorSettings`)."""
+
+    gain_map_file: str = setting(
+        'default', unit='',
+        description="gain map YAML; 'default': the shipped map; '': none (force fields NaN)")
+    tooth_table_file: str = setting(
+        '', unit='', description='tooth-pitch error table to load at start ("" for none)')
+    learned_table_out: str = setting(
+        '', unit='', description='file to write each tooth table learned in a fuel cut ("": no)')
+
+
+def _stamp(header, t_ns: int) -> None:
+    header.stamp.sec = int(t_ns // 1_000_000_000)
+    header.stamp.nanosec = int(t_ns % 1_000_000_000)
+
+
+class EstimatorNode(Node):
+    """Thin ROS shell around :class:`Estimator`."""
+
+    def __init__(self) -> None:
+        super().__init__('estimator')
+        declare_settings(self, EstimatorSettings)
+        declare_settings(self, NodeSettings)
+        declare_settings(self, ParticipantSettings)
+        self.cfg = read_settings(self, EstimatorSettings)
+        self.ncfg = read_settings(self, NodeSettings)
+        self.pcfg = read_settings(self, ParticipantSettings)
+        map_file = self.ncfg.gain_map_file
+        if map_file == 'default':
+            map_file = default_gain_map_file()
+        gain_map = load_gain_map(map_file) if map_file else None
+        table = load_tooth_table(self.ncfg.tooth_table_file) if self.ncfg.tooth_table_file \
+            else None
+        self.core = Estimator(self.cfg, gain_map=gain_map, tooth_table=table)
+        t = qos.TOPICS
+        self.pub_h = self.create_publisher(HarmonicEstimate, t['harmonic'], qos.DATA)
+        self.pub_js = self.create_publisher(JointState, t['crank_state'], qos.DATA)
+        self.sync = BlockSync(self, outputs=[t['harmonic'], t['crank_state']],
+                              inputs={t['cas']: 0, t['cam']: 0, t['engine_state']: 0})
+        self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
+        self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='acm_estimator')
+        self._cas: dict[int, PulseTrain] = {}
+        self._cam: dict[int, PulseTrain] = {}
+        self._load = math.nan
+        self._fuel_cut = False
+        self.bad_blocks = 0
+        self.blocks = 0
+        self.published = 0
+        self.valid_published = 0
+        self._tables_saved = 0
+        self._last_status = Status.NO_SIGNAL
+        self.create_subscription(PulseTrain, t['cas'], self._on_cas, qos.DATA)
+        self.create_subscription(PulseTrain, t['cam'], self._on_cam, qos.DATA)
+        self.create_subscription(EngineState, t['engine_state'], self._on_state, qos.DATA)
+        self.sync.start_hello(ready=lambda: self.count_publishers(t['cas']) > 0)
+        self.get_logger().info(
+            f'estimator ready: orders {list(self.cfg.orders)}, gain map '
+            f'{map_file or "none"}, tooth table {self.ncfg.tooth_table_file or "none"}')
+
+    # -- inputs ----------------------------------------------------------------
+    def _on_cas(self, msg: PulseTrain) -> None:
+        self.sync.received(qos.TOPICS['cas'])
+        self._cas[int(msg.window_end_ns)] = msg
+        self.gate.submit(int(msg.window_start_ns), int(msg.window_end_ns))
+
+    def _on_cam(self, msg: PulseTrain) -> None:
+        self.sync.received(qos.TOPICS['cam'])
+        self._cam[int(msg.window_end_ns)] = msg
+        self.gate.poll()
+
+    def _on_state(self, msg: EngineState) -> None:
+        self.sync.received(qos.TOPICS['engine_state'])
+        self._load = float(msg.load)
+        self._fuel_cut = bool(msg.fuel_cut)
+        self.gate.poll()
+
+    # -- one block -------------------------------------------------------------
+    def _process(self, start_ns: int, end_ns: int) -> None:
+        cas = self._cas.pop(end_ns, None)
+        cam = self._cam.pop(end_ns, None)
+        for old in [k for k in self._cam if k < end_ns]:
+            del self._cam[old]
+        self.blocks += 1
+        cas_edges = np.asarray(cas.edge_time_ns, dtype=np.int64) if cas else np.zeros(0, np.int64)
+        cam_edges = np.asarray(cam.edge_time_ns, dtype=np.int64) if cam else np.zeros(0, np.int64)
+        if cas is None or cam is None:
+            self.bad_blocks += 1
+        learned_before = self.core.tables_learned
+        results = self.core.process_block(cas_edges, cam_edges, start_ns, end_ns,
+                                          load=self._load, fuel_cut=self._fuel_cut)
+        for r in results:
+            self.pub_h.publish(self._to_msg(r))
+            self.sync.published(qos.TOPICS['harmonic'])
+            self.published += 1
+            self.valid_published += int(r.valid)
+            self._last_status = r.status
+        if not results:
+            self._last_status = self.core.status
+        st = self.core.crank_state_at(end_ns)
+        js = JointState(name=['crankshaft'])
+        _stamp(js.header, end_ns)
+        js.header.frame_id = 'engine'
+        js.position = [float(st.angle_rad) if st.valid else math.nan]
+        js.velocity = [float(st.speed_rad_s) if st.valid else math.nan]
+        js.effort = [math.nan]
+        self.pub_js.publish(js)
+        self.sync.published(qos.TOPICS['crank_state'])
+        if self.core.tables_learned > learned_before and self.ncfg.learned_table_out:
+            save_tooth_table(self.core.tooth_table, self.ncfg.learned_table_out)
+            self._tables_saved += 1
+            self.get_logger().info(f'tooth table learned and saved to '
+                                   f'{self.ncfg.learned_table_out}')
+        if self.blocks % self.pcfg.diagnostics_period_blocks == 0:
+            self._publish_diagnostics(end_ns)
+
+    def _to_msg(self, r: HarmonicResult) -> HarmonicEstimate:
+        m = HarmonicEstimate(
+            valid=bool(r.valid), status=int(r.status), crank_angle_rad=float(r.crank_angle_rad),
+            engine_speed_rad_s=float(r.speed_rad_s), engine_speed_rpm=float(r.speed_rpm),
+            load=float(r.load), window_s=float(r.window_s),
+            order=[float(v) for v in r.orders], frequency_hz=[float(v) for v in r.frequency_hz],
+            amplitude_n=[float(v) for v in r.amplitude_n],
+            phase_rad=[float(v) for v in r.phase_rad],
+            speed_amplitude_rad_s=[float(v) for v in r.speed_amplitude_rad_s],
+            speed_phase_rad=[float(v) for v in r.speed_phase_rad],
+            quality=[float(v) for v in r.quality])
+        if m.valid and not all(math.isfinite(a) for a in m.amplitude_n):
+            # Without a gain map there is no force to cancel: not usable downstream.
+            m.valid = False
+            m.status = HarmonicEstimate.STATUS_OUTSIDE_MAP
+        _stamp(m.header, r.stamp_ns)
+        m.header.frame_id = 'engine'
+        return m
+
+    def _publish_diagnostics(self, t_ns: int) -> None:
+        status = Status(self._last_status)
+        level = diagnostics.OK if status == Status.OK else diagnostics.WARN
+        faults = self.core.fault_counts
+        values = {
+            'status': status.name,
+            'blocks': self.blocks,
+            'estimates_published': self.published,
+            'valid_estimates': self.valid_published,
+            'blocks_missing_cas_or_cam': self.bad_blocks,
+            'tooth_tables_learned': self.core.tables_learned,
+            'deadline_misses': self.gate.deadline_misses,
+        }
+        values.update({f'fault_{k}': v for k, v in faults.items()})
+        self.diag.publish(level, f'estimator {status.name}', values, stamp_ns=t_ns)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run acm_estimator estimator``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = EstimatorNode()
+        rclpy.spin(node)
+    except (ModelError, EstimatorError) as exc:
+        print(f'estimator: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
+

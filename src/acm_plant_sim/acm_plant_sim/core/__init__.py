@@ -1,0 +1,15 @@
+"""Pure cores of acm_plant_sim (no ROS): numbers in, numbers out.
+
+Modules
+-------
+engine
+    Crankshaft dynamics, gas and inertia torques, engine roll and the
+    roll-front mount displacement (``EngineSettings``, ``EngineSimulator``).
+crank_sensors
+    The 60-2 crank wheel (CAS) and cam (CAM) edges with tooth errors,
+    jitter, timer quantisation and faults; the angle convention.
+scenario
+    Target mean speed, load, gear and fuel cut versus time.
+mount_plant
+    The simulated ACM mount, actuator and coil amplifier.
+"""

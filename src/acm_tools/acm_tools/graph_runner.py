@@ -1,0 +1,150 @@
+"""Start and stop the graph's nodes as separate processes, without ``launch``.
+
+``launch``/``launch_ros`` are not on PyPI; this is the small part of them the
+project's tools need: run each node's installed executable (the file ``ros2
+run PKG EXE`` would start) with ROS arguments, in its own session, with its
+output in a log file; watch CPU time and resident memory; stop everything
+with SIGINT to each process group, then SIGKILL after a timeout.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import psutil
+
+__all__ = ['GraphRunner', 'NodeRun', 'executable_path', 'pick_domain_id']
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """Path of an installed node executable, ``<prefix>/lib/<package>/<executable>``.
+
+    Looks through ``AMENT_PREFIX_PATH`` like ``ros2 run`` does.
+    """
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if not prefix:
+            continue
+        exe = Path(prefix) / 'lib' / package / executable
+        if exe.is_file():
+            return exe
+    raise FileNotFoundError(
+        f'no executable {executable!r} of package {package!r} on AMENT_PREFIX_PATH '
+        '(source env.sh, or run make setup)')
+
+
+def pick_domain_id() -> int:
+    """A ROS domain id for a private run, from this process id (1..100)."""
+    return 1 + os.getpid() % 100
+
+
+@dataclass
+class NodeRun:
+    """One running node process and its measurements."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen
+    started: float = field(default_factory=time.monotonic)
+    peak_rss_bytes: int = 0
+    rss_samples: list[tuple[float, int]] = field(default_factory=list)
+    cpu_s: float = 0.0
+
+    def sample(self) -> None:
+        """Record the process's resident memory and CPU time now."""
+        try:
+            p = psutil.Process(self.proc.pid)
+            rss = p.memory_info().rss
+            t = p.cpu_times()
+            self.cpu_s = t.user + t.system
+        except psutil.Error:
+            return
+        self.peak_rss_bytes = max(self.peak_rss_bytes, rss)
+        self.rss_samples.append((time.monotonic() - self.started, rss))
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors='replace') if self.log_path.exists() else ''
+
+
+class GraphRunner:
+    """A set of node processes sharing one environment (ROS domain, discovery range).
+
+    Parameters
+    ----------
+    log_dir : Path
+        Where each node's combined stdout/stderr goes (``<name>.log``).
+    domain_id : int, optional
+        ROS_DOMAIN_ID for all nodes; by default :func:`pick_domain_id`.
+    """
+
+    def __init__(self, log_dir: Path, *, domain_id: int | None = None) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ)
+        self.env['ROS_DOMAIN_ID'] = str(domain_id if domain_id is not None else pick_domain_id())
+        self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self.env.pop('ROS_LOCALHOST_ONLY', None)
+        self.env['PYTHONUNBUFFERED'] = '1'
+        self.nodes: list[NodeRun] = []
+
+    def start(self, package: str, executable: str, *ros_args: str, name: str | None = None,
+              args: list[str] | None = None) -> NodeRun:
+        """Start ``ros2 run package executable [args] --ros-args ros_args``."""
+        exe = executable_path(package, executable)
+        argv = [sys.executable, str(exe), *(args or [])]
+        if ros_args:
+            argv += ['--ros-args', *ros_args]
+        name = name or executable
+        log_path = self.log_dir / f'{name}.log'
+        log = log_path.open('wb')
+        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=self.env,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        log.close()
+        run = NodeRun(name, argv, log_path, proc)
+        self.nodes.append(run)
+        return run
+
+    def sample(self) -> None:
+        """Sample memory and CPU of every running node."""
+        for n in self.nodes:
+            if n.proc.poll() is None:
+                n.sample()
+
+    def wait(self, run: NodeRun, *, timeout_s: float, sample_period_s: float = 0.5) -> int:
+        """Wait for one node to exit, sampling all nodes meanwhile; return its exit code."""
+        deadline = time.monotonic() + timeout_s
+        while run.proc.poll() is None:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{run.name} did not finish within {timeout_s:g} s')
+            self.sample()
+            time.sleep(sample_period_s)
+        return run.proc.returncode
+
+    def failed(self) -> list[NodeRun]:
+        """Nodes that already exited with a non-zero code."""
+        return [n for n in self.nodes if n.proc.poll() not in (None, 0)]
+
+    def stop(self, timeout_s: float = 10.0) -> dict[str, int]:
+        """SIGINT every process group, SIGKILL stragglers; return exit codes by name."""
+        for n in reversed(self.nodes):
+            if n.proc.poll() is None:
+                n.sample()
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(n.proc.pid, signal.SIGINT)
+        deadline = time.monotonic() + timeout_s
+        codes = {}
+        for n in self.nodes:
+            try:
+                n.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(n.proc.pid, signal.SIGKILL)
+                n.proc.wait(timeout=10)
+            codes[n.name] = n.proc.returncode
+        return codes

@@ -1,0 +1,93 @@
+"""engine_sim and mount_sim as real processes on the sim-time block protocol."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers.procs import TestNode, node_argv, ros_environment, wait_for
+
+pytestmark = pytest.mark.ros
+
+HELPERS = Path(__file__).resolve().parents[1] / 'helpers'
+
+
+def _collect(node, topic):
+    msgs = sorted(node.messages(topic), key=lambda m: m.start_time_ns)
+    return msgs
+
+
+def _run_plant(spawn, *, tag, duration_s=1.0, extra_participants=(), mount_args=(),
+               engine_args=()):
+    """Run the plant; return (engine, mount, probe) with the probe's messages kept."""
+    from acm_msgs.msg import CoilSense, SampledSignal
+
+    probe = TestNode(f'probe_{tag}')
+    name = probe.observe({'/lab/transmitted_force': SampledSignal,
+                          '/acm/coil_sense': CoilSense})
+    participants = ['mount_sim', name, *extra_participants]
+    plist = '[' + ','.join(f"'{p}'" for p in participants) + ']'
+    mount = spawn(node_argv('acm_plant_sim', 'mount_sim', *mount_args), name=f'mount_{tag}')
+    engine = spawn(node_argv('acm_plant_sim', 'engine_sim', '-p', 'scenario:=idle_d',
+                             '-p', f'duration_s:={duration_s}', '-p', f'participants:={plist}',
+                             '-p', 'settle_s:=1.0', *engine_args), name=f'engine_{tag}')
+    n_blocks = round(duration_s / 0.01)
+    wait_for(lambda: engine.poll() is not None, timeout=120.0, what='engine_sim to finish')
+    assert engine.wait(5) == 0, engine.tail()
+    wait_for(lambda: len(probe.messages('/lab/transmitted_force')) >= n_blocks,
+             timeout=20.0, what='all transmitted-force blocks')
+    mount.stop()
+    probe.close()
+    return engine, mount, probe
+
+
+def test_plant_runs_in_lockstep_and_repeats_bit_identically(spawn):
+    traces = []
+    for tag in ('a', 'b'):
+        engine, _, probe = _run_plant(spawn, tag=tag)
+        blocks = _collect(probe, '/lab/transmitted_force')
+        assert len(blocks) == 100
+        starts = [m.start_time_ns for m in blocks]
+        assert starts == [i * 10_000_000 for i in range(100)]
+        traces.append(np.concatenate([np.asarray(m.data) for m in blocks]))
+        assert '0 deadline misses' in engine.output(), engine.tail()
+    assert np.abs(traces[0]).max() > 1.0  # the idle engine really shakes the mount
+    assert np.array_equal(traces[0], traces[1])
+
+
+def test_amplifier_fails_safe_to_zero_current_within_20_ms(spawn):
+    commander = spawn([sys.executable, str(HELPERS / 'coil_commander.py'), '--ros-args',
+                       '-p', 'stop_after_s:=0.4'], name='commander')
+    _, _, probe = _run_plant(spawn, tag='fs', duration_s=0.8,
+                             extra_participants=['coil_commander'])
+    commander.stop()
+    sense = _collect(probe, '/acm/coil_sense')
+    i1 = np.concatenate([np.asarray(m.current_1_a) for m in sense])
+    t = np.concatenate([m.start_time_ns + np.arange(len(m.current_1_a)) * 1e9 / m.sample_rate_hz
+                        for m in sense]) * 1e-9
+    assert i1[(t > 0.2) & (t < 0.4)].min() > 1.4  # following the commands
+    # The last command window was published after the block ending at 0.40 s
+    # and covers 30 ms: it expires at 0.43 s.
+    expiry = 0.43
+    assert np.abs(i1[t > expiry + 0.020]).max() < 1e-3
+    assert np.abs(i1[(t > 0.40) & (t < expiry - 0.001)]).min() > 1.4
+
+
+def test_bad_parameters_are_refused_with_one_line(ros_domain):
+    env = ros_environment()
+    for pkg, exe, arg, needle in (
+        ('acm_plant_sim', 'engine_sim', 'scenario:=fly', 'scenario'),
+        ('acm_plant_sim', 'engine_sim', 'block_s:=-0.01', 'block_s'),
+        ('acm_plant_sim', 'mount_sim', 'integration_rate_hz:=12345.0', 'integration_rate_hz'),
+        ('acm_plant_sim', 'mount_sim', 'supply_voltage_v:=-3.0', 'supply_voltage_v'),
+    ):
+        r = subprocess.run(node_argv(pkg, exe, '-p', arg), capture_output=True, text=True,
+                           timeout=60, env=env)
+        assert r.returncode == 2, (exe, arg, r.stderr)
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and needle in lines[0], (exe, arg, r.stderr)
+        assert 'Traceback' not in r.stderr

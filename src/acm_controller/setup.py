@@ -28,6 +28,7 @@ setup(
     entry_points={
         'console_scripts': [
             'controller=acm_controller.node:main',
+            'fxlms_controller=acm_controller.node:main_fxlms',
         ],
     },
 )

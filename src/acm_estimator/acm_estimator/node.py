@@ -15,8 +15,6 @@ from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -26,10 +24,10 @@ from acm_estimator.core.estimator import Estimator, HarmonicResult
 from acm_estimator.core.gain_map import load_gain_map
 from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import load_tooth_table, save_tooth_table
-from acm_model.errors import ModelError
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, HarmonicEstimate, PulseTrain
 from acm_tools import diagnostics, qos
+from acm_tools.node_main import run_node
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
 
@@ -52,6 +50,13 @@ class NodeSettings:
         '', unit='', description='tooth-pitch error table to load at start ("" for none)')
     learned_table_out: str = setting(
         '', unit='', description='file to write each tooth table learned in a fuel cut ("": no)')
+    publish: str = setting(
+        'every_block', unit='', choices=('every_block', 'every_window'),
+        description='every_block: one estimate per block, the newest window re-referenced to '
+        'the block end (fresh crank angle); every_window: one per analysis window (180 deg)')
+    max_age_s: float = setting(
+        0.1, unit='s', low=0.0, high=10.0,
+        description='every_block: newest window older than this gives an invalid estimate')
 
 
 def _stamp(header, t_ns: int) -> None:
@@ -133,6 +138,8 @@ class EstimatorNode(Node):
         learned_before = self.core.tables_learned
         results = self.core.process_block(cas_edges, cam_edges, start_ns, end_ns,
                                           load=self._load, fuel_cut=self._fuel_cut)
+        if self.ncfg.publish == 'every_block':
+            results = [self.core.latest_at(end_ns, max_age_s=self.ncfg.max_age_s)]
         for r in results:
             self.pub_h.publish(self._to_msg(r))
             self.sync.published(qos.TOPICS['harmonic'])
@@ -196,23 +203,8 @@ class EstimatorNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run acm_estimator estimator``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = EstimatorNode()
-        rclpy.spin(node)
-    except (ModelError, EstimatorError) as exc:
-        print(f'estimator: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('estimator', EstimatorNode, args=args, config_errors=(EstimatorError,))
 
 
 if __name__ == '__main__':
     sys.exit(main())
-

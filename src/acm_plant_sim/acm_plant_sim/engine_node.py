@@ -17,15 +17,15 @@ import time
 from dataclasses import dataclass
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from acm_model.errors import ModelError, ParameterError
+from acm_model.errors import ParameterError
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, PulseTrain, SampledSignal
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_tools import diagnostics, qos
+from acm_tools.node_main import run_node
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockSync, TimeSource
 
@@ -160,7 +160,7 @@ class EngineSimNode(Node):
         }, stamp_ns=t_ns)
 
 
-def _run(node: EngineSimNode, executor: SingleThreadedExecutor) -> None:
+def _run(node: EngineSimNode, executor) -> None:
     cfg = node.tcfg
     end_ns = round(cfg.duration_s * 1e9) if cfg.duration_s > 0 else None
 
@@ -210,31 +210,16 @@ def _run(node: EngineSimNode, executor: SingleThreadedExecutor) -> None:
         f'{node.source.deadline_misses} deadline misses')
 
 
+def _run_and_linger(node: EngineSimNode, executor) -> None:
+    _run(node, executor)
+    if not node.tcfg.exit_when_done:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run acm_plant_sim engine_sim``."""
-    rclpy.init(args=args)
-    node = None
-    executor = None
-    try:
-        node = EngineSimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        _run(node, executor)
-        if not node.tcfg.exit_when_done:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-    except ModelError as exc:
-        print(f'engine_sim: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('engine_sim', EngineSimNode, args=args, run=_run_and_linger)
 
 
 if __name__ == '__main__':

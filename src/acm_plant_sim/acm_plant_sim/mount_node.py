@@ -14,8 +14,6 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from acm_model.errors import ModelError
@@ -24,6 +22,7 @@ from acm_model.settings import setting
 from acm_msgs.msg import CoilCommand, CoilSense, SampledSignal
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 from acm_tools import diagnostics, qos
+from acm_tools.node_main import run_node
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
 
@@ -189,21 +188,7 @@ class MountSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run acm_plant_sim mount_sim``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MountSimNode()
-        rclpy.spin(node)
-    except ModelError as exc:
-        print(f'mount_sim: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('mount_sim', MountSimNode, args=args)
 
 
 if __name__ == '__main__':

@@ -51,7 +51,8 @@ from acm_model.settings import setting
 from acm_msgs.msg import BlockDone
 from acm_tools import qos
 
-__all__ = ['BlockGate', 'BlockSync', 'ParticipantSettings', 'TimeSource', 'UpstreamRecord']
+__all__ = ['BlockGate', 'BlockObserver', 'BlockSync', 'ParticipantSettings', 'TimeSource',
+           'UpstreamRecord', 'tick']
 
 
 @dataclass(frozen=True)
@@ -403,6 +404,24 @@ class BlockGate:
             self.sync.done(end_ns)
 
 
+def tick(owner, t_ns: int) -> None:
+    """Turn a ``/clock`` tick into a due block of ``owner.gate`` (``owner._last_tick`` kept).
+
+    The tick is the end of a block that starts at the previous tick. The time
+    source's start tick (t = 0, before the first block) only sets the start;
+    a participant that missed it takes its first tick as a zero-length block
+    ``[t, t)``, which is all a lag-0 participant needs.
+    """
+    last = owner._last_tick
+    if last is None:
+        if t_ns > 0:
+            owner.gate.submit(t_ns, t_ns)
+        owner._last_tick = t_ns
+    elif t_ns > last:
+        owner.gate.submit(last, t_ns)
+        owner._last_tick = t_ns
+
+
 class BlockObserver:
     """A participant that only listens: it acknowledges each block once it has all of it.
 
@@ -439,7 +458,4 @@ class BlockObserver:
         self.gate.poll()
 
     def _on_clock(self, msg) -> None:
-        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        if self._last_tick is not None and t > self._last_tick:
-            self.gate.submit(self._last_tick, t)
-        self._last_tick = t if self._last_tick is None or t > self._last_tick else self._last_tick
+        tick(self, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -119,6 +119,7 @@ class Estimator:
         self.gain_map = gain_map
         self._was_cut = False
         self._tables_learned = 0
+        self._latest: HarmonicResult | None = None
 
     # ------------------------------------------------------------------ public API
     @property
@@ -195,9 +196,53 @@ class Estimator:
         self._was_cut = bool(fuel_cut)
         load = float(load)
         out = [self._result(est, load) for est in self.analyzer.add_points(block.points)]
+        for r in out:
+            if r.valid or r.status != Status.OK:
+                self._latest = r
         if block.status != Status.OK:
             out.append(self._status_only(int(window_end_ns), block.status, load))
         return out
+
+    def latest_at(self, t_ns: int, *, max_age_s: float) -> HarmonicResult:
+        """The newest harmonic estimate, re-referenced to time ``t_ns``.
+
+        The harmonics are referenced to crank angle, so the newest window's
+        phasors hold at a later time as long as the engine is steady over the
+        gap; what is re-referenced is the crank angle and speed, taken from
+        the decoder at ``t_ns`` (interpolated between edges, or extrapolated
+        a little past the last one); the speed stays the window's trend speed.
+        Publishing this every block gives the
+        controller a fresh crank angle every block instead of every firing
+        event (at 750 rev/min idle the speed ripple makes a 40 ms extrapolation
+        2 deg wrong) and lets its watchdog see a live estimator.
+
+        Parameters
+        ----------
+        t_ns : int
+            Time to refer to [ns] (a block end).
+        max_age_s : float
+            Largest age of the newest window's stamp still given as valid [s].
+
+        Returns
+        -------
+        HarmonicResult
+            Stamped ``t_ns``; invalid (with the reason as status) when the
+            decoder is not locked at ``t_ns`` or the newest window is older
+            than ``max_age_s`` or was itself invalid.
+        """
+        st = self.decoder.crank_state_at(int(t_ns))
+        last = self._latest
+        if last is None:
+            return self._status_only(int(t_ns), self.decoder.status if self.decoder.status
+                                     != Status.OK else Status.SYNCING, math.nan)
+        age_ok = (int(t_ns) - last.stamp_ns) * 1e-9 <= max_age_s
+        valid = bool(last.valid and st.valid and age_ok)
+        status = last.status if not last.valid else (st.status if not st.valid else (
+            Status.OK if age_ok else Status.NO_SIGNAL))
+        # The mean (trend) speed of the window, not the instantaneous one, is
+        # what extrapolates the angle over the command window.
+        return replace(last, stamp_ns=int(t_ns), valid=valid, status=status,
+                       crank_angle_rad=float(st.angle_rad) if st.valid else math.nan)
 
     # ------------------------------------------------------------------ internals
     def _result(self, est: HarmonicEstimate, load: float) -> HarmonicResult:

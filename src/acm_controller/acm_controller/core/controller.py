@@ -1,0 +1,553 @@
+"""The streaming feed-forward controller: estimates in, coil command windows out (no ROS).
+
+One :class:`Controller` composes the pieces of this package:
+
+1. :mod:`~acm_controller.core.force`: the actuator force that cancels each
+   estimated chassis-force harmonic through T_yc (Eq. 24) and the predicted
+   runner motion, as phasors referenced to the crank angle;
+2. :mod:`~acm_controller.core.shaping` and :mod:`~acm_controller.core.drive`:
+   the force scale within I_max, the coil current split (Eqs. 17-18 or a
+   smooth split) and the voltage feed-forward within the supply, chosen once
+   per estimate over a steady-state period;
+3. :mod:`~acm_controller.core.supervisor`: enable, ramps and the watchdog,
+   applied sample by sample.
+
+Timing: the estimate stamped ``t_s`` carries the crank angle at ``t_s``. A
+window starting later (one block of pipeline latency, typically) is phased by
+predicting the crank angle forward with the speed, so the latency costs no
+phase. Windows are longer than a block (30 ms by default against 10 ms
+blocks): the amplifier replaces an older window by a newer one from its start
+time on, and a late message leaves it the tail of the previous window, which
+the watchdog envelope fades to zero by ``t_v + watchdog_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from acm_controller.core.drive import DriveDesign, DriveOptions, design_drive, drive_window
+from acm_controller.core.errors import ControllerError, InputError
+from acm_controller.core.force import (
+    MIN_SAMPLE_RATE_HZ,
+    CrankReference,
+    ForcePhasors,
+    anti_vibration_phasors,
+)
+from acm_controller.core.shaping import MODES
+from acm_controller.core.supervisor import Supervisor
+from acm_model.errors import ParameterError
+from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
+from acm_model.settings import setting
+
+__all__ = [
+    'STATUS_NAMES',
+    'CommandWindow',
+    'Controller',
+    'ControllerSettings',
+    'Estimate',
+    'build_command',
+    'design_is_reusable',
+    'initial_currents_from',
+    'zero_command',
+]
+
+STATUS_NAMES = ('OK', 'NO_SIGNAL', 'SYNCING', 'FAULT', 'OUT_OF_RANGE', 'OUTSIDE_MAP')
+"""Names of ``acm_msgs/HarmonicEstimate`` ``STATUS_*`` codes, by code."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One harmonic estimate (mirrors ``acm_msgs/HarmonicEstimate``).
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Time the estimate refers to [ns].
+    valid : bool
+        True only when every field may be used.
+    status : str or int
+        Status name (``'OK'``, ``'SYNCING'``, ...) or ``STATUS_*`` code.
+    crank_angle_rad : float
+        720-deg cycle crank angle at the stamp [rad], 0..4 pi.
+    speed_rad_s : float
+        Mean crank speed [rad/s].
+    orders : tuple of float
+        Engine orders [1].
+    amplitude_n, phase_rad : tuple of float
+        Chassis-force harmonic per order, ``A_k cos(k theta + phi_k)`` [N], [rad].
+    """
+
+    stamp_ns: int
+    valid: bool
+    status: str | int = 'OK'
+    crank_angle_rad: float = 0.0
+    speed_rad_s: float = 0.0
+    orders: tuple[float, ...] = ()
+    amplitude_n: tuple[float, ...] = ()
+    phase_rad: tuple[float, ...] = ()
+
+    @property
+    def status_name(self) -> str:
+        """The status as a name (codes are mapped with :data:`STATUS_NAMES`)."""
+        if isinstance(self.status, str):
+            return self.status
+        code = int(self.status)
+        return STATUS_NAMES[code] if 0 <= code < len(STATUS_NAMES) else f'STATUS_{code}'
+
+    def problem(self) -> str:
+        """Why this estimate cannot be used, or ``''`` when it can."""
+        if not self.valid:
+            return self.status_name
+        if not (math.isfinite(self.crank_angle_rad) and math.isfinite(self.speed_rad_s)):
+            return 'non-finite crank angle or speed'
+        if self.speed_rad_s <= 0.0:
+            return f'crank speed {self.speed_rad_s!r} rad/s'
+        n = len(self.orders)
+        if len(self.amplitude_n) != n or len(self.phase_rad) != n:
+            return 'orders, amplitudes and phases differ in length'
+        values = [*self.orders, *self.amplitude_n, *self.phase_rad]
+        if not all(math.isfinite(v) for v in values):
+            return 'non-finite amplitude or phase'
+        if any(a < 0.0 for a in self.amplitude_n) or any(k <= 0.0 for k in self.orders):
+            return 'negative amplitude or order'
+        return ''
+
+
+@dataclass(frozen=True)
+class CommandWindow:
+    """Coil commands for an upcoming window (mirrors ``acm_msgs/CoilCommand``).
+
+    Attributes
+    ----------
+    start_time_ns : int
+        Time of the first sample [ns]; sample i at ``start + i / rate``.
+    sample_rate_hz : float
+        Sample rate [Hz].
+    current_1_a, current_2_a : numpy.ndarray
+        Coil 1 (+x) and coil 2 (-x) current commands, in ``[0, I_max]`` [A].
+    voltage_ff_1_v, voltage_ff_2_v : numpy.ndarray
+        Voltage feed-forward per sample step [V]; empty without pre-compensation.
+    enable : bool
+        False: the amplifier must drive zero current.
+    mode : str
+        ``shaped``, ``naive``, ``bias`` or ``fxlms``.
+    force_amplitude_n : float
+        Amplitude of the intended actuator force fundamental (first cancelled
+        order, after limits, times the gain at the first sample) [N].
+    force_phase_rad : float
+        Its phase, ``f_c = A cos(k theta + phase)`` with theta the crank angle [rad].
+    saturated : bool
+        The request was limited by I_max, the stiffness limit or the supply.
+    reason : str
+        Diagnostics: why the output is what it is.
+    supply_limited : bool
+        No split fitted the supply margin (fundamental pre-distorted, see drive).
+    force_scale : float
+        Factor the request was scaled by to fit the limits [1].
+    split : str
+        Coil split of ``shaped`` mode (``smooth`` or ``flux``), ``''`` otherwise.
+    smoothing_n : float
+        Its parameter b [N].
+    gain : float
+        Supervisor gain at the first sample [1].
+    """
+
+    start_time_ns: int
+    sample_rate_hz: float
+    current_1_a: np.ndarray
+    current_2_a: np.ndarray
+    voltage_ff_1_v: np.ndarray
+    voltage_ff_2_v: np.ndarray
+    enable: bool
+    mode: str
+    force_amplitude_n: float
+    force_phase_rad: float
+    saturated: bool
+    reason: str
+    supply_limited: bool = False
+    force_scale: float = 1.0
+    split: str = ''
+    smoothing_n: float = 0.0
+    gain: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ('current_1_a', 'current_2_a', 'voltage_ff_1_v', 'voltage_ff_2_v'):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+
+    @property
+    def end_time_ns(self) -> int:
+        """Time just after the last sample [ns]."""
+        return self.start_time_ns + round(self.current_1_a.size * 1e9 / self.sample_rate_hz)
+
+    def sample_times_ns(self) -> np.ndarray:
+        """Sample times [ns] (int64)."""
+        i = np.arange(self.current_1_a.size)
+        return self.start_time_ns + np.round(i * (1e9 / self.sample_rate_hz)).astype(np.int64)
+
+
+def _positive_orders(orders: tuple[float, ...], where: str) -> None:
+    if len(orders) == 0:
+        raise ParameterError(f'{where}orders must list at least one engine order')
+    for k in orders:
+        if isinstance(k, bool) or not isinstance(k, int | float) or not math.isfinite(k) or k <= 0:
+            raise ParameterError(f'{where}orders must be numbers > 0, got {k!r}')
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Settings of the feed-forward controller (one ROS parameter each, config/controller.yaml)."""
+
+    enable: bool = setting(True, unit='', description=(
+        'drive the coils; false ramps the force out over ramp_s and sends zero current'))
+    mode: str = setting('shaped', unit='', choices=MODES, description=(
+        'current shaping: shaped (Eqs. 17-18), naive (half-wave sine) or bias (bias plus '
+        'differential current)'))
+    orders: tuple = setting((2.0,), unit='1', description=(
+        'engine orders to cancel (2 = firing order of an inline 4); others are ignored'))
+    window_s: float = setting(0.03, unit='s', low=0.005, high=1.0, description=(
+        'length of each command window; longer than a block so windows overlap'))
+    sample_rate_hz: float = setting(20000.0, unit='Hz', low=MIN_SAMPLE_RATE_HZ, high=200000.0,
+                                    description='sample rate of the command arrays')
+    ramp_s: float = setting(0.2, unit='s', low=0.0, high=10.0, description=(
+        'ramp time of the force from zero to full and back (enable, disable, recovery)'))
+    watchdog_s: float = setting(0.05, unit='s', low=0.001, high=10.0, description=(
+        'output is zero when no valid estimate is newer than this'))
+    watchdog_ramp_s: float = setting(0.02, unit='s', low=0.0, high=10.0, description=(
+        'fade time of the watchdog and of an invalid estimate (<= watchdog_s)'))
+    supply_voltage_v: float = setting(13.5, unit='V', low=1.0, high=1000.0,
+                                      description='coil amplifier supply voltage')
+    precompensation: bool = setting(True, unit='', description=(
+        'plan supply-feasible currents and send the voltage feed-forward (shaped mode also '
+        'smooths the split and corrects the fundamental)'))
+    voltage_margin: float = setting(0.1, unit='1', low=0.0, high=0.5, description=(
+        'fraction of the supply kept free for the amplifier current loop'))
+    bias_current_a: float = setting(1.5, unit='A', low=0.0, low_exclusive=True, high=100.0,
+                                    description='bias current of bias mode (limited, see next)')
+    bias_stiffness_fraction: float = setting(0.25, unit='1', low=0.0, low_exclusive=True,
+                                             high=0.9, description=(
+        'bias mode: magnetic stiffness at the bias point, as a fraction of the runner '
+        'stiffness K_c + A_c^2 / C_b'))
+    stiffness_fraction: float = setting(0.65, unit='1', low=0.0, low_exclusive=True, high=2.0,
+                                        description=(
+        'largest magnetic negative stiffness along the waveform at the predicted gaps, as a '
+        'fraction of the runner stiffness (beyond it the open-loop runner snaps)'))
+    delay_compensation_s: float = setting(0.0, unit='s', low=0.0, high=0.01, description=(
+        'extra group delay compensated (amplifier current-loop lag); the pipeline latency '
+        'is compensated by the crank-angle prediction'))
+    mount_params_file: str = setting('', unit='', description=(
+        "mount parameter YAML (Table 2 layout); '' = the shipped Table 2"))
+    actuator_params_file: str = setting('', unit='', description=(
+        "actuator parameter YAML (Table 3 layout); '' = the shipped Table 3"))
+
+    def validate(self) -> None:
+        """Cross-field rules; raises :class:`~acm_model.errors.ParameterError`."""
+        _positive_orders(tuple(self.orders), '')
+        if self.watchdog_ramp_s > self.watchdog_s:
+            raise ParameterError(
+                f'watchdog_ramp_s ({self.watchdog_ramp_s!r} s) must not exceed watchdog_s '
+                f'({self.watchdog_s!r} s)')
+        if round(self.window_s * self.sample_rate_hz) < 2:
+            raise ParameterError(
+                f'window_s = {self.window_s!r} s holds fewer than 2 samples at '
+                f'{self.sample_rate_hz!r} Hz')
+
+    @property
+    def n_samples(self) -> int:
+        """Samples per command window."""
+        return round(self.window_s * self.sample_rate_hz)
+
+    def drive_options(self) -> DriveOptions:
+        """The shaping and drive options of these settings."""
+        return DriveOptions(
+            mode=self.mode, precompensation=self.precompensation,
+            supply_voltage_v=self.supply_voltage_v, voltage_margin=self.voltage_margin,
+            bias_current_a=self.bias_current_a,
+            bias_stiffness_fraction=self.bias_stiffness_fraction,
+            stiffness_fraction=self.stiffness_fraction, delay_s=self.delay_compensation_s)
+
+
+def design_is_reusable(
+    old: ForcePhasors, new: ForcePhasors, *, amplitude_tol: float = 0.02,
+    speed_tol: float = 0.005, phase_tol_rad: float = 0.01,
+) -> bool:
+    """True when a drive design for ``old`` serves ``new`` (same problem, shifted in time).
+
+    The design is invariant to a common time shift (order k rotates by
+    ``k alpha``); it is kept when the magnitudes and the speed moved less than
+    the tolerances, which saves the per-estimate search when the engine runs
+    steadily.
+    """
+    if old.orders.shape != new.orders.shape or not np.allclose(old.orders, new.orders):
+        return False
+    if abs(new.speed_rad_s / old.speed_rad_s - 1.0) > speed_tol:
+        return False
+    a_old, a_new = np.abs(old.actuator_n), np.abs(new.actuator_n)
+    if np.any(np.abs(a_new - a_old) > amplitude_tol * max(float(np.max(a_old)), 1e-12)):
+        return False
+    live = (a_old > 0) & (a_new > 0)
+    if np.count_nonzero(live) <= 1:
+        return True
+    ratio = new.actuator_n[live] / old.actuator_n[live]
+    k = old.orders[live]
+    alpha = np.angle(ratio[0]) / k[0]
+    resid = np.angle(ratio * np.exp(-1j * k * alpha))
+    return bool(np.all(np.abs(resid) < phase_tol_rad))
+
+
+def zero_command(
+    start_ns: int, *, n_samples: int, sample_rate_hz: float, mode: str, voltages: bool,
+    reason: str,
+) -> CommandWindow:
+    """A window of zero currents with ``enable`` false."""
+    z = np.zeros(n_samples)
+    v = z if voltages else np.zeros(0)
+    return CommandWindow(int(start_ns), float(sample_rate_hz), z, z, v, v, False, mode, 0.0, 0.0,
+                         False, reason)
+
+
+def build_command(
+    actuator: ActuatorParams,
+    mount: MountParams,
+    phasors: ForcePhasors,
+    crank: CrankReference,
+    design: DriveDesign,
+    *,
+    options: DriveOptions,
+    start_ns: int,
+    sample_rate_hz: float,
+    n_samples: int,
+    gain: np.ndarray,
+    mode: str,
+    reason: str,
+    initial_currents_a: tuple[float, float] | None = None,
+) -> CommandWindow:
+    """One :class:`CommandWindow` from a design (shared by the controller and the FxLMS peer)."""
+    dw = drive_window(actuator, mount, phasors, crank, design, options=options,
+                      start_ns=start_ns, sample_rate_hz=sample_rate_hz, n_samples=n_samples,
+                      gain=gain, initial_currents_a=initial_currents_a)
+    c0 = complex(phasors.actuator_n[0]) * design.force_scale
+    on = gain > 0.0  # zero current wherever the supervisor says zero, whatever the plan
+    notes = [reason]
+    if design.force_scale < 1.0 - 1e-9:
+        notes.append(f'force limited to {100 * design.force_scale:.0f} % (I_max or stiffness)')
+    if design.supply_limited:
+        if design.fundamental_error > 0.02:
+            notes.append(f'supply-limited: fundamental {100 * design.fundamental_error:.0f} % '
+                         'off')
+        else:
+            notes.append('supply-limited: fundamental pre-distorted' if design.mode == 'shaped'
+                         else 'supply-limited')
+    if dw.clipped_samples:
+        notes.append(f'{dw.clipped_samples} samples clamped to [0, I_max]')
+    return CommandWindow(
+        start_time_ns=int(start_ns), sample_rate_hz=float(sample_rate_hz),
+        current_1_a=dw.current_1_a * on, current_2_a=dw.current_2_a * on,
+        voltage_ff_1_v=dw.voltage_1_v, voltage_ff_2_v=dw.voltage_2_v,
+        enable=bool(np.any(on)), mode=mode,
+        force_amplitude_n=abs(c0) * float(gain[0]), force_phase_rad=float(np.angle(c0)),
+        saturated=dw.saturated, reason='; '.join(notes),
+        supply_limited=design.supply_limited, force_scale=design.force_scale,
+        split=design.split if design.mode == 'shaped' else '',
+        smoothing_n=design.smoothing_n, gain=float(gain[0]))
+
+
+def initial_currents_from(
+    window: CommandWindow | None, start_ns: int
+) -> tuple[float, float] | None:
+    """Planned currents of an earlier window at ``start_ns``, when it covers that sample."""
+    if window is None or window.current_1_a.size == 0 or not window.enable:
+        return None
+    pos = (int(start_ns) - window.start_time_ns) * window.sample_rate_hz / 1e9
+    i = round(pos)
+    if abs(pos - i) > 1e-6 or not 0 <= i < window.current_1_a.size:
+        return None
+    return float(window.current_1_a[i]), float(window.current_2_a[i])
+
+
+class Controller:
+    """Streaming model-based feed-forward controller.
+
+    Parameters
+    ----------
+    settings : ControllerSettings, optional
+        Settings; defaults if omitted.
+    mount_params, actuator_params : MountParams, ActuatorParams, optional
+        Model parameters; by default loaded from the settings' files ('' = Tables 2, 3).
+
+    Examples
+    --------
+    >>> c = Controller()
+    >>> c.on_estimate(Estimate(0, True, 'OK', 0.0, 78.5, (2.0,), (30.0,), (0.0,)))
+    >>> w = c.command(10_000_000, now_ns=0)
+    >>> w.current_1_a.size, bool(w.enable)
+    (600, True)
+    """
+
+    def __init__(
+        self,
+        settings: ControllerSettings | None = None,
+        mount_params: MountParams | None = None,
+        actuator_params: ActuatorParams | None = None,
+    ) -> None:
+        self._settings = settings if settings is not None else ControllerSettings()
+        self._settings.validate()
+        self.mount = mount_params if mount_params is not None else load_mount_params(
+            self._settings.mount_params_file or None)
+        self.actuator = actuator_params if actuator_params is not None else \
+            load_actuator_params(self._settings.actuator_params_file or None)
+        s = self._settings
+        self.supervisor = Supervisor(enabled=s.enable, ramp_s=s.ramp_s, watchdog_s=s.watchdog_s,
+                                     fault_ramp_s=s.watchdog_ramp_s)
+        self._crank: CrankReference | None = None
+        self._phasors: ForcePhasors | None = None
+        self._design: DriveDesign | None = None
+        self._design_for: ForcePhasors | None = None
+        self._note = 'no valid estimate yet'
+        self._last: CommandWindow | None = None
+        self._last_estimate: Estimate | None = None
+        self._last_stamp_ns: int | None = None
+
+    @property
+    def settings(self) -> ControllerSettings:
+        """The settings in use."""
+        return self._settings
+
+    @property
+    def design(self) -> DriveDesign | None:
+        """The drive design of the latest valid estimate (None before one)."""
+        return self._design
+
+    @property
+    def phasors(self) -> ForcePhasors | None:
+        """The anti-vibration phasors of the latest valid estimate."""
+        return self._phasors
+
+    def apply_settings(self, settings: ControllerSettings, *, now_ns: int) -> None:
+        """Switch to new settings at ``now_ns`` (from a parameter change).
+
+        A change of ``enable`` ramps; a change of the parameter files reloads them.
+        """
+        settings.validate()
+        old, self._settings = self._settings, settings
+        if settings.mount_params_file != old.mount_params_file:
+            self.mount = load_mount_params(settings.mount_params_file or None)
+        if settings.actuator_params_file != old.actuator_params_file:
+            self.actuator = load_actuator_params(settings.actuator_params_file or None)
+        self.supervisor.reconfigure(ramp_s=settings.ramp_s, watchdog_s=settings.watchdog_s,
+                                    fault_ramp_s=settings.watchdog_ramp_s)
+        if settings.enable != old.enable:
+            self.supervisor.set_enabled(settings.enable, now_ns=now_ns)
+        self._design = self._design_for = None
+        if self._crank is not None and self._last_estimate is not None:
+            self._set_phasors(self._last_estimate)
+
+    def set_enabled(self, enabled: bool, *, now_ns: int, reason: str = '') -> None:
+        """Runtime enable/disable (a service call); the force ramps over ``ramp_s``."""
+        self.supervisor.set_enabled(enabled, now_ns=now_ns,
+                                    reason=reason or 'disabled at runtime')
+
+    def _set_phasors(self, est: Estimate) -> None:
+        wanted = [float(k) for k in self._settings.orders]
+        pick = [i for i, k in enumerate(est.orders)
+                if any(abs(float(k) - w) < 1e-6 for w in wanted)]
+        self._crank = CrankReference(int(est.stamp_ns), float(est.crank_angle_rad),
+                                     float(est.speed_rad_s))
+        if not pick:
+            self._phasors = None
+            self._note = f'estimate has none of the orders {wanted!r}'
+            return
+        self._phasors = anti_vibration_phasors(
+            self.mount, orders=[est.orders[i] for i in pick],
+            amplitude_n=[est.amplitude_n[i] for i in pick],
+            phase_rad=[est.phase_rad[i] for i in pick], speed_rad_s=est.speed_rad_s)
+        self._note = ''
+
+    def on_estimate(self, est: Estimate) -> None:
+        """Take a harmonic estimate (valid or not) into account.
+
+        An unusable estimate (invalid, NaN, non-positive speed) ramps the force
+        out fast; the watchdog runs from the last valid one.
+        """
+        problem = est.problem()
+        if self._last_stamp_ns is not None and int(est.stamp_ns) < self._last_stamp_ns:
+            return  # out of order: keep the newer one
+        self._last_stamp_ns = int(est.stamp_ns)
+        if not problem:
+            try:
+                self._set_phasors(est)
+            except ControllerError as exc:  # e.g. T_yc vanishing at this speed
+                problem = str(exc)
+        self.supervisor.on_estimate(est.stamp_ns, valid=not problem, status=problem or 'OK')
+        if not problem:
+            self._last_estimate = est
+
+    def _ensure_design(self) -> DriveDesign:
+        ph = self._phasors
+        assert ph is not None
+        if self._design is not None and self._design_for is not None and \
+                design_is_reusable(self._design_for, ph):
+            return self._design
+        self._design = design_drive(self.actuator, self.mount, ph,
+                                    options=self._settings.drive_options(),
+                                    sample_rate_hz=self._settings.sample_rate_hz,
+                                    previous=self._design)
+        self._design_for = ph
+        return self._design
+
+    def command(self, window_start_ns: int, *, now_ns: int) -> CommandWindow:
+        """Coil commands for the window starting at ``window_start_ns``.
+
+        Parameters
+        ----------
+        window_start_ns : int
+            Time of the first sample [ns] (usually one block after ``now_ns``).
+        now_ns : int
+            Current time of the node's clock [ns], for the diagnostics.
+
+        Returns
+        -------
+        CommandWindow
+            ``window_s`` of samples at ``sample_rate_hz``; zero currents and
+            ``enable`` false when the supervisor holds the output at zero.
+        """
+        s = self._settings
+        n, rate = s.n_samples, s.sample_rate_hz
+        start = int(window_start_ns)
+        times = start + np.round(np.arange(n) * (1e9 / rate)).astype(np.int64)
+        gain = self.supervisor.gain(times)
+        status = self.supervisor.status(int(now_ns))
+        reason = status.reason
+        if self._note and reason in ('ok', 'ramping in'):
+            reason = self._note
+        if self._phasors is None or self._crank is None or not np.any(gain > 0.0):
+            self._last = zero_command(start, n_samples=n, sample_rate_hz=rate, mode=s.mode,
+                                      voltages=s.precompensation, reason=reason)
+            return self._last
+        design = self._ensure_design()
+        self._last = build_command(
+            self.actuator, self.mount, self._phasors, self._crank, design,
+            options=s.drive_options(), start_ns=start, sample_rate_hz=rate, n_samples=n,
+            gain=gain, mode=s.mode, reason=reason,
+            initial_currents_a=initial_currents_from(self._last, start))
+        return self._last
+
+    def run(self, estimates: Iterable[Estimate], *, lead_ns: int = 10_000_000
+            ) -> list[CommandWindow]:
+        """Batch form: one window per estimate, starting ``lead_ns`` after its stamp.
+
+        For bag replay and tests without middleware; equivalent to calling
+        :meth:`on_estimate` then :meth:`command` with ``now_ns`` = the stamp.
+        """
+        if lead_ns < 0:
+            raise InputError(f'lead must be >= 0 ns, got {lead_ns!r}')
+        out = []
+        for est in estimates:
+            self.on_estimate(est)
+            out.append(self.command(int(est.stamp_ns) + int(lead_ns), now_ns=int(est.stamp_ns)))
+        return out

@@ -1,0 +1,294 @@
+"""``controller`` and ``fxlms_controller``: the ACM controllers as ROS nodes.
+
+``controller`` (sensorless, the paper's method) subscribes ``/acm/harmonic``
+only, never ``/lab/*``, and publishes ``/acm/coil_command`` (the shaped coil
+currents for the window ahead) and ``/diagnostics``. It is enabled and
+disabled by its ``enable`` parameter, by ``/acm/enable`` (std_msgs/Bool) and
+by the service ``/acm/set_enabled`` (std_srvs/SetBool); the force ramps in
+and out over ``ramp_s``, and a watchdog zeroes the currents when no valid
+estimate is newer than ``watchdog_s``.
+
+``fxlms_controller`` is the full-sensor peer a user would otherwise pick: it
+adapts on the load cell (``/lab/transmitted_force``, the one node allowed to
+read ``/lab/*``) with the reference built from ``/engine/crank_state``.
+
+Each command window starts at the end of the block just processed (the next
+block the amplifier integrates) and is ``window_s`` long, so windows overlap
+and one late message does not starve the amplifier. In sim time the blocks
+come from ``/clock``; in wall time from the estimator's crank state.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, replace
+
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool
+
+from acm_controller.core.controller import CommandWindow, Controller, ControllerSettings, Estimate
+from acm_controller.core.errors import ControllerError
+from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
+from acm_model.errors import ParameterError
+from acm_model.settings import setting, settings_from_mapping, settings_to_dict
+from acm_msgs.msg import CoilCommand, HarmonicEstimate, SampledSignal
+from acm_tools import diagnostics, qos
+from acm_tools.node_main import run_node
+from acm_tools.ros_settings import declare_settings, read_settings
+from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
+
+__all__ = ['main', 'main_fxlms']
+
+_MODES = {'shaped': CoilCommand.MODE_SHAPED, 'naive': CoilCommand.MODE_NAIVE,
+          'bias': CoilCommand.MODE_BIAS, 'fxlms': CoilCommand.MODE_FXLMS}
+
+
+def _stamp(header, t_ns: int) -> None:
+    header.stamp.sec = int(t_ns // 1_000_000_000)
+    header.stamp.nanosec = int(t_ns % 1_000_000_000)
+
+
+def command_message(w: CommandWindow, *, now_ns: int, sequence: int) -> CoilCommand:
+    """acm_msgs/CoilCommand of a core command window."""
+    m = CoilCommand(start_time_ns=int(w.start_time_ns), sample_rate_hz=float(w.sample_rate_hz),
+                    sequence=sequence, enable=bool(w.enable),
+                    mode=_MODES.get(w.mode, CoilCommand.MODE_OFF),
+                    current_1_a=w.current_1_a.tolist(), current_2_a=w.current_2_a.tolist(),
+                    voltage_ff_1_v=w.voltage_ff_1_v.tolist(),
+                    voltage_ff_2_v=w.voltage_ff_2_v.tolist(),
+                    force_amplitude_n=float(w.force_amplitude_n),
+                    force_phase_rad=float(w.force_phase_rad), saturated=bool(w.saturated))
+    _stamp(m.header, now_ns)
+    m.header.frame_id = 'acm_actuator'
+    return m
+
+
+class _CommandNode(Node):
+    """What both controllers share: block clocking, enable inputs, command output."""
+
+    settings_cls: type = ControllerSettings
+
+    def __init__(self, name: str, inputs: dict[str, int]) -> None:
+        super().__init__(name)
+        declare_settings(self, self.settings_cls)
+        declare_settings(self, ParticipantSettings)
+        self.cfg = read_settings(self, self.settings_cls)
+        self.pcfg = read_settings(self, ParticipantSettings)
+        t = qos.TOPICS
+        self.pub = self.create_publisher(CoilCommand, t['coil_command'], qos.DATA)
+        self.sync = BlockSync(self, outputs=[t['coil_command']], inputs=inputs)
+        self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
+        self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id=name)
+        self.sequence = 0
+        self.saturated_windows = 0
+        self.now_ns = 0
+        self._last_tick: int | None = None
+        self._pending_enable: list[tuple[bool, str]] = []
+        if self.pcfg.sync_blocks:
+            self.create_subscription(ClockMsg, t['clock'], self._on_clock, qos.CLOCK)
+        self.create_subscription(Bool, t['enable'], self._on_enable_topic, qos.DATA)
+        self.create_service(SetBool, '/acm/set_enabled', self._on_enable_service)
+        self.add_on_set_parameters_callback(self._on_parameters)
+
+    # -- blocks ------------------------------------------------------------------
+    def _on_clock(self, msg: ClockMsg) -> None:
+        tick(self, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+
+    def _tick_from(self, t_ns: int) -> None:
+        """Wall-time mode: a block ends at ``t_ns`` (from an input's stamp)."""
+        if self._last_tick is None:
+            self._last_tick = t_ns
+        elif t_ns > self._last_tick:
+            self.gate.submit(self._last_tick, t_ns)
+            self._last_tick = t_ns
+
+    def _process(self, start_ns: int, end_ns: int) -> None:
+        self.now_ns = end_ns
+        for enabled, why in self._pending_enable:
+            self.core.set_enabled(enabled, now_ns=end_ns, reason=why)
+        self._pending_enable.clear()
+        self.consume_inputs(end_ns)
+        w = self.core.command(end_ns, now_ns=end_ns)
+        self.sequence += 1
+        self.pub.publish(command_message(w, now_ns=end_ns, sequence=self.sequence))
+        self.sync.published(qos.TOPICS['coil_command'])
+        self.saturated_windows += int(w.saturated)
+        if self.sequence % self.pcfg.diagnostics_period_blocks == 0:
+            self._publish_diagnostics(w)
+
+    def consume_inputs(self, end_ns: int) -> None:
+        raise NotImplementedError
+
+    def _publish_diagnostics(self, w: CommandWindow) -> None:
+        level = diagnostics.OK
+        if not w.enable or w.saturated:
+            level = diagnostics.WARN
+        values = {
+            'mode': w.mode, 'enable': w.enable, 'reason': w.reason,
+            'force_amplitude_n': f'{w.force_amplitude_n:.3f}',
+            'force_phase_rad': f'{w.force_phase_rad:.4f}',
+            'saturated': w.saturated, 'saturated_windows': self.saturated_windows,
+            'supply_limited': w.supply_limited, 'force_scale': f'{w.force_scale:.3f}',
+            'max_current_1_a': f'{float(np.max(w.current_1_a, initial=0.0)):.3f}',
+            'max_current_2_a': f'{float(np.max(w.current_2_a, initial=0.0)):.3f}',
+            'windows': self.sequence, 'deadline_misses': self.gate.deadline_misses,
+        }
+        values.update(self.extra_diagnostics())
+        self.diag.publish(level, w.reason, values, stamp_ns=self.now_ns)
+
+    def extra_diagnostics(self) -> dict[str, object]:
+        return {}
+
+    # -- enable and parameters ---------------------------------------------------
+    def _on_enable_topic(self, msg: Bool) -> None:
+        self._pending_enable.append((bool(msg.data), 'disabled on /acm/enable'))
+
+    def _on_enable_service(self, request: SetBool.Request,
+                           response: SetBool.Response) -> SetBool.Response:
+        self._pending_enable.append((bool(request.data), 'disabled by /acm/set_enabled'))
+        response.success = True
+        response.message = 'enabling' if request.data else 'disabling'
+        return response
+
+    def _on_parameters(self, params) -> SetParametersResult:
+        values = settings_to_dict(self.cfg)
+        names = set(values)
+        if getattr(self, 'core', None) is None or not any(p.name in names for p in params):
+            return SetParametersResult(successful=True)  # declarations, or not a core setting
+        for p in params:
+            if p.name in names:
+                v = p.value
+                values[p.name] = tuple(v) if isinstance(v, list | tuple) else v
+        try:
+            new = settings_from_mapping(self.settings_cls, values, self.get_name())
+            self.core.apply_settings(new, now_ns=self.now_ns)
+        except (ParameterError, ControllerError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.cfg = new
+        return SetParametersResult(successful=True)
+
+
+@dataclass(frozen=True)
+class ScheduleSettings:
+    """Test-bench schedule of the controller node."""
+
+    enable_at_s: float = setting(
+        -1.0, unit='s', low=-1.0, high=1.0e6,
+        description='sim time at which to enable the ACM (the paper\'s "off, then on at '
+        't = 0"); -1: follow the enable parameter only')
+
+
+class ControllerNode(_CommandNode):
+    """The sensorless model-based feed-forward controller."""
+
+    settings_cls = ControllerSettings
+
+    def __init__(self) -> None:
+        t = qos.TOPICS
+        super().__init__('controller', inputs={t['harmonic']: 0})
+        declare_settings(self, ScheduleSettings)
+        self.schedule = read_settings(self, ScheduleSettings)
+        self._enable_at_ns = round(self.schedule.enable_at_s * 1e9) \
+            if self.schedule.enable_at_s >= 0 else None
+        if self._enable_at_ns is not None:
+            self.cfg = replace(self.cfg, enable=False)
+        self.core = Controller(self.cfg)
+        self._estimates: list[HarmonicEstimate] = []
+        self.estimates_received = 0
+        self.create_subscription(HarmonicEstimate, t['harmonic'], self._on_harmonic, qos.DATA)
+        self.sync.start_hello()
+        self.get_logger().info(
+            f'controller ready: mode {self.cfg.mode}, orders {list(self.cfg.orders)}, '
+            f'{"enabled" if self.cfg.enable else "disabled"}, window {self.cfg.window_s:g} s '
+            f'at {self.cfg.sample_rate_hz:g} Hz')
+
+    def _on_harmonic(self, msg: HarmonicEstimate) -> None:
+        self.sync.received(qos.TOPICS['harmonic'])
+        self.estimates_received += 1
+        self._estimates.append(msg)
+        if not self.pcfg.sync_blocks:
+            self._tick_from(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        self.gate.poll()
+
+    def consume_inputs(self, end_ns: int) -> None:
+        if self._enable_at_ns is not None and end_ns >= self._enable_at_ns:
+            self.core.set_enabled(True, now_ns=self._enable_at_ns)
+            self._enable_at_ns = None
+        keep = []
+        for m in sorted(self._estimates, key=lambda m: (m.header.stamp.sec,
+                                                         m.header.stamp.nanosec)):
+            stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            if stamp > end_ns:
+                keep.append(m)
+                continue
+            self.core.on_estimate(Estimate(
+                stamp_ns=stamp, valid=bool(m.valid), status=int(m.status),
+                crank_angle_rad=float(m.crank_angle_rad),
+                speed_rad_s=float(m.engine_speed_rad_s), orders=tuple(m.order),
+                amplitude_n=tuple(m.amplitude_n), phase_rad=tuple(m.phase_rad)))
+        self._estimates = keep
+
+    def extra_diagnostics(self) -> dict[str, object]:
+        return {'estimates_received': self.estimates_received}
+
+
+class FxlmsNode(_CommandNode):
+    """The filtered-x LMS peer with a load cell (reads /lab/transmitted_force)."""
+
+    settings_cls = FxlmsSettings
+
+    def __init__(self) -> None:
+        t = qos.TOPICS
+        super().__init__('fxlms_controller',
+                         inputs={t['transmitted_force']: 0, t['crank_state']: 0})
+        self.core = FxlmsController(self.cfg)
+        self._force: list[SampledSignal] = []
+        self._crank: list[JointState] = []
+        self.create_subscription(SampledSignal, t['transmitted_force'], self._on_force, qos.DATA)
+        self.create_subscription(JointState, t['crank_state'], self._on_crank, qos.DATA)
+        self.sync.start_hello()
+        self.get_logger().info(f'fxlms_controller ready: orders {list(self.cfg.orders)}')
+
+    def _on_force(self, msg: SampledSignal) -> None:
+        self.sync.received(qos.TOPICS['transmitted_force'])
+        self._force.append(msg)
+        self.gate.poll()
+
+    def _on_crank(self, msg: JointState) -> None:
+        self.sync.received(qos.TOPICS['crank_state'])
+        self._crank.append(msg)
+        if not self.pcfg.sync_blocks:
+            self._tick_from(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        self.gate.poll()
+
+    def consume_inputs(self, end_ns: int) -> None:
+        for m in self._crank:
+            t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            if m.position and m.velocity and math.isfinite(m.position[0]) \
+                    and math.isfinite(m.velocity[0]):
+                self.core.on_crank(t, float(m.position[0]), float(m.velocity[0]))
+        self._crank.clear()
+        for m in sorted(self._force, key=lambda m: m.start_time_ns):
+            self.core.on_error_block(int(m.start_time_ns), float(m.sample_rate_hz),
+                                     np.asarray(m.data, dtype=float))
+        self._force.clear()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run acm_controller controller``."""
+    return run_node('controller', ControllerNode, args=args, config_errors=(ControllerError,))
+
+
+def main_fxlms(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run acm_controller fxlms_controller``."""
+    return run_node('fxlms_controller', FxlmsNode, args=args, config_errors=(ControllerError,))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,35 @@
+# Parameters of the filtered-x LMS full-sensor peer (acm_controller.core.fxlms): it
+# adapts the actuator force on the load cell (/lab/transmitted_force), so it is the
+# lab reference the sensorless ACM is compared with, not the sensorless ACM itself.
+# One entry per field of FxlmsSettings (the controller's settings plus the
+# adaptation), with its default; each comment gives the unit and meaning.
+fxlms_controller:
+  ros__parameters:
+    enable: true  # -, drive the coils; false ramps the force out over ramp_s, then zero current
+    mode: shaped  # -, current shaping: shaped (Eqs. 17-18), naive (half-wave sine), bias
+    orders: [2.0]  # 1, engine orders to cancel (2 = firing order of an inline 4)
+    window_s: 0.03  # s, command window length; longer than a 10 ms block so windows overlap
+    sample_rate_hz: 20000.0  # Hz, sample rate of the command arrays (>= 5000)
+    ramp_s: 0.2  # s, force ramp from zero to full and back (enable, disable, recovery)
+    watchdog_s: 0.05  # s, output is zero when the newest valid estimate is older than this
+    watchdog_ramp_s: 0.02  # s, fade of the watchdog and of an invalid estimate (<= watchdog_s)
+    supply_voltage_v: 13.5  # V, coil amplifier supply (12 V with the engine off)
+    # -, plan currents the supply can drive and send the voltage feed-forward; in shaped
+    # mode also smooth the coil split and pre-distort the fundamental when supply-limited
+    precompensation: true
+    voltage_margin: 0.1  # 1, fraction of the supply left to the amplifier's current loop
+    bias_current_a: 1.5  # A, bias current of bias mode (limited by the next setting)
+    bias_stiffness_fraction: 0.25  # 1, bias mode: magnetic / runner stiffness at the bias point
+    # 1, largest magnetic negative stiffness along the waveform at the predicted gaps,
+    # as a fraction of the runner stiffness K_c + A_c^2/C_b (beyond it the runner snaps)
+    stiffness_fraction: 0.65
+    # s, extra group delay to compensate (amplifier current-loop lag; half a sample for a
+    # zero-order-hold amplifier); the pipeline latency is handled by the crank prediction
+    delay_compensation_s: 0.0
+    mount_params_file: ''  # -, mount parameter YAML (Table 2 layout); '' = shipped Table 2
+    actuator_params_file: ''  # -, actuator parameter YAML (Table 3 layout); '' = shipped Table 3
+    step_size: 0.2  # 1, normalised LMS step per update (1 = one-update cancellation)
+    leakage: 0.0001  # 1, weight leakage per update (< step_size)
+    max_force_n: 200.0  # N, bound on the magnitude of each order's weight
+    demod_cycles: 0.5  # 1, shortest error record per update, in periods of the lowest order
+    min_speed_rad_s: 20.0  # rad/s, crank speed below which the reference counts as invalid

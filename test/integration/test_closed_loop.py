@@ -1,0 +1,132 @@
+"""The whole graph closed loop: engine_sim, mount_sim, estimator, controller as processes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from helpers.procs import TestNode, node_argv, wait_for
+
+pytestmark = pytest.mark.ros
+
+BLOCK_S = 0.01
+
+
+def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
+                 topics=None):
+    from acm_msgs.msg import CoilSense, HarmonicEstimate, SampledSignal
+    from acm_tools import qos
+
+    probe = TestNode(f'probe_{tag}')
+    topics = topics or {'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense}
+    name = probe.observe(topics)
+    probe.subscribe(HarmonicEstimate, '/acm/harmonic', qos.DATA)
+    procs = {
+        'mount_sim': spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
+        'estimator': spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
+        'controller': spawn(node_argv('acm_controller', 'controller', *controller_args),
+                            name=f'ctl_{tag}'),
+    }
+    plist = ','.join(f"'{p}'" for p in (*procs, name))
+    procs['engine_sim'] = spawn(
+        node_argv('acm_plant_sim', 'engine_sim', '-p', f'duration_s:={duration_s}',
+                  '-p', f'participants:=[{plist}]', '-p', 'settle_s:=1.0', *engine_args),
+        name=f'engine_{tag}')
+    return probe, procs
+
+
+def _series(msgs, field):
+    msgs = sorted(msgs, key=lambda m: m.start_time_ns)
+    y = np.concatenate([np.asarray(getattr(m, field)) for m in msgs])
+    t = np.concatenate([m.start_time_ns + np.arange(len(getattr(m, field))) * 1e9 /
+                        m.sample_rate_hz for m in msgs]) * 1e-9
+    return t, y
+
+
+def _line_amplitude(t, y, f_hz):
+    basis = np.column_stack([np.cos(2 * np.pi * f_hz * t), np.sin(2 * np.pi * f_hz * t),
+                             np.ones_like(t), t - t.mean()])
+    c, *_ = np.linalg.lstsq(basis, y, rcond=None)
+    return math.hypot(c[0], c[1])
+
+
+def test_idle_closed_loop_cancels_the_firing_order(spawn):
+    probe, procs = _start_graph(spawn, tag='idle', duration_s=3.5,
+                                controller_args=('-p', 'enable_at_s:=1.5'))
+    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0,
+             what='engine_sim to finish')
+    assert procs['engine_sim'].wait(5) == 0
+    wait_for(lambda: len(probe.messages('/lab/transmitted_force')) >= 350, timeout=30.0,
+             what='all blocks')
+    probe.close()
+    t, f = _series(probe.messages('/lab/transmitted_force'), 'data')
+    est = [m for m in probe.messages('/acm/harmonic') if m.valid]
+    f_fire = float(np.median([m.frequency_hz[0] for m in est]))
+    off = (t > 0.7) & (t < 1.45)
+    on = (t > 2.5)
+    a_off = _line_amplitude(t[off], f[off], f_fire)
+    a_on = _line_amplitude(t[on], f[on], f_fire)
+    db = 20 * math.log10(a_off / a_on)
+    rms_db = 20 * math.log10(np.std(f[off]) / np.std(f[on]))
+    print(f'\nidle closed loop: firing order {a_off:.1f} N -> {a_on:.2f} N ({db:.1f} dB), '
+          f'RMS {rms_db:.1f} dB')
+    assert 24.5 < f_fire < 25.5
+    assert a_off > 20.0  # the engine really shakes the mount at idle
+    # The goal is 30 dB; the actuator's pull-in limit caps it near 20 dB (see README).
+    assert db > 15.0
+    assert rms_db > 6.0
+    assert '0 deadline misses' in procs['engine_sim'].output()
+
+
+def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
+    probe, procs = _start_graph(spawn, tag='rule', duration_s=0.3)
+    node = probe.node
+
+    def subs(name):
+        try:
+            return node.get_subscriber_names_and_types_by_node(name, '/')
+        except Exception:
+            return []
+
+    got = wait_for(lambda: (subs('estimator'), subs('controller'))
+                   if subs('estimator') and subs('controller') else None,
+                   timeout=30.0, what='the graph')
+    est_topics = {t for t, _ in got[0]}
+    ctl_topics = {t for t, _ in got[1]}
+    assert {'/engine/cas', '/engine/cam'} <= est_topics
+    assert '/acm/harmonic' in ctl_topics
+    assert not [t for t in est_topics | ctl_topics if t.startswith('/lab/')]
+    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=120.0, what='the end')
+    probe.close()
+
+
+def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
+    from acm_msgs.msg import CoilSense
+
+    probe, procs = _start_graph(
+        spawn, tag='kill', duration_s=2.5,
+        controller_args=('-p', 'enable_at_s:=0.5'),
+        topics={'/acm/coil_sense': CoilSense})
+    procs['estimator'].expected_exit = True
+
+    def sim_time():
+        h = probe.messages('/acm/harmonic')
+        return h[-1].header.stamp.sec + h[-1].header.stamp.nanosec * 1e-9 if h else 0.0
+
+    wait_for(lambda: sim_time() > 1.2, timeout=120.0, what='1.2 s of sim time')
+    procs['estimator'].kill()
+    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0,
+             what='engine_sim to finish without the estimator')
+    probe.close()
+    last_valid = max(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                     for m in probe.messages('/acm/harmonic') if m.valid)
+    t, i1 = _series(probe.messages('/acm/coil_sense'), 'current_1_a')
+    _, i2 = _series(probe.messages('/acm/coil_sense'), 'current_2_a')
+    print(f'\nlast valid estimate {last_valid:.3f} s, coil sense up to {t.max():.3f} s')
+    before = (t > last_valid - 0.2) & (t < last_valid)
+    assert np.abs(i1[before]).max() > 0.5  # the ACM was working
+    after = t > last_valid + 0.050
+    assert after.any()
+    assert np.abs(i1[after]).max() < 1e-3 and np.abs(i2[after]).max() < 1e-3

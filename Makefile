@@ -6,7 +6,7 @@ STAMP := .venv/.setup-done
 RUN := source env.sh &&
 OUT ?= out
 
-.PHONY: help setup demo test lint unit bench clean
+.PHONY: help setup demo test lint bench clean
 
 help:
 	@echo "make demo   - set up if needed, then run the main job (writes to $(OUT)/)"
@@ -22,7 +22,10 @@ setup:
 	tools/setup.sh
 
 demo: setup
-	$(RUN) acm-model bode --out $(OUT)/model
+	$(RUN) acm-model bode --out $(OUT)/model && acm-demo --out $(OUT)/demo
+
+bench: setup
+	$(RUN) acm-bench plant --out $(OUT)/bench
 
 lint: setup
 	$(RUN) ruff check src test tools

@@ -6,8 +6,12 @@ if [ ! -f "$_acm_top/install/setup.bash" ]; then
   echo "env.sh: $_acm_top/install/setup.bash is missing; run 'make setup' first" >&2
   return 1 2>/dev/null || exit 1
 fi
+# colcon's setup scripts read unset variables: allow that while sourcing them.
+case $- in *u*) _acm_nounset=1; set +u ;; *) _acm_nounset= ;; esac
 # shellcheck disable=SC1091
 source "$_acm_top/install/setup.bash"
+[ -n "$_acm_nounset" ] && set -u
+unset _acm_nounset
 export ROS_DISTRO=jazzy
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 # Keep DDS discovery on this machine unless the user asked otherwise.

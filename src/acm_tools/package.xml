@@ -14,6 +14,9 @@
   <exec_depend>acm_model</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

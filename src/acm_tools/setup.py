@@ -29,6 +29,7 @@ setup(
         'console_scripts': [
             'acm-bench=acm_tools.bench:main',
             'acm-gain-map=acm_tools.gain_map_tool:main',
+            'acm-demo=acm_tools.demo:main',
             'record = acm_tools.bag.record_node:main',
             'replay = acm_tools.bag.replay_node:main',
             'acm-report = acm_tools.bag.report:main',

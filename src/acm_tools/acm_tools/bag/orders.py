@@ -1,0 +1,314 @@
+"""Order analysis of engine vibration: crank speed, order tracking, spectra. Numbers only.
+
+An inline four-stroke engine with ``z`` cylinders fires ``z / 2`` times per crank
+revolution, so its firing order is ``z / 2`` (2 for the 4-cylinder engine) and
+the firing frequency is ``f = (z / 2) rpm / 60`` (25 Hz at 750 rpm). The ACM
+cancels that one harmonic; the paper's Fig. 18 judges it by the firing-order
+force and the RMS force with the ACM off and on, in dB.
+
+The firing-order amplitude of a frame of force samples ``x_i`` is measured by
+order tracking: with the order phase ``phi_i`` integrated from the crank speed
+(so a run-up is followed), the complex amplitude is
+
+    a = 2 sum_i w_i (x_i - mean x) exp(-j phi_i) / sum_i w_i
+
+with a Hann window ``w``; for ``x = A cos(phi + p)`` it gives ``A exp(j p)``.
+Levels in dB are ``20 log10(A / 1 N)``, reductions ``20 log10(A_off / A_on)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    'CrankSpeedTracker',
+    'OrderFrame',
+    'OrderTracker',
+    'SpectrumAccumulator',
+    'ac_rms',
+    'db',
+    'firing_frequency_hz',
+    'firing_order',
+    'order_amplitude',
+    'wrap_rad',
+]
+
+
+def firing_order(cylinders: int = 4) -> float:
+    """Firing order of an inline four-stroke engine [1] (2.0 for 4 cylinders)."""
+    return cylinders / 2.0
+
+
+def firing_frequency_hz(rpm, *, cylinders: int = 4):
+    """Firing frequency at crank speed ``rpm`` [rev/min] [Hz]: ``(z / 2) rpm / 60``."""
+    return firing_order(cylinders) * np.asarray(rpm, dtype=float) / 60.0
+
+
+def db(ratio) -> float:
+    """``20 log10(ratio)`` [dB]; NaN for a ratio that is not positive."""
+    r = float(ratio)
+    return 20.0 * math.log10(r) if r > 0 and math.isfinite(r) else float('nan')
+
+
+def wrap_rad(x):
+    """Angle(s) wrapped into ``(-pi, pi]`` [rad]."""
+    return -((-np.asarray(x) + np.pi) % (2 * np.pi) - np.pi)
+
+
+def ac_rms(x: np.ndarray) -> float:
+    """RMS of ``x`` about its mean (the dynamic part) [unit of x]."""
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean((x - x.mean()) ** 2))) if x.size else float('nan')
+
+
+def order_amplitude(x: np.ndarray, phase_rad: np.ndarray) -> complex:
+    """Complex amplitude ``A exp(j p)`` of the component ``A cos(phase + p)`` in ``x``.
+
+    Parameters
+    ----------
+    x : array
+        Samples [any unit].
+    phase_rad : array
+        Phase of the tracked order at each sample [rad].
+
+    Notes
+    -----
+    Hann-windowed projection (module docstring); the mean is removed first.
+    With ten or more cycles in the frame the error from other orders and the
+    negative-frequency image is far below 0.1 dB.
+    """
+    x = np.asarray(x, dtype=float)
+    w = np.hanning(x.size)
+    return complex(2.0 * np.sum(w * (x - x.mean()) * np.exp(-1j * np.asarray(phase_rad)))
+                   / np.sum(w))
+
+
+class CrankSpeedTracker:
+    """Mean crank speed per block from the edge times of a tooth wheel with a gap.
+
+    Parameters
+    ----------
+    teeth_per_rev : int
+        Wheel pitch count including the missing teeth (60 for a 60-2 wheel).
+    missing_teeth : int
+        Teeth removed for the reference gap (2).
+
+    Notes
+    -----
+    An edge interval more than 1.8 times the last normal interval spans the
+    gap, ``missing_teeth + 1`` pitches; every other interval is one pitch of
+    ``2 pi / teeth_per_rev``. The speed of a block is the angle covered by its
+    intervals (including the one from the previous block's last edge) over
+    their time.
+    """
+
+    def __init__(self, *, teeth_per_rev: int = 60, missing_teeth: int = 2) -> None:
+        self.teeth = int(teeth_per_rev)
+        self.missing = int(missing_teeth)
+        self._last_edge: int | None = None
+        self._typical: float | None = None
+
+    def update(self, edge_time_ns) -> tuple[int, float] | None:
+        """Feed one block's edges [ns]; return ``(mid_time_ns, rpm)`` or None without speed."""
+        edges = np.asarray(edge_time_ns, dtype=np.int64)
+        if self._last_edge is not None and edges.size:
+            edges = np.concatenate(([self._last_edge], edges))
+        if edges.size:
+            self._last_edge = int(edges[-1])
+        if edges.size < 2:
+            return None
+        dt = np.diff(edges).astype(float)
+        if np.any(dt <= 0):
+            dt = dt[dt > 0]
+            if not dt.size:
+                return None
+        pitches = np.ones_like(dt)
+        for i, d in enumerate(dt):
+            ref = self._typical if self._typical is not None else float(np.median(dt))
+            if d > 1.8 * ref:
+                pitches[i] = self.missing + 1
+            else:
+                self._typical = d
+        revs = pitches.sum() / self.teeth
+        rpm = revs / (dt.sum() * 1e-9) * 60.0
+        return int((edges[0] + edges[-1]) // 2), float(rpm)
+
+
+class _Pieces:
+    """A FIFO of samples kept as the pieces they came in (no copy per append)."""
+
+    def __init__(self) -> None:
+        self._pieces: list[np.ndarray] = []
+        self.size = 0
+
+    def clear(self) -> None:
+        self._pieces = []
+        self.size = 0
+
+    def append(self, x: np.ndarray) -> None:
+        if x.size:
+            self._pieces.append(x)
+            self.size += x.size
+
+    def take(self, n: int, advance: int) -> np.ndarray:
+        """The first ``n`` samples; then drop the first ``advance`` of them."""
+        if len(self._pieces) > 1:
+            self._pieces = [np.concatenate(self._pieces)]
+        head = self._pieces[0]
+        out = head[:n].copy()
+        rest = head[advance:]
+        self._pieces = [rest] if rest.size else []
+        self.size -= advance
+        return out
+
+
+class SpectrumAccumulator:
+    """Welch average of the amplitude spectrum of a signal fed in pieces.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sample rate [Hz].
+    segment_s : float
+        Segment length [s] (resolution ``1 / segment_s`` Hz).
+    max_frequency_hz : float, optional
+        Keep bins up to this frequency only [Hz].
+
+    Notes
+    -----
+    Hann window, 50 % overlap, mean removed per segment, peak-amplitude
+    scaling ``2 |X(f)| / sum w`` (a sinusoid on a bin reads its amplitude),
+    power-averaged over the segments. :meth:`break_` drops a partial segment
+    (at a gap in the data or where the ACM state changes).
+    """
+
+    def __init__(self, *, rate_hz: float, segment_s: float,
+                 max_frequency_hz: float | None = None) -> None:
+        self.rate_hz = float(rate_hz)
+        self.n = max(16, round(segment_s * rate_hz))
+        self.hop = self.n // 2
+        self._w = np.hanning(self.n)
+        freqs = np.fft.rfftfreq(self.n, 1.0 / self.rate_hz)
+        self._keep = freqs.size if max_frequency_hz is None else int(
+            np.searchsorted(freqs, max_frequency_hz, side='right'))
+        self.frequencies_hz = freqs[:self._keep]
+        self._power = np.zeros(self._keep)
+        self.segments = 0
+        self._buf = _Pieces()
+
+    def add(self, samples: np.ndarray) -> None:
+        """Append contiguous samples."""
+        self._buf.append(np.asarray(samples, dtype=float))
+        while self._buf.size >= self.n:
+            seg = self._buf.take(self.n, self.hop)
+            spec = np.fft.rfft(self._w * (seg - seg.mean()))[:self._keep]
+            self._power += (2.0 * np.abs(spec) / self._w.sum()) ** 2
+            self.segments += 1
+
+    def break_(self) -> None:
+        """The next samples do not continue the previous ones."""
+        self._buf.clear()
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        """Averaged amplitude spectrum [unit of the signal]; NaN without a segment."""
+        if not self.segments:
+            return np.full(self._keep, np.nan)
+        return np.sqrt(self._power / self.segments)
+
+
+@dataclass(frozen=True)
+class OrderFrame:
+    """The firing order and the overall level in one frame of the signal."""
+
+    start_ns: int
+    end_ns: int
+    rpm: float                  # mean crank speed [rev/min]
+    firing_hz: float            # mean firing frequency [Hz]
+    order: complex              # firing-order complex amplitude, phase arbitrary [N]
+    rms: float                  # AC RMS of the frame [N]
+    measured: complex           # firing order referred to the estimator's crank angle [N]
+    estimated: complex          # the estimator's amplitude and phase, frame mean [N]
+
+    @property
+    def mid_ns(self) -> int:
+        return (self.start_ns + self.end_ns) // 2
+
+
+class OrderTracker:
+    """Cuts a sampled signal into frames and tracks the firing order through each.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sample rate of the signal [Hz].
+    frame_s : float
+        Frame length [s].
+    speed : callable
+        ``speed(t_ns) -> rpm`` for an array of times [ns] (crank speed table).
+    order : float
+        Tracked engine order (2.0: the 4-cylinder firing order).
+    reference : tuple of arrays, optional
+        The estimator's crank reference ``(t_ns, angle_rad, speed_rad_s,
+        amplitude_n, phase_rad)``, one row per valid estimate in time order;
+        the crank angle at ``t`` is extrapolated from the last estimate before
+        ``t``, and the firing order measured in that angle is compared with
+        the estimate (HarmonicEstimate.msg phase convention).
+    """
+
+    def __init__(self, *, rate_hz: float, frame_s: float, speed: Callable, order: float = 2.0,
+                 reference: tuple | None = None) -> None:
+        self.rate_hz = float(rate_hz)
+        self.n = max(16, round(frame_s * rate_hz))
+        self.speed = speed
+        self.order = float(order)
+        self.ref = reference
+        self.frames: list[OrderFrame] = []
+        self._t0: int | None = None       # time of the first buffered sample [ns]
+        self._buf = _Pieces()
+        self._next_ns: float | None = None
+
+    def add(self, start_ns: int, samples: np.ndarray) -> list[OrderFrame]:
+        """Append a block of samples starting at ``start_ns``; return frames completed.
+
+        A block that does not continue the previous one (a gap, an overlap)
+        drops the partial frame and starts a new one.
+        """
+        samples = np.asarray(samples, dtype=float)
+        period = 1e9 / self.rate_hz
+        if self._next_ns is None or abs(start_ns - self._next_ns) > 0.5 * period:
+            self._buf.clear()
+            self._t0 = int(start_ns)
+        self._buf.append(samples)
+        self._next_ns = start_ns + samples.size * period
+        done = []
+        while self._buf.size >= self.n:
+            x = self._buf.take(self.n, self.n)
+            t = self._t0 + np.arange(self.n) * period
+            done.append(self._frame(t, x))
+            self._t0 = round(self._t0 + self.n * period)
+        self.frames.extend(done)
+        return done
+
+    def _frame(self, t: np.ndarray, x: np.ndarray) -> OrderFrame:
+        rpm = np.asarray(self.speed(t), dtype=float)
+        f = self.order * rpm / 60.0
+        phase = 2 * np.pi * np.cumsum(f) / self.rate_hz
+        measured = estimated = complex(np.nan, np.nan)
+        if self.ref is not None and len(self.ref[0]):
+            rt, ang, w, amp, ph = self.ref
+            idx = np.searchsorted(rt, t, side='right') - 1
+            if idx[0] >= 0:
+                theta = ang[idx] + w[idx] * (t - rt[idx]) * 1e-9
+                measured = order_amplitude(x, self.order * theta)
+                sel = slice(idx[0], idx[-1] + 1)
+                estimated = complex(np.mean(amp[sel]) * np.exp(1j * np.angle(
+                    np.mean(np.exp(1j * ph[sel])))))
+        return OrderFrame(start_ns=int(t[0]), end_ns=round(t[-1] + 1e9 / self.rate_hz),
+                          rpm=float(rpm.mean()), firing_hz=float(f.mean()),
+                          order=order_amplitude(x, phase), rms=ac_rms(x), measured=measured,
+                          estimated=estimated)

@@ -1,0 +1,404 @@
+"""``record``: records the graph's topics into a rosbag2 bag in MCAP storage.
+
+Usage::
+
+    record OUT_DIR [--topics T ...] [--regex R] [--all] [--duration S] [--sync]
+                   [--stamp {receive,header}] [--flush-s S] [--ros-args ...]
+    record --repair BAG          (same as: bag-repair BAG)
+
+The node (``/record``) discovers topics twice a second and subscribes to each
+selected one as it appears, raw (the CDR bytes go to the bag untouched), with
+a QoS that matches its publishers: the profile of :mod:`acm_tools.qos` for the
+graph's own topics, and for other topics the publishers' reliability and
+durability as the ROS graph reports them (best effort as soon as one publisher
+is best effort, so that every publisher matches). The subscription history is
+deeper than the publishers' (1000) so a burst does not overflow it. The core
+(:mod:`acm_tools.bag.recorder`) streams the messages into the MCAP file and
+flushes a chunk twice a second; see there for crash safety and for what the bag
+timestamps mean.
+
+Throughput: queued messages are taken in a loop of their own (:meth:`RecordNode.drain`)
+rather than one per executor wait. Measured here (2 cores), a dozen graph topics
+at 10 ms blocks (about 2 MB/s of bag at real time) are recorded without a loss
+up to about 8 times real time; a sim-time graph that runs faster should use
+``--sync``.
+
+``--sync`` (sim time): the recorder also takes part in the block protocol of
+:mod:`acm_tools.sim_sync` as a listening participant (``BlockObserver``) on the
+topics it records, once their discovery has settled (no new topic for 1 s).
+A time source that lists ``record`` among its participants then never runs
+ahead of what the recorder has received, however fast the graph runs.
+
+SIGINT and SIGTERM close the bag cleanly (summary, footer, ``metadata.yaml``).
+They are handled by a flag the spin loop checks instead of an exception, so
+that no signal can land in the middle of writing a record. After a SIGKILL,
+``record --repair OUT_DIR`` makes the bag complete again.
+
+Exit codes: 0 on success, 2 with one line on stderr for a bad output path, a
+bag that cannot be repaired or a bad argument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.signals import SignalHandlerOptions
+
+from acm_tools import qos
+from acm_tools.bag.errors import BagError, OutputExistsError, UnknownTypeError
+from acm_tools.bag.recorder import (
+    STAMP_MODES,
+    BagRecorder,
+    TopicSelection,
+    qos_from_values,
+    repair_bag,
+)
+from acm_tools.bag.typestore import message_class, project_typestore
+from acm_tools.sim_sync import BlockObserver, ParticipantSettings
+
+__all__ = [
+    'RECORD_DEPTH',
+    'RecordSettings',
+    'graph_profile',
+    'main',
+    'repair_main',
+    'split_ros_args',
+    'subscription_qos',
+]
+
+#: History depth of the recorder's subscriptions [messages].
+RECORD_DEPTH = 1000
+
+#: Topics that carry no block data: an observing recorder does not wait for them.
+_NOT_OBSERVED = frozenset({qos.TOPICS['clock'], qos.TOPICS['block_done'],
+                           qos.TOPICS['diagnostics'], '/rosout', '/parameter_events'})
+
+_GRAPH_QOS = {name: qos.DATA for name in qos.TOPICS.values()}
+_GRAPH_QOS.update({qos.TOPICS['clock']: qos.CLOCK, qos.TOPICS['diagnostics']: qos.DIAGNOSTICS,
+                   qos.TOPICS['block_done']: qos.SYNC})
+
+
+@dataclass(frozen=True)
+class RecordSettings:
+    """What to record, where, and how often to flush."""
+
+    out: Path
+    selection: TopicSelection
+    duration_s: float = 0.0     # stop after this long on the node clock from the first message [s]
+    stamp: str = 'receive'      # bag timestamp: receive time or header stamp
+    flush_s: float = 0.5        # period of chunk flushes [s], wall clock
+    discovery_s: float = 0.5    # period of topic discovery [s], wall clock
+    sync: bool = False          # take part in the sim-time block protocol as an observer
+    sync_settle_s: float = 1.0  # --sync: observe once no new topic appeared for this long [s]
+
+
+def graph_profile(topic: str) -> QoSProfile | None:
+    """The :mod:`acm_tools.qos` profile of one of the graph's topics (None for others)."""
+    return _GRAPH_QOS.get(topic)
+
+
+def subscription_qos(topic: str, offered: list[QoSProfile]) -> QoSProfile:
+    """The QoS the recorder subscribes ``topic`` with, given its publishers' profiles.
+
+    Parameters
+    ----------
+    topic : str
+        Absolute topic name.
+    offered : list of QoSProfile
+        The publishers' profiles from ``get_publishers_info_by_topic``.
+    """
+    any_best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in offered)
+    base = _GRAPH_QOS.get(topic)
+    if base is not None:
+        reliability = ReliabilityPolicy.BEST_EFFORT if any_best_effort else base.reliability
+        durability = base.durability
+    else:
+        reliability = (ReliabilityPolicy.RELIABLE if offered and not any_best_effort
+                       else ReliabilityPolicy.BEST_EFFORT)
+        durability = (DurabilityPolicy.TRANSIENT_LOCAL
+                      if offered and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                         for p in offered)
+                      else DurabilityPolicy.VOLATILE)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+                      reliability=reliability, durability=durability)
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """``(tool arguments, argv for rclpy.init)`` of a command line.
+
+    ROS arguments are those between ``--ros-args`` and ``--`` (or the end).
+    rclpy's ``remove_ros_args`` is not used: it also takes every ``FROM:=TO``
+    outside ``--ros-args`` for a (deprecated) remap rule, which is the syntax of
+    ``replay --remap``.
+    """
+    cli: list[str] = []
+    ros: list[str] = []
+    inside = False
+    for arg in argv[1:]:
+        if arg == '--ros-args':
+            inside = True
+            ros.append(arg)
+        elif inside and arg == '--':
+            inside = False
+        else:
+            (ros if inside else cli).append(arg)
+    return cli, [argv[0] if argv else '', *ros]
+
+
+def _bag_qos(profile: QoSProfile):
+    return qos_from_values(
+        history=int(profile.history), depth=int(profile.depth),
+        reliability=int(profile.reliability), durability=int(profile.durability),
+        deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
+        liveliness=int(profile.liveliness),
+        liveliness_lease_ns=profile.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
+
+
+class RecordNode(Node):
+    """Thin ROS shell: discovers topics, subscribes raw, hands the bytes to the recorder."""
+
+    def __init__(self, cfg: RecordSettings, recorder: BagRecorder) -> None:
+        super().__init__('record')
+        self.cfg = cfg
+        self.recorder = recorder
+        self.done = False
+        self.first_ns: int | None = None
+        self._subs: dict[str, object] = {}
+        self._callbacks: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self._last_new = time.monotonic()
+        self.observer: BlockObserver | None = None
+        self._observed: frozenset[str] = frozenset()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(cfg.discovery_s, self.discover, clock=steady)
+        self.create_timer(cfg.flush_s, self.flush, clock=steady)
+        self.discover()
+
+    def discover(self) -> None:
+        """Subscribe to every selected topic that has appeared since the last look."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subs or name in self._skipped or not self.cfg.selection.matches(name):
+                continue
+            if len(types) != 1:
+                self.get_logger().warn(f'not recording {name}: it has several types {types}',
+                                       throttle_duration_sec=10.0)
+                continue
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(name)]
+            if not offered and name not in _GRAPH_QOS:
+                continue  # wait for a publisher, to match its QoS
+            msgtype = types[0]
+            try:
+                cls = message_class(msgtype)
+                self.recorder.add_topic(name, msgtype, offered_qos=[_bag_qos(p) for p in offered])
+            except UnknownTypeError as exc:
+                self.get_logger().warn(f'not recording {name}: {exc}')
+                self._skipped.add(name)
+                continue
+            self._callbacks[name] = self._callback(name)
+            self._subs[name] = self.create_subscription(
+                cls, name, self._callbacks[name], subscription_qos(name, offered), raw=True)
+            self._last_new = time.monotonic()
+            self.get_logger().info(f'recording {name} ({msgtype})')
+        if (self.cfg.sync and self.observer is None and self._subs
+                and time.monotonic() - self._last_new >= self.cfg.sync_settle_s):
+            self._start_observer()
+
+    def _start_observer(self) -> None:
+        observed = sorted(t for t in self._subs if t not in _NOT_OBSERVED)
+        self.observer = BlockObserver(self, topics=observed,
+                                      settings=ParticipantSettings(block_timeout_s=10.0))
+        self._observed = frozenset(observed)
+        self.get_logger().info(f'taking part in the block protocol as '
+                               f'{self.get_fully_qualified_name()} on {len(observed)} topics')
+
+    def _callback(self, topic: str):
+        clock = self.get_clock()
+        write = self.recorder.write
+
+        def on_message(data: bytes) -> None:
+            now = clock.now().nanoseconds
+            if self.first_ns is None:
+                self.first_ns = now
+            write(topic, now, data)
+            if topic in self._observed:
+                self.observer.received(topic)
+
+        return on_message
+
+    def drain(self, limit: int = 10000) -> int:
+        """Take every message already queued on the recorded topics; return how many.
+
+        The executor takes one message per subscription per wait, rebuilding its
+        wait set each time; at the graph's sim-time rates that costs more than
+        the recording itself. Taking the queued messages directly (as the
+        executor's own ``_take_subscription`` does) keeps the recorder ahead.
+        """
+        n = 0
+        for name, sub in self._subs.items():
+            callback = self._callbacks[name]
+            while n < limit:
+                with sub.handle:
+                    info = sub.handle.take_message(sub.msg_type, True)
+                if info is None:
+                    break
+                callback(info[0])
+                n += 1
+        return n
+
+    def flush(self) -> None:
+        """Make what was recorded so far crash-safe; end the recording after its duration."""
+        self.recorder.flush()
+        if self.cfg.duration_s > 0 and self.first_ns is not None:
+            elapsed = self.get_clock().now().nanoseconds - self.first_ns
+            if elapsed >= self.cfg.duration_s * 1e9:
+                self.done = True
+
+    def missing_topics(self) -> list[str]:
+        return [t for t in self.cfg.selection.topics if t not in self._subs]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='record', description='Record ROS 2 topics into a rosbag2 bag (MCAP storage).',
+        epilog='ROS arguments go after --ros-args (e.g. --ros-args -p use_sim_time:=true).')
+    p.add_argument('out', nargs='?', type=Path, help='bag directory to create (must not exist)')
+    p.add_argument('--topics', nargs='+', default=[], metavar='T',
+                   help='record these topics (as they appear)')
+    p.add_argument('--regex', default=None, metavar='R',
+                   help='record topics whose whole name matches this regular expression')
+    p.add_argument('--all', action='store_true',
+                   help='record every topic, including /rosout and /parameter_events')
+    p.add_argument('--duration', type=float, default=0.0, metavar='S',
+                   help='stop after S seconds on the node clock from the first message')
+    p.add_argument('--sync', action='store_true',
+                   help='sim time: take part in the block protocol (the time source must list '
+                        '"record" among its participants) so that nothing is ever lost')
+    p.add_argument('--stamp', choices=STAMP_MODES, default='receive',
+                   help='bag timestamp: receive time on the node clock (default) or the '
+                        'message header stamp where there is one')
+    p.add_argument('--flush-s', type=float, default=0.5, metavar='S',
+                   help='flush a chunk to disk every S seconds of wall time (default 0.5)')
+    p.add_argument('--repair', type=Path, default=None, metavar='BAG',
+                   help='instead of recording: make a killed recording a complete bag')
+    return p
+
+
+def _settings(ns: argparse.Namespace) -> RecordSettings:
+    if ns.out is None:
+        raise BagError('no output bag directory given (record OUT_DIR)')
+    if not ns.flush_s > 0 or not ns.duration >= 0:
+        raise BagError(f'--flush-s {ns.flush_s} and --duration {ns.duration} must be positive')
+    if ns.out.exists():
+        raise OutputExistsError(f'{ns.out}: exists already; choose a new bag directory')
+    return RecordSettings(out=ns.out, selection=TopicSelection(
+        topics=tuple(ns.topics), regex=ns.regex, all=ns.all), duration_s=ns.duration,
+        stamp=ns.stamp, flush_s=ns.flush_s, sync=ns.sync)
+
+
+def _repair(bag: Path, *, prog: str, backup: bool = True) -> int:
+    try:
+        result = repair_bag(bag, backup=backup)
+    except BagError as exc:
+        print(f'{prog}: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f'{prog}: {bag}: {exc.strerror or exc}', file=sys.stderr)
+        return 2
+    if result.intact:
+        print(f'{prog}: {result.bag}: complete, nothing to repair')
+        return 0
+    cut = f'; {result.dropped_bytes} bytes dropped at the cut' if result.dropped_bytes else ''
+    if result.skipped_chunks:
+        cut += f'; {result.skipped_chunks} damaged chunks left out'
+    if result.problem:
+        cut += f' ({result.problem})'
+    kept = f'; original kept as {result.backup.name}' if result.backup else ''
+    print(f'{prog}: {result.bag}: {result.messages} messages on {len(result.topics)} topics '
+          f'recovered from {result.chunks} chunks{cut}{kept}')
+    return 0
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run acm_tools record``."""
+    cli, ros_argv = split_ros_args(list(sys.argv if args is None else args))
+    ns = _parser().parse_args(cli)
+    if ns.repair is not None:
+        return _repair(ns.repair, prog='record')
+    try:
+        cfg = _settings(ns)
+        recorder = BagRecorder(cfg.out, typestore=project_typestore(), stamp=cfg.stamp)
+        recorder.open()
+    except BagError as exc:
+        print(f'record: {exc}', file=sys.stderr)
+        return 2
+    # Signals set a flag (see the module notes): rclpy's own handlers are not installed.
+    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def _on_signal(signum, frame) -> None:
+        stop.append(signum)
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    node = None
+    executor = None
+    rc = 0
+    try:
+        node = RecordNode(cfg, recorder)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not stop and not node.done:
+            executor.spin_once(timeout_sec=0.05)
+            node.drain()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        missing = node.missing_topics() if node is not None else []
+        try:
+            recorder.close()
+        except (BagError, OSError) as exc:
+            print(f'record: {cfg.out}: cannot close the bag ({exc})', file=sys.stderr)
+            rc = 2
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if missing:
+        print(f'record: {cfg.out}: never saw {" ".join(missing)}', file=sys.stderr)
+    print(f'record: {cfg.out}: {recorder.message_count} messages on {len(recorder.counts)} '
+          f'topics', file=sys.stderr)
+    return rc
+
+
+def repair_main(args: list[str] | None = None) -> int:
+    """Entry point of ``bag-repair BAG [--no-backup]``."""
+    argv = list(sys.argv if args is None else args)
+    p = argparse.ArgumentParser(
+        prog='bag-repair',
+        description='Make a complete bag (MCAP summary, metadata.yaml) of a killed recording.')
+    p.add_argument('bag', type=Path, help='bag directory (or its .mcap file)')
+    p.add_argument('--no-backup', action='store_true',
+                   help='do not keep the original file as <name>.mcap.orig')
+    ns = p.parse_args(argv[1:])
+    return _repair(ns.bag, prog='bag-repair', backup=not ns.no_backup)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,259 @@
+"""Message definitions for bags: a rosbags typestore that knows the acm_msgs types.
+
+A bag must be readable without this project, so the recorder stores the full
+message definition of every topic in the MCAP schema (``ros2msg``, the text of
+the ``.msg`` files with their nested types, as ``ros2 bag record`` does). The
+definitions come from a rosbags :class:`~rosbags.typesys.store.Typestore`
+built from the ROS 2 Jazzy types that rosbags ships and the ``.msg`` files the
+message packages install under ``share/<package>/msg/`` (found through the
+ament index, so the same code works in this workspace and on a ROS install).
+
+Readers go the other way: :func:`bag_typestore` builds a typestore from the
+definitions stored in the bag itself, so an old bag still decodes after a
+message changed.
+
+Nothing here imports rclpy; :func:`message_class` imports the generated Python
+message class (for publishers and subscriptions), which the rosidl packages
+provide without rclpy.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import struct
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
+from rosbags.typesys.idl import get_types_from_idl
+from rosbags.typesys.store import Typestore
+
+from acm_tools.bag.errors import UnknownTypeError
+
+__all__ = [
+    'HEADER_TYPE',
+    'PROJECT_PACKAGES',
+    'bag_typestore',
+    'ensure_type',
+    'has_header',
+    'header_stamp_ns',
+    'message_class',
+    'package_msg_dir',
+    'project_typestore',
+    'register_definition',
+    'register_package',
+]
+
+#: Message packages of this project whose types every typestore here knows.
+PROJECT_PACKAGES = ('acm_msgs',)
+
+#: The standard header type (first field of every acm_msgs message).
+HEADER_TYPE = 'std_msgs/msg/Header'
+
+_STAMP = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
+
+
+def package_msg_dir(package: str) -> Path:
+    """The folder of a package's installed ``.msg`` files.
+
+    Raises
+    ------
+    UnknownTypeError
+        The package is not in the ament index (not built or not sourced).
+    """
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        share = Path(get_package_share_directory(package))
+    except (PackageNotFoundError, ValueError, LookupError):
+        raise UnknownTypeError(
+            f'message package {package!r} is not installed (not in the ament index; '
+            f'is the workspace sourced?)') from None
+    return share / 'msg'
+
+
+def register_package(store: Typestore, package: str) -> list[str]:
+    """Register every ``.msg`` of ``package`` (from its install) in ``store``.
+
+    Returns
+    -------
+    list of str
+        The registered type names, e.g. ``['acm_msgs/msg/BlockDone', ...]``.
+
+    Raises
+    ------
+    UnknownTypeError
+        The package is not installed, or a definition does not parse or
+        conflicts with one the store has already.
+    """
+    folder = package_msg_dir(package)
+    files = sorted(folder.glob('*.msg'))
+    if not files:
+        raise UnknownTypeError(f'{folder}: no .msg files installed for package {package!r}')
+    types: dict = {}
+    for f in files:
+        name = f'{package}/msg/{f.stem}'
+        try:
+            types.update(get_types_from_msg(f.read_text(encoding='utf-8'), name))
+        except (OSError, TypesysError) as exc:
+            raise UnknownTypeError(f'{f}: cannot read the message definition '
+                                   f'({_first_line(exc)})') from None
+    _register_new(store, types, strict=True, origin=str(folder))
+    return sorted(types)
+
+
+def project_typestore(packages: Iterable[str] = PROJECT_PACKAGES) -> Typestore:
+    """ROS 2 Jazzy's standard types plus the installed types of ``packages``."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for package in packages:
+        register_package(store, package)
+    return store
+
+
+def ensure_type(store: Typestore, msgtype: str) -> None:
+    """Make sure ``store`` knows ``msgtype``, registering its installed package if needed.
+
+    Raises
+    ------
+    UnknownTypeError
+        Neither the store nor an installed package defines the type.
+    """
+    if msgtype in store.fielddefs:
+        return
+    package = msgtype.split('/', 1)[0]
+    try:
+        register_package(store, package)
+    except UnknownTypeError as exc:
+        raise UnknownTypeError(f'unknown message type {msgtype!r}: {exc}') from None
+    if msgtype not in store.fielddefs:
+        raise UnknownTypeError(f'unknown message type {msgtype!r}: package {package!r} '
+                               f'installs no such message')
+
+
+def register_definition(store: Typestore, msgtype: str, text: str, *,
+                        encoding: str = 'ros2msg') -> None:
+    """Register the types of one stored definition (a bag's MCAP schema) in ``store``.
+
+    Types the store already has are kept as they are (the standard types of
+    the distribution); new ones are added.
+
+    Raises
+    ------
+    UnknownTypeError
+        The definition does not parse.
+    """
+    try:
+        if encoding in ('ros2idl', 'omgidl'):
+            types = get_types_from_idl(text)
+        else:
+            types = get_types_from_msg(text, msgtype)
+    except TypesysError as exc:
+        raise UnknownTypeError(f'stored definition of {msgtype!r} does not parse '
+                               f'({_first_line(exc)})') from None
+    _register_new(store, types, strict=False, origin=msgtype)
+
+
+def bag_typestore(definitions: Mapping[str, tuple[str, str]]) -> Typestore:
+    """A typestore for reading a bag: Jazzy's types, then the bag's own definitions.
+
+    Parameters
+    ----------
+    definitions : mapping of str to (str, str)
+        Message type name to ``(encoding, text)`` of the definition stored in
+        the bag (``encoding`` is ``'ros2msg'`` or ``'ros2idl'``; empty text
+        when the bag stores none).
+
+    Notes
+    -----
+    A type the bag defines but the store cannot parse, or a type without a
+    stored definition, is looked up in the installed packages; what is still
+    unknown then stays unknown (:func:`ensure_type` raises for it when used).
+    """
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for msgtype, (encoding, text) in definitions.items():
+        if text and msgtype not in store.fielddefs:
+            with contextlib.suppress(UnknownTypeError):   # then try the installed packages
+                register_definition(store, msgtype, text, encoding=encoding)
+    for msgtype in definitions:
+        if msgtype not in store.fielddefs:
+            with contextlib.suppress(UnknownTypeError):   # stays unknown; decode() says so
+                ensure_type(store, msgtype)
+    return store
+
+
+def has_header(store: Typestore, msgtype: str) -> bool:
+    """True when the first field of ``msgtype`` is a ``std_msgs/Header``."""
+    fields = store.fielddefs.get(msgtype, (None, []))[1]
+    if not fields:
+        return False
+    name, (kind, ref) = fields[0][0], fields[0][1]
+    return name == 'header' and ref == HEADER_TYPE and int(getattr(kind, 'value', kind)) == 2
+
+
+def header_stamp_ns(data: bytes | memoryview) -> int:
+    """``header.stamp`` of a CDR-serialized message whose first field is a Header [ns].
+
+    The stamp (int32 sec, uint32 nanosec) follows the 4-byte CDR encapsulation
+    header; its byte order is given by the encapsulation.
+
+    Raises
+    ------
+    ValueError
+        The data is too short to hold a stamp.
+    """
+    if len(data) < 12:
+        raise ValueError(f'{len(data)} bytes cannot hold a CDR header stamp')
+    little = data[1] & 1
+    sec, nsec = (_STAMP if little else _STAMP_BE).unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def message_class(msgtype: str) -> type:
+    """The generated Python class of ``msgtype`` (``'pkg/msg/Name'``), for rclpy.
+
+    Raises
+    ------
+    UnknownTypeError
+        The type's Python package is not installed or has no such message.
+    """
+    parts = msgtype.split('/')
+    if len(parts) != 3 or not all(parts):
+        raise UnknownTypeError(f'{msgtype!r} is not a message type name (pkg/msg/Name)')
+    package, kind, name = parts
+    try:
+        module = importlib.import_module(f'{package}.{kind}')
+        cls = getattr(module, name)
+    except (ImportError, AttributeError):
+        raise UnknownTypeError(f'unknown message type {msgtype!r}: its Python class '
+                               f'{package}.{kind}.{name} is not installed here') from None
+    return cls
+
+
+def _register_new(store: Typestore, types: dict, *, strict: bool, origin: str) -> None:
+    """Register the types of ``types`` that ``store`` lacks; conflicts raise when strict."""
+    new = {}
+    for name, definition in types.items():
+        have = store.fielddefs.get(name)
+        if have is None:
+            new[name] = definition
+            continue
+        if strict and _fields(have[1]) != _fields(definition[1]):
+            raise UnknownTypeError(f'{origin}: {name} conflicts with the definition the '
+                                   f'typestore already holds')
+    if new:
+        try:
+            store.register(new)
+        except TypesysError as exc:
+            raise UnknownTypeError(f'{origin}: cannot register types '
+                                   f'({_first_line(exc)})') from None
+
+
+def _fields(fields: list) -> list:
+    return [(f[0].lower(), f[1]) for f in fields]
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__

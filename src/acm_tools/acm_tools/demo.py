@@ -1,0 +1,79 @@
+"""``acm-demo``: the main job. The closed-loop idle test of the paper's Section 6, in simulation.
+
+Every node runs as its own process on the sim-time block protocol:
+engine_sim (750 rev/min idle in D) shakes mount_sim; the estimator sees only
+the crank and cam pulses; the controller is off for the first half and
+switched on at ``--on-at`` seconds; ``record`` writes everything to a bag
+(rosbag2 layout, MCAP storage). Then ``acm-report`` reads the bag back and
+prints the firing-order and RMS reduction of the chassis force and writes
+its figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from acm_tools.graph_runner import GraphRunner, executable_path
+
+__all__ = ['main']
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``acm-demo`` console script."""
+    p = argparse.ArgumentParser(prog='acm-demo', description=__doc__.splitlines()[0])
+    p.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
+    p.add_argument('--duration', type=float, default=6.0, help='sim time to run [s]')
+    p.add_argument('--on-at', type=float, default=3.0, help='sim time the ACM is enabled [s]')
+    p.add_argument('--mode', default='shaped', choices=('shaped', 'naive', 'bias'),
+                   help='current shaping mode of the controller')
+    args = p.parse_args(argv)
+    if not 0.5 < args.on_at < args.duration - 0.5:
+        print(f'acm-demo: --on-at {args.on_at:g} must leave 0.5 s before and after it '
+              f'within --duration {args.duration:g}', file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    bag = out / 'idle_closed_loop'
+    if bag.exists():
+        shutil.rmtree(bag)
+    out.mkdir(parents=True, exist_ok=True)
+    runner = GraphRunner(out / 'logs')
+    print(f'acm-demo: idle in D, ACM off until {args.on_at:g} s then on ({args.mode}), '
+          f'{args.duration:g} s of sim time; logs in {out / "logs"}')
+    t0 = time.monotonic()
+    try:
+        runner.start('acm_tools', 'record', args=[str(bag), '--all', '--sync'])
+        runner.start('acm_plant_sim', 'mount_sim')
+        runner.start('acm_estimator', 'estimator')
+        runner.start('acm_controller', 'controller', '-p', f'enable_at_s:={args.on_at}',
+                     '-p', f'mode:={args.mode}')
+        engine = runner.start(
+            'acm_plant_sim', 'engine_sim', '-p', 'scenario:=idle_d',
+            '-p', f'duration_s:={args.duration}', '-p', 'settle_s:=1.0',
+            '-p', "participants:=['mount_sim','estimator','controller','record']")
+        rc = runner.wait(engine, timeout_s=args.duration * 60 + 120)
+        time.sleep(0.5)
+    except (FileNotFoundError, TimeoutError) as exc:
+        runner.stop()
+        print(f'acm-demo: {exc}', file=sys.stderr)
+        return 1
+    codes = runner.stop()
+    wall = time.monotonic() - t0
+    bad = {k: v for k, v in codes.items() if v not in (0, None)}
+    if rc != 0 or bad:
+        print(f'acm-demo: a node failed: {bad or {"engine_sim": rc}}; see {out / "logs"}',
+              file=sys.stderr)
+        return 1
+    print(f'acm-demo: graph finished in {wall:.1f} s wall; bag {bag}')
+    report = executable_path('acm_tools', 'acm-report')
+    r = subprocess.run([sys.executable, str(report), str(bag), '--out', str(out / 'report'),
+                        '--on-at', f'{args.on_at}'], check=False)
+    return r.returncode
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""``record`` as a real process: nothing lost at the graph's rates, and safe against SIGKILL."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+
+from acm_tools.bag.recorder import McapScan
+from acm_tools.bag.replay import BagSource
+from helpers import publish_graph_rates
+from helpers.bags import decode_all_mcap
+from helpers.procs import node_argv, ros_environment, wait_for
+
+pytestmark = pytest.mark.ros
+
+PUBLISHER = Path(publish_graph_rates.__file__)
+
+
+def _plain(value):
+    """A message (rclpy, rosbags or mcap_ros2) or field as nested Python values."""
+    if hasattr(value, 'get_fields_and_field_types'):
+        return {k: _plain(getattr(value, k)) for k in value.get_fields_and_field_types()}
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, list | tuple) or type(value).__name__ == 'array':
+        return [_plain(v) for v in value]
+    if isinstance(value, float) and math.isnan(value):
+        return 'nan'
+    if isinstance(value, bytes):      # rclpy's scalar 'byte' is bytes of length 1
+        return value[0] if len(value) == 1 else list(value)
+    return value
+
+
+def _same(expected, got) -> None:
+    """Every field of the rclpy message ``expected`` equals the field of ``got``."""
+    for name in expected.get_fields_and_field_types():
+        want = getattr(expected, name)
+        have = getattr(got, name)
+        if hasattr(want, 'get_fields_and_field_types'):
+            _same(want, have)
+        elif isinstance(want, list) and want and hasattr(want[0], 'get_fields_and_field_types'):
+            assert len(want) == len(have), name
+            for w, h in zip(want, have, strict=True):
+                _same(w, h)
+        else:
+            assert _plain(want) == _plain(have), name
+
+
+def _scan_counts(bag: Path) -> dict[str, int]:
+    """Messages per topic readable from the (possibly still open) MCAP file."""
+    files = list(bag.glob('*.mcap'))
+    if not files:
+        return {}
+    channels, counts = {}, {}
+    for rec in McapScan(files[0]):
+        kind = type(rec).__name__
+        if kind == 'Channel':
+            channels[rec.id] = rec.topic
+        elif kind == 'Message':
+            counts[channels[rec.channel_id]] = counts.get(channels[rec.channel_id], 0) + 1
+    return counts
+
+
+def _start(spawn, tmp_path, out, duration_s):
+    recorder = spawn([*node_argv('acm_tools', 'record'), str(out)], name='record')
+    counts = tmp_path / 'counts.json'
+    publisher = spawn([sys.executable, str(PUBLISHER), '--duration', str(duration_s),
+                       '--counts', str(counts)], name='publisher')
+    return recorder, publisher, counts
+
+
+def test_record_keeps_every_message_and_field(spawn, tmp_path):
+    out = tmp_path / 'bag'
+    recorder, publisher, counts_file = _start(spawn, tmp_path, out, 3.0)
+    assert publisher.wait(60) == 0, publisher.tail()
+    published = json.loads(counts_file.read_text())
+    assert len(published) == 14 and sum(published.values()) == 13 * 300 + 30
+    wait_for(lambda: _scan_counts(out) == published, timeout=15.0,
+             what='the recorder to flush every message')
+    assert recorder.stop() == 0, recorder.tail()
+    assert (out / 'metadata.yaml').exists()
+    with Reader(out) as r:
+        assert {c.topic: c.msgcount for c in r.connections} == published
+    # Field by field, read back with rosbags (the bag's own definitions) ...
+    with BagSource(out) as src:
+        for topic, n in published.items():
+            got = [src.decode(m) for m in src.messages([topic])]
+            assert len(got) == n
+            for k in (0, 1, n // 2, n - 1):
+                _same(publish_graph_rates.build(topic, k), got[k])
+    # ... and with mcap + mcap_ros2, knowing nothing of this project.
+    decoded = decode_all_mcap(next(out.glob('*.mcap')))
+    for topic, n in published.items():
+        assert len(decoded[topic]) == n
+        for k in (0, n - 1):
+            _same(publish_graph_rates.build(topic, k), decoded[topic][k])
+
+
+def test_sigkill_leaves_a_readable_mcap_that_repair_completes(spawn, tmp_path):
+    from mcap.exceptions import McapError
+    from mcap.stream_reader import StreamReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out = tmp_path / 'bag'
+    recorder, publisher, _ = _start(spawn, tmp_path, out, 3.0)
+    wait_for(lambda: sum(_scan_counts(out).values()) > 1000, timeout=30.0,
+             what='a second of recording on disk')
+    recorder.kill()
+    publisher.stop()
+    assert not (out / 'metadata.yaml').exists()
+    # The mcap library's stream reader reads everything up to the cut.
+    schemas, channels, messages = {}, {}, []
+    with next(out.glob('*.mcap')).open('rb') as f:
+        try:
+            for rec in StreamReader(f).records:
+                kind = type(rec).__name__
+                if kind == 'Schema':
+                    schemas[rec.id] = rec
+                elif kind == 'Channel':
+                    channels[rec.id] = rec
+                elif kind == 'Message':
+                    messages.append(rec)
+        except McapError:
+            pass  # the cut: no footer, maybe half a record
+    assert len(messages) > 1000
+    factory = DecoderFactory()
+    first = {}
+    for m in messages:
+        ch = channels[m.channel_id]
+        first.setdefault(ch.topic, factory.decoder_for(ch.message_encoding,
+                                                       schemas[ch.schema_id])(m.data))
+    assert first['/lab/transmitted_force'].sequence == 1
+    _same(publish_graph_rates.build('/engine/cas', 0), first['/engine/cas'])
+    # record --repair writes the summary and metadata.yaml from what is there.
+    proc = subprocess.run([*node_argv('acm_tools', 'record'), '--repair', str(out)],
+                          capture_output=True, text=True, timeout=60, check=False,
+                          env=ros_environment(), stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr
+    assert 'recovered' in proc.stdout
+    with Reader(out) as r:
+        assert r.message_count == len(messages)
+    with BagSource(out) as src:
+        cas = [src.decode(m) for m in src.messages(['/engine/cas'])]
+    assert [m.sequence for m in cas] == list(range(1, len(cas) + 1))

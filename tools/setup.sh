@@ -78,6 +78,7 @@ cp "$venv/local_setup.bash" "$venv/local_setup.sh"
 
 # -- 4. colcon build -----------------------------------------------------------
 say "colcon build"
+mkdir -p log
 (
   # shellcheck disable=SC1091
   source "$venv/local_setup.bash"

@@ -220,7 +220,9 @@ class RecordNode(Node):
             self._start_observer()
 
     def _start_observer(self) -> None:
-        observed = sorted(t for t in self._subs if t not in _NOT_OBSERVED)
+        # Only topics with a publisher: the observer's hello waits for one on each.
+        observed = sorted(t for t in self._subs
+                          if t not in _NOT_OBSERVED and self.count_publishers(t) > 0)
         self.observer = BlockObserver(self, topics=observed,
                                       settings=ParticipantSettings(block_timeout_s=10.0))
         self._observed = frozenset(observed)

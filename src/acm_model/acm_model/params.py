@@ -139,7 +139,8 @@ def default_actuator_file() -> Path:
     return Path(str(resources.files('acm_model') / 'data' / 'actuator_table3.yaml'))
 
 
-def load_yaml_section(path: str | Path, section: str) -> dict[str, Any]:
+def load_yaml_section(path: str | Path, section: str, *,
+                      error: type[Exception] = ParameterError) -> dict[str, Any]:
     """Read one top-level mapping of a YAML file, with one-line errors.
 
     Parameters
@@ -148,26 +149,29 @@ def load_yaml_section(path: str | Path, section: str) -> dict[str, Any]:
         The YAML file.
     section : str
         Name of the top-level key whose mapping is returned.
+    error : exception type, optional
+        What to raise (a package's own error root); default ParameterError.
 
     Raises
     ------
-    ParameterError
-        When the file is missing, is not YAML, or lacks the section.
+    error
+        When the file is missing, is not YAML, or lacks the section; the
+        message is one line that starts with the file name.
     """
     path = Path(path)
     try:
         text = path.read_text(encoding='utf-8')
     except FileNotFoundError:
-        raise ParameterError(f'{path}: file not found') from None
+        raise error(f'{path}: file not found') from None
     except OSError as exc:
-        raise ParameterError(f'{path}: cannot read ({exc.strerror})') from None
+        raise error(f'{path}: cannot read ({exc.strerror})') from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         first = str(exc).splitlines()[0] if str(exc) else 'syntax error'
-        raise ParameterError(f'{path}: not valid YAML ({first})') from None
+        raise error(f'{path}: not valid YAML ({first})') from None
     if not isinstance(data, dict) or not isinstance(data.get(section), dict):
-        raise ParameterError(f'{path}: expected a top-level mapping {section!r}')
+        raise error(f'{path}: expected a top-level mapping {section!r}')
     return data[section]
 
 

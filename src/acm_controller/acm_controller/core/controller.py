@@ -50,6 +50,7 @@ __all__ = [
     'ControllerSettings',
     'Estimate',
     'build_command',
+    'cached_design',
     'design_is_reusable',
     'initial_currents_from',
     'zero_command',
@@ -300,6 +301,19 @@ def design_is_reusable(
     return bool(np.all(np.abs(resid) < phase_tol_rad))
 
 
+def cached_design(
+    actuator: ActuatorParams, mount: MountParams, phasors: ForcePhasors,
+    settings: ControllerSettings, *, previous: DriveDesign | None,
+    previous_for: ForcePhasors | None,
+) -> DriveDesign:
+    """The previous drive design when it still serves ``phasors``, else a new one."""
+    if previous is not None and previous_for is not None and \
+            design_is_reusable(previous_for, phasors):
+        return previous
+    return design_drive(actuator, mount, phasors, options=settings.drive_options(),
+                        sample_rate_hz=settings.sample_rate_hz, previous=previous)
+
+
 def zero_command(
     start_ns: int, *, n_samples: int, sample_rate_hz: float, mode: str, voltages: bool,
     reason: str,
@@ -490,13 +504,8 @@ class Controller:
     def _ensure_design(self) -> DriveDesign:
         ph = self._phasors
         assert ph is not None
-        if self._design is not None and self._design_for is not None and \
-                design_is_reusable(self._design_for, ph):
-            return self._design
-        self._design = design_drive(self.actuator, self.mount, ph,
-                                    options=self._settings.drive_options(),
-                                    sample_rate_hz=self._settings.sample_rate_hz,
-                                    previous=self._design)
+        self._design = cached_design(self.actuator, self.mount, ph, self._settings,
+                                     previous=self._design, previous_for=self._design_for)
         self._design_for = ph
         return self._design
 

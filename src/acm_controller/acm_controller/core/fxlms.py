@@ -37,11 +37,11 @@ from acm_controller.core.controller import (
     CommandWindow,
     ControllerSettings,
     build_command,
-    design_is_reusable,
+    cached_design,
     initial_currents_from,
     zero_command,
 )
-from acm_controller.core.drive import DriveDesign, design_drive
+from acm_controller.core.drive import DriveDesign
 from acm_controller.core.errors import InputError
 from acm_controller.core.force import (
     CrankReference,
@@ -263,13 +263,8 @@ class FxlmsController:
         return True
 
     def _ensure_design(self, ph: ForcePhasors) -> DriveDesign:
-        if self._design is not None and self._design_for is not None and \
-                design_is_reusable(self._design_for, ph):
-            return self._design
-        self._design = design_drive(self.actuator, self.mount, ph,
-                                    options=self._settings.drive_options(),
-                                    sample_rate_hz=self._settings.sample_rate_hz,
-                                    previous=self._design)
+        self._design = cached_design(self.actuator, self.mount, ph, self._settings,
+                                     previous=self._design, previous_for=self._design_for)
         self._design_for = ph
         return self._design
 

@@ -51,6 +51,7 @@ import numpy as np
 import yaml
 
 from acm_estimator.core.errors import GainMapError
+from acm_model.params import load_yaml_section
 
 __all__ = ['GainLookup', 'GainMap', 'load_gain_map', 'make_gain_map', 'save_gain_map']
 
@@ -290,20 +291,7 @@ def load_gain_map(path: str | Path) -> GainMap:
     """
     path = Path(path)
     origin = str(path)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except FileNotFoundError:
-        raise GainMapError(f'{origin}: file not found') from None
-    except OSError as exc:
-        raise GainMapError(f'{origin}: cannot read ({exc.strerror})') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        first = str(exc).splitlines()[0] if str(exc) else 'syntax error'
-        raise GainMapError(f'{origin}: not valid YAML ({first})') from None
-    if not isinstance(data, dict) or not isinstance(data.get('gain_map'), dict):
-        raise GainMapError(f"{origin}: expected a top-level mapping 'gain_map'")
-    m = data['gain_map']
+    m = load_yaml_section(path, 'gain_map', error=GainMapError)
     for key in ('orders', 'rpm_grid', 'load_grid', 'gains'):
         if key not in m:
             raise GainMapError(f'{origin}: missing key {key!r}')

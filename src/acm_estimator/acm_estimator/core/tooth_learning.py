@@ -36,7 +36,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import yaml
@@ -44,6 +43,7 @@ import yaml
 from acm_estimator.core.decoder import CrankPoints
 from acm_estimator.core.errors import LearningError, ToothTableError
 from acm_estimator.core.settings import EstimatorSettings
+from acm_model.params import load_yaml_section
 
 __all__ = [
     'EngineGeometry',
@@ -282,7 +282,7 @@ def load_tooth_table(path: str | Path) -> ToothTable:
         missing or of the wrong type, a correction not finite or too large).
     """
     path = Path(path)
-    data = _read_yaml(path, 'tooth_table', ToothTableError)
+    data = load_yaml_section(path, 'tooth_table', error=ToothTableError)
     missing = [k for k in ('teeth_per_rev', 'missing_teeth', 'tooth0_angle_deg',
                            'correction_rad') if k not in data]
     if missing:
@@ -319,23 +319,6 @@ def load_tooth_table(path: str | Path) -> ToothTable:
     return ToothTable(tuple(vals), int(n_teeth), int(n_missing), num('tooth0_angle_deg'),
                       int(num('revolutions_used', 0.0)), num('rpm_min'), num('rpm_max'),
                       str(method) if method is not None else '')
-
-
-def _read_yaml(path: Path, section: str, error: type[Exception]) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding='utf-8')
-    except FileNotFoundError:
-        raise error(f'{path}: file not found') from None
-    except OSError as exc:
-        raise error(f'{path}: cannot read ({exc.strerror})') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        first = str(exc).splitlines()[0] if str(exc) else 'syntax error'
-        raise error(f'{path}: not valid YAML ({first})') from None
-    if not isinstance(data, dict) or not isinstance(data.get(section), dict):
-        raise error(f'{path}: expected a top-level mapping {section!r}')
-    return data[section]
 
 
 class ToothErrorLearner:

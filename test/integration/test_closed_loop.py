@@ -130,3 +130,21 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
     after = t > last_valid + 0.050
     assert after.any()
     assert np.abs(i1[after]).max() < 1e-3 and np.abs(i2[after]).max() < 1e-3
+
+
+def test_closed_loop_repeats_bit_identically(spawn):
+    traces = []
+    for tag in ('rep_a', 'rep_b'):
+        probe, procs = _start_graph(spawn, tag=tag, duration_s=1.5,
+                                    controller_args=('-p', 'enable_at_s:=0.5'))
+        wait_for(lambda p=procs: p['engine_sim'].poll() is not None, timeout=300.0,
+                 what='engine_sim to finish')
+        wait_for(lambda p=probe: len(p.messages('/lab/transmitted_force')) >= 150,
+                 timeout=30.0, what='all blocks')
+        probe.close()
+        for name in ('mount_sim', 'estimator', 'controller'):
+            procs[name].stop()
+        traces.append(_series(probe.messages('/lab/transmitted_force'), 'data')[1])
+    assert len(traces[0]) == len(traces[1]) == 150 * 200
+    assert np.abs(traces[0]).max() > 10.0
+    assert np.array_equal(traces[0], traces[1])

@@ -84,6 +84,10 @@ def test_bad_parameters_are_refused_with_one_line(ros_domain):
         ('acm_plant_sim', 'engine_sim', 'block_s:=-0.01', 'block_s'),
         ('acm_plant_sim', 'mount_sim', 'integration_rate_hz:=12345.0', 'integration_rate_hz'),
         ('acm_plant_sim', 'mount_sim', 'supply_voltage_v:=-3.0', 'supply_voltage_v'),
+        ('acm_estimator', 'estimator', 'gain_map_file:=/nonexistent/map.yaml', 'map.yaml'),
+        ('acm_estimator', 'estimator', 'min_rpm:=-5.0', 'min_rpm'),
+        ('acm_controller', 'controller', 'mode:=turbo', 'mode'),
+        ('acm_controller', 'controller', 'watchdog_s:=0.0', 'watchdog_s'),
     ):
         r = subprocess.run(node_argv(pkg, exe, '-p', arg), capture_output=True, text=True,
                            timeout=60, env=env)

@@ -1,8 +1,15 @@
-"""``acm-bench``: measure the graph's speed and footprint (a benchmark, not a test).
+"""``acm-bench``: measure the ACM (a benchmark, not a test).
 
 ``acm-bench plant`` runs engine_sim + mount_sim as separate processes on the
 sim-time block protocol and prints the sim-time / wall-time ratio, CPU time
 and peak resident memory of each node, as a Markdown table, and writes JSON.
+
+``acm-bench control`` sweeps the control modes (shaped, naive, bias and the
+FxLMS peer) over the operating points (idle in D, steady 1500 and 3000
+rev/min, the 800-3000 rev/min run-up, idle with the plant's mount parameters
+10 % off the controller's model either way, idle on a 12 V supply) with the
+batch form of the graph (:mod:`acm_tools.loop`), and prints the firing-order
+and RMS reduction of the chassis force, and the estimator's error.
 """
 
 from __future__ import annotations
@@ -15,6 +22,8 @@ import time
 from pathlib import Path
 
 from acm_tools.graph_runner import GraphRunner
+
+MODES = ('shaped', 'naive', 'bias', 'fxlms')
 
 __all__ = ['main']
 
@@ -59,6 +68,124 @@ def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float) -> d
     }
 
 
+def _mismatch(sign: float):
+    from acm_model.params import load_mount_params
+
+    k = 1.0 + 0.1 * sign
+    return load_mount_params().scaled(
+        main_stiffness_n_per_m=k, volumetric_compliance_m5_per_n=2 - k,
+        actuator_stiffness_n_per_m=k, runner_mass_kg=2 - k, actuator_damping_n_s_per_m=k,
+        track_fluid_mass_kg=k)
+
+
+def _rows():
+    from dataclasses import replace
+
+    from acm_plant_sim.core.engine import EngineSettings
+
+    e = EngineSettings()
+    steady = replace(e, scenario='steady', steady_load=0.3)
+    return [
+        ('idle D 750 rpm', e, {}),
+        ('steady 1500 rpm', replace(steady, steady_speed_rpm=1500.0), {}),
+        ('steady 3000 rpm', replace(steady, steady_speed_rpm=3000.0), {}),
+        ('run-up 800-3000 rpm', replace(e, scenario='runup'), {'runup': True}),
+        ('idle, plant +10 %', e, {'mount': _mismatch(+1)}),
+        ('idle, plant -10 %', e, {'mount': _mismatch(-1)}),
+        ('idle, 12 V supply', e, {'supply': 12.0}),
+    ]
+
+
+def _db(a: float, b: float) -> float:
+    import math
+
+    return 20 * math.log10(a / b) if b > 0 else float('inf')
+
+
+def bench_control(*, modes=MODES, log=print) -> dict:
+    """Firing-order and RMS reduction per operating point and mode (batch loop)."""
+    import numpy as np
+
+    from acm_estimator.core.calibration import force_phasor
+    from acm_estimator.core.gain_map import load_gain_map, make_gain_map
+    from acm_estimator.core.settings import EstimatorSettings
+    from acm_estimator.node import default_gain_map_file
+    from acm_tools.gain_map_tool import build_map
+    from acm_tools.loop import order_levels, run_loop
+
+    shipped = load_gain_map(default_gain_map_file())
+    out = {}
+    for name, eng, opt in _rows():
+        gm = shipped
+        if 'mount' in opt:  # the pre-built map is measured on the (mismatched) mount itself
+            rg, lg = [650.0, 700.0, 750.0, 800.0, 850.0], [0.1, 0.2, 0.4]
+            _, g = build_map(rpm_grid=rg, load_grid=lg, insitu=False, seed=7, settle_s=1.0,
+                             measure_s=1.5, log=lambda *_: None, mount=opt['mount'])
+            gm = make_gain_map(EstimatorSettings().orders, rg, lg, g, origin=name)
+        row = {}
+        runup = opt.get('runup', False)
+        kw = dict(engine=eng, gain_map=gm, plant_mount=opt.get('mount'),
+                  supply_voltage_v=opt.get('supply', 13.5))
+        if runup:
+            ref = run_loop(mode='off', enable_at_s=0.0, duration_s=10.5, **kw)
+        for mode in modes:
+            if runup:
+                res = run_loop(mode=mode, enable_at_s=0.3, duration_s=10.5, **kw)
+                sel = (res.t_s > 1.0) & (res.t_s < 10.0)
+                a_off, _ = order_levels(ref, sel)
+                a_on, _ = order_levels(res, sel)
+                per = 20 * np.log10(a_off / a_on)
+                row[mode] = {'firing_db': float(np.mean(per)),
+                             'firing_db_worst': float(np.min(per)),
+                             'rms_db': _db(float(np.std(ref.force_n[sel])),
+                                           float(np.std(res.force_n[sel]))),
+                             'end_stop_steps': res.end_stop_steps}
+            else:
+                res = run_loop(mode=mode, enable_at_s=1.5, duration_s=4.0, **kw)
+                off = (res.t_s > 0.7) & (res.t_s < 1.45)
+                on = res.t_s > 2.5
+                a_off = abs(force_phasor(res.t_s[off] * 1e9, res.force_n[off],
+                                         res.crank_angle_rad[off], [2.0])[0])
+                a_on = abs(force_phasor(res.t_s[on] * 1e9, res.force_n[on],
+                                        res.crank_angle_rad[on], [2.0])[0])
+                row[mode] = {'firing_db': _db(a_off, a_on),
+                             'rms_db': _db(float(np.std(res.force_n[off])),
+                                           float(np.std(res.force_n[on]))),
+                             'end_stop_steps': res.end_stop_steps}
+                if mode == modes[0]:
+                    f_true = force_phasor(res.t_s[off] * 1e9, res.force_n[off],
+                                          res.crank_angle_rad[off], [2.0])[0]
+                    e = [r for r in res.estimates if 0.7e9 < r.stamp_ns < 1.45e9]
+                    f_est = np.mean([r.amplitude_n[0] * np.exp(1j * r.phase_rad[0]) for r in e])
+                    row['estimator'] = {
+                        'amplitude_error_pct': float(100 * (abs(f_est) / abs(f_true) - 1)),
+                        'phase_error_deg': float(np.degrees(np.angle(f_est / f_true)))}
+        out[name] = row
+        cells = '  '.join(f"{m} {row[m]['firing_db']:5.1f}/{row[m]['rms_db']:5.1f} dB"
+                          for m in modes)
+        log(f'  {name:22s} {cells}')
+    return out
+
+
+def _control_table(res: dict, modes) -> str:
+    head = '| operating point | ' + ' | '.join(f'{m}: order / RMS [dB]' for m in modes) + \
+        ' | estimator amplitude / phase error |'
+    lines = [head, '|' + '---|' * (len(modes) + 2)]
+    lines.append('| paper, idle (Lee & Lee Fig. 18) | 20 / 13 (shaped) |' +
+                 ' |' * (len(modes) - 1) + ' |')
+    for name, row in res.items():
+        cells = []
+        for m in modes:
+            c = row[m]
+            worst = f" (worst {c['firing_db_worst']:.1f})" if 'firing_db_worst' in c else ''
+            snap = ' snap' if c['end_stop_steps'] else ''
+            cells.append(f"{c['firing_db']:.1f}{worst} / {c['rms_db']:.1f}{snap}")
+        e = row.get('estimator')
+        est = f"{e['amplitude_error_pct']:+.1f} % / {e['phase_error_deg']:+.2f} deg" if e else ''
+        lines.append(f'| {name} | ' + ' | '.join(cells) + f' | {est} |')
+    return '\n'.join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acm-bench`` console script."""
     p = argparse.ArgumentParser(prog='acm-bench', description=__doc__.splitlines()[0])
@@ -68,9 +195,21 @@ def main(argv: list[str] | None = None) -> int:
     pl.add_argument('--rpm', type=float, default=1500.0, help='speed of the steady scenario')
     pl.add_argument('--duration', type=float, default=10.0, help='sim time to run [s]')
     pl.add_argument('--out', default='out/bench', help='output folder')
+    co = sub.add_parser('control', help='reduction per mode and operating point (batch loop)')
+    co.add_argument('--modes', nargs='+', default=list(MODES), choices=MODES)
+    co.add_argument('--out', default='out/bench', help='output folder')
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.cmd == 'control':
+        t0 = time.monotonic()
+        res = bench_control(modes=tuple(args.modes))
+        (out / 'control.json').write_text(json.dumps(res, indent=2))
+        print()
+        print(_control_table(res, tuple(args.modes)))
+        print(f'\n({time.monotonic() - t0:.0f} s; "snap": the runner hit a pole face)')
+        print(f'wrote {out / "control.json"}')
+        return 0
     try:
         res = bench_plant(scenario=args.scenario, duration_s=args.duration, out=out,
                           rpm=args.rpm)

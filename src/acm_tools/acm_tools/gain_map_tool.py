@@ -38,7 +38,7 @@ from acm_estimator.core.estimator import Estimator
 from acm_estimator.core.gain_map import load_gain_map, make_gain_map, save_gain_map
 from acm_estimator.core.settings import EstimatorSettings
 from acm_model.errors import ModelError
-from acm_model.params import load_actuator_params, load_mount_params
+from acm_model.params import MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
@@ -67,13 +67,14 @@ class Block:
 
 def simulated_blocks(*, rpm: float, load: float, duration_s: float, seed: int,
                      carrier_hz: float = 0.0, carrier_a: float = 0.02,
-                     engine: EngineSettings | None = None) -> Iterator[Block]:
+                     engine: EngineSettings | None = None,
+                     mount: MountParams | None = None) -> Iterator[Block]:
     """A steady operating point run on the simulator cores, block by block."""
     es = replace(engine or EngineSettings(), scenario='steady', steady_speed_rpm=float(rpm),
                  steady_load=float(load), seed=int(seed))
     sim = EngineSimulator(es)
     ms = MountSettings(carrier_frequency_hz=carrier_hz, carrier_amplitude_a=carrier_a)
-    plant = MountPlant(ms, load_mount_params(), load_actuator_params())
+    plant = MountPlant(ms, mount or load_mount_params(), load_actuator_params())
     n_cmd = round(ms.command_rate_hz * 0.03)
     for _ in range(round(duration_s * 1e9 / BLOCK_NS)):
         b = sim.advance(sim.time_ns + BLOCK_NS)
@@ -152,12 +153,15 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
 
 
 def build_map(*, rpm_grid: Sequence[float], load_grid: Sequence[float], insitu: bool,
-              seed: int, settle_s: float, measure_s: float, log=print):
+              seed: int, settle_s: float, measure_s: float, log=print,
+              mount: MountParams | None = None):
+    """Measure every grid node; return the points and the gains (orders, rpm, load)."""
     points = []
     for rpm in rpm_grid:
         for load in load_grid:
             blocks = simulated_blocks(rpm=rpm, load=load, duration_s=settle_s + measure_s,
-                                      seed=seed, carrier_hz=2000.0 if insitu else 0.0)
+                                      seed=seed, carrier_hz=2000.0 if insitu else 0.0,
+                                      mount=mount)
             pt = measure_point(blocks, settle_s=settle_s)
             # Index the point by its grid node (the measured mean wanders a few rev/min).
             points.append(replace(pt, rpm=float(rpm), load=float(load)))

@@ -127,7 +127,9 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
     print(f'\nlast valid estimate {last_valid:.3f} s, coil sense up to {t.max():.3f} s')
     before = (t > last_valid - 0.2) & (t < last_valid)
     assert np.abs(i1[before]).max() > 0.5  # the ACM was working
-    after = t > last_valid + 0.050
+    # The estimator's last message may reach the controller and not this probe
+    # (the kill lands at any moment): allow the probe one block of ignorance.
+    after = t > last_valid + 0.050 + BLOCK_S
     assert after.any()
     assert np.abs(i1[after]).max() < 1e-3 and np.abs(i2[after]).max() < 1e-3
 

@@ -111,7 +111,7 @@ def bench_control(*, modes=MODES, log=print) -> dict:
     from acm_estimator.core.settings import EstimatorSettings
     from acm_estimator.node import default_gain_map_file
     from acm_tools.gain_map_tool import build_map
-    from acm_tools.loop import order_levels, run_loop
+    from acm_tools.loop import learn_tooth_table, order_levels, run_loop
 
     shipped = load_gain_map(default_gain_map_file())
     out = {}
@@ -124,8 +124,9 @@ def bench_control(*, modes=MODES, log=print) -> dict:
             gm = make_gain_map(EstimatorSettings().orders, rg, lg, g, origin=name)
         row = {}
         runup = opt.get('runup', False)
+        # The car's own wheel errors, learned in an earlier coast-down (as the ECU keeps them).
         kw = dict(engine=eng, gain_map=gm, plant_mount=opt.get('mount'),
-                  supply_voltage_v=opt.get('supply', 13.5))
+                  supply_voltage_v=opt.get('supply', 13.5), tooth_table=learn_tooth_table(eng))
         if runup:
             ref = run_loop(mode='off', enable_at_s=0.0, duration_s=10.5, **kw)
         for mode in modes:

@@ -37,6 +37,7 @@ from acm_estimator.core.errors import EstimatorError
 from acm_estimator.core.estimator import Estimator
 from acm_estimator.core.gain_map import load_gain_map, make_gain_map, save_gain_map
 from acm_estimator.core.settings import EstimatorSettings
+from acm_estimator.core.tooth_learning import ToothTable
 from acm_model.errors import ModelError
 from acm_model.params import MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
@@ -92,7 +93,8 @@ def simulated_blocks(*, rpm: float, load: float, duration_s: float, seed: int,
 
 
 def measure_point(blocks: Iterator[Block], *, settle_s: float,
-                  settings: EstimatorSettings | None = None) -> OperatingPoint:
+                  settings: EstimatorSettings | None = None,
+                  tooth_table: ToothTable | None = None) -> OperatingPoint:
     """Crank-speed and chassis-force harmonics of one steady record.
 
     The force (load cell, or in situ the runner displacement from the coil
@@ -102,7 +104,7 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
     extrapolated.
     """
     s = settings or EstimatorSettings()
-    est = Estimator(s)
+    est = Estimator(s, tooth_table=tooth_table)
     mount = load_mount_params()
     actuator = load_actuator_params()
     orders = tuple(float(k) for k in s.orders)
@@ -155,14 +157,21 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
 def build_map(*, rpm_grid: Sequence[float], load_grid: Sequence[float], insitu: bool,
               seed: int, settle_s: float, measure_s: float, log=print,
               mount: MountParams | None = None):
-    """Measure every grid node; return the points and the gains (orders, rpm, load)."""
+    """Measure every grid node; return the points and the gains (orders, rpm, load).
+
+    The calibration car's tooth-pitch errors are learned first in a coast-down
+    and removed, so the map does not carry that one wheel's errors.
+    """
+    from acm_tools.loop import learn_tooth_table
+
+    table = learn_tooth_table(replace(EngineSettings(), seed=int(seed)))
     points = []
     for rpm in rpm_grid:
         for load in load_grid:
             blocks = simulated_blocks(rpm=rpm, load=load, duration_s=settle_s + measure_s,
                                       seed=seed, carrier_hz=2000.0 if insitu else 0.0,
                                       mount=mount)
-            pt = measure_point(blocks, settle_s=settle_s)
+            pt = measure_point(blocks, settle_s=settle_s, tooth_table=table)
             # Index the point by its grid node (the measured mean wanders a few rev/min).
             points.append(replace(pt, rpm=float(rpm), load=float(load)))
             g = pt.gain[0]
@@ -234,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         gm = make_gain_map(s.orders, rpm_grid, load_grid, gains,
                            metadata={'method': args.method, 'how': how, 'seed': args.seed,
                                      'settle_s': args.settle, 'measure_s': args.measure,
+                                     'tooth_errors': 'learned in a coast-down and removed',
                                      'source': 'acm_plant_sim cores (engine_sim, mount_sim)'},
                            origin=args.out)
         out = Path(args.out)

@@ -25,11 +25,12 @@ from acm_estimator.core.calibration import force_phasor
 from acm_estimator.core.estimator import Estimator
 from acm_estimator.core.gain_map import GainMap
 from acm_estimator.core.settings import EstimatorSettings
+from acm_estimator.core.tooth_learning import ToothTable
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
-__all__ = ['LoopResult', 'order_levels', 'run_loop']
+__all__ = ['LoopResult', 'learn_tooth_table', 'order_levels', 'run_loop']
 
 BLOCK_NS = 10_000_000
 
@@ -47,17 +48,39 @@ class LoopResult:
     end_stop_steps: int
 
 
+def learn_tooth_table(engine: EngineSettings, *,
+                      settings: EstimatorSettings | None = None) -> ToothTable:
+    """The wheel's tooth-pitch errors, learned as a car learns them: in a coast-down.
+
+    Runs engine ``engine``'s wheel (its seed) through the ``coast_down``
+    scenario (fuel cut from 4000 rev/min) and lets the estimator learn the
+    table in the fuel cut, with the inertia pattern removed and the
+    compression ripple regressed out (see acm_estimator.core.tooth_learning).
+    """
+    sim = EngineSimulator(replace(engine, scenario='coast_down'))
+    est = Estimator(settings or EstimatorSettings())
+    n = round(engine.coast_down_duration_s * 1e9 / BLOCK_NS)
+    for _ in range(n):
+        b = sim.advance(sim.time_ns + BLOCK_NS)
+        est.process_block(b.cas_edge_ns, b.cam_edge_ns, b.t_start_ns, b.t_end_ns,
+                          load=b.load, fuel_cut=b.fuel_cut)
+    return est.learner.table()
+
+
 def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_s: float,
              gain_map: GainMap | None, plant_mount: MountParams | None = None,
              supply_voltage_v: float = 13.5,
-             controller: ControllerSettings | None = None) -> LoopResult:
+             controller: ControllerSettings | None = None,
+             estimator: EstimatorSettings | None = None,
+             tooth_table: ToothTable | None = None) -> LoopResult:
     """Run the closed loop; ``mode`` is shaped, naive, bias, fxlms or off."""
     model_mount = load_mount_params()
     actuator: ActuatorParams = load_actuator_params()
     sim = EngineSimulator(engine)
     plant = MountPlant(MountSettings(supply_voltage_v=supply_voltage_v),
                        plant_mount or model_mount, actuator)
-    est = Estimator(EstimatorSettings(), gain_map=gain_map)
+    est = Estimator(estimator or EstimatorSettings(), gain_map=gain_map,
+                    tooth_table=tooth_table)
     base = controller or ControllerSettings()
     if mode == 'fxlms':
         ctl = FxlmsController(replace(FxlmsSettings(), enable=False,

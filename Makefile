@@ -25,7 +25,8 @@ demo: setup
 	$(RUN) acm-model bode --out $(OUT)/model && acm-demo --out $(OUT)/demo
 
 bench: setup
-	$(RUN) acm-bench plant --out $(OUT)/bench && acm-bench control --out $(OUT)/bench
+	$(RUN) acm-bench plant --out $(OUT)/bench && acm-bench plant --full --out $(OUT)/bench \
+	  && acm-bench control --out $(OUT)/bench
 
 lint: setup
 	$(RUN) ruff check src test tools

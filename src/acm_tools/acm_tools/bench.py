@@ -37,15 +37,23 @@ def _engine_figures(text: str) -> tuple[float, float, int] | None:
     return float(m.group(1)), float(m.group(2)), int(m.group(3))
 
 
-def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float) -> dict:
-    """Run engine_sim + mount_sim for ``duration_s`` of sim time; return the figures."""
+def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float,
+                full: bool = False) -> dict:
+    """Run engine_sim + mount_sim (+ estimator and controller when ``full``) for
+    ``duration_s`` of sim time; return the figures."""
     runner = GraphRunner(out / 'logs')
+    names = ['mount_sim']
     try:
         runner.start('acm_plant_sim', 'mount_sim')
+        if full:
+            runner.start('acm_estimator', 'estimator')
+            runner.start('acm_controller', 'controller')
+            names += ['estimator', 'controller']
+        plist = '[' + ','.join(f"'{n}'" for n in names) + ']'
         engine = runner.start(
             'acm_plant_sim', 'engine_sim', '-p', f'scenario:={scenario}',
             '-p', f'steady_speed_rpm:={rpm}', '-p', f'duration_s:={duration_s}',
-            '-p', "participants:=['mount_sim']")
+            '-p', f'participants:={plist}')
         t0 = time.monotonic()
         rc = runner.wait(engine, timeout_s=duration_s * 20 + 120)
         wall = time.monotonic() - t0
@@ -191,11 +199,13 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acm-bench`` console script."""
     p = argparse.ArgumentParser(prog='acm-bench', description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest='cmd', required=True)
-    pl = sub.add_parser('plant', help='engine_sim + mount_sim sim-time / wall-time ratio')
+    pl = sub.add_parser('plant', help='sim-time / wall-time ratio, CPU and memory per node')
     pl.add_argument('--scenario', default='idle_d')
     pl.add_argument('--rpm', type=float, default=1500.0, help='speed of the steady scenario')
     pl.add_argument('--duration', type=float, default=10.0, help='sim time to run [s]')
     pl.add_argument('--out', default='out/bench', help='output folder')
+    pl.add_argument('--full', action='store_true',
+                    help='the full graph: also estimator and controller')
     co = sub.add_parser('control', help='reduction per mode and operating point (batch loop)')
     co.add_argument('--modes', nargs='+', default=list(MODES), choices=MODES)
     co.add_argument('--out', default='out/bench', help='output folder')
@@ -213,20 +223,22 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         res = bench_plant(scenario=args.scenario, duration_s=args.duration, out=out,
-                          rpm=args.rpm)
+                          rpm=args.rpm, full=args.full)
     except (RuntimeError, FileNotFoundError, TimeoutError) as exc:
         print(f'acm-bench: {exc}', file=sys.stderr)
         return 1
-    (out / 'plant.json').write_text(json.dumps(res, indent=2))
+    stem = 'graph' if args.full else 'plant'
+    (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
+    graph = 'full graph' if args.full else 'engine_sim + mount_sim'
     print(f"| graph | scenario | sim time | wall | sim/wall | deadline misses |\n"
           f"|---|---|---|---|---|---|\n"
-          f"| engine_sim + mount_sim | {res['scenario']} | {res['sim_time_s']:.1f} s | "
+          f"| {graph} | {res['scenario']} | {res['sim_time_s']:.1f} s | "
           f"{res['loop_wall_s']:.2f} s | {res['realtime_factor']:.1f}x | "
           f"{res['deadline_misses']} |\n")
     print('| node | CPU [s] | peak RSS [MB] |\n|---|---|---|')
     for name, n in res['nodes'].items():
         print(f"| {name} | {n['cpu_s']:.2f} | {n['peak_rss_mb']:.0f} |")
-    print(f'\nwrote {out / "plant.json"}')
+    print(f'\nwrote {out / (stem + ".json")}')
     return 0
 
 

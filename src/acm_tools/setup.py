@@ -30,6 +30,7 @@ setup(
             'acm-bench=acm_tools.bench:main',
             'acm-gain-map=acm_tools.gain_map_tool:main',
             'acm-demo=acm_tools.demo:main',
+            'acm-sample-bags=acm_tools.sample_bags:main',
             'record = acm_tools.bag.record_node:main',
             'replay = acm_tools.bag.replay_node:main',
             'acm-report = acm_tools.bag.report:main',

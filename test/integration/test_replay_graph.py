@@ -1,0 +1,80 @@
+"""The paper's Section 6 test: vehicle bags replayed through mount_sim, estimator, controller."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers.procs import TestNode, node_argv, wait_for
+
+pytestmark = pytest.mark.ros
+
+BAGS = Path(__file__).resolve().parents[2] / 'bags'
+
+
+def _replay(spawn, *, tag, bag, enable):
+    from sensor_msgs.msg import JointState
+
+    from acm_msgs.msg import SampledSignal
+    from acm_tools import qos
+
+    probe = TestNode(f'probe_{tag}')
+    name = probe.observe({'/lab/transmitted_force': SampledSignal})
+    probe.subscribe(JointState, '/engine/crank_state', qos.DATA)
+    ctl = ('-p', 'enable_at_s:=2.0') if enable else ('-p', 'enable:=false')
+    procs = [spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
+             spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
+             spawn(node_argv('acm_controller', 'controller', *ctl), name=f'ctl_{tag}')]
+    argv = [*node_argv('acm_tools', 'replay'), str(BAGS / bag), '--no-progress',
+            '--participants', 'mount_sim', 'estimator', 'controller', name]
+    replay = spawn(argv, name=f'replay_{tag}')
+    wait_for(lambda: replay.poll() is not None, timeout=600.0, what='the replay')
+    assert replay.wait(5) == 0, replay.tail()
+    wait_for(lambda: probe.messages('/lab/transmitted_force'), timeout=10.0, what='forces')
+    for p in procs:
+        p.stop()
+    probe.close()
+    msgs = sorted(probe.messages('/lab/transmitted_force'), key=lambda m: m.start_time_ns)
+    f = np.concatenate([np.asarray(m.data) for m in msgs])
+    t = np.concatenate([m.start_time_ns + np.arange(len(m.data)) * 1e9 / m.sample_rate_hz
+                        for m in msgs]) * 1e-9
+    js = [m for m in probe.messages('/engine/crank_state') if math.isfinite(m.position[0])]
+    tj = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in js])
+    th = np.unwrap(np.array([m.position[0] for m in js]), period=4 * math.pi)
+    return t, f, tj, th
+
+
+def _order_amplitude(t, f, tj, th):
+    ang = np.interp(t, tj, th)
+    basis = np.column_stack([np.cos(2 * ang), np.sin(2 * ang), np.ones_like(t)])
+    c, *_ = np.linalg.lstsq(basis, f, rcond=None)
+    return math.hypot(c[0], c[1])
+
+
+def test_idle_vehicle_bag_replayed_through_the_graph_is_cancelled(spawn):
+    t, f, tj, th = _replay(spawn, tag='vidle', bag='vehicle_idle_d', enable=True)
+    off = (t > 0.7) & (t < 1.95)
+    on = t > 3.0
+    a_off = _order_amplitude(t[off], f[off], tj, th)
+    a_on = _order_amplitude(t[on], f[on], tj, th)
+    db = 20 * math.log10(a_off / a_on)
+    print(f'\nreplayed idle bag: firing order {a_off:.1f} N -> {a_on:.2f} N ({db:.1f} dB)')
+    assert a_off > 20.0
+    assert db > 15.0  # as the simulated closed loop (about 20 dB)
+
+
+def test_runup_vehicle_bag_replayed_through_the_graph_is_reduced(spawn):
+    t0, f0, tj0, th0 = _replay(spawn, tag='vrun_off', bag='vehicle_runup', enable=False)
+    t1, f1, tj1, th1 = _replay(spawn, tag='vrun_on', bag='vehicle_runup', enable=True)
+    assert np.array_equal(t0, t1)
+    db = []
+    for start in np.arange(3.0, 10.0, 0.5):  # frames of 0.5 s from 3 s (ACM on at 2 s)
+        m = (t0 >= start) & (t0 < start + 0.5)
+        db.append(20 * math.log10(_order_amplitude(t0[m], f0[m], tj0, th0) /
+                                  _order_amplitude(t1[m], f1[m], tj1, th1)))
+    print(f'\nreplayed run-up: firing order reduced {np.mean(db):.1f} dB mean, '
+          f'{np.min(db):.1f} dB worst frame')
+    assert np.mean(db) > 10.0

@@ -15,7 +15,7 @@ BLOCK_S = 0.01
 
 
 def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
-                 topics=None):
+                 topics=None, controller='controller'):
     from acm_msgs.msg import CoilSense, HarmonicEstimate, SampledSignal
     from acm_tools import qos
 
@@ -26,8 +26,8 @@ def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
     procs = {
         'mount_sim': spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
         'estimator': spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
-        'controller': spawn(node_argv('acm_controller', 'controller', *controller_args),
-                            name=f'ctl_{tag}'),
+        controller: spawn(node_argv('acm_controller', controller, *controller_args),
+                          name=f'ctl_{tag}'),
     }
     plist = ','.join(f"'{p}'" for p in (*procs, name))
     procs['engine_sim'] = spawn(
@@ -150,3 +150,24 @@ def test_closed_loop_repeats_bit_identically(spawn):
     assert len(traces[0]) == len(traces[1]) == 150 * 200
     assert np.abs(traces[0]).max() > 10.0
     assert np.array_equal(traces[0], traces[1])
+
+
+def test_fxlms_peer_with_its_load_cell_cancels_in_the_graph(spawn):
+    probe, procs = _start_graph(spawn, tag='fx', duration_s=3.5, controller='fxlms_controller',
+                                controller_args=('-p', 'enable:=true'))
+    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0,
+             what='engine_sim to finish')
+    wait_for(lambda: len(probe.messages('/lab/transmitted_force')) >= 350, timeout=30.0,
+             what='all blocks')
+    probe.close()
+    t, f = _series(probe.messages('/lab/transmitted_force'), 'data')
+    f_fire = float(np.median([m.frequency_hz[0] for m in probe.messages('/acm/harmonic')
+                              if m.valid]))
+    # Reference: the same engine with the mount passive is the plant test's 34 N;
+    # here the peer adapts from t = 0, so compare the start with the end.
+    a_start = _line_amplitude(t[(t > 0.1) & (t < 0.5)], f[(t > 0.1) & (t < 0.5)], f_fire)
+    a_end = _line_amplitude(t[t > 2.5], f[t > 2.5], f_fire)
+    print(f'\nfxlms in the graph: {a_start:.1f} N -> {a_end:.2f} N '
+          f'({20 * math.log10(a_start / a_end):.1f} dB)')
+    assert a_start > 20.0
+    assert 20 * math.log10(a_start / a_end) > 15.0

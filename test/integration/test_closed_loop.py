@@ -86,20 +86,26 @@ def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
 
     def subs(name):
         try:
-            return node.get_subscriber_names_and_types_by_node(name, '/')
+            return {t for t, _ in node.get_subscriber_names_and_types_by_node(name, '/')}
         except Exception:
-            return []
+            return set()
 
-    got = wait_for(lambda: (subs('estimator'), subs('controller'))
-                   if subs('estimator') and subs('controller') else None,
-                   timeout=30.0, what='the graph')
-    est_topics = {t for t, _ in got[0]}
-    ctl_topics = {t for t, _ in got[1]}
-    assert {'/engine/cas', '/engine/cam'} <= est_topics
-    assert '/acm/harmonic' in ctl_topics
+    def discovered():
+        est, ctl = subs('estimator'), subs('controller')
+        # every subscription of both nodes is discovered once their inputs are
+        done = {'/engine/cas', '/engine/cam', '/vehicle/engine_state'} <= est and \
+            {'/acm/harmonic', '/clock', '/acm/enable'} <= ctl
+        return (est, ctl) if done else None
+
+    try:
+        est_topics, ctl_topics = wait_for(discovered, timeout=30.0, what='the graph')
+        wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=120.0,
+                 what='the end')
+        est_topics |= subs('estimator')
+        ctl_topics |= subs('controller')
+    finally:
+        probe.close()
     assert not [t for t in est_topics | ctl_topics if t.startswith('/lab/')]
-    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=120.0, what='the end')
-    probe.close()
 
 
 def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
@@ -171,3 +177,58 @@ def test_fxlms_peer_with_its_load_cell_cancels_in_the_graph(spawn):
           f'({20 * math.log10(a_start / a_end):.1f} dB)')
     assert a_start > 20.0
     assert 20 * math.log10(a_start / a_end) > 15.0
+
+
+def _currents(probe):
+    t, i1 = _series(probe.messages('/acm/coil_sense'), 'current_1_a')
+    _, i2 = _series(probe.messages('/acm/coil_sense'), 'current_2_a')
+    return t, np.maximum(np.abs(i1), np.abs(i2))
+
+
+def test_cas_dropout_invalidates_ramps_down_and_recovers(spawn):
+    probe, procs = _start_graph(
+        spawn, tag='drop', duration_s=4.0, controller_args=('-p', 'enable_at_s:=0.5'),
+        engine_args=('-p', 'fault_kind:=dropout', '-p', 'fault_time_s:=2.0',
+                     '-p', 'dropout_duration_s:=0.2'))
+    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='the run')
+    wait_for(lambda: len(probe.messages('/acm/coil_sense')) >= 400, timeout=30.0,
+             what='all blocks')
+    probe.close()
+    h = probe.messages('/acm/harmonic')
+    stamp = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in h])
+    valid = np.array([m.valid for m in h])
+    assert valid[(stamp > 1.5) & (stamp < 2.0)].all()
+    assert not valid[(stamp > 2.06) & (stamp < 2.2)].any()  # flagged within a few teeth
+    assert valid[stamp > 3.2].all()  # resynchronised after the pulses return
+    t, i = _currents(probe)
+    assert i[(t > 1.5) & (t < 2.0)].max() > 0.5
+    assert i[(t > 2.15) & (t < 2.2)].max() < 1e-3  # ramped out within 50 ms + one block
+    assert i[t > 3.6].max() > 0.5  # and back
+
+
+def test_killed_controller_leaves_the_amplifier_to_fail_safe(spawn):
+    from acm_msgs.msg import CoilSense
+
+    probe, procs = _start_graph(spawn, tag='kctl', duration_s=2.5,
+                                controller_args=('-p', 'enable_at_s:=0.5'),
+                                topics={'/acm/coil_sense': CoilSense})
+    procs['controller'].expected_exit = True
+
+    def sim_time():
+        s = probe.messages('/acm/coil_sense')
+        return (s[-1].start_time_ns * 1e-9) if s else 0.0
+
+    wait_for(lambda: sim_time() > 1.2, timeout=120.0, what='1.2 s of sim time')
+    procs['controller'].kill()
+    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='the run')
+    probe.close()
+    sense = sorted(probe.messages('/acm/coil_sense'), key=lambda m: m.start_time_ns)
+    t, i = _currents(probe)
+    # The last command window ends 30 ms after it started; the amplifier then
+    # ramps to zero within 20 ms. The failsafe state marks the blocks.
+    fs = [m.start_time_ns * 1e-9 for m in sense
+          if m.state == CoilSense.STATE_FAILSAFE and m.start_time_ns > 1.0e9]
+    assert fs, 'the amplifier never entered its fail-safe'
+    first_fs = min(fs)
+    assert i[(t > first_fs - 0.3) & (t < first_fs - 0.05)].max() > 0.5
+    assert i[t > first_fs + 0.010 + 0.020].max() < 1e-3

@@ -1,17 +1,30 @@
-"""``acm-gain-map``: build the estimator's gain map, pre-built or in situ.
+"""``acm-gain-map``: build the estimator's gain map, pre-built or in situ, from records.
 
-``acm-gain-map prebuilt --out FILE`` measures, at each speed and load of a
-grid, the chassis-force harmonic of the load cell and the crank-speed
-harmonic the estimator gets from the pulses, and writes their ratio as the
-gain map (what a production ACM ships). ``acm-gain-map insitu --out FILE``
-does the same without any lab sensor: the amplifier injects a small carrier,
-the runner displacement follows from the coils' inductance (Eq. 26) and the
-chassis force from the model (Eq. 27 and K_yx). ``--compare FILE`` reports how
-far a map is from another.
+The gain map is the complex gain, per engine order, from the crank-speed
+harmonic the estimator measures to the chassis-force harmonic the controller
+must cancel, over a grid of speed and load (Eqs. 19-25). Two ways to build it:
 
-The operating points are run on the simulator's cores in this process
-(engine_sim's and mount_sim's cores, no middleware: the same numbers the
-nodes would publish, much faster); a lab record holds the same signals.
+* ``acm-gain-map prebuilt``: as production ACMs ship it, from lab records
+  that also hold the load cell (``/lab/transmitted_force``);
+* ``acm-gain-map insitu``: the paper's third contribution, without any lab
+  sensor: the amplifier injects a small carrier, the runner displacement
+  follows from the coils' inductance (Eq. 26) and the chassis force from the
+  model (Eq. 27 and K_yx).
+
+The records are bags (``--bags DIR ...``: one bag per grid node, or folders of
+such bags, plus a coast-down bag for the wheel's tooth-pitch errors,
+``--coast-down BAG`` or a ``coast_down/`` bag beside them), or, without
+``--bags``, operating points run on the simulator's cores in this process
+(fast, the same numbers the nodes would publish). ``acm-gain-map record-lab
+OUT`` records such bags with the simulator's node graph.
+``acm-gain-map compare --maps A B`` reports how far one map is from another.
+
+Examples::
+
+    acm-gain-map record-lab out/lab --rpm-grid 700,750,800 --load-grid 0.2
+    acm-gain-map prebuilt --bags out/lab --out out/map.yaml
+    acm-gain-map insitu --out out/insitu.yaml          # simulated records
+    acm-gain-map compare --maps out/map.yaml out/insitu.yaml
 """
 
 from __future__ import annotations
@@ -20,7 +33,7 @@ import argparse
 import math
 import sys
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -40,62 +53,34 @@ from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import ToothTable
 from acm_model.errors import ModelError
 from acm_model.params import MountParams, load_actuator_params, load_mount_params
-from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
-from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
+from acm_plant_sim.core.engine import EngineSettings
+from acm_tools.bag.errors import BagError
+from acm_tools.calibration_records import (
+    Block,
+    bag_blocks,
+    record_lab_bags,
+    simulated_blocks,
+    tooth_table_from_bag,
+)
 
-__all__ = ['main', 'measure_point']
+__all__ = ['bag_points', 'build_map', 'find_bags', 'main', 'measure_point']
 
-BLOCK_NS = 10_000_000
 #: 50 rev/min steps below 1000 rev/min, where the gain bends most (roll mode near 10 Hz).
 DEFAULT_RPM_GRID = ','.join(str(v) for v in [*range(600, 1000, 50), *range(1000, 3001, 100)])
-
-
-@dataclass(frozen=True)
-class Block:
-    """What one 10 ms block of a record holds for calibration."""
-
-    start_ns: int
-    end_ns: int
-    cas_ns: np.ndarray
-    cam_ns: np.ndarray
-    load: float
-    rate_hz: float
-    force_n: np.ndarray          # load cell (pre-built), empty for in situ
-    coil_v: np.ndarray           # coil 1 voltage (in situ), empty otherwise
-    coil_i: np.ndarray           # coil 1 current (in situ)
-    carrier_hz: float
-
-
-def simulated_blocks(*, rpm: float, load: float, duration_s: float, seed: int,
-                     carrier_hz: float = 0.0, carrier_a: float = 0.02,
-                     engine: EngineSettings | None = None,
-                     mount: MountParams | None = None) -> Iterator[Block]:
-    """A steady operating point run on the simulator cores, block by block."""
-    es = replace(engine or EngineSettings(), scenario='steady', steady_speed_rpm=float(rpm),
-                 steady_load=float(load), seed=int(seed))
-    sim = EngineSimulator(es)
-    ms = MountSettings(carrier_frequency_hz=carrier_hz, carrier_amplitude_a=carrier_a)
-    plant = MountPlant(ms, mount or load_mount_params(), load_actuator_params())
-    n_cmd = round(ms.command_rate_hz * 0.03)
-    for _ in range(round(duration_s * 1e9 / BLOCK_NS)):
-        b = sim.advance(sim.time_ns + BLOCK_NS)
-        if carrier_hz > 0:  # a disabled controller keeps commanding zero current
-            plant.schedule.offer(start_ns=b.t_start_ns, rate_hz=ms.command_rate_hz,
-                                 current_1_a=np.zeros(n_cmd), current_2_a=np.zeros(n_cmd),
-                                 voltage_ff_1_v=[], voltage_ff_2_v=[], enable=False)
-        out = plant.advance(b.t_start_ns, b.t_end_ns, x_start_ns=b.displacement_start_ns,
-                            x_rate_hz=b.displacement_rate_hz, x_m=b.displacement_m)
-        insitu = carrier_hz > 0
-        yield Block(b.t_start_ns, b.t_end_ns, b.cas_edge_ns, b.cam_edge_ns, float(b.load),
-                    out.rate_hz, np.zeros(0) if insitu else out.transmitted_force_n,
-                    out.voltage_1_v if insitu else np.zeros(0),
-                    out.current_1_a if insitu else np.zeros(0), carrier_hz)
+DEFAULT_LOAD_GRID = '0.1,0.2,0.4,0.6,0.9'
+#: How far a bag's measured mean may be from its grid node [rev/min], [1].
+RPM_TOLERANCE = 25.0
+LOAD_TOLERANCE = 0.025
 
 
 def measure_point(blocks: Iterator[Block], *, settle_s: float,
                   settings: EstimatorSettings | None = None,
-                  tooth_table: ToothTable | None = None) -> OperatingPoint:
+                  tooth_table: ToothTable | None = None, measure_s: float | None = None,
+                  source: str = 'the record') -> OperatingPoint:
     """Crank-speed and chassis-force harmonics of one steady record.
+
+    The blocks from ``settle_s`` after the first block's start on are measured,
+    for ``measure_s`` if given, else to the end of the record.
 
     The force (load cell, or in situ the runner displacement from the coil
     carrier turned into force through the model) is demodulated against the
@@ -115,7 +100,10 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
     for b in blocks:
         t0 = b.start_ns if t0 is None else t0
         res = est.process_block(b.cas_ns, b.cam_ns, b.start_ns, b.end_ns, load=b.load)
-        measuring = (b.start_ns - t0) * 1e-9 >= settle_s
+        age_s = (b.start_ns - t0) * 1e-9
+        if measure_s is not None and age_s >= settle_s + measure_s:
+            break
+        measuring = age_s >= settle_s
         for r in res:
             if measuring and r.valid:
                 amps.append(r.speed_amplitude_rad_s)
@@ -123,7 +111,8 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
                 speeds.append(r.speed_rad_s)
         if measuring and prev is not None:
             n = max(len(prev.force_n), len(prev.coil_v))
-            t = prev.start_ns + np.round(np.arange(n) * (1e9 / prev.rate_hz)).astype(np.int64)
+            t = prev.sample_start_ns + \
+                np.round(np.arange(n) * (1e9 / prev.rate_hz)).astype(np.int64)
             ang, _, known, _ = est.decoder.angle_speed_at(t)
             ok = np.asarray(known, dtype=bool)
             if len(prev.force_n):
@@ -140,7 +129,8 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
             loads.append(b.load)
         prev = b
     if not amps or not t_all:
-        raise EstimatorError('no valid estimate in the measurement window')
+        raise EstimatorError(f'{source}: no valid estimate, or no force or coil samples, '
+                             f'{settle_s:g} s after its start')
     t = np.concatenate(t_all)
     y = np.concatenate(y_all)
     th = np.concatenate(th_all)
@@ -154,10 +144,18 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
                           force_phasor=tuple(complex(v) for v in ph))
 
 
+def _log_point(log, rpm: float, load: float, pt: OperatingPoint) -> None:
+    g = pt.gain[0]
+    log(f'  {rpm:6.0f} rev/min  load {load:4.2f}:  |G| {abs(g):8.3f} N/(rad/s)  '
+        f'arg {math.degrees(math.atan2(g.imag, g.real)):7.1f} deg  '
+        f'(|F| {abs(pt.force_phasor[0]):6.2f} N, |S| {abs(pt.speed_phasor[0]):5.3f} rad/s)')
+
+
 def build_map(*, rpm_grid: Sequence[float], load_grid: Sequence[float], insitu: bool,
               seed: int, settle_s: float, measure_s: float, log=print,
               mount: MountParams | None = None):
-    """Measure every grid node; return the points and the gains (orders, rpm, load).
+    """Measure every grid node on the simulator cores; return the points and the
+    gains (orders, rpm, load).
 
     The calibration car's tooth-pitch errors are learned first in a coast-down
     and removed, so the map does not carry that one wheel's errors.
@@ -174,13 +172,95 @@ def build_map(*, rpm_grid: Sequence[float], load_grid: Sequence[float], insitu: 
             pt = measure_point(blocks, settle_s=settle_s, tooth_table=table)
             # Index the point by its grid node (the measured mean wanders a few rev/min).
             points.append(replace(pt, rpm=float(rpm), load=float(load)))
-            g = pt.gain[0]
-            log(f'  {rpm:6.0f} rev/min  load {load:4.2f}:  |G| {abs(g):8.3f} N/(rad/s)  '
-                f'arg {math.degrees(math.atan2(g.imag, g.real)):7.1f} deg  '
-                f'(|F| {abs(pt.force_phasor[0]):6.2f} N, '
-                f'|S| {abs(pt.speed_phasor[0]):5.3f} rad/s)')
+            _log_point(log, rpm, load, pt)
     gains = gains_from_points(points, rpm_grid, load_grid)
     return points, gains
+
+
+def find_bags(paths: Sequence[Path | str]) -> tuple[list[Path], Path | None]:
+    """The calibration bags under ``paths`` and the coast-down bag among them, if any.
+
+    A path is a bag (a folder with ``metadata.yaml``) or a folder of bags; a
+    bag named ``coast_down`` is the tooth-table record.
+
+    Raises
+    ------
+    EstimatorError
+        A path does not exist or holds no bag.
+    """
+    bags, coast = [], None
+    for p in map(Path, paths):
+        if not p.exists():
+            raise EstimatorError(f'{p}: no such bag or folder')
+        found = [p] if (p / 'metadata.yaml').is_file() else sorted(
+            d for d in p.iterdir() if (d / 'metadata.yaml').is_file())
+        if not found:
+            raise EstimatorError(f'{p}: not a bag (no metadata.yaml) and holds no bag')
+        for b in found:
+            if b.name == 'coast_down':
+                coast = b
+            else:
+                bags.append(b)
+    if not bags:
+        raise EstimatorError(f'{", ".join(map(str, paths))}: only a coast-down bag, no '
+                             f'operating point')
+    return bags, coast
+
+
+def _snap(value: float, grid: Sequence[float] | None, tol: float, step: float) -> float:
+    if grid is None:
+        return round(value / step) * step
+    i = int(np.argmin(np.abs(np.asarray(grid) - value)))
+    return float(grid[i]) if abs(grid[i] - value) <= tol else math.nan
+
+
+def bag_points(bags: Sequence[Path], *, insitu: bool, settle_s: float,
+               measure_s: float | None = None, tooth_table: ToothTable | None,
+               rpm_grid: Sequence[float] | None = None,
+               load_grid: Sequence[float] | None = None, log=print):
+    """Measure one operating point per bag and arrange them on a grid.
+
+    Each bag's measured mean speed and load name its grid node: the nearest
+    node of ``rpm_grid`` / ``load_grid`` (within 25 rev/min and 0.025), or,
+    without a grid, the speed rounded to 10 rev/min and the load to 0.01,
+    every combination of which must then be present.
+
+    Returns
+    -------
+    points, gains, rpm_grid, load_grid
+
+    Raises
+    ------
+    EstimatorError
+        A bag lies off the grid, two bags share a node, or a node has no bag
+        (one line naming them).
+    """
+    nodes: dict[tuple[float, float], tuple[Path, OperatingPoint]] = {}
+    for bag in bags:
+        pt = measure_point(bag_blocks(bag, insitu=insitu), settle_s=settle_s,
+                           measure_s=measure_s, tooth_table=tooth_table, source=str(bag))
+        key = (_snap(pt.rpm, rpm_grid, RPM_TOLERANCE, 10.0),
+               _snap(pt.load, load_grid, LOAD_TOLERANCE, 0.01))
+        if not all(math.isfinite(k) for k in key):
+            raise EstimatorError(f'{bag}: measured {pt.rpm:.0f} rev/min, load {pt.load:.2f} is '
+                                 f'not on the grid (within {RPM_TOLERANCE:g} rev/min and '
+                                 f'{LOAD_TOLERANCE:g})')
+        if key in nodes:
+            raise EstimatorError(f'{bag} and {nodes[key][0]}: both at {key[0]:.0f} rev/min, '
+                                 f'load {key[1]:.2f}; give one bag per grid node')
+        nodes[key] = (bag, replace(pt, rpm=key[0], load=key[1]))
+        _log_point(log, key[0], key[1], pt)
+    rg = list(rpm_grid) if rpm_grid is not None else sorted({k[0] for k in nodes})
+    lg = list(load_grid) if load_grid is not None else sorted({k[1] for k in nodes})
+    missing = [f'{r:.0f} rev/min load {g:.2f}' for r in rg for g in lg if (r, g) not in nodes]
+    if missing:
+        raise EstimatorError(f'no bag for {len(missing)} grid node(s): '
+                             f'{", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""}')
+    if len(rg) < 2:
+        raise EstimatorError(f'the bags cover one speed ({rg[0]:.0f} rev/min); a map needs '
+                             f'at least two')
+    points = [p for _, p in nodes.values()]
+    return points, gains_from_points(points, rg, lg), rg, lg
 
 
 def _grid(text: str) -> list[float]:
@@ -207,18 +287,51 @@ def _compare(a, b) -> str:
     return '\n'.join(lines)
 
 
+def _write_map(args, rpm_grid, load_grid, gains, source: str, tooth: str) -> Path:
+    insitu = args.method == 'insitu'
+    how = ('in situ: runner displacement from the coil carrier (Eq. 26), force through '
+           'T_xc and K_yx of acm_model (Eq. 27)') if insitu else \
+        'pre-built: chassis force of the load cell over the crank-speed harmonic'
+    meta = {'method': args.method, 'how': how, 'settle_s': args.settle,
+            'tooth_errors': tooth, 'source': source}
+    if not args.bags:
+        meta.update(seed=args.seed, measure_s=args.measure)
+    gm = make_gain_map(EstimatorSettings().orders, rpm_grid, load_grid, gains,
+                       metadata=meta, origin=args.out)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_gain_map(gm, out, header=(
+        f'ACM gain map ({args.method}), written by acm-gain-map.\n'
+        'Complex gain from the crank-speed harmonic S_k [rad/s] to the chassis-force '
+        'harmonic F_k [N]\nthat the estimator outputs: F_k = G_k(rpm, load) S_k, both '
+        'as A cos(k theta + phi).'))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acm-gain-map`` console script."""
     p = argparse.ArgumentParser(prog='acm-gain-map', description=__doc__.splitlines()[0])
-    p.add_argument('method', choices=('prebuilt', 'insitu', 'compare'))
+    p.add_argument('method', choices=('prebuilt', 'insitu', 'compare', 'record-lab'))
+    p.add_argument('folder', nargs='?', help='record-lab: folder for the bags')
     p.add_argument('--out', help='gain map file to write (YAML)')
-    p.add_argument('--rpm-grid', default=DEFAULT_RPM_GRID,
-                   help='start:stop:step or a,b,c [rev/min]')
-    p.add_argument('--load-grid', default='0.1,0.2,0.4,0.6,0.9',
-                   help='a,b,c or start:stop:step [1]')
-    p.add_argument('--seed', type=int, default=7, help='seed of the simulated operating points')
-    p.add_argument('--settle', type=float, default=1.0, help='settling time per point [s]')
-    p.add_argument('--measure', type=float, default=1.5, help='measuring time per point [s]')
+    p.add_argument('--bags', nargs='+', metavar='BAG',
+                   help='build from these bags (or folders of bags) instead of simulating')
+    p.add_argument('--coast-down', metavar='BAG',
+                   help='coast-down bag for the tooth-pitch errors (default: a coast_down/ '
+                   'bag among --bags)')
+    p.add_argument('--rpm-grid', help='start:stop:step or a,b,c [rev/min] (default for '
+                   f'simulated records: {DEFAULT_RPM_GRID}; for bags: what they cover)')
+    p.add_argument('--load-grid', help=f'a,b,c or start:stop:step [1] (default '
+                   f'{DEFAULT_LOAD_GRID}; for bags: what they cover)')
+    p.add_argument('--seed', type=int, default=7, help='seed of the simulated car')
+    p.add_argument('--settle', type=float, default=1.0,
+                   help='settling time at the start of each record, not measured [s]')
+    p.add_argument('--measure', type=float, default=1.5,
+                   help='measuring time per simulated or recorded point [s]')
+    p.add_argument('--insitu', action='store_true', help='record-lab: in-situ records '
+                   '(coil signals with the carrier) instead of the load cell')
+    p.add_argument('--no-coast-down', action='store_true',
+                   help='record-lab: skip the coast-down record (tooth table)')
     p.add_argument('--maps', nargs=2, metavar=('A', 'B'), help='compare: two map files')
     args = p.parse_args(argv)
     try:
@@ -228,34 +341,52 @@ def main(argv: list[str] | None = None) -> int:
             a, b = (load_gain_map(f) for f in args.maps)
             print(_compare(a, b))
             return 0
+        rpm_grid = _grid(args.rpm_grid) if args.rpm_grid else None
+        load_grid = _grid(args.load_grid) if args.load_grid else None
+        if args.method == 'record-lab':
+            if not args.folder:
+                raise EstimatorError('record-lab needs the folder for the bags')
+            rg = rpm_grid or _grid(DEFAULT_RPM_GRID)
+            lg = load_grid or _grid(DEFAULT_LOAD_GRID)
+            bad = [r for r in rg if not 600 <= r <= 3000]
+            if bad:
+                raise EstimatorError(f'--rpm-grid {bad[0]:g}: engine_sim holds steady speeds '
+                                     f'from 600 to 3000 rev/min')
+            print(f'acm-gain-map record-lab: {len(rg)} speeds x {len(lg)} loads '
+                  f'({"in situ" if args.insitu else "load cell"}) into {args.folder}')
+            record_lab_bags(Path(args.folder), rpm_grid=rg, load_grid=lg, insitu=args.insitu,
+                            seed=args.seed, duration_s=args.settle + args.measure,
+                            coast_down=not args.no_coast_down)
+            return 0
         if not args.out:
             raise EstimatorError('--out FILE is required')
-        rpm_grid = _grid(args.rpm_grid)
-        load_grid = _grid(args.load_grid)
         insitu = args.method == 'insitu'
-        print(f'acm-gain-map {args.method}: {len(rpm_grid)} speeds x {len(load_grid)} loads')
-        _, gains = build_map(rpm_grid=rpm_grid, load_grid=load_grid, insitu=insitu,
-                             seed=args.seed, settle_s=args.settle, measure_s=args.measure)
-        s = EstimatorSettings()
-        how = ('in situ: runner displacement from the coil carrier (Eq. 26), force through '
-               'T_xc and K_yx of acm_model (Eq. 27)') if insitu else \
-            'pre-built: chassis force of the load cell over the crank-speed harmonic'
-        gm = make_gain_map(s.orders, rpm_grid, load_grid, gains,
-                           metadata={'method': args.method, 'how': how, 'seed': args.seed,
-                                     'settle_s': args.settle, 'measure_s': args.measure,
-                                     'tooth_errors': 'learned in a coast-down and removed',
-                                     'source': 'acm_plant_sim cores (engine_sim, mount_sim)'},
-                           origin=args.out)
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        save_gain_map(gm, out, header=(
-            f'ACM gain map ({args.method}), written by acm-gain-map.\n'
-            'Complex gain from the crank-speed harmonic S_k [rad/s] to the chassis-force '
-            'harmonic F_k [N]\nthat the estimator outputs: F_k = G_k(rpm, load) S_k, both '
-            'as A cos(k theta + phi).'))
+        if args.bags:
+            bags, coast = find_bags(args.bags)
+            coast = Path(args.coast_down) if args.coast_down else coast
+            print(f'acm-gain-map {args.method}: {len(bags)} bags')
+            table = tooth_table_from_bag(coast) if coast else None
+            tooth = (f'learned from {coast} and removed' if coast else
+                     'not removed (no coast-down record): the map carries the wheel\'s errors')
+            _, gains, rpm_grid, load_grid = bag_points(
+                bags, insitu=insitu, settle_s=args.settle, measure_s=args.measure,
+                tooth_table=table,
+                rpm_grid=rpm_grid, load_grid=load_grid)
+            source = 'bags: ' + ', '.join(b.name for b in bags)
+        else:
+            rpm_grid = rpm_grid or _grid(DEFAULT_RPM_GRID)
+            load_grid = load_grid or _grid(DEFAULT_LOAD_GRID)
+            print(f'acm-gain-map {args.method}: {len(rpm_grid)} speeds x {len(load_grid)} '
+                  f'loads (simulated)')
+            _, gains = build_map(rpm_grid=rpm_grid, load_grid=load_grid, insitu=insitu,
+                                 seed=args.seed, settle_s=args.settle, measure_s=args.measure)
+            source = 'acm_plant_sim cores (engine_sim, mount_sim)'
+            tooth = 'learned in a coast-down and removed'
+        out = _write_map(args, rpm_grid, load_grid, gains, source, tooth)
         print(f'wrote {out}')
         return 0
-    except (EstimatorError, ModelError, OSError, ValueError) as exc:
+    except (EstimatorError, ModelError, BagError, OSError, ValueError, RuntimeError,
+            TimeoutError) as exc:
         print(f'acm-gain-map: {exc}', file=sys.stderr)
         return 2
 

@@ -10,6 +10,9 @@ rev/min, the 800-3000 rev/min run-up, idle with the plant's mount parameters
 10 % off the controller's model either way, idle on a 12 V supply) with the
 batch form of the graph (:mod:`acm_tools.loop`), and prints the firing-order
 and RMS reduction of the chassis force, and the estimator's error.
+
+``acm-bench stiffness``: the paper's Fig. 17 test, dynamic stiffness |F_y|/X off vs on (0.1 mm,
+20-100 Hz, exciter as reference; :mod:`acm_tools.bench_stiffness`).
 """
 
 from __future__ import annotations
@@ -242,6 +245,12 @@ def main(argv: list[str] | None = None) -> int:
     la = sub.add_parser('latency', help='CAS block to coil command, from a recorded bag')
     la.add_argument('bag', type=Path, help='bag with /engine/cas and /acm/coil_command')
     la.add_argument('--out', default='out/bench', help='output folder')
+    st = sub.add_parser('stiffness', help='dynamic stiffness off vs on, exciter test (Fig. 17)')
+    st.add_argument('--freqs', nargs='+', type=float, default=None,
+                    help='excitation frequencies [Hz] (default 20 25 30 40 ... 100)')
+    st.add_argument('--amplitude', type=float, default=1e-4, help='displacement amplitude [m]')
+    st.add_argument('--mode', default='shaped', choices=('shaped', 'naive', 'bias'))
+    st.add_argument('--out', default='out/bench', help='output folder')
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -255,6 +264,31 @@ def main(argv: list[str] | None = None) -> int:
         print(f"CAS block -> coil command over {res['blocks']} blocks: median "
               f"{res['median_ms']:.1f} ms, 99th percentile {res['p99_ms']:.1f} ms, "
               f"max {res['max_ms']:.1f} ms (wall clock, as the recorder received them)")
+        return 0
+    if args.cmd == 'stiffness':
+        from acm_tools import bench_stiffness as bs
+
+        freqs = tuple(args.freqs or bs.DEFAULT_FREQUENCIES_HZ)
+        bad = [f for f in freqs if not 5.0 <= f <= 200.0]
+        if bad:
+            print(f'acm-bench: --freqs {bad[0]:g}: the exciter test runs from 5 to 200 Hz',
+                  file=sys.stderr)
+            return 2
+        if not 0.0 < args.amplitude <= 1e-3:
+            print(f'acm-bench: --amplitude {args.amplitude:g}: expected more than 0 and at '
+                  f'most 1e-3 m (the engine side moves about 1e-4 m)', file=sys.stderr)
+            return 2
+        t0 = time.monotonic()
+        res = bs.dynamic_stiffness(frequencies_hz=freqs, amplitude_m=args.amplitude,
+                                   mode=args.mode)
+        paths = bs.write_outputs(res, out)
+        print()
+        print(bs.stiffness_table(res))
+        miss = [r for r in res['rows'] if not r['meets_goal']]
+        print(f"\n({time.monotonic() - t0:.0f} s; paper goal <= 1/4 of passive: missed at "
+              f"{len(miss)} of {len(res['rows'])} frequencies (!); "
+              '"snap": the runner hit a pole face)')
+        print('wrote ' + ', '.join(str(q) for q in paths))
         return 0
     if args.cmd == 'control':
         t0 = time.monotonic()

@@ -1,0 +1,418 @@
+"""The dynamic-stiffness test of the paper's Fig. 17, run on the cores (batch, no ROS).
+
+The rig (paper Section 6, Fig. 16): a hydraulic test machine moves the
+engine side of the ACM harmonically, ``x(t) = X cos(w t)`` with X = 0.1 mm,
+the chassis side sits on a force transducer (fixed base), and the dynamic
+stiffness is the transmitted force over the displacement, ``|F_y| / X``,
+measured with the control off (passive) and on. The paper reports the
+controlled stiffness at most 1/4 of the passive one over 20-100 Hz.
+
+Here the exciter drives :class:`acm_plant_sim.core.mount_plant.MountPlant`
+(fixed chassis) block by block exactly as :func:`acm_tools.loop.run_loop`
+does (10 ms blocks; the command computed after block k applies from the end
+of block k), and the controller core is the production
+:class:`acm_controller.core.controller.Controller`, unchanged.
+
+The reference the rig provides
+------------------------------
+There is no engine and so no estimator: the controller is fed what the
+rig's controller knows, the excitation signal itself. The exciter is
+represented as a virtual crank whose order 2 runs at the excitation
+frequency (crank speed ``w / 2``, cycle angle ``theta = w t / 2 mod 4 pi``,
+so ``x = X cos(2 theta)``), and the chassis-force harmonic to cancel is the
+passive force the **model** predicts for that displacement,
+
+    F = K_yx(j w) X,        K_yx from :func:`acm_model.mount.frequency_response`
+
+(the same model and function the gain map's in-situ path uses,
+:func:`acm_estimator.core.calibration.insitu_force_phasor`). It goes to the
+controller as an :class:`~acm_controller.core.controller.Estimate` in the
+``acm_msgs/HarmonicEstimate`` convention ``F(t) = A cos(2 theta + phi)``,
+``A = |F|``, ``phi = arg F``, stamped at each block end. This is the
+model-based feed-forward of the paper with the exciter signal as reference;
+nothing of the plant (no load cell) is fed back.
+
+Measurement: the transmitted force of the plant (its load cell) is
+demodulated at the excitation frequency against the virtual crank angle
+(:func:`acm_estimator.core.calibration.force_phasor`) over whole periods
+after the mount's transients have settled (inertia-track mode: 56 ms time
+constant with Table 2) and the controller's ramp-in is over. Where the
+actuator is force-limited (``CommandWindow.saturated``, the
+``force_scale`` of I_max or the negative-stiffness limit), the coil voltage
+hits the supply, or the runner lands on a pole face (``end_stop_steps``,
+"snap"), the result says so; :func:`limiting_factors` names the binding
+limit (I_max, the negative-stiffness margin, the supply) with the
+controller's own limit search.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from acm_controller.core.controller import Controller, ControllerSettings, Estimate
+from acm_controller.core.force import anti_vibration_phasors, common_period_s, harmonic_sum
+from acm_controller.core.shaping import effective_bias_current, force_scale_limit
+from acm_estimator.core.calibration import force_phasor
+from acm_model.mount import frequency_response
+from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
+from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
+from acm_tools.loop import BLOCK_NS
+
+__all__ = ['DEFAULT_FREQUENCIES_HZ', 'dynamic_stiffness', 'limiting_factors', 'reference_estimate',
+           'stiffness_table', 'write_outputs']
+
+DEFAULT_FREQUENCIES_HZ = (20.0, 25.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
+"""The paper's control band, 20-100 Hz [Hz]."""
+
+GOAL_RATIO = 0.25
+"""Paper Fig. 17: controlled dynamic stiffness at most 1/4 of the passive one."""
+
+_CYCLE = 4.0 * math.pi
+_ORDER = 2.0
+
+
+def _crank_speed(freq_hz: float) -> float:
+    """Virtual crank speed whose order 2 is at ``freq_hz`` [rad/s]."""
+    return 2.0 * math.pi * freq_hz / _ORDER
+
+
+def reference_estimate(mount: MountParams, freq_hz: float, amplitude_m: float,
+                       stamp_ns: int) -> Estimate:
+    """The rig's reference at ``stamp_ns``: the model's passive force for ``X cos(w t)``.
+
+    ``F = K_yx(j w) X`` (:func:`acm_model.mount.frequency_response`), on the
+    virtual crank ``theta = w t / 2`` in the ``HarmonicEstimate`` convention.
+    """
+    speed = _crank_speed(freq_hz)
+    f = complex(frequency_response(mount, freq_hz).kyx[0]) * amplitude_m
+    theta = math.fmod(speed * stamp_ns * 1e-9, _CYCLE)
+    return Estimate(int(stamp_ns), True, 'OK', theta, speed, (_ORDER,), (abs(f),),
+                    (math.atan2(f.imag, f.real),))
+
+
+def _excitation(t_s: np.ndarray, freq_hz: float, amplitude_m: float, ramp_s: float
+                ) -> np.ndarray:
+    """``X cos(w t)`` faded in with a raised cosine over ``ramp_s`` (no step at t = 0)."""
+    env = np.ones_like(t_s)
+    if ramp_s > 0:
+        r = t_s < ramp_s
+        env[r] = 0.5 - 0.5 * np.cos(np.pi * t_s[r] / ramp_s)
+    return amplitude_m * env * np.cos(2.0 * np.pi * freq_hz * t_s)
+
+
+def limiting_factors(model_mount: MountParams, actuator: ActuatorParams, est: Estimate,
+                     settings: ControllerSettings) -> dict:
+    """Which limit caps the actuator force for the rig's reference (diagnosis only).
+
+    Runs the controller's own limit search
+    (:func:`acm_controller.core.shaping.force_scale_limit`, as
+    :func:`acm_controller.core.drive.design_drive` calls it) twice over one
+    period: with I_max alone (stiffness limit off) and with I_max and the
+    negative-stiffness limit ``stiffness_fraction``. A design scale below both
+    is the supply (coil voltage) limit.
+    """
+    ph = anti_vibration_phasors(model_mount, orders=est.orders, amplitude_n=est.amplitude_n,
+                                phase_rad=est.phase_rad, speed_rad_s=est.speed_rad_s)
+    period = common_period_s(ph.orders, ph.speed_rad_s)
+    n = max(math.ceil(period * settings.sample_rate_hz), 32)
+    theta = ph.speed_rad_s * period / n * np.arange(n)
+    force = harmonic_sum(ph.orders, ph.actuator_n, theta)
+    kw = dict(mode=settings.mode,
+              runner_from_force_m=harmonic_sum(ph.orders, ph.runner_from_force_m, theta),
+              bias_current_a=effective_bias_current(
+                  actuator, model_mount, requested_a=settings.bias_current_a,
+                  stiffness_fraction=settings.bias_stiffness_fraction),
+              reference_amplitude_n=float(np.max(np.abs(force))))
+    runner = harmonic_sum(ph.orders, ph.runner_m, theta)
+    return {
+        'scale_current_only': force_scale_limit(actuator, model_mount, force, runner,
+                                                stiffness_fraction=1e9, **kw),
+        'scale_current_and_stiffness': force_scale_limit(
+            actuator, model_mount, force, runner,
+            stiffness_fraction=settings.stiffness_fraction, **kw),
+        'runner_amplitude_m': float(abs(ph.runner_m[0])),
+    }
+
+
+def _limits(r: dict) -> str:
+    """Names of the binding limits of a row."""
+    names = []
+    if r['scale_current_only'] < 1 - 1e-6:
+        names.append('I_max')
+    if r['scale_current_and_stiffness'] < r['scale_current_only'] - 1e-6:
+        names.append('stiffness')
+    if r['force_scale_min'] < r['scale_current_and_stiffness'] - 5e-3 or r['supply_limited']:
+        names.append('supply')
+    return '+'.join(names)
+
+
+def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountParams,
+         model_mount: MountParams, actuator: ActuatorParams, duration_s: float,
+         measure_s: float, ramp_s: float, supply_voltage_v: float,
+         controller: ControllerSettings | None) -> dict:
+    """One exciter run at one frequency, control ``mode`` ('off' = passive)."""
+    settings = MountSettings(supply_voltage_v=supply_voltage_v)
+    plant = MountPlant(settings, plant_mount, actuator)
+    ctl = None
+    if mode != 'off':
+        base = controller or ControllerSettings()
+        ctl = Controller(replace(base, mode=mode, enable=False,
+                                 supply_voltage_v=supply_voltage_v), model_mount, actuator)
+    dt_ns = plant.dt_ns
+    n_blocks = round(duration_s * 1e9 / BLOCK_NS)
+    speed = _crank_speed(freq_hz)
+    # Whole excitation periods at the end of the run.
+    periods = max(1, math.floor(measure_s * freq_hz + 1e-9))
+    t_meas_ns = round(duration_s * 1e9) - round(periods / freq_hz * 1e9)
+    t_list, f_list, fc_list = [], [], []
+    stops = stops_meas = vsat_meas = 0
+    saturated = supply_limited = False
+    scale_min = 1.0
+    cmd_amp = []
+    reasons: set[str] = set()
+    enabled = False
+    for k in range(n_blocks):
+        t0, t1 = k * BLOCK_NS, (k + 1) * BLOCK_NS
+        ts = np.arange(t0, t1 + dt_ns, dt_ns, dtype=np.int64)  # both ends: exact FOH input
+        x = _excitation(ts * 1e-9, freq_hz, amplitude_m, ramp_s)
+        out = plant.advance(t0, t1, x_start_ns=t0, x_rate_hz=settings.integration_rate_hz,
+                            x_m=x)
+        stops += out.end_stop_steps
+        if t1 > t_meas_ns:
+            stops_meas += out.end_stop_steps
+            vsat_meas += out.voltage_saturated_steps
+        t_list.append(out.start_ns + np.arange(len(out.transmitted_force_n)) *
+                      (1e9 / out.rate_hz))
+        f_list.append(out.transmitted_force_n)
+        fc_list.append(out.actuator_force_n)
+        if ctl is None:
+            continue
+        # The controller starts once the excitation is fully faded in.
+        if not enabled and t1 >= round(ramp_s * 1e9):
+            ctl.set_enabled(True, now_ns=t1)
+            enabled = True
+        ctl.on_estimate(reference_estimate(model_mount, freq_hz, amplitude_m, t1))
+        w = ctl.command(t1, now_ns=t1)
+        if t1 >= t_meas_ns - BLOCK_NS and t1 < round(duration_s * 1e9):
+            # windows that drive the measured interval
+            saturated |= bool(w.saturated)
+            supply_limited |= bool(w.supply_limited)
+            scale_min = min(scale_min, float(w.force_scale))
+            cmd_amp.append(float(w.force_amplitude_n))
+            reasons.add(w.reason)
+        plant.schedule.offer(start_ns=w.start_time_ns, rate_hz=w.sample_rate_hz,
+                             current_1_a=w.current_1_a, current_2_a=w.current_2_a,
+                             voltage_ff_1_v=w.voltage_ff_1_v, voltage_ff_2_v=w.voltage_ff_2_v,
+                             enable=w.enable)
+    t = np.concatenate(t_list)
+    sel = t >= t_meas_ns
+    theta = speed * t[sel] * 1e-9
+    fy = complex(force_phasor(t[sel], np.concatenate(f_list)[sel], theta, [_ORDER])[0])
+    fc = complex(force_phasor(t[sel], np.concatenate(fc_list)[sel], theta, [_ORDER])[0])
+    return {
+        'force_phasor_n': fy,
+        'actuator_phasor_n': fc,
+        'periods': periods,
+        'end_stop_steps': int(stops),
+        'end_stop_steps_measured': int(stops_meas),
+        'voltage_saturated_steps_measured': int(vsat_meas),
+        'saturated': saturated,
+        'supply_limited': supply_limited,
+        'force_scale_min': scale_min,
+        'commanded_force_n': float(np.mean(cmd_amp)) if cmd_amp else 0.0,
+        'reasons': sorted(reasons),
+    }
+
+
+def dynamic_stiffness(
+    *,
+    frequencies_hz: Sequence[float] = DEFAULT_FREQUENCIES_HZ,
+    amplitude_m: float = 1e-4,
+    mode: str = 'shaped',
+    mount: MountParams | None = None,
+    duration_s: float = 1.2,
+    measure_s: float = 0.4,
+    ramp_s: float = 0.1,
+    supply_voltage_v: float = 13.5,
+    controller: ControllerSettings | None = None,
+    log: Callable[[str], None] = print,
+) -> dict:
+    """Passive and controlled dynamic stiffness ``|F_y| / X`` per excitation frequency.
+
+    Parameters
+    ----------
+    frequencies_hz : sequence of float
+        Excitation frequencies [Hz] (paper: 20-100 Hz).
+    amplitude_m : float
+        Displacement amplitude X [m] (paper: 0.1 mm).
+    mode : str
+        Controller current mode (``shaped``, ``naive``, ``bias``).
+    mount : MountParams, optional
+        The plant's mount parameters (default Table 2); the controller and the
+        reference always use the shipped model (Table 2), as a rig would.
+    duration_s, measure_s : float
+        Run length per frequency and the final stretch demodulated (whole
+        periods) [s]. The controller ramps in over ``ramp_s`` ... ``ramp_s +
+        ControllerSettings.ramp_s``; the rest settles the inertia track.
+    ramp_s : float
+        Fade-in of the excitation [s]; the controller is enabled at its end.
+    supply_voltage_v : float
+        Coil amplifier supply [V].
+    controller : ControllerSettings, optional
+        Base controller settings (mode, enable and supply are set here).
+    log : callable
+        Progress lines.
+
+    Returns
+    -------
+    dict
+        ``{'settings': {...}, 'rows': [...], 'goal_met': bool}``; each row
+        holds the frequency, the model's |K_yx|, the measured passive and
+        controlled stiffness [N/m], their ratio and reduction [dB], the
+        actuator force (model requirement, commanded, achieved fundamental)
+        and the limit flags.
+    """
+    if amplitude_m <= 0 or not math.isfinite(amplitude_m):
+        raise ValueError(f'amplitude must be > 0 m, got {amplitude_m!r}')
+    if measure_s >= duration_s - ramp_s:
+        raise ValueError('measure_s must leave time for the excitation ramp and settling')
+    model_mount = load_mount_params()
+    plant_mount = mount or model_mount
+    actuator = load_actuator_params()
+    kw = dict(amplitude_m=amplitude_m, plant_mount=plant_mount, model_mount=model_mount,
+              actuator=actuator, duration_s=duration_s, measure_s=measure_s, ramp_s=ramp_s,
+              supply_voltage_v=supply_voltage_v, controller=controller)
+    rows = []
+    for f_hz in frequencies_hz:
+        f_hz = float(f_hz)
+        resp = frequency_response(model_mount, f_hz)
+        k_model = complex(resp.kyx[0])
+        need = abs(k_model * amplitude_m / complex(resp.tyc[0]))
+        base = replace(controller or ControllerSettings(), mode=mode)
+        lim = limiting_factors(model_mount, actuator,
+                               reference_estimate(model_mount, f_hz, amplitude_m, 0), base)
+        off = _run(freq_hz=f_hz, mode='off', **kw)
+        on = _run(freq_hz=f_hz, mode=mode, **kw)
+        k_off = abs(off['force_phasor_n']) / amplitude_m
+        k_on = abs(on['force_phasor_n']) / amplitude_m
+        ratio = k_on / k_off
+        row = {
+            'frequency_hz': f_hz,
+            'k_model_n_per_m': abs(k_model),
+            'k_passive_n_per_m': k_off,
+            'k_controlled_n_per_m': k_on,
+            'passive_vs_model_pct': 100.0 * (k_off / abs(k_model) - 1.0),
+            'ratio': ratio,
+            'reduction_db': -20.0 * math.log10(ratio) if ratio > 0 else math.inf,
+            'meets_goal': ratio <= GOAL_RATIO,
+            'actuator_force_required_n': need,
+            'actuator_force_commanded_n': on['commanded_force_n'],
+            'actuator_force_achieved_n': abs(on['actuator_phasor_n']),
+            'force_scale_min': on['force_scale_min'],
+            'scale_current_only': lim['scale_current_only'],
+            'scale_current_and_stiffness': lim['scale_current_and_stiffness'],
+            'runner_amplitude_predicted_m': lim['runner_amplitude_m'],
+            'saturated': on['saturated'],
+            'supply_limited': on['supply_limited'],
+            'voltage_saturated_steps': on['voltage_saturated_steps_measured'],
+            'end_stop_steps': on['end_stop_steps'],
+            'end_stop_steps_measured': on['end_stop_steps_measured'],
+            'periods': on['periods'],
+            'reasons': on['reasons'],
+        }
+        row['limits'] = _limits(row)
+        rows.append(row)
+        log(f'  {f_hz:5.0f} Hz  passive {k_off / 1e3:6.1f} kN/m (model {abs(k_model) / 1e3:6.1f})'
+            f'  controlled {k_on / 1e3:6.1f} kN/m  ratio {ratio:.3f}'
+            f"  ({row['reduction_db']:.1f} dB)")
+    return {
+        'settings': {'amplitude_m': amplitude_m, 'mode': mode, 'duration_s': duration_s,
+                     'measure_s': measure_s, 'ramp_s': ramp_s,
+                     'supply_voltage_v': supply_voltage_v,
+                     'reference': 'F = K_yx(jw) X, acm_model.mount.frequency_response'},
+        'rows': rows,
+        'goal_ratio': GOAL_RATIO,
+        'goal_met': all(r['meets_goal'] for r in rows),
+    }
+
+
+def _flags(r: dict) -> str:
+    out = []
+    if r['saturated']:
+        lim = f", {r['limits']}" if r['limits'] else ''
+        out.append(f"saturated (scale {r['force_scale_min']:.2f}{lim})"
+                   if r['force_scale_min'] < 1 - 1e-9 else 'saturated')
+    if r['supply_limited']:
+        out.append('supply-limited')
+    if r['voltage_saturated_steps']:
+        out.append(f"V at supply {r['voltage_saturated_steps']} steps")
+    if r['end_stop_steps']:
+        out.append(f"snap ({r['end_stop_steps']} steps)")
+    return ', '.join(out) or '-'
+
+
+def stiffness_table(res: dict) -> str:
+    """The result as a Markdown table, with the paper's figure as the reference row."""
+    lines = [
+        '| f [Hz] | model K_yx [kN/m] | passive [kN/m] | controlled [kN/m] | ratio '
+        '| reduction [dB] | actuator force req. / cmd / achieved [N] | flags |',
+        '|---|---|---|---|---|---|---|---|',
+        '| paper (Lee & Lee Fig. 17), 20-100 Hz | | | | <= 0.25 | >= 12.0 | | |',
+    ]
+    for r in res['rows']:
+        lines.append(
+            f"| {r['frequency_hz']:.0f} | {r['k_model_n_per_m'] / 1e3:.1f} "
+            f"| {r['k_passive_n_per_m'] / 1e3:.1f} ({r['passive_vs_model_pct']:+.2f} %) "
+            f"| {r['k_controlled_n_per_m'] / 1e3:.2f} | {r['ratio']:.3f}"
+            f"{'' if r['meets_goal'] else ' (!)'} | {r['reduction_db']:.1f} "
+            f"| {r['actuator_force_required_n']:.1f} / {r['actuator_force_commanded_n']:.1f} / "
+            f"{r['actuator_force_achieved_n']:.1f} | {_flags(r)} |")
+    return '\n'.join(lines)
+
+
+def write_outputs(res: dict, out: Path) -> list[Path]:
+    """Write ``stiffness.json``, ``stiffness.csv`` and ``stiffness.png`` into ``out``."""
+    import json
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / 'stiffness.json', out / 'stiffness.csv', out / 'stiffness.png']
+    paths[0].write_text(json.dumps(res, indent=2))
+    cols = ('frequency_hz', 'k_model_n_per_m', 'k_passive_n_per_m', 'k_controlled_n_per_m',
+            'ratio', 'reduction_db', 'actuator_force_required_n', 'actuator_force_commanded_n',
+            'actuator_force_achieved_n', 'force_scale_min', 'scale_current_only',
+            'scale_current_and_stiffness', 'runner_amplitude_predicted_m', 'limits',
+            'saturated', 'supply_limited', 'voltage_saturated_steps', 'end_stop_steps')
+    text = [','.join(cols)]
+    for r in res['rows']:
+        text.append(','.join(f'{r[c]:.6g}' if isinstance(r[c], float) else str(r[c])
+                             for c in cols))
+    paths[1].write_text('\n'.join(text) + '\n')
+
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    f = [r['frequency_hz'] for r in res['rows']]
+    k_off = np.array([r['k_passive_n_per_m'] for r in res['rows']]) / 1e3
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.semilogy(f, [r['k_model_n_per_m'] / 1e3 for r in res['rows']], 'k:', label='model K_yx')
+    ax.semilogy(f, k_off, 'o-', label='control off (passive)')
+    ax.semilogy(f, [r['k_controlled_n_per_m'] / 1e3 for r in res['rows']], 's-',
+                label=f"control on ({res['settings']['mode']})")
+    ax.semilogy(f, GOAL_RATIO * k_off, '--', color='grey', label='paper goal: 1/4 of passive')
+    ax.set_xlabel('excitation frequency [Hz]')
+    ax.set_ylabel('|K_dyn| = |F_y| / X [kN/m]')
+    ax.set_title(f"Dynamic stiffness, X = {res['settings']['amplitude_m'] * 1e3:g} mm "
+                 '(cf. Lee & Lee Fig. 17)')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(paths[2], dpi=120)
+    plt.close(fig)
+    return paths

@@ -12,7 +12,8 @@ batch form of the graph (:mod:`acm_tools.loop`), and prints the firing-order
 and RMS reduction of the chassis force, and the estimator's error.
 
 ``acm-bench stiffness``: the paper's Fig. 17 test, dynamic stiffness |F_y|/X off vs on (0.1 mm,
-20-100 Hz, exciter as reference; :mod:`acm_tools.bench_stiffness`).
+20-100 Hz, exciter as reference; :mod:`acm_tools.bench_stiffness`). ``acm-bench thd``: the
+actuator force THD of each current mode at 25, 50 and 100 Hz in the same test.
 """
 
 from __future__ import annotations
@@ -251,6 +252,9 @@ def main(argv: list[str] | None = None) -> int:
     st.add_argument('--amplitude', type=float, default=1e-4, help='displacement amplitude [m]')
     st.add_argument('--mode', default='shaped', choices=('shaped', 'naive', 'bias'))
     st.add_argument('--out', default='out/bench', help='output folder')
+    th = sub.add_parser('thd', help='actuator force THD per current mode at 25, 50, 100 Hz')
+    th.add_argument('--supply', type=float, default=13.5, help='coil supply [V]')
+    th.add_argument('--out', default='out/bench', help='output folder')
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -264,6 +268,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"CAS block -> coil command over {res['blocks']} blocks: median "
               f"{res['median_ms']:.1f} ms, 99th percentile {res['p99_ms']:.1f} ms, "
               f"max {res['max_ms']:.1f} ms (wall clock, as the recorder received them)")
+        return 0
+    if args.cmd == 'thd':
+        from acm_tools import bench_stiffness as bs
+
+        if not 6.0 <= args.supply <= 60.0:
+            print(f'acm-bench: --supply {args.supply:g}: expected 6 to 60 V', file=sys.stderr)
+            return 2
+        res = bs.thd_by_mode(supply_voltage_v=args.supply)
+        (out / 'thd.json').write_text(json.dumps(res, indent=2, default=str))
+        print()
+        print(bs.thd_table(res))
+        print(f'\n(exciter 0.04 mm, {args.supply:g} V supply, through mount_sim\'s amplifier '
+              f'and force law; "snap": the runner hit a pole face)')
+        print(f'wrote {out / "thd.json"}')
         return 0
     if args.cmd == 'stiffness':
         from acm_tools import bench_stiffness as bs

@@ -213,8 +213,11 @@ def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountPar
     sel = t >= t_meas_ns
     theta = speed * t[sel] * 1e-9
     fy = complex(force_phasor(t[sel], np.concatenate(f_list)[sel], theta, [_ORDER])[0])
-    fc = complex(force_phasor(t[sel], np.concatenate(fc_list)[sel], theta, [_ORDER])[0])
+    fc_all = np.concatenate(fc_list)[sel]
+    fc = complex(force_phasor(t[sel], fc_all, theta, [_ORDER])[0])
+    harm = force_phasor(t[sel], fc_all, theta, [_ORDER * k for k in range(2, 11)])
     return {
+        'actuator_thd': float(np.sqrt(np.sum(np.abs(harm) ** 2)) / max(abs(fc), 1e-300)),
         'force_phasor_n': fy,
         'actuator_phasor_n': fc,
         'periods': periods,
@@ -275,7 +278,9 @@ def dynamic_stiffness(
         holds the frequency, the model's |K_yx|, the measured passive and
         controlled stiffness [N/m], their ratio and reduction [dB], the
         actuator force (model requirement, commanded, achieved fundamental)
-        and the limit flags.
+        the total harmonic distortion of the actuator force (harmonics 2 to 10
+        of the excitation frequency over the fundamental, RMS sum) and the
+        limit flags.
     """
     if amplitude_m <= 0 or not math.isfinite(amplitude_m):
         raise ValueError(f'amplitude must be > 0 m, got {amplitude_m!r}')
@@ -313,6 +318,7 @@ def dynamic_stiffness(
             'actuator_force_required_n': need,
             'actuator_force_commanded_n': on['commanded_force_n'],
             'actuator_force_achieved_n': abs(on['actuator_phasor_n']),
+            'actuator_thd': on['actuator_thd'],
             'force_scale_min': on['force_scale_min'],
             'scale_current_only': lim['scale_current_only'],
             'scale_current_and_stiffness': lim['scale_current_and_stiffness'],
@@ -360,9 +366,9 @@ def stiffness_table(res: dict) -> str:
     """The result as a Markdown table, with the paper's figure as the reference row."""
     lines = [
         '| f [Hz] | model K_yx [kN/m] | passive [kN/m] | controlled [kN/m] | ratio '
-        '| reduction [dB] | actuator force req. / cmd / achieved [N] | flags |',
-        '|---|---|---|---|---|---|---|---|',
-        '| paper (Lee & Lee Fig. 17), 20-100 Hz | | | | <= 0.25 | >= 12.0 | | |',
+        '| reduction [dB] | actuator force req. / cmd / achieved [N] | force THD | flags |',
+        '|---|---|---|---|---|---|---|---|---|',
+        '| paper (Lee & Lee Fig. 17), 20-100 Hz | | | | <= 0.25 | >= 12.0 | | | |',
     ]
     for r in res['rows']:
         lines.append(
@@ -371,7 +377,54 @@ def stiffness_table(res: dict) -> str:
             f"| {r['k_controlled_n_per_m'] / 1e3:.2f} | {r['ratio']:.3f}"
             f"{'' if r['meets_goal'] else ' (!)'} | {r['reduction_db']:.1f} "
             f"| {r['actuator_force_required_n']:.1f} / {r['actuator_force_commanded_n']:.1f} / "
-            f"{r['actuator_force_achieved_n']:.1f} | {_flags(r)} |")
+            f"{r['actuator_force_achieved_n']:.1f} | {100 * r['actuator_thd']:.1f} % "
+            f"| {_flags(r)} |")
+    return '\n'.join(lines)
+
+
+def thd_by_mode(*, modes: Sequence[str] = ('shaped', 'naive', 'bias'),
+                frequencies_hz: Sequence[float] = (25.0, 50.0, 100.0),
+                amplitude_m: float = 4e-5, supply_voltage_v: float = 13.5,
+                log: Callable[[str], None] = print) -> dict:
+    """Actuator-force THD of each current mode in the exciter test, through the plant.
+
+    The controller's commands drive mount_sim's core (PI current loops on the
+    supply, Eq. 13 at the simulated runner position), cancelling the force of
+    an ``amplitude_m`` excitation (default 0.04 mm: about 20-35 N of actuator
+    force over 25-100 Hz, under the limits at 25 Hz); the THD is harmonics 2
+    to 10 of the actuator force over its fundamental.
+
+    Returns
+    -------
+    dict
+        ``{mode: {frequency: row of dynamic_stiffness}}`` plus ``settings``.
+    """
+    out: dict = {'settings': {'amplitude_m': amplitude_m, 'supply_voltage_v': supply_voltage_v}}
+    for mode in modes:
+        res = dynamic_stiffness(frequencies_hz=frequencies_hz, amplitude_m=amplitude_m,
+                                mode=mode, supply_voltage_v=supply_voltage_v,
+                                log=lambda *_: None)
+        out[mode] = {f'{r["frequency_hz"]:g}': r for r in res['rows']}
+        log(f'  {mode:7s} ' + '  '.join(f'{r["frequency_hz"]:g} Hz {100 * r["actuator_thd"]:.1f} %'
+                                        for r in res['rows']))
+    return out
+
+
+def thd_table(res: dict) -> str:
+    """THD per mode and frequency as Markdown (with the achieved force and flags)."""
+    modes = [m for m in res if m != 'settings']
+    freqs = list(res[modes[0]])
+    lines = ['| mode | ' + ' | '.join(f'{f} Hz: THD / force [N] / reduction' for f in freqs)
+             + ' |', '|---|' + '---|' * len(freqs)]
+    for m in modes:
+        cells = []
+        for f in freqs:
+            r = res[m][f]
+            flags = ' snap' if r['end_stop_steps'] else ''
+            flags += ' (limited)' if r['saturated'] else ''
+            cells.append(f"{100 * r['actuator_thd']:.1f} % / {r['actuator_force_achieved_n']:.1f}"
+                         f" / {r['reduction_db']:.1f} dB{flags}")
+        lines.append(f'| {m} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
 

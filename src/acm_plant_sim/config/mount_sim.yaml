@@ -1,0 +1,35 @@
+# Parameters of the acm_plant_sim `mount_sim` node: the hydraulic mount of acm_model
+# (Tables 2 and 3) with the two-coil Maxwell actuator (Eq. 13, end stops), the PI coil
+# amplifier on the supply, the inductance-sensing carrier and the fail-safe.
+#
+# Written by `python -m acm_tools.param_files` from the settings classes
+# (each line: default  # [unit] meaning (allowed values)). Use with
+#   mount_sim --ros-args --params-file THIS_FILE
+mount_sim:
+  ros__parameters:
+
+    # -- mount plant: integration, amplifier, carrier, chassis (acm_plant_sim.core.mount_plant.MountSettings) --
+    integration_rate_hz: 20000.0              # [Hz] integration and amplifier loop rate; a block must be whole steps (>= 5000 and <= 200000)
+    supply_voltage_v: 13.5                    # [V] coil amplifier supply voltage (>= 1 and <= 60)
+    current_loop_bandwidth_hz: 1500.0         # [Hz] bandwidth of the amplifier PI current loop (at the nominal inductance) (>= 50 and <= 5000)
+    current_loop_integral_hz: 150.0           # [Hz] corner of the integral part of the current loop (0: proportional only) (>= 0 and <= 2000)
+    use_voltage_feedforward: true             # add the command's voltage feed-forward to the current loop
+    command_rate_hz: 20000.0                  # [Hz] sample rate the amplifier accepts for coil commands (others are rejected) (>= 1000 and <= 200000)
+    failsafe_ramp_s: 0.01                     # [s] ramp time of the current reference from I_max to zero without a command (>= 0.001 and <= 0.02)
+    carrier_frequency_hz: 0.0                 # [Hz] inductance-sensing carrier added to both current references (0: off) (>= 0 and <= 10000)
+    carrier_amplitude_a: 0.05                 # [A] amplitude of the sensing carrier current (>= 0 and <= 0.5)
+    chassis: 'fixed'                          # chassis side: fixed base (exciter test) or a mass-spring-damper (one of fixed, mass_spring)
+    chassis_mass_kg: 40.0                     # [kg] effective chassis mass at the mount (>= 0.1 and <= 10000)
+    chassis_frequency_hz: 35.0                # [Hz] natural frequency of the chassis mode (>= 1 and <= 500)
+    chassis_damping_ratio: 0.05               # [1] damping ratio of the chassis mode (>= 0 and <= 1)
+    output_rate_hz: 20000.0                   # [Hz] sample rate of /lab/* and /acm/coil_sense (divides the integration rate) (>= 1000 and <= 200000)
+
+    # -- node: parameter files of the mount and actuator (Tables 2 and 3) (acm_plant_sim.mount_node.NodeSettings) --
+    mount_params_file: ''                     # mount parameter YAML (Table 2 layout); empty: Table 2
+    actuator_params_file: ''                  # actuator parameter YAML (Table 3 layout); empty: Table 3
+
+    # -- sim-time block protocol participant (acm_tools.sim_sync.ParticipantSettings) --
+    sync_blocks: true                         # take part in the sim-time block protocol (false: wall time)
+    block_timeout_s: 2.0                      # [s] wall-clock wait for a block's inputs before going on without them (>= 0.01 and <= 60)
+    drop_after_misses: 3                      # [1] consecutive misses after which a silent upstream node is not waited for (>= 1 and <= 1000)
+    diagnostics_period_blocks: 10             # [1] publish /diagnostics every this many blocks (>= 1 and <= 10000)

@@ -401,3 +401,13 @@ def test_shipped_parameter_file_lists_every_setting_with_its_default_and_a_comme
         key = line.strip().split(':')[0]
         if key in fields:
             assert '#' in line, line
+
+
+@pytest.mark.parametrize('rpm', [750.0, 1500.0, 3000.0])
+def test_every_edge_lies_in_its_block_window_even_at_the_start(rpm):
+    # At 3000 rev/min with seed 1 the jitter once stamped the first edge at -1 us.
+    sim = EngineSimulator(EngineSettings(scenario='steady', steady_speed_rpm=rpm, seed=1))
+    for _ in range(20):
+        blk = sim.advance(sim.time_ns + 10_000_000)
+        for edges in (blk.cas_edge_ns, blk.cam_edge_ns):
+            assert np.all(edges >= blk.t_start_ns) and np.all(edges < blk.t_end_ns)

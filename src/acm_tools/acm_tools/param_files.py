@@ -21,7 +21,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ['FILES', 'params_yaml', 'main']
+__all__ = ['FILES', 'main', 'params_yaml']
 
 _SRC = Path(__file__).resolve().parents[2]
 

@@ -1235,6 +1235,10 @@ class EngineSimulator:
 
     def _emit(self, t_start_ns: int, t_end_ns: int) -> EngineBlock:
         s = self._settings
+        # An edge at t = 0 can be stamped before it by its jitter; the sensors
+        # start observing at the first block's start, so such an edge is not seen.
+        self._pend_cas = self._pend_cas[np.searchsorted(self._pend_cas, t_start_ns, 'left'):]
+        self._pend_cam = self._pend_cam[np.searchsorted(self._pend_cam, t_start_ns, 'left'):]
         kc = int(np.searchsorted(self._pend_cas, t_end_ns, side='left'))
         km = int(np.searchsorted(self._pend_cam, t_end_ns, side='left'))
         ks = int(np.searchsorted(self._pend_t, t_end_ns, side='left'))

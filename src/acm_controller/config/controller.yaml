@@ -23,8 +23,9 @@ controller:
     # 1, largest magnetic negative stiffness along the waveform at the predicted gaps,
     # as a fraction of the runner stiffness K_c + A_c^2/C_b (beyond it the runner snaps)
     stiffness_fraction: 0.65  # (0.8 snapped the runner to a pole at 750 rpm idle in trials)
-    # s, extra group delay to compensate (amplifier current-loop lag; half a sample for a
-    # zero-order-hold amplifier); the pipeline latency is handled by the crank prediction
+    # s, extra group delay to compensate (amplifier current-loop lag), on top of the half
+    # command sample of the amplifier's zero-order hold (always compensated: 25 us at
+    # 20 kHz); the pipeline latency is handled by the crank prediction
     delay_compensation_s: 0.0
     mount_params_file: ''  # -, mount parameter YAML (Table 2 layout); '' = shipped Table 2
     actuator_params_file: ''  # -, actuator parameter YAML (Table 3 layout); '' = shipped Table 3

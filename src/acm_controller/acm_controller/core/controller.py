@@ -239,8 +239,9 @@ class ControllerSettings:
         'largest magnetic negative stiffness along the waveform at the predicted gaps, as a '
         'fraction of the runner stiffness (beyond it the open-loop runner snaps)'))
     delay_compensation_s: float = setting(0.0, unit='s', low=0.0, high=0.01, description=(
-        'extra group delay compensated (amplifier current-loop lag); the pipeline latency '
-        'is compensated by the crank-angle prediction'))
+        'extra group delay compensated (amplifier current-loop lag), on top of the half '
+        'command sample of the zero-order hold, which is always compensated; the pipeline '
+        'latency is compensated by the crank-angle prediction'))
     mount_params_file: str = setting('', unit='', description=(
         "mount parameter YAML (Table 2 layout); '' = the shipped Table 2"))
     actuator_params_file: str = setting('', unit='', description=(
@@ -270,7 +271,11 @@ class ControllerSettings:
             supply_voltage_v=self.supply_voltage_v, voltage_margin=self.voltage_margin,
             bias_current_a=self.bias_current_a,
             bias_stiffness_fraction=self.bias_stiffness_fraction,
-            stiffness_fraction=self.stiffness_fraction, delay_s=self.delay_compensation_s)
+            stiffness_fraction=self.stiffness_fraction,
+            # The amplifier holds each command sample until the next (zero-order
+            # hold, CoilCommand.msg): a group delay of half a sample, compensated
+            # here, plus whatever extra lag the settings name.
+            delay_s=self.delay_compensation_s + 0.5 / self.sample_rate_hz)
 
 
 def design_is_reusable(

@@ -54,8 +54,10 @@ class MountSettings:
     """Settings of the simulated ACM (``mount_sim``)."""
 
     integration_rate_hz: float = setting(
-        20000.0, unit='Hz', low=5000.0, high=200000.0,
-        description='integration and amplifier loop rate; a block must be whole steps')
+        200000.0, unit='Hz', low=5000.0, high=1000000.0,
+        description='integration and amplifier loop rate; a block must be whole steps (10 '
+        'steps per 20 kHz command sample: the amplifier within 1 us of continuous time; at '
+        '20 kHz its 100 Hz force came out 2.6 % short and 0.8 deg early)')
     supply_voltage_v: float = setting(
         13.5, unit='V', low=1.0, high=60.0, description='coil amplifier supply voltage')
     current_loop_bandwidth_hz: float = setting(

@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 3797377066
+    nanoseconds: 11054601408
   files:
   - duration:
-      nanoseconds: 3797377066
+      nanoseconds: 11054601408
     message_count: 3762
     path: closed_loop_idle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797189335904604184
+      nanoseconds_since_epoch: 1797192118056929340
   message_count: 3762
   relative_file_paths:
   - closed_loop_idle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797189335904604184
+    nanoseconds_since_epoch: 1797192118056929340
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 400
@@ -48,6 +48,21 @@ rosbag2_bagfile_information:
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -116,29 +131,6 @@ rosbag2_bagfile_information:
         RIHS01_df2a3d2cb071b9eee5ef5840ddae9ec3e1a1f22192b4e582b9ee081331715988
   - message_count: 400
     topic_metadata:
-      name: /lab/engine_displacement
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: acm_msgs/msg/SampledSignal
-      type_description_hash: 
-        RIHS01_ca21d4c4c012ff67291a26c67fb65df03dba7c73243a2a893f927983f21b86a5
-  - message_count: 400
-    topic_metadata:
       name: /acm/coil_sense
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -160,6 +152,29 @@ rosbag2_bagfile_information:
       type: acm_msgs/msg/CoilSense
       type_description_hash: 
         RIHS01_c78a0b7ca1cb4aca66248e6ec01b14be7698108fbcb6bb1d5299f30194387160
+  - message_count: 400
+    topic_metadata:
+      name: /lab/engine_displacement
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: acm_msgs/msg/SampledSignal
+      type_description_hash: 
+        RIHS01_ca21d4c4c012ff67291a26c67fb65df03dba7c73243a2a893f927983f21b86a5
   - message_count: 400
     topic_metadata:
       name: /lab/runner_displacement

@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 589854868
+    nanoseconds: 2437236844
   files:
   - duration:
-      nanoseconds: 589854868
+      nanoseconds: 2437236844
     message_count: 2000
     path: vehicle_idle_d.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797189324550391672
+      nanoseconds_since_epoch: 1797192095305753899
   message_count: 2000
   relative_file_paths:
   - vehicle_idle_d.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797189324550391672
+    nanoseconds_since_epoch: 1797192095305753899
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 500

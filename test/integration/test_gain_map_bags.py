@@ -76,7 +76,7 @@ def test_insitu_map_from_coil_bags_is_near_the_load_cell_map(lab, tmp_path):
     err = np.abs(g_situ / g_cell - 1)
     phase = np.degrees(np.abs(np.angle(g_situ / g_cell)))
     print(f'\nin situ vs load cell: {np.round(100 * err, 2)} %, {np.round(phase, 2)} deg')
-    assert np.all(err < 0.03) and np.all(phase < 2.0)  # measured: 1.2 %, 0.5-0.7 deg
+    assert np.all(err < 0.03) and np.all(phase < 2.0)  # measured: 0.4-0.6 %, 0.2-0.3 deg
 
 
 @pytest.mark.parametrize('case, expect', [

@@ -102,7 +102,14 @@ class MountSettings:
 
 @dataclass(frozen=True)
 class MountBlock:
-    """Outputs of one block, sampled at ``rate_hz`` from ``start_ns``."""
+    """Outputs of one block, sampled at ``rate_hz`` from ``start_ns``.
+
+    Forces, displacements and currents are the values at the sample times;
+    the coil voltages are the mean terminal voltage over each sample period
+    (what an integrating sense ADC of the H-bridge reads), so that voltage
+    and current samples obey the coil equation over the period when the
+    integration runs faster than the output.
+    """
 
     start_ns: int
     rate_hz: float
@@ -476,6 +483,10 @@ class MountPlant:
         self.time_ns = end_ns
         self.schedule.forget_before(end_ns)
         dec = round(s.integration_rate_hz / s.output_rate_hz)
-        fy, fx, xr, fc, i1, i2, v1, v2, y = (a[::dec].copy() for a in out)
+        fy, fx, xr, fc, i1, i2, _, _, y = (a[::dec].copy() for a in out)
+        if n % dec == 0:
+            v1, v2 = (a.reshape(-1, dec).mean(axis=1) for a in out[6:8])
+        else:  # a block that is not whole output periods: the held voltage at the sample
+            v1, v2 = (a[::dec].copy() for a in out[6:8])
         return MountBlock(start_ns, s.output_rate_hz, fy, fx, xr, fc, i1, i2, v1, v2, y,
                           int(nfs), int(nsat), int(nstop))

@@ -72,7 +72,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from acm_model.errors import ParameterError
 from acm_model.params import MountParams
@@ -394,6 +393,8 @@ class DiscreteMount:
         aug[:n, :n] = ss.a * dt_s
         aug[:n, n:n + m] = ss.b * dt_s
         aug[n:n + m, n + m:] = np.eye(m)
+        import scipy.linalg  # only here: ~20 MB of RSS that the controller node does not need
+
         e = scipy.linalg.expm(aug)
         self.ad = e[:n, :n]
         self.bd = e[:n, n:n + m]

@@ -14,6 +14,13 @@ and RMS reduction of the chassis force, and the estimator's error.
 ``acm-bench stiffness``: the paper's Fig. 17 test, dynamic stiffness |F_y|/X off vs on (0.1 mm,
 20-100 Hz, exciter as reference; :mod:`acm_tools.bench_stiffness`). ``acm-bench thd``: the
 actuator force THD of each current mode at 25, 50 and 100 Hz in the same test.
+
+``acm-bench estimator``: the estimator against the load-cell truth (issue #4: accuracy against
+averaging time with and without the learned tooth table, run-up tracking, lock, compute time
+per block; :mod:`acm_tools.bench_estimator`).
+
+``acm-bench memory``: RSS of each node over a 10-minute closed-loop run of the full graph, and
+whether it stays flat (issue #7; :mod:`acm_tools.bench_memory`).
 """
 
 from __future__ import annotations
@@ -255,6 +262,17 @@ def main(argv: list[str] | None = None) -> int:
     th = sub.add_parser('thd', help='actuator force THD per current mode at 25, 50, 100 Hz')
     th.add_argument('--supply', type=float, default=13.5, help='coil supply [V]')
     th.add_argument('--out', default='out/bench', help='output folder')
+    su = sub.add_parser('summary', help='all results of a folder side by side, against the goals')
+    su.add_argument('--out', default='out/bench', help='the folder the other commands wrote')
+    es = sub.add_parser('estimator', help='estimator accuracy, lock and compute time (batch)')
+    es.add_argument('--out', default='out/bench', help='output folder')
+    me = sub.add_parser('memory', help='RSS per node over a long closed-loop run (flat?)')
+    me.add_argument('--duration', type=float, default=600.0, help='sim time to run [s]')
+    me.add_argument('--sample-period', type=float, default=3.0,
+                    help='wall time between samples [s]')
+    me.add_argument('--env', nargs='*', default=[], metavar='KEY=VALUE',
+                    help='extra environment of the node processes (experiments)')
+    me.add_argument('--out', default='out/bench', help='output folder')
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -306,6 +324,42 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n({time.monotonic() - t0:.0f} s; paper goal <= 1/4 of passive: missed at "
               f"{len(miss)} of {len(res['rows'])} frequencies (!); "
               '"snap": the runner hit a pole face)')
+        print('wrote ' + ', '.join(str(q) for q in paths))
+        return 0
+    if args.cmd == 'summary':
+        from acm_tools.bench_summary import summarize
+
+        text, data = summarize(out)
+        (out / 'summary.md').write_text(text)
+        (out / 'summary.json').write_text(json.dumps(data, indent=2))
+        print(text)
+        print(f'wrote {out / "summary.md"}, {out / "summary.json"}')
+        return 0
+    if args.cmd == 'estimator':
+        from acm_tools import bench_estimator as be
+
+        t0 = time.monotonic()
+        res = be.bench_estimator()
+        (out / 'estimator.json').write_text(json.dumps(res, indent=2))
+        print()
+        print(be.markdown_table(res))
+        print(f'\n({time.monotonic() - t0:.0f} s)')
+        print(f'wrote {out / "estimator.json"}')
+        return 0
+    if args.cmd == 'memory':
+        from acm_tools import bench_memory as bm
+
+        env = dict(e.split('=', 1) for e in args.env if '=' in e)
+        try:
+            res = bm.run_memory(duration_s=args.duration, out=out, env=env,
+                                sample_period_s=args.sample_period)
+        except (RuntimeError, FileNotFoundError, TimeoutError) as exc:
+            print(f'acm-bench: {exc}', file=sys.stderr)
+            return 1
+        paths = bm.write_outputs(res, out)
+        print()
+        print(bm.memory_table(res))
+        print(f"\n({res['process_wall_s']:.0f} s wall)")
         print('wrote ' + ', '.join(str(q) for q in paths))
         return 0
     if args.cmd == 'control':

@@ -44,6 +44,19 @@ def pick_domain_id() -> int:
     return 1 + os.getpid() % 100
 
 
+def _claim_domain() -> tuple[int, object | None]:
+    """A ROS domain id reserved with domain_coordinator (as the test suite reserves its
+    own), from 100 down, so that two graphs on one machine never share a domain; the
+    held reservation is returned for release. Without domain_coordinator: the pid pick."""
+    try:
+        from domain_coordinator import domain_id
+    except ImportError:
+        return pick_domain_id(), None
+    ids = iter(range(100, 0, -1))
+    claim = domain_id(lambda: next(ids))
+    return int(claim.__enter__()), claim
+
+
 @dataclass
 class NodeRun:
     """One running node process and its measurements."""
@@ -81,14 +94,18 @@ class GraphRunner:
     log_dir : Path
         Where each node's combined stdout/stderr goes (``<name>.log``).
     domain_id : int, optional
-        ROS_DOMAIN_ID for all nodes; by default :func:`pick_domain_id`.
+        ROS_DOMAIN_ID for all nodes; by default one reserved with domain_coordinator
+        until :meth:`stop` (see :func:`_claim_domain`).
     """
 
     def __init__(self, log_dir: Path, *, domain_id: int | None = None) -> None:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ)
-        self.env['ROS_DOMAIN_ID'] = str(domain_id if domain_id is not None else pick_domain_id())
+        self._claim = None
+        if domain_id is None:
+            domain_id, self._claim = _claim_domain()
+        self.env['ROS_DOMAIN_ID'] = str(domain_id)
         self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.env.pop('ROS_LOCALHOST_ONLY', None)
         self.env['PYTHONUNBUFFERED'] = '1'
@@ -147,4 +164,7 @@ class GraphRunner:
                 os.killpg(n.proc.pid, signal.SIGKILL)
                 n.proc.wait(timeout=10)
             codes[n.name] = n.proc.returncode
+        if self._claim is not None:
+            self._claim.__exit__(None, None, None)
+            self._claim = None
         return codes

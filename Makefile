@@ -12,6 +12,7 @@ help:
 	@echo "make demo   - set up if needed, then run the main job (writes to $(OUT)/)"
 	@echo "make test   - set up if needed, then lint (ruff) and run the whole test suite"
 	@echo "make setup  - create .venv, install ROS 2 Jazzy wheels, colcon build"
+	@echo "make bench  - every benchmark (about 20 min), summary in $(OUT)/bench/summary.md"
 	@echo "make clean  - remove build/, install/, log/ and $(OUT)/ (keeps .venv)"
 
 $(STAMP): tools/setup.sh tools/requirements.in tools/constraints.txt
@@ -29,7 +30,8 @@ bench: setup
 	  && acm-bench control --out $(OUT)/bench && acm-bench estimator --out $(OUT)/bench \
 	  && acm-bench stiffness --out $(OUT)/bench && acm-bench thd --out $(OUT)/bench \
 	  && (test -d $(OUT)/demo/idle_closed_loop || acm-demo --out $(OUT)/demo) \
-	  && acm-bench latency $(OUT)/demo/idle_closed_loop --out $(OUT)/bench
+	  && acm-bench latency $(OUT)/demo/idle_closed_loop --out $(OUT)/bench \
+	  && acm-bench memory --out $(OUT)/bench && acm-bench summary --out $(OUT)/bench
 
 lint: setup
 	$(RUN) ruff check src test tools

@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 2437236844
+    nanoseconds: 637787716
   files:
   - duration:
-      nanoseconds: 2437236844
+      nanoseconds: 637787716
     message_count: 2000
     path: vehicle_idle_d.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797192095305753899
+      nanoseconds_since_epoch: 1797193884971901946
   message_count: 2000
   relative_file_paths:
   - vehicle_idle_d.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797192095305753899
+    nanoseconds_since_epoch: 1797193884971901946
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 500

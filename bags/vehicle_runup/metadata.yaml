@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 5454660620
+    nanoseconds: 1390634297
   files:
   - duration:
-      nanoseconds: 5454660620
+      nanoseconds: 1390634297
     message_count: 4200
     path: vehicle_runup.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797192104466475850
+      nanoseconds_since_epoch: 1797193890139093554
   message_count: 4200
   relative_file_paths:
   - vehicle_runup.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797192104466475850
+    nanoseconds_since_epoch: 1797193890139093554
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1050

@@ -39,6 +39,7 @@ from acm_model.errors import ParameterError
 from acm_model.settings import setting, settings_from_mapping, settings_to_dict
 from acm_msgs.msg import CoilCommand, HarmonicEstimate, SampledSignal
 from acm_tools import diagnostics, qos
+from acm_tools.msg_arrays import f64
 from acm_tools.node_main import run_node
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
@@ -59,9 +60,8 @@ def command_message(w: CommandWindow, *, now_ns: int, sequence: int) -> CoilComm
     m = CoilCommand(start_time_ns=int(w.start_time_ns), sample_rate_hz=float(w.sample_rate_hz),
                     sequence=sequence, enable=bool(w.enable),
                     mode=_MODES.get(w.mode, CoilCommand.MODE_OFF),
-                    current_1_a=w.current_1_a.tolist(), current_2_a=w.current_2_a.tolist(),
-                    voltage_ff_1_v=w.voltage_ff_1_v.tolist(),
-                    voltage_ff_2_v=w.voltage_ff_2_v.tolist(),
+                    current_1_a=f64(w.current_1_a), current_2_a=f64(w.current_2_a),
+                    voltage_ff_1_v=f64(w.voltage_ff_1_v), voltage_ff_2_v=f64(w.voltage_ff_2_v),
                     force_amplitude_n=float(w.force_amplitude_n),
                     force_phase_rad=float(w.force_phase_rad), saturated=bool(w.saturated))
     _stamp(m.header, now_ns)

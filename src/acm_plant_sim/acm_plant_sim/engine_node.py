@@ -25,7 +25,9 @@ from acm_model.settings import setting
 from acm_msgs.msg import EngineState, PulseTrain, SampledSignal
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_tools import diagnostics, qos
+from acm_tools.msg_arrays import f64, i64
 from acm_tools.node_main import run_node
+from acm_tools.node_main import spin_once as _spin_once
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockSync, TimeSource
 
@@ -119,7 +121,7 @@ class EngineSimNode(Node):
                                    ('cam', PulseTrain.SENSOR_CAM, blk.cam_edge_ns)):
             m = PulseTrain(sensor=sensor, timer_resolution_ns=int(self.ecfg.timer_resolution_ns),
                            window_start_ns=start, window_end_ns=end, sequence=self.sequence,
-                           edge_time_ns=(edges + t_offset_ns).tolist())
+                           edge_time_ns=i64(edges + t_offset_ns))
             if sensor == PulseTrain.SENSOR_CAS:
                 m.teeth_per_rev = int(self.sim.wheel.teeth_per_rev)
                 m.missing_teeth = int(self.sim.wheel.missing_teeth)
@@ -130,7 +132,7 @@ class EngineSimNode(Node):
         x = SampledSignal(start_time_ns=blk.displacement_start_ns + t_offset_ns,
                           sample_rate_hz=float(blk.displacement_rate_hz), sequence=self.sequence,
                           quantity='engine_displacement', unit='m',
-                          data=blk.displacement_m.tolist())
+                          data=f64(blk.displacement_m))
         _to_time(x.header.stamp, end)
         x.header.frame_id = 'roll_front_mount'
         self.pubs['engine_displacement'].publish(x)
@@ -165,7 +167,7 @@ def _run(node: EngineSimNode, executor) -> None:
     end_ns = round(cfg.duration_s * 1e9) if cfg.duration_s > 0 else None
 
     def spin_once(timeout_s: float) -> None:
-        executor.spin_once(timeout_sec=timeout_s)
+        _spin_once(executor, timeout_s)
 
     if cfg.real_time:
         offset = (node.get_clock().now().nanoseconds // node.block_ns) * node.block_ns

@@ -22,6 +22,7 @@ from acm_model.settings import setting
 from acm_msgs.msg import CoilCommand, CoilSense, SampledSignal
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 from acm_tools import diagnostics, qos
+from acm_tools.msg_arrays import f64
 from acm_tools.node_main import run_node
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
@@ -44,6 +45,23 @@ def _stamp(msg, t_ns: int) -> None:
     msg.header.stamp.nanosec = int(t_ns % 1_000_000_000)
 
 
+def _warm_up(plant: MountPlant) -> None:
+    """Load the plant's compiled kernels now, on a throwaway copy, not in the first block.
+
+    The first call of a numba kernel in a process loads it from numba's cache
+    (1-2 s here): in the first block that stalls the whole graph, close to
+    the 2 s block timeout on a loaded machine. The copy integrates one output
+    period at rest; ``plant`` itself is untouched.
+    """
+    import copy
+
+    import numpy as np
+
+    s = plant.settings
+    span = plant.dt_ns * max(1, round(s.integration_rate_hz / s.output_rate_hz))
+    copy.deepcopy(plant).advance(0, span, x_start_ns=0, x_rate_hz=1e9 / span, x_m=np.zeros(2))
+
+
 class MountSimNode(Node):
     """Thin ROS shell around :class:`MountPlant`."""
 
@@ -60,6 +78,7 @@ class MountSimNode(Node):
         mount = load_mount_params(self.ncfg.mount_params_file or None)
         actuator = load_actuator_params(self.ncfg.actuator_params_file or None)
         self.plant = MountPlant(self.cfg, mount, actuator)
+        _warm_up(self.plant)
         t = qos.TOPICS
         self.pubs = {
             'transmitted_force': self.create_publisher(SampledSignal, t['transmitted_force'],
@@ -140,7 +159,7 @@ class MountSimNode(Node):
         ):
             m = SampledSignal(start_time_ns=out.start_ns, sample_rate_hz=out.rate_hz,
                               sequence=self.sequence, quantity=quantity, unit=unit,
-                              data=data.tolist())
+                              data=f64(data))
             _stamp(m, end_ns)
             m.header.frame_id = frame
             self.pubs[key].publish(m)
@@ -151,8 +170,8 @@ class MountSimNode(Node):
                        CoilSense.STATE_ACTIVE,
                        supply_voltage_v=self.cfg.supply_voltage_v,
                        carrier_frequency_hz=self.cfg.carrier_frequency_hz,
-                       voltage_1_v=out.voltage_1_v.tolist(), voltage_2_v=out.voltage_2_v.tolist(),
-                       current_1_a=out.current_1_a.tolist(), current_2_a=out.current_2_a.tolist())
+                       voltage_1_v=f64(out.voltage_1_v), voltage_2_v=f64(out.voltage_2_v),
+                       current_1_a=f64(out.current_1_a), current_2_a=f64(out.current_2_a))
         _stamp(cs, end_ns)
         cs.header.frame_id = 'acm_amplifier'
         self.pubs['coil_sense'].publish(cs)

@@ -4,32 +4,63 @@
 ``ExternalShutdownException`` (SIGINT, SIGTERM) end it with exit code 0; a
 configuration error (an out-of-range parameter, a missing or malformed file)
 ends it with one line on stderr and exit code 2, never a traceback; finally
-the node is destroyed and rclpy shut down. Nodes spin on a
-``SingleThreadedExecutor``. (rclpy's experimental ``EventsExecutor`` of
-Jazzy has less overhead per callback, but with it the nodes' steady-clock
-timers and the block protocol stalled in a trial here; it is not used.)
+the node is destroyed and rclpy shut down.
+
+Nodes spin on rclpy's ``EventsExecutor`` (``rclpy.experimental``, in C++).
+The ``SingleThreadedExecutor`` rebuilds its wait set in Python at every
+wake-up; that was two thirds of the full graph's CPU in ``acm-bench plant
+--full``, and the EventsExecutor about halves the graph's CPU. Jazzy's
+``EventsExecutor.spin()`` never runs timers (that is what stalled the block
+protocol in an earlier trial); its ``spin_once()`` does, so :func:`spin`
+loops on ``spin_once``. ``ACM_EXECUTOR=single`` in the environment selects
+the ``SingleThreadedExecutor`` again.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from acm_model.errors import ModelError
 
-__all__ = ['CONFIG_ERRORS', 'make_executor', 'run_node']
+__all__ = ['CONFIG_ERRORS', 'make_executor', 'run_node', 'spin', 'spin_once']
 
 #: Exceptions that mean "bad configuration": one line, exit code 2.
 CONFIG_ERRORS: tuple[type[BaseException], ...] = (ModelError,)
 
 
-def make_executor() -> SingleThreadedExecutor:
-    """The executor every node of the graph spins on."""
-    return SingleThreadedExecutor()
+def make_executor() -> Executor:
+    """The executor every node of the graph spins on (see the module notes)."""
+    if os.environ.get('ACM_EXECUTOR', 'events') == 'single':
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+def spin_once(executor: Executor, timeout_s: float) -> None:
+    """Run one callback or wait up to ``timeout_s``; ``ExternalShutdownException`` after shutdown.
+
+    (Once rclpy is shut down, e.g. by SIGINT, the EventsExecutor returns at
+    once where the SingleThreadedExecutor raises: both raise here.)
+    """
+    if not rclpy.ok():
+        raise ExternalShutdownException()
+    executor.spin_once(timeout_sec=timeout_s)
+
+
+def spin(executor: Executor) -> None:
+    """Run callbacks until rclpy is shut down."""
+    if isinstance(executor, SingleThreadedExecutor):
+        executor.spin()
+        return
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.5)
 
 
 def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None = None,
@@ -61,7 +92,7 @@ def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None =
         if run is not None:
             run(node, executor)
         else:
-            executor.spin()
+            spin(executor)
     except errors as exc:
         print(f'{name}: {exc}', file=sys.stderr)
         return 2

@@ -72,6 +72,12 @@ class ParticipantSettings:
 
 HELLO_BLOCK_NS = -1
 
+#: Period of the BlockGate's steady poll timer [s]. The input callbacks
+#: (BlockDone included) are what complete a block; the timer only notices
+#: timeouts and upstream nodes that left the graph. (At 2 ms it woke every
+#: node 500 times a second.)
+POLL_PERIOD_S = 0.02
+
 
 @dataclass
 class UpstreamRecord:
@@ -339,7 +345,8 @@ class BlockGate:
 
     The node calls :meth:`submit` when the data that defines a block has
     arrived (e.g. a displacement block) and :meth:`poll` from every input
-    callback; a steady 2 ms timer polls too. In sim time (``wait=True``) a
+    callback (BlockDone included); a steady timer polls every
+    :data:`POLL_PERIOD_S` too, for the timeouts. In sim time (``wait=True``) a
     block is processed when :meth:`BlockSync.missing_inputs` is empty, or
     after ``block_timeout_s`` of wall time (a deadline miss, counted); in wall
     time it is processed at once. After processing, the gate publishes the
@@ -372,7 +379,7 @@ class BlockGate:
         self.last_missing: list[str] = []
         self.processed = 0
         sync.on_upstream_done = self.poll
-        self._timer = node.create_timer(0.002, self.poll,
+        self._timer = node.create_timer(POLL_PERIOD_S, self.poll,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def submit(self, start_ns: int, end_ns: int) -> None:

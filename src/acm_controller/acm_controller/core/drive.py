@@ -371,15 +371,26 @@ def plan_voltage_limited(
     cmd = np.clip(np.asarray(current_a, dtype=float), 0.0, actuator.max_current_a)
     ind = coil_inductance(actuator, g)
     e, k = _step_coefficients(actuator, g, 1.0 / sample_rate_hz)
-    target = (ind * cmd).tolist()
-    el, kl = e.tolist(), k.tolist()
     vmax = float(voltage_limit_v)
     i0 = float(cmd[0]) if initial_current_a is None else float(initial_current_a)
-    lam = float(ind[0]) * min(max(i0, 0.0), actuator.max_current_a)
-    out_lam = [lam]
-    out_v = []
+    lam0 = float(ind[0]) * min(max(i0, 0.0), actuator.max_current_a)
+    lam_cmd = ind * cmd
+    # Where the limit never acts the plan is dead-beat: every step lands on the
+    # command, lambda_{n+1} = L I_cmd. Compute that at once and run the clipped
+    # recursion only from the first step that needs more than the limit.
+    lam_db = np.concatenate(([lam0], lam_cmd[1:]))
+    v_db = (lam_cmd[1:] - lam_db[:-1] * e) / k
+    over = np.flatnonzero(np.abs(v_db) > vmax)
+    start = int(over[0]) if over.size else len(e)
+    out_lam = lam_db[:start + 1].tolist()
+    out_v = v_db[:start].tolist()
+    if start == len(e):
+        return lam_db / ind, v_db, 0
+    target = lam_cmd.tolist()
+    el, kl = e.tolist(), k.tolist()
+    lam = out_lam[-1]
     limited = 0
-    for n in range(len(el)):
+    for n in range(start, len(el)):
         v = (target[n + 1] - lam * el[n]) / kl[n]
         if v > vmax:
             v = vmax

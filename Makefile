@@ -29,8 +29,8 @@ bench: setup
 	$(RUN) acm-bench plant --out $(OUT)/bench && acm-bench plant --full --out $(OUT)/bench \
 	  && acm-bench control --out $(OUT)/bench && acm-bench estimator --out $(OUT)/bench \
 	  && acm-bench stiffness --out $(OUT)/bench && acm-bench thd --out $(OUT)/bench \
-	  && (test -d $(OUT)/demo/idle_closed_loop || acm-demo --out $(OUT)/demo) \
-	  && acm-bench latency $(OUT)/demo/idle_closed_loop --out $(OUT)/bench \
+	  && acm-demo --out $(OUT)/bench/demo \
+	  && acm-bench latency $(OUT)/bench/demo/idle_closed_loop --out $(OUT)/bench \
 	  && acm-bench memory --out $(OUT)/bench && acm-bench summary --out $(OUT)/bench
 
 lint: setup

@@ -53,18 +53,14 @@ def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float,
     """Run engine_sim + mount_sim (+ estimator and controller when ``full``) for
     ``duration_s`` of sim time; return the figures."""
     runner = GraphRunner(out / 'logs')
-    names = ['mount_sim']
     try:
         runner.start('acm_plant_sim', 'mount_sim')
         if full:
             runner.start('acm_estimator', 'estimator')
             runner.start('acm_controller', 'controller')
-            names += ['estimator', 'controller']
-        plist = '[' + ','.join(f"'{n}'" for n in names) + ']'
-        engine = runner.start(
-            'acm_plant_sim', 'engine_sim', '-p', f'scenario:={scenario}',
-            '-p', f'steady_speed_rpm:={rpm}', '-p', f'duration_s:={duration_s}',
-            '-p', f'participants:={plist}')
+        engine = runner.start_time_source('-p', f'scenario:={scenario}',
+                                          '-p', f'steady_speed_rpm:={rpm}',
+                                          duration_s=duration_s)
         t0 = time.monotonic()
         rc = runner.wait(engine, timeout_s=duration_s * 20 + 120)
         wall = time.monotonic() - t0

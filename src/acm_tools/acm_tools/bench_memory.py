@@ -157,17 +157,13 @@ def _run(runner, *, duration_s, scenario, sample_period_s, warmup_fraction, flat
     import psutil
 
     runner.env.update(env or {})
-    names = ['mount_sim', 'estimator', 'controller']
     rows: list[tuple[str, float, float, float, float]] = []  # (node, epoch, rss, uss, pss)
     t_begin = time.monotonic()
     try:
         runner.start('acm_plant_sim', 'mount_sim')
         runner.start('acm_estimator', 'estimator')
         runner.start('acm_controller', 'controller', '-p', 'enable:=true')
-        plist = '[' + ','.join(f"'{n}'" for n in names) + ']'
-        engine = runner.start(
-            'acm_plant_sim', 'engine_sim', '-p', f'scenario:={scenario}',
-            '-p', f'duration_s:={duration_s}', '-p', f'participants:={plist}')
+        engine = runner.start_time_source('-p', f'scenario:={scenario}', duration_s=duration_s)
         procs = {n.name: psutil.Process(n.proc.pid) for n in runner.nodes}
         deadline = time.monotonic() + duration_s * 20 + 120
         next_log = time.monotonic() + 60.0

@@ -235,32 +235,17 @@ def _run_graph(bag: Path, log_dir: Path, *, engine_args: Sequence[str], topics: 
                duration_s: float, plant: str) -> None:
     """One recording: engine_sim + ``record --sync``, with ``plant`` 'none', 'passive'
     (mount_sim) or 'insitu' (mount_sim with the carrier and a disabled controller)."""
-    from acm_tools.graph_runner import GraphRunner
+    from acm_tools.graph_runner import record_graph
 
-    if bag.exists():
-        shutil.rmtree(bag)
-    runner = GraphRunner(log_dir)
-    try:
-        runner.start('acm_tools', 'record', args=[str(bag), '--sync', '--topics', *topics])
-        names = ['record']
-        if plant == 'insitu':
-            runner.start('acm_plant_sim', 'mount_sim',
-                         '-p', f'carrier_frequency_hz:={CARRIER_HZ}',
-                         '-p', f'carrier_amplitude_a:={CARRIER_A}')
-            runner.start('acm_controller', 'controller', '-p', 'enable:=false')
-            names += ['mount_sim', 'controller']
-        elif plant == 'passive':
-            runner.start('acm_plant_sim', 'mount_sim')
-            names.append('mount_sim')
-        plist = '[' + ','.join(f"'{n}'" for n in names) + ']'
-        engine = runner.start('acm_plant_sim', 'engine_sim', *engine_args,
-                              '-p', f'duration_s:={duration_s}', '-p', f'participants:={plist}',
-                              '-p', 'settle_s:=1.0')
-        rc = runner.wait(engine, timeout_s=duration_s * 60 + 120)
-    finally:
-        codes = runner.stop()
-    if rc != 0 or any(c not in (0, None) for c in codes.values()):
-        raise RuntimeError(f'{bag.name}: a node failed ({codes}); logs in {log_dir}')
+    nodes = {
+        'none': [],
+        'passive': [('acm_plant_sim', 'mount_sim')],
+        'insitu': [('acm_plant_sim', 'mount_sim', '-p', f'carrier_frequency_hz:={CARRIER_HZ}',
+                    '-p', f'carrier_amplitude_a:={CARRIER_A}'),
+                   ('acm_controller', 'controller', '-p', 'enable:=false')],
+    }[plant]
+    record_graph(bag, log_dir, topics=list(topics), nodes=nodes, engine_args=list(engine_args),
+                 duration_s=duration_s)
 
 
 def record_lab_bags(out: Path, *, rpm_grid: Sequence[float], load_grid: Sequence[float],

@@ -51,10 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         runner.start('acm_estimator', 'estimator')
         runner.start('acm_controller', 'controller', '-p', f'enable_at_s:={args.on_at}',
                      '-p', f'mode:={args.mode}')
-        engine = runner.start(
-            'acm_plant_sim', 'engine_sim', '-p', 'scenario:=idle_d',
-            '-p', f'duration_s:={args.duration}', '-p', 'settle_s:=1.0',
-            '-p', "participants:=['mount_sim','estimator','controller','record']")
+        engine = runner.start_time_source('-p', 'scenario:=idle_d', '-p', 'settle_s:=1.0',
+                                          duration_s=args.duration)
         rc = runner.wait(engine, timeout_s=args.duration * 60 + 120)
         time.sleep(0.5)
     except (FileNotFoundError, TimeoutError) as exc:

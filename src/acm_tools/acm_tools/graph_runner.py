@@ -20,7 +20,7 @@ from pathlib import Path
 
 import psutil
 
-__all__ = ['GraphRunner', 'NodeRun', 'executable_path', 'pick_domain_id']
+__all__ = ['GraphRunner', 'NodeRun', 'executable_path', 'pick_domain_id', 'record_graph']
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -128,6 +128,15 @@ class GraphRunner:
         self.nodes.append(run)
         return run
 
+    def start_time_source(self, *ros_args: str, duration_s: float,
+                          name: str = 'engine_sim') -> NodeRun:
+        """Start engine_sim as the sim-time source, with every node started so far as a
+        participant of the block protocol, for ``duration_s`` of sim time."""
+        plist = '[' + ','.join(f"'{n.name}'" for n in self.nodes) + ']'
+        return self.start('acm_plant_sim', 'engine_sim', *ros_args,
+                          '-p', f'duration_s:={duration_s}', '-p', f'participants:={plist}',
+                          name=name)
+
     def sample(self) -> None:
         """Sample memory and CPU of every running node."""
         for n in self.nodes:
@@ -168,3 +177,37 @@ class GraphRunner:
             self._claim.__exit__(None, None, None)
             self._claim = None
         return codes
+
+
+def record_graph(bag: Path, log_dir: Path, *, topics: list[str] | tuple[str, ...],
+                 nodes: list[tuple[str, ...]], engine_args: list[str] | tuple[str, ...],
+                 duration_s: float) -> None:
+    """Record one sim-time run of the graph to ``bag`` (replaced if there).
+
+    ``record --sync --topics ...`` and the ``nodes`` (``(package, executable,
+    *ros_args)``) are started, then engine_sim (``engine_args``) as the time
+    source with all of them as participants; the call returns when engine_sim
+    has simulated ``duration_s``.
+
+    Raises
+    ------
+    RuntimeError
+        A node failed (its exit codes and the log folder in the message).
+    """
+    import shutil
+
+    bag = Path(bag)
+    if bag.exists():
+        shutil.rmtree(bag)
+    runner = GraphRunner(log_dir)
+    try:
+        runner.start('acm_tools', 'record', args=[str(bag), '--sync', '--topics', *topics])
+        for package, executable, *ros_args in nodes:
+            runner.start(package, executable, *ros_args)
+        engine = runner.start_time_source(*engine_args, '-p', 'settle_s:=1.0',
+                                          duration_s=duration_s)
+        rc = runner.wait(engine, timeout_s=duration_s * 60 + 120)
+    finally:
+        codes = runner.stop()
+    if rc != 0 or any(c not in (0, None) for c in codes.values()):
+        raise RuntimeError(f'{bag.name}: a node failed ({codes}); logs in {log_dir}')

@@ -17,7 +17,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from acm_tools.graph_runner import GraphRunner
+from acm_tools.graph_runner import record_graph
 
 __all__ = ['VEHICLE_TOPICS', 'main']
 
@@ -29,26 +29,11 @@ CLOSED_LOOP_TOPICS = (*VEHICLE_TOPICS, '/lab/transmitted_force', '/lab/runner_di
 
 def _record(out: Path, name: str, *, scenario: str, duration_s: float, topics, closed_loop):
     bag = out / name
-    if bag.exists():
-        shutil.rmtree(bag)
-    runner = GraphRunner(out / 'logs' / name)
-    try:
-        runner.start('acm_tools', 'record', args=[str(bag), '--sync', '--topics', *topics])
-        names = ['record']
-        if closed_loop:
-            runner.start('acm_plant_sim', 'mount_sim')
-            runner.start('acm_estimator', 'estimator')
-            runner.start('acm_controller', 'controller', '-p', f'enable_at_s:={duration_s / 2}')
-            names += ['mount_sim', 'estimator', 'controller']
-        plist = '[' + ','.join(f"'{n}'" for n in names) + ']'
-        engine = runner.start('acm_plant_sim', 'engine_sim', '-p', f'scenario:={scenario}',
-                              '-p', f'duration_s:={duration_s}', '-p', f'participants:={plist}',
-                              '-p', 'settle_s:=1.0')
-        rc = runner.wait(engine, timeout_s=duration_s * 60 + 120)
-    finally:
-        codes = runner.stop()
-    if rc != 0 or any(c not in (0, None) for c in codes.values()):
-        raise RuntimeError(f'{name}: a node failed ({codes}); logs in {out / "logs" / name}')
+    nodes = [('acm_plant_sim', 'mount_sim'), ('acm_estimator', 'estimator'),
+             ('acm_controller', 'controller', '-p', f'enable_at_s:={duration_s / 2}')] \
+        if closed_loop else []
+    record_graph(bag, out / 'logs' / name, topics=list(topics), nodes=nodes,
+                 engine_args=['-p', f'scenario:={scenario}'], duration_s=duration_s)
     size = sum(f.stat().st_size for f in bag.iterdir()) / 2**20
     print(f'wrote {bag} ({size:.1f} MB)')
 

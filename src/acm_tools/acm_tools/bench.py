@@ -271,6 +271,24 @@ def main(argv: list[str] | None = None) -> int:
     me.add_argument('--out', default='out/bench', help='output folder')
     args = p.parse_args(argv)
     out = Path(args.out)
+    if args.cmd == 'summary':
+        from acm_tools.bench_summary import summarize
+
+        text, data = summarize(out)
+        if not data['found']:
+            print(f'acm-bench: {out}: no benchmark results there (control.json, '
+                  f'estimator.json, ...); run the other acm-bench commands first',
+                  file=sys.stderr)
+            return 2
+        (out / 'summary.md').write_text(text)
+        (out / 'summary.json').write_text(json.dumps(data, indent=2))
+        print(text)
+        print(f'wrote {out / "summary.md"}, {out / "summary.json"}')
+        return 0
+    if getattr(args, 'duration', 1.0) <= 0:
+        print(f'acm-bench: --duration {args.duration:g}: expected a sim time > 0 s',
+              file=sys.stderr)
+        return 2
     out.mkdir(parents=True, exist_ok=True)
     if args.cmd == 'latency':
         try:
@@ -321,15 +339,6 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(miss)} of {len(res['rows'])} frequencies (!); "
               '"snap": the runner hit a pole face)')
         print('wrote ' + ', '.join(str(q) for q in paths))
-        return 0
-    if args.cmd == 'summary':
-        from acm_tools.bench_summary import summarize
-
-        text, data = summarize(out)
-        (out / 'summary.md').write_text(text)
-        (out / 'summary.json').write_text(json.dumps(data, indent=2))
-        print(text)
-        print(f'wrote {out / "summary.md"}, {out / "summary.json"}')
         return 0
     if args.cmd == 'estimator':
         from acm_tools import bench_estimator as be

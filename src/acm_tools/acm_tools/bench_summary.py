@@ -178,6 +178,6 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     md += ['', f'{n_met} of {n_all} goals met.']
     if missing:
         md.append('Not run (no file in the folder): ' + ', '.join(missing) + '.')
-    data = {'goals': goals, 'missing': missing,
+    data = {'goals': goals, 'missing': missing, 'found': 7 - len(missing),
             'met': n_met, 'judged': n_all}
     return '\n'.join(md) + '\n', data

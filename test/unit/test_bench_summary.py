@@ -61,3 +61,13 @@ def test_a_node_over_the_memory_goal_or_growing_is_not_met(tmp_path):
     _, data = summarize(tmp_path)
     met = {g['goal'].split(':')[0]: g['met'] for g in data['goals']}
     assert met == {'a': True, 'b': False}
+
+
+def test_summary_of_a_folder_without_results_is_one_line_and_exit_2(tmp_path, capsys):
+    from acm_tools.bench import main
+
+    assert main(['summary', '--out', str(tmp_path / 'none')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'no benchmark results' in err[0]
+    assert not (tmp_path / 'none').exists()
+    assert main(['memory', '--duration', '0', '--out', str(tmp_path / 'm')]) == 2

@@ -124,7 +124,9 @@ def test_controller_cancels_the_chassis_force_of_the_time_domain_mount(mount, ac
     w = math.pi * freq_hz
     x = 0.08e-3 * np.exp(0.3j)
     f_passive = complex(frequency_response(mount, freq_hz).kyx[0] * x)
-    settings = ControllerSettings(ramp_s=0.05, delay_compensation_s=0.5 / 20000.0)
+    # The runner of this rig moves exactly as planned: no sensing, no margin for missed motion.
+    settings = ControllerSettings(ramp_s=0.05, delay_compensation_s=0.5 / 20000.0,
+                                  runner_sensing=False, deviation_prior_m=0.0)
     ctl = Controller(settings, mount, actuator)
 
     def on_block(t_ns, theta):

@@ -1,10 +1,15 @@
-"""The shaped controller must never pull the runner onto a pole face (batch loop, pure cores).
+"""The shaped controller must not pull the runner onto a pole face (batch loop, pure cores).
 
-At idle in D the request (57 N) is beyond the pull-in cap and the runner stays
-clear. At 800 rev/min and load 0.4 the request is further beyond it (about
-85 N) and the runner lands on the poles: a known fault of the force limit
-(README, "The control benchmark"), kept here as a strict expected failure so
-that the fix shows up as an unexpected pass.
+Far beyond what the actuator can give (the request is 1.5-4 times the cap at
+low speed and high load) a fixed stiffness limit at the planned gaps let the
+runner land on the poles and stay there: the current-driven actuator's
+negative stiffness amplifies the runner motion the plan misses (the static
+offset under the mean chamber pressure, the half orders, the roll mode). The
+controller senses the runner from the coils (``runner_sensing``), learns the
+motion the model misses and holds the stiffness limit with a margin for the
+rest; these points then stay off the poles. The loop passes the amplifier's
+own coil voltages and currents to the controller, as the graph does over
+``/acm/coil_sense``.
 """
 
 from __future__ import annotations
@@ -13,15 +18,17 @@ from dataclasses import replace
 
 import pytest
 
+from acm_controller.core.controller import ControllerSettings
 from acm_estimator.core.gain_map import load_gain_map
 from acm_estimator.node import default_gain_map_file
 from acm_plant_sim.core.engine import EngineSettings
 from acm_tools.loop import run_loop
 
 
-def _stops(engine: EngineSettings) -> int:
-    res = run_loop(engine=engine, mode='shaped', enable_at_s=1.0, duration_s=2.5,
-                   gain_map=load_gain_map(default_gain_map_file()))
+def _stops(engine: EngineSettings, controller: ControllerSettings | None = None,
+           duration_s: float = 4.0) -> int:
+    res = run_loop(engine=engine, mode='shaped', enable_at_s=1.0, duration_s=duration_s,
+                   gain_map=load_gain_map(default_gain_map_file()), controller=controller)
     return res.end_stop_steps
 
 
@@ -29,8 +36,23 @@ def test_idle_request_beyond_the_cap_keeps_the_runner_off_the_poles():
     assert _stops(EngineSettings()) == 0
 
 
-@pytest.mark.xfail(strict=True, reason='force limit not yet safe far beyond the cap')
-def test_low_speed_high_load_request_keeps_the_runner_off_the_poles():
+@pytest.mark.parametrize(('rpm', 'load'), [(800.0, 0.4), (750.0, 0.6), (1000.0, 0.6),
+                                           (1200.0, 0.8)])
+def test_low_speed_high_load_request_keeps_the_runner_off_the_poles(rpm, load):
+    engine = replace(EngineSettings(), scenario='steady', steady_speed_rpm=rpm,
+                     steady_load=load)
+    assert _stops(engine) == 0
+
+
+def test_without_runner_sensing_the_fixed_limit_lets_the_runner_onto_the_poles():
+    # The failure the sensing removes, kept visible: the old fixed limit at the planned gaps.
     engine = replace(EngineSettings(), scenario='steady', steady_speed_rpm=800.0,
                      steady_load=0.4)
-    assert _stops(engine) == 0
+    blind = replace(ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0,
+                    stiffness_fraction=0.65)
+    assert _stops(engine, blind) > 10_000
+
+
+def test_tip_in_at_low_speed_keeps_the_runner_off_the_poles():
+    engine = replace(EngineSettings(), scenario='tip_in', steady_speed_rpm=800.0)
+    assert _stops(engine, duration_s=3.0) == 0

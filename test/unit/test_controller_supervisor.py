@@ -27,6 +27,8 @@ def _estimate(t_ns, *, valid=True, status='OK', amplitude=30.0):
 
 
 def _controller(params, **kw):
+    # No plant here: no sensed runner and no margin for missed runner motion.
+    kw = {'runner_sensing': False, 'deviation_prior_m': 0.0, **kw}
     return Controller(ControllerSettings(**kw), *params)
 
 
@@ -98,7 +100,8 @@ def test_disable_gives_zero_currents(params):
     ctl.set_enabled(True, now_ns=700 * MS)
     ctl.on_estimate(_estimate(700 * MS))
     assert ctl.command(710 * MS, now_ns=700 * MS).enable
-    ctl.apply_settings(ControllerSettings(enable=False, ramp_s=0.1), now_ns=710 * MS)
+    ctl.apply_settings(ControllerSettings(enable=False, ramp_s=0.1, runner_sensing=False,
+                                          deviation_prior_m=0.0), now_ns=710 * MS)
     w = ctl.command(820 * MS, now_ns=820 * MS)
     assert not w.current_1_a.any() and w.reason == 'disabled by parameter'
 

@@ -1,8 +1,10 @@
 """``controller`` and ``fxlms_controller``: the ACM controllers as ROS nodes.
 
 ``controller`` (sensorless, the paper's method) subscribes ``/acm/harmonic``
-only, never ``/lab/*``, and publishes ``/acm/coil_command`` (the shaped coil
-currents for the window ahead) and ``/diagnostics``. It is enabled and
+and, with ``runner_sensing``, the amplifier's own ``/acm/coil_sense`` (coil
+voltages and currents, from which it senses the runner), never ``/lab/*``,
+and publishes ``/acm/coil_command`` (the shaped coil currents for the window
+ahead) and ``/diagnostics``. It is enabled and
 disabled by its ``enable`` parameter, by ``/acm/enable`` (std_msgs/Bool) and
 by the service ``/acm/set_enabled`` (std_srvs/SetBool); the force ramps in
 and out over ``ramp_s``, and a watchdog zeroes the currents when no valid
@@ -20,6 +22,7 @@ come from ``/clock``; in wall time from the estimator's crank state.
 
 from __future__ import annotations
 
+import array
 import math
 import sys
 from dataclasses import dataclass, replace
@@ -37,7 +40,7 @@ from acm_controller.core.errors import ControllerError
 from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
 from acm_model.errors import ParameterError
 from acm_model.settings import setting, settings_from_mapping, settings_to_dict
-from acm_msgs.msg import CoilCommand, HarmonicEstimate, SampledSignal
+from acm_msgs.msg import CoilCommand, CoilSense, HarmonicEstimate, SampledSignal
 from acm_tools import diagnostics, qos
 from acm_tools.msg_arrays import f64
 from acm_tools.node_main import run_node
@@ -48,6 +51,12 @@ __all__ = ['main', 'main_fxlms']
 
 _MODES = {'shaped': CoilCommand.MODE_SHAPED, 'naive': CoilCommand.MODE_NAIVE,
           'bias': CoilCommand.MODE_BIAS, 'fxlms': CoilCommand.MODE_FXLMS}
+
+
+def _arr(values) -> np.ndarray:
+    """A ``float64[]`` field as a numpy array (no copy from ``array.array``)."""
+    return np.frombuffer(values, dtype=np.float64) if isinstance(values, array.array) \
+        else np.asarray(values, dtype=float)
 
 
 def _stamp(header, t_ns: int) -> None:
@@ -80,6 +89,10 @@ class _CommandNode(Node):
         declare_settings(self, ParticipantSettings)
         self.cfg = read_settings(self, self.settings_cls)
         self.pcfg = read_settings(self, ParticipantSettings)
+        if self.cfg.runner_sensing:
+            # The sense block comes from mount_sim (or the amplifier) in the same block as
+            # the other inputs: it is waited for, so every run sees the same inputs.
+            inputs = {**inputs, qos.TOPICS['coil_sense']: 0}
         t = qos.TOPICS
         self.pub = self.create_publisher(CoilCommand, t['coil_command'], qos.DATA)
         self.sync = BlockSync(self, outputs=[t['coil_command']], inputs=inputs)
@@ -94,6 +107,10 @@ class _CommandNode(Node):
             self.create_subscription(ClockMsg, t['clock'], self._on_clock, qos.CLOCK)
         self.create_subscription(Bool, t['enable'], self._on_enable_topic, qos.DATA)
         self.create_service(SetBool, '/acm/set_enabled', self._on_enable_service)
+        self._senses: list[CoilSense] = []
+        self.sense_blocks_used = 0
+        if self.cfg.runner_sensing:
+            self.create_subscription(CoilSense, t['coil_sense'], self._on_sense, qos.DATA)
         self.add_on_set_parameters_callback(self._on_parameters)
 
     # -- blocks ------------------------------------------------------------------
@@ -125,6 +142,37 @@ class _CommandNode(Node):
     def consume_inputs(self, end_ns: int) -> None:
         raise NotImplementedError
 
+    # -- runner sensing ----------------------------------------------------------
+    def _on_sense(self, msg: CoilSense) -> None:
+        self.sync.received(qos.TOPICS['coil_sense'])
+        self._senses.append(msg)
+        self.gate.poll()
+
+    def consume_senses(self, end_ns: int) -> None:
+        """Give the core the sense blocks that started before ``end_ns``, in time order."""
+        later = []
+        for m in sorted(self._senses, key=lambda m: int(m.start_time_ns)):
+            if int(m.start_time_ns) >= end_ns:
+                later.append(m)
+                continue
+            self.sense_blocks_used += int(self.core.on_coil_sense(
+                int(m.start_time_ns), float(m.sample_rate_hz), _arr(m.voltage_1_v),
+                _arr(m.voltage_2_v), _arr(m.current_1_a), _arr(m.current_2_a),
+                active=int(m.state) == CoilSense.STATE_ACTIVE))
+        self._senses = later
+
+    def sensing_diagnostics(self) -> dict[str, object]:
+        sen = self.core.sensing
+        if sen is None:
+            return {}
+        return {
+            'sense_blocks_used': self.sense_blocks_used,
+            'runner_offset_um': f'{sen.offset_m * 1e6:.1f}',
+            'runner_deviation_margin_um': f'{sen.deviation_m * 1e6:.1f}',
+            'sensed_runner_um': ' '.join(f'{k:g}:{abs(z) * 1e6:.1f}'
+                                         for k, z in zip(sen.orders, sen.runner_m, strict=True)),
+        }
+
     def _publish_diagnostics(self, w: CommandWindow) -> None:
         level = diagnostics.OK
         if not w.enable or w.saturated:
@@ -143,7 +191,7 @@ class _CommandNode(Node):
         self.diag.publish(level, w.reason, values, stamp_ns=self.now_ns)
 
     def extra_diagnostics(self) -> dict[str, object]:
-        return {}
+        return self.sensing_diagnostics()
 
     # -- enable and parameters ---------------------------------------------------
     def _on_enable_topic(self, msg: Bool) -> None:
@@ -191,6 +239,8 @@ class ControllerNode(_CommandNode):
 
     def __init__(self) -> None:
         t = qos.TOPICS
+        # The sense block of a block comes from mount_sim (or the amplifier) in the same
+        # block as the estimate: both are waited for, so every run sees the same inputs.
         super().__init__('controller', inputs={t['harmonic']: 0})
         declare_settings(self, ScheduleSettings)
         self.schedule = read_settings(self, ScheduleSettings)
@@ -220,6 +270,7 @@ class ControllerNode(_CommandNode):
         if self._enable_at_ns is not None and end_ns >= self._enable_at_ns:
             self.core.set_enabled(True, now_ns=self._enable_at_ns)
             self._enable_at_ns = None
+        self.consume_senses(end_ns)
         keep = []
         for m in sorted(self._estimates, key=lambda m: (m.header.stamp.sec,
                                                          m.header.stamp.nanosec)):
@@ -235,7 +286,7 @@ class ControllerNode(_CommandNode):
         self._estimates = keep
 
     def extra_diagnostics(self) -> dict[str, object]:
-        return {'estimates_received': self.estimates_received}
+        return {'estimates_received': self.estimates_received, **self.sensing_diagnostics()}
 
 
 class FxlmsNode(_CommandNode):
@@ -268,6 +319,7 @@ class FxlmsNode(_CommandNode):
         self.gate.poll()
 
     def consume_inputs(self, end_ns: int) -> None:
+        self.consume_senses(end_ns)
         for m in self._crank:
             t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
             if m.position and m.velocity and math.isfinite(m.position[0]) \

@@ -20,12 +20,26 @@ controller:
     voltage_margin: 0.1  # 1, fraction of the supply left to the amplifier's current loop
     bias_current_a: 1.5  # A, bias current of bias mode (limited by the next setting)
     bias_stiffness_fraction: 0.25  # 1, bias mode: magnetic / runner stiffness at the bias point
-    # 1, largest magnetic negative stiffness along the waveform at the predicted gaps,
-    # as a fraction of the runner stiffness K_c + A_c^2/C_b (beyond it the runner snaps)
-    stiffness_fraction: 0.65  # (0.8 snapped the runner to a pole at 750 rpm idle in trials)
+    # 1, largest magnetic negative stiffness along the waveform, as a fraction of the runner
+    # stiffness K_c + A_c^2/C_b, with the runner anywhere within the deviation margin of its
+    # plan (below); the shaping compensates the planned gap, the margin the rest
+    stiffness_fraction: 1.05
     # s, extra group delay to compensate (amplifier current-loop lag), on top of the half
     # command sample of the amplifier's zero-order hold (always compensated: 25 us at
     # 20 kHz); the pipeline latency is handled by the crank prediction
     delay_compensation_s: 0.0
+    # -, sense the runner from the amplifier's own coil voltages and currents
+    # (/acm/coil_sense): learn the runner motion the model misses (static offset, other
+    # orders) and hold the stiffness limit with a margin for what is still missed
+    runner_sensing: true
+    sensed_runner_orders: [0.0, 0.5, 1.0, 1.5, 2.0, 4.0]  # 1, learned orders (0 = static offset)
+    runner_learning_s: 0.3  # s, time constant of that learning
+    deviation_margin: 0.8  # 1, margin = this times the largest missed motion over deviation_hold_s
+    deviation_fast_margin: 1.2  # 1, ... or this times the last block's (a transient), if larger
+    deviation_hold_s: 1.0  # s, sensed time over which the largest missed motion is held
+    # m, missed motion assumed until the runner has been sensed for deviation_hold_s (and
+    # always, with runner_sensing false)
+    deviation_prior_m: 0.00015
+    force_rise_n_per_s: 250.0  # N/s, fastest rise of the commanded force amplitude (tip-in)
     mount_params_file: ''  # -, mount parameter YAML (Table 2 layout); '' = shipped Table 2
     actuator_params_file: ''  # -, actuator parameter YAML (Table 3 layout); '' = shipped Table 3

@@ -24,6 +24,8 @@ constant ``mu_0 N^2 A_p / 2`` gives 18 mH at g_0 where Table 3 measured
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from acm_model.errors import ParameterError
@@ -37,6 +39,7 @@ __all__ = [
     'gap_from_inductance',
     'ideal_gap_inductance',
     'magnetic_stiffness',
+    'magnetic_stiffness_bound',
     'maxwell_force',
     'maxwell_force_scalar',
     'runner_displacement_from_carrier',
@@ -120,6 +123,31 @@ def magnetic_stiffness(
     i1 = np.asarray(i1_a, dtype=float)
     i2 = np.asarray(i2_a, dtype=float)
     return 2.0 * km * i1**2 / g1**3 + 2.0 * km * i2**2 / g2**3
+
+
+def magnetic_stiffness_bound(
+    params: ActuatorParams,
+    i1_a: np.ndarray | float,
+    i2_a: np.ndarray | float,
+    x_r_m: np.ndarray | float,
+    deviation_m: float,
+) -> np.ndarray:
+    """Largest :func:`magnetic_stiffness` for the runner anywhere in ``x_r +- deviation_m`` [N/m].
+
+    Each coil's term ``2 k_m I^2 / g^3`` is convex in ``x_r``, so the largest
+    value over the interval is at one of its ends. The controller uses it to
+    keep the negative stiffness below its limit for a runner that is not
+    exactly where the plan puts it (motion it does not predict: the roll
+    mode, cycle-to-cycle variation).
+    """
+    d = float(deviation_m)
+    if not math.isfinite(d) or d < 0.0:
+        raise ParameterError(f'runner deviation must be finite and >= 0 m, got {deviation_m!r}')
+    x = np.asarray(x_r_m, dtype=float)
+    if d == 0.0:
+        return magnetic_stiffness(params, i1_a, i2_a, x)
+    return np.maximum(magnetic_stiffness(params, i1_a, i2_a, x + d),
+                      magnetic_stiffness(params, i1_a, i2_a, x - d))
 
 
 def coil_inductance(params: ActuatorParams, gap_m: np.ndarray | float) -> np.ndarray:

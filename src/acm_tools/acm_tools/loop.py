@@ -107,6 +107,11 @@ def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_
         fc.append(out.actuator_force_n)
         th.append(np.interp(ts, td, np.unwrap(b.crank_angle_rad)))
         sp.append(np.interp(ts, td, b.crank_speed_rad_s) * 60 / (2 * math.pi))
+        if ctl is not None:
+            # The amplifier's own coil voltages and currents of this block (/acm/coil_sense).
+            ctl.on_coil_sense(out.start_ns, out.rate_hz, out.voltage_1_v, out.voltage_2_v,
+                              out.current_1_a, out.current_2_a,
+                              active=out.failsafe_steps < len(out.current_1_a))
         est.process_block(b.cas_edge_ns, b.cam_edge_ns, b.t_start_ns, b.t_end_ns,
                           load=b.load, fuel_cut=b.fuel_cut)
         r = est.latest_at(b.t_end_ns, max_age_s=0.1)

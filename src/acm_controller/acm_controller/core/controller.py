@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from acm_controller.core.force import (
     ForcePhasors,
     anti_vibration_phasors,
 )
+from acm_controller.core.runner_sense import RunnerSensing
 from acm_controller.core.shaping import MODES
 from acm_controller.core.supervisor import Supervisor
 from acm_model.errors import ParameterError
@@ -45,6 +46,7 @@ from acm_model.settings import setting
 
 __all__ = [
     'STATUS_NAMES',
+    'CommandCore',
     'CommandWindow',
     'Controller',
     'ControllerSettings',
@@ -55,6 +57,9 @@ __all__ = [
     'initial_currents_from',
     'zero_command',
 ]
+
+_DEVIATION_TOL_M = 2e-6
+"""A change of the sensed stiffness margin beyond this makes a new drive design [m]."""
 
 STATUS_NAMES = ('OK', 'NO_SIGNAL', 'SYNCING', 'FAULT', 'OUT_OF_RANGE', 'OUTSIDE_MAP')
 """Names of ``acm_msgs/HarmonicEstimate`` ``STATUS_*`` codes, by code."""
@@ -155,6 +160,10 @@ class CommandWindow:
         Its parameter b [N].
     gain : float
         Supervisor gain at the first sample [1].
+    planned_runner_m : numpy.ndarray
+        Runner motion x_r the window plans for, per sample [m] (not sent to the
+        amplifier; the runner sensing compares it with the sensed runner);
+        empty for a zero window.
     """
 
     start_time_ns: int
@@ -174,9 +183,11 @@ class CommandWindow:
     split: str = ''
     smoothing_n: float = 0.0
     gain: float = 0.0
+    planned_runner_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
-        for name in ('current_1_a', 'current_2_a', 'voltage_ff_1_v', 'voltage_ff_2_v'):
+        for name in ('current_1_a', 'current_2_a', 'voltage_ff_1_v', 'voltage_ff_2_v',
+                     'planned_runner_m'):
             arr = np.array(getattr(self, name), dtype=float)
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
@@ -234,14 +245,37 @@ class ControllerSettings:
                                              high=0.9, description=(
         'bias mode: magnetic stiffness at the bias point, as a fraction of the runner '
         'stiffness K_c + A_c^2 / C_b'))
-    stiffness_fraction: float = setting(0.65, unit='1', low=0.0, low_exclusive=True, high=2.0,
+    stiffness_fraction: float = setting(1.05, unit='1', low=0.0, low_exclusive=True, high=2.0,
                                         description=(
-        'largest magnetic negative stiffness along the waveform at the predicted gaps, as a '
-        'fraction of the runner stiffness (beyond it the open-loop runner snaps)'))
+        'largest magnetic negative stiffness along the waveform, as a fraction of the runner '
+        'stiffness K_c + A_c^2 / C_b, with the runner anywhere within the sensed deviation '
+        'margin of its plan (without runner sensing: at the plan; 0.65 there)'))
     delay_compensation_s: float = setting(0.0, unit='s', low=0.0, high=0.01, description=(
         'extra group delay compensated (amplifier current-loop lag), on top of the half '
         'command sample of the zero-order hold, which is always compensated; the pipeline '
         'latency is compensated by the crank-angle prediction'))
+    runner_sensing: bool = setting(True, unit='', description=(
+        'sense the runner from the coils (/acm/coil_sense): learn the runner motion the '
+        'model misses and hold the stiffness limit with a margin for the rest'))
+    sensed_runner_orders: tuple = setting((0.0, 0.5, 1.0, 1.5, 2.0, 4.0), unit='1', description=(
+        'engine orders of the learned runner correction (0 = static offset; multiples of '
+        '0.25)'))
+    runner_learning_s: float = setting(0.3, unit='s', low=0.01, high=100.0, description=(
+        'time constant of the learning of the sensed runner motion'))
+    deviation_margin: float = setting(0.8, unit='1', low=0.0, high=10.0, description=(
+        'stiffness-limit margin: this times the largest runner motion the plan missed '
+        'over deviation_hold_s'))
+    deviation_fast_margin: float = setting(1.2, unit='1', low=0.0, high=10.0, description=(
+        'stiffness-limit margin: this times the motion the plan missed in the last block '
+        '(whichever margin is larger; reacts at once to a transient)'))
+    deviation_hold_s: float = setting(1.0, unit='s', low=0.01, high=100.0, description=(
+        'sensed time over which that largest missed motion is held'))
+    deviation_prior_m: float = setting(150e-6, unit='m', low=0.0, high=1e-3, description=(
+        'missed runner motion assumed until the runner has been sensed for deviation_hold_s'))
+    force_rise_n_per_s: float = setting(250.0, unit='N/s', low=0.0, low_exclusive=True,
+                                        high=1e6, description=(
+        'fastest rise of the commanded force amplitude: a request that grows faster (a '
+        'tip-in) is followed at this rate, so that the runner sensing keeps up'))
     mount_params_file: str = setting('', unit='', description=(
         "mount parameter YAML (Table 2 layout); '' = the shipped Table 2"))
     actuator_params_file: str = setting('', unit='', description=(
@@ -250,6 +284,14 @@ class ControllerSettings:
     def validate(self) -> None:
         """Cross-field rules; raises :class:`~acm_model.errors.ParameterError`."""
         _positive_orders(tuple(self.orders), '')
+        sensed = tuple(self.sensed_runner_orders)
+        for k in sensed:
+            if isinstance(k, bool) or not isinstance(k, int | float) or not math.isfinite(k) \
+                    or k < 0 or abs(4 * k - round(4 * k)) > 1e-9:
+                raise ParameterError(
+                    f'sensed_runner_orders must be multiples of 0.25 and >= 0, got {k!r}')
+        if len(set(sensed)) != len(sensed) or len(sensed) > 16:
+            raise ParameterError('sensed_runner_orders must be distinct, at most 16')
         if self.watchdog_ramp_s > self.watchdog_s:
             raise ParameterError(
                 f'watchdog_ramp_s ({self.watchdog_ramp_s!r} s) must not exceed watchdog_s '
@@ -280,16 +322,23 @@ class ControllerSettings:
 
 def design_is_reusable(
     old: ForcePhasors, new: ForcePhasors, *, amplitude_tol: float = 0.02,
-    speed_tol: float = 0.005, phase_tol_rad: float = 0.01,
+    speed_tol: float = 0.005, phase_tol_rad: float = 0.01, runner_tol_m: float = 2e-6,
 ) -> bool:
     """True when a drive design for ``old`` serves ``new`` (same problem, shifted in time).
 
     The design is invariant to a common time shift (order k rotates by
     ``k alpha``); it is kept when the magnitudes and the speed moved less than
-    the tolerances, which saves the per-estimate search when the engine runs
-    steadily.
+    the tolerances and the sensed runner correction by less than
+    ``runner_tol_m`` per order, which saves the per-estimate search when the
+    engine runs steadily.
     """
     if old.orders.shape != new.orders.shape or not np.allclose(old.orders, new.orders):
+        return False
+    if old.sensed_orders.shape != new.sensed_orders.shape or \
+            not np.allclose(old.sensed_orders, new.sensed_orders):
+        return False
+    if new.sensed_runner_m.size and \
+            float(np.max(np.abs(new.sensed_runner_m - old.sensed_runner_m))) > runner_tol_m:
         return False
     if abs(new.speed_rad_s / old.speed_rad_s - 1.0) > speed_tol:
         return False
@@ -309,13 +358,18 @@ def design_is_reusable(
 def cached_design(
     actuator: ActuatorParams, mount: MountParams, phasors: ForcePhasors,
     settings: ControllerSettings, *, previous: DriveDesign | None,
-    previous_for: ForcePhasors | None,
+    previous_for: ForcePhasors | None, options: DriveOptions | None = None,
 ) -> DriveDesign:
-    """The previous drive design when it still serves ``phasors``, else a new one."""
+    """The previous drive design when it still serves ``phasors``, else a new one.
+
+    ``options`` default to the settings' (the controller passes its own with
+    the sensed runner margin; it drops ``previous_for`` when that changes).
+    """
     if previous is not None and previous_for is not None and \
             design_is_reusable(previous_for, phasors):
         return previous
-    return design_drive(actuator, mount, phasors, options=settings.drive_options(),
+    return design_drive(actuator, mount, phasors,
+                        options=settings.drive_options() if options is None else options,
                         sample_rate_hz=settings.sample_rate_hz, previous=previous)
 
 
@@ -373,7 +427,7 @@ def build_command(
         saturated=dw.saturated, reason='; '.join(notes),
         supply_limited=design.supply_limited, force_scale=design.force_scale,
         split=design.split if design.mode == 'shaped' else '',
-        smoothing_n=design.smoothing_n, gain=float(gain[0]))
+        smoothing_n=design.smoothing_n, gain=float(gain[0]), planned_runner_m=dw.runner_m)
 
 
 def initial_currents_from(
@@ -389,7 +443,117 @@ def initial_currents_from(
     return float(window.current_1_a[i]), float(window.current_2_a[i])
 
 
-class Controller:
+class CommandCore:
+    """What both controllers share: the runner sensing, the design cache, the force slew.
+
+    Subclasses set ``_settings`` (a :class:`ControllerSettings`), ``actuator``,
+    ``mount``, ``_crank``, ``_design`` and ``_design_for``, and call
+    :meth:`_init_sensing` in their constructor.
+    """
+
+    _settings: ControllerSettings
+    actuator: ActuatorParams
+    mount: MountParams
+    _crank: CrankReference | None
+    _design: DriveDesign | None
+    _design_for: ForcePhasors | None
+
+    _SENSING_FIELDS = ('runner_sensing', 'sensed_runner_orders', 'runner_learning_s',
+                       'deviation_margin', 'deviation_fast_margin', 'deviation_hold_s',
+                       'deviation_prior_m', 'actuator_params_file')
+
+    def _init_sensing(self) -> None:
+        self.sensing = self._new_sensing(self._settings)
+        self._design_deviation_m = 0.0
+        self._slew: tuple[int, float] | None = None   # (window start [ns], amplitude [N])
+
+    def _reconfigure_sensing(self, old: ControllerSettings) -> None:
+        new = self._settings
+        if any(getattr(new, f) != getattr(old, f) for f in self._SENSING_FIELDS):
+            self.sensing = self._new_sensing(new)
+
+    def _new_sensing(self, s: ControllerSettings) -> RunnerSensing | None:
+        if not s.runner_sensing:
+            return None
+        return RunnerSensing(self.actuator, orders=s.sensed_runner_orders,
+                             learning_s=s.runner_learning_s, margin=s.deviation_margin,
+                             hold_s=s.deviation_hold_s, prior_m=s.deviation_prior_m,
+                             fast_margin=s.deviation_fast_margin)
+
+    def on_coil_sense(self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v,
+                      current_1_a, current_2_a, *, active: bool = True) -> bool:
+        """Take one block of the amplifier's own coil voltages and currents.
+
+        With ``runner_sensing`` the sensed runner teaches the runner correction
+        and the stiffness margin (:class:`~acm_controller.core.runner_sense.RunnerSensing`);
+        ``active`` is False for blocks the amplifier spent idle or in
+        fail-safe. Returns True when the block was used.
+        """
+        if self.sensing is None:
+            return False
+        return self.sensing.on_sense(start_ns, rate_hz, voltage_1_v, voltage_2_v, current_1_a,
+                                     current_2_a, active=active, crank=self._crank)
+
+    def _sensed(self, ph: ForcePhasors) -> ForcePhasors:
+        if self.sensing is None:
+            return ph
+        return ph.with_sensed_runner(self.sensing.orders, self.sensing.runner_m)
+
+    def _options(self) -> DriveOptions:
+        opts = self._settings.drive_options()
+        if self.sensing is None:
+            # Not sensed at all: the margin stays where sensing would start it.
+            s = self._settings
+            return replace(opts, runner_deviation_m=s.deviation_prior_m * max(
+                s.deviation_margin, s.deviation_fast_margin))
+        return replace(opts, runner_deviation_m=self.sensing.deviation_m)
+
+    def _slew_factor(self, start_ns: int, amplitude_n: float, gain0: float) -> float:
+        """Factor that keeps the commanded force amplitude within ``force_rise_n_per_s``."""
+        if self._slew is None or amplitude_n <= 0.0:
+            self._slew = (start_ns, amplitude_n * gain0)
+            return 1.0
+        t0, a0 = self._slew
+        allowed = a0 + self._settings.force_rise_n_per_s * max(start_ns - t0, 0) * 1e-9
+        factor = min(1.0, allowed / (amplitude_n * max(gain0, 1e-12)))
+        self._slew = (start_ns, amplitude_n * gain0 * factor)
+        return factor
+
+    def _ensure_design(self, ph: ForcePhasors, options: DriveOptions) -> DriveDesign:
+        previous_for = self._design_for
+        if abs(options.runner_deviation_m - self._design_deviation_m) > _DEVIATION_TOL_M:
+            previous_for = None
+        design = cached_design(self.actuator, self.mount, ph, self._settings,
+                               previous=self._design, previous_for=previous_for, options=options)
+        if design is not self._design or previous_for is None:
+            # A new design: later requests are compared with what it was made for.
+            self._design_for = ph
+            self._design_deviation_m = options.runner_deviation_m
+        self._design = design
+        return design
+
+    def _plan_window(self, ph: ForcePhasors, *, start: int, n: int, rate: float,
+                     gain: np.ndarray, mode: str, reason: str) -> CommandWindow:
+        """The command window of a request: sensed, designed, slew-limited, built."""
+        ph = self._sensed(ph)
+        options = self._options()
+        design = self._ensure_design(ph, options)
+        gain = gain * self._slew_factor(start, design.reference_amplitude_n, float(gain[0]))
+        return build_command(
+            self.actuator, self.mount, ph, self._crank, design, options=options,
+            start_ns=start, sample_rate_hz=rate, n_samples=n, gain=gain, mode=mode,
+            reason=reason, initial_currents_a=initial_currents_from(self._last, start))
+
+    def _noted(self, window: CommandWindow) -> CommandWindow:
+        if window.current_1_a.size and not window.enable:
+            self._slew = None
+        if self.sensing is not None:
+            self.sensing.note_window(window.start_time_ns, window.sample_rate_hz,
+                                     window.planned_runner_m)
+        return window
+
+
+class Controller(CommandCore):
     """Streaming model-based feed-forward controller.
 
     Parameters
@@ -431,6 +595,7 @@ class Controller:
         self._last: CommandWindow | None = None
         self._last_estimate: Estimate | None = None
         self._last_stamp_ns: int | None = None
+        self._init_sensing()
 
     @property
     def settings(self) -> ControllerSettings:
@@ -462,6 +627,7 @@ class Controller:
                                     fault_ramp_s=settings.watchdog_ramp_s)
         if settings.enable != old.enable:
             self.supervisor.set_enabled(settings.enable, now_ns=now_ns)
+        self._reconfigure_sensing(old)
         self._design = self._design_for = None
         if self._crank is not None and self._last_estimate is not None:
             self._set_phasors(self._last_estimate)
@@ -506,14 +672,6 @@ class Controller:
         if not problem:
             self._last_estimate = est
 
-    def _ensure_design(self) -> DriveDesign:
-        ph = self._phasors
-        assert ph is not None
-        self._design = cached_design(self.actuator, self.mount, ph, self._settings,
-                                     previous=self._design, previous_for=self._design_for)
-        self._design_for = ph
-        return self._design
-
     def command(self, window_start_ns: int, *, now_ns: int) -> CommandWindow:
         """Coil commands for the window starting at ``window_start_ns``.
 
@@ -542,14 +700,10 @@ class Controller:
         if self._phasors is None or self._crank is None or not np.any(gain > 0.0):
             self._last = zero_command(start, n_samples=n, sample_rate_hz=rate, mode=s.mode,
                                       voltages=s.precompensation, reason=reason)
-            return self._last
-        design = self._ensure_design()
-        self._last = build_command(
-            self.actuator, self.mount, self._phasors, self._crank, design,
-            options=s.drive_options(), start_ns=start, sample_rate_hz=rate, n_samples=n,
-            gain=gain, mode=s.mode, reason=reason,
-            initial_currents_a=initial_currents_from(self._last, start))
-        return self._last
+        else:
+            self._last = self._plan_window(self._phasors, start=start, n=n, rate=rate,
+                                           gain=gain, mode=s.mode, reason=reason)
+        return self._noted(self._last)
 
     def run(self, estimates: Iterable[Estimate], *, lead_ns: int = 10_000_000
             ) -> list[CommandWindow]:

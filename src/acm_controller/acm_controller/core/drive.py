@@ -56,7 +56,7 @@ from __future__ import annotations
 import cmath
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -79,6 +79,7 @@ from acm_model.actuator import (
     coil_gaps,
     coil_inductance,
     magnetic_stiffness,
+    magnetic_stiffness_bound,
     maxwell_force,
     runner_stiffness_eq14,
 )
@@ -124,6 +125,10 @@ class DriveOptions:
         Largest magnetic stiffness along the waveform, fraction of the runner's [1].
     delay_s : float
         Extra group delay to compensate (amplifier current-loop lag) [s].
+    runner_deviation_m : float
+        The stiffness limit holds with the runner anywhere within this distance
+        of its prediction [m] (the controller sets it from the sensed runner;
+        the sensed orders off the design period add their amplitude to it).
     """
 
     mode: str = 'shaped'
@@ -134,6 +139,7 @@ class DriveOptions:
     bias_stiffness_fraction: float = 0.25
     stiffness_fraction: float = 0.8
     delay_s: float = 0.0
+    runner_deviation_m: float = 0.0
 
     @property
     def voltage_limit_v(self) -> float:
@@ -440,12 +446,13 @@ class _CoilSteps:
 
 def _split_voltage(
     actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, split: str, b: float,
-    steps: _CoilSteps, k_limit: float,
+    steps: _CoilSteps, k_limit: float, deviation_m: float,
 ) -> tuple[float, bool, bool]:
     """Peak required voltage of a split over one period; whether it fits I_max; and k_limit."""
     i1, i2 = split_currents(actuator, force, runner, split=split, smoothing_n=b)
     fits_current = max(float(np.max(i1)), float(np.max(i2))) <= actuator.max_current_a
-    fits_stiffness = float(np.max(magnetic_stiffness(actuator, i1, i2, runner))) <= k_limit
+    fits_stiffness = float(np.max(magnetic_stiffness_bound(actuator, i1, i2, runner,
+                                                           deviation_m))) <= k_limit
     return steps.peak_voltage(i1, i2), fits_current, fits_stiffness
 
 
@@ -481,7 +488,8 @@ def _choose_split(
     floors = {'smooth': 0.0, 'flux': 0.25 * peak}
 
     def fits(split: str, b: float) -> tuple[bool, float]:
-        volts, ok_i, ok_k = _split_voltage(actuator, force, runner, split, b, steps, k_limit)
+        volts, ok_i, ok_k = _split_voltage(actuator, force, runner, split, b, steps, k_limit,
+                                           options.runner_deviation_m)
         return volts <= limit and ok_i and ok_k, volts
 
     def smallest(split: str, lo: float, hi: float) -> tuple[str, float, float, bool]:
@@ -517,8 +525,8 @@ def _choose_split(
     candidates = []
     for split, grid in (('smooth', peak * np.geomspace(1e-3, 5.0, 40)),
                         ('flux', peak * np.geomspace(0.25, 2.0, 24))):
-        results = [_split_voltage(actuator, force, runner, split, float(b), steps, k_limit)
-                   for b in grid]
+        results = [_split_voltage(actuator, force, runner, split, float(b), steps, k_limit,
+                                  options.runner_deviation_m) for b in grid]
         for j, (volts, ok_i, ok_k) in enumerate(results):
             if ok_i and ok_k and volts <= limit:
                 if j == 0:
@@ -542,7 +550,7 @@ def _planned_fundamental(
 ) -> tuple[np.ndarray, float]:
     """Per-order force fundamental of the voltage-limited plan of a request, and its I_max fit."""
     force = harmonic_sum(target.orders, request, theta)
-    runner = harmonic_sum(target.orders, target.runner_m, theta)
+    runner = target.runner_at(theta, design_period_only=True)
     sc = shape_currents(actuator, mount, force, runner, mode='shaped', smoothing_n=b,
                         split=split, force_scale=1.0,
                         stiffness_fraction=options.stiffness_fraction)
@@ -557,7 +565,8 @@ def _planned_fundamental(
     comps = np.array([2.0 * np.mean(f * np.exp(-1j * k * theta[seg])) for k in target.orders])
     fit = force_scale_limit(actuator, mount, force[:n], runner[:n], mode='shaped',
                             runner_from_force_m=np.zeros(n), smoothing_n=b, split=split,
-                            stiffness_fraction=options.stiffness_fraction)
+                            stiffness_fraction=options.stiffness_fraction,
+                            runner_deviation_m=options.runner_deviation_m)
     return comps, fit
 
 
@@ -628,8 +637,11 @@ def design_drive(
         raise InputError(f'current shaping mode {options.mode!r} is not one of {", ".join(MODES)}')
     theta, dt, n = _period_grid(phasors, sample_rate_hz)
     one = slice(0, n + 1)
+    # Sensed runner motion that does not repeat with the period is bounded, not planned.
+    options = replace(options, runner_deviation_m=options.runner_deviation_m
+                      + phasors.sensed_envelope_m())
     force = harmonic_sum(phasors.orders, phasors.actuator_n, theta)
-    runner = harmonic_sum(phasors.orders, phasors.runner_m, theta)
+    runner = phasors.runner_at(theta, design_period_only=True)
     from_force = harmonic_sum(phasors.orders, phasors.runner_from_force_m, theta)
     orders = tuple(float(k) for k in phasors.orders)
     ones = (1.0 + 0j,) * len(orders)
@@ -643,7 +655,8 @@ def design_drive(
     scale = force_scale_limit(
         actuator, mount, force[:n], runner[:n], mode=options.mode,
         runner_from_force_m=from_force[:n], bias_current_a=bias, reference_amplitude_n=peak,
-        stiffness_fraction=options.stiffness_fraction)
+        stiffness_fraction=options.stiffness_fraction,
+        runner_deviation_m=options.runner_deviation_m)
     rate = 1.0 / dt
     if previous is not None and previous.saturated and previous.orders == orders and \
             options.mode == 'shaped' and options.precompensation:
@@ -651,7 +664,7 @@ def design_drive(
         scale = min(scale, 1.02 * previous.reference_amplitude_n / peak)
     target = phasors.scaled(scale)
     t_force = scale * force
-    t_runner = harmonic_sum(target.orders, target.runner_m, theta)
+    t_runner = target.runner_at(theta, design_period_only=True)
     if options.mode != 'shaped' or not options.precompensation:
         volts = _required_voltage(actuator, mount, options.mode, t_force[one], t_runner[one],
                                   rate, bias_a=bias, reference_n=scale * peak)
@@ -683,7 +696,7 @@ def design_drive(
             correction = np.ones(len(orders), dtype=complex)
         target = phasors.scaled(scale)
         t_force = scale * force
-        t_runner = harmonic_sum(target.orders, target.runner_m, theta)
+        t_runner = target.runner_at(theta, design_period_only=True)
         previous = None
     saturated = scale < 1.0 - 1e-9 or err > 0.02
     return DriveDesign('shaped', orders, scale, split, b, tuple(complex(c) for c in correction),
@@ -744,7 +757,7 @@ def drive_window(
     request = target.actuator_n * np.asarray(design.correction, dtype=complex)
     ahead = crank.angle_at(start_ns, n + 1, rate, advance_s=options.delay_s)
     force = harmonic_sum(target.orders, request, ahead)
-    runner = harmonic_sum(target.orders, target.runner_m, ahead)
+    runner = target.runner_at(ahead)
     from_force = harmonic_sum(target.orders, target.runner_from_force_m, ahead)
     sc = shape_currents(
         actuator, mount, force, runner, mode=options.mode, runner_from_force_m=from_force,
@@ -795,7 +808,7 @@ def _simulate_amplifier(
     m = n * substeps
     h = 1.0 / (rate * substeps)
     theta = crank.angle_at(int(win.time_ns[0]), m + 1, rate * substeps)
-    runner = harmonic_sum(target.orders, target.runner_m, theta)
+    runner = target.runner_at(theta)
     g1, g2 = coil_gaps(actuator, runner)
     r = actuator.coil_resistance_ohm
     kp = max(2.0 * math.pi * bandwidth_hz * actuator.coil_inductance_h - r, 0.0)

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 import numpy as np
@@ -114,6 +114,12 @@ class ForcePhasors:
         Relative runner displacement x_r [m], both contributions.
     runner_from_force_m : numpy.ndarray of complex
         The part ``H_c C_k`` of ``runner_m`` that scales with the actuator force [m].
+    sensed_orders : numpy.ndarray
+        Orders of the sensed runner correction [1]; 0 is the static offset.
+    sensed_runner_m : numpy.ndarray of complex
+        Runner motion the coils sensed beyond the model's prediction, per
+        sensed order, referenced like the others (order 0: the real part is
+        the offset) [m]. Empty until the controller has sensed the runner.
     """
 
     orders: np.ndarray
@@ -124,6 +130,46 @@ class ForcePhasors:
     engine_m: np.ndarray
     runner_m: np.ndarray
     runner_from_force_m: np.ndarray
+    sensed_orders: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sensed_runner_m: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+
+    def runner_at(self, angle_rad: np.ndarray, *, design_period_only: bool = False
+                  ) -> np.ndarray:
+        """Predicted runner motion x_r at crank angles [m]: the model's plus the sensed part.
+
+        ``design_period_only`` keeps only the sensed orders that repeat with
+        the controlled orders' common period (the static offset among them);
+        :meth:`sensed_envelope_m` bounds the others.
+        """
+        out = harmonic_sum(self.orders, self.runner_m, angle_rad)
+        if self.sensed_orders.size:
+            keep = self._on_design_period() if design_period_only else \
+                np.ones(self.sensed_orders.size, dtype=bool)
+            if np.any(keep):
+                out = out + harmonic_sum(self.sensed_orders[keep], self.sensed_runner_m[keep],
+                                         angle_rad)
+        return out
+
+    def sensed_envelope_m(self) -> float:
+        """Largest motion of the sensed orders off the design period, ``sum |Z_k|`` [m]."""
+        if not self.sensed_orders.size:
+            return 0.0
+        off = ~self._on_design_period()
+        return float(np.sum(np.abs(self.sensed_runner_m[off])))
+
+    def _on_design_period(self) -> np.ndarray:
+        base = 2.0 * math.pi / (common_period_s(self.orders, self.speed_rad_s) * self.speed_rad_s)
+        ratio = self.sensed_orders / base
+        return np.abs(ratio - np.round(ratio)) < 1e-6
+
+    def with_sensed_runner(self, orders: np.ndarray, runner_m: np.ndarray) -> ForcePhasors:
+        """The same problem with a sensed runner correction (see the attributes)."""
+        k = np.asarray(orders, dtype=float)
+        z = np.asarray(runner_m, dtype=complex)
+        if k.shape != z.shape or k.ndim != 1 or not (np.all(np.isfinite(k))
+                                                      and np.all(np.isfinite(z))):
+            raise InputError('sensed runner orders and phasors must be finite, of one length')
+        return replace(self, sensed_orders=k, sensed_runner_m=z)
 
     def scaled(self, factor: float) -> ForcePhasors:
         """The same problem with the actuator force (and its runner motion) times ``factor``.
@@ -136,6 +182,7 @@ class ForcePhasors:
             self.orders, self.speed_rad_s, self.freq_hz, self.chassis_n,
             self.actuator_n * factor, self.engine_m,
             fixed + self.runner_from_force_m * factor, self.runner_from_force_m * factor,
+            self.sensed_orders, self.sensed_runner_m,
         )
 
 
@@ -359,6 +406,6 @@ def synthesize(
         time_s=i / rate,
         crank_angle_rad=np.mod(theta, CYCLE_RAD),
         force_n=harmonic_sum(phasors.orders, phasors.actuator_n, ahead),
-        runner_m=harmonic_sum(phasors.orders, phasors.runner_m, ahead),
+        runner_m=phasors.runner_at(ahead),
         runner_from_force_m=harmonic_sum(phasors.orders, phasors.runner_from_force_m, ahead),
     )

@@ -34,11 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_controller.core.controller import (
+    CommandCore,
     CommandWindow,
     ControllerSettings,
-    build_command,
-    cached_design,
-    initial_currents_from,
     zero_command,
 )
 from acm_controller.core.drive import DriveDesign
@@ -114,7 +112,7 @@ def demodulate(
     return coef[1::2] - 1j * coef[2::2]
 
 
-class FxlmsController:
+class FxlmsController(CommandCore):
     """Streaming narrowband FxLMS controller with the same output path as :class:`Controller`.
 
     Parameters
@@ -157,6 +155,7 @@ class FxlmsController:
         self._design: DriveDesign | None = None
         self._design_for: ForcePhasors | None = None
         self._last: CommandWindow | None = None
+        self._init_sensing()
 
     @property
     def settings(self) -> FxlmsSettings:
@@ -189,6 +188,7 @@ class FxlmsController:
         self.last_error = np.zeros(orders.size, dtype=complex)
         self.orders = orders
         self._buf_t, self._buf_e = [], []
+        self._reconfigure_sensing(old)
         self._design = self._design_for = None
 
     def set_enabled(self, enabled: bool, *, now_ns: int, reason: str = '') -> None:
@@ -262,12 +262,6 @@ class FxlmsController:
         self.updates += 1
         return True
 
-    def _ensure_design(self, ph: ForcePhasors) -> DriveDesign:
-        self._design = cached_design(self.actuator, self.mount, ph, self._settings,
-                                     previous=self._design, previous_for=self._design_for)
-        self._design_for = ph
-        return self._design
-
     def command(self, window_start_ns: int, *, now_ns: int) -> CommandWindow:
         """Coil commands for the window starting at ``window_start_ns`` (as the Controller's)."""
         s = self._settings
@@ -280,14 +274,11 @@ class FxlmsController:
             reason = status.reason if self._crank is not None else 'no crank reference yet'
             self._last = zero_command(start, n_samples=n, sample_rate_hz=rate, mode='fxlms',
                                       voltages=s.precompensation, reason=reason)
-            return self._last
+            return self._noted(self._last)
         ph = phasors_from_actuator_force(self.mount, orders=self.orders,
                                          actuator_n=self.weights,
                                          speed_rad_s=self._crank.speed_rad_s)
-        design = self._ensure_design(ph)
-        self._last = build_command(
-            self.actuator, self.mount, ph, self._crank, design, options=s.drive_options(),
-            start_ns=start, sample_rate_hz=rate, n_samples=n, gain=gain, mode='fxlms',
-            reason=status.reason, initial_currents_a=initial_currents_from(self._last, start))
-        return self._last
+        self._last = self._plan_window(ph, start=start, n=n, rate=rate, gain=gain, mode='fxlms',
+                                       reason=status.reason)
+        return self._noted(self._last)
 

@@ -55,6 +55,14 @@ runner is parametrically unstable and snaps to a pole face: in the time-domain
 mount simulation the ``shaped`` mode is stable at 0.77 and unstable at 1.3 of
 it), the force amplitude is scaled down by one factor for the whole waveform,
 keeping its shape and phase, and the result is flagged ``saturated``.
+
+The stiffness limit can hold with a margin: with ``runner_deviation_m`` it
+holds for the runner anywhere within that distance of its prediction
+(:func:`acm_model.actuator.magnetic_stiffness_bound`). The current shaping
+compensates the gap the prediction gives, so motion the prediction contains
+meets no negative stiffness; motion it misses (roll, cycle-to-cycle
+variation) does, amplified by ``1 / (1 - k_mag / K)``, and near the limit
+that is what pulls the runner onto a pole.
 """
 
 from __future__ import annotations
@@ -65,7 +73,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_controller.core.errors import InputError
-from acm_model.actuator import coil_gaps, magnetic_stiffness, runner_stiffness_eq14
+from acm_model.actuator import (
+    coil_gaps,
+    magnetic_stiffness,
+    magnetic_stiffness_bound,
+    runner_stiffness_eq14,
+)
 from acm_model.params import ActuatorParams, MountParams
 
 __all__ = [
@@ -240,6 +253,7 @@ def _feasible(
     actuator: ActuatorParams, mount: MountParams, mode: str, force: np.ndarray,
     runner: np.ndarray, from_force: np.ndarray, scale: float, *, smoothing_n: float,
     bias_a: float, reference_n: float, stiffness_fraction: float, split: str,
+    runner_deviation_m: float = 0.0,
 ) -> bool:
     x = runner - (1.0 - scale) * from_force
     i1, i2 = _raw_currents(actuator, mode, scale * force, x, smoothing_n=smoothing_n,
@@ -249,7 +263,7 @@ def _feasible(
         return False
     if min(float(np.min(i1)), float(np.min(i2))) < -_TOL * actuator.max_current_a:
         return False
-    return bool(np.max(magnetic_stiffness(actuator, i1, i2, x))
+    return bool(np.max(magnetic_stiffness_bound(actuator, i1, i2, x, runner_deviation_m))
                 <= stiffness_fraction * runner_stiffness_eq14(mount) * (1.0 + _TOL))
 
 
@@ -266,6 +280,7 @@ def force_scale_limit(
     bias_current_a: float = 1.5,
     reference_amplitude_n: float | None = None,
     stiffness_fraction: float = 0.8,
+    runner_deviation_m: float = 0.0,
 ) -> float:
     """Largest factor (<= 1) on a force request that the coils can produce within the limits.
 
@@ -292,6 +307,9 @@ def force_scale_limit(
         Largest magnetic negative stiffness along the waveform at the
         predicted gaps (:func:`acm_model.actuator.magnetic_stiffness`), as a
         fraction of the runner stiffness ``K_c + A_c^2 / C_b`` [1].
+    runner_deviation_m : float
+        The limit holds with the runner anywhere within this distance of
+        ``runner_m`` (:func:`acm_model.actuator.magnetic_stiffness_bound`) [m].
 
     Returns
     -------
@@ -306,7 +324,8 @@ def force_scale_limit(
     ref = float(np.max(np.abs(force), initial=0.0)) if reference_amplitude_n is None \
         else float(reference_amplitude_n)
     args = dict(smoothing_n=smoothing_n, bias_a=bias_current_a, reference_n=ref,
-                stiffness_fraction=stiffness_fraction, split=split)
+                stiffness_fraction=stiffness_fraction, split=split,
+                runner_deviation_m=runner_deviation_m)
     if _feasible(actuator, mount, mode, force, runner, from_force, 1.0, **args):
         return 1.0
     lo, hi = 0.0, 1.0
@@ -337,6 +356,7 @@ def shape_currents(
     stiffness_fraction: float = 0.8,
     reference_amplitude_n: float | None = None,
     force_scale: float | None = None,
+    runner_deviation_m: float = 0.0,
 ) -> ShapedCurrents:
     """Coil currents that make the requested actuator force (Eqs. 13, 17-18 generalised).
 
@@ -373,6 +393,9 @@ def shape_currents(
     force_scale : float, optional
         Use this scale instead of computing :func:`force_scale_limit` (the
         controller computes it once per estimate over a steady-state period).
+    runner_deviation_m : float
+        Margin of the stiffness limit for runner motion the prediction misses [m]
+        (see :func:`force_scale_limit`).
 
     Returns
     -------
@@ -406,7 +429,8 @@ def shape_currents(
         scale = force_scale_limit(
             actuator, mount, force, runner, mode=mode, runner_from_force_m=from_force,
             smoothing_n=smoothing_n, split=split, bias_current_a=max(bias, _TOL),
-            reference_amplitude_n=ref, stiffness_fraction=stiffness_fraction)
+            reference_amplitude_n=ref, stiffness_fraction=stiffness_fraction,
+            runner_deviation_m=runner_deviation_m)
     else:
         scale = float(force_scale)
         if not 0.0 <= scale <= 1.0:

@@ -1,0 +1,363 @@
+"""Runner position from the coils' own voltages and currents (self-sensing, no ROS).
+
+The coil amplifier reports each coil's terminal voltage (the mean over each
+sample period, an integrating ADC) and current (``acm_msgs/CoilSense``). With
+the coil law of :mod:`acm_model.actuator`, ``L(g) = L_0 g_0 / g``, the flux
+linkage of coil k is
+
+    lambda_k = L(g_k) i_k = C i_k / g_k,        C = L_0 g_0,
+    d lambda_k / dt = v_k - R i_k,
+
+so integrating ``v - R i`` gives the flux, and the flux and the current give
+the gap: ``g_k = C i_k / lambda_k``. The gaps of the two coils are
+complementary (``g_1 + g_2 = 2 g_0``, one rigid runner between the poles),
+which fixes the two unknown integration constants (and any slow drift, e.g.
+a coil resistance a little off) block by block:
+
+    C i_1 / (Lambda_1 + e_1) + C i_2 / (Lambda_2 + e_2) = 2 g_0     (every sample)
+
+solved for ``(e_1, e_2)`` by Gauss-Newton, with a weak prior on ``e = 0``
+for blocks whose currents do not vary enough to separate the two. The runner
+displacement ``x_r = g_0 - g_1 = g_2 - g_0`` is the current-weighted mean of
+both coils' answers. Where both coils carry almost no current (controller
+off) there is nothing to sense and no position is returned; the amplifier's
+in-situ carrier (``acm-gain-map insitu``) is the tool for that case.
+
+This is how the controller sees how far the runner really comes from its
+plan (:class:`~acm_controller.core.controller.Controller`): the static offset
+of the runner under the mean chamber pressure and the motion at the engine's
+other orders and the roll mode, which the current-driven actuator's negative
+stiffness amplifies.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from acm_controller.core.errors import InputError
+from acm_model.params import ActuatorParams
+
+__all__ = ['RunnerObserver', 'RunnerSensing', 'RunnerTrack']
+
+_GN_STEPS = 6
+_PRIOR_REL = 1e-3       # weight of the e = 0 prior, relative to the data's normal matrix
+_GAP_TOL = 1e-7         # [m] Gauss-Newton stop on the largest gap correction
+_R_GAIN = 0.5           # [1] share of a block's fitted resistance error taken into R
+_R_STEP = 0.03          # [1] largest resistance change per block, fraction of R
+_MAX_RESIDUAL_M = 20e-6  # [m] RMS disagreement of the two gaps beyond which a fit is refused
+
+
+@dataclass(frozen=True)
+class RunnerTrack:
+    """Runner displacement sensed over one block.
+
+    Attributes
+    ----------
+    start_ns : int
+        Time of the first sample [ns].
+    rate_hz : float
+        Sample rate [Hz].
+    runner_m : numpy.ndarray
+        Sensed relative runner displacement x_r at each sample [m] (positive
+        towards coil 1); NaN where neither coil carries enough current.
+    residual_m : float
+        RMS of the two coils' disagreement ``g_1 + g_2 - 2 g_0`` after the fit [m].
+    """
+
+    start_ns: int
+    rate_hz: float
+    runner_m: np.ndarray
+    residual_m: float
+
+    @property
+    def valid_fraction(self) -> float:
+        """Fraction of the samples with a sensed position [1]."""
+        return float(np.mean(np.isfinite(self.runner_m))) if self.runner_m.size else 0.0
+
+
+class RunnerObserver:
+    """Flux-linkage observer of both coils; one :meth:`update` per sense block.
+
+    Parameters
+    ----------
+    actuator : ActuatorParams
+        Table 3 parameters (R, L_0, g_0).
+    min_current_a : float
+        Smallest coil current that contributes to the gap fit [A].
+
+    Examples
+    --------
+    >>> from acm_model.params import load_actuator_params
+    >>> act = load_actuator_params()
+    >>> obs = RunnerObserver(act)
+    >>> n, fs = 200, 20000.0
+    >>> i = np.full(n, 1.0)
+    >>> v = np.full(n, act.coil_resistance_ohm * 1.0)   # steady current, runner centred
+    >>> track = obs.update(0, fs, v, v, i, i)
+    >>> abs(float(np.nanmax(np.abs(track.runner_m)))) < 1e-9
+    True
+    """
+
+    def __init__(self, actuator: ActuatorParams, *, min_current_a: float = 0.02) -> None:
+        if not math.isfinite(min_current_a) or min_current_a <= 0.0:
+            raise InputError(f'minimum sensing current must be > 0 A, got {min_current_a!r}')
+        self.actuator = actuator
+        self.min_current_a = float(min_current_a)
+        self._c = actuator.coil_inductance_h * actuator.nominal_gap_m   # C = L_0 g_0 [H m]
+        self._flux: np.ndarray | None = None     # flux linkage at _next_ns [Wb]
+        self._pending: tuple[np.ndarray, np.ndarray] | None = None  # last (v, i), both coils
+        self._next_ns: int | None = None
+        self._r = np.full(2, actuator.coil_resistance_ohm)
+
+    def reset(self) -> None:
+        """Forget the flux (a gap in the sense stream, the amplifier in fail-safe)."""
+        self._flux = self._pending = self._next_ns = None
+
+    def update(self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v,
+               current_1_a, current_2_a) -> RunnerTrack | None:
+        """Take one sense block; the sensed runner track, or None without enough current.
+
+        Blocks must follow each other without a gap; a block that does not
+        start where the previous one ended restarts the flux integration.
+        """
+        rate = float(rate_hz)
+        if not math.isfinite(rate) or rate <= 0.0:
+            raise InputError(f'sense sample rate must be > 0 Hz, got {rate_hz!r}')
+        v = np.vstack([np.asarray(voltage_1_v, dtype=float), np.asarray(voltage_2_v, dtype=float)])
+        i = np.vstack([np.asarray(current_1_a, dtype=float), np.asarray(current_2_a, dtype=float)])
+        n = v.shape[1]
+        if n == 0 or i.shape != v.shape or not (np.all(np.isfinite(v)) and np.all(np.isfinite(i))):
+            self.reset()
+            return None
+        dt = 1.0 / rate
+        r = self._r
+        flux0: np.ndarray | None = None
+        if self._next_ns is not None and abs(int(start_ns) - self._next_ns) <= 0.5e9 * dt \
+                and self._flux is not None and self._pending is not None:
+            pv, pi = self._pending
+            flux0 = self._flux + pv * dt - r * 0.5 * (pi + i[:, 0]) * dt
+        # Charge and flux increments over the block (trapezoid for the current;
+        # v is already a period mean).
+        q = np.zeros_like(v)
+        q[:, 1:] = np.cumsum(0.5 * (i[:, :-1] + i[:, 1:]) * dt, axis=1)
+        inc = np.zeros_like(v)
+        inc[:, 1:] = np.cumsum(v[:, :-1] * dt, axis=1)
+        inc -= r[:, None] * q
+        if flux0 is None:
+            # No history: start from the runner centred, the fit corrects it.
+            flux0 = self.actuator.coil_inductance_h * i[:, 0]
+        lam = flux0[:, None] + inc
+        self._pending = (v[:, -1].copy(), i[:, -1].copy())
+        self._next_ns = int(start_ns) + round(n * 1e9 / rate)
+        use = (i[0] > self.min_current_a) & (i[1] > self.min_current_a)
+        if np.count_nonzero(use) < 16:
+            self._flux = lam[:, -1].copy()
+            return None
+        e, dr, dc, resid = self._fit(lam[:, use], q[:, use], i[:, use])
+        if not resid <= _MAX_RESIDUAL_M:
+            # The two coils do not agree on one runner: restart from the centred runner.
+            self.reset()
+            return None
+        lam = lam + e[:, None] - dr[:, None] * q
+        # The coil resistances follow the fitted drift slowly (copper warms up).
+        r_nom = self.actuator.coil_resistance_ohm
+        step = np.clip(_R_GAIN * dr, -_R_STEP * r_nom, _R_STEP * r_nom)
+        self._r = np.clip(r + step, 0.5 * r_nom, 2.0 * r_nom)
+        c_nom = self.actuator.coil_inductance_h * self.actuator.nominal_gap_m
+        c_block = self._c * (1.0 + dc)
+        self._c = float(np.clip(self._c + np.clip(_R_GAIN * (c_block - self._c), -_R_STEP * c_nom,
+                                                  _R_STEP * c_nom), 0.5 * c_nom, 2.0 * c_nom))
+        self._flux = lam[:, -1].copy()
+        g0 = self.actuator.nominal_gap_m
+        with np.errstate(divide='ignore', invalid='ignore'):
+            g = c_block * i / lam
+        w = np.where(i > self.min_current_a, i * i, 0.0)
+        x_each = np.vstack([g0 - g[0], g[1] - g0])
+        wsum = w[0] + w[1]
+        good = np.where(w > 0.0, np.isfinite(x_each) & (g > 0.0), True)
+        ok = (wsum > 0.0) & np.all(good, axis=0)
+        x = np.full(n, np.nan)
+        num = np.where(w > 0.0, w * np.where(np.isfinite(x_each), x_each, 0.0), 0.0).sum(axis=0)
+        x[ok] = num[ok] / wsum[ok]
+        return RunnerTrack(int(start_ns), rate, x, resid)
+
+    @property
+    def resistance_ohm(self) -> tuple[float, float]:
+        """The coil resistances the observer currently uses [ohm]."""
+        return float(self._r[0]), float(self._r[1])
+
+    def _fit(self, lam: np.ndarray, q: np.ndarray, i: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """Flux offsets e_k [Wb], resistance errors dR_k [ohm] and the relative error of C.
+
+        They make the two gaps complementary over the block.
+        """
+        c, g0 = self._c, self.actuator.nominal_gap_m
+        p = np.zeros(5)            # e_1, e_2, dR_1, dR_2, dC / C
+        for _ in range(_GN_STEPS):
+            lk = lam + p[:2, None] - p[2:4, None] * q
+            if np.any(lk <= 0.0):
+                p = np.zeros(5)    # a bad start: fall back to the integrated flux
+                lk = np.maximum(lam, 1e-12)
+            g = (1.0 + p[4]) * c * i / lk
+            res = g[0] + g[1] - 2.0 * g0
+            dg = -g / lk                                    # d g_k / d lambda_k
+            # The integrated flux errs by an additive amount: weight each sample by
+            # the inverse variance that gives its gap sum (small currents count less).
+            sw = 1.0 / np.sqrt(dg[0] ** 2 + dg[1] ** 2)
+            jac = np.column_stack([dg[0], dg[1], -dg[0] * q[0], -dg[1] * q[1],
+                                   (g[0] + g[1]) / (1.0 + p[4])]) * sw[:, None]
+            ata = jac.T @ jac
+            damp = _PRIOR_REL * np.diag(np.diag(ata)) + 1e-30 * np.eye(5)
+            step = np.linalg.solve(ata + damp, -jac.T @ (res * sw))
+            p = p + step
+            if float(np.max(np.abs((jac @ step) / sw))) < _GAP_TOL:
+                break
+        lk = lam + p[:2, None] - p[2:4, None] * q
+        g = (1.0 + p[4]) * c * i / lk
+        resid = float(np.sqrt(np.mean((g[0] + g[1] - 2.0 * g0) ** 2)))
+        return p[:2], p[2:4], float(p[4]), resid
+
+
+class RunnerSensing:
+    """What the controller learns from the sensed runner: its correction and its margin.
+
+    Each sense block's runner track (:class:`RunnerObserver`) is compared
+    with the runner motion the controller planned for the same instants (the
+    windows it sent, :meth:`note_window`). The difference ``r`` teaches
+
+    * the **sensed runner phasors**: per sensed order k (0 = the static
+      offset under the mean chamber pressure, 0.5 and 1 = cylinder-to-cylinder
+      variation, 4 = the second harmonic of the firing order, ...), an LMS
+      step ``Z_k += mu 2 mean(r e^{-j k theta})`` with ``mu = block / learning_s``;
+      the plan then contains that motion, and the current shaping compensates
+      the gap it causes;
+    * the **deviation margin**: ``margin`` times the largest ``|r|`` of the
+      last ``hold_s`` of sensed blocks, or ``fast_margin`` times the last
+      block's, whichever is larger: the motion the plan still misses (the roll
+      mode, random cycle variation, the lag of the estimate in a tip-in), for
+      which the stiffness limit must hold
+      (:func:`acm_model.actuator.magnetic_stiffness_bound`).
+
+    Parameters
+    ----------
+    actuator : ActuatorParams
+        Table 3 parameters.
+    orders : sequence of float
+        Sensed orders [1], >= 0.
+    learning_s : float
+        Time constant of the LMS [s], > 0.
+    margin : float
+        Factor on the held peak residual [1], >= 0.
+    fast_margin : float
+        Factor on the last block's peak residual [1], >= 0.
+    hold_s : float
+        Sensed time over which the peak is held [s], > 0.
+    prior_m : float
+        Missed motion assumed before the runner has been sensed for ``hold_s``
+        [m]: the margin starts at ``margin * prior_m`` and the sensed peaks
+        replace it.
+    """
+
+    def __init__(self, actuator: ActuatorParams, *, orders, learning_s: float, margin: float,
+                 hold_s: float, prior_m: float = 0.0, fast_margin: float = 0.0) -> None:
+        self.observer = RunnerObserver(actuator)
+        self.orders = np.asarray(tuple(orders), dtype=float)
+        self.learning_s = float(learning_s)
+        self.margin = float(margin)
+        self.fast_margin = float(fast_margin)
+        self.hold_s = float(hold_s)
+        self.runner_m = np.zeros(self.orders.size, dtype=complex)
+        self.prior_m = float(prior_m)
+        self._peaks: deque[tuple[float, float]] = deque()   # (duration [s], peak [m])
+        self._hold(self.hold_s, self.prior_m)
+        self._windows: deque[tuple[int, float, np.ndarray]] = deque(maxlen=6)
+        self.sensed_blocks = 0
+        self.last_residual_m = math.nan
+
+    def _hold(self, duration_s: float, peak_m: float) -> None:
+        """Add one block's peak; keep the last ``hold_s`` of them."""
+        if duration_s <= 0.0:
+            return
+        self._peaks.append((duration_s, peak_m))
+        held = sum(d for d, _ in self._peaks)
+        while len(self._peaks) > 1 and held - self._peaks[0][0] >= self.hold_s:
+            held -= self._peaks.popleft()[0]
+
+    @property
+    def deviation_m(self) -> float:
+        """Stiffness-limit margin for the runner motion the plan misses [m]."""
+        if not self._peaks:
+            return 0.0
+        held = self.margin * max(p for _, p in self._peaks)
+        return max(held, self.fast_margin * self._peaks[-1][1])
+
+    @property
+    def offset_m(self) -> float:
+        """The learned static runner offset [m] (0 when order 0 is not sensed)."""
+        dc = np.flatnonzero(self.orders == 0.0)
+        return float(self.runner_m[dc[0]].real) if dc.size else 0.0
+
+    def note_window(self, start_ns: int, rate_hz: float, planned_runner_m: np.ndarray) -> None:
+        """Record the runner motion planned for a command window (empty: no plan, zero current)."""
+        self._windows.append((int(start_ns), float(rate_hz),
+                              np.asarray(planned_runner_m, dtype=float)))
+
+    def _planned_at(self, times_ns: np.ndarray) -> np.ndarray:
+        """The plan the amplifier followed at each time (the newest window started by then)."""
+        out = np.full(times_ns.size, np.nan)
+        for start, rate, plan in self._windows:   # oldest first: newer windows take over
+            later = times_ns >= start
+            out[later] = np.nan
+            if plan.size:
+                k = np.floor((times_ns - start) * (rate * 1e-9) + 1e-6).astype(np.int64)
+                inside = later & (k < plan.size)
+                out[inside] = plan[k[inside]]
+        return out
+
+    def on_sense(self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v, current_1_a,
+                 current_2_a, *, active: bool, crank) -> bool:
+        """Take one sense block; True when it taught something.
+
+        ``active`` is False when the amplifier was idle or in fail-safe (the
+        flux integration restarts); ``crank`` is the controller's
+        :class:`~acm_controller.core.force.CrankReference` (None before an
+        estimate: nothing is learned then).
+        """
+        n_in = np.size(current_1_a)
+        unseen = n_in / float(rate_hz) if math.isfinite(rate_hz) and rate_hz > 0 else 0.0
+        if not active:
+            self.observer.reset()
+            self._hold(unseen, self.prior_m)   # not seen: assume the prior again
+            return False
+        track = self.observer.update(start_ns, rate_hz, voltage_1_v, voltage_2_v, current_1_a,
+                                     current_2_a)
+        if track is None or crank is None:
+            # Too little current to sense (or no crank yet): the magnet pulls little, but
+            # what the runner does is unknown, so the margin goes back towards the prior.
+            self._hold(unseen, self.prior_m)
+            return False
+        n = track.runner_m.size
+        times = int(start_ns) + np.round(np.arange(n) * (1e9 / track.rate_hz)).astype(np.int64)
+        r = track.runner_m - self._planned_at(times)
+        ok = np.isfinite(r)
+        if np.count_nonzero(ok) < max(16, n // 4):
+            self._hold(unseen, self.prior_m)
+            return False
+        r = r[ok]
+        duration = n / track.rate_hz
+        mu = min(duration / self.learning_s, 1.0)
+        theta = crank.angle_at(start_ns, n, track.rate_hz)[ok]
+        for j, k in enumerate(self.orders):
+            if k == 0.0:
+                self.runner_m[j] += mu * float(np.mean(r))
+            else:
+                self.runner_m[j] += mu * 2.0 * complex(np.mean(r * np.exp(-1j * k * theta)))
+        self._hold(duration, float(np.max(np.abs(r))))
+        self.sensed_blocks += 1
+        self.last_residual_m = track.residual_m
+        return True

@@ -16,6 +16,8 @@ BLOCK_S = 0.01
 
 def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
                  topics=None, controller='controller'):
+    from diagnostic_msgs.msg import DiagnosticArray
+
     from acm_msgs.msg import CoilSense, HarmonicEstimate, SampledSignal
     from acm_tools import qos
 
@@ -23,6 +25,7 @@ def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
     topics = topics or {'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense}
     name = probe.observe(topics)
     probe.subscribe(HarmonicEstimate, '/acm/harmonic', qos.DATA)
+    probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
     procs = {
         'mount_sim': spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
         'estimator': spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
@@ -52,6 +55,15 @@ def _line_amplitude(t, y, f_hz):
     return math.hypot(c[0], c[1])
 
 
+def _last_diag(probe, node):
+    vals = {}
+    for arr in probe.messages('/diagnostics'):
+        for s in arr.status:
+            if s.name.endswith('/' + node):
+                vals = {kv.key: kv.value for kv in s.values}
+    return vals
+
+
 def test_idle_closed_loop_cancels_the_firing_order(spawn):
     probe, procs = _start_graph(spawn, tag='idle', duration_s=3.5,
                                 controller_args=('-p', 'enable_at_s:=1.5'))
@@ -78,6 +90,10 @@ def test_idle_closed_loop_cancels_the_firing_order(spawn):
     assert db > 15.0
     assert rms_db > 6.0
     assert '0 deadline misses' in procs['engine_sim'].output()
+    # The controller sensed the runner from the amplifier's coil_sense over DDS.
+    diag = _last_diag(probe, 'controller')
+    assert int(diag['sense_blocks_used']) > 100, diag
+    assert 0.0 < float(diag['runner_deviation_margin_um']) < 500.0, diag
 
 
 def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
@@ -94,7 +110,7 @@ def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
         est, ctl = subs('estimator'), subs('controller')
         # every subscription of both nodes is discovered once their inputs are
         done = {'/engine/cas', '/engine/cam', '/vehicle/engine_state'} <= est and \
-            {'/acm/harmonic', '/clock', '/acm/enable'} <= ctl
+            {'/acm/harmonic', '/acm/coil_sense', '/clock', '/acm/enable'} <= ctl
         return (est, ctl) if done else None
 
     try:

@@ -38,7 +38,7 @@ def test_out_of_range_updates_are_refused_with_a_reason_and_good_ones_apply(spaw
     try:
         r = _set(probe, 'stiffness_fraction', 5.0)
         assert not r.successful and 'stiffness_fraction' in r.reason, r.reason
-        assert _get(probe, 'stiffness_fraction').double_value == pytest.approx(0.65)
+        assert _get(probe, 'stiffness_fraction').double_value == pytest.approx(1.05)
         r = _set(probe, 'mode', 'sideways')
         assert not r.successful and 'mode' in r.reason, r.reason
         r = _set(probe, 'sample_rate_hz', 1000.0)   # below the 5 kHz the amplifier needs

@@ -48,6 +48,7 @@ _PRIOR_REL = 1e-3       # weight of the e = 0 prior, relative to the data's norm
 _GAP_TOL = 1e-7         # [m] Gauss-Newton stop on the largest gap correction
 _R_GAIN = 0.5           # [1] share of a block's fitted resistance error taken into R
 _R_STEP = 0.03          # [1] largest resistance change per block, fraction of R
+_LEARN_LIMIT_M = 600e-6  # [m] a block missing the plan by more than this is not learned from
 _MAX_RESIDUAL_M = 20e-6  # [m] RMS disagreement of the two gaps beyond which a fit is refused
 
 
@@ -88,6 +89,9 @@ class RunnerObserver:
         Table 3 parameters (R, L_0, g_0).
     min_current_a : float
         Smallest coil current that contributes to the gap fit [A].
+    position_current_a : float
+        Smallest coil current whose gap gives a position sample [A] (below it a
+        small flux error is a large gap error).
 
     Examples
     --------
@@ -102,11 +106,13 @@ class RunnerObserver:
     True
     """
 
-    def __init__(self, actuator: ActuatorParams, *, min_current_a: float = 0.02) -> None:
+    def __init__(self, actuator: ActuatorParams, *, min_current_a: float = 0.02,
+                 position_current_a: float = 0.1) -> None:
         if not math.isfinite(min_current_a) or min_current_a <= 0.0:
             raise InputError(f'minimum sensing current must be > 0 A, got {min_current_a!r}')
         self.actuator = actuator
         self.min_current_a = float(min_current_a)
+        self.position_current_a = float(position_current_a)
         self._c = actuator.coil_inductance_h * actuator.nominal_gap_m   # C = L_0 g_0 [H m]
         self._flux: np.ndarray | None = None     # flux linkage at _next_ns [Wb]
         self._pending: tuple[np.ndarray, np.ndarray] | None = None  # last (v, i), both coils
@@ -175,7 +181,7 @@ class RunnerObserver:
         g0 = self.actuator.nominal_gap_m
         with np.errstate(divide='ignore', invalid='ignore'):
             g = c_block * i / lam
-        w = np.where(i > self.min_current_a, i * i, 0.0)
+        w = np.where(i > self.position_current_a, i * i, 0.0)
         x_each = np.vstack([g0 - g[0], g[1] - g0])
         wsum = w[0] + w[1]
         good = np.where(w > 0.0, np.isfinite(x_each) & (g > 0.0), True)
@@ -279,6 +285,14 @@ class RunnerSensing:
         self.sensed_blocks = 0
         self.last_residual_m = math.nan
 
+    def _unseen(self, duration_s: float) -> None:
+        """A block without a sensed runner: the margin goes back towards the prior.
+
+        The learned correction is kept (the static offset, for one, stays while
+        the force is too small to sense it).
+        """
+        self._hold(duration_s, self.prior_m)
+
     def _hold(self, duration_s: float, peak_m: float) -> None:
         """Add one block's peak; keep the last ``hold_s`` of them."""
         if duration_s <= 0.0:
@@ -332,24 +346,36 @@ class RunnerSensing:
         unseen = n_in / float(rate_hz) if math.isfinite(rate_hz) and rate_hz > 0 else 0.0
         if not active:
             self.observer.reset()
-            self._hold(unseen, self.prior_m)   # not seen: assume the prior again
+            self._unseen(unseen)
             return False
         track = self.observer.update(start_ns, rate_hz, voltage_1_v, voltage_2_v, current_1_a,
                                      current_2_a)
+        travel = self.observer.actuator.travel_m
+        if track is not None and float(np.nanmax(np.abs(track.runner_m), initial=0.0)) > travel:
+            track = None   # beyond the pole faces: not a runner position, a bad fit
+            self.observer.reset()
         if track is None or crank is None:
             # Too little current to sense (or no crank yet): the magnet pulls little, but
             # what the runner does is unknown, so the margin goes back towards the prior.
-            self._hold(unseen, self.prior_m)
+            self._unseen(unseen)
             return False
         n = track.runner_m.size
         times = int(start_ns) + np.round(np.arange(n) * (1e9 / track.rate_hz)).astype(np.int64)
         r = track.runner_m - self._planned_at(times)
         ok = np.isfinite(r)
         if np.count_nonzero(ok) < max(16, n // 4):
-            self._hold(unseen, self.prior_m)
+            self._unseen(unseen)
             return False
         r = r[ok]
         duration = n / track.rate_hz
+        peak = float(np.max(np.abs(r)))
+        self._hold(duration, peak)
+        self.sensed_blocks += 1
+        self.last_residual_m = track.residual_m
+        if peak > _LEARN_LIMIT_M:
+            # Too far off to be motion the plan should follow (near a pole, or a bad fit):
+            # it widens the margin but is not learned.
+            return True
         mu = min(duration / self.learning_s, 1.0)
         theta = crank.angle_at(start_ns, n, track.rate_hz)[ok]
         for j, k in enumerate(self.orders):
@@ -357,7 +383,4 @@ class RunnerSensing:
                 self.runner_m[j] += mu * float(np.mean(r))
             else:
                 self.runner_m[j] += mu * 2.0 * complex(np.mean(r * np.exp(-1j * k * theta)))
-        self._hold(duration, float(np.max(np.abs(r))))
-        self.sensed_blocks += 1
-        self.last_residual_m = track.residual_m
         return True

@@ -1,0 +1,157 @@
+"""Runner sensing from the coils (acm_controller.core.runner_sense) and the stiffness bound."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from acm_controller.core.force import CrankReference, anti_vibration_phasors
+from acm_controller.core.runner_sense import RunnerObserver, RunnerSensing
+from acm_model.actuator import magnetic_stiffness, magnetic_stiffness_bound
+from acm_model.params import load_actuator_params, load_mount_params
+
+FS = 20000.0
+BLOCK = 200          # samples per 10 ms block
+SUB = 20             # fine steps per sample for the synthetic coils
+
+
+@pytest.fixture(scope='module')
+def act():
+    return load_actuator_params()
+
+
+def _coils(act, x_of_t, t0_s, n, *, r_ohm=None):
+    """Sense samples of both coils for a runner x(t) and smooth positive currents.
+
+    The coil law of acm_model (lambda = L_0 g_0 i / g) is integrated on a grid
+    20 times finer than the samples; the voltages are the mean over each sample
+    period (the integrating ADC), the currents the values at the sample times.
+    """
+    r = act.coil_resistance_ohm if r_ohm is None else r_ohm
+    c = act.coil_inductance_h * act.nominal_gap_m
+    tf = t0_s + np.arange(n * SUB + 1) / (FS * SUB)
+    w = 2 * math.pi * 25.0
+    i1 = 1.0 + 0.8 * np.sin(w * tf)
+    i2 = 1.0 - 0.8 * np.sin(w * tf)
+    x = x_of_t(tf)
+    lam1 = c * i1 / (act.nominal_gap_m - x)
+    lam2 = c * i2 / (act.nominal_gap_m + x)
+    v1f = np.gradient(lam1, tf) + r * i1
+    v2f = np.gradient(lam2, tf) + r * i2
+    v1 = v1f[:-1].reshape(n, SUB).mean(axis=1)
+    v2 = v2f[:-1].reshape(n, SUB).mean(axis=1)
+    return v1, v2, i1[:-1:SUB], i2[:-1:SUB], x[:-1:SUB]
+
+
+def _runner(t):
+    return 40e-6 + 300e-6 * np.sin(2 * math.pi * 25.0 * t + 0.4) + 30e-6 * np.sin(
+        2 * math.pi * 9.0 * t)
+
+
+def test_observer_recovers_the_runner_from_voltages_and_currents(act):
+    obs = RunnerObserver(act)
+    errs = []
+    for k in range(20):
+        v1, v2, i1, i2, x = _coils(act, _runner, k * BLOCK / FS, BLOCK)
+        track = obs.update(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
+        assert track is not None
+        if k >= 2:
+            errs.append(np.max(np.abs(track.runner_m - x)))
+    # Well inside the 50-200 um the stiffness margin works with.
+    assert max(errs) < 15e-6, max(errs)
+
+
+def test_observer_follows_a_coil_resistance_that_is_off(act):
+    # The coils are 8 % hotter than the parameters say; the fit tracks R.
+    obs = RunnerObserver(act)
+    hot = 1.08 * act.coil_resistance_ohm
+    for k in range(60):
+        v1, v2, i1, i2, x = _coils(act, _runner, k * BLOCK / FS, BLOCK, r_ohm=hot)
+        track = obs.update(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
+    assert track is not None
+    assert np.max(np.abs(track.runner_m - x)) < 15e-6
+    assert obs.resistance_ohm[0] == pytest.approx(hot, rel=0.02)
+
+
+def test_observer_says_nothing_without_current_or_on_bad_samples(act):
+    obs = RunnerObserver(act)
+    z = np.zeros(BLOCK)
+    assert obs.update(0, FS, z, z, z, z) is None
+    v1, v2, i1, i2, _ = _coils(act, _runner, 0.0, BLOCK)
+    v1[5] = math.nan
+    assert obs.update(10_000_000, FS, v1, v2, i1, i2) is None
+
+
+def test_sensing_learns_the_static_offset_and_widens_the_margin_on_a_burst(act):
+    sen = RunnerSensing(act, orders=(0.0, 0.5), learning_s=0.1, margin=0.8, hold_s=0.2,
+                        prior_m=150e-6, fast_margin=1.2)
+    assert sen.deviation_m == pytest.approx(1.2 * 150e-6)   # nothing sensed yet: the prior
+    crank = CrankReference(0, 0.0, 2 * math.pi * 12.5)
+    offset = 60e-6
+    t_jump = 60 * BLOCK / FS + 0.004
+
+    def runner(t):   # at rest at the offset, then 100 um more within 2 ms (smoothly)
+        u = np.clip((t - t_jump) / 0.002, 0.0, 1.0)
+        return offset + 100e-6 * 0.5 * (1.0 - np.cos(math.pi * u))
+
+    for k in range(60):
+        t0 = k * BLOCK / FS
+        v1, v2, i1, i2, x = _coils(act, runner, t0, BLOCK)
+        start = round(t0 * 1e9)
+        # The plan: the runner at rest, plus what has been learned so far.
+        sen.note_window(start, FS, np.full(BLOCK, sen.offset_m))
+        assert sen.on_sense(start, FS, v1, v2, i1, i2, active=True, crank=crank)
+    assert sen.offset_m == pytest.approx(offset, rel=0.02)
+    assert sen.deviation_m < 10e-6          # learned: the plan no longer misses it
+    # A sudden 100 um the plan does not know shows at once in the margin.
+    t0 = 60 * BLOCK / FS
+    v1, v2, i1, i2, x = _coils(act, runner, t0, BLOCK)
+    sen.note_window(round(t0 * 1e9), FS, np.full(BLOCK, sen.offset_m))
+    sen.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank)
+    assert sen.deviation_m == pytest.approx(1.2 * 100e-6, rel=0.15)
+
+
+def test_an_idle_amplifier_puts_the_margin_back_to_the_prior(act):
+    sen = RunnerSensing(act, orders=(0.0,), learning_s=0.1, margin=0.8, hold_s=0.05,
+                        prior_m=150e-6, fast_margin=1.2)
+    crank = CrankReference(0, 0.0, 80.0)
+    for k in range(10):
+        v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, k * BLOCK / FS, BLOCK)
+        sen.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
+        sen.on_sense(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank)
+    assert sen.deviation_m < 5e-6
+    z = np.zeros(BLOCK)
+    for k in range(10, 20):
+        sen.on_sense(round(k * BLOCK / FS * 1e9), FS, z, z, z, z, active=False, crank=crank)
+    assert sen.deviation_m == pytest.approx(1.2 * 150e-6)
+
+
+def test_stiffness_bound_is_the_worst_case_over_the_band(act):
+    i1 = np.array([2.0, 0.5, 1.2])
+    i2 = np.array([0.3, 1.8, 1.2])
+    x = np.array([0.4e-3, -0.3e-3, 0.0])
+    d = 0.12e-3
+    dense = np.max([magnetic_stiffness(act, i1, i2, x + e) for e in np.linspace(-d, d, 401)],
+                   axis=0)
+    assert np.allclose(magnetic_stiffness_bound(act, i1, i2, x, d), dense, rtol=1e-9)
+    assert np.allclose(magnetic_stiffness_bound(act, i1, i2, x, 0.0),
+                       magnetic_stiffness(act, i1, i2, x))
+
+
+def test_sensed_orders_off_the_design_period_are_bounded_not_planned():
+    mount = load_mount_params()
+    ph = anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[30.0], phase_rad=[0.0],
+                                speed_rad_s=78.5)
+    sensed = ph.with_sensed_runner(np.array([0.0, 0.5, 4.0]),
+                                   np.array([50e-6, 20e-6 * 1j, 5e-6]))
+    theta = np.linspace(0.0, 4 * math.pi, 721)
+    model = ph.runner_at(theta)
+    on_period = sensed.runner_at(theta, design_period_only=True) - model
+    assert np.allclose(on_period, 50e-6 + 5e-6 * np.cos(4.0 * theta))
+    full = sensed.runner_at(theta) - model
+    assert np.allclose(full, on_period + np.real(20e-6j * np.exp(0.5j * theta)))
+    assert sensed.sensed_envelope_m() == pytest.approx(20e-6)
+    assert replace(sensed).scaled(0.5).sensed_envelope_m() == pytest.approx(20e-6)

@@ -15,6 +15,10 @@ and RMS reduction of the chassis force, and the estimator's error.
 20-100 Hz, exciter as reference; :mod:`acm_tools.bench_stiffness`). ``acm-bench thd``: the
 actuator force THD of each current mode at 25, 50 and 100 Hz in the same test.
 
+``acm-bench pullin``: whether the shaped controller keeps the runner off the pole faces far
+beyond its force cap (low speed, high load, tip-ins), with its runner sensing and with the
+fixed limit that preceded it (:mod:`acm_tools.bench_pullin`).
+
 ``acm-bench estimator``: the estimator against the load-cell truth (issue #4: accuracy against
 averaging time with and without the learned tooth table, run-up tracking, lock, compute time
 per block; :mod:`acm_tools.bench_estimator`).
@@ -246,6 +250,8 @@ def main(argv: list[str] | None = None) -> int:
     co = sub.add_parser('control', help='reduction per mode and operating point (batch loop)')
     co.add_argument('--modes', nargs='+', default=list(MODES), choices=MODES)
     co.add_argument('--out', default='out/bench', help='output folder')
+    pi = sub.add_parser('pullin', help='runner on the poles? sensing on vs the fixed limit')
+    pi.add_argument('--out', default='out/bench', help='output folder')
     la = sub.add_parser('latency', help='CAS block to coil command, from a recorded bag')
     la.add_argument('bag', type=Path, help='bag with /engine/cas and /acm/coil_command')
     la.add_argument('--out', default='out/bench', help='output folder')
@@ -366,6 +372,17 @@ def main(argv: list[str] | None = None) -> int:
         print(bm.memory_table(res))
         print(f"\n({res['process_wall_s']:.0f} s wall)")
         print('wrote ' + ', '.join(str(q) for q in paths))
+        return 0
+    if args.cmd == 'pullin':
+        from acm_tools.bench_pullin import bench_pullin, pullin_table
+
+        t0 = time.monotonic()
+        res = bench_pullin()
+        (out / 'pullin.json').write_text(json.dumps(res, indent=2))
+        print()
+        print(pullin_table(res))
+        print(f'\n({time.monotonic() - t0:.0f} s)')
+        print(f'wrote {out / "pullin.json"}')
         return 0
     if args.cmd == 'control':
         t0 = time.monotonic()

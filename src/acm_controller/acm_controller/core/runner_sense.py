@@ -49,6 +49,7 @@ _GAP_TOL = 1e-7         # [m] Gauss-Newton stop on the largest gap correction
 _R_GAIN = 0.5           # [1] share of a block's fitted resistance error taken into R
 _R_STEP = 0.03          # [1] largest resistance change per block, fraction of R
 _LEARN_LIMIT_M = 600e-6  # [m] a block missing the plan by more than this is not learned from
+_JUMP_M = 50e-6         # [m] largest runner step between blocks (the runner has mass)
 _MAX_RESIDUAL_M = 20e-6  # [m] RMS disagreement of the two gaps beyond which a fit is refused
 
 
@@ -117,11 +118,13 @@ class RunnerObserver:
         self._flux: np.ndarray | None = None     # flux linkage at _next_ns [Wb]
         self._pending: tuple[np.ndarray, np.ndarray] | None = None  # last (v, i), both coils
         self._next_ns: int | None = None
+        self._last_x: float | None = None
         self._r = np.full(2, actuator.coil_resistance_ohm)
 
     def reset(self) -> None:
         """Forget the flux (a gap in the sense stream, the amplifier in fail-safe)."""
         self._flux = self._pending = self._next_ns = None
+        self._last_x = None
 
     def update(self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v,
                current_1_a, current_2_a) -> RunnerTrack | None:
@@ -189,6 +192,15 @@ class RunnerObserver:
         x = np.full(n, np.nan)
         num = np.where(w > 0.0, w * np.where(np.isfinite(x_each), x_each, 0.0), 0.0).sum(axis=0)
         x[ok] = num[ok] / wsum[ok]
+        finite = np.flatnonzero(np.isfinite(x))
+        if finite.size:
+            first, last = float(x[finite[0]]), float(x[finite[-1]])
+            if self._last_x is not None and abs(first - self._last_x) > _JUMP_M:
+                # The runner cannot jump between blocks: this fit found the wrong flux
+                # constants (a coil nearly unpowered for long). Start again.
+                self.reset()
+                return None
+            self._last_x = last
         return RunnerTrack(int(start_ns), rate, x, resid)
 
     @property

@@ -1,0 +1,112 @@
+"""``acm-bench pullin``: does the shaped controller keep the runner off the pole faces?
+
+Far beyond what the actuator can give (low speed, high load: the firing-order
+request is 1.5-4 times the force cap) the current-driven actuator's negative
+stiffness amplifies the runner motion the plan misses until the runner lands
+on a pole. This sweep runs the batch loop (``acm_tools.loop.run_loop``, the
+same cores as the graph, the amplifier's coil voltages and currents passed
+to the controller as ``/acm/coil_sense`` would) over speed x load x engine
+seed, a run-up and tip-ins, twice: with the controller's runner sensing (the
+default) and with the fixed limit at the planned gaps that preceded it
+(``runner_sensing: false``, no margin, ``stiffness_fraction`` 0.65). It
+counts the integration steps (200 kHz) with the runner on a pole face and the
+firing-order reduction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from multiprocessing import get_context
+
+__all__ = ['bench_pullin', 'pullin_table']
+
+_RPMS = (700.0, 800.0, 1000.0, 1200.0, 1500.0)
+_LOADS = (0.4, 0.6, 0.8)
+_SEEDS = (1, 2)
+STEP_S = 1.0 / 200000.0
+"""Duration of one integration step of mount_sim [s]."""
+
+
+def _cases():
+    out = [('idle D 750 rpm', {}, 1)]
+    for seed in _SEEDS:
+        for rpm in _RPMS:
+            for load in _LOADS:
+                out.append((f'{rpm:.0f} rpm, load {load:.1f}, seed {seed}',
+                            dict(scenario='steady', steady_speed_rpm=rpm, steady_load=load,
+                                 seed=seed), 1))
+    out.append(('run-up 800-3000 rpm, load 0.6', dict(scenario='runup', runup_load=0.6), 1))
+    for rpm in (800.0, 1000.0, 1500.0):
+        out.append((f'tip-in 0.15 -> 0.8 at {rpm:.0f} rpm',
+                    dict(scenario='tip_in', steady_speed_rpm=rpm), 1))
+    return out
+
+
+def _one(job):
+    name, kw, sensing = job
+    import numpy as np
+
+    from acm_controller.core.controller import ControllerSettings
+    from acm_estimator.core.gain_map import load_gain_map
+    from acm_estimator.node import default_gain_map_file
+    from acm_plant_sim.core.engine import EngineSettings
+    from acm_tools.loop import order_levels, run_loop
+
+    ctl = ControllerSettings() if sensing else replace(
+        ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0,
+        stiffness_fraction=0.65)
+    eng = replace(EngineSettings(), **kw)
+    runup = kw.get('scenario') == 'runup'
+    duration = 11.0 if runup else 6.0
+    enable = 0.5 if kw.get('scenario') == 'tip_in' else 1.0
+    res = run_loop(engine=eng, mode='shaped', enable_at_s=enable, duration_s=duration,
+                   gain_map=load_gain_map(default_gain_map_file()), controller=ctl)
+    if runup:
+        ref = run_loop(engine=eng, mode='off', enable_at_s=0.0, duration_s=duration,
+                       gain_map=load_gain_map(default_gain_map_file()))
+        sel = (res.t_s > 1.5) & (res.t_s < 10.5)
+        db = float(np.mean(20 * np.log10(order_levels(ref, sel)[0] / order_levels(res, sel)[0])))
+    elif kw.get('scenario') == 'tip_in':
+        after = res.t_s > 1.5
+        ref = run_loop(engine=eng, mode='off', enable_at_s=0.0, duration_s=duration,
+                       gain_map=load_gain_map(default_gain_map_file()))
+        db = float(20 * np.log10(order_levels(ref, after)[0].mean()
+                                 / order_levels(res, after)[0].mean()))
+    else:
+        off = order_levels(res, (res.t_s > 0.3) & (res.t_s < 1.0))[0].mean()
+        on = order_levels(res, res.t_s > 2.5)[0].mean()
+        db = float(20 * math.log10(off / on))
+    return name, sensing, {'end_stop_steps': int(res.end_stop_steps),
+                           'contact_ms': res.end_stop_steps * STEP_S * 1e3, 'firing_db': db}
+
+
+def bench_pullin(*, log=print) -> dict:
+    """Contact with the poles and firing-order reduction, sensing on and off."""
+    cases = _cases()
+    jobs = [(name, kw, s) for name, kw, _ in cases for s in (True, False)]
+    out: dict[str, dict] = {name: {} for name, _, _ in cases}
+    with get_context('fork').Pool(2) as pool:
+        for name, sensing, r in pool.imap(_one, jobs):
+            out[name]['sensed' if sensing else 'fixed_limit'] = r
+            if not sensing:
+                s, f = out[name]['sensed'], r
+                log(f"  {name:34s} sensed {s['contact_ms']:7.2f} ms contact "
+                    f"{s['firing_db']:5.1f} dB | fixed limit {f['contact_ms']:7.1f} ms "
+                    f"{f['firing_db']:5.1f} dB")
+    return out
+
+
+def pullin_table(res: dict) -> str:
+    """Markdown table of :func:`bench_pullin`, with the counts of cases with contact."""
+    lines = ['| case | runner sensing: contact [ms] / firing order [dB] '
+             '| fixed limit 0.65: contact [ms] / firing order [dB] |', '|---|---|---|']
+    n_s = n_f = 0
+    for name, r in res.items():
+        s, f = r['sensed'], r['fixed_limit']
+        n_s += s['end_stop_steps'] > 0
+        n_f += f['end_stop_steps'] > 0
+        lines.append(f"| {name} | {s['contact_ms']:.2f} / {s['firing_db']:.1f} | "
+                     f"{f['contact_ms']:.1f} / {f['firing_db']:.1f} |")
+    lines.append(f'| cases with contact | {n_s} of {len(res)} | {n_f} of {len(res)} |')
+    return '\n'.join(lines)

@@ -161,9 +161,11 @@ def bench_control(*, modes=MODES, log=print) -> dict:
                                            float(np.std(res.force_n[sel]))),
                              'end_stop_steps': res.end_stop_steps}
             else:
-                res = run_loop(mode=mode, enable_at_s=1.5, duration_s=4.0, **kw)
+                # On: the last 2 s of 4.5 s with the ACM on (the runner sensing's prior
+                # margin has been replaced by what it sensed, FxLMS has converged).
+                res = run_loop(mode=mode, enable_at_s=1.5, duration_s=6.0, **kw)
                 off = (res.t_s > 0.7) & (res.t_s < 1.45)
-                on = res.t_s > 2.5
+                on = res.t_s > 4.0
                 a_off = abs(force_phasor(res.t_s[off] * 1e9, res.force_n[off],
                                          res.crank_angle_rad[off], [2.0])[0])
                 a_on = abs(force_phasor(res.t_s[on] * 1e9, res.force_n[on],

@@ -192,6 +192,10 @@ def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountPar
         fc_list.append(out.actuator_force_n)
         if ctl is None:
             continue
+        # The amplifier's own coil voltages and currents (/acm/coil_sense in the graph).
+        ctl.on_coil_sense(out.start_ns, out.rate_hz, out.voltage_1_v, out.voltage_2_v,
+                          out.current_1_a, out.current_2_a,
+                          active=out.failsafe_steps < len(out.current_1_a))
         # The controller starts once the excitation is fully faded in.
         if not enabled and t1 >= round(ramp_s * 1e9):
             ctl.set_enabled(True, now_ns=t1)
@@ -238,7 +242,7 @@ def dynamic_stiffness(
     amplitude_m: float = 1e-4,
     mode: str = 'shaped',
     mount: MountParams | None = None,
-    duration_s: float = 1.2,
+    duration_s: float = 2.5,
     measure_s: float = 0.4,
     ramp_s: float = 0.1,
     supply_voltage_v: float = 13.5,
@@ -261,7 +265,8 @@ def dynamic_stiffness(
     duration_s, measure_s : float
         Run length per frequency and the final stretch demodulated (whole
         periods) [s]. The controller ramps in over ``ramp_s`` ... ``ramp_s +
-        ControllerSettings.ramp_s``; the rest settles the inertia track.
+        ControllerSettings.ramp_s``; the rest settles the inertia track and lets
+        the runner sensing replace its prior margin (``deviation_hold_s``).
     ramp_s : float
         Fade-in of the excitation [s]; the controller is enabled at its end.
     supply_voltage_v : float

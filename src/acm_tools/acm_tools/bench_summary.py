@@ -1,7 +1,7 @@
 """``acm-bench summary``: the benchmark's results side by side, against the goals and the paper.
 
 Reads what the other ``acm-bench`` commands wrote into one folder
-(``control.json``, ``estimator.json``, ``stiffness.json``, ``thd.json``,
+(``control.json``, ``pullin.json``, ``estimator.json``, ``stiffness.json``, ``thd.json``,
 ``graph.json``, ``plant.json``, ``latency.json``, ``memory.json``; whichever are
 there) and writes ``summary.md`` and ``summary.json``: one table of the
 operating points (firing order and RMS per current mode and the FxLMS peer,
@@ -135,17 +135,27 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     graph = _load(folder, 'graph.json')
     lat = _load(folder, 'latency.json')
     mem = _load(folder, 'memory.json')
+    pull = _load(folder, 'pullin.json')
     goals: list = []
     md = ['# ACM benchmark summary', '']
     missing = [n for n, d in (('control.json', c), ('estimator.json', e),
                               ('stiffness.json', st), ('thd.json', thd),
                               ('graph.json', graph), ('latency.json', lat),
-                              ('memory.json', mem)) if d is None]
+                              ('memory.json', mem), ('pullin.json', pull)) if d is None]
     if c:
         md += [*_table(c, e, thd), '']
         _control_goals(c, goals)
     if e:
         _estimator_goals(e, goals)
+    if pull:
+        touched = [(n, r['sensed']['contact_ms']) for n, r in pull.items()
+                   if r['sensed']['end_stop_steps'] > 0]
+        fixed = sum(1 for r in pull.values() if r['fixed_limit']['end_stop_steps'] > 0)
+        longest = max((ms for _, ms in touched), default=0.0)
+        _goal(goals, 'shaped: the runner never on a pole face (acm-bench pullin: low speed, '
+              'high load, tip-ins, run-up)',
+              f'contact in {len(touched)} of {len(pull)} cases (longest {longest:.2f} ms); '
+              f'the fixed limit it replaced: {fixed} of {len(pull)}', not touched)
     if st:
         rows = st['rows']
         bad = [r['frequency_hz'] for r in rows if not r['meets_goal']]
@@ -178,6 +188,6 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     md += ['', f'{n_met} of {n_all} goals met.']
     if missing:
         md.append('Not run (no file in the folder): ' + ', '.join(missing) + '.')
-    data = {'goals': goals, 'missing': missing, 'found': 7 - len(missing),
+    data = {'goals': goals, 'missing': missing, 'found': 8 - len(missing),
             'met': n_met, 'judged': n_all}
     return '\n'.join(md) + '\n', data

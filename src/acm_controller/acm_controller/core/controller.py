@@ -10,7 +10,12 @@ One :class:`Controller` composes the pieces of this package:
    smooth split) and the voltage feed-forward within the supply, chosen once
    per estimate over a steady-state period;
 3. :mod:`~acm_controller.core.supervisor`: enable, ramps and the watchdog,
-   applied sample by sample.
+   applied sample by sample;
+4. :mod:`~acm_controller.core.runner_sense`: the runner sensed from the
+   amplifier's own coil voltages and currents (:meth:`Controller.on_coil_sense`):
+   the runner motion the model misses is learned into the plan, and the
+   stiffness limit holds with a margin for what is still missed; the force
+   amplitude rises at most ``force_rise_n_per_s``.
 
 Timing: the estimate stamped ``t_s`` carries the crank angle at ``t_s``. A
 window starting later (one block of pipeline latency, typically) is phased by
@@ -58,8 +63,11 @@ __all__ = [
     'zero_command',
 ]
 
-_DEVIATION_TOL_M = 2e-6
-"""A change of the sensed stiffness margin beyond this makes a new drive design [m]."""
+_DEVIATION_TOL_M = 5e-6
+"""A wider sensed stiffness margin by more than this makes a new drive design [m]."""
+
+_DEVIATION_RELAX_M = 5e-6
+"""A narrower one by more than this does [m] (fewer designs; the old one is the safer)."""
 
 STATUS_NAMES = ('OK', 'NO_SIGNAL', 'SYNCING', 'FAULT', 'OUT_OF_RANGE', 'OUTSIDE_MAP')
 """Names of ``acm_msgs/HarmonicEstimate`` ``STATUS_*`` codes, by code."""
@@ -322,7 +330,7 @@ class ControllerSettings:
 
 def design_is_reusable(
     old: ForcePhasors, new: ForcePhasors, *, amplitude_tol: float = 0.02,
-    speed_tol: float = 0.005, phase_tol_rad: float = 0.01, runner_tol_m: float = 2e-6,
+    speed_tol: float = 0.02, phase_tol_rad: float = 0.01, runner_tol_m: float = 10e-6,
 ) -> bool:
     """True when a drive design for ``old`` serves ``new`` (same problem, shifted in time).
 
@@ -521,8 +529,9 @@ class CommandCore:
 
     def _ensure_design(self, ph: ForcePhasors, options: DriveOptions) -> DriveDesign:
         previous_for = self._design_for
-        if abs(options.runner_deviation_m - self._design_deviation_m) > _DEVIATION_TOL_M:
-            previous_for = None
+        change = options.runner_deviation_m - self._design_deviation_m
+        if change > _DEVIATION_TOL_M or -change > _DEVIATION_RELAX_M:
+            previous_for = None   # a wider margin at once; a narrower one in steps
         design = cached_design(self.actuator, self.mount, ph, self._settings,
                                previous=self._design, previous_for=previous_for, options=options)
         if design is not self._design or previous_for is None:

@@ -99,7 +99,7 @@ def test_sensing_learns_the_static_offset_and_widens_the_margin_on_a_burst(act):
 
     for k in range(60):
         t0 = k * BLOCK / FS
-        v1, v2, i1, i2, x = _coils(act, runner, t0, BLOCK)
+        v1, v2, i1, i2, _ = _coils(act, runner, t0, BLOCK)
         start = round(t0 * 1e9)
         # The plan: the runner at rest, plus what has been learned so far.
         sen.note_window(start, FS, np.full(BLOCK, sen.offset_m))
@@ -108,7 +108,7 @@ def test_sensing_learns_the_static_offset_and_widens_the_margin_on_a_burst(act):
     assert sen.deviation_m < 10e-6          # learned: the plan no longer misses it
     # A sudden 100 um the plan does not know shows at once in the margin.
     t0 = 60 * BLOCK / FS
-    v1, v2, i1, i2, x = _coils(act, runner, t0, BLOCK)
+    v1, v2, i1, i2, _ = _coils(act, runner, t0, BLOCK)
     sen.note_window(round(t0 * 1e9), FS, np.full(BLOCK, sen.offset_m))
     sen.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank)
     assert sen.deviation_m == pytest.approx(1.2 * 100e-6, rel=0.15)

@@ -166,6 +166,8 @@ class _CommandNode(Node):
         if sen is None:
             return {}
         return {
+            'runner_sensing': 'sensing' if self.sense_blocks_used else
+            'no usable /acm/coil_sense yet: prior margin',
             'sense_blocks_used': self.sense_blocks_used,
             'runner_offset_um': f'{sen.offset_m * 1e6:.1f}',
             'runner_deviation_margin_um': f'{sen.deviation_m * 1e6:.1f}',

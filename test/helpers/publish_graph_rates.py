@@ -173,6 +173,11 @@ def main(argv: list[str] | None = None) -> int:
                 json.dump(counts, f)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # A SIGINT between two publishes shuts the context down under the loop: the next
+        # publish fails with an RCLError. That is the stop the test asked for.
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -19,11 +19,12 @@ def _replay(spawn, *, tag, bag, enable):
     from sensor_msgs.msg import JointState
 
     from acm_msgs.msg import SampledSignal
-    from acm_tools import qos
 
     probe = TestNode(f'probe_{tag}')
-    name = probe.observe({'/lab/transmitted_force': SampledSignal})
-    probe.subscribe(JointState, '/engine/crank_state', qos.DATA)
+    # Both topics observed: the replay does not start before the probe hears them, so the
+    # crank angle covers the whole record (a late match once cost the first second of it).
+    name = probe.observe({'/lab/transmitted_force': SampledSignal,
+                          '/engine/crank_state': JointState})
     ctl = ('-p', 'enable_at_s:=2.0') if enable else ('-p', 'enable:=false')
     procs = [spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
              spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
@@ -48,6 +49,8 @@ def _replay(spawn, *, tag, bag, enable):
 
 
 def _order_amplitude(t, f, tj, th):
+    inside = (t >= tj[0]) & (t <= tj[-1])   # no extrapolated crank angle
+    t, f = t[inside], f[inside]
     ang = np.interp(t, tj, th)
     basis = np.column_stack([np.cos(2 * ang), np.sin(2 * ang), np.ones_like(t)])
     c, *_ = np.linalg.lstsq(basis, f, rcond=None)

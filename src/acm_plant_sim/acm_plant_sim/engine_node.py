@@ -16,7 +16,6 @@ import sys
 import time
 from dataclasses import dataclass
 
-import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -26,7 +25,7 @@ from acm_msgs.msg import EngineState, PulseTrain, SampledSignal
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_tools import diagnostics, qos
 from acm_tools.msg_arrays import f64, i64
-from acm_tools.node_main import run_node
+from acm_tools.node_main import run_node, stop_requested
 from acm_tools.node_main import spin_once as _spin_once
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockSync, TimeSource
@@ -172,11 +171,11 @@ def _run(node: EngineSimNode, executor) -> None:
     if cfg.real_time:
         offset = (node.get_clock().now().nanoseconds // node.block_ns) * node.block_ns
         wall0 = time.monotonic()
-        while rclpy.ok() and (end_ns is None or node.sim.time_ns < end_ns):
+        while not stop_requested() and (end_ns is None or node.sim.time_ns < end_ns):
             t_end = node.publish_block(offset)
             node.sync.done(t_end)
             due = wall0 + (t_end - offset) * 1e-9 / cfg.rate_factor
-            while rclpy.ok() and time.monotonic() < due:
+            while not stop_requested() and time.monotonic() < due:
                 spin_once(max(0.0, min(0.005, due - time.monotonic())))
             if node.sequence % cfg.diagnostics_period_blocks == 0:
                 node.publish_diagnostics(t_end)
@@ -192,7 +191,7 @@ def _run(node: EngineSimNode, executor) -> None:
         f'engine_sim: scenario {node.ecfg.scenario}, blocks of {cfg.block_s * 1e3:g} ms, '
         f'waiting for {list(node.source.participants) or "nobody"}')
     wall0 = time.monotonic()
-    while rclpy.ok() and (end_ns is None or node.sim.time_ns < end_ns):
+    while not stop_requested() and (end_ns is None or node.sim.time_ns < end_ns):
         t_end = node.publish_block(0)
         node.sync.done(t_end)
         node.publish_clock(t_end)
@@ -215,7 +214,7 @@ def _run(node: EngineSimNode, executor) -> None:
 def _run_and_linger(node: EngineSimNode, executor) -> None:
     _run(node, executor)
     if not node.tcfg.exit_when_done:
-        while rclpy.ok():
+        while not stop_requested():
             executor.spin_once(timeout_sec=0.1)
 
 

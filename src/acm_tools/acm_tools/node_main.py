@@ -14,21 +14,40 @@ wake-up; that was two thirds of the full graph's CPU in ``acm-bench plant
 protocol in an earlier trial); its ``spin_once()`` does, so :func:`spin`
 loops on ``spin_once``. ``ACM_EXECUTOR=single`` in the environment selects
 the ``SingleThreadedExecutor`` again.
+
+SIGINT and SIGTERM only set a flag (rclpy's own handler is off): the spin
+loop ends at its next turn and the node shuts down outside any callback. With
+rclpy's handler the context was shut down from whatever callback the signal
+interrupted, and now and then the EventsExecutor did not return from that
+(a controller stopped by SIGINT was still there 10 s later).
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from acm_model.errors import ModelError
 
-__all__ = ['CONFIG_ERRORS', 'make_executor', 'run_node', 'spin', 'spin_once']
+__all__ = ['CONFIG_ERRORS', 'make_executor', 'run_node', 'spin', 'spin_once', 'stop_requested']
+
+_STOP: list[int] = []   # signals received (SIGINT, SIGTERM)
+
+
+def _on_signal(signum, frame) -> None:
+    _STOP.append(signum)
+
+
+def stop_requested() -> bool:
+    """True once SIGINT or SIGTERM has arrived (or rclpy was shut down)."""
+    return bool(_STOP) or not rclpy.ok()
 
 #: Exceptions that mean "bad configuration": one line, exit code 2.
 CONFIG_ERRORS: tuple[type[BaseException], ...] = (ModelError,)
@@ -49,18 +68,15 @@ def spin_once(executor: Executor, timeout_s: float) -> None:
     (Once rclpy is shut down, e.g. by SIGINT, the EventsExecutor returns at
     once where the SingleThreadedExecutor raises: both raise here.)
     """
-    if not rclpy.ok():
+    if stop_requested():
         raise ExternalShutdownException()
     executor.spin_once(timeout_sec=timeout_s)
 
 
 def spin(executor: Executor) -> None:
-    """Run callbacks until rclpy is shut down."""
-    if isinstance(executor, SingleThreadedExecutor):
-        executor.spin()
-        return
-    while rclpy.ok():
-        executor.spin_once(timeout_sec=0.5)
+    """Run callbacks until a stop signal (or until rclpy is shut down)."""
+    while not stop_requested():
+        executor.spin_once(timeout_sec=0.1)
 
 
 def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None = None,
@@ -82,7 +98,9 @@ def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None =
         ``run(node, executor)`` instead of spinning (a time source's own loop).
     """
     errors = CONFIG_ERRORS + tuple(config_errors)
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
     node = None
     executor = None
     try:

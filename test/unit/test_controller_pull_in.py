@@ -56,3 +56,26 @@ def test_without_runner_sensing_the_fixed_limit_lets_the_runner_onto_the_poles()
 def test_tip_in_at_low_speed_keeps_the_runner_off_the_poles():
     engine = replace(EngineSettings(), scenario='tip_in', steady_speed_rpm=800.0)
     assert _stops(engine, duration_s=3.0) == 0
+
+
+def test_a_reused_limited_design_does_not_command_more_than_it_was_made_for():
+    # The design is reused while the request moves by < 2 %: at the limit, a request
+    # 1.5 % larger must not come out 1.5 % beyond it.
+    import math
+
+    from acm_controller.core.controller import Controller, Estimate
+
+    ctl = Controller(replace(ControllerSettings(), ramp_s=0.0, runner_sensing=False,
+                             deviation_prior_m=0.0, force_rise_n_per_s=1e6))
+    w = 2 * math.pi * 12.5
+
+    def window(t_ms, amp_n):
+        ctl.on_estimate(Estimate(t_ms * 1_000_000, True, 'OK', 0.0, w, (2.0,), (amp_n,), (0.0,)))
+        return ctl.command((t_ms + 10) * 1_000_000, now_ns=t_ms * 1_000_000)
+
+    first = window(0, 120.0)
+    assert first.saturated
+    design = ctl.design
+    second = window(10, 120.0 * 1.015)
+    assert ctl.design is design                      # reused
+    assert second.force_amplitude_n <= first.force_amplitude_n * (1 + 1e-9)

@@ -547,11 +547,26 @@ class CommandCore:
         ph = self._sensed(ph)
         options = self._options()
         design = self._ensure_design(ph, options)
+        gain = gain * self._cap_factor(ph, design)
         gain = gain * self._slew_factor(start, design.reference_amplitude_n, float(gain[0]))
         return build_command(
             self.actuator, self.mount, ph, self._crank, design, options=options,
             start_ns=start, sample_rate_hz=rate, n_samples=n, gain=gain, mode=mode,
             reason=reason, initial_currents_a=initial_currents_from(self._last, start))
+
+    def _cap_factor(self, ph: ForcePhasors, design: DriveDesign) -> float:
+        """Factor that keeps a reused, limited design within the force it was made for.
+
+        A design is reused while the request moves by less than 2 %; for a
+        design at a limit, a request 2 % larger would otherwise be commanded
+        2 % beyond it.
+        """
+        made_for = self._design_for
+        if made_for is None or design.force_scale >= 1.0 - 1e-9:
+            return 1.0
+        a_for = float(np.sum(np.abs(made_for.actuator_n)))
+        a_now = float(np.sum(np.abs(ph.actuator_n)))
+        return min(1.0, a_for / a_now) if a_now > 0.0 else 1.0
 
     def _noted(self, window: CommandWindow) -> CommandWindow:
         if window.current_1_a.size and not window.enable:

@@ -83,6 +83,10 @@ def test_observer_says_nothing_without_current_or_on_bad_samples(act):
     v1, v2, i1, i2, _ = _coils(act, _runner, 0.0, BLOCK)
     v1[5] = math.nan
     assert obs.update(10_000_000, FS, v1, v2, i1, i2) is None
+    # A malformed sense message is not sensed either (and does not raise).
+    v1, v2, i1, i2, _ = _coils(act, _runner, 0.02, BLOCK)
+    assert obs.update(20_000_000, 0.0, v1, v2, i1, i2) is None
+    assert obs.update(20_000_000, FS, v1[:-3], v2, i1, i2) is None
 
 
 def test_sensing_learns_the_static_offset_and_widens_the_margin_on_a_burst(act):

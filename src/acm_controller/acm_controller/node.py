@@ -22,7 +22,6 @@ come from ``/clock``; in wall time from the estimator's crank state.
 
 from __future__ import annotations
 
-import array
 import math
 import sys
 from dataclasses import dataclass, replace
@@ -42,7 +41,7 @@ from acm_model.errors import ParameterError
 from acm_model.settings import setting, settings_from_mapping, settings_to_dict
 from acm_msgs.msg import CoilCommand, CoilSense, HarmonicEstimate, SampledSignal
 from acm_tools import diagnostics, qos
-from acm_tools.msg_arrays import f64
+from acm_tools.msg_arrays import as_f64, f64
 from acm_tools.node_main import run_node
 from acm_tools.ros_settings import declare_settings, read_settings
 from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
@@ -51,12 +50,6 @@ __all__ = ['main', 'main_fxlms']
 
 _MODES = {'shaped': CoilCommand.MODE_SHAPED, 'naive': CoilCommand.MODE_NAIVE,
           'bias': CoilCommand.MODE_BIAS, 'fxlms': CoilCommand.MODE_FXLMS}
-
-
-def _arr(values) -> np.ndarray:
-    """A ``float64[]`` field as a numpy array (no copy from ``array.array``)."""
-    return np.frombuffer(values, dtype=np.float64) if isinstance(values, array.array) \
-        else np.asarray(values, dtype=float)
 
 
 def _stamp(header, t_ns: int) -> None:
@@ -156,8 +149,8 @@ class _CommandNode(Node):
                 later.append(m)
                 continue
             self.sense_blocks_used += int(self.core.on_coil_sense(
-                int(m.start_time_ns), float(m.sample_rate_hz), _arr(m.voltage_1_v),
-                _arr(m.voltage_2_v), _arr(m.current_1_a), _arr(m.current_2_a),
+                int(m.start_time_ns), float(m.sample_rate_hz), as_f64(m.voltage_1_v),
+                as_f64(m.voltage_2_v), as_f64(m.current_1_a), as_f64(m.current_2_a),
                 active=int(m.state) == CoilSense.STATE_ACTIVE))
         self._senses = later
 

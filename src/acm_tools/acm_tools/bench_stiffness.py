@@ -61,7 +61,7 @@ from acm_estimator.core.calibration import force_phasor
 from acm_model.mount import frequency_response
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
-from acm_tools.loop import BLOCK_NS
+from acm_tools.loop import BLOCK_NS, feed_coil_sense
 
 __all__ = ['DEFAULT_FREQUENCIES_HZ', 'dynamic_stiffness', 'limiting_factors', 'reference_estimate',
            'stiffness_table', 'write_outputs']
@@ -192,10 +192,7 @@ def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountPar
         fc_list.append(out.actuator_force_n)
         if ctl is None:
             continue
-        # The amplifier's own coil voltages and currents (/acm/coil_sense in the graph).
-        ctl.on_coil_sense(out.start_ns, out.rate_hz, out.voltage_1_v, out.voltage_2_v,
-                          out.current_1_a, out.current_2_a,
-                          active=out.failsafe_steps < len(out.current_1_a))
+        feed_coil_sense(ctl, out)   # /acm/coil_sense in the graph
         # The controller starts once the excitation is fully faded in.
         if not enabled and t1 >= round(ramp_s * 1e9):
             ctl.set_enabled(True, now_ns=t1)

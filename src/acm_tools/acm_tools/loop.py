@@ -30,7 +30,7 @@ from acm_model.params import ActuatorParams, MountParams, load_actuator_params, 
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
-__all__ = ['LoopResult', 'learn_tooth_table', 'order_levels', 'run_loop']
+__all__ = ['LoopResult', 'feed_coil_sense', 'learn_tooth_table', 'order_levels', 'run_loop']
 
 BLOCK_NS = 10_000_000
 
@@ -65,6 +65,17 @@ def learn_tooth_table(engine: EngineSettings, *,
         est.process_block(b.cas_edge_ns, b.cam_edge_ns, b.t_start_ns, b.t_end_ns,
                           load=b.load, fuel_cut=b.fuel_cut)
     return est.learner.table()
+
+
+def feed_coil_sense(ctl, out) -> None:
+    """Give a controller core the amplifier's own coil voltages and currents of a block.
+
+    What ``/acm/coil_sense`` carries in the graph; ``out`` is a mount_sim
+    :class:`~acm_plant_sim.core.mount_plant.MountBlock`.
+    """
+    ctl.on_coil_sense(out.start_ns, out.rate_hz, out.voltage_1_v, out.voltage_2_v,
+                      out.current_1_a, out.current_2_a,
+                      active=out.failsafe_steps < len(out.current_1_a))
 
 
 def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_s: float,
@@ -108,10 +119,7 @@ def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_
         th.append(np.interp(ts, td, np.unwrap(b.crank_angle_rad)))
         sp.append(np.interp(ts, td, b.crank_speed_rad_s) * 60 / (2 * math.pi))
         if ctl is not None:
-            # The amplifier's own coil voltages and currents of this block (/acm/coil_sense).
-            ctl.on_coil_sense(out.start_ns, out.rate_hz, out.voltage_1_v, out.voltage_2_v,
-                              out.current_1_a, out.current_2_a,
-                              active=out.failsafe_steps < len(out.current_1_a))
+            feed_coil_sense(ctl, out)
         est.process_block(b.cas_edge_ns, b.cam_edge_ns, b.t_start_ns, b.t_end_ns,
                           load=b.load, fuel_cut=b.fuel_cut)
         r = est.latest_at(b.t_end_ns, max_age_s=0.1)

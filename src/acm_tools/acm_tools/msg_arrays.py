@@ -13,12 +13,19 @@ import array
 
 import numpy as np
 
-__all__ = ['f64', 'i64']
+__all__ = ['as_f64', 'f64', 'i64']
 
 
 def f64(values) -> array.array:
     """``values`` (array-like) as the ``array.array('d')`` of a ``float64[]`` field."""
     return array.array('d', np.asarray(values, dtype=np.float64).tobytes())
+
+
+def as_f64(values) -> np.ndarray:
+    """A received ``float64[]`` field as a numpy array (no copy from ``array.array``)."""
+    if isinstance(values, array.array):
+        return np.frombuffer(values, dtype=np.float64)
+    return np.asarray(values, dtype=np.float64)
 
 
 def i64(values) -> array.array:

@@ -131,17 +131,20 @@ class RunnerObserver:
         """Take one sense block; the sensed runner track, or None without enough current.
 
         Blocks must follow each other without a gap; a block that does not
-        start where the previous one ended restarts the flux integration.
+        start where the previous one ended restarts the flux integration. A
+        malformed block (rate not > 0, arrays of different lengths, NaN) is not
+        sensed and restarts it too.
         """
         rate = float(rate_hz)
-        if not math.isfinite(rate) or rate <= 0.0:
-            raise InputError(f'sense sample rate must be > 0 Hz, got {rate_hz!r}')
-        v = np.vstack([np.asarray(voltage_1_v, dtype=float), np.asarray(voltage_2_v, dtype=float)])
-        i = np.vstack([np.asarray(current_1_a, dtype=float), np.asarray(current_2_a, dtype=float)])
-        n = v.shape[1]
-        if n == 0 or i.shape != v.shape or not (np.all(np.isfinite(v)) and np.all(np.isfinite(i))):
+        arrays = [np.asarray(a, dtype=float).ravel()
+                  for a in (voltage_1_v, voltage_2_v, current_1_a, current_2_a)]
+        n = arrays[0].size
+        if not math.isfinite(rate) or rate <= 0.0 or n == 0 \
+                or any(a.size != n or not np.all(np.isfinite(a)) for a in arrays):
             self.reset()
             return None
+        v = np.vstack(arrays[:2])
+        i = np.vstack(arrays[2:])
         dt = 1.0 / rate
         r = self._r
         flux0: np.ndarray | None = None

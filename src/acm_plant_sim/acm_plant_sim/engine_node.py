@@ -22,6 +22,7 @@ from rosgraph_msgs.msg import Clock
 from acm_model.errors import ParameterError
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, PulseTrain, SampledSignal
+from acm_plant_sim.core import kernels
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_tools import diagnostics, qos
 from acm_tools.msg_arrays import f64, i64
@@ -189,7 +190,7 @@ def _run(node: EngineSimNode, executor) -> None:
                                f'{cfg.startup_timeout_s:g} s')
     node.get_logger().info(
         f'engine_sim: scenario {node.ecfg.scenario}, blocks of {cfg.block_s * 1e3:g} ms, '
-        f'waiting for {list(node.source.participants) or "nobody"}')
+        f'waiting for {list(node.source.participants) or "nobody"}; {kernels.status()}')
     wall0 = time.monotonic()
     while not stop_requested() and (end_ns is None or node.sim.time_ns < end_ns):
         t_end = node.publish_block(0)

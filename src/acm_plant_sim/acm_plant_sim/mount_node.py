@@ -20,6 +20,7 @@ from acm_model.errors import ModelError
 from acm_model.params import load_actuator_params, load_mount_params
 from acm_model.settings import setting
 from acm_msgs.msg import CoilCommand, CoilSense, SampledSignal
+from acm_plant_sim.core import kernels
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 from acm_tools import diagnostics, qos
 from acm_tools.msg_arrays import f64
@@ -48,10 +49,11 @@ def _stamp(msg, t_ns: int) -> None:
 def _warm_up(plant: MountPlant) -> None:
     """Load the plant's compiled kernels now, on a throwaway copy, not in the first block.
 
-    The first call of a numba kernel in a process loads it from numba's cache
-    (1-2 s here): in the first block that stalls the whole graph, close to
-    the 2 s block timeout on a loaded machine. The copy integrates one output
-    period at rest; ``plant`` itself is untouched.
+    Under numba's JIT (no current ahead-of-time build, see
+    :mod:`acm_plant_sim.core.kernels`) the first call of a kernel in a process
+    loads it from numba's cache (1-2 s here): in the first block that stalls
+    the whole graph, close to the 2 s block timeout on a loaded machine. The
+    copy integrates one output period at rest; ``plant`` itself is untouched.
     """
     import copy
 
@@ -106,7 +108,8 @@ class MountSimNode(Node):
         self.get_logger().info(
             f'mount_sim ready: {self.cfg.integration_rate_hz:g} Hz integration, '
             f'{self.cfg.supply_voltage_v:g} V supply, chassis {self.cfg.chassis}, '
-            f'{"sim-time block protocol" if self.pcfg.sync_blocks else "wall time"}')
+            f'{"sim-time block protocol" if self.pcfg.sync_blocks else "wall time"}; '
+            f'{kernels.status()}')
 
     # -- inputs ----------------------------------------------------------------
     def _on_x(self, msg: SampledSignal) -> None:

@@ -58,10 +58,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from acm_model.errors import ParameterError
+from acm_plant_sim.core.kernels import entry, kernel
 
 __all__ = [
     'FAULT_KINDS',
@@ -206,7 +206,7 @@ def make_wheel(
     )
 
 
-@numba.njit(cache=True)
+@entry()
 def hermite_value(y0: float, v0: float, y1: float, v1: float, h: float, s: float) -> float:
     """Cubic Hermite interpolant at fraction ``s`` of a step.
 
@@ -227,7 +227,7 @@ def hermite_value(y0: float, v0: float, y1: float, v1: float, h: float, s: float
             + (-2.0 * s3 + 3.0 * s2) * y1 + (s3 - s2) * h * v1)
 
 
-@numba.njit(cache=True)
+@entry()
 def hermite_crossing(y0: float, v0: float, y1: float, v1: float, h: float,
                      target: float) -> float:
     """Fraction ``s`` of a step where the cubic Hermite interpolant reaches ``target``.
@@ -276,7 +276,7 @@ def hermite_crossing(y0: float, v0: float, y1: float, v1: float, h: float,
     return s
 
 
-@numba.njit(cache=True)
+@kernel()
 def sensor_step(
     psi0, v0, psi1, v1, h_ns, step_ns,
     edge_angles, pitch, sens_f, sens_i,

@@ -116,7 +116,6 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from acm_model.errors import ParameterError
@@ -135,6 +134,7 @@ from acm_plant_sim.core.crank_sensors import (
     sensor_initial_state,
     sensor_step,
 )
+from acm_plant_sim.core.kernels import entry, kernel
 from acm_plant_sim.core.scenario import (
     GEAR_DRIVE,
     GEAR_NEUTRAL,
@@ -674,7 +674,7 @@ _N_PARAMS = 25
 _N_STATES = 8
 
 
-@numba.njit(cache=True)
+@entry()
 def _latch_table(cyl_tab, i, pm, pc, wbd, load, fac, shift, da, k_ivc):
     """Row ``i`` of ``cyl_tab``: closed-cylinder pressure of one cycle [Pa].
 
@@ -706,13 +706,13 @@ def _latch_table(cyl_tab, i, pm, pc, wbd, load, fac, shift, da, k_ivc):
         cyl_tab[i, k] = p
 
 
-@numba.njit(cache=True)
+@entry()
 def _wrap_local(a):
     """Wrap an angle to [-2 pi, 2 pi)."""
     return a - _FOUR_PI * math.floor((a + _TWO_PI) / _FOUR_PI)
 
 
-@numba.njit(cache=True, error_model='numpy', inline='always')
+@kernel(error_model='numpy', inline='always')
 def _gas_torque(theta, load_now, prm, phase, cph, sph, cyl_tab):
     """Gas torque [N m], sum (ds/da)^2 [m^2] and its derivative [m^2/rad] at ``theta``."""
     r = prm[P_R]
@@ -748,7 +748,7 @@ def _gas_torque(theta, load_now, prm, phase, cph, sph, cyl_tab):
     return tg, g, dg
 
 
-@numba.njit(cache=True, error_model='numpy', inline='always')
+@kernel(error_model='numpy', inline='always')
 def _rhs(y, dy, prm, phase, cph, sph, cyl_tab, tgm, wt, dwt, lcmd):
     """State derivatives; returns (T_load, w', T_roll).
 
@@ -776,7 +776,7 @@ def _rhs(y, dy, prm, phase, cph, sph, cyl_tab, tgm, wt, dwt, lcmd):
     return tload, wdot, troll
 
 
-@numba.njit(cache=True, error_model='numpy')
+@entry(error_model='numpy')
 def _run(
     n_steps, step0, t0_ns, h_ns, sps,
     y, prm, phase, cph, sph, cyl_tab, pm, pc, wbd, k_ivc, tm_mot, tm_comb,
@@ -865,7 +865,7 @@ def _run(
     return ns, n_cas, n_cam, n_steps
 
 
-@numba.njit(cache=True)
+@entry()
 def _torque_grid(thetas, load, prm, phase, cph, sph, cyl_tab):
     n = thetas.shape[0]
     tg = np.empty(n)

@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from acm_model.actuator import maxwell_force_scalar
@@ -43,10 +42,11 @@ from acm_model.errors import ParameterError
 from acm_model.mount import INPUTS, DiscreteMount
 from acm_model.params import ActuatorParams, MountParams
 from acm_model.settings import setting
+from acm_plant_sim.core.kernels import entry, kernel
 
 __all__ = ['CommandSchedule', 'MountBlock', 'MountPlant', 'MountSettings', 'resample_linear']
 
-_force = numba.njit(cache=True)(maxwell_force_scalar)
+_force = kernel()(maxwell_force_scalar)
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ class MountBlock:
     end_stop_steps: int                  # steps with the runner on an end stop
 
 
-@numba.njit(cache=True)
+@entry()
 def _run_block(
     n, dt, ad, bd, bd1, c, d, z, st, x_in, ref1, ref2, vff1, vff2, valid,
     km, g0, gmin, l0g0, r_coil, vs, imax, kp, ki, ramp_rate, car_a, car_w, t0,
@@ -248,7 +248,7 @@ def _run_block(
     return nfs, nsat, nstop
 
 
-@numba.njit(cache=True)
+@kernel()
 def _coil_step(i, v, r_eff, ind, dt):
     a = r_eff * dt / ind
     if abs(a) < 1e-9:

@@ -44,10 +44,10 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numba
 import numpy as np
 
 from acm_model.errors import ParameterError
+from acm_plant_sim.core.kernels import entry, kernel
 
 if TYPE_CHECKING:
     from acm_plant_sim.core.engine import EngineSettings
@@ -76,7 +76,7 @@ SCENARIOS = ('idle_d', 'steady', 'runup', 'tip_in', 'coast_down')
 _RPM = 2.0 * math.pi / 60.0
 
 
-@numba.njit(cache=True)
+@kernel()
 def _last_at_or_before(times: np.ndarray, t: float) -> int:
     """Index of the last breakpoint with ``times[i] <= t`` (-1 if none)."""
     i = -1
@@ -88,7 +88,7 @@ def _last_at_or_before(times: np.ndarray, t: float) -> int:
     return i
 
 
-@numba.njit(cache=True)
+@entry()
 def piecewise_linear(times: np.ndarray, values: np.ndarray, t: float) -> tuple[float, float]:
     """Value and slope of a piecewise-linear breakpoint table at time ``t``.
 
@@ -118,7 +118,7 @@ def piecewise_linear(times: np.ndarray, values: np.ndarray, t: float) -> tuple[f
     return values[i] + slope * (t - times[i]), slope
 
 
-@numba.njit(cache=True)
+@entry()
 def piecewise_constant(times: np.ndarray, values: np.ndarray, t: float) -> float:
     """Value of a piecewise-constant table at ``t``: ``values[i]`` holds from ``times[i]`` on.
 

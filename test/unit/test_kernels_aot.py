@@ -1,0 +1,95 @@
+"""The simulators' ahead-of-time kernels against numba's JIT of the same sources.
+
+``tools/setup.sh`` builds ``acm_plant_sim.core._aot_kernels``; these tests
+run the engine and mount cores once with each kind of kernel, each in its own
+interpreter (the choice is made at import), and require identical outputs,
+and that the ahead-of-time process never loads numba.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+_SCRIPT = textwrap.dedent('''
+    import dataclasses, hashlib, json, sys
+    import numpy as np
+    from acm_plant_sim.core import engine, kernels, mount_plant
+    from acm_model.params import load_actuator_params, load_mount_params
+
+    def digest(blocks):
+        h = hashlib.sha256()
+        for b in blocks:
+            for f in dataclasses.fields(b):
+                h.update(np.ascontiguousarray(getattr(b, f.name)).tobytes())
+        return h.hexdigest()
+
+    sim = engine.EngineSimulator(engine.EngineSettings(
+        scenario='runup', seed=5, edge_jitter_std_ns=500.0, combustion_cov=0.03,
+        fault_kind='dropout', fault_time_s=0.3, dropout_duration_s=0.05))
+    eng = [sim.advance(k * 10_000_000) for k in range(1, 61)]
+    mp, ap = load_mount_params(), load_actuator_params()
+    settings = mount_plant.MountSettings(chassis='mass_spring', carrier_frequency_hz=3000.0)
+    plant = mount_plant.MountPlant(settings, mp, ap)
+    mnt = []
+    for k in range(60):
+        s = k * 10_000_000
+        t = (s + np.arange(200) * 5e4) * 1e-9
+        wave = np.sin(2 * np.pi * 25.0 * t)
+        if k < 45:  # the last blocks without a command: the fail-safe ramp
+            plant.schedule.offer(start_ns=s, rate_hz=20000.0, current_1_a=1.5 + 1.4 * wave,
+                                 current_2_a=1.5 - 1.4 * wave, voltage_ff_1_v=np.zeros(0),
+                                 voltage_ff_2_v=np.zeros(0), enable=True)
+        mnt.append(plant.advance(s, s + 10_000_000, x_start_ns=s, x_rate_hz=20000.0,
+                                 x_m=2e-4 * wave))
+    print(json.dumps({'status': kernels.status(), 'numba': 'numba' in sys.modules,
+                      'engine': digest(eng), 'mount': digest(mnt),
+                      'stops': sum(b.end_stop_steps for b in mnt),
+                      'failsafe': sum(b.failsafe_steps for b in mnt)}))
+''')
+
+
+def _run(mode: str) -> dict:
+    env = dict(os.environ, ACM_KERNELS=mode)
+    r = subprocess.run([sys.executable, '-c', _SCRIPT], env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope='module')
+def runs():
+    return _run('aot'), _run('jit')
+
+
+def test_aot_build_is_current():
+    r = subprocess.run([sys.executable, '-m', 'acm_plant_sim.core.build_kernels', '--check'],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_aot_process_loads_no_numba(runs):
+    aot, jit = runs
+    assert 'ahead-of-time' in aot['status'] and not aot['numba']
+    assert 'JIT' in jit['status'] and jit['numba']
+
+
+def test_aot_and_jit_give_identical_outputs(runs):
+    aot, jit = runs
+    assert aot['failsafe'] > 0  # the scenario reaches the fail-safe branch
+    assert aot['engine'] == jit['engine']
+    assert aot['mount'] == jit['mount']
+    assert aot['stops'] == jit['stops']
+
+
+def test_unknown_kernel_mode_is_one_clear_error():
+    env = dict(os.environ, ACM_KERNELS='fast')
+    r = subprocess.run([sys.executable, '-c', 'import acm_plant_sim.core.engine'], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0
+    assert "ACM_KERNELS='fast'" in r.stderr

@@ -253,6 +253,9 @@ def main(argv: list[str] | None = None) -> int:
     co.add_argument('--modes', nargs='+', default=list(MODES), choices=MODES)
     co.add_argument('--out', default='out/bench', help='output folder')
     pi = sub.add_parser('pullin', help='runner on the poles? sensing on vs the fixed limit')
+    pi.add_argument('--margins', nargs='+', default=None, metavar='PEAK/LAST',
+                    help='instead: sweep the sensing stiffness margins (deviation_margin/'
+                    'deviation_fast_margin pairs, e.g. 0.3/0.5 0.8/1.2)')
     pi.add_argument('--out', default='out/bench', help='output folder')
     la = sub.add_parser('latency', help='CAS block to coil command, from a recorded bag')
     la.add_argument('bag', type=Path, help='bag with /engine/cas and /acm/coil_command')
@@ -374,6 +377,22 @@ def main(argv: list[str] | None = None) -> int:
         print(bm.memory_table(res))
         print(f"\n({res['process_wall_s']:.0f} s wall)")
         print('wrote ' + ', '.join(str(q) for q in paths))
+        return 0
+    if args.cmd == 'pullin' and args.margins:
+        from acm_tools.bench_pullin import bench_margins, margins_table, parse_margins
+
+        try:
+            pairs = [parse_margins(m) for m in args.margins]
+        except ValueError as exc:
+            print(f'acm-bench pullin: {exc}', file=sys.stderr)
+            return 2
+        t0 = time.monotonic()
+        rows = bench_margins(pairs)
+        (out / 'pullin_margins.json').write_text(json.dumps(rows, indent=2))
+        print()
+        print(margins_table(rows))
+        print(f'\n({time.monotonic() - t0:.0f} s)')
+        print(f'wrote {out / "pullin_margins.json"}')
         return 0
     if args.cmd == 'pullin':
         from acm_tools.bench_pullin import bench_pullin, pullin_table

@@ -11,6 +11,12 @@ default) and with the fixed limit at the planned gaps that preceded it
 (``runner_sensing: false``, no margin, ``stiffness_fraction`` 0.65). It
 counts the integration steps (200 kHz) with the runner on a pole face and the
 firing-order reduction.
+
+With ``--margins`` it sweeps the sensing's stiffness margins instead
+(``deviation_margin`` / ``deviation_fast_margin``, the factors on the largest
+missed runner motion of the last second and of the last block): the trade
+between the force the idle point may have and contact at the heavy points,
+for tuning a vehicle's calibration.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import math
 from dataclasses import replace
 from multiprocessing import get_context
 
-__all__ = ['bench_pullin', 'pullin_table']
+__all__ = ['bench_margins', 'bench_pullin', 'margins_table', 'parse_margins', 'pullin_table']
 
 _RPMS = (700.0, 800.0, 1000.0, 1200.0, 1500.0)
 _LOADS = (0.4, 0.6, 0.8)
@@ -44,7 +50,7 @@ def _cases():
 
 
 def _one(job):
-    name, kw, sensing = job
+    name, kw, sensing, *margins = job
     import numpy as np
 
     from acm_controller.core.controller import ControllerSettings
@@ -56,6 +62,8 @@ def _one(job):
     ctl = ControllerSettings() if sensing else replace(
         ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0,
         stiffness_fraction=0.65)
+    if margins:
+        ctl = replace(ctl, deviation_margin=margins[0][0], deviation_fast_margin=margins[0][1])
     eng = replace(EngineSettings(), **kw)
     runup = kw.get('scenario') == 'runup'
     duration = 11.0 if runup else 6.0
@@ -109,4 +117,53 @@ def pullin_table(res: dict) -> str:
         lines.append(f"| {name} | {s['contact_ms']:.2f} / {s['firing_db']:.1f} | "
                      f"{f['contact_ms']:.1f} / {f['firing_db']:.1f} |")
     lines.append(f'| cases with contact | {n_s} of {len(res)} | {n_f} of {len(res)} |')
+    return '\n'.join(lines)
+
+
+def parse_margins(text: str) -> tuple[float, float]:
+    """``'0.8/1.2'`` -> (deviation_margin, deviation_fast_margin); ValueError names the text."""
+    try:
+        slow, fast = (float(v) for v in text.split('/'))
+    except ValueError:
+        raise ValueError(
+            f'margins {text!r}: expected two numbers as PEAK/LAST, e.g. 0.8/1.2') from None
+    if not (0.0 <= slow <= 10.0 and 0.0 <= fast <= 10.0):
+        raise ValueError(f'margins {text!r}: each factor must be within 0..10')
+    return slow, fast
+
+
+def bench_margins(margins: list[tuple[float, float]], *, log=print) -> list[dict]:
+    """The sensed sweep of :func:`bench_pullin` once per pair of stiffness margins."""
+    cases = _cases()
+    out = []
+    with get_context('fork').Pool(2) as pool:
+        for pair in margins:
+            jobs = [(name, kw, True, pair) for name, kw, _ in cases]
+            runs = {name: r for name, _, r in pool.imap(_one, jobs)}
+            touched = {n: r for n, r in runs.items() if r['end_stop_steps'] > 0}
+            worst = max(touched, key=lambda n: touched[n]['contact_ms'], default='')
+            row = {'deviation_margin': pair[0], 'deviation_fast_margin': pair[1],
+                   'idle_firing_db': runs['idle D 750 rpm']['firing_db'],
+                   'cases': len(runs), 'cases_with_contact': len(touched),
+                   'contact_ms_total': sum(r['contact_ms'] for r in touched.values()),
+                   'worst_case': worst,
+                   'worst_contact_ms': touched[worst]['contact_ms'] if worst else 0.0,
+                   'runs': runs}
+            log(f"  margins {pair[0]:g}/{pair[1]:g}: idle {row['idle_firing_db']:.1f} dB, "
+                f"contact in {len(touched)} of {len(runs)} cases")
+            out.append(row)
+    return out
+
+
+def margins_table(rows: list[dict]) -> str:
+    """Markdown table of :func:`bench_margins`."""
+    lines = ['| margins (last second / last block) | idle D firing order [dB] '
+             '| cases with contact | contact, all cases [ms] | longest contact |',
+             '|---|---|---|---|---|']
+    for r in rows:
+        worst = (f"{r['worst_contact_ms']:.1f} ms ({r['worst_case']})" if r['worst_case']
+                 else '-')
+        lines.append(f"| {r['deviation_margin']:g} / {r['deviation_fast_margin']:g} | "
+                     f"{r['idle_firing_db']:.1f} | {r['cases_with_contact']} of {r['cases']} | "
+                     f"{r['contact_ms_total']:.1f} | {worst} |")
     return '\n'.join(lines)

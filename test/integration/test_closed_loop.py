@@ -94,6 +94,7 @@ def test_idle_closed_loop_cancels_the_firing_order(spawn):
     diag = _last_diag(probe, 'controller')
     assert int(diag['sense_blocks_used']) > 100, diag
     assert 0.0 < float(diag['runner_deviation_margin_um']) < 500.0, diag
+    assert int(diag['pole_contact_alarms']) == 0, diag   # idle never puts the runner on a pole
 
 
 def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):

@@ -10,7 +10,11 @@ import pytest
 
 from acm_controller.core.force import CrankReference, anti_vibration_phasors
 from acm_controller.core.runner_sense import RunnerObserver, RunnerSensing
-from acm_model.actuator import magnetic_stiffness, magnetic_stiffness_bound
+from acm_model.actuator import (
+    magnetic_stiffness,
+    magnetic_stiffness_bound,
+    runner_stiffness_eq14,
+)
 from acm_model.params import load_actuator_params, load_mount_params
 
 FS = 20000.0
@@ -159,3 +163,48 @@ def test_sensed_orders_off_the_design_period_are_bounded_not_planned():
     assert np.allclose(full, on_period + np.real(20e-6j * np.exp(0.5j * theta)))
     assert sensed.sensed_envelope_m() == pytest.approx(20e-6)
     assert replace(sensed).scaled(0.5).sensed_envelope_m() == pytest.approx(20e-6)
+
+
+def test_a_driven_block_no_free_runner_fits_takes_the_margin_to_the_poles(act):
+    """Coils that disagree on the runner while the magnet pulls hard: contact, not noise."""
+    k_eq14 = runner_stiffness_eq14(load_mount_params())
+    crank = CrankReference(0, 0.0, 80.0)
+
+    def sensing():
+        sen = RunnerSensing(act, orders=(0.0,), learning_s=0.1, margin=0.8, hold_s=0.05,
+                            prior_m=150e-6, fast_margin=1.2,
+                            alarm_stiffness_n_per_m=0.25 * k_eq14)
+        for k in range(5):
+            v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, k * BLOCK / FS, BLOCK)
+            sen.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
+            assert sen.on_sense(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2, active=True,
+                                crank=crank)
+        return sen
+
+    t0 = 5 * BLOCK / FS
+    v1, _, i1, _, _ = _coils(act, lambda t: 0.0 * t, t0, BLOCK)
+    _, v2, _, i2, _ = _coils(act, lambda t: 0.0 * t + 400e-6, t0, BLOCK)   # coil 2 disagrees
+    v1, v2, i1, i2 = (2.0 * a for a in (v1, v2, i1, i2))   # the coil law is linear in i
+    strong = sensing()
+    assert magnetic_stiffness(act, i1, i2, 0.0).max() > 0.25 * k_eq14
+    assert not strong.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank)
+    assert strong.observer.refusal in ('residual', 'jump')
+    assert strong.alarm_blocks == 1
+    assert strong.deviation_m == pytest.approx(1.2 * act.travel_m)
+    # The same disagreement with a quarter of the current is a weak fit, not contact.
+    weak = sensing()
+    assert magnetic_stiffness(act, i1 / 4, i2 / 4, 0.0).max() < 0.25 * k_eq14
+    assert not weak.on_sense(round(t0 * 1e9), FS, v1 / 4, v2 / 4, i1 / 4, i2 / 4, active=True,
+                             crank=crank)
+    assert weak.alarm_blocks == 0
+    assert weak.deviation_m == pytest.approx(1.2 * 150e-6)
+
+
+def test_observer_says_why_it_sensed_nothing(act):
+    obs = RunnerObserver(act)
+    z = np.zeros(BLOCK)
+    assert obs.update(0, FS, z, z, z, z) is None and obs.refusal == 'current'
+    v1, v2, i1, i2, _ = _coils(act, _runner, 0.01, BLOCK)
+    assert obs.update(10_000_000, 0.0, v1, v2, i1, i2) is None and obs.refusal == 'malformed'
+    assert obs.update(20_000_000, FS, *_coils(act, _runner, 0.02, BLOCK)[:4]) is not None
+    assert obs.refusal == ''

@@ -166,6 +166,10 @@ class _CommandNode(Node):
             'runner_deviation_margin_um': f'{sen.deviation_m * 1e6:.1f}',
             'sensed_runner_um': ' '.join(f'{k:g}:{abs(z) * 1e6:.1f}'
                                          for k, z in zip(sen.orders, sen.runner_m, strict=True)),
+            # Driven blocks no free runner fitted: taken as the runner on a pole face.
+            'pole_contact_alarms': sen.alarm_blocks,
+            'sense_blocks_refused': ' '.join(f'{k}:{v}' for k, v in
+                                             sorted(sen.refused_blocks.items())) or '0',
         }
 
     def _publish_diagnostics(self, w: CommandWindow) -> None:

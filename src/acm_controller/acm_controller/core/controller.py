@@ -45,6 +45,7 @@ from acm_controller.core.force import (
 from acm_controller.core.runner_sense import RunnerSensing
 from acm_controller.core.shaping import MODES
 from acm_controller.core.supervisor import Supervisor
+from acm_model.actuator import runner_stiffness_eq14
 from acm_model.errors import ParameterError
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
 from acm_model.settings import setting
@@ -68,6 +69,14 @@ _DEVIATION_TOL_M = 5e-6
 
 _DEVIATION_RELAX_M = 5e-6
 """A narrower one by more than this does [m] (fewer designs; the old one is the safer)."""
+
+_ALARM_STIFFNESS = 0.25
+"""A driven block no free runner fits alarms (runner on a pole) above this share of K_eq14.
+
+The magnetic stiffness of the block's currents at the nominal gap: where the
+magnet pulls with less than a quarter of the runner's restoring stiffness the
+fits fail for want of current (the force taken down after an alarm), and
+taking those for contact would hold the force down for good."""
 
 STATUS_NAMES = ('OK', 'NO_SIGNAL', 'SYNCING', 'FAULT', 'OUT_OF_RANGE', 'OUTSIDE_MAP')
 """Names of ``acm_msgs/HarmonicEstimate`` ``STATUS_*`` codes, by code."""
@@ -486,7 +495,9 @@ class CommandCore:
         return RunnerSensing(self.actuator, orders=s.sensed_runner_orders,
                              learning_s=s.runner_learning_s, margin=s.deviation_margin,
                              hold_s=s.deviation_hold_s, prior_m=s.deviation_prior_m,
-                             fast_margin=s.deviation_fast_margin)
+                             fast_margin=s.deviation_fast_margin,
+                             alarm_stiffness_n_per_m=_ALARM_STIFFNESS * runner_stiffness_eq14(
+                                 self.mount))
 
     def on_coil_sense(self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v,
                       current_1_a, current_2_a, *, active: bool = True) -> bool:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_controller.core.errors import InputError
+from acm_model.actuator import magnetic_stiffness
 from acm_model.params import ActuatorParams
 
 __all__ = ['RunnerObserver', 'RunnerSensing', 'RunnerTrack']
@@ -51,6 +52,8 @@ _R_STEP = 0.03          # [1] largest resistance change per block, fraction of R
 _LEARN_LIMIT_M = 600e-6  # [m] a block missing the plan by more than this is not learned from
 _JUMP_M = 50e-6         # [m] largest runner step between blocks (the runner has mass)
 _MAX_RESIDUAL_M = 20e-6  # [m] RMS disagreement of the two gaps beyond which a fit is refused
+_NOT_FOLLOWED = ('residual', 'jump', 'beyond_poles')
+"""Refusals of a driven block that mean the runner is not where a free runner can be."""
 
 
 @dataclass(frozen=True)
@@ -120,6 +123,10 @@ class RunnerObserver:
         self._next_ns: int | None = None
         self._last_x: float | None = None
         self._r = np.full(2, actuator.coil_resistance_ohm)
+        #: Why the last :meth:`update` sensed nothing: '' (it did), 'malformed',
+        #: 'current' (a coil below the sensing current), 'residual' (the coils
+        #: disagree), 'jump' (the runner would jump between blocks).
+        self.refusal = ''
 
     def reset(self) -> None:
         """Forget the flux (a gap in the sense stream, the amplifier in fail-safe)."""
@@ -142,6 +149,7 @@ class RunnerObserver:
         if not math.isfinite(rate) or rate <= 0.0 or n == 0 \
                 or any(a.size != n or not np.all(np.isfinite(a)) for a in arrays):
             self.reset()
+            self.refusal = 'malformed'
             return None
         v = np.vstack(arrays[:2])
         i = np.vstack(arrays[2:])
@@ -168,11 +176,13 @@ class RunnerObserver:
         use = (i[0] > self.min_current_a) & (i[1] > self.min_current_a)
         if np.count_nonzero(use) < 16:
             self._flux = lam[:, -1].copy()
+            self.refusal = 'current'
             return None
         e, dr, dc, resid = self._fit(lam[:, use], q[:, use], i[:, use])
         if not resid <= _MAX_RESIDUAL_M:
             # The two coils do not agree on one runner: restart from the centred runner.
             self.reset()
+            self.refusal = 'residual'
             return None
         lam = lam + e[:, None] - dr[:, None] * q
         # The coil resistances follow the fitted drift slowly (copper warms up).
@@ -202,8 +212,10 @@ class RunnerObserver:
                 # The runner cannot jump between blocks: this fit found the wrong flux
                 # constants (a coil nearly unpowered for long). Start again.
                 self.reset()
+                self.refusal = 'jump'
                 return None
             self._last_x = last
+        self.refusal = ''
         return RunnerTrack(int(start_ns), rate, x, resid)
 
     @property
@@ -282,10 +294,18 @@ class RunnerSensing:
         Missed motion assumed before the runner has been sensed for ``hold_s``
         [m]: the margin starts at ``margin * prior_m`` and the sensed peaks
         replace it.
+    alarm_stiffness_n_per_m : float
+        A driven block that no free runner fits (the coils disagree, the
+        runner would jump or lie beyond the poles) while the magnetic
+        stiffness of its currents at the nominal gap exceeds this [N/m] means
+        the runner is on a pole face or slamming into one: its missed motion
+        counts as the whole travel, which takes the force down at once. Weaker
+        blocks that do not fit count as unsensed (0: every such block alarms).
     """
 
     def __init__(self, actuator: ActuatorParams, *, orders, learning_s: float, margin: float,
-                 hold_s: float, prior_m: float = 0.0, fast_margin: float = 0.0) -> None:
+                 hold_s: float, prior_m: float = 0.0, fast_margin: float = 0.0,
+                 alarm_stiffness_n_per_m: float = 0.0) -> None:
         self.observer = RunnerObserver(actuator)
         self.orders = np.asarray(tuple(orders), dtype=float)
         self.learning_s = float(learning_s)
@@ -294,11 +314,16 @@ class RunnerSensing:
         self.hold_s = float(hold_s)
         self.runner_m = np.zeros(self.orders.size, dtype=complex)
         self.prior_m = float(prior_m)
+        self.alarm_stiffness_n_per_m = float(alarm_stiffness_n_per_m)
+        #: Driven blocks taken as the runner on (or slamming into) a pole face.
+        self.alarm_blocks = 0
         self._peaks: deque[tuple[float, float]] = deque()   # (duration [s], peak [m])
         self._hold(self.hold_s, self.prior_m)
         self._windows: deque[tuple[int, float, np.ndarray]] = deque(maxlen=6)
         self.sensed_blocks = 0
         self.last_residual_m = math.nan
+        #: Active blocks the observer refused, by its reason (see RunnerObserver.refusal).
+        self.refused_blocks: dict[str, int] = {}
 
     def _unseen(self, duration_s: float) -> None:
         """A block without a sensed runner: the margin goes back towards the prior.
@@ -316,6 +341,16 @@ class RunnerSensing:
         held = sum(d for d, _ in self._peaks)
         while len(self._peaks) > 1 and held - self._peaks[0][0] >= self.hold_s:
             held -= self._peaks.popleft()[0]
+
+    def _block_stiffness(self, current_1_a, current_2_a) -> float:
+        """Largest magnetic stiffness of a block's currents at the nominal gap [N/m]."""
+        act = self.observer.actuator
+        i1 = np.asarray(current_1_a, dtype=float)
+        i2 = np.asarray(current_2_a, dtype=float)
+        if i1.size == 0 or i1.size != i2.size:
+            return 0.0
+        k = magnetic_stiffness(act, i1, i2, 0.0)
+        return float(np.nanmax(k, initial=0.0))
 
     @property
     def deviation_m(self) -> float:
@@ -369,6 +404,18 @@ class RunnerSensing:
         if track is not None and float(np.nanmax(np.abs(track.runner_m), initial=0.0)) > travel:
             track = None   # beyond the pole faces: not a runner position, a bad fit
             self.observer.reset()
+            self.observer.refusal = 'beyond_poles'
+        if track is None:
+            why = self.observer.refusal
+            self.refused_blocks[why] = self.refused_blocks.get(why, 0) + 1
+        if track is None and self.observer.refusal in _NOT_FOLLOWED \
+                and self._block_stiffness(current_1_a, current_2_a) > self.alarm_stiffness_n_per_m:
+            # Driven, yet no free runner fits the coils (it sits on a pole face or is
+            # slamming into one): assume the runner anywhere up to the poles until
+            # it is sensed again, which takes the force down at once.
+            self._hold(unseen, travel)
+            self.alarm_blocks += 1
+            return False
         if track is None or crank is None:
             # Too little current to sense (or no crank yet): the magnet pulls little, but
             # what the runner does is unknown, so the margin goes back towards the prior.

@@ -152,11 +152,18 @@ def bench_control(*, modes=MODES, log=print) -> dict:
             if runup:
                 res = run_loop(mode=mode, enable_at_s=0.3, duration_s=10.5, **kw)
                 sel = (res.t_s > 1.0) & (res.t_s < 10.0)
-                a_off, _ = order_levels(ref, sel)
+                a_off, rpm = order_levels(ref, sel)
                 a_on, _ = order_levels(res, sel)
                 per = 20 * np.log10(a_off / a_on)
+                worst = int(np.argmin(per))
+                row['order_track'] = {'rpm': rpm.tolist(), 'off_n': a_off.tolist()}
                 row[mode] = {'firing_db': float(np.mean(per)),
-                             'firing_db_worst': float(np.min(per)),
+                             'firing_db_worst': float(per[worst]),
+                             # The worst frame is where the passive order is smallest, often.
+                             'worst_rpm': float(rpm[worst]),
+                             'worst_off_n': float(a_off[worst]),
+                             'residual_max_n': float(np.max(a_on)),
+                             'order_track_n': a_on.tolist(),
                              'rms_db': _db(float(np.std(ref.force_n[sel])),
                                            float(np.std(res.force_n[sel]))),
                              'end_stop_steps': res.end_stop_steps}
@@ -199,13 +206,44 @@ def _control_table(res: dict, modes) -> str:
         cells = []
         for m in modes:
             c = row[m]
-            worst = f" (worst {c['firing_db_worst']:.1f})" if 'firing_db_worst' in c else ''
+            worst = (f" (worst {c['firing_db_worst']:.1f} at {c['worst_rpm']:.0f} rpm, "
+                     f"{c['worst_off_n']:.1f} N passive; largest residual "
+                     f"{c['residual_max_n']:.2f} N)") if 'firing_db_worst' in c else ''
             snap = ' snap' if c['end_stop_steps'] else ''
             cells.append(f"{c['firing_db']:.1f}{worst} / {c['rms_db']:.1f}{snap}")
         e = row.get('estimator')
         est = f"{e['amplitude_error_pct']:+.1f} % / {e['phase_error_deg']:+.2f} deg" if e else ''
         lines.append(f'| {name} | ' + ' | '.join(cells) + f' | {est} |')
     return '\n'.join(lines)
+
+
+def plot_runup_track(res: dict, modes, path: Path) -> Path | None:
+    """Firing-order track of the run-up (level over speed, ACM off and each mode) as a PNG."""
+    row = next((r for r in res.values() if 'order_track' in r), None)
+    if row is None:
+        return None
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    rpm = np.asarray(row['order_track']['rpm'])
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.semilogy(rpm, row['order_track']['off_n'], 'k-', lw=2, label='ACM off (passive)')
+    for m in modes:
+        if 'order_track_n' in row.get(m, {}):
+            ax.semilogy(rpm, row[m]['order_track_n'], '-',
+                        label=f"{m} ({row[m]['firing_db']:.1f} dB mean)")
+    ax.set_xlabel('engine speed [rev/min]')
+    ax.set_ylabel('firing order (2nd) of the chassis force [N]')
+    ax.set_title('Run-up 800-3000 rev/min: firing-order track (0.2 s frames)')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def bench_latency(bag: Path) -> dict:
@@ -412,7 +450,11 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(_control_table(res, tuple(args.modes)))
         print(f'\n({time.monotonic() - t0:.0f} s; "snap": the runner hit a pole face)')
-        print(f'wrote {out / "control.json"}')
+        wrote = [out / 'control.json']
+        track = plot_runup_track(res, tuple(args.modes), out / 'runup_order_track.png')
+        if track is not None:
+            wrote.append(track)
+        print('wrote ' + ', '.join(str(q) for q in wrote))
         return 0
     try:
         res = bench_plant(scenario=args.scenario, duration_s=args.duration, out=out,

@@ -102,6 +102,9 @@ def _table(c: dict, e: dict | None, thd: dict | None) -> list[str]:
                 continue
             r = row[m]
             worst = f" (worst {r['firing_db_worst']:.1f})" if 'firing_db_worst' in r else ''
+            if 'worst_off_n' in r:
+                worst = (f" (worst {r['firing_db_worst']:.1f} at {r['worst_rpm']:.0f} rpm, "
+                         f"{r['worst_off_n']:.1f} N passive)")
             snap = ' snap' if r['end_stop_steps'] else ''
             cells.append(f"{r['firing_db']:.1f}{worst} / {r['rms_db']:.1f}{snap}")
         est = ''

@@ -5,34 +5,72 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 2314950651
+    nanoseconds: 5768835906
   files:
   - duration:
-      nanoseconds: 2314950651
-    message_count: 3762
+      nanoseconds: 5768835906
+    message_count: 4702
     path: closed_loop_idle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797193896324260888
-  message_count: 3762
+      nanoseconds_since_epoch: 1797208035628834608
+  message_count: 4702
   relative_file_paths:
   - closed_loop_idle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797193896324260888
+    nanoseconds_since_epoch: 1797208035628834608
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 400
+  - message_count: 500
+    topic_metadata:
+      name: /acm/coil_sense
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: acm_msgs/msg/CoilSense
+      type_description_hash: 
+        RIHS01_c78a0b7ca1cb4aca66248e6ec01b14be7698108fbcb6bb1d5299f30194387160
+  - message_count: 500
     topic_metadata:
       name: /acm/harmonic
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/HarmonicEstimate
       type_description_hash: 
         RIHS01_061ffed20ddb021c78aaa3c9b06a4d05b039008f09bc3e5f94f21e63e1b10e9a
-  - message_count: 162
+  - message_count: 202
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -67,9 +105,9 @@ rosbag2_bagfile_information:
       type: diagnostic_msgs/msg/DiagnosticArray
       type_description_hash: 
         RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-  - message_count: 400
+  - message_count: 500
     topic_metadata:
-      name: /acm/coil_sense
+      name: /engine/cam
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -87,26 +125,33 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: acm_msgs/msg/CoilSense
-      type_description_hash: 
-        RIHS01_c78a0b7ca1cb4aca66248e6ec01b14be7698108fbcb6bb1d5299f30194387160
-  - message_count: 400
-    topic_metadata:
-      name: /engine/cam
-      offered_qos_profiles: []
-      serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
       type_description_hash: 
         RIHS01_def2949bc47eb92d5ab52322dbb49938ab577185d6529ba1c04ea8058c8adcef
-  - message_count: 400
+  - message_count: 500
     topic_metadata:
       name: /engine/cas
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
       type_description_hash: 
         RIHS01_def2949bc47eb92d5ab52322dbb49938ab577185d6529ba1c04ea8058c8adcef
-  - message_count: 400
+  - message_count: 500
     topic_metadata:
       name: /engine/crank_state
       offered_qos_profiles:
@@ -129,15 +174,53 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 400
+  - message_count: 500
     topic_metadata:
       name: /lab/engine_displacement
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/SampledSignal
       type_description_hash: 
         RIHS01_ca21d4c4c012ff67291a26c67fb65df03dba7c73243a2a893f927983f21b86a5
-  - message_count: 400
+  - message_count: 500
+    topic_metadata:
+      name: /vehicle/engine_state
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: acm_msgs/msg/EngineState
+      type_description_hash: 
+        RIHS01_df2a3d2cb071b9eee5ef5840ddae9ec3e1a1f22192b4e582b9ee081331715988
+  - message_count: 500
     topic_metadata:
       name: /lab/runner_displacement
       offered_qos_profiles:
@@ -160,7 +243,7 @@ rosbag2_bagfile_information:
       type: acm_msgs/msg/SampledSignal
       type_description_hash: 
         RIHS01_ca21d4c4c012ff67291a26c67fb65df03dba7c73243a2a893f927983f21b86a5
-  - message_count: 400
+  - message_count: 500
     topic_metadata:
       name: /lab/transmitted_force
       offered_qos_profiles:
@@ -183,12 +266,4 @@ rosbag2_bagfile_information:
       type: acm_msgs/msg/SampledSignal
       type_description_hash: 
         RIHS01_ca21d4c4c012ff67291a26c67fb65df03dba7c73243a2a893f927983f21b86a5
-  - message_count: 400
-    topic_metadata:
-      name: /vehicle/engine_state
-      offered_qos_profiles: []
-      serialization_format: cdr
-      type: acm_msgs/msg/EngineState
-      type_description_hash: 
-        RIHS01_df2a3d2cb071b9eee5ef5840ddae9ec3e1a1f22192b4e582b9ee081331715988
   version: 9

@@ -80,6 +80,20 @@ def test_observer_follows_a_coil_resistance_that_is_off(act):
     assert obs.resistance_ohm[0] == pytest.approx(hot, rel=0.02)
 
 
+@pytest.mark.parametrize('factor', [0.95, 1.05])
+def test_observer_learns_a_coil_inductance_that_is_off(act, factor):
+    # The parameters' L_0 is 5 % off the coils': the complementary gaps
+    # (g_1 + g_2 = 2 g_0) identify the coil constant L_0 g_0 within 0.3 s.
+    obs = RunnerObserver(replace(act, coil_inductance_h=factor * act.coil_inductance_h))
+    for k in range(40):
+        v1, v2, i1, i2, x = _coils(act, _runner, k * BLOCK / FS, BLOCK)
+        track = obs.update(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
+        if k == 0:
+            first = np.max(np.abs(track.runner_m - x))
+    assert first > 25e-6   # 5 % of the constant is 5 % of every gap at first
+    assert np.max(np.abs(track.runner_m - x)) < 5e-6
+
+
 def test_observer_says_nothing_without_current_or_on_bad_samples(act):
     obs = RunnerObserver(act)
     z = np.zeros(BLOCK)

@@ -93,3 +93,23 @@ def test_unknown_kernel_mode_is_one_clear_error():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0
     assert "ACM_KERNELS='fast'" in r.stderr
+    assert 'Traceback' not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_required_aot_kernels_that_are_stale_stop_with_one_line(tmp_path):
+    # A copy of the package whose kernel source differs from the build's hash.
+    import shutil
+
+    import acm_plant_sim
+
+    pkg = tmp_path / 'acm_plant_sim'
+    shutil.copytree(os.path.dirname(acm_plant_sim.__file__), pkg)
+    engine = pkg / 'core' / 'engine.py'
+    engine.write_text(engine.read_text() + '\n# edited\n')
+    env = dict(os.environ, ACM_KERNELS='aot',
+               PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    r = subprocess.run([sys.executable, '-c', 'import acm_plant_sim.core.engine'], env=env,
+                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert r.returncode != 0
+    assert 'built from other sources' in r.stderr
+    assert 'Traceback' not in r.stderr

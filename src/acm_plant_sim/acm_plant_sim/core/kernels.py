@@ -86,12 +86,14 @@ def _load_aot(mode: str):
         return None, f'not loadable ({exc})'
 
 
+# A bad choice ends the process with one line (SystemExit, no traceback): this
+# runs when a simulator imports its core, before any node code could catch it.
 MODE = os.environ.get('ACM_KERNELS', 'auto').strip().lower() or 'auto'
 if MODE not in ('auto', 'jit', 'aot'):
-    raise ImportError(f"ACM_KERNELS={MODE!r}: expected 'auto', 'jit' or 'aot'")
+    raise SystemExit(f"error: ACM_KERNELS={MODE!r}: expected 'auto', 'jit' or 'aot'")
 _AOT, _WHY_NOT = _load_aot(MODE)
 if MODE == 'aot' and _AOT is None:
-    raise ImportError(f'ACM_KERNELS=aot but the ahead-of-time kernels are {_WHY_NOT}')
+    raise SystemExit(f'error: ACM_KERNELS=aot but the ahead-of-time kernels are {_WHY_NOT}')
 
 
 def status() -> str:

@@ -71,3 +71,13 @@ def test_summary_of_a_folder_without_results_is_one_line_and_exit_2(tmp_path, ca
     assert len(err) == 1 and 'no benchmark results' in err[0]
     assert not (tmp_path / 'none').exists()
     assert main(['memory', '--duration', '0', '--out', str(tmp_path / 'm')]) == 2
+
+
+def test_graph_speed_goal_carries_the_machine_reference(tmp_path):
+    graph = {'realtime_factor': 1.6, 'nodes': {},
+             'machine_reference': {'python_loop_s': 0.06, 'plant_core_s': 0.0042}}
+    (tmp_path / 'graph.json').write_text(json.dumps(graph))
+    _, data = summarize(tmp_path)
+    g = _goal(data, 'full graph >= 5x faster than real time')
+    assert g['met'] is False
+    assert '1.6x' in g['measured'] and 'plant core 0.004 s' in g['measured']

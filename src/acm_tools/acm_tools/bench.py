@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 import time
@@ -52,10 +53,43 @@ def _engine_figures(text: str) -> tuple[float, float, int] | None:
     return float(m.group(1)), float(m.group(2)), int(m.group(3))
 
 
+def machine_reference(repeats: int = 3) -> dict[str, float]:
+    """Wall times of two fixed workloads on this machine, best of ``repeats`` [s].
+
+    ``python_loop_s``: 2e6 turns of a pure-Python loop; ``plant_core_s``: the
+    mount plant core (its compiled kernel and numpy glue) over 0.2 s of sim
+    time. The graph's sim/wall ratio is only comparable between runs with
+    similar references: this machine has had spells in which the plant core,
+    and the graph with it, ran 1.4-1.7x slower.
+    """
+    import numpy as np
+
+    from acm_model.params import load_actuator_params, load_mount_params
+    from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
+
+    mount, actuator = load_mount_params(), load_actuator_params()
+    x = 1e-4 * np.sin(2 * np.pi * 25.0 * np.arange(200) / 20000.0)
+    loop_s = plant_s = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        acc = 0
+        for k in range(2_000_000):
+            acc += k
+        loop_s = min(loop_s, time.perf_counter() - t0)
+        plant = MountPlant(MountSettings(), mount, actuator)
+        t0 = time.perf_counter()
+        for b in range(20):
+            s = b * 10_000_000
+            plant.advance(s, s + 10_000_000, x_start_ns=s, x_rate_hz=20000.0, x_m=x)
+        plant_s = min(plant_s, time.perf_counter() - t0)
+    return {'python_loop_s': round(loop_s, 4), 'plant_core_s': round(plant_s, 4)}
+
+
 def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float,
                 full: bool = False) -> dict:
     """Run engine_sim + mount_sim (+ estimator and controller when ``full``) for
-    ``duration_s`` of sim time; return the figures."""
+    ``duration_s`` of sim time; return the figures (with :func:`machine_reference`)."""
+    reference = machine_reference()
     runner = GraphRunner(out / 'logs')
     try:
         runner.start('acm_plant_sim', 'mount_sim')
@@ -81,6 +115,7 @@ def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float,
         'process_wall_s': wall,
         'realtime_factor': sim_s / loop_wall_s,
         'deadline_misses': misses,
+        'machine_reference': reference,
         'nodes': {n.name: {'cpu_s': round(n.cpu_s, 3),
                            'peak_rss_mb': round(n.peak_rss_bytes / 2**20, 1),
                            'exit_code': codes.get(n.name)} for n in runner.nodes},
@@ -470,6 +505,9 @@ def main(argv: list[str] | None = None) -> int:
           f"| {graph} | {res['scenario']} | {res['sim_time_s']:.1f} s | "
           f"{res['loop_wall_s']:.2f} s | {res['realtime_factor']:.1f}x | "
           f"{res['deadline_misses']} |\n")
+    ref = res['machine_reference']
+    print(f"machine reference: 2e6 Python loop turns {ref['python_loop_s']:.3f} s, mount plant "
+          f"core over 0.2 s of sim time {ref['plant_core_s']:.3f} s\n")
     print('| node | CPU [s] | peak RSS [MB] |\n|---|---|---|')
     for name, n in res['nodes'].items():
         print(f"| {name} | {n['cpu_s']:.2f} | {n['peak_rss_mb']:.0f} |")

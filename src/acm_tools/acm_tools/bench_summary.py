@@ -169,7 +169,10 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
               not bad)
     if graph:
         rf = float(graph['realtime_factor'])
-        _goal(goals, 'full graph >= 5x faster than real time', f'{rf:.1f}x', rf >= 5.0)
+        ref = graph.get('machine_reference')
+        text = f'{rf:.1f}x' + (f" (machine reference: Python loop {ref['python_loop_s']:.3f} s, "
+                               f"plant core {ref['plant_core_s']:.3f} s)" if ref else '')
+        _goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
     if mem:
         for name, n in mem['nodes'].items():
             _goal(goals, f'{name}: RSS < 150 MB, flat over {mem["sim_time_s"] / 60:.0f} min',

@@ -59,8 +59,10 @@ def machine_reference(repeats: int = 3) -> dict[str, float]:
     ``python_loop_s``: 2e6 turns of a pure-Python loop; ``plant_core_s``: the
     mount plant core (its compiled kernel and numpy glue) over 0.2 s of sim
     time. The graph's sim/wall ratio is only comparable between runs with
-    similar references: this machine has had spells in which the plant core,
-    and the graph with it, ran 1.4-1.7x slower.
+    similar references. They do not catch everything: in one slow spell of
+    this machine the plant core ran 1.4-1.6x slower and the graph 1.5x
+    slower with up to half of its CPU idle (the virtual machine's wake-ups),
+    while the Python loop did not slow down.
     """
     import numpy as np
 

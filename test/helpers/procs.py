@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -21,6 +22,7 @@ def ros_environment(extra: dict[str, str] | None = None) -> dict[str, str]:
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.pop('ROS_LOCALHOST_ONLY', None)
     env['PYTHONUNBUFFERED'] = '1'
+    env['PYTHONFAULTHANDLER'] = '1'   # a hang on SIGINT is dumped by SIGABRT (see stop)
     if extra:
         env.update(extra)
     return env
@@ -73,12 +75,17 @@ class NodeProcess:
         self.proc.wait(timeout=10)
 
     def stop(self, timeout: float = 10.0) -> int:
-        """SIGINT the process group, then SIGKILL after ``timeout`` s; return the exit code."""
+        """SIGINT the process group; after ``timeout`` s SIGABRT, then SIGKILL; the exit code."""
         if self.proc.poll() is None:
             self.signal(signal.SIGINT)
             try:
                 self.proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
+                # Where it hangs goes to its log (PYTHONFAULTHANDLER), then it is killed.
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(self.proc.pid, signal.SIGABRT)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.proc.wait(timeout=3)
                 self.signal(signal.SIGKILL)
                 self.proc.wait(timeout=10)
         self._log.close()

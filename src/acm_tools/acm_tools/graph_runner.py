@@ -86,6 +86,18 @@ class NodeRun:
         return self.log_path.read_text(errors='replace') if self.log_path.exists() else ''
 
 
+def _abort_then_kill(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
+    """SIGABRT a process that ignored SIGINT (its faulthandler logs where it hangs), then
+    SIGKILL its process group."""
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(proc.pid, signal.SIGABRT)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.wait(timeout=grace_s)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+
+
 class GraphRunner:
     """A set of node processes sharing one environment (ROS domain, discovery range).
 
@@ -109,6 +121,9 @@ class GraphRunner:
         self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.env.pop('ROS_LOCALHOST_ONLY', None)
         self.env['PYTHONUNBUFFERED'] = '1'
+        # A node that hangs on SIGINT gets SIGABRT before SIGKILL: the tracebacks of all
+        # its threads land in its log.
+        self.env['PYTHONFAULTHANDLER'] = '1'
         self.nodes: list[NodeRun] = []
 
     def start(self, package: str, executable: str, *ros_args: str, name: str | None = None,
@@ -158,7 +173,7 @@ class GraphRunner:
         return [n for n in self.nodes if n.proc.poll() not in (None, 0)]
 
     def stop(self, timeout_s: float = 10.0) -> dict[str, int]:
-        """SIGINT every process group, SIGKILL stragglers; return exit codes by name."""
+        """SIGINT every process group, SIGABRT then SIGKILL stragglers; exit codes by name."""
         for n in reversed(self.nodes):
             if n.proc.poll() is None:
                 n.sample()
@@ -170,8 +185,7 @@ class GraphRunner:
             try:
                 n.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                os.killpg(n.proc.pid, signal.SIGKILL)
-                n.proc.wait(timeout=10)
+                _abort_then_kill(n.proc)
             codes[n.name] = n.proc.returncode
         if self._claim is not None:
             self._claim.__exit__(None, None, None)

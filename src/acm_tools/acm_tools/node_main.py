@@ -20,13 +20,21 @@ loop ends at its next turn and the node shuts down outside any callback. With
 rclpy's handler the context was shut down from whatever callback the signal
 interrupted, and now and then the EventsExecutor did not return from that
 (a controller stopped by SIGINT was still there 10 s later).
+
+The ROS teardown after the loop (executor, node, context: DDS participant
+deletion) runs under a watchdog (:func:`teardown_watchdog`): on a slow spell
+of the machine a recorder's teardown once did not finish within 10 s, with its
+bag already closed. Past :data:`TEARDOWN_S` the process says so in one line,
+dumps where it hangs, and exits with the code it would have returned.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
@@ -36,7 +44,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from acm_model.errors import ModelError
 
-__all__ = ['CONFIG_ERRORS', 'make_executor', 'run_node', 'spin', 'spin_once', 'stop_requested']
+__all__ = ['CONFIG_ERRORS', 'TEARDOWN_S', 'make_executor', 'run_node', 'spin', 'spin_once',
+           'stop_requested', 'teardown_watchdog']
 
 _STOP: list[int] = []   # signals received (SIGINT, SIGTERM)
 
@@ -48,6 +57,28 @@ def _on_signal(signum, frame) -> None:
 def stop_requested() -> bool:
     """True once SIGINT or SIGTERM has arrived (or rclpy was shut down)."""
     return bool(_STOP) or not rclpy.ok()
+
+#: Longest ROS teardown (executor, node, context) before the process exits anyway [s].
+TEARDOWN_S = 5.0
+
+
+def teardown_watchdog(name: str, exit_code: int, timeout_s: float = TEARDOWN_S) -> threading.Timer:
+    """A started timer that ends the process with ``exit_code`` if teardown takes too long.
+
+    Cancel it when the teardown is done. Only for after the node's own work
+    is finished (outputs flushed, a bag closed): it skips what is left.
+    """
+    def _fire() -> None:
+        print(f'{name}: ROS teardown did not finish within {timeout_s:g} s; exiting',
+              file=sys.stderr, flush=True)
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        os._exit(exit_code)
+
+    timer = threading.Timer(timeout_s, _fire)
+    timer.daemon = True
+    timer.start()
+    return timer
+
 
 #: Exceptions that mean "bad configuration": one line, exit code 2.
 CONFIG_ERRORS: tuple[type[BaseException], ...] = (ModelError,)
@@ -103,6 +134,7 @@ def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None =
     signal.signal(signal.SIGTERM, _on_signal)
     node = None
     executor = None
+    rc = 0
     try:
         node = factory()
         executor = make_executor()
@@ -113,13 +145,15 @@ def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None =
             spin(executor)
     except errors as exc:
         print(f'{name}: {exc}', file=sys.stderr)
-        return 2
+        rc = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        guard = teardown_watchdog(name, rc)
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+        guard.cancel()
+    return rc

@@ -69,6 +69,7 @@ from acm_tools.bag.recorder import (
     repair_bag,
 )
 from acm_tools.bag.typestore import message_class, project_typestore
+from acm_tools.node_main import teardown_watchdog
 from acm_tools.sim_sync import BlockObserver, ParticipantSettings
 
 __all__ = [
@@ -377,11 +378,14 @@ def main(args: list[str] | None = None) -> int:
         except (BagError, OSError) as exc:
             print(f'record: {cfg.out}: cannot close the bag ({exc})', file=sys.stderr)
             rc = 2
+        # The bag is complete: a hanging ROS teardown may not keep the process alive.
+        guard = teardown_watchdog('record', rc)
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        guard.cancel()
     if missing:
         print(f'record: {cfg.out}: never saw {" ".join(missing)}', file=sys.stderr)
     print(f'record: {cfg.out}: {recorder.message_count} messages on {len(recorder.counts)} '

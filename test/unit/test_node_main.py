@@ -1,0 +1,41 @@
+"""acm_tools.node_main: the teardown watchdog ends a process whose ROS teardown hangs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+
+
+def _run(code: str) -> tuple[subprocess.CompletedProcess, float]:
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, '-c', textwrap.dedent(code)], capture_output=True,
+                       text=True, timeout=60)
+    return r, time.monotonic() - t0
+
+
+def test_a_hanging_teardown_ends_with_its_exit_code_and_one_line():
+    r, wall = _run('''
+        import time
+        from acm_tools.node_main import teardown_watchdog
+        teardown_watchdog('demo_node', 3, timeout_s=0.3)
+        time.sleep(30)   # a teardown that never returns
+    ''')
+    assert r.returncode == 3
+    assert wall < 20
+    first = r.stderr.strip().splitlines()[0]
+    assert first == 'demo_node: ROS teardown did not finish within 0.3 s; exiting'
+    assert 'line 5' in r.stderr   # where it hung: the sleep
+
+
+def test_a_teardown_that_finishes_is_left_alone():
+    r, _ = _run('''
+        import time
+        from acm_tools.node_main import teardown_watchdog
+        guard = teardown_watchdog('demo_node', 3, timeout_s=0.3)
+        guard.cancel()
+        time.sleep(0.6)
+        print('finished')
+    ''')
+    assert r.returncode == 0 and r.stdout.strip() == 'finished' and not r.stderr

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
@@ -82,12 +81,9 @@ class NodeProcess:
                 self.proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 # Where it hangs goes to its log (PYTHONFAULTHANDLER), then it is killed.
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(self.proc.pid, signal.SIGABRT)
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    self.proc.wait(timeout=3)
-                self.signal(signal.SIGKILL)
-                self.proc.wait(timeout=10)
+                from acm_tools.graph_runner import abort_then_kill
+
+                abort_then_kill(self.proc)
         self._log.close()
         return self.proc.returncode
 

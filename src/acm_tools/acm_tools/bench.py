@@ -453,32 +453,30 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n({res['process_wall_s']:.0f} s wall)")
         print('wrote ' + ', '.join(str(q) for q in paths))
         return 0
-    if args.cmd == 'pullin' and args.margins:
-        from acm_tools.bench_pullin import bench_margins, margins_table, parse_margins
+    if args.cmd == 'pullin':
+        from acm_tools.bench_pullin import (
+            bench_margins,
+            bench_pullin,
+            margins_table,
+            parse_margins,
+            pullin_table,
+        )
 
         try:
-            pairs = [parse_margins(m) for m in args.margins]
+            pairs = [parse_margins(m) for m in args.margins or ()]
         except ValueError as exc:
             print(f'acm-bench pullin: {exc}', file=sys.stderr)
             return 2
         t0 = time.monotonic()
-        rows = bench_margins(pairs)
-        (out / 'pullin_margins.json').write_text(json.dumps(rows, indent=2))
+        if pairs:
+            res, table, path = bench_margins(pairs), margins_table, out / 'pullin_margins.json'
+        else:
+            res, table, path = bench_pullin(), pullin_table, out / 'pullin.json'
+        path.write_text(json.dumps(res, indent=2))
         print()
-        print(margins_table(rows))
+        print(table(res))
         print(f'\n({time.monotonic() - t0:.0f} s)')
-        print(f'wrote {out / "pullin_margins.json"}')
-        return 0
-    if args.cmd == 'pullin':
-        from acm_tools.bench_pullin import bench_pullin, pullin_table
-
-        t0 = time.monotonic()
-        res = bench_pullin()
-        (out / 'pullin.json').write_text(json.dumps(res, indent=2))
-        print()
-        print(pullin_table(res))
-        print(f'\n({time.monotonic() - t0:.0f} s)')
-        print(f'wrote {out / "pullin.json"}')
+        print(f'wrote {path}')
         return 0
     if args.cmd == 'control':
         t0 = time.monotonic()

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import psutil
 
-__all__ = ['GraphRunner', 'NodeRun', 'executable_path', 'pick_domain_id', 'record_graph']
+__all__ = ['GraphRunner', 'NodeRun', 'abort_then_kill', 'executable_path', 'pick_domain_id',
+           'record_graph']
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -86,7 +87,7 @@ class NodeRun:
         return self.log_path.read_text(errors='replace') if self.log_path.exists() else ''
 
 
-def _abort_then_kill(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
+def abort_then_kill(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
     """SIGABRT a process that ignored SIGINT (its faulthandler logs where it hangs), then
     SIGKILL its process group."""
     with contextlib.suppress(ProcessLookupError):
@@ -185,7 +186,7 @@ class GraphRunner:
             try:
                 n.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                _abort_then_kill(n.proc)
+                abort_then_kill(n.proc)
             codes[n.name] = n.proc.returncode
         if self._claim is not None:
             self._claim.__exit__(None, None, None)

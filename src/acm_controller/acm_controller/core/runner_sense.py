@@ -343,14 +343,13 @@ class RunnerSensing:
             held -= self._peaks.popleft()[0]
 
     def _block_stiffness(self, current_1_a, current_2_a) -> float:
-        """Largest magnetic stiffness of a block's currents at the nominal gap [N/m]."""
-        act = self.observer.actuator
-        i1 = np.asarray(current_1_a, dtype=float)
-        i2 = np.asarray(current_2_a, dtype=float)
-        if i1.size == 0 or i1.size != i2.size:
-            return 0.0
-        k = magnetic_stiffness(act, i1, i2, 0.0)
-        return float(np.nanmax(k, initial=0.0))
+        """Largest magnetic stiffness of a block's currents at the nominal gap [N/m].
+
+        Only for blocks the observer took in (well-formed, equal lengths).
+        """
+        k = magnetic_stiffness(self.observer.actuator, np.asarray(current_1_a, dtype=float),
+                               np.asarray(current_2_a, dtype=float), 0.0)
+        return float(np.max(k))
 
     @property
     def deviation_m(self) -> float:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -109,8 +110,7 @@ def build(force: bool = False) -> bool:
         for old in out_dir.glob('_aot_kernels*'):
             old.unlink()
         target = out_dir / built[0].name
-        os.replace(built[0], target) if built[0].stat().st_dev == out_dir.stat().st_dev \
-            else target.write_bytes(built[0].read_bytes())
+        shutil.move(built[0], target)
     kernels.HASH_FILE.write_text(want + '\n')
     return True
 

@@ -167,3 +167,14 @@ def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
             src = [m.data for m in a.messages([topic])]
             copy = [m.data for m in b.messages([topic])]
             assert [strip_cdr_padding(c, s) for c, s in zip(copy, src, strict=True)] == src, topic
+
+
+def test_wall_replay_names_the_topics_nobody_listens_to(spawn, tmp_path):
+    bag = make_bag(tmp_path / 'vehicle', duration_s=0.2, vehicle_only=True)
+    replay = spawn([*node_argv('acm_tools', 'replay'), str(bag), '--wall', '--rate', '4',
+                    '--no-clock', '--remap', '/engine/cas:=/test/nobody_cas',
+                    '--wait-subscribers', '0.5'], name='replay_alone')
+    wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
+    assert replay.wait(5) == 0, replay.tail()
+    assert 'no subscriber matched within 0.5 s on' in replay.output(), replay.tail()
+    assert '/test/nobody_cas' in replay.output(), replay.tail()

@@ -21,6 +21,13 @@ speed limit of F times real time.
 nobody waited for; ``/clock`` is still published (``--no-clock`` to leave it)
 so nodes with ``use_sim_time`` follow the bag's time.
 
+Start-up: the graph's streams are reliable but volatile, so a message sent
+before DDS has matched a subscriber is lost to it. Before the first message
+``replay`` therefore waits until every topic it publishes (and ``/clock``) has
+a matched subscriber, bounded by ``--wait-subscribers`` (default 10 s of wall
+time; 0 skips the wait), then half a second more for the subscribers' side of
+the match. Topics that found no subscriber by then are named in one log line.
+
 By default only the vehicle-bag topics are replayed (``/engine/cas``,
 ``/engine/cam``, ``/lab/engine_displacement``, ``/vehicle/engine_state``, those
 the bag has): what the graph's own nodes produce during a replay (e.g.
@@ -83,6 +90,7 @@ class ReplaySettings:
     block_timeout_s: float = 2.0        # wall-clock wait per block [s]
     startup_timeout_s: float = 30.0     # wall-clock wait for the participants' hellos [s]
     settle_s: float = 0.5               # wall-clock wait after the hellos (DDS matching) [s]
+    wait_subscribers_s: float = 10.0    # wall-clock wait for a matched subscriber per topic [s]
     drop_after_misses: int = 3
     clock: bool = True                  # publish /clock in wall mode too
     progress: bool = False
@@ -145,6 +153,13 @@ class ReplayNode(Node):
             'deadline_misses': self.time_source.deadline_misses,
         }, stamp_ns=t_ns)
 
+    def unmatched_topics(self) -> list[str]:
+        """Output topics (and /clock) whose publisher has no matched subscription yet."""
+        pubs = [*self.pubs.values()]
+        if self.cfg.clock or not self.cfg.wall:
+            pubs.append(self.clock_pub)
+        return [p.topic_name for p in pubs if p.get_subscription_count() == 0]
+
     def wait_acked(self, timeout_s: float = 5.0) -> None:
         """Give reliable subscribers the last messages before the process ends (bounded)."""
         deadline = time.monotonic() + timeout_s     # a dead subscriber never acknowledges
@@ -177,6 +192,23 @@ class _Progress:
             sys.stdout.flush()
 
 
+def _wait_for_subscribers(node: ReplayNode, spin_once) -> None:
+    """Hold the first message until every output has a matched subscriber (bounded)."""
+    cfg = node.cfg
+    deadline = time.monotonic() + cfg.wait_subscribers_s
+    missing = node.unmatched_topics()
+    while missing and time.monotonic() < deadline and rclpy.ok():
+        spin_once(0.02)
+        missing = node.unmatched_topics()
+    if missing and cfg.wait_subscribers_s > 0:
+        node.get_logger().warn(f'no subscriber matched within {cfg.wait_subscribers_s:g} s on '
+                               f'{", ".join(missing)}: those messages go to nobody')
+    # The writer side has matched; give the readers' side of the same match a moment.
+    end = time.monotonic() + (cfg.settle_s if cfg.wait_subscribers_s > 0 else 0.0)
+    while time.monotonic() < end and rclpy.ok():
+        spin_once(0.02)
+
+
 def _run(node: ReplayNode, executor: SingleThreadedExecutor, blocks, progress: _Progress) -> None:
     cfg = node.cfg
 
@@ -189,6 +221,7 @@ def _run(node: ReplayNode, executor: SingleThreadedExecutor, blocks, progress: _
     blocks = chain([first], blocks)
     rate = cfg.rate if cfg.rate is not None else (1.0 if cfg.wall else None)
     pacer = WallPacer(rate) if rate is not None else None
+    _wait_for_subscribers(node, spin_once)
     if not cfg.wall:
         node.publish_clock(first.start_ns)
         missing = node.time_source.wait_startup(spin_once, timeout_s=cfg.startup_timeout_s,
@@ -199,10 +232,6 @@ def _run(node: ReplayNode, executor: SingleThreadedExecutor, blocks, progress: _
         # Again, now that the participants' /clock subscriptions are matched: a listening
         # participant needs the start tick to see the first block.
         node.publish_clock(first.start_ns)
-    else:
-        end = time.monotonic() + cfg.settle_s
-        while time.monotonic() < end:
-            spin_once(0.02)
     last = first
     for blk in blocks:
         if not rclpy.ok():
@@ -254,6 +283,9 @@ def _parser() -> argparse.ArgumentParser:
                    help='wall-clock wait per block for the participants (default 2)')
     p.add_argument('--startup-timeout', type=float, default=30.0, metavar='S',
                    help='wall-clock wait for the participants to appear (default 30)')
+    p.add_argument('--wait-subscribers', type=float, default=10.0, metavar='S',
+                   help='wall-clock wait for a matched subscriber on every topic before the '
+                        'first message (default 10; 0: do not wait)')
     p.add_argument('--clock', action=argparse.BooleanOptionalAction, default=True,
                    help='with --wall, publish /clock too (default on)')
     p.add_argument('--progress', action=argparse.BooleanOptionalAction, default=None,
@@ -262,7 +294,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _settings(ns: argparse.Namespace) -> ReplaySettings:
-    for name in ('start', 'duration', 'block_timeout', 'startup_timeout'):
+    for name in ('start', 'duration', 'block_timeout', 'startup_timeout', 'wait_subscribers'):
         if not getattr(ns, name) >= 0:
             raise BagError(f'--{name.replace("_", "-")} {getattr(ns, name)!r} must not be '
                            f'negative')
@@ -276,7 +308,8 @@ def _settings(ns: argparse.Namespace) -> ReplaySettings:
         remap=tuple(parse_remaps(ns.remap).items()), wall=ns.wall, rate=ns.rate,
         start_s=ns.start, duration_s=ns.duration, block_s=ns.block_s,
         participants=tuple(ns.participants), block_timeout_s=max(ns.block_timeout, 0.01),
-        startup_timeout_s=ns.startup_timeout, clock=ns.clock, progress=progress)
+        startup_timeout_s=ns.startup_timeout, wait_subscribers_s=ns.wait_subscribers,
+        clock=ns.clock, progress=progress)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -120,3 +120,175 @@ def test_a_failed_report_leaves_no_output(idle_bag, tmp_path, monkeypatch):
     with pytest.raises(OSError):
         write_report(rep, tmp_path / 'out')
     assert list(tmp_path.iterdir()) == []
+
+
+# -- long runs: median and worst frame, 1/3-octave bands ------------------------------------
+#: report.json keys other code and older reports rely on (they must stay).
+OLD_KEYS = {'bag', 'force_start_ns', 'force_end_ns', 'rate_hz', 't_on_ns', 't_on_source',
+            'speed_source', 'order', 'rpm_min', 'rpm_max', 'run_up', 'firing_hz_off',
+            'firing_hz_on', 'order_off_n', 'order_on_n', 'order_reduction_db', 'rms_off_n',
+            'rms_on_n', 'rms_reduction_db', 'frames_off', 'frames_on', 'estimate_frames',
+            'estimate_amplitude_error_db', 'estimate_phase_error_deg', 'estimate_phase_rms_deg',
+            'late_or_gaps'}
+
+#: Firing-order amplitude [N] per second of the long-run bag: off 0-3 s, the switch-on
+#: transient 3-4 s (inside the settle time or the frame that straddles it), then 7 frames.
+PER_SECOND = [60.0, 60.0, 60.0, 30.0, 6.0, 3.0, 12.0, 5.0, 4.0, 7.5, 5.5]
+ON_FRAMES = PER_SECOND[4:]
+
+
+@pytest.fixture(scope='module')
+def long_bag(tmp_path_factory):
+    from helpers.force_bags import make_force_bag
+
+    amp = np.array(PER_SECOND)
+
+    def force(t, theta):
+        a = amp[np.minimum(t.astype(int), amp.size - 1)]
+        return a * np.cos(2 * theta + 0.7) + A4 * np.cos(4 * theta + 1.1)
+
+    return make_force_bag(tmp_path_factory.mktemp('long') / 'long', force,
+                          duration_s=len(PER_SECOND))
+
+
+def _frame_rms(a: float) -> float:
+    return math.sqrt(a ** 2 / 2 + A4 ** 2 / 2)
+
+
+@pytest.mark.parametrize('frame_s', [0.5, 1.0])
+def test_the_median_and_the_worst_second_of_acm_on(long_bag, frame_s):
+    rep = analyse_bag(long_bag, ReportSettings(on_at_s=3.0, frame_s=frame_s))
+    assert rep.order_off_n == pytest.approx(60.0, rel=1e-4)
+    assert rep.long_frames_on == len(ON_FRAMES) == 7
+    assert rep.long_on_window_s == pytest.approx([4.0, 11.0])
+    order_db = [20 * math.log10(60.0 / a) for a in ON_FRAMES]
+    rms_db = [20 * math.log10(_frame_rms(60.0) / _frame_rms(a)) for a in ON_FRAMES]
+    # median of dB per frame (20.76 dB, the 5.5 N second), not their mean (20.56 dB)
+    assert rep.order_reduction_median_db == pytest.approx(float(np.median(order_db)), abs=0.01)
+    assert rep.order_reduction_median_db == pytest.approx(20 * math.log10(60 / 5.5), abs=0.01)
+    # the 12 N second (6-7 s); the 30 N transient before 4 s is not an ACM-on frame
+    assert rep.order_reduction_worst_db == pytest.approx(20 * math.log10(60 / 12), abs=0.01)
+    assert rep.order_reduction_worst_t_s == pytest.approx(6.5)
+    assert rep.rms_reduction_median_db == pytest.approx(float(np.median(rms_db)), abs=0.01)
+    assert rep.rms_reduction_worst_db == pytest.approx(min(rms_db), abs=0.01)
+    assert rep.rms_reduction_worst_t_s == pytest.approx(6.5)
+
+
+def test_long_run_numbers_and_windows_in_json_summary_and_terminal(long_bag, tmp_path,
+                                                                    capsys):
+    out = tmp_path / 'rep'
+    assert report.main(['acm-report', str(long_bag), '--out', str(out), '--on-at', '3']) == 0
+    said = capsys.readouterr().out
+    nums = json.loads((out / 'report.json').read_text())
+    assert set(nums) >= OLD_KEYS
+    assert nums['long_frame_s'] == 1.0 and nums['long_frames_on'] == 7
+    assert nums['order_reduction_worst_db'] == pytest.approx(20 * math.log10(5), abs=0.01)
+    assert nums['order_reduction_worst_t_s'] == pytest.approx(6.5)
+    assert nums['off_window_s'] == pytest.approx([0.0, 3.0])
+    assert nums['on_window_s'] == pytest.approx([3.5, 11.0])
+    summary = (out / 'summary.md').read_text()
+    for text in (summary, said):
+        assert 'ACM on 4.0-11.0 s, 7 frames of 1 s' in text
+        assert 'ACM off 0.0-3.0 s (6 frames of 0.5 s) vs ACM on 3.5-11.0 s (15 frames' in text
+        assert f'worst {nums["order_reduction_worst_db"]:.1f} dB (at 6.5 s)' in text
+        assert '1/3 octaves 5 Hz-2 kHz, ACM off 0.0-3.0 s vs ACM on 3.5-11.0 s' in text
+    assert (out / 'third_octave.png').stat().st_size > 0
+
+
+def test_a_bad_long_frame_is_one_line_and_exit_2(long_bag, tmp_path, capsys):
+    assert report.main(['acm-report', str(long_bag), '--out', str(tmp_path / 'r'),
+                        '--long-frame-s', '0']) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('acm-report: --long-frame-s 0.0') and '\n' not in err
+    assert not (tmp_path / 'r').exists()
+
+
+# Tones [N amplitude] (off, on) of the band bag; its on part starts at 4.5 s (4 s + settle).
+BAND_TONES = {25.0: (AMP, AMP / 10), 50.0: (A4, A4), 400.0: (0.2, 0.4), 1000.0: (0.005, 0.02)}
+BAND_NOISE_N, BAND_RATE_HZ = 0.01, 20000.0      # white noise, standard deviation [N]
+
+
+def _band_level(amplitude_n: float, centre_hz: float) -> float:
+    """RMS [N] of a tone plus the white noise in the band (one-sided PSD 2 sigma**2 / fs)."""
+    lo, hi = report.third_octave_edges_hz(centre_hz)
+    return math.sqrt(amplitude_n ** 2 / 2 + 2 * BAND_NOISE_N ** 2 / BAND_RATE_HZ * (hi - lo))
+
+
+@pytest.fixture(scope='module')
+def band_bag(tmp_path_factory):
+    from helpers.force_bags import make_force_bag
+
+    rng = np.random.default_rng(7)
+
+    def force(t, theta):
+        on = t >= 4.0
+        f = np.zeros_like(t)
+        for k, (hz, (off_a, on_a)) in enumerate(BAND_TONES.items()):
+            phase = theta * hz / 12.5 if hz < 60 else 2 * np.pi * hz * t   # orders 2 and 4
+            f += np.where(on, on_a, off_a) * np.cos(phase + 0.3 * k)
+        return f + rng.normal(0.0, BAND_NOISE_N, t.shape)
+
+    return make_force_bag(tmp_path_factory.mktemp('bands') / 'bands', force, duration_s=8.0,
+                          rate_hz=BAND_RATE_HZ)
+
+
+def test_third_octave_bands_find_the_raised_band(band_bag):
+    rep = analyse_bag(band_bag, ReportSettings(on_at_s=4.0))
+    rows = {r['centre_hz']: r for r in rep.third_octave}
+    assert list(rows) == list(report.THIRD_OCTAVE_CENTRES_HZ)
+    assert rep.third_octave_off_window_s == pytest.approx([0.0, 4.0])
+    assert rep.third_octave_on_window_s == pytest.approx([4.5, 8.0])
+    assert rep.third_octave_segments_off >= 3 and rep.third_octave_segments_on >= 3
+    for hz, (off_a, on_a) in BAND_TONES.items():
+        off, on = _band_level(off_a, hz), _band_level(on_a, hz)
+        assert rows[hz]['off_n_rms'] == pytest.approx(off, rel=0.01), hz
+        assert rows[hz]['on_n_rms'] == pytest.approx(on, rel=0.01), hz
+        assert rows[hz]['change_db'] == pytest.approx(20 * math.log10(on / off), abs=0.1), hz
+    # 1 kHz rises by 12 dB but stays below 0.03 N RMS: the 400 Hz band (+6.02 dB) is the worst.
+    assert rep.worst_band_centre_hz == 400.0
+    assert rep.worst_band_rise_db == pytest.approx(20 * math.log10(2), abs=0.05)
+    assert rep.band_goal_met is False
+    lo, hi = report.third_octave_edges_hz(400.0)
+    assert (lo, hi) == pytest.approx((398.107 / 10 ** 0.05, 398.107 * 10 ** 0.05), rel=1e-5)
+    assert report.third_octave_edges_hz(500.0)[0] == pytest.approx(hi)   # bands abut
+
+
+def test_third_octave_bands_recomputed_with_scipy_welch(band_bag, tmp_path):
+    """scipy.signal.welch on the decoded bag, bins summed inside each band: the same table."""
+    from scipy.signal import welch
+
+    rep = analyse_bag(band_bag, ReportSettings(on_at_s=4.0))
+    write_report(rep, tmp_path / 'rep')
+    nums = json.loads((tmp_path / 'rep' / 'report.json').read_text())
+    msgs = decode_all_mcap(mcap_file(band_bag))['/lab/transmitted_force']
+    fs = msgs[0].sample_rate_hz
+    t = np.concatenate([m.start_time_ns + np.arange(len(m.data)) * 1e9 / fs for m in msgs]) * 1e-9
+    x = np.concatenate([np.asarray(m.data) for m in msgs])
+    n = round(nums['third_octave_segment_s'] * fs)
+    spec = {s: welch(x[sel], fs=fs, window='hann', nperseg=n, noverlap=n // 2)
+            for s, sel in (('off', t < 4.0), ('on', t >= 4.5))}
+    for row in nums['third_octave']:
+        if row['on_n_rms'] < report.BAND_FLOOR_N:
+            continue
+        lv = {}
+        for s, (f, p) in spec.items():
+            inside = (f >= row['lower_hz']) & (f < row['upper_hz'])
+            lv[s] = math.sqrt(np.sum(p[inside]) * (f[1] - f[0]))
+        assert row['off_n_rms'] == pytest.approx(lv['off'], rel=0.02), row
+        assert row['on_n_rms'] == pytest.approx(lv['on'], rel=0.02), row
+    summary = (tmp_path / 'rep' / 'summary.md').read_text()
+    assert '| 400 | 354.8-446.7 | 0.141 | 0.283 | **+6.0** |' in summary
+    assert '**+6.0 dB at 400 Hz**' in summary and 'NOT met' in summary
+
+
+def test_without_switch_on_the_long_run_and_bands_are_empty(tmp_path):
+    rep = analyse_bag(make_bag(tmp_path / 'off', duration_s=2.0, on_at_s=None))
+    assert rep.long_frames_on == 0 and rep.order_reduction_median_db is None
+    assert rep.order_reduction_worst_db is None and rep.rms_reduction_worst_t_s is None
+    assert rep.third_octave and all(r['on_n_rms'] is None and r['change_db'] is None
+                                    for r in rep.third_octave)
+    assert rep.worst_band_rise_db is None and rep.band_goal_met is None
+    files = write_report(rep, tmp_path / 'out')
+    assert tmp_path / 'out' / 'third_octave.png' in files
+    summary = (tmp_path / 'out' / 'summary.md').read_text()
+    assert 'no whole frame of 1 s after the settle time' in summary

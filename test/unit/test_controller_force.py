@@ -117,15 +117,19 @@ def test_bad_requests_are_rejected_with_the_value(mount):
                          sample_rate_hz=1000.0)
 
 
-@pytest.mark.parametrize('freq_hz', [25.0, 50.0])
-def test_controller_cancels_the_chassis_force_of_the_time_domain_mount(mount, actuator, freq_hz):
+@pytest.mark.parametrize('mode, freq_hz', [('flux', 25.0), ('shaped', 25.0), ('shaped', 50.0)])
+def test_controller_cancels_the_chassis_force_of_the_time_domain_mount(mount, actuator, mode,
+                                                                       freq_hz):
     # End to end: estimate -> Eq. 24 -> shaping -> coil force (Eq. 13 at the simulated runner
     # position) -> mount (Eqs. 1-6); the estimate is the passive chassis harmonic K_yx X.
     w = math.pi * freq_hz
     x = 0.08e-3 * np.exp(0.3j)
     f_passive = complex(frequency_response(mount, freq_hz).kyx[0] * x)
     # The runner of this rig moves exactly as planned: no sensing, no margin for missed motion.
-    settings = ControllerSettings(ramp_s=0.05, delay_compensation_s=0.5 / 20000.0,
+    # (The rig applies the planned currents, so the flux drive runs as the current drive of its
+    # plan here; at 50 Hz its 50 N would need more than 13.5 V as a sine: see flux_drive.)
+    settings = ControllerSettings(mode=mode, ramp_s=0.05,
+                                  delay_compensation_s=0.5 / 20000.0 if mode != 'flux' else 0.0,
                                   runner_sensing=False, deviation_prior_m=0.0)
     ctl = Controller(settings, mount, actuator)
 

@@ -38,8 +38,10 @@ def _tone_plant_run(mount, actuator, *, freq_hz, path_error=1.0 + 0j, seconds=1.
     """
     w = math.pi * freq_hz
     s_true = path_error * frequency_response(mount, freq_hz).tyc[0]
-    d = 15.0 * np.exp(0.7j)  # within what the coils can cancel at 100 Hz (37 N actuator force)
-    ctl = FxlmsController(FxlmsSettings(step_size=step_size, ramp_s=0.0), mount, actuator)
+    d = 10.0 * np.exp(0.7j)  # within what the coils can cancel at 100 Hz (25 N actuator force)
+    # The current drive (shaped): the supply-limited fundamental is pre-distorted there.
+    ctl = FxlmsController(FxlmsSettings(step_size=step_size, ramp_s=0.0, mode='shaped'), mount,
+                          actuator)
     playing = None
     residual = []
     for b in range(int(seconds * RATE / BLOCK)):

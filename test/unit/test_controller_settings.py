@@ -39,7 +39,7 @@ def test_parameter_file_lists_every_setting_with_its_default_and_a_comment(cls, 
 
 
 def test_bad_settings_are_named_in_one_line():
-    with pytest.raises(ParameterError, match="mode = 'sine' is not allowed: one of shaped"):
+    with pytest.raises(ParameterError, match="mode = 'sine' is not allowed: one of flux, shaped"):
         settings_from_mapping(ControllerSettings, {'mode': 'sine'})
     with pytest.raises(ParameterError, match=r'sample_rate_hz = 1000\.0 is out of range'):
         settings_from_mapping(ControllerSettings, {'sample_rate_hz': 1000.0})
@@ -78,14 +78,15 @@ def test_batch_run_equals_the_streaming_calls_and_is_deterministic():
 
 
 def test_command_window_fields_follow_the_coil_command_contract():
-    settings = ControllerSettings(orders=(2.0,), ramp_s=0.0)
+    settings = ControllerSettings(orders=(2.0,), ramp_s=0.0, mode='shaped')
     ctl = Controller(settings)
     windows = ctl.run(_estimates(30), lead_ns=10_000_000)
     w = windows[-1]
     assert w.start_time_ns == 29 * 10_000_000 + 10_000_000 and w.sample_rate_hz == 20000.0
     assert w.current_1_a.size == w.current_2_a.size == 600  # 30 ms > one 10 ms block
     assert w.voltage_ff_1_v.size == 600 and np.max(np.abs(w.voltage_ff_1_v)) <= 13.5
-    assert w.enable and w.mode == 'shaped' and w.reason == 'ok' and not w.saturated
+    # (18 mH at 13.5 V: the sine's zero crossings need more, so the fundamental is pre-distorted.)
+    assert w.enable and w.mode == 'shaped' and w.reason.startswith('ok') and not w.saturated
     assert w.force_amplitude_n == pytest.approx(abs(ctl.phasors.actuator_n[0]))
     assert w.force_phase_rad == pytest.approx(float(np.angle(ctl.phasors.actuator_n[0])))
     with pytest.raises(ValueError, match='read-only'):
@@ -95,8 +96,15 @@ def test_command_window_fields_follow_the_coil_command_contract():
     out = only4.run(_estimates(3), lead_ns=0)[-1]
     assert not out.enable and 'none of the orders' in out.reason
     # Without pre-compensation no feed-forward is sent.
-    raw = Controller(ControllerSettings(precompensation=False)).run(_estimates(3))[-1]
+    raw = Controller(ControllerSettings(precompensation=False, mode='shaped')).run(
+        _estimates(3))[-1]
     assert raw.voltage_ff_1_v.size == 0 and raw.current_1_a.size == 600
+    assert raw.flux_1_wb.size == 0
+    # The flux drive (the default) sends fluxes and the currents they need, no feed-forward.
+    fw = Controller(ControllerSettings(orders=(2.0,), ramp_s=0.0)).run(_estimates(30))[-1]
+    assert fw.mode == 'flux' and fw.flux_1_wb.size == fw.current_1_a.size == 600
+    assert fw.voltage_ff_1_v.size == 0 and fw.enable and fw.limit in ('', 'supply')
+    assert np.all(fw.flux_1_wb >= 0) and np.all(fw.current_1_a <= 4.0)
 
 
 def test_an_out_of_order_estimate_is_ignored():

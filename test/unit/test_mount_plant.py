@@ -158,7 +158,7 @@ def test_schedule_rejects_bad_commands_and_clamps_currents():
     assert 'sample rate' in s.last_reject_reason
     assert s.offer(current_1_a=[9.0, 2.0], current_2_a=[0.0, -1.0], **ok)
     assert s.rejected == 3 and s.clamped_samples == 2
-    i1, i2, _, _, valid = s.sample(np.array([0.0, 50_000.0, 100_000.0]))
+    i1, i2, _, _, valid, *_ = s.sample(np.array([0.0, 50_000.0, 100_000.0]))
     np.testing.assert_allclose(i1, [4.0, 2.0, 0.0])
     np.testing.assert_allclose(i2, [0.0, 0.0, 0.0])
     assert valid.tolist() == [True, True, False]
@@ -169,7 +169,7 @@ def test_newer_window_replaces_older_from_its_start():
     kw = dict(rate_hz=RATE, voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True)
     s.offer(start_ns=0, current_1_a=[1.0] * 10, current_2_a=[0.0] * 10, **kw)
     s.offer(start_ns=200_000, current_1_a=[2.0] * 2, current_2_a=[0.0] * 2, **kw)
-    i1, _, _, _, valid = s.sample(np.arange(8) * 50_000.0)
+    i1, _, _, _, valid, *_ = s.sample(np.arange(8) * 50_000.0)
     np.testing.assert_allclose(i1, [1, 1, 1, 1, 2, 2, 0, 0])
     assert valid.tolist() == [True] * 6 + [False] * 2
 
@@ -206,3 +206,96 @@ def test_scalar_force_law_equals_model(params):
     sca = [actuator.maxwell_force_scalar(ap.force_constant_n_m2_per_a2, ap.nominal_gap_m,
                                          ap.min_gap_m, 2.5, 1.5, x) for x in xs]
     np.testing.assert_allclose(vec, sca, rtol=1e-12)
+
+
+def _flux_command(plant, start_ns, ap, force_of_t, *, hand_over_n, n=600, runner_of_t=None):
+    t = (start_ns + np.arange(n) * (1e9 / RATE)) * 1e-9
+    f = force_of_t(t)
+    l1, l2 = actuator.flux_for_force(ap, f, hand_over_n=hand_over_n)
+    g1, g2 = actuator.coil_gaps(ap, 0.0 if runner_of_t is None else runner_of_t(t))
+    plant.schedule.offer(start_ns=start_ns, rate_hz=RATE,
+                         current_1_a=actuator.coil_current_from_flux(ap, l1, g1),
+                         current_2_a=actuator.coil_current_from_flux(ap, l2, g2),
+                         voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True,
+                         flux_1_wb=l1, flux_2_wb=l2)
+
+
+def test_energy_balance_of_the_coils_and_runner_within_one_percent(params):
+    # Supply energy = copper loss + mechanical work on the runner + stored field energy,
+    # over a driven run with the engine shaking the mount (the coil model is
+    # energy-consistent: the force is the co-energy's, the inductance Lambda / g).
+    mp, ap = params
+    plant = MountPlant(MountSettings(output_rate_hz=200000.0), mp, ap)
+    w = 2 * np.pi * 25.0
+
+    def cmd(p, s):
+        _flux_command(p, s, ap, lambda t: 50.0 * np.sin(w * t), hand_over_n=15.0)
+
+    blocks = _run(plant, 0.6, lambda t: 1e-4 * np.sin(w * t + 0.3), cmd)
+    dt = 1.0 / 200000.0
+    i1, i2 = _cat(blocks, 'current_1_a'), _cat(blocks, 'current_2_a')
+    v1, v2 = _cat(blocks, 'voltage_1_v'), _cat(blocks, 'voltage_2_v')
+    xr, fc = _cat(blocks, 'runner_displacement_m'), _cat(blocks, 'actuator_force_n')
+    g1, g2 = actuator.coil_gaps(ap, xr)
+    supply = np.sum(v1[:-1] * 0.5 * (i1[:-1] + i1[1:]) + v2[:-1] * 0.5 * (i2[:-1] + i2[1:])) * dt
+    copper = ap.coil_resistance_ohm * np.sum(0.5 * (i1[:-1] ** 2 + i1[1:] ** 2)
+                                             + 0.5 * (i2[:-1] ** 2 + i2[1:] ** 2)) * dt
+    work = np.sum(0.5 * (fc[:-1] + fc[1:]) * np.diff(xr))
+    energy = actuator.magnetic_energy
+    stored = (energy(ap, i1[-1], g1[-1]) + energy(ap, i2[-1], g2[-1])
+              - energy(ap, i1[0], g1[0]) - energy(ap, i2[0], g2[0]))
+    assert supply > 1.0 and abs(work) > 1e-3
+    assert copper + work + stored == pytest.approx(supply, rel=0.01)
+
+
+@pytest.mark.parametrize('drift, offset_a, tol', [(0.0, 0.0, 0.03), (0.2, 0.01, 0.08),
+                                                  (-0.2, -0.01, 0.08)])
+def test_flux_amplifier_makes_the_force_whatever_the_resistance_and_the_runner(params, drift,
+                                                                              offset_a, tol):
+    # A flux window: the force fundamental comes out as commanded, with the engine moving
+    # the runner (the plan knows the force's share of the runner motion, not the engine's:
+    # 2.6 % of the force), the coil resistance drifting by +-20 % in 10 s (some 10 times
+    # faster than copper warms) and a current sense offset of 10 mA.
+    mp, ap = params
+    s = MountSettings(coil_resistance_drift=drift, resistance_drift_time_s=10.0,
+                      current_sense_offset_a=offset_a)
+    plant = MountPlant(s, mp, ap)
+    w = 2 * np.pi * 25.0
+    force = 55.0
+    # The runner motion the window plans: the force's (engine held), the engine's share missed.
+    xr = actuator.runner_displacement_harmonic(mp, force, 25.0)
+
+    def cmd(p, st):
+        _flux_command(p, st, ap, lambda t: force * np.sin(w * t), hand_over_n=20.0,
+                      runner_of_t=lambda t: np.imag(xr * np.exp(1j * w * t)))
+
+    blocks = _run(plant, 4.0, lambda t: 1e-4 * np.sin(w * t + 0.3), cmd)
+    fc = _cat(blocks, 'actuator_force_n')
+    t = np.arange(fc.size) / RATE
+    m = t > 3.0
+    got = _phasor(t[m], fc[m], 25.0)
+    want = _phasor(t[m], force * np.sin(w * t[m]), 25.0)
+    assert abs(got / want) == pytest.approx(1.0, abs=tol)
+    assert abs(np.degrees(np.angle(got / want))) < 1.0
+    r_hat = blocks[-1].resistance_estimate_ohm
+    r_true = plant.true_resistance_ohm(4_000_000_000)
+    assert r_hat[0] == pytest.approx(r_true, rel=0.02)
+    assert r_hat[1] == pytest.approx(r_true, rel=0.02)
+    assert sum(b.flux_steps for b in blocks) == sum(b.current_1_a.size for b in blocks) * 10
+
+
+def test_flux_window_ends_in_the_fail_safe_ramp_to_zero_current(params):
+    mp, ap = params
+    plant = MountPlant(MountSettings(), mp, ap)
+    w = 2 * np.pi * 25.0
+
+    def cmd(p, s):
+        if s < 200_000_000:
+            _flux_command(p, s, ap, lambda t: 40.0 * np.sin(w * t), hand_over_n=20.0, n=200)
+
+    blocks = _run(plant, 0.3, lambda t: 0.0 * t, cmd)
+    i1 = _cat(blocks, 'current_1_a')
+    t = np.arange(i1.size) / RATE
+    assert np.max(i1[t < 0.2]) > 0.5
+    assert np.all(i1[t > 0.22] == pytest.approx(0.0, abs=1e-6))
+    assert np.all(_cat(blocks, 'current_2_a')[t > 0.22] == pytest.approx(0.0, abs=1e-6))

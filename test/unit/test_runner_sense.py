@@ -82,9 +82,9 @@ def test_observer_follows_a_coil_resistance_that_is_off(act):
 
 @pytest.mark.parametrize('factor', [0.95, 1.05])
 def test_observer_learns_a_coil_inductance_that_is_off(act, factor):
-    # The parameters' L_0 is 5 % off the coils': the complementary gaps
-    # (g_1 + g_2 = 2 g_0) identify the coil constant L_0 g_0 within 0.3 s.
-    obs = RunnerObserver(replace(act, coil_inductance_h=factor * act.coil_inductance_h))
+    # The parameters' coil constant Lambda is 5 % off the coils' (a pole area 5 % off): the
+    # complementary gaps (g_1 + g_2 = 2 g_0) identify it within 0.3 s.
+    obs = RunnerObserver(replace(act, pole_area_m2=factor * act.pole_area_m2))
     for k in range(40):
         v1, v2, i1, i2, x = _coils(act, _runner, k * BLOCK / FS, BLOCK)
         track = obs.update(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)

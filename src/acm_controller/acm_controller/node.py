@@ -49,7 +49,8 @@ from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
 __all__ = ['main', 'main_fxlms']
 
 _MODES = {'shaped': CoilCommand.MODE_SHAPED, 'naive': CoilCommand.MODE_NAIVE,
-          'bias': CoilCommand.MODE_BIAS, 'fxlms': CoilCommand.MODE_FXLMS}
+          'bias': CoilCommand.MODE_BIAS, 'fxlms': CoilCommand.MODE_FXLMS,
+          'flux': CoilCommand.MODE_FLUX}
 
 
 def _stamp(header, t_ns: int) -> None:
@@ -64,6 +65,7 @@ def command_message(w: CommandWindow, *, now_ns: int, sequence: int) -> CoilComm
                     mode=_MODES.get(w.mode, CoilCommand.MODE_OFF),
                     current_1_a=f64(w.current_1_a), current_2_a=f64(w.current_2_a),
                     voltage_ff_1_v=f64(w.voltage_ff_1_v), voltage_ff_2_v=f64(w.voltage_ff_2_v),
+                    flux_1_wb=f64(w.flux_1_wb), flux_2_wb=f64(w.flux_2_wb),
                     force_amplitude_n=float(w.force_amplitude_n),
                     force_phase_rad=float(w.force_phase_rad), saturated=bool(w.saturated))
     _stamp(m.header, now_ns)

@@ -6,7 +6,9 @@
 fxlms_controller:
   ros__parameters:
     enable: true  # -, drive the coils; false ramps the force out over ramp_s, then zero current
-    mode: shaped  # -, current shaping: shaped (Eqs. 17-18), naive (half-wave sine), bias
+    # -, drive: flux (the amplifier holds each coil's flux linkage, smooth hand-over; no
+    # negative stiffness) or a current drive: shaped (Eqs. 17-18), naive (half-wave sine), bias
+    mode: flux
     orders: [2.0]  # 1, engine orders to cancel (2 = firing order of an inline 4)
     window_s: 0.03  # s, command window length; longer than a 10 ms block so windows overlap
     sample_rate_hz: 20000.0  # Hz, sample rate of the command arrays (>= 5000)
@@ -17,7 +19,11 @@ fxlms_controller:
     # -, plan currents the supply can drive and send the voltage feed-forward; in shaped
     # mode also smooth the coil split and pre-distort the fundamental when supply-limited
     precompensation: true
-    voltage_margin: 0.1  # 1, fraction of the supply left to the amplifier's current loop
+    voltage_margin: 0.1  # 1, current drives: fraction of the supply left to the current loop
+    flux_voltage_margin: 0.03  # 1, flux drive: fraction of the supply left to the flux loop
+    # m, flux drive: the planned runner, anywhere within the sensed deviation of its plan,
+    # stays this far from the end stops
+    travel_margin_m: 0.0003
     bias_current_a: 1.5  # A, bias current of bias mode (limited by the next setting)
     bias_stiffness_fraction: 0.25  # 1, bias mode: magnetic / runner stiffness at the bias point
     # 1, largest magnetic negative stiffness along the waveform, as a fraction of the runner

@@ -8,18 +8,36 @@ Force law (Eq. 13)::
 
     f_c = k_m I_1^2 / (g_0 - x_r)^2 - k_m I_2^2 / (g_0 + x_r)^2,   k_m = mu_0 N^2 A_p / 4
 
-Coil electrics: flux linkage ``lambda = L(g) I`` with the 1/gap law of an
-air-gap magnet, scaled to the measured inductance at the nominal gap::
+Coil electrics, energy-consistent: one constant ``Lambda = mu_0 N^2 A_p / 2``
+(:attr:`~acm_model.params.ActuatorParams.flux_constant_h_m`, 2.69e-5 H m for
+Table 3) gives the flux linkage, the inductance, the stored energy and the
+force of each coil::
 
-    L(g) = L_0 g_0 / g,        v = R I + d(L(g) I)/dt = R I + L(g) dI/dt + I dL/dg dg/dt
+    lambda = Lambda i / g,        L(g) = Lambda / g   (17.96 mH at g_0)
+    W = lambda^2 g / (2 Lambda) = L(g) i^2 / 2,       v = R i + d lambda / dt
+    f = -dW/dg at constant lambda = lambda^2 / (2 Lambda) = (Lambda / 2) i^2 / g^2
+
+so the co-energy force *is* Eq. 13 (``k_m = Lambda / 2``), and every joule the
+amplifier puts in is copper loss, mechanical work on the runner or stored
+field energy (tested). Table 3's measured 10 mH is not this inductance: an
+ideal-gap magnet with the table's N, A_p and g_0 has 17.96 mH, and leakage
+would only add to it, so the smaller figure must be a small-signal value at
+the measuring frequency (eddy currents in solid iron). Eq. 13's force (the
+paper's model, whose current shaping it validates in Figs. 10-11) and Eq. 26
+(which uses ``mu_0 N^2 A_p / 2`` itself) agree on Lambda, so the model keeps
+Lambda and not the 10 mH (docs/coil_model.md).
+
+Two drives follow from the same law. Under **current drive** the force
+``k_m i^2 / g^2`` has a negative stiffness ``2 f / g`` (:func:`magnetic_stiffness`).
+Under **flux drive** (the amplifier holds lambda) the force
+``lambda^2 / (2 Lambda)`` does not depend on the gap at all: no negative
+stiffness, the runner keeps its passive dynamics at any force
+(:func:`flux_force`, :func:`flux_for_force`).
 
 Finding on Eq. 26: with ``|I_c / V_c| = 1 / (omega_c L)`` its right-hand side
 ``(1/2) mu_0 N^2 A_p omega_c |I_c/V_c|`` is the air gap ``g`` itself, so the
 printed ``x_c = g_0 +- g`` should read ``x_r = +-(g_0 - g)`` (+ for coil 1,
-- for coil 2): a runner centred in its gaps must give x_r = 0. The ideal-gap
-constant ``mu_0 N^2 A_p / 2`` gives 18 mH at g_0 where Table 3 measured
-10 mH, so the in-situ estimate uses the measured constant ``L_0 g_0``
-(:func:`gap_from_inductance`), which a calibration can refine.
+- for coil 2): a runner centred in its gaps must give x_r = 0.
 """
 
 from __future__ import annotations
@@ -33,11 +51,16 @@ from acm_model.mount import runner_compliance
 from acm_model.params import ActuatorParams, MountParams
 
 __all__ = [
+    'coil_current_from_flux',
+    'coil_flux_linkage',
     'coil_gaps',
     'coil_inductance',
     'coil_inductance_gap_derivative',
+    'flux_for_force',
+    'flux_force',
     'gap_from_inductance',
     'ideal_gap_inductance',
+    'magnetic_energy',
     'magnetic_stiffness',
     'magnetic_stiffness_bound',
     'maxwell_force',
@@ -151,21 +174,100 @@ def magnetic_stiffness_bound(
 
 
 def coil_inductance(params: ActuatorParams, gap_m: np.ndarray | float) -> np.ndarray:
-    """Coil inductance at air gap ``gap_m``: ``L(g) = L_0 g_0 / g`` [H]."""
+    """Coil inductance at air gap ``gap_m``: ``L(g) = Lambda / g`` [H]."""
     g = np.asarray(gap_m, dtype=float)
-    return params.coil_inductance_h * params.nominal_gap_m / g
+    return params.flux_constant_h_m / g
+
+
+def coil_flux_linkage(
+    params: ActuatorParams, current_a: np.ndarray | float, gap_m: np.ndarray | float
+) -> np.ndarray:
+    """Flux linkage of a coil, ``lambda = Lambda i / g`` [Wb]."""
+    return params.flux_constant_h_m * np.asarray(current_a, dtype=float) / np.asarray(
+        gap_m, dtype=float)
+
+
+def coil_current_from_flux(
+    params: ActuatorParams, flux_wb: np.ndarray | float, gap_m: np.ndarray | float
+) -> np.ndarray:
+    """Current carrying flux linkage ``flux_wb`` at gap ``gap_m``, ``lambda g / Lambda`` [A]."""
+    return np.asarray(flux_wb, dtype=float) * np.asarray(gap_m, dtype=float) / \
+        params.flux_constant_h_m
+
+
+def magnetic_energy(
+    params: ActuatorParams, current_a: np.ndarray | float, gap_m: np.ndarray | float
+) -> np.ndarray:
+    """Field energy stored in one coil's gap, ``L(g) i^2 / 2 = lambda^2 g / (2 Lambda)`` [J]."""
+    i = np.asarray(current_a, dtype=float)
+    return 0.5 * coil_inductance(params, gap_m) * i * i
+
+
+def flux_force(
+    params: ActuatorParams, flux_1_wb: np.ndarray | float, flux_2_wb: np.ndarray | float
+) -> np.ndarray:
+    """Actuator force of the two coils' flux linkages, ``(l_1^2 - l_2^2) / (2 Lambda)`` [N].
+
+    The same force as :func:`maxwell_force` (Eq. 13) for the currents that
+    carry these fluxes, written in the variable a flux amplifier holds: it
+    does not depend on the runner position.
+    """
+    l1 = np.asarray(flux_1_wb, dtype=float)
+    l2 = np.asarray(flux_2_wb, dtype=float)
+    return (l1 * l1 - l2 * l2) / (2.0 * params.flux_constant_h_m)
+
+
+def flux_for_force(
+    params: ActuatorParams, force_n: np.ndarray | float, *, hand_over_n: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both coils' flux linkages for a force, handed over smoothly at its zero crossings [Wb].
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        Table 3 parameters.
+    force_n : array_like
+        Actuator force on the runner, positive towards coil 1 [N].
+    hand_over_n : float
+        Hand-over force ``b`` [N], >= 0: each coil keeps a flux of
+        ``sqrt(Lambda b)`` while the other one takes over. 0 gives the paper's
+        unipolar split (coil 1 for f > 0, coil 2 for f < 0).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        ``lambda_1, lambda_2 >= 0`` with ``lambda_1 lambda_2 = Lambda b`` and
+        :func:`flux_force` = ``force_n`` exactly.
+
+    Notes
+    -----
+    ``lambda_1^2 - lambda_2^2 = 2 Lambda f`` and ``lambda_1 lambda_2 = Lambda b``
+    give ``lambda_{1,2}^2 = Lambda (sqrt(f^2 + b^2) +- f)``: smooth in time
+    wherever f is, so ``d lambda / dt`` stays finite through the zero
+    crossings, where the unipolar ``sqrt(|f|)`` needs an unbounded voltage.
+    """
+    if not math.isfinite(hand_over_n) or hand_over_n < 0.0:
+        raise ParameterError(f'hand-over force must be finite and >= 0 N, got {hand_over_n!r}')
+    f = np.asarray(force_n, dtype=float)
+    lam = params.flux_constant_h_m
+    root = np.hypot(f, hand_over_n)
+    return np.sqrt(lam * np.maximum(root + f, 0.0)), np.sqrt(lam * np.maximum(root - f, 0.0))
 
 
 def coil_inductance_gap_derivative(
     params: ActuatorParams, gap_m: np.ndarray | float
 ) -> np.ndarray:
-    """``dL/dg = -L_0 g_0 / g^2`` [H/m]."""
+    """``dL/dg = -Lambda / g^2`` [H/m]."""
     g = np.asarray(gap_m, dtype=float)
-    return -params.coil_inductance_h * params.nominal_gap_m / g**2
+    return -params.flux_constant_h_m / g**2
 
 
 def ideal_gap_inductance(params: ActuatorParams, gap_m: np.ndarray | float) -> np.ndarray:
-    """Inductance of the ideal air-gap magnet behind Eq. 13, ``mu_0 N^2 A_p / (2 g)`` [H]."""
+    """Inductance of the ideal air-gap magnet behind Eq. 13, ``mu_0 N^2 A_p / (2 g)`` [H].
+
+    The coil model's own (:func:`coil_inductance`), computed from the
+    constants directly.
+    """
     g = np.asarray(gap_m, dtype=float)
     return params.permeability_h_per_m * params.coil_turns**2 * params.pole_area_m2 / (2.0 * g)
 
@@ -182,13 +284,13 @@ def gap_from_inductance(
     inductance_h : array_like
         Measured inductance [H], > 0.
     constant_h_m : float, optional
-        The product ``L g`` [H m]; by default ``L_0 g_0`` of the parameters. An
+        The product ``L g`` [H m]; by default Lambda of the parameters. An
         in-situ calibration (runner centred, no current) may supply its own.
     """
     ind = np.asarray(inductance_h, dtype=float)
     if np.any(~np.isfinite(ind)) or np.any(ind <= 0.0):
         raise ParameterError('inductance must be finite and > 0 H')
-    k = params.coil_inductance_h * params.nominal_gap_m if constant_h_m is None else constant_h_m
+    k = params.flux_constant_h_m if constant_h_m is None else constant_h_m
     return k / ind
 
 
@@ -219,7 +321,7 @@ def runner_displacement_from_carrier(
 
     Notes
     -----
-    ``L = |V_c| / (omega_c |I_c|)``, ``g = L_0 g_0 / L`` and ``x_r = g_0 - g``
+    ``L = |V_c| / (omega_c |I_c|)``, ``g = Lambda / L`` and ``x_r = g_0 - g``
     for coil 1, ``x_r = g - g_0`` for coil 2 (see the module docstring on the
     printed Eq. 26).
     """

@@ -100,8 +100,11 @@ class ActuatorParams:
         A_p [m^2].
     nominal_gap_m : float
         g_0 [m], air gap of each coil with the runner centred.
-    coil_inductance_h : float
-        L [H], measured coil inductance at the nominal gap.
+    measured_inductance_h : float
+        Table 3's measured coil inductance, 10 mH [H]: a small-signal figure
+        (eddy currents in solid iron lower it at the measuring frequency),
+        kept for reference. The coil model does not use it: its inductance
+        follows from the force law (:attr:`coil_inductance_h`).
     coil_resistance_ohm : float
         R [ohm].
     min_gap_m : float
@@ -114,7 +117,7 @@ class ActuatorParams:
     max_current_a: float
     pole_area_m2: float
     nominal_gap_m: float
-    coil_inductance_h: float
+    measured_inductance_h: float
     coil_resistance_ohm: float
     min_gap_m: float
 
@@ -122,6 +125,21 @@ class ActuatorParams:
     def force_constant_n_m2_per_a2(self) -> float:
         """k_m = mu_0 N^2 A_p / 4 [N m^2/A^2], so that f = k_m I^2 / g^2 (Eq. 13)."""
         return self.permeability_h_per_m * self.coil_turns**2 * self.pole_area_m2 / 4.0
+
+    @property
+    def flux_constant_h_m(self) -> float:
+        """Lambda = 2 k_m = mu_0 N^2 A_p / 2 [H m]: the coil's flux linkage is Lambda i / g.
+
+        The one constant of the energy-consistent coil (:mod:`acm_model.actuator`):
+        the co-energy ``Lambda i^2 / (2 g)`` gives the force ``Lambda i^2 / (2 g^2)``
+        = Eq. 13, and the inductance ``Lambda / g`` = Eq. 26's.
+        """
+        return 2.0 * self.force_constant_n_m2_per_a2
+
+    @property
+    def coil_inductance_h(self) -> float:
+        """Inductance at the nominal gap, ``Lambda / g_0`` [H] (17.96 mH for Table 3)."""
+        return self.flux_constant_h_m / self.nominal_gap_m
 
     @property
     def travel_m(self) -> float:
@@ -214,7 +232,12 @@ def load_mount_params(path: str | Path | None = None) -> MountParams:
 def load_actuator_params(path: str | Path | None = None) -> ActuatorParams:
     """Load actuator parameters (Table 3 layout) from ``path`` or the shipped file."""
     path = Path(path) if path is not None else default_actuator_file()
-    params = _from_mapping(ActuatorParams, load_yaml_section(path, 'actuator'), str(path))
+    section = load_yaml_section(path, 'actuator')
+    if 'coil_inductance_h' in section:
+        raise ParameterError(
+            f'{path}: coil_inductance_h is no longer a parameter: the inductance follows from '
+            'the force law (Lambda = mu_0 N^2 A_p / 2); rename it measured_inductance_h')
+    params = _from_mapping(ActuatorParams, section, str(path))
     if params.min_gap_m >= params.nominal_gap_m:
         raise ParameterError(
             f'{path}: min_gap_m ({params.min_gap_m!r}) must be smaller than '

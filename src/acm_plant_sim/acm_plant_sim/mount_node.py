@@ -136,7 +136,7 @@ class MountSimNode(Node):
             start_ns=msg.start_time_ns, rate_hz=msg.sample_rate_hz,
             current_1_a=msg.current_1_a, current_2_a=msg.current_2_a,
             voltage_ff_1_v=msg.voltage_ff_1_v, voltage_ff_2_v=msg.voltage_ff_2_v,
-            enable=msg.enable)
+            enable=msg.enable, flux_1_wb=msg.flux_1_wb, flux_2_wb=msg.flux_2_wb)
         self.gate.poll()
 
     # -- one block ---------------------------------------------------------------

@@ -14,6 +14,11 @@ mount_sim:
     current_loop_bandwidth_hz: 1500.0         # [Hz] bandwidth of the amplifier PI current loop (at the nominal inductance) (>= 50 and <= 5000)
     current_loop_integral_hz: 150.0           # [Hz] corner of the integral part of the current loop (0: proportional only) (>= 0 and <= 2000)
     use_voltage_feedforward: true             # add the command's voltage feed-forward to the current loop
+    flux_loop_bandwidth_hz: 1500.0            # [Hz] bandwidth of the amplifier flux loop (flux command windows) (>= 50 and <= 10000)
+    flux_correction_hz: 2.0                   # [Hz] natural frequency of the flux estimate's correction by the current model at the planned gap, which also adapts the resistance estimate (below it the drive follows the planned currents) (>= 0.01 and <= 20)
+    coil_resistance_drift: 0.0                # [1] true coil resistance change over resistance_drift_time_s, fraction of R (copper warming; the amplifier is not told) (>= -0.5 and <= 1)
+    resistance_drift_time_s: 60.0             # [s] time over which the coil resistance drifts, linearly from the first block (>= 0.1 and <= 100000)
+    current_sense_offset_a: 0.0               # [A] offset of the amplifier's current measurement (coil_sense and its loops) (>= -0.2 and <= 0.2)
     command_rate_hz: 20000.0                  # [Hz] sample rate the amplifier accepts for coil commands (others are rejected) (>= 1000 and <= 200000)
     failsafe_ramp_s: 0.01                     # [s] ramp time of the current reference from I_max to zero without a command (>= 0.001 and <= 0.02)
     carrier_frequency_hz: 0.0                 # [Hz] inductance-sensing carrier added to both current references (0: off) (>= 0 and <= 10000)

@@ -209,7 +209,7 @@ def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountPar
         plant.schedule.offer(start_ns=w.start_time_ns, rate_hz=w.sample_rate_hz,
                              current_1_a=w.current_1_a, current_2_a=w.current_2_a,
                              voltage_ff_1_v=w.voltage_ff_1_v, voltage_ff_2_v=w.voltage_ff_2_v,
-                             enable=w.enable)
+                             enable=w.enable, flux_1_wb=w.flux_1_wb, flux_2_wb=w.flux_2_wb)
     t = np.concatenate(t_list)
     sel = t >= t_meas_ns
     theta = speed * t[sel] * 1e-9

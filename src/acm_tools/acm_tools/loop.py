@@ -143,7 +143,7 @@ def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_
         plant.schedule.offer(start_ns=w.start_time_ns, rate_hz=w.sample_rate_hz,
                              current_1_a=w.current_1_a, current_2_a=w.current_2_a,
                              voltage_ff_1_v=w.voltage_ff_1_v, voltage_ff_2_v=w.voltage_ff_2_v,
-                             enable=w.enable)
+                             enable=w.enable, flux_1_wb=w.flux_1_wb, flux_2_wb=w.flux_2_wb)
     return LoopResult(np.concatenate(t), np.concatenate(f), np.concatenate(fc),
                       np.concatenate(th), np.concatenate(sp), ests, stops)
 

@@ -5,10 +5,14 @@ One :class:`Controller` composes the pieces of this package:
 1. :mod:`~acm_controller.core.force`: the actuator force that cancels each
    estimated chassis-force harmonic through T_yc (Eq. 24) and the predicted
    runner motion, as phasors referenced to the crank angle;
-2. :mod:`~acm_controller.core.shaping` and :mod:`~acm_controller.core.drive`:
-   the force scale within I_max, the coil current split (Eqs. 17-18 or a
-   smooth split) and the voltage feed-forward within the supply, chosen once
-   per estimate over a steady-state period;
+2. the drive, chosen once per estimate over a steady-state period:
+   :mod:`~acm_controller.core.flux_drive` (mode ``flux``, the default): the
+   coils' flux linkages with a smooth hand-over, the force scale within the
+   supply, I_max and the runner travel, no negative stiffness to respect; or
+   :mod:`~acm_controller.core.shaping` and :mod:`~acm_controller.core.drive`
+   (current drive: ``shaped`` = Eqs. 17-18, ``naive``, ``bias``): the force
+   scale within I_max and the stiffness limit, the coil current split and
+   the voltage feed-forward within the supply;
 3. :mod:`~acm_controller.core.supervisor`: enable, ramps and the watchdog,
    applied sample by sample;
 4. :mod:`~acm_controller.core.runner_sense`: the runner sensed from the
@@ -36,6 +40,7 @@ import numpy as np
 
 from acm_controller.core.drive import DriveDesign, DriveOptions, design_drive, drive_window
 from acm_controller.core.errors import ControllerError, InputError
+from acm_controller.core.flux_drive import FluxDesign, design_flux_drive, flux_window
 from acm_controller.core.force import (
     MIN_SAMPLE_RATE_HZ,
     CrankReference,
@@ -51,6 +56,7 @@ from acm_model.params import ActuatorParams, MountParams, load_actuator_params, 
 from acm_model.settings import setting
 
 __all__ = [
+    'CONTROL_MODES',
     'STATUS_NAMES',
     'CommandCore',
     'CommandWindow',
@@ -77,6 +83,11 @@ The magnetic stiffness of the block's currents at the nominal gap: where the
 magnet pulls with less than a quarter of the runner's restoring stiffness the
 fits fail for want of current (the force taken down after an alarm), and
 taking those for contact would hold the force down for good."""
+
+CONTROL_MODES = ('flux', *MODES)
+"""Drives of the controller: ``flux`` (flux drive) and the current drives of shaping.MODES."""
+
+_LIMIT_NAMES = {'supply': 'the supply voltage', 'current': 'I_max', 'travel': 'the runner travel'}
 
 STATUS_NAMES = ('OK', 'NO_SIGNAL', 'SYNCING', 'FAULT', 'OUT_OF_RANGE', 'OUTSIDE_MAP')
 """Names of ``acm_msgs/HarmonicEstimate`` ``STATUS_*`` codes, by code."""
@@ -157,7 +168,7 @@ class CommandWindow:
     enable : bool
         False: the amplifier must drive zero current.
     mode : str
-        ``shaped``, ``naive``, ``bias`` or ``fxlms``.
+        ``flux``, ``shaped``, ``naive``, ``bias`` or ``fxlms``.
     force_amplitude_n : float
         Amplitude of the intended actuator force fundamental (first cancelled
         order, after limits, times the gain at the first sample) [N].
@@ -181,6 +192,12 @@ class CommandWindow:
         Runner motion x_r the window plans for, per sample [m] (not sent to the
         amplifier; the runner sensing compares it with the sensed runner);
         empty for a zero window.
+    flux_1_wb, flux_2_wb : numpy.ndarray
+        Flux-linkage references of a flux window [Wb] (the currents are then
+        the planned ones); empty for a current window.
+    limit : str
+        What limited the force: '' or ``supply``, ``current``, ``travel``,
+        ``stiffness`` (current drive: I_max or the stiffness limit).
     """
 
     start_time_ns: int
@@ -201,10 +218,13 @@ class CommandWindow:
     smoothing_n: float = 0.0
     gain: float = 0.0
     planned_runner_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    flux_1_wb: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    flux_2_wb: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    limit: str = ''
 
     def __post_init__(self) -> None:
         for name in ('current_1_a', 'current_2_a', 'voltage_ff_1_v', 'voltage_ff_2_v',
-                     'planned_runner_m'):
+                     'planned_runner_m', 'flux_1_wb', 'flux_2_wb'):
             arr = np.array(getattr(self, name), dtype=float)
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
@@ -234,9 +254,10 @@ class ControllerSettings:
 
     enable: bool = setting(True, unit='', description=(
         'drive the coils; false ramps the force out over ramp_s and sends zero current'))
-    mode: str = setting('shaped', unit='', choices=MODES, description=(
-        'current shaping: shaped (Eqs. 17-18), naive (half-wave sine) or bias (bias plus '
-        'differential current)'))
+    mode: str = setting('flux', unit='', choices=CONTROL_MODES, description=(
+        'drive: flux (flux linkage per coil with a smooth hand-over; needs an amplifier '
+        'with flux windows) or a current drive: shaped (Eqs. 17-18), naive (half-wave '
+        'sine) or bias (bias plus differential current)'))
     orders: tuple = setting((2.0,), unit='1', description=(
         'engine orders to cancel (2 = firing order of an inline 4); others are ignored'))
     window_s: float = setting(0.03, unit='s', low=0.005, high=1.0, description=(
@@ -255,7 +276,13 @@ class ControllerSettings:
         'plan supply-feasible currents and send the voltage feed-forward (shaped mode also '
         'smooths the split and corrects the fundamental)'))
     voltage_margin: float = setting(0.1, unit='1', low=0.0, high=0.5, description=(
-        'fraction of the supply kept free for the amplifier current loop'))
+        'current drives: fraction of the supply kept free for the amplifier current loop'))
+    flux_voltage_margin: float = setting(0.03, unit='1', low=0.0, high=0.5, description=(
+        'flux drive: fraction of the supply kept free for the amplifier flux loop (its '
+        'feed-forward is exact, so the loop only corrects)'))
+    travel_margin_m: float = setting(0.3e-3, unit='m', low=0.0, high=1.0e-3, description=(
+        'flux drive: the planned runner, anywhere within the sensed deviation of its plan, '
+        'stays this far from the end stops'))
     bias_current_a: float = setting(1.5, unit='A', low=0.0, low_exclusive=True, high=100.0,
                                     description='bias current of bias mode (limited, see next)')
     bias_stiffness_fraction: float = setting(0.25, unit='1', low=0.0, low_exclusive=True,
@@ -481,6 +508,9 @@ class CommandCore:
 
     def _init_sensing(self) -> None:
         self.sensing = self._new_sensing(self._settings)
+        self._flux_design: FluxDesign | None = None
+        self._flux_design_for: ForcePhasors | None = None
+        self._flux_design_dev = 0.0
         self._design_deviation_m = 0.0
         self._slew: tuple[int, float] | None = None   # (window start [ns], amplitude [N])
 
@@ -552,9 +582,57 @@ class CommandCore:
         self._design = design
         return design
 
+    def _flux_plan(self, ph: ForcePhasors, *, start: int, n: int, rate: float,
+                   gain: np.ndarray, mode: str, reason: str) -> CommandWindow:
+        """The flux drive's window: sensed, designed (cached), slew-limited, built."""
+        s = self._settings
+        ph = self._sensed(ph)
+        dev = self.sensing.deviation_m if self.sensing is not None else s.deviation_prior_m
+        design = self._flux_design
+        if design is None or self._flux_design_for is None or \
+                not design_is_reusable(self._flux_design_for, ph) or \
+                abs(dev - self._flux_design_dev) > 20e-6:
+            design = design_flux_drive(
+                self.actuator, ph, supply_voltage_v=s.supply_voltage_v,
+                voltage_margin=s.flux_voltage_margin, runner_deviation_m=dev,
+                travel_margin_m=s.travel_margin_m, sample_rate_hz=s.sample_rate_hz)
+            self._flux_design, self._flux_design_for, self._flux_design_dev = design, ph, dev
+        cap = 1.0
+        if design.saturated:   # a reused limited design: never beyond what it was made for
+            a_for = float(np.sum(np.abs(self._flux_design_for.actuator_n)))
+            a_now = float(np.sum(np.abs(ph.actuator_n)))
+            cap = min(1.0, a_for / a_now) if a_now > 0.0 else 1.0
+        gain = gain * cap
+        gain = gain * self._slew_factor(start, design.reference_amplitude_n, float(gain[0]))
+        fw = flux_window(self.actuator, ph, self._crank, design, start_ns=start,
+                         sample_rate_hz=rate, n_samples=n, gain=gain,
+                         delay_s=s.delay_compensation_s)
+        on = gain > 0.0
+        c0 = complex(ph.actuator_n[0]) * design.force_scale
+        notes = [] if reason == 'ok' else [reason]
+        if design.saturated:
+            notes.insert(0, f'force limited to {100 * design.force_scale:.0f} % by '
+                            f'{_LIMIT_NAMES[design.limit]}')
+        if fw.clipped_samples:
+            notes.append(f'{fw.clipped_samples} planned current samples clamped to I_max')
+        empty = np.zeros(0)
+        return CommandWindow(
+            start_time_ns=int(start), sample_rate_hz=float(rate),
+            current_1_a=fw.current_1_a * on, current_2_a=fw.current_2_a * on,
+            voltage_ff_1_v=empty, voltage_ff_2_v=empty, enable=bool(np.any(on)), mode=mode,
+            force_amplitude_n=abs(c0) * float(gain[0]), force_phase_rad=float(np.angle(c0)),
+            saturated=design.saturated or fw.clipped_samples > 0,
+            reason='; '.join(notes) or 'ok', supply_limited=design.limit == 'supply',
+            force_scale=design.force_scale, smoothing_n=design.hand_over_n,
+            gain=float(gain[0]), planned_runner_m=fw.runner_m,
+            flux_1_wb=fw.flux_1_wb * on, flux_2_wb=fw.flux_2_wb * on, limit=design.limit)
+
     def _plan_window(self, ph: ForcePhasors, *, start: int, n: int, rate: float,
                      gain: np.ndarray, mode: str, reason: str) -> CommandWindow:
         """The command window of a request: sensed, designed, slew-limited, built."""
+        if self._settings.mode == 'flux':
+            return self._flux_plan(ph, start=start, n=n, rate=rate, gain=gain, mode=mode,
+                                   reason=reason)
         ph = self._sensed(ph)
         options = self._options()
         design = self._ensure_design(ph, options)
@@ -664,6 +742,7 @@ class Controller(CommandCore):
             self.supervisor.set_enabled(settings.enable, now_ns=now_ns)
         self._reconfigure_sensing(old)
         self._design = self._design_for = None
+        self._flux_design = self._flux_design_for = None
         if self._crank is not None and self._last_estimate is not None:
             self._set_phasors(self._last_estimate)
 

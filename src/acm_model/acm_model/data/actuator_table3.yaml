@@ -7,11 +7,14 @@ actuator:
   max_current_a: 4.0                       # I_max, maximum coil current [A]
   pole_area_m2: 2.68e-4                    # A_p, pole face area, 268 mm^2 [m^2]
   nominal_gap_m: 1.5e-3                    # g_0, nominal air gap of each coil [m]
-  # L, coil inductance at the nominal gap as measured [H]. The ideal-gap
-  # circuit behind Eq. 13 gives mu_0 N^2 A_p / (2 g_0) = 18 mH; the measured
-  # 10 mH is what the amplifier sees (iron path, eddy currents). The coil
-  # model keeps the measured value and the 1/gap law: L(g) = L g_0 / g.
-  coil_inductance_h: 10.0e-3
+  # L, Table 3's measured coil inductance [H], kept for reference only. The
+  # coil model is the ideal air-gap magnet of Eq. 13: flux linkage
+  # lambda = Lambda i / g with Lambda = mu_0 N^2 A_p / 2 (17.96 mH at g_0),
+  # the only inductance whose co-energy gives Eq. 13's force and the one
+  # Eq. 26 uses. The smaller measured figure is read as the small-signal
+  # inductance at the measuring frequency (eddy currents in solid iron); see
+  # docs/coil_model.md.
+  measured_inductance_h: 10.0e-3
   coil_resistance_ohm: 4.0                 # R, coil resistance [ohm]
   # Runner end stops: the pole faces stop the runner before the gap closes,
   # at this smallest remaining air gap [m] (a non-magnetic shim).

@@ -5,15 +5,38 @@ of Eqs. 1-6 as its exact discretisation (:class:`acm_model.mount.DiscreteMount`,
 first-order hold on the displacements, zero-order hold on the actuator force),
 the actuator force of Eq. 13 (:func:`acm_model.actuator.maxwell_force_scalar`,
 compiled here with numba) with the runner displacement of the current step,
-and the coil electrics ``L(g) = L_0 g_0 / g``. This module adds what only a
-simulator needs:
+and the energy-consistent coil of :mod:`acm_model.actuator` (``lambda =
+Lambda i / g``, ``L(g) = Lambda / g``). This module adds what only a simulator
+needs:
 
-* the **coil amplifier**: per coil a digital PI current loop at the
-  integration rate with optional voltage feed-forward, an H-bridge output
-  limited to +-V_supply, a current limit of I_max on the reference, and the
-  coil current integrated exactly over each step for the held voltage
-  (``L di/dt = v - (R + dL/dt) i``, so the motional EMF of the moving runner
-  is included);
+* the **coil amplifier**, an H-bridge limited to +-V_supply with two ways to
+  drive each coil, chosen by each command window:
+
+  - **current** windows: a digital PI current loop at the integration rate
+    with optional voltage feed-forward and a current limit of I_max on the
+    reference;
+  - **flux** windows: the amplifier holds the coil's flux linkage. It knows
+    the flux without a sensor, integrating its own ``v - R_hat i_meas`` per
+    step. Integration alone drifts (the coil's R warms, the current sense
+    has an offset), so the estimate is corrected towards the current model
+    ``Lambda i_meas / g_plan`` with a proportional leak, and the same
+    mismatch adapts ``R_hat`` (integral action): a second-order correction
+    at ``flux_correction_hz`` (2 Hz, damping 0.7). The gap of that current
+    model is the one the window plans (``Lambda i_plan / lambda_ref``, its
+    planned currents and fluxes): the runner's motion correlates with the
+    current, and the nominal gap would bias the mean flux (by 16 % at the
+    idle force). Below the correction's frequency the amplifier follows the
+    planned currents, above it
+    the fluxes. The loop is ``v = R_hat i_meas + dlambda_ref/dt
+    + K (lambda_ref - lambda_hat)`` with ``K = 2 pi flux_loop_bandwidth_hz``,
+    the reference interpolated linearly between command samples. A coil
+    current beyond I_max drives -V_supply;
+
+  the coil current is integrated exactly over each step for the held
+  voltage (``L di/dt = v - (R + dL/dt) i``, so the motional EMF of the moving
+  runner is included), with the coil's true resistance (which may drift,
+  ``coil_resistance_drift``) and a current sense offset
+  (``current_sense_offset_a``) the amplifier does not know;
 * an optional **carrier** added to each coil's current reference (a small
   sine at a few kHz), so the inductance and from it the gap can be measured
   from the amplifier's own voltage and current (Eq. 26);
@@ -22,8 +45,9 @@ simulator needs:
   (the contact force is whatever lands the runner on the stop), so a runner
   that snaps to a pole under too much bias stays there, as a real one does;
 * the **fail-safe**: where no valid command covers a step, the current
-  reference ramps to zero at ``I_max / failsafe_ramp_s`` (4 A to 0 in 10 ms by
-  default, so the coil current is zero well within 20 ms);
+  reference ramps to zero from the present current at ``I_max /
+  failsafe_ramp_s`` (4 A to 0 in 10 ms by default, so the coil current is
+  zero well within 20 ms), in either drive;
 * the **chassis**: fixed (the paper's exciter test) or a mass-spring-damper
   moved by the transmitted force.
 
@@ -68,6 +92,24 @@ class MountSettings:
         description='corner of the integral part of the current loop (0: proportional only)')
     use_voltage_feedforward: bool = setting(
         True, unit='', description='add the command\'s voltage feed-forward to the current loop')
+    flux_loop_bandwidth_hz: float = setting(
+        1500.0, unit='Hz', low=50.0, high=10000.0,
+        description='bandwidth of the amplifier flux loop (flux command windows)')
+    flux_correction_hz: float = setting(
+        2.0, unit='Hz', low=0.01, high=20.0,
+        description='natural frequency of the flux estimate\'s correction by the current '
+        'model at the planned gap, which also adapts the resistance estimate (below it the '
+        'drive follows the planned currents)')
+    coil_resistance_drift: float = setting(
+        0.0, unit='1', low=-0.5, high=1.0,
+        description='true coil resistance change over resistance_drift_time_s, fraction of R '
+        '(copper warming; the amplifier is not told)')
+    resistance_drift_time_s: float = setting(
+        60.0, unit='s', low=0.1, high=1.0e5,
+        description='time over which the coil resistance drifts, linearly from the first block')
+    current_sense_offset_a: float = setting(
+        0.0, unit='A', low=-0.2, high=0.2,
+        description='offset of the amplifier\'s current measurement (coil_sense and its loops)')
     command_rate_hz: float = setting(
         20000.0, unit='Hz', low=1000.0, high=200000.0,
         description='sample rate the amplifier accepts for coil commands (others are rejected)')
@@ -125,19 +167,25 @@ class MountBlock:
     failsafe_steps: int                  # steps of the block without a valid command
     voltage_saturated_steps: int         # steps with a coil voltage at the supply limit
     end_stop_steps: int                  # steps with the runner on an end stop
+    flux_steps: int = 0                  # steps driven by a flux window
+    resistance_estimate_ohm: tuple = (math.nan, math.nan)   # the amplifier's R_hat per coil
 
 
 @entry()
 def _run_block(
     n, dt, ad, bd, bd1, c, d, z, st, x_in, ref1, ref2, vff1, vff2, valid,
+    fmode, fl1, fl2, fd1, fd2, gp1, gp2,
     km, g0, gmin, l0g0, r_coil, vs, imax, kp, ki, ramp_rate, car_a, car_w, t0,
     travel, chassis_dyn, m_ch, k_ch, c_ch,
+    r_true, i_off, kflux, wn, r_nom,
     out_fy, out_fx, out_xr, out_fc, out_i1, out_i2, out_v1, out_v2, out_y,
 ):
-    # st: [i1, i2, int1, int2, ref_last1, ref_last2, y, vy]
+    # st: [i1, i2, int1, int2, ref_last1, ref_last2, y, vy,
+    #      lam_hat1, lam_hat2, (unused), (unused), ibar1, ibar2, r_hat1, r_hat2]
     nfs = 0
     nsat = 0
     nstop = 0
+    nflux = 0
     w = np.empty(6)
     u = np.empty(4)
     du = np.zeros(4)
@@ -149,8 +197,20 @@ def _run_block(
         vy = st[7]
         xr = z[0] - y
         vr = z[2] - vy
+        im1 = i1 + i_off
+        im2 = i2 + i_off
+        flux = valid[k] and fmode[k]
         # -- amplifier references (fail-safe ramp without a valid command) --
-        if valid[k]:
+        if flux:
+            # Flux windows: the fail-safe starts from the present current, and the PI
+            # integrators hold the resistive voltage, so a hand-over to the current loop
+            # does not kick.
+            r1 = min(max(im1, 0.0), imax)
+            r2 = min(max(im2, 0.0), imax)
+            f1 = 0.0
+            f2 = 0.0
+            nflux += 1
+        elif valid[k]:
             r1 = min(max(ref1[k], 0.0), imax)
             r2 = min(max(ref2[k], 0.0), imax)
             f1 = vff1[k]
@@ -167,11 +227,19 @@ def _run_block(
             r1 += car_a * math.sin(car_w * (t0 + k * dt))
         if car_a > 0.0 and (r2 > 0.0 or valid[k]):
             r2 += car_a * math.sin(car_w * (t0 + k * dt))
-        # -- PI current loops with feed-forward, H-bridge limited to +-vs --
-        e1 = r1 - i1
-        e2 = r2 - i2
-        v1 = f1 + kp * e1 + st[2]
-        v2 = f2 + kp * e2 + st[3]
+        # -- PI current loops with feed-forward, or the flux loops; H-bridge +-vs --
+        if flux:
+            v1 = st[14] * im1 + fd1[k] + kflux * (fl1[k] - st[8])
+            v2 = st[15] * im2 + fd2[k] + kflux * (fl2[k] - st[9])
+            st[2] = st[14] * im1
+            st[3] = st[15] * im2
+            e1 = 0.0
+            e2 = 0.0
+        else:
+            e1 = r1 - im1
+            e2 = r2 - im2
+            v1 = f1 + kp * e1 + st[2]
+            v2 = f2 + kp * e2 + st[3]
         sat1 = v1 > vs or v1 < -vs
         sat2 = v2 > vs or v2 < -vs
         if i1 > imax:
@@ -188,6 +256,21 @@ def _run_block(
             st[3] += ki * e2 * dt
         if sat1 or sat2:
             nsat += 1
+        # -- the amplifier's flux estimate (both drives) and, in flux windows, its
+        # resistance estimate: the flux integral leaks towards the current model at the
+        # planned gap (P), and the mismatch adapts R_hat (I): a second-order correction
+        # at wn, so that the mean current follows the plan and R_hat the coil's R --
+        e1 = l0g0 * im1 / gp1[k] - st[8]
+        e2 = l0g0 * im2 / gp2[k] - st[9]
+        st[8] += (v1 - st[14] * im1) * dt + 1.4 * wn * dt * e1
+        st[9] += (v2 - st[15] * im2) * dt + 1.4 * wn * dt * e2
+        st[12] += wn * dt * (im1 - st[12])
+        st[13] += wn * dt * (im2 - st[13])
+        if flux:
+            st[14] -= wn * wn / max(st[12], 0.3) * e1 * dt
+            st[15] -= wn * wn / max(st[13], 0.3) * e2 * dt
+            st[14] = min(max(st[14], 0.5 * r_nom), 2.0 * r_nom)
+            st[15] = min(max(st[15], 0.5 * r_nom), 2.0 * r_nom)
         # -- actuator force with the runner position of this step --
         fc = _force(km, g0, gmin, i1, i2, xr)
         # -- hard end stops (pole faces with a shim): where the runner would
@@ -227,8 +310,8 @@ def _run_block(
         l2 = l0g0 / g2
         ldot1 = l0g0 / (g1 * g1) * vr        # dL1/dt = -L0g0/g1^2 * dg1/dt, dg1/dt = -vr
         ldot2 = -l0g0 / (g2 * g2) * vr
-        st[0] = _coil_step(i1, v1, r_coil + ldot1, l1, dt)
-        st[1] = _coil_step(i2, v2, r_coil + ldot2, l2, dt)
+        st[0] = _coil_step(i1, v1, r_true + ldot1, l1, dt)
+        st[1] = _coil_step(i2, v2, r_true + ldot2, l2, dt)
         # -- chassis --
         fy = w[1]
         if chassis_dyn:
@@ -240,12 +323,12 @@ def _run_block(
         out_fx[k] = w[0]
         out_xr[k] = xr
         out_fc[k] = fc
-        out_i1[k] = i1
-        out_i2[k] = i2
+        out_i1[k] = im1
+        out_i2[k] = im2
         out_v1[k] = v1
         out_v2[k] = v2
         out_y[k] = y
-    return nfs, nsat, nstop
+    return nfs, nsat, nstop, nflux
 
 
 @kernel()
@@ -291,6 +374,8 @@ class _Window:
     v1: np.ndarray
     v2: np.ndarray
     enable: bool
+    flux1: np.ndarray | None = None     # flux-linkage references [Wb]; None: a current window
+    flux2: np.ndarray | None = None
 
 
 class CommandSchedule:
@@ -302,11 +387,21 @@ class CommandSchedule:
         The only command sample rate accepted [Hz].
     max_current_a : float
         I_max [A]; larger samples are clamped and counted.
+    max_flux_wb : float, optional
+        Largest flux-linkage reference [Wb] (default: unbounded); larger
+        samples are clamped and counted.
     """
 
-    def __init__(self, *, rate_hz: float, max_current_a: float) -> None:
+    def __init__(self, *, rate_hz: float, max_current_a: float,
+                 max_flux_wb: float = math.inf, flux_constant_h_m: float = 1.0,
+                 gap_range_m: tuple[float, float] = (1e-9, math.inf),
+                 nominal_gap_m: float = 1.0) -> None:
+        self.flux_constant_h_m = flux_constant_h_m
+        self.gap_range_m = gap_range_m
+        self.nominal_gap_m = nominal_gap_m
         self.rate_hz = rate_hz
         self.max_current_a = max_current_a
+        self.max_flux_wb = max_flux_wb
         self._windows: list[_Window] = []
         self.accepted = 0
         self.rejected = 0
@@ -314,12 +409,19 @@ class CommandSchedule:
         self.last_reject_reason = ''
 
     def offer(self, *, start_ns: int, rate_hz: float, current_1_a, current_2_a,
-              voltage_ff_1_v, voltage_ff_2_v, enable: bool) -> bool:
-        """Validate and store a command window; return whether it was accepted."""
+              voltage_ff_1_v, voltage_ff_2_v, enable: bool,
+              flux_1_wb=(), flux_2_wb=()) -> bool:
+        """Validate and store a command window; return whether it was accepted.
+
+        A window with flux-linkage arrays (as long as the current arrays, which
+        then carry the planned currents for information) is a flux window.
+        """
         i1 = np.asarray(current_1_a, dtype=float)
         i2 = np.asarray(current_2_a, dtype=float)
         v1 = np.asarray(voltage_ff_1_v, dtype=float)
         v2 = np.asarray(voltage_ff_2_v, dtype=float)
+        l1 = np.asarray(flux_1_wb, dtype=float)
+        l2 = np.asarray(flux_2_wb, dtype=float)
         reason = ''
         if not math.isfinite(rate_hz) or abs(rate_hz - self.rate_hz) > 1e-6 * self.rate_hz:
             reason = f'sample rate {rate_hz!r} Hz, expected {self.rate_hz:g} Hz'
@@ -327,8 +429,11 @@ class CommandSchedule:
             reason = f'current arrays of lengths {len(i1)} and {len(i2)}'
         elif len(v1) not in (0, len(i1)) or len(v2) not in (0, len(i1)):
             reason = f'voltage feed-forward lengths {len(v1)}, {len(v2)} for {len(i1)} samples'
+        elif len(l1) != len(l2) or len(l1) not in (0, len(i1)):
+            reason = f'flux lengths {len(l1)}, {len(l2)} for {len(i1)} samples'
         elif not (np.all(np.isfinite(i1)) and np.all(np.isfinite(i2))
-                  and np.all(np.isfinite(v1)) and np.all(np.isfinite(v2))):
+                  and np.all(np.isfinite(v1)) and np.all(np.isfinite(v2))
+                  and np.all(np.isfinite(l1)) and np.all(np.isfinite(l2))):
             reason = 'NaN or infinite samples'
         if reason:
             self.rejected += 1
@@ -342,24 +447,44 @@ class CommandSchedule:
             v1 = np.zeros_like(i1)
         if len(v2) == 0:
             v2 = np.zeros_like(i1)
-        self._windows.append(_Window(int(start_ns), rate_hz, i1, i2, v1, v2, bool(enable)))
+        fl1 = fl2 = None
+        if len(l1):
+            over = (l1 > self.max_flux_wb) | (l1 < 0) | (l2 > self.max_flux_wb) | (l2 < 0)
+            self.clamped_samples += int(np.count_nonzero(over))
+            fl1 = np.clip(l1, 0.0, self.max_flux_wb)
+            fl2 = np.clip(l2, 0.0, self.max_flux_wb)
+        self._windows.append(_Window(int(start_ns), rate_hz, i1, i2, v1, v2, bool(enable),
+                                     fl1, fl2))
         self.accepted += 1
         return True
 
     def sample(self, t_ns: np.ndarray) -> tuple[np.ndarray, ...]:
-        """References at times ``t_ns``: (i1, i2, vff1, vff2, valid)."""
+        """References at ``t_ns``: (i1, i2, vff1, vff2, valid, flux, l1, l2, dl1, dl2, gp1, gp2).
+
+        ``flux`` marks the steps of flux windows, whose references ``l1, l2``
+        [Wb] are interpolated linearly between the command samples, with their
+        slopes ``dl1, dl2`` [Wb/s] (0 past the last sample), and the gaps the
+        window plans, ``gp = Lambda i_plan / lambda_ref`` [m] (the nominal gap
+        outside flux windows).
+        """
         n = len(t_ns)
         i1 = np.zeros(n)
         i2 = np.zeros(n)
         v1 = np.zeros(n)
         v2 = np.zeros(n)
         valid = np.zeros(n, dtype=np.bool_)
+        flux = np.zeros(n, dtype=np.bool_)
+        fl = [np.zeros(n), np.zeros(n)]
+        fd = [np.zeros(n), np.zeros(n)]
+        gp = [np.full(n, self.nominal_gap_m), np.full(n, self.nominal_gap_m)]
         for w in self._windows:  # oldest first; newer windows overwrite from their start
-            idx = np.floor((t_ns - w.start_ns) * (w.rate_hz / 1e9) + 1e-9).astype(np.int64)
+            pos = (t_ns - w.start_ns) * (w.rate_hz / 1e9)
+            idx = np.floor(pos + 1e-9).astype(np.int64)
             inside = (idx >= 0) & (idx < len(w.i1))
             from_start = t_ns >= w.start_ns
             # A newer window replaces older ones from its start on, even where it ends sooner.
             valid[from_start] = False
+            flux[from_start] = False
             i1[from_start] = 0.0
             i2[from_start] = 0.0
             v1[from_start] = 0.0
@@ -375,7 +500,20 @@ class CommandSchedule:
             v1[inside] = w.v1[j]
             v2[inside] = w.v2[j]
             valid[inside] = True
-        return i1, i2, v1, v2, valid
+            if w.flux1 is not None:
+                flux[inside] = True
+                nxt = np.minimum(j + 1, len(w.i1) - 1)
+                frac = np.clip(pos[inside] - j, 0.0, 1.0)
+                lo, hi = self.gap_range_m
+                for ref, cur, out, slope, gap in ((w.flux1, w.i1, fl[0], fd[0], gp[0]),
+                                                  (w.flux2, w.i2, fl[1], fd[1], gp[1])):
+                    step = ref[nxt] - ref[j]
+                    out[inside] = ref[j] + frac * step
+                    slope[inside] = step * w.rate_hz
+                    planned = self.flux_constant_h_m * cur[j] / np.maximum(ref[j], 1e-12)
+                    gap[inside] = np.where(ref[j] > 1e-6, np.clip(planned, lo, hi),
+                                           self.nominal_gap_m)
+        return i1, i2, v1, v2, valid, flux, fl[0], fl[1], fd[0], fd[1], gp[0], gp[1]
 
     def forget_before(self, t_ns: int) -> None:
         """Drop windows that ended before ``t_ns`` (and are superseded)."""
@@ -416,12 +554,19 @@ class MountPlant:
         self._dm = DiscreteMount(mount, dt_s=self.dt, foh_inputs=foh)
         assert INPUTS == ('x', 'y', 'v_y', 'f_c')
         self.z = np.zeros(4)
-        self.st = np.zeros(8)
-        self.schedule = CommandSchedule(rate_hz=settings.command_rate_hz,
-                                        max_current_a=actuator.max_current_a)
+        self.st = np.zeros(16)
+        self.st[14:16] = actuator.coil_resistance_ohm
+        self.schedule = CommandSchedule(
+            rate_hz=settings.command_rate_hz, max_current_a=actuator.max_current_a,
+            max_flux_wb=actuator.flux_constant_h_m * actuator.max_current_a
+            / actuator.nominal_gap_m, flux_constant_h_m=actuator.flux_constant_h_m,
+            gap_range_m=(actuator.min_gap_m, 2 * actuator.nominal_gap_m - actuator.min_gap_m),
+            nominal_gap_m=actuator.nominal_gap_m)
         l_nom = actuator.coil_inductance_h
         self.kp = 2 * math.pi * settings.current_loop_bandwidth_hz * l_nom
         self.ki = 2 * math.pi * settings.current_loop_integral_hz * self.kp
+        self.kflux = 2 * math.pi * settings.flux_loop_bandwidth_hz
+        self._t_first_ns: int | None = None
         self._x_tail: tuple[int, float] | None = None
         self.time_ns: int | None = None
         w = 2 * math.pi * settings.chassis_frequency_hz
@@ -432,6 +577,24 @@ class MountPlant:
     def coil_currents_a(self) -> tuple[float, float]:
         """Present coil currents [A]."""
         return float(self.st[0]), float(self.st[1])
+
+    @property
+    def resistance_estimate_ohm(self) -> tuple[float, float]:
+        """The amplifier's present coil resistance estimates [ohm]."""
+        return float(self.st[14]), float(self.st[15])
+
+    @property
+    def flux_estimate_wb(self) -> tuple[float, float]:
+        """The amplifier's present flux-linkage estimates [Wb]."""
+        return float(self.st[8]), float(self.st[9])
+
+    def true_resistance_ohm(self, t_ns: int) -> float:
+        """The simulated coils' resistance at ``t_ns`` (with the drift) [ohm]."""
+        s = self.settings
+        t0 = self._t_first_ns if self._t_first_ns is not None else t_ns
+        age = max(t_ns - t0, 0) * 1e-9
+        return self.actuator.coil_resistance_ohm * (
+            1.0 + s.coil_resistance_drift * min(age / s.resistance_drift_time_s, 1.0))
 
     def advance(self, start_ns: int, end_ns: int, *, x_start_ns: int, x_rate_hz: float,
                 x_m: np.ndarray) -> MountBlock:
@@ -461,24 +624,30 @@ class MountPlant:
         t_steps = start_ns + np.arange(n + 1, dtype=np.int64) * self.dt_ns
         x_in = resample_linear(t_steps.astype(float), x_start_ns, x_rate_hz, x_m, self._x_tail)
         self._x_tail = (x_start_ns + (len(x_m) - 1) * 1e9 / x_rate_hz, float(x_m[-1]))
-        ref1, ref2, vff1, vff2, valid = self.schedule.sample(t_steps[:-1])
+        if self._t_first_ns is None:
+            self._t_first_ns = start_ns
+        (ref1, ref2, vff1, vff2, valid, fmode, fl1, fl2, fd1,
+         fd2, gp1, gp2) = self.schedule.sample(t_steps[:-1])
         if not self.settings.use_voltage_feedforward:
             vff1 = np.zeros(n)
             vff2 = np.zeros(n)
         s = self.settings
         out = [np.empty(n) for _ in range(9)]
         fixed = s.chassis == 'fixed'
-        nfs, nsat, nstop = _run_block(
+        nfs, nsat, nstop, nflux = _run_block(
             n, self.dt, self._dm.ad, self._dm.bd, self._dm.bd1, self._dm.c, self._dm.d,
-            self.z, self.st, x_in, ref1, ref2, vff1, vff2, valid,
+            self.z, self.st, x_in, ref1, ref2, vff1, vff2, valid, fmode, fl1, fl2, fd1, fd2,
+            gp1, gp2,
             self.actuator.force_constant_n_m2_per_a2, self.actuator.nominal_gap_m,
-            self.actuator.min_gap_m, self.actuator.coil_inductance_h * self.actuator.nominal_gap_m,
+            self.actuator.min_gap_m, self.actuator.flux_constant_h_m,
             self.actuator.coil_resistance_ohm, s.supply_voltage_v, self.actuator.max_current_a,
             self.kp, self.ki, self.actuator.max_current_a / s.failsafe_ramp_s,
             s.carrier_amplitude_a if s.carrier_frequency_hz > 0 else 0.0,
             2 * math.pi * s.carrier_frequency_hz, start_ns * 1e-9,
             self.actuator.travel_m,
-            not fixed, s.chassis_mass_kg, self._k_ch, self._c_ch, *out,
+            not fixed, s.chassis_mass_kg, self._k_ch, self._c_ch,
+            self.true_resistance_ohm(start_ns), s.current_sense_offset_a, self.kflux,
+            2 * math.pi * s.flux_correction_hz, self.actuator.coil_resistance_ohm, *out,
         )
         self.time_ns = end_ns
         self.schedule.forget_before(end_ns)
@@ -489,4 +658,5 @@ class MountPlant:
         else:  # a block that is not whole output periods: the held voltage at the sample
             v1, v2 = (a[::dec].copy() for a in out[6:8])
         return MountBlock(start_ns, s.output_rate_hz, fy, fx, xr, fc, i1, i2, v1, v2, y,
-                          int(nfs), int(nsat), int(nstop))
+                          int(nfs), int(nsat), int(nstop), int(nflux),
+                          self.resistance_estimate_ohm)

@@ -2,7 +2,8 @@
 
 Usage::
 
-    acm-report BAG [--out DIR] [--on-at S] [--settle S] [--frame-s S] [--cylinders N]
+    acm-report BAG [--out DIR] [--on-at S] [--settle S] [--frame-s S] [--long-frame-s S]
+               [--cylinders N]
 
 Writes into DIR (default ``<BAG>_report`` beside the bag):
 
@@ -19,9 +20,14 @@ Writes into DIR (default ``<BAG>_report`` beside the bag):
 ``harmonic_estimate.png``
     When the bag has ``/acm/harmonic``: estimated against measured amplitude
     and phase of the firing harmonic.
+``third_octave.png``
+    The 1/3-octave band levels of the chassis force (5 Hz .. 2 kHz), ACM off
+    and on, and the change per band in dB.
 ``summary.md``, ``report.json``, ``frames.csv``
-    The numbers: firing-order and RMS reduction in dB, the estimator's errors,
-    and the per-frame values they come from.
+    The numbers: firing-order and RMS reduction in dB, their median and worst
+    1 s frame over the ACM-on part, the 1/3-octave table, the estimator's
+    errors, and the per-frame values they come from (every figure with the
+    window it is over).
 
 Definitions (all computable from the bag alone; :mod:`acm_tools.bag.orders`):
 ``t_on`` is ``--on-at`` seconds after the first force sample, or else the
@@ -34,6 +40,24 @@ speed from ``/engine/cas``, else from ``/acm/harmonic``) is measured by a
 Hann-windowed projection, and the AC RMS. A state's order level is the RMS of
 its frames' order amplitudes, its RMS the root of their mean square, and the
 reductions are ``20 log10(off / on)``.
+
+A long run is judged by frames of ``--long-frame-s`` (1 s): every such frame
+wholly inside "on" gets its own reduction ``20 log10(off / frame)`` against
+the off level above (firing order and RMS alike); the report gives the
+median and the worst (smallest) of them, and when the worst frame was.
+
+The 1/3-octave table: Welch PSD (Hann, 50 % overlap, one segment length for
+off and on, at most 4 s and at most half the shorter state) of the off and
+of the on force, integrated over the exact band edges ``fm 10**(-1/20) ..
+fm 10**(1/20)`` with ``fm = 1000 * 10**(n/10)`` Hz (bins weighted by their
+overlap with the band), for the IEC 61260 base-10 nominal centres 5 Hz .. 2
+kHz; per band the RMS force off and on and ``change_db = 20 log10(on /
+off)`` (positive: the ACM raised the band). The goal "no band above 0.03 N
+RMS raised by more than 1 dB" is checked over the bands whose ACM-on level
+exceeds 0.03 N RMS (``worst_band_rise_db``, ``band_goal_met``).
+
+Times in ``report.json`` and the summary (``*_window_*``, ``*_t_s``) are
+seconds after the first force sample, like ``--on-at`` and ``frames.csv``.
 
 The bag is read twice, streaming: first the small topics (crank speed,
 estimates, commands), then the force, frame by frame; memory does not grow
@@ -70,11 +94,16 @@ from acm_tools.bag.orders import (
 from acm_tools.bag.replay import BagSource
 
 __all__ = [
+    'BAND_FLOOR_N',
+    'BAND_RISE_LIMIT_DB',
     'OUTPUT_FILES',
+    'THIRD_OCTAVE_CENTRES_HZ',
     'BagReport',
     'ReportSettings',
     'analyse_bag',
+    'band_rms',
     'main',
+    'third_octave_edges_hz',
     'write_report',
 ]
 
@@ -85,26 +114,65 @@ COMMAND_TOPIC = '/acm/coil_command'
 
 #: Every file the report may write (a re-run removes those it no longer makes).
 OUTPUT_FILES = ('force_time.png', 'force_spectrum.png', 'order_vs_rpm.png',
-                'harmonic_estimate.png', 'frames.csv', 'report.json', 'summary.md')
+                'harmonic_estimate.png', 'third_octave.png', 'frames.csv', 'report.json',
+                'summary.md')
+
+#: IEC 61260-1 base-10 nominal 1/3-octave centre frequencies of the table [Hz].
+THIRD_OCTAVE_CENTRES_HZ = (5.0, 6.3, 8.0, 10.0, 12.5, 16.0, 20.0, 25.0, 31.5, 40.0, 50.0, 63.0,
+                           80.0, 100.0, 125.0, 160.0, 200.0, 250.0, 315.0, 400.0, 500.0, 630.0,
+                           800.0, 1000.0, 1250.0, 1600.0, 2000.0)
+#: Bands whose ACM-on level exceeds this count for the band goal [N RMS].
+BAND_FLOOR_N = 0.03
+#: The band goal: no counted band raised by more than this [dB].
+BAND_RISE_LIMIT_DB = 1.0
 
 _ENVELOPE_POINTS = 3000
 _ZOOM_S = 0.25
 _RUNUP_RPM = 200.0
+_LEVEL_FLOOR_N = 1e-9        # band levels below this count as this (finite dB) [N RMS]
+_AMPLITUDE_FLOOR_N = 1e-12   # frame levels below this count as this (finite dB) [N]
 
 
 @dataclass(frozen=True)
 class ReportSettings:
-    """How the bag is analysed."""
+    """How the bag is analysed.
 
-    on_at_s: float | None = None     # ACM on, seconds after the first force sample [s]
-    settle_s: float = 0.5            # left out after t_on [s]
-    frame_s: float = 0.5             # analysis frame [s]
-    cylinders: int = 4               # inline four-stroke: firing order z / 2
-    spectrum_segment_s: float = 2.0  # longest spectrum segment (resolution 0.5 Hz) [s]
+    Attributes
+    ----------
+    on_at_s : float or None
+        ACM on, seconds after the first force sample [s]; None: from the first
+        enabled ``/acm/coil_command``.
+    settle_s : float
+        Left out after ``t_on`` [s].
+    frame_s : float
+        Analysis frame of the off/on levels and ``frames.csv`` [s].
+    long_frame_s : float
+        Frame of the long-run median and worst reduction [s].
+    cylinders : int
+        Inline four-stroke: firing order ``z / 2`` [1].
+    spectrum_segment_s : float
+        Longest segment of ``force_spectrum.png`` (resolution 0.5 Hz) [s].
+    third_octave_segment_s : float
+        Longest Welch segment of the 1/3-octave table (resolution 0.25 Hz) [s].
+    """
+
+    on_at_s: float | None = None
+    settle_s: float = 0.5
+    frame_s: float = 0.5
+    cylinders: int = 4
+    spectrum_segment_s: float = 2.0
+    long_frame_s: float = 1.0
+    third_octave_segment_s: float = 4.0
 
     def validate(self) -> None:
+        """Raise :class:`BagError` (one line, the option named) for a bad setting."""
         if not 0.05 <= self.frame_s <= 10.0:
             raise BagError(f'--frame-s {self.frame_s!r} must be within 0.05 .. 10 s')
+        if not 0.05 <= self.long_frame_s <= 60.0:
+            raise BagError(f'--long-frame-s {self.long_frame_s!r} must be within 0.05 .. 60 s')
+        if not 0.25 <= self.third_octave_segment_s <= 60.0:
+            raise BagError(f'third_octave_segment_s {self.third_octave_segment_s!r} must be '
+                           f'within 0.25 .. 60 s')
         if not self.settle_s >= 0:
             raise BagError(f'--settle {self.settle_s!r} must not be negative')
         if self.on_at_s is not None and not self.on_at_s >= 0:
@@ -144,13 +212,44 @@ class BagReport:
     estimate_phase_error_deg: float | None = None      # mean wrap(est - measured), ACM off
     estimate_phase_rms_deg: float | None = None
     late_or_gaps: int = 0
+    # Windows of the figures above: [start, end] of their frames, s after the first force sample.
+    off_window_s: list | None = None
+    on_window_s: list | None = None
+    frame_s: float = 0.5                                # frame of the figures above [s]
+    # Long run: one reduction per long frame wholly in "on", against order_off_n / rms_off_n.
+    long_frame_s: float = 1.0
+    long_frames_on: int = 0
+    long_on_window_s: list | None = None
+    order_reduction_median_db: float | None = None
+    order_reduction_worst_db: float | None = None    # the smallest frame reduction
+    order_reduction_worst_t_s: float | None = None   # mid of that frame [s after first sample]
+    rms_reduction_median_db: float | None = None
+    rms_reduction_worst_db: float | None = None
+    rms_reduction_worst_t_s: float | None = None
+    # 1/3-octave bands of the chassis force: dicts centre_hz, lower_hz, upper_hz,
+    # off_n_rms, on_n_rms, change_db (20 log10(on / off), positive: raised).
+    third_octave: list = field(default_factory=list)
+    third_octave_segment_s: float | None = None
+    third_octave_resolution_hz: float | None = None
+    third_octave_segments_off: int = 0
+    third_octave_segments_on: int = 0
+    third_octave_off_window_s: list | None = None
+    third_octave_on_window_s: list | None = None
+    band_floor_n: float = BAND_FLOOR_N
+    band_rise_limit_db: float = BAND_RISE_LIMIT_DB
+    worst_band_rise_db: float | None = None          # largest change_db, bands on > floor
+    worst_band_centre_hz: float | None = None
+    band_goal_met: bool | None = None                # worst_band_rise_db <= the limit
     curves: dict = field(default_factory=dict, repr=False)
     frames: list = field(default_factory=list, repr=False)
+    long_frames: list = field(default_factory=list, repr=False)
 
     def numbers(self) -> dict:
+        """The ``report.json`` content: every field but the curves and the frame lists."""
         d = asdict(self)
         d.pop('curves')
         d.pop('frames')
+        d.pop('long_frames')
         return d
 
 
@@ -268,6 +367,129 @@ class _Envelope:
         return t[ok], self.lo[ok], self.hi[ok]
 
 
+def third_octave_edges_hz(centre_hz: float) -> tuple[float, float]:
+    """Exact edges of the base-10 1/3-octave band with nominal centre ``centre_hz`` [Hz].
+
+    Parameters
+    ----------
+    centre_hz : float
+        IEC 61260-1 nominal centre frequency (5, 6.3, 8, ..., 2000) [Hz].
+
+    Returns
+    -------
+    (lower, upper) : tuple of float
+        ``fm 10**(-1/20)`` and ``fm 10**(1/20)`` with the exact mid-band
+        frequency ``fm = 1000 * 10**(n/10)`` nearest the nominal one [Hz];
+        neighbouring bands share their edges.
+    """
+    n = round(10.0 * math.log10(centre_hz / 1000.0))
+    fm = 1000.0 * 10.0 ** (n / 10.0)
+    return fm * 10.0 ** (-1.0 / 20.0), fm * 10.0 ** (1.0 / 20.0)
+
+
+def band_rms(freqs_hz: np.ndarray, psd: np.ndarray, lower_hz: float, upper_hz: float) -> float:
+    """RMS of a one-sided PSD integrated over ``lower_hz .. upper_hz`` [unit of the signal].
+
+    Parameters
+    ----------
+    freqs_hz : array
+        Equally spaced bin frequencies from 0 [Hz].
+    psd : array
+        One-sided power spectral density per bin [unit**2 / Hz].
+    lower_hz, upper_hz : float
+        Band edges [Hz].
+
+    Notes
+    -----
+    Bin ``k`` stands for ``f_k - df/2 .. f_k + df/2`` and counts with the part
+    of that interval inside the band, so the edges are exact, not rounded to
+    bins.
+    """
+    f = np.asarray(freqs_hz, dtype=float)
+    if f.size < 2:
+        return float('nan')
+    df = f[1] - f[0]
+    overlap = np.clip(np.minimum(f + df / 2, upper_hz) - np.maximum(f - df / 2, lower_hz),
+                      0.0, None)
+    return math.sqrt(max(0.0, float(np.sum(np.asarray(psd, dtype=float) * overlap))))
+
+
+def _psd(acc: SpectrumAccumulator) -> np.ndarray:
+    """One-sided PSD [N**2 / Hz] from a :class:`SpectrumAccumulator`'s amplitude spectrum.
+
+    The accumulator scales a bin as ``2 |X| / sum w`` (peak amplitude), the
+    density is ``2 |X|**2 / (fs sum w**2)``: ``amp**2 (sum w)**2 / (2 fs sum w**2)``.
+    """
+    w = np.hanning(acc.n)
+    return acc.amplitude ** 2 * float(w.sum()) ** 2 / (2.0 * acc.rate_hz * float(np.sum(w * w)))
+
+
+def _third_octave_table(spectra: dict, rate_hz: float) -> list[dict]:
+    """Rows ``centre_hz, lower_hz, upper_hz, off_n_rms, on_n_rms, change_db``.
+
+    Bands above the Nyquist frequency are left out; a state without a Welch
+    segment has None levels; ``change_db`` is ``20 log10(on / off)`` with
+    levels below 1e-9 N counted as 1e-9 N [dB].
+    """
+    psd = {s: (_psd(a) if a.segments else None) for s, a in spectra.items()}
+    freqs = spectra['off'].frequencies_hz
+    rows = []
+    for fc in THIRD_OCTAVE_CENTRES_HZ:
+        lo, hi = third_octave_edges_hz(fc)
+        if hi > rate_hz / 2:
+            continue
+        lv = {s: (band_rms(freqs, p, lo, hi) if p is not None else None) for s, p in psd.items()}
+        change = None
+        if lv['off'] is not None and lv['on'] is not None:
+            change = db(max(lv['on'], _LEVEL_FLOOR_N) / max(lv['off'], _LEVEL_FLOOR_N))
+        rows.append({'centre_hz': fc, 'lower_hz': lo, 'upper_hz': hi, 'off_n_rms': lv['off'],
+                     'on_n_rms': lv['on'], 'change_db': change})
+    return rows
+
+
+def _window_s(frames: list, t0_ns: int) -> list | None:
+    """[first start, last end] of ``frames`` [s after ``t0_ns``], None without frames."""
+    if not frames:
+        return None
+    return [(frames[0].start_ns - t0_ns) * 1e-9, (frames[-1].end_ns - t0_ns) * 1e-9]
+
+
+def _span_s(span: tuple[int, int], start_ns: int, end_ns: int) -> list | None:
+    """``span`` [ns] clipped to the force ``start_ns .. end_ns`` [s after ``start_ns``]."""
+    a, b = max(span[0], start_ns), min(span[1], end_ns)
+    return [(a - start_ns) * 1e-9, (b - start_ns) * 1e-9] if b > a else None
+
+
+def _long_run(rep: BagReport, long_frames: list, t_on: int | None, settle_ns: int) -> None:
+    """Median and worst reduction per long frame in "on" (module docstring) into ``rep``."""
+    on = [f for f in long_frames if _state(f.start_ns, f.end_ns, t_on, settle_ns) == 'on']
+    rep.long_frames_on = len(on)
+    rep.long_on_window_s = _window_s(on, rep.force_start_ns)
+    for kind, ref, level in (('order', rep.order_off_n, lambda f: abs(f.order)),
+                             ('rms', rep.rms_off_n, lambda f: f.rms)):
+        if not on or ref is None or not ref > 0:
+            continue
+        red = np.array([20.0 * math.log10(ref / max(level(f), _AMPLITUDE_FLOOR_N)) for f in on])
+        worst = int(np.argmin(red))
+        setattr(rep, f'{kind}_reduction_median_db', float(np.median(red)))
+        setattr(rep, f'{kind}_reduction_worst_db', float(red[worst]))
+        setattr(rep, f'{kind}_reduction_worst_t_s', (on[worst].mid_ns - rep.force_start_ns) * 1e-9)
+
+
+def _band_goal(rep: BagReport) -> None:
+    """The largest change among bands whose ACM-on level exceeds the floor, into ``rep``."""
+    counted = [r for r in rep.third_octave if r['on_n_rms'] is not None
+               and r['change_db'] is not None and r['on_n_rms'] > rep.band_floor_n
+               and math.isfinite(r['change_db'])]
+    if counted:
+        worst = max(counted, key=lambda r: r['change_db'])
+        rep.worst_band_rise_db = worst['change_db']
+        rep.worst_band_centre_hz = worst['centre_hz']
+        rep.band_goal_met = bool(worst['change_db'] <= rep.band_rise_limit_db)
+    elif any(r['change_db'] is not None for r in rep.third_octave):
+        rep.band_goal_met = True            # no band above the floor: none raised above it
+
+
 def _state(start_ns: int, end_ns: int, t_on: int | None, settle_ns: int) -> str:
     if t_on is None or end_ns <= t_on:
         return 'off'
@@ -301,6 +523,9 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = ReportSettings())
 
         tracker = OrderTracker(rate_hz=ctx.rate_hz, frame_s=cfg.frame_s, speed=speed,
                                order=order, reference=ctx.ref)
+        # The long-run frames: the same per-frame measurement, a second frame length.
+        long_tracker = None if cfg.long_frame_s == cfg.frame_s else OrderTracker(
+            rate_hz=ctx.rate_hz, frame_s=cfg.long_frame_s, speed=speed, order=order)
         span = {'off': (ctx.force_start_ns, t_on if t_on is not None else ctx.force_end_ns),
                 'on': (t_on + settle_ns if t_on is not None else ctx.force_end_ns,
                        ctx.force_end_ns)}
@@ -309,6 +534,12 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = ReportSettings())
         fmax = max(250.0, 6 * order * float(np.max(ctx.speed_rpm)) / 60.0)
         spectra = {s: SpectrumAccumulator(rate_hz=ctx.rate_hz, segment_s=seg_s,
                                           max_frequency_hz=fmax) for s in ('off', 'on')}
+        # 1/3 octaves: one segment length for both states (the same leakage and resolution).
+        lengths = [(b - a) * 1e-9 for a, b in span.values() if b > a]
+        band_seg_s = min(cfg.third_octave_segment_s, max([0.25, min(lengths, default=0) / 2]))
+        band_fmax = third_octave_edges_hz(THIRD_OCTAVE_CENTRES_HZ[-1])[1] * 1.05
+        bands = {s: SpectrumAccumulator(rate_hz=ctx.rate_hz, segment_s=band_seg_s,
+                                        max_frequency_hz=band_fmax) for s in ('off', 'on')}
         env = _Envelope(ctx.force_start_ns, ctx.force_end_ns, _ENVELOPE_POINTS)
         zoom_t: list[np.ndarray] = []
         zoom_x: list[np.ndarray] = []
@@ -326,21 +557,24 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = ReportSettings())
                                f'{m.sample_rate_hz!r} Hz at message {msg.index}')
             if expected is not None and abs(start - expected) > 0.5 * period:
                 gaps += 1
-                for acc in spectra.values():
+                for acc in (*spectra.values(), *bands.values()):
                     acc.break_()
             expected = start + x.size * period
             t = start + np.arange(x.size) * period
             tracker.add(start, x)
+            if long_tracker is not None:
+                long_tracker.add(start, x)
             env.add(t.astype(np.int64), x)
             for s, (a, b) in span.items():
                 sel = (t >= a) & (t < b)
                 if not sel.any():
                     continue
-                if not sel[0]:
-                    spectra[s].break_()     # the state begins inside this block
-                spectra[s].add(x[sel])
-                if not sel[-1]:
-                    spectra[s].break_()     # ... or ends inside it
+                for acc in (spectra[s], bands[s]):
+                    if not sel[0]:
+                        acc.break_()        # the state begins inside this block
+                    acc.add(x[sel])
+                    if not sel[-1]:
+                        acc.break_()        # ... or ends inside it
             if t_on is not None:
                 near = np.abs(t - t_on) <= _ZOOM_S * 1e9
                 if np.any(near):
@@ -354,10 +588,11 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = ReportSettings())
         rate_hz=ctx.rate_hz, t_on_ns=t_on, t_on_source=t_on_source,
         speed_source=ctx.speed_source, order=order, rpm_min=float(np.min(rpm)),
         rpm_max=float(np.max(rpm)), run_up=float(np.ptp(rpm)) >= _RUNUP_RPM,
-        late_or_gaps=gaps)
+        late_or_gaps=gaps, frame_s=cfg.frame_s, long_frame_s=cfg.long_frame_s)
     sums = {}
     for s in ('off', 'on'):
         sel = [f for f, st in zip(frames, states, strict=True) if st == s]
+        setattr(rep, f'{s}_window_s', _window_s(sel, ctx.force_start_ns))
         if not sel:
             continue
         amp = math.sqrt(float(np.mean([abs(f.order) ** 2 for f in sel])))
@@ -371,6 +606,19 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = ReportSettings())
     if 'off' in sums and 'on' in sums:
         rep.order_reduction_db = db(sums['off'][0] / sums['on'][0])
         rep.rms_reduction_db = db(sums['off'][1] / sums['on'][1])
+    long_frames = frames if long_tracker is None else long_tracker.frames
+    _long_run(rep, long_frames, t_on, settle_ns)
+    rep.third_octave = _third_octave_table(bands, ctx.rate_hz)
+    rep.third_octave_segment_s = bands['off'].n / ctx.rate_hz
+    rep.third_octave_resolution_hz = ctx.rate_hz / bands['off'].n
+    rep.third_octave_segments_off = bands['off'].segments
+    rep.third_octave_segments_on = bands['on'].segments
+    if bands['off'].segments:
+        rep.third_octave_off_window_s = _span_s(span['off'], ctx.force_start_ns,
+                                                ctx.force_end_ns)
+    if bands['on'].segments:
+        rep.third_octave_on_window_s = _span_s(span['on'], ctx.force_start_ns, ctx.force_end_ns)
+    _band_goal(rep)
     est = [f for f, st in zip(frames, states, strict=True)
            if st == 'off' and np.isfinite(f.measured.real) and np.isfinite(f.estimated.real)
            and abs(f.measured) > 0]
@@ -390,6 +638,7 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = ReportSettings())
         'has_estimate': ctx.ref is not None,
     }
     rep.frames = list(zip(frames, states, strict=True))
+    rep.long_frames = [(f, _state(f.start_ns, f.end_ns, t_on, settle_ns)) for f in long_frames]
     return rep
 
 
@@ -403,6 +652,48 @@ def _fmt(x, spec: str = '.2f', unit: str = '') -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return 'n/a'
     return f'{x:{spec}}{unit}'
+
+
+def _win(w: list | None) -> str:
+    """``'4.0-60.0 s'`` for a window [s], ``'n/a'`` for None."""
+    return 'n/a' if w is None else f'{w[0]:.1f}-{w[1]:.1f} s'
+
+
+def _frames_of(n: int, frame_s: float) -> str:
+    return f'{n} frame{"" if n == 1 else "s"} of {frame_s:g} s'
+
+
+def _window_lines(rep: BagReport) -> list[str]:
+    """What each figure is over, one line each (the summary and the terminal)."""
+    off = _frames_of(rep.frames_off, rep.frame_s)
+    on = _frames_of(rep.frames_on, rep.frame_s)
+    lines = [f'ACM off {_win(rep.off_window_s)} ({off}) vs ACM on {_win(rep.on_window_s)} '
+             f'({on}): firing order {_fmt(rep.order_reduction_db, ".1f", " dB")}, RMS '
+             f'{_fmt(rep.rms_reduction_db, ".1f", " dB")}']
+    if rep.long_frames_on:
+        long = _frames_of(rep.long_frames_on, rep.long_frame_s)
+        lines.append(
+            f'ACM on {_win(rep.long_on_window_s)}, {long}: firing order median '
+            f'{_fmt(rep.order_reduction_median_db, ".1f", " dB")}, worst '
+            f'{_fmt(rep.order_reduction_worst_db, ".1f", " dB")} '
+            f'(at {_fmt(rep.order_reduction_worst_t_s, ".1f", " s")}); RMS median '
+            f'{_fmt(rep.rms_reduction_median_db, ".1f", " dB")}, worst '
+            f'{_fmt(rep.rms_reduction_worst_db, ".1f", " dB")} '
+            f'(at {_fmt(rep.rms_reduction_worst_t_s, ".1f", " s")})')
+    else:
+        lines.append(f'ACM on: no whole frame of {rep.long_frame_s:g} s after the settle time')
+    if rep.worst_band_rise_db is not None:
+        goal = 'met' if rep.band_goal_met else 'NOT met'
+        band = (f'largest change of a band above {rep.band_floor_n:g} N RMS '
+                f'{rep.worst_band_rise_db:+.1f} dB at {rep.worst_band_centre_hz:g} Hz '
+                f'(goal <= {rep.band_rise_limit_db:+g} dB: {goal})')
+    elif rep.band_goal_met:
+        band = f'no band above {rep.band_floor_n:g} N RMS with the ACM on'
+    else:
+        band = 'no comparison (needs force with the ACM off and on)'
+    lines.append(f'1/3 octaves 5 Hz-2 kHz, ACM off {_win(rep.third_octave_off_window_s)} vs '
+                 f'ACM on {_win(rep.third_octave_on_window_s)}: {band}')
+    return lines
 
 
 def _summary_md(rep: BagReport, figures: list[str]) -> str:
@@ -428,8 +719,61 @@ def _summary_md(rep: BagReport, figures: list[str]) -> str:
         f'| RMS force (AC) | {_fmt(rep.rms_off_n, ".3g", " N")} | '
         f'{_fmt(rep.rms_on_n, ".3g", " N")} | **{_fmt(rep.rms_reduction_db, ".1f", " dB")}** |',
         f'| frames | {rep.frames_off} | {rep.frames_on} | |',
+        f'| window | {_win(rep.off_window_s)} | {_win(rep.on_window_s)} | |',
+        '',
+        'Times are seconds after the first force sample.',
         '',
     ]
+    lines += ['Windows:', '', *[f'- {w}' for w in _window_lines(rep)], '']
+    if rep.long_frames_on:
+        lines += [
+            f'## Long run: ACM on {_win(rep.long_on_window_s)}, '
+            f'{_frames_of(rep.long_frames_on, rep.long_frame_s)}',
+            '',
+            f'Reduction of each {rep.long_frame_s:g} s frame against the ACM-off level '
+            f'({_fmt(rep.order_off_n, ".3g", " N")} firing order, '
+            f'{_fmt(rep.rms_off_n, ".3g", " N")} RMS, ACM off {_win(rep.off_window_s)}).',
+            '',
+            '| | median | worst | worst frame at |',
+            '|---|---|---|---|',
+            f'| firing-order reduction | {_fmt(rep.order_reduction_median_db, ".1f", " dB")} | '
+            f'{_fmt(rep.order_reduction_worst_db, ".1f", " dB")} | '
+            f'{_fmt(rep.order_reduction_worst_t_s, ".1f", " s")} |',
+            f'| RMS reduction | {_fmt(rep.rms_reduction_median_db, ".1f", " dB")} | '
+            f'{_fmt(rep.rms_reduction_worst_db, ".1f", " dB")} | '
+            f'{_fmt(rep.rms_reduction_worst_t_s, ".1f", " s")} |',
+            '',
+        ]
+    if rep.third_octave:
+        lines += [
+            f'## 1/3-octave bands of the chassis force: ACM off '
+            f'{_win(rep.third_octave_off_window_s)} vs on {_win(rep.third_octave_on_window_s)}',
+            '',
+            f'Welch PSD, {rep.third_octave_segment_s:g} s Hann segments '
+            f'({rep.third_octave_resolution_hz:.3g} Hz resolution; '
+            f'{rep.third_octave_segments_off} off, {rep.third_octave_segments_on} on), '
+            f'integrated over the exact band edges. Change = 20 log10(on / off); bold: ACM on '
+            f'above {rep.band_floor_n:g} N RMS and raised by more than '
+            f'{rep.band_rise_limit_db:g} dB.',
+            '',
+            '| centre [Hz] | band [Hz] | ACM off [N RMS] | ACM on [N RMS] | change [dB] |',
+            '|---|---|---|---|---|',
+        ]
+        for r in rep.third_octave:
+            ch = _fmt(r['change_db'], '+.1f')
+            if (r['change_db'] is not None and r['on_n_rms'] is not None
+                    and r['on_n_rms'] > rep.band_floor_n
+                    and r['change_db'] > rep.band_rise_limit_db):
+                ch = f'**{ch}**'
+            lines.append(f'| {r["centre_hz"]:g} | {r["lower_hz"]:.4g}-{r["upper_hz"]:.4g} | '
+                         f'{_fmt(r["off_n_rms"], ".3g")} | {_fmt(r["on_n_rms"], ".3g")} | '
+                         f'{ch} |')
+        lines.append('')
+        if rep.worst_band_rise_db is not None:
+            lines += [f'Largest change of a band above {rep.band_floor_n:g} N RMS (ACM on): '
+                      f'**{rep.worst_band_rise_db:+.1f} dB at {rep.worst_band_centre_hz:g} Hz**; '
+                      f'goal "no such band raised by more than {rep.band_rise_limit_db:g} dB": '
+                      f'{"met" if rep.band_goal_met else "NOT met"}.', '']
     if rep.estimate_frames:
         lines += [
             f'Estimated vs measured firing harmonic (ACM off, {rep.estimate_frames} frames): '
@@ -554,7 +898,51 @@ def _plot(rep: BagReport, out: Path) -> list[str]:
         fig.savefig(out / 'harmonic_estimate.png', dpi=110)
         plt.close(fig)
         made.append('harmonic_estimate.png')
+    if _plot_third_octave(rep, out / 'third_octave.png', plt, colors):
+        made.append('third_octave.png')
     return made
+
+
+def _plot_third_octave(rep: BagReport, path: Path, plt, colors: dict) -> bool:
+    """Band levels off and on (steps over the band edges, log x) and the change per band."""
+    rows = rep.third_octave
+    if not rows or all(r['off_n_rms'] is None and r['on_n_rms'] is None for r in rows):
+        return False
+    edges = np.array([rows[0]['lower_hz'], *[r['upper_hz'] for r in rows]])
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), constrained_layout=True, sharex=True)
+    for s, win in (('off', rep.third_octave_off_window_s), ('on', rep.third_octave_on_window_s)):
+        lv = [r[f'{s}_n_rms'] for r in rows]
+        if all(v is None for v in lv):
+            continue
+        level = 20 * np.log10(np.maximum(np.array(lv, dtype=float), _LEVEL_FLOOR_N))
+        axes[0].stairs(level, edges, color=colors[s], lw=1.4, baseline=None,
+                       label=f'ACM {s} {_win(win)}')
+    axes[0].axhline(20 * math.log10(rep.band_floor_n), color='k', ls=':', lw=0.8,
+                    label=f'{rep.band_floor_n:g} N RMS')
+    axes[0].set(ylabel='band level [dB re 1 N RMS]',
+                title='Chassis force, 1/3-octave bands (exact edges, Welch PSD)')
+    axes[0].legend(loc='upper right')
+    change = np.array([np.nan if r['change_db'] is None else r['change_db'] for r in rows])
+    if np.isfinite(change).any():
+        counted = np.array([r['on_n_rms'] is not None and r['on_n_rms'] > rep.band_floor_n
+                            for r in rows])
+        bad = counted & (change > rep.band_rise_limit_db)
+        left, right = edges[:-1] * 1.02, edges[1:] / 1.02     # a gap between the bars
+        face = np.where(bad, 'tab:red', np.where(counted, 'tab:blue', '0.75'))
+        axes[1].bar(left, np.nan_to_num(change), width=right - left, align='edge', color=face)
+        axes[1].axhline(rep.band_rise_limit_db, color='tab:red', ls='--', lw=0.8,
+                        label=f'+{rep.band_rise_limit_db:g} dB (bands above '
+                              f'{rep.band_floor_n:g} N RMS: blue; grey: below)')
+        axes[1].axhline(0.0, color='k', lw=0.6)
+        axes[1].legend(loc='lower right')
+    axes[1].set(xlabel='frequency [Hz]', ylabel='change on vs off [dB]')
+    axes[1].set_xscale('log')
+    axes[1].set_xlim(edges[0], edges[-1])
+    for ax in axes:
+        ax.grid(True, which='both', alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
 
 
 def _frames_csv(rep: BagReport, path: Path) -> None:
@@ -624,12 +1012,14 @@ def main(args: list[str] | None = None) -> int:
                    help='seconds after switch-on left out of "on" (default 0.5)')
     p.add_argument('--frame-s', type=float, default=0.5, metavar='S',
                    help='analysis frame length (default 0.5)')
+    p.add_argument('--long-frame-s', type=float, default=1.0, metavar='S',
+                   help='frame of the long-run median and worst reduction (default 1)')
     p.add_argument('--cylinders', type=int, default=4, metavar='N',
                    help='cylinders of the inline four-stroke engine (default 4)')
     ns = p.parse_args(argv)
     out = ns.out if ns.out is not None else ns.bag.parent / f'{ns.bag.name}_report'
     cfg = ReportSettings(on_at_s=ns.on_at, settle_s=ns.settle, frame_s=ns.frame_s,
-                         cylinders=ns.cylinders)
+                         long_frame_s=ns.long_frame_s, cylinders=ns.cylinders)
     try:
         rep = analyse_bag(ns.bag, cfg)
         files = write_report(rep, out)
@@ -642,6 +1032,8 @@ def main(args: list[str] | None = None) -> int:
     print(f'acm-report: {out}: {len(files)} files; firing order '
           f'{_fmt(rep.order_reduction_db, ".1f", " dB")}, RMS '
           f'{_fmt(rep.rms_reduction_db, ".1f", " dB")}')
+    for line in _window_lines(rep):
+        print(f'  {line}')
     return 0
 
 

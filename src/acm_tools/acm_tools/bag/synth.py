@@ -254,6 +254,7 @@ def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
                 sample_rate_hz=cfg.force_rate_hz, sequence=seq, enable=enable,
                 mode=1 if enable else 0, current_1_a=i1, current_2_a=i1[::-1].copy(),
                 voltage_ff_1_v=np.zeros(0), voltage_ff_2_v=np.zeros(0),
+                flux_1_wb=np.zeros(0), flux_2_wb=np.zeros(0),
                 force_amplitude_n=cfg.force_amplitude_n if enable else 0.0,
                 force_phase_rad=cfg.phase_rad + math.pi, saturated=False))
             tf = (k * block_ns + np.arange(nf) * (1e9 / cfg.force_rate_hz)) * 1e-9

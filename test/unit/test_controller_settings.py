@@ -86,7 +86,8 @@ def test_command_window_fields_follow_the_coil_command_contract():
     assert w.current_1_a.size == w.current_2_a.size == 600  # 30 ms > one 10 ms block
     assert w.voltage_ff_1_v.size == 600 and np.max(np.abs(w.voltage_ff_1_v)) <= 13.5
     # (18 mH at 13.5 V: the sine's zero crossings need more, so the fundamental is pre-distorted.)
-    assert w.enable and w.mode == 'shaped' and w.reason.startswith('ok') and not w.saturated
+    assert w.enable and w.mode == 'shaped' and not w.saturated
+    assert w.reason in ('ok', 'supply-limited: fundamental pre-distorted')
     assert w.force_amplitude_n == pytest.approx(abs(ctl.phasors.actuator_n[0]))
     assert w.force_phase_rad == pytest.approx(float(np.angle(ctl.phasors.actuator_n[0])))
     with pytest.raises(ValueError, match='read-only'):

@@ -29,8 +29,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
     p.add_argument('--duration', type=float, default=6.0, help='sim time to run [s]')
     p.add_argument('--on-at', type=float, default=3.0, help='sim time the ACM is enabled [s]')
-    p.add_argument('--mode', default='shaped', choices=('shaped', 'naive', 'bias'),
-                   help='current shaping mode of the controller')
+    p.add_argument('--mode', default='flux', choices=('flux', 'shaped', 'naive', 'bias'),
+                   help='drive of the controller: flux (default) or a current drive')
     args = p.parse_args(argv)
     if not 0.5 < args.on_at < args.duration - 0.5:
         print(f'acm-demo: --on-at {args.on_at:g} must leave 0.5 s before and after it '

@@ -450,9 +450,10 @@ def build_command(
                       gain=gain, initial_currents_a=initial_currents_a)
     c0 = complex(phasors.actuator_n[0]) * design.force_scale
     on = gain > 0.0  # zero current wherever the supervisor says zero, whatever the plan
-    notes = [reason]
+    notes = [] if reason == 'ok' else [reason]
     if design.force_scale < 1.0 - 1e-9:
-        notes.append(f'force limited to {100 * design.force_scale:.0f} % (I_max or stiffness)')
+        notes.insert(0, f'force limited to {100 * design.force_scale:.0f} % by I_max or the '
+                        'stiffness limit')
     if design.supply_limited:
         if design.fundamental_error > 0.02:
             notes.append(f'supply-limited: fundamental {100 * design.fundamental_error:.0f} % '
@@ -468,10 +469,12 @@ def build_command(
         voltage_ff_1_v=dw.voltage_1_v, voltage_ff_2_v=dw.voltage_2_v,
         enable=bool(np.any(on)), mode=mode,
         force_amplitude_n=abs(c0) * float(gain[0]), force_phase_rad=float(np.angle(c0)),
-        saturated=dw.saturated, reason='; '.join(notes),
+        saturated=dw.saturated, reason='; '.join(notes) or 'ok',
         supply_limited=design.supply_limited, force_scale=design.force_scale,
         split=design.split if design.mode == 'shaped' else '',
-        smoothing_n=design.smoothing_n, gain=float(gain[0]), planned_runner_m=dw.runner_m)
+        smoothing_n=design.smoothing_n, gain=float(gain[0]), planned_runner_m=dw.runner_m,
+        limit='stiffness' if design.force_scale < 1.0 - 1e-9 else
+        ('supply' if design.saturated else ''))
 
 
 def initial_currents_from(

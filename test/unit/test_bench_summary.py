@@ -1,10 +1,14 @@
-"""acm-bench summary: the goals are judged from the numbers in the result files."""
+"""acm-bench summary: the goals are judged from the numbers in the result files
+(with the flux drive, the default; shaped beside it)."""
 
 from __future__ import annotations
 
 import json
+import re
 
-from acm_tools.bench_summary import summarize
+from acm_tools.bench_summary import readme_table, summarize
+
+MODES = ('flux', 'shaped', 'naive', 'bias', 'fxlms')
 
 
 def _row(db, rms=10.0, stops=0, worst=None):
@@ -14,16 +18,34 @@ def _row(db, rms=10.0, stops=0, worst=None):
     return r
 
 
-def _control(idle=21.0, s1500=34.0, fx1500=36.0):
-    modes = ('shaped', 'naive', 'bias', 'fxlms')
+def _idle(median, worst, rms=11.0, stops=0):
+    return {'firing_db_median': median, 'firing_db_worst': worst, 'worst_frame_s': [17.0, 18.0],
+            'rms_db_median': rms, 'rms_db_worst': rms - 1.0, 'passive_order_n': 34.4,
+            'passive_rms_n': 25.7, 'residual_order_median_n': 0.4, 'frames': 59,
+            'end_stop_steps': stops}
+
+
+def _control(idle=38.0, idle_worst=35.6, s1500=34.0, fx1500=36.0, flux_runup=22.0,
+             plus10=30.0, v12=28.0, shaped_1500=33.0):
     c = {
-        'idle D 750 rpm': {m: _row(idle) for m in modes},
-        'steady 1500 rpm': {m: _row(s1500) for m in modes},
-        'steady 3000 rpm': {m: _row(40.0) for m in modes},
-        'run-up 800-3000 rpm': {m: _row(20.0, worst=1.0) for m in modes},
+        'idle D 750 rpm': {m: _row(20.0) for m in MODES},
+        'steady 1500 rpm': {m: _row(s1500) for m in MODES},
+        'steady 3000 rpm': {m: _row(40.0) for m in MODES},
+        'run-up 800-3000 rpm': {m: _row(20.0, worst=1.0) for m in MODES},
+        'idle, plant +10 %': {m: _row(19.0) for m in MODES},
+        'idle, plant -10 %': {m: _row(21.0) for m in MODES},
+        'idle, 12 V supply': {m: _row(18.0) for m in MODES},
     }
     c['steady 1500 rpm']['fxlms'] = _row(fx1500)
+    c['steady 1500 rpm']['shaped'] = _row(shaped_1500)
     c['run-up 800-3000 rpm']['fxlms'] = _row(18.0, worst=0.0)
+    c['run-up 800-3000 rpm']['flux'] = _row(flux_runup, worst=4.0)
+    c['idle, plant +10 %']['flux'] = _row(plus10)
+    c['idle, plant -10 %']['flux'] = _row(33.0)
+    c['idle, 12 V supply']['flux'] = _row(v12)
+    c['long_idle'] = {'window': {'text': '1 s frames 4-63 s', 'frame_s': 1.0},
+                      'flux': _idle(idle, idle_worst), 'shaped': _idle(18.0, 3.5, rms=9.0),
+                      'fxlms': _idle(25.0, 20.0)}
     return c
 
 
@@ -33,17 +55,117 @@ def _goal(data, text):
     return hits[0]
 
 
-def test_goals_follow_the_measured_numbers(tmp_path):
+IDLE_GOAL = 'firing order at idle >= 30 dB (median 1 s frame over 60 s)'
+ROBUST_GOAL = 'plant +-10 % and 12 V supply: >= 25 dB at idle'
+AS_SHAPED = 'run-up and 1500/3000 rpm at least as good as shaped'
+
+
+def test_goals_are_judged_with_the_flux_drive(tmp_path):
     (tmp_path / 'control.json').write_text(json.dumps(_control()))
-    _, data = summarize(tmp_path)
-    assert _goal(data, 'shaped: firing order at idle >= 30 dB')['met'] is False
-    assert _goal(data, 'shaped within 3 dB of FxLMS, steady 1500 rpm')['met'] is True
-    assert _goal(data, 'shaped better than FxLMS in the run-up')['met'] is True
-    (tmp_path / 'control.json').write_text(json.dumps(_control(idle=31.0, fx1500=38.0)))
     text, data = summarize(tmp_path)
-    assert _goal(data, 'shaped: firing order at idle >= 30 dB')['met'] is True
-    assert _goal(data, 'shaped within 3 dB of FxLMS, steady 1500 rpm')['met'] is False
-    assert '| paper (Lee & Lee, Fig. 18, idle) | 20 / 13 |' in text
+    g = _goal(data, IDLE_GOAL)
+    assert g['met'] is True   # flux 38 dB, although shaped has 18
+    assert g['measured'].startswith('flux 38.0 dB') and 'shaped 18.0 dB' in g['measured']
+    assert 'fxlms 25.0 dB' in g['measured']
+    w = _goal(data, 'worst 1 s frame >= 25 dB')
+    assert w['met'] is True and 'at 17-18 s' in w['measured']
+    assert _goal(data, 'RMS at idle >= 13 dB')['met'] is False   # 11 dB
+    r = _goal(data, ROBUST_GOAL)
+    assert r['met'] is True   # flux 30 / 33 / 28 dB, shaped 19 / 21 / 18
+    assert 'plant +10 %: 30.0' in r['measured'] and '(shaped 19.0, 21.0, 18.0 dB)' in r['measured']
+    assert _goal(data, AS_SHAPED)['met'] is True   # 22 >= 20, 34 >= 33, 40 >= 40
+    assert _goal(data, 'flux within 3 dB of FxLMS, steady 1500 rpm')['met'] is True
+    assert _goal(data, 'flux better than FxLMS in the run-up')['met'] is True
+    # The 60 s idle is its own table, not an operating point of the main one.
+    assert '| long_idle |' not in text
+    assert '| flux | 38.0 / 35.6 | 17-18 s | 11.0 / 10.0 | 34.4 / 25.7 | no |' in text
+    assert '| shaped | 18.0 / 3.5 |' in text
+    assert '| paper (Lee & Lee, Fig. 18, idle) | | | 20 / 13 | | | | |' in text
+
+
+def test_goals_fail_where_the_flux_numbers_do(tmp_path):
+    (tmp_path / 'control.json').write_text(json.dumps(
+        _control(idle=29.0, idle_worst=24.0, fx1500=38.0, flux_runup=17.0, v12=24.9)))
+    _, data = summarize(tmp_path)
+    assert _goal(data, IDLE_GOAL)['met'] is False
+    assert _goal(data, 'worst 1 s frame >= 25 dB')['met'] is False
+    assert _goal(data, ROBUST_GOAL)['met'] is False          # 12 V: 24.9 dB
+    assert _goal(data, AS_SHAPED)['met'] is False            # run-up 17 < 20 (shaped)
+    assert _goal(data, 'flux within 3 dB of FxLMS, steady 1500 rpm')['met'] is False
+    assert _goal(data, 'flux better than FxLMS in the run-up')['met'] is False  # 17 < 18
+    c = _control()
+    c['long_idle']['flux']['end_stop_steps'] = 3   # 38 dB, but the runner hit a pole
+    (tmp_path / 'control.json').write_text(json.dumps(c))
+    _, data = summarize(tmp_path)
+    g = _goal(data, IDLE_GOAL)
+    assert g['met'] is False and 'runner snapped' in g['measured']
+
+
+def test_without_the_long_idle_or_the_flux_runs_the_goals_are_not_judged(tmp_path):
+    c = _control()
+    del c['long_idle']
+    for row in c.values():
+        row.pop('flux')
+    (tmp_path / 'control.json').write_text(json.dumps(c))
+    _, data = summarize(tmp_path)
+    assert _goal(data, IDLE_GOAL)['met'] is None
+    assert _goal(data, ROBUST_GOAL)['met'] is None
+    assert _goal(data, AS_SHAPED)['met'] is None
+
+
+def _pull(flux_ms=0.0, sensed_ms=1.3):
+    def r(ms):
+        return {'end_stop_steps': round(ms / 5e-3), 'contact_ms': ms, 'firing_db': 10.0}
+
+    return {'idle D 750 rpm': {'flux': r(0.0), 'sensed': r(0.0), 'fixed_limit': r(0.0)},
+            '700 rpm, load 0.8, seed 2': {'flux': r(flux_ms), 'sensed': r(sensed_ms),
+                                           'fixed_limit': r(2500.0)}}
+
+
+PULL_GOAL = 'no pole contact in the pull-in sweep with the default drive'
+
+
+def test_pullin_goal_is_the_flux_drives_contact(tmp_path):
+    (tmp_path / 'pullin.json').write_text(json.dumps(_pull()))
+    _, data = summarize(tmp_path)
+    g = _goal(data, PULL_GOAL)
+    assert g['met'] is True   # shaped touched, flux did not
+    assert g['measured'].startswith('flux: contact in 0 of 2 cases')
+    assert 'shaped with runner sensing: contact in 1 of 2 cases (longest 1.30 ms' in g['measured']
+    assert 'the fixed limit it replaced: contact in 1 of 2' in g['measured']
+    (tmp_path / 'pullin.json').write_text(json.dumps(_pull(flux_ms=0.5)))
+    _, data = summarize(tmp_path)
+    g = _goal(data, PULL_GOAL)
+    assert g['met'] is False and 'longest 0.50 ms, 700 rpm, load 0.8, seed 2' in g['measured']
+    old = {n: {k: v for k, v in r.items() if k != 'flux'} for n, r in _pull().items()}
+    (tmp_path / 'pullin.json').write_text(json.dumps(old))
+    _, data = summarize(tmp_path)
+    assert _goal(data, PULL_GOAL)['met'] is None
+
+
+def test_readme_table_heads_with_flux_shaped_fxlms_and_names_commit_and_date(tmp_path):
+    assert readme_table(tmp_path) is None
+    (tmp_path / 'control.json').write_text(json.dumps(_control()))
+    (tmp_path / 'pullin.json').write_text(json.dumps(_pull()))
+    text = readme_table(tmp_path, commit='abc1234', day='2025-01-02')
+    lines = text.splitlines()
+    assert lines[0].startswith('| | paper (Lee & Lee, Fig. 18) | flux (default) | shaped')
+    assert '| firing order at idle, median frame (60 s, 1 s frames) | 20 dB | 38.0 dB | ' \
+        '18.0 dB | 25.0 dB | >= 30 dB |' in lines
+    assert '| firing order at idle, worst 1 s frame | - | 35.6 dB | 3.5 dB | 20.0 dB | ' \
+        '>= 25 dB |' in lines
+    assert '| RMS at idle, median 1 s frame | 13 dB | 11.0 dB | 9.0 dB | 11.0 dB | >= 13 dB |' \
+        in lines
+    assert any(x.startswith('| run-up 800-3000 rpm, mean / worst 0.2 s frame | - | '
+                            '22.0 / 4.0 dB | 20.0 / 1.0 dB |') for x in lines)
+    assert any(x.startswith('| firing order, idle, 12 V supply | - | 28.0 dB |') for x in lines)
+    assert any(x.startswith('| pull-in sweep: cases with the runner on a pole face | - | 0 of 2 '
+                            '| 1 of 2 |') for x in lines)
+    assert lines[-1].startswith('Commit abc1234, 2025-01-02')
+    assert lines[-2] == ''
+    # Without a commit given: git's short hash of this checkout, or 'unknown'.
+    assert re.match(r'Commit ([0-9a-f]{4,40}|unknown), \d{4}-\d\d-\d\d ',
+                    readme_table(tmp_path).splitlines()[-1])
 
 
 def test_missing_files_are_named_not_guessed(tmp_path):

@@ -21,6 +21,9 @@ controller:
     precompensation: true
     voltage_margin: 0.1  # 1, current drives: fraction of the supply left to the current loop
     flux_voltage_margin: 0.03  # 1, flux drive: fraction of the supply left to the flux loop
+    # s, flux drive: a new window is cross-faded from the previous one over this time (no
+    # flux step, i.e. no force step, where the amplifier switches windows)
+    flux_blend_s: 0.005
     # m, flux drive: the planned runner, anywhere within the sensed deviation of its plan,
     # stays this far from the end stops
     travel_margin_m: 0.0003

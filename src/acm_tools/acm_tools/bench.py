@@ -4,20 +4,23 @@
 sim-time block protocol and prints the sim-time / wall-time ratio, CPU time
 and peak resident memory of each node, as a Markdown table, and writes JSON.
 
-``acm-bench control`` sweeps the control modes (shaped, naive, bias and the
-FxLMS peer) over the operating points (idle in D, steady 1500 and 3000
-rev/min, the 800-3000 rev/min run-up, idle with the plant's mount parameters
-10 % off the controller's model either way, idle on a 12 V supply) with the
-batch form of the graph (:mod:`acm_tools.loop`), and prints the firing-order
-and RMS reduction of the chassis force, and the estimator's error.
+``acm-bench control`` sweeps the drives (flux, the default, and the current
+drives shaped, naive and bias, and the FxLMS peer) over the operating points
+(idle in D, steady 1500 and 3000 rev/min, the 800-3000 rev/min run-up, idle
+with the plant's mount parameters 10 % off the controller's model either way,
+idle on a 12 V supply) with the batch form of the graph
+(:mod:`acm_tools.loop`), and prints the firing-order and RMS reduction of the
+chassis force, and the estimator's error; then a 60 s steady idle per drive
+(flux, shaped, FxLMS): the reduction per 1 s frame, median and worst.
 
 ``acm-bench stiffness``: the paper's Fig. 17 test, dynamic stiffness |F_y|/X off vs on (0.1 mm,
 20-100 Hz, exciter as reference; :mod:`acm_tools.bench_stiffness`). ``acm-bench thd``: the
 actuator force THD of each current mode at 25, 50 and 100 Hz in the same test.
 
-``acm-bench pullin``: whether the shaped controller keeps the runner off the pole faces far
-beyond its force cap (low speed, high load, tip-ins), with its runner sensing and with the
-fixed limit that preceded it (:mod:`acm_tools.bench_pullin`).
+``acm-bench pullin``: whether the controller keeps the runner off the pole faces far beyond
+its force cap (low speed, high load, tip-ins): the flux drive (the default), and the shaped
+current drive with its runner sensing and with the fixed limit that preceded it
+(:mod:`acm_tools.bench_pullin`).
 
 ``acm-bench estimator``: the estimator against the load-cell truth (issue #4: accuracy against
 averaging time with and without the learned tooth table, run-up tracking, lock, compute time
@@ -39,7 +42,18 @@ from pathlib import Path
 
 from acm_tools.graph_runner import GraphRunner
 
-MODES = ('shaped', 'naive', 'bias', 'fxlms')
+MODES = ('flux', 'shaped', 'naive', 'bias', 'fxlms')
+"""Drives of ``acm-bench control``: the flux drive (the default) first, then the current drives
+and the FxLMS peer (which has the load cell; it uses the flux drive too)."""
+
+LONG_IDLE_MODES = ('flux', 'shaped', 'fxlms')
+"""Drives of the 60 s steady idle of ``acm-bench control``."""
+
+LONG_IDLE_KEY = 'long_idle'
+"""Key of the 60 s idle in control.json (every other key is an operating point)."""
+
+WINDOW_STEADY = 'order: last 2 s of 4.5 s on (4-6 s) vs off 0.7-1.45 s'
+WINDOW_RUNUP = 'order: 0.2 s frames 1-10 s vs an ACM-off run, mean (worst frame)'
 
 __all__ = ['main']
 
@@ -158,8 +172,18 @@ def _db(a: float, b: float) -> float:
     return 20 * math.log10(a / b) if b > 0 else float('inf')
 
 
-def bench_control(*, modes=MODES, log=print) -> dict:
-    """Firing-order and RMS reduction per operating point and mode (batch loop)."""
+def operating_points(res: dict) -> dict:
+    """The operating-point rows of a control.json (without the 60 s idle)."""
+    return {k: v for k, v in res.items() if k != LONG_IDLE_KEY}
+
+
+def bench_control(*, modes=MODES, log=print, long_idle_s: float = 60.0) -> dict:
+    """Firing-order and RMS reduction per operating point and mode (batch loop).
+
+    Logs one line per run as it finishes. With ``long_idle_s`` > 0 the result
+    also holds, under :data:`LONG_IDLE_KEY`, :func:`bench_long_idle` of the
+    modes of :data:`LONG_IDLE_MODES` among ``modes``.
+    """
     import numpy as np
 
     from acm_estimator.core.calibration import force_phasor
@@ -171,21 +195,26 @@ def bench_control(*, modes=MODES, log=print) -> dict:
 
     shipped = load_gain_map(default_gain_map_file())
     out = {}
+    t_start = time.monotonic()
     for name, eng, opt in _rows():
         gm = shipped
         if 'mount' in opt:  # the pre-built map is measured on the (mismatched) mount itself
+            t0 = time.monotonic()
             rg, lg = [650.0, 700.0, 750.0, 800.0, 850.0], [0.1, 0.2, 0.4]
             _, g = build_map(rpm_grid=rg, load_grid=lg, insitu=False, seed=7, settle_s=1.0,
                              measure_s=1.5, log=lambda *_: None, mount=opt['mount'])
             gm = make_gain_map(EstimatorSettings().orders, rg, lg, g, origin=name)
-        row = {}
+            log(f'  {name:22s} gain map of the mismatched mount built '
+                f'({time.monotonic() - t0:.0f} s)')
         runup = opt.get('runup', False)
+        row = {'window': WINDOW_RUNUP if runup else WINDOW_STEADY}
         # The car's own wheel errors, learned in an earlier coast-down (as the ECU keeps them).
         kw = dict(engine=eng, gain_map=gm, plant_mount=opt.get('mount'),
                   supply_voltage_v=opt.get('supply', 13.5), tooth_table=learn_tooth_table(eng))
         if runup:
             ref = run_loop(mode='off', enable_at_s=0.0, duration_s=10.5, **kw)
         for mode in modes:
+            t0 = time.monotonic()
             if runup:
                 res = run_loop(mode=mode, enable_at_s=0.3, duration_s=10.5, **kw)
                 sel = (res.t_s > 1.0) & (res.t_s < 10.0)
@@ -218,7 +247,7 @@ def bench_control(*, modes=MODES, log=print) -> dict:
                              'rms_db': _db(float(np.std(res.force_n[off])),
                                            float(np.std(res.force_n[on]))),
                              'end_stop_steps': res.end_stop_steps}
-                if mode == modes[0]:
+                if 'estimator' not in row:
                     f_true = force_phasor(res.t_s[off] * 1e9, res.force_n[off],
                                           res.crank_angle_rad[off], [2.0])[0]
                     e = [r for r in res.estimates if 0.7e9 < r.stamp_ns < 1.45e9]
@@ -226,23 +255,124 @@ def bench_control(*, modes=MODES, log=print) -> dict:
                     row['estimator'] = {
                         'amplitude_error_pct': float(100 * (abs(f_est) / abs(f_true) - 1)),
                         'phase_error_deg': float(np.degrees(np.angle(f_est / f_true)))}
+            c = row[mode]
+            worst = f" (worst {c['firing_db_worst']:5.1f})" if 'firing_db_worst' in c else ''
+            snap = ' snap' if c['end_stop_steps'] else ''
+            log(f"  {name:22s} {mode:6s} order {c['firing_db']:5.1f}{worst} / RMS "
+                f"{c['rms_db']:5.1f} dB{snap} ({time.monotonic() - t0:.0f} s, "
+                f"{time.monotonic() - t_start:.0f} s in all)")
         out[name] = row
-        cells = '  '.join(f"{m} {row[m]['firing_db']:5.1f}/{row[m]['rms_db']:5.1f} dB"
-                          for m in modes)
-        log(f'  {name:22s} {cells}')
+    idle_modes = tuple(m for m in modes if m in LONG_IDLE_MODES)
+    if long_idle_s > 0 and idle_modes:
+        out[LONG_IDLE_KEY] = bench_long_idle(modes=idle_modes, on_s=long_idle_s, log=log)
+    return out
+
+
+def _frame_starts(res, sel, frame_s: float):
+    """Sample indices of the frames :func:`acm_tools.loop.order_levels` makes of ``sel``."""
+    import numpy as np
+
+    idx = np.flatnonzero(sel)
+    rate = 1.0 / (res.t_s[1] - res.t_s[0])
+    n = max(int(frame_s * rate), 32)
+    return [idx[k:k + n] for k in range(0, len(idx) - n + 1, n)]
+
+
+def idle_frames(res, *, enable_at_s: float, settle_s: float = 1.0,
+                frame_s: float = 1.0) -> dict:
+    """Per-frame firing-order and RMS reduction of a run with the ACM on from ``enable_at_s``.
+
+    The passive level is the mean of the ``frame_s`` frames' firing-order
+    amplitudes (:func:`acm_tools.loop.order_levels`) and RMS in 1 s ..
+    ``enable_at_s``; each frame from ``enable_at_s + settle_s`` on is reduced
+    against it. Median and worst frame (its start and end time), both
+    measures, and the per-frame series.
+    """
+    import numpy as np
+
+    from acm_tools.loop import order_levels
+
+    off = (res.t_s >= 1.0) & (res.t_s < enable_at_s)
+    on = res.t_s >= enable_at_s + settle_s
+    a_off = float(np.mean(order_levels(res, off, frame_s=frame_s)[0]))
+    rms_off = float(np.mean([np.std(res.force_n[j]) for j in _frame_starts(res, off, frame_s)]))
+    frames = _frame_starts(res, on, frame_s)
+    if not frames:
+        raise ValueError(f'no {frame_s:g} s frame after {enable_at_s + settle_s:g} s')
+    a_on = order_levels(res, on, frame_s=frame_s)[0]
+    rms_on = np.array([np.std(res.force_n[j]) for j in frames])
+    starts = np.array([res.t_s[j[0]] for j in frames])
+    per = 20 * np.log10(a_off / a_on)
+    per_rms = 20 * np.log10(rms_off / rms_on)
+    worst = int(np.argmin(per))
+    return {
+        'firing_db_median': float(np.median(per)),
+        'firing_db_worst': float(per[worst]),
+        'worst_frame_s': [round(float(starts[worst]), 3),
+                          round(float(starts[worst]) + frame_s, 3)],
+        'rms_db_median': float(np.median(per_rms)),
+        'rms_db_worst': float(np.min(per_rms)),
+        'passive_order_n': a_off, 'passive_rms_n': rms_off,
+        'residual_order_median_n': float(np.median(a_on)),
+        'frames': len(frames), 'frame_start_s': np.round(starts, 3).tolist(),
+        'firing_db_frames': per.tolist(), 'rms_db_frames': per_rms.tolist(),
+        'end_stop_steps': int(res.end_stop_steps)}
+
+
+def bench_long_idle(*, modes=LONG_IDLE_MODES, on_s: float = 60.0, enable_at_s: float = 3.0,
+                    settle_s: float = 1.0, frame_s: float = 1.0, log=print) -> dict:
+    """A steady idle in D (750 rev/min) with the ACM on for ``on_s``, per drive.
+
+    Passive level: the mean firing-order amplitude (and RMS) of the ``frame_s``
+    frames in 1 s .. ``enable_at_s`` (ACM off). With the ACM on, after
+    ``settle_s``: the reduction against it per frame, its median and worst
+    frame (and when that frame was), for the firing order and the RMS
+    (:func:`idle_frames`).
+    """
+    from acm_estimator.core.gain_map import load_gain_map
+    from acm_estimator.node import default_gain_map_file
+    from acm_plant_sim.core.engine import EngineSettings
+    from acm_tools.loop import learn_tooth_table, run_loop
+
+    eng = EngineSettings()
+    kw = dict(engine=eng, gain_map=load_gain_map(default_gain_map_file()),
+              tooth_table=learn_tooth_table(eng))
+    duration = enable_at_s + on_s
+    t_on = enable_at_s + settle_s
+    out: dict = {'window': {
+        'text': (f'{frame_s:g} s frames {t_on:g}-{duration:g} s ({on_s:g} s on from '
+                 f'{enable_at_s:g} s, first {settle_s:g} s settling) vs passive 1-'
+                 f'{enable_at_s:g} s'),
+        'scenario': 'idle D 750 rpm', 'enable_at_s': enable_at_s, 'duration_s': duration,
+        'settle_s': settle_s, 'frame_s': frame_s, 'passive_s': [1.0, enable_at_s]}}
+    for mode in modes:
+        t0 = time.monotonic()
+        res = run_loop(mode=mode, enable_at_s=enable_at_s, duration_s=duration, **kw)
+        out[mode] = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s,
+                                frame_s=frame_s)
+        r = out[mode]
+        snap = ' snap' if r['end_stop_steps'] else ''
+        log(f"  {on_s:g} s idle {mode:6s} order median {r['firing_db_median']:5.1f} / worst "
+            f"{r['firing_db_worst']:5.1f} dB at {r['worst_frame_s'][0]:.0f}-"
+            f"{r['worst_frame_s'][1]:.0f} s, RMS {r['rms_db_median']:5.1f} / "
+            f"{r['rms_db_worst']:5.1f} dB{snap} ({time.monotonic() - t0:.0f} s)")
     return out
 
 
 def _control_table(res: dict, modes) -> str:
-    head = '| operating point | ' + ' | '.join(f'{m}: order / RMS [dB]' for m in modes) + \
+    head = '| operating point | window | ' + ' | '.join(f'{m}: order / RMS [dB]'
+                                                      for m in modes) + \
         ' | estimator amplitude / phase error |'
-    lines = [head, '|' + '---|' * (len(modes) + 2)]
-    lines.append('| paper, idle (Lee & Lee Fig. 18) | 20 / 13 (shaped) |' +
-                 ' |' * (len(modes) - 1) + ' |')
-    for name, row in res.items():
+    lines = [head, '|' + '---|' * (len(modes) + 3)]
+    lines.append('| paper, idle (Lee & Lee Fig. 18) | |' +
+                 ''.join(' 20 / 13 |' if m == 'shaped' else ' |' for m in modes) + ' |')
+    for name, row in operating_points(res).items():
         cells = []
         for m in modes:
-            c = row[m]
+            c = row.get(m)
+            if c is None:
+                cells.append('')
+                continue
             worst = (f" (worst {c['firing_db_worst']:.1f} at {c['worst_rpm']:.0f} rpm, "
                      f"{c['worst_off_n']:.1f} N passive; largest residual "
                      f"{c['residual_max_n']:.2f} N)") if 'firing_db_worst' in c else ''
@@ -250,13 +380,38 @@ def _control_table(res: dict, modes) -> str:
             cells.append(f"{c['firing_db']:.1f}{worst} / {c['rms_db']:.1f}{snap}")
         e = row.get('estimator')
         est = f"{e['amplitude_error_pct']:+.1f} % / {e['phase_error_deg']:+.2f} deg" if e else ''
-        lines.append(f'| {name} | ' + ' | '.join(cells) + f' | {est} |')
+        lines.append(f"| {name} | {row.get('window', '')} | " + ' | '.join(cells) +
+                     f' | {est} |')
+    idle = res.get(LONG_IDLE_KEY)
+    if idle:
+        lines += ['', long_idle_table(idle)]
+    return '\n'.join(lines)
+
+
+def long_idle_table(idle: dict) -> str:
+    """Markdown table of :func:`bench_long_idle`."""
+    w = idle['window']
+    lines = [f"Steady idle in D, 750 rpm, per drive: {w['text']}", '',
+             f"| drive | order: median / worst {w['frame_s']:g} s frame [dB] | worst frame | "
+             'RMS: median / worst [dB] | passive order / RMS [N] | runner on a pole |',
+             '|---|---|---|---|---|---|']
+    for m, r in idle.items():
+        if m == 'window':
+            continue
+        pole = f"yes, {r['end_stop_steps']} steps" if r['end_stop_steps'] else 'no'
+        lines.append(
+            f"| {m} | {r['firing_db_median']:.1f} / {r['firing_db_worst']:.1f} | "
+            f"{r['worst_frame_s'][0]:.0f}-{r['worst_frame_s'][1]:.0f} s | "
+            f"{r['rms_db_median']:.1f} / {r['rms_db_worst']:.1f} | "
+            f"{r['passive_order_n']:.1f} / {r['passive_rms_n']:.1f} | "
+            f'{pole} |')
     return '\n'.join(lines)
 
 
 def plot_runup_track(res: dict, modes, path: Path) -> Path | None:
     """Firing-order track of the run-up (level over speed, ACM off and each mode) as a PNG."""
-    row = next((r for r in res.values() if 'order_track' in r), None)
+    row = next((r for r in operating_points(res).values() if 'order_track' in r),
+               None)
     if row is None:
         return None
     import matplotlib
@@ -326,8 +481,11 @@ def main(argv: list[str] | None = None) -> int:
                     help='the full graph: also estimator and controller')
     co = sub.add_parser('control', help='reduction per mode and operating point (batch loop)')
     co.add_argument('--modes', nargs='+', default=list(MODES), choices=MODES)
+    co.add_argument('--long-idle', type=float, default=60.0, metavar='SECONDS',
+                    help='time on of the steady idle per drive (flux, shaped, fxlms); 0: skip')
     co.add_argument('--out', default='out/bench', help='output folder')
-    pi = sub.add_parser('pullin', help='runner on the poles? sensing on vs the fixed limit')
+    pi = sub.add_parser('pullin', help='runner on the poles? flux vs shaped (sensing, '
+                        'fixed limit)')
     pi.add_argument('--margins', nargs='+', default=None, metavar='PEAK/LAST',
                     help='instead: sweep the sensing stiffness margins (deviation_margin/'
                     'deviation_fast_margin pairs, e.g. 0.3/0.5 0.8/1.2)')
@@ -358,7 +516,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     out = Path(args.out)
     if args.cmd == 'summary':
-        from acm_tools.bench_summary import summarize
+        from acm_tools.bench_summary import readme_table, summarize
 
         text, data = summarize(out)
         if not data['found']:
@@ -366,10 +524,16 @@ def main(argv: list[str] | None = None) -> int:
                   f'estimator.json, ...); run the other acm-bench commands first',
                   file=sys.stderr)
             return 2
+        wrote = [out / 'summary.md', out / 'summary.json']
         (out / 'summary.md').write_text(text)
         (out / 'summary.json').write_text(json.dumps(data, indent=2))
         print(text)
-        print(f'wrote {out / "summary.md"}, {out / "summary.json"}')
+        headline = readme_table(out)
+        if headline is not None:
+            (out / 'summary_readme.md').write_text(headline)
+            wrote.append(out / 'summary_readme.md')
+            print(headline)
+        print('wrote ' + ', '.join(str(q) for q in wrote))
         return 0
     if getattr(args, 'duration', 1.0) <= 0:
         print(f'acm-bench: --duration {args.duration:g}: expected a sim time > 0 s',
@@ -468,10 +632,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f'acm-bench pullin: {exc}', file=sys.stderr)
             return 2
         t0 = time.monotonic()
+        log = lambda m: print(m, flush=True)  # noqa: E731
         if pairs:
-            res, table, path = bench_margins(pairs), margins_table, out / 'pullin_margins.json'
+            print(f'acm-bench pullin: shaped drive, {len(pairs)} margin pairs, one line each',
+                  flush=True)
+            res, table, path = (bench_margins(pairs, log=log), margins_table,
+                                out / 'pullin_margins.json')
         else:
-            res, table, path = bench_pullin(), pullin_table, out / 'pullin.json'
+            print('acm-bench pullin: flux (default), shaped with runner sensing, shaped with '
+                  'the fixed limit; one line per case as it finishes', flush=True)
+            res, table, path = bench_pullin(log=log), pullin_table, out / 'pullin.json'
         path.write_text(json.dumps(res, indent=2))
         print()
         print(table(res))
@@ -479,14 +649,26 @@ def main(argv: list[str] | None = None) -> int:
         print(f'wrote {path}')
         return 0
     if args.cmd == 'control':
+        if args.long_idle < 0:
+            print(f'acm-bench: --long-idle {args.long_idle:g}: expected 0 (skip) or a time > 0 s',
+                  file=sys.stderr)
+            return 2
         t0 = time.monotonic()
-        res = bench_control(modes=tuple(args.modes))
+        modes = tuple(m for m in MODES if m in args.modes)
+        n_runs = len(_rows()) * len(modes) + \
+            (sum(m in LONG_IDLE_MODES for m in modes) if args.long_idle > 0 else 0)
+        print(f'acm-bench control: {n_runs} closed-loop runs ({", ".join(modes)}; '
+              f'{len(_rows())} operating points' +
+              (f', {args.long_idle:g} s of idle per drive' if args.long_idle > 0 else '') +
+              '), one line each as it finishes', flush=True)
+        res = bench_control(modes=modes, long_idle_s=args.long_idle,
+                            log=lambda m: print(m, flush=True))
         (out / 'control.json').write_text(json.dumps(res, indent=2))
         print()
-        print(_control_table(res, tuple(args.modes)))
+        print(_control_table(res, modes))
         print(f'\n({time.monotonic() - t0:.0f} s; "snap": the runner hit a pole face)')
         wrote = [out / 'control.json']
-        track = plot_runup_track(res, tuple(args.modes), out / 'runup_order_track.png')
+        track = plot_runup_track(res, modes, out / 'runup_order_track.png')
         if track is not None:
             wrote.append(track)
         print('wrote ' + ', '.join(str(q) for q in wrote))

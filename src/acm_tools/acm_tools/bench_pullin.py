@@ -1,22 +1,25 @@
-"""``acm-bench pullin``: does the shaped controller keep the runner off the pole faces?
+"""``acm-bench pullin``: does the controller keep the runner off the pole faces?
 
 Far beyond what the actuator can give (low speed, high load: the firing-order
-request is 1.5-4 times the force cap) the current-driven actuator's negative
-stiffness amplifies the runner motion the plan misses until the runner lands
-on a pole. This sweep runs the batch loop (``acm_tools.loop.run_loop``, the
-same cores as the graph, the amplifier's coil voltages and currents passed
-to the controller as ``/acm/coil_sense`` would) over speed x load x engine
-seed, a run-up and tip-ins, twice: with the controller's runner sensing (the
-default) and with the fixed limit at the planned gaps that preceded it
-(``runner_sensing: false``, no margin, ``stiffness_fraction`` 0.65). It
-counts the integration steps (200 kHz) with the runner on a pole face and the
-firing-order reduction.
+request is 1.5-4 times the current drive's force cap) the current-driven
+actuator's negative stiffness amplifies the runner motion the plan misses
+until the runner lands on a pole. This sweep runs the batch loop
+(``acm_tools.loop.run_loop``, the same cores as the graph, the amplifier's
+coil voltages and currents passed to the controller as ``/acm/coil_sense``
+would) over speed x load x engine seed, a run-up and tip-ins, three times
+(:data:`VARIANTS`): with the default drive, ``flux`` (the amplifier holds the
+coils' flux linkages: no negative stiffness; its limit is the runner travel
+within the sensed deviation), the main result; with the shaped current drive
+and its runner sensing; and with the shaped drive and the fixed limit at the
+planned gaps that preceded the sensing (``runner_sensing: false``, no margin,
+``stiffness_fraction`` 0.65). It counts the integration steps (200 kHz) with
+the runner on a pole face and the firing-order reduction.
 
-With ``--margins`` it sweeps the sensing's stiffness margins instead
-(``deviation_margin`` / ``deviation_fast_margin``, the factors on the largest
-missed runner motion of the last second and of the last block): the trade
-between the force the idle point may have and contact at the heavy points,
-for tuning a vehicle's calibration.
+With ``--margins`` it sweeps the sensing's stiffness margins of the shaped
+drive instead (``deviation_margin`` / ``deviation_fast_margin``, the factors
+on the largest missed runner motion of the last second and of the last
+block): the trade between the force the idle point may have and contact at
+the heavy points, for tuning a vehicle's calibration.
 """
 
 from __future__ import annotations
@@ -25,7 +28,16 @@ import math
 from dataclasses import replace
 from multiprocessing import get_context
 
-__all__ = ['bench_margins', 'bench_pullin', 'margins_table', 'parse_margins', 'pullin_table']
+__all__ = ['VARIANTS', 'bench_margins', 'bench_pullin', 'contact_counts', 'margins_table',
+           'parse_margins', 'pullin_table']
+
+VARIANTS = ('flux', 'sensed', 'fixed_limit')
+"""The drives of the sweep: ``flux`` (the default drive, with its runner sensing), ``sensed``
+(the shaped current drive with its runner sensing), ``fixed_limit`` (shaped, the fixed
+stiffness limit 0.65 at the planned gaps, no sensing)."""
+
+VARIANT_TITLES = {'flux': 'flux (default)', 'sensed': 'shaped, runner sensing',
+                  'fixed_limit': 'shaped, fixed limit 0.65'}
 
 _RPMS = (700.0, 800.0, 1000.0, 1200.0, 1500.0)
 _LOADS = (0.4, 0.6, 0.8)
@@ -50,7 +62,7 @@ def _cases():
 
 
 def _one(job):
-    name, kw, sensing, *margins = job
+    name, kw, variant, *margins = job
     import numpy as np
 
     from acm_controller.core.controller import ControllerSettings
@@ -59,16 +71,18 @@ def _one(job):
     from acm_plant_sim.core.engine import EngineSettings
     from acm_tools.loop import order_levels, run_loop
 
-    ctl = ControllerSettings() if sensing else replace(
-        ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0,
-        stiffness_fraction=0.65)
+    if variant not in VARIANTS:
+        raise ValueError(f'pull-in variant {variant!r}: expected one of {VARIANTS}')
+    ctl = replace(ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0,
+                  stiffness_fraction=0.65) if variant == 'fixed_limit' else ControllerSettings()
+    mode = 'flux' if variant == 'flux' else 'shaped'
     if margins:
         ctl = replace(ctl, deviation_margin=margins[0][0], deviation_fast_margin=margins[0][1])
     eng = replace(EngineSettings(), **kw)
     runup = kw.get('scenario') == 'runup'
     duration = 11.0 if runup else 6.0
     enable = 0.5 if kw.get('scenario') == 'tip_in' else 1.0
-    res = run_loop(engine=eng, mode='shaped', enable_at_s=enable, duration_s=duration,
+    res = run_loop(engine=eng, mode=mode, enable_at_s=enable, duration_s=duration,
                    gain_map=load_gain_map(default_gain_map_file()), controller=ctl)
     if runup:
         ref = run_loop(engine=eng, mode='off', enable_at_s=0.0, duration_s=duration,
@@ -85,38 +99,57 @@ def _one(job):
         off = order_levels(res, (res.t_s > 0.3) & (res.t_s < 1.0))[0].mean()
         on = order_levels(res, res.t_s > 2.5)[0].mean()
         db = float(20 * math.log10(off / on))
-    return name, sensing, {'end_stop_steps': int(res.end_stop_steps),
+    return name, variant, {'end_stop_steps': int(res.end_stop_steps),
                            'contact_ms': res.end_stop_steps * STEP_S * 1e3, 'firing_db': db}
 
 
-def bench_pullin(*, log=print) -> dict:
-    """Contact with the poles and firing-order reduction, sensing on and off."""
+def bench_pullin(*, variants=VARIANTS, log=print) -> dict:
+    """Contact with the poles and firing-order reduction per case and variant.
+
+    ``{case: {variant: {'end_stop_steps', 'contact_ms', 'firing_db'}}}``; one
+    log line per case as its last variant finishes.
+    """
     cases = _cases()
-    jobs = [(name, kw, s) for name, kw, _ in cases for s in (True, False)]
+    jobs = [(name, kw, v) for name, kw, _ in cases for v in variants]
     out: dict[str, dict] = {name: {} for name, _, _ in cases}
     with get_context('fork').Pool(2) as pool:
-        for name, sensing, r in pool.imap(_one, jobs):
-            out[name]['sensed' if sensing else 'fixed_limit'] = r
-            if not sensing:
-                s, f = out[name]['sensed'], r
-                log(f"  {name:34s} sensed {s['contact_ms']:7.2f} ms contact "
-                    f"{s['firing_db']:5.1f} dB | fixed limit {f['contact_ms']:7.1f} ms "
-                    f"{f['firing_db']:5.1f} dB")
+        for name, variant, r in pool.imap(_one, jobs):
+            out[name][variant] = r
+            if len(out[name]) == len(variants):
+                log(f'  {name:34s} ' + ' | '.join(
+                    f"{v} {out[name][v]['contact_ms']:7.2f} ms contact "
+                    f"{out[name][v]['firing_db']:5.1f} dB" for v in variants))
+    return out
+
+
+def contact_counts(res: dict) -> dict[str, dict]:
+    """Per variant in ``res``: the cases run, those with contact and the longest contact."""
+    out: dict[str, dict] = {}
+    for v in VARIANTS:
+        runs = {n: r[v] for n, r in res.items() if v in r}
+        if not runs:
+            continue
+        touched = {n: r['contact_ms'] for n, r in runs.items() if r['end_stop_steps'] > 0}
+        worst = max(touched, key=touched.get, default='')
+        out[v] = {'cases': len(runs), 'cases_with_contact': len(touched),
+                  'longest_contact_ms': touched[worst] if worst else 0.0,
+                  'longest_case': worst}
     return out
 
 
 def pullin_table(res: dict) -> str:
     """Markdown table of :func:`bench_pullin`, with the counts of cases with contact."""
-    lines = ['| case | runner sensing: contact [ms] / firing order [dB] '
-             '| fixed limit 0.65: contact [ms] / firing order [dB] |', '|---|---|---|']
-    n_s = n_f = 0
+    counts = contact_counts(res)
+    vs = [v for v in VARIANTS if v in counts]
+    lines = ['| case | ' + ' | '.join(f'{VARIANT_TITLES[v]}: contact [ms] / firing order [dB]'
+                                      for v in vs) + ' |',
+             '|---|' + '---|' * len(vs)]
     for name, r in res.items():
-        s, f = r['sensed'], r['fixed_limit']
-        n_s += s['end_stop_steps'] > 0
-        n_f += f['end_stop_steps'] > 0
-        lines.append(f"| {name} | {s['contact_ms']:.2f} / {s['firing_db']:.1f} | "
-                     f"{f['contact_ms']:.1f} / {f['firing_db']:.1f} |")
-    lines.append(f'| cases with contact | {n_s} of {len(res)} | {n_f} of {len(res)} |')
+        cells = [f"{r[v]['contact_ms']:.2f} / {r[v]['firing_db']:.1f}" if v in r else ''
+                 for v in vs]
+        lines.append(f'| {name} | ' + ' | '.join(cells) + ' |')
+    lines.append('| cases with contact | ' + ' | '.join(
+        f"{counts[v]['cases_with_contact']} of {counts[v]['cases']}" for v in vs) + ' |')
     return '\n'.join(lines)
 
 
@@ -133,12 +166,12 @@ def parse_margins(text: str) -> tuple[float, float]:
 
 
 def bench_margins(margins: list[tuple[float, float]], *, log=print) -> list[dict]:
-    """The sensed sweep of :func:`bench_pullin` once per pair of stiffness margins."""
+    """The shaped drive's sensed sweep of :func:`bench_pullin` once per pair of margins."""
     cases = _cases()
     out = []
     with get_context('fork').Pool(2) as pool:
         for pair in margins:
-            jobs = [(name, kw, True, pair) for name, kw, _ in cases]
+            jobs = [(name, kw, 'sensed', pair) for name, kw, _ in cases]
             runs = {name: r for name, _, r in pool.imap(_one, jobs)}
             touched = {n: r for n, r in runs.items() if r['end_stop_steps'] > 0}
             worst = max(touched, key=lambda n: touched[n]['contact_ms'], default='')

@@ -280,6 +280,9 @@ class ControllerSettings:
     flux_voltage_margin: float = setting(0.03, unit='1', low=0.0, high=0.5, description=(
         'flux drive: fraction of the supply kept free for the amplifier flux loop (its '
         'feed-forward is exact, so the loop only corrects)'))
+    flux_blend_s: float = setting(0.005, unit='s', low=0.0, high=0.02, description=(
+        'flux drive: a new window is cross-faded from the previous one over this time '
+        '(no flux step where the amplifier switches windows)'))
     travel_margin_m: float = setting(0.3e-3, unit='m', low=0.0, high=1.0e-3, description=(
         'flux drive: the planned runner, anywhere within the sensed deviation of its plan, '
         'stays this far from the end stops'))
@@ -611,6 +614,7 @@ class CommandCore:
                          sample_rate_hz=rate, n_samples=n, gain=gain,
                          delay_s=s.delay_compensation_s)
         on = gain > 0.0
+        l1, l2, i1, i2 = self._blended(start, rate, fw)
         c0 = complex(ph.actuator_n[0]) * design.force_scale
         notes = [] if reason == 'ok' else [reason]
         if design.saturated:
@@ -621,14 +625,45 @@ class CommandCore:
         empty = np.zeros(0)
         return CommandWindow(
             start_time_ns=int(start), sample_rate_hz=float(rate),
-            current_1_a=fw.current_1_a * on, current_2_a=fw.current_2_a * on,
+            current_1_a=i1 * on, current_2_a=i2 * on,
             voltage_ff_1_v=empty, voltage_ff_2_v=empty, enable=bool(np.any(on)), mode=mode,
             force_amplitude_n=abs(c0) * float(gain[0]), force_phase_rad=float(np.angle(c0)),
             saturated=design.saturated or fw.clipped_samples > 0,
             reason='; '.join(notes) or 'ok', supply_limited=design.limit == 'supply',
             force_scale=design.force_scale, smoothing_n=design.hand_over_n,
             gain=float(gain[0]), planned_runner_m=fw.runner_m,
-            flux_1_wb=fw.flux_1_wb * on, flux_2_wb=fw.flux_2_wb * on, limit=design.limit)
+            flux_1_wb=l1 * on, flux_2_wb=l2 * on, limit=design.limit)
+
+    def _blended(self, start: int, rate: float, fw) -> tuple[np.ndarray, ...]:
+        """The window's fluxes and currents, faded in from the previous window's plan.
+
+        The amplifier switches to a newer window at its start; a new estimate or
+        design would otherwise step the flux there (a force step: broadband content
+        in the chassis force). Over the first ``flux_blend_s`` the new plan is
+        cross-faded (raised cosine) from the previous window's samples for the same
+        times.
+        """
+        out = [fw.flux_1_wb, fw.flux_2_wb, fw.current_1_a, fw.current_2_a]
+        prev = self._last
+        m = round(self._settings.flux_blend_s * rate)
+        if prev is None or not prev.enable or prev.flux_1_wb.size == 0 or m < 1 or \
+                abs(prev.sample_rate_hz - rate) > 1e-9 * rate:
+            return tuple(out)
+        pos = (int(start) - prev.start_time_ns) * rate / 1e9
+        k0 = round(pos)
+        if abs(pos - k0) > 1e-6 or k0 < 0:
+            return tuple(out)
+        m = min(m, prev.flux_1_wb.size - k0, out[0].size)
+        if m < 1:
+            return tuple(out)
+        w = 0.5 - 0.5 * np.cos(np.pi * (np.arange(m) + 1) / (m + 1))
+        olds = (prev.flux_1_wb, prev.flux_2_wb, prev.current_1_a, prev.current_2_a)
+        blended = []
+        for new, old in zip(out, olds, strict=True):
+            b = np.array(new, dtype=float)
+            b[:m] = w * b[:m] + (1.0 - w) * old[k0:k0 + m]
+            blended.append(b)
+        return tuple(blended)
 
     def _plan_window(self, ph: ForcePhasors, *, start: int, n: int, rate: float,
                      gain: np.ndarray, mode: str, reason: str) -> CommandWindow:

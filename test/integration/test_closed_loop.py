@@ -86,8 +86,9 @@ def test_idle_closed_loop_cancels_the_firing_order(spawn):
           f'RMS {rms_db:.1f} dB')
     assert 24.5 < f_fire < 25.5
     assert a_off > 20.0  # the engine really shakes the mount at idle
-    # The goal is 30 dB; the actuator's pull-in limit caps it near 20 dB (see README).
-    assert db > 15.0
+    # The goal is 30 dB. The flux drive has no force cap at idle (35-38 dB over 60 s in the
+    # benchmarks); the current drive's pull-in limit had capped it near 20 dB.
+    assert db > 28.0
     assert rms_db > 6.0
     assert '0 deadline misses' in procs['engine_sim'].output()
     # The controller sensed the runner from the amplifier's coil_sense over DDS.

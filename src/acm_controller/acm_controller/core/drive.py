@@ -659,8 +659,12 @@ def design_drive(
         runner_deviation_m=options.runner_deviation_m)
     rate = 1.0 / dt
     if previous is not None and previous.saturated and previous.orders == orders and \
-            options.mode == 'shaped' and options.precompensation:
-        # Start near what the previous design could make (it may grow by 2 % per design).
+            options.mode == 'shaped' and options.precompensation and \
+            previous.force_scale > 1e-6 and \
+            abs(previous.reference_amplitude_n / previous.force_scale / peak - 1.0) < 0.1:
+        # Start near what the previous design could make for about the same request (it
+        # may grow by 2 % per design). A request that changed by more (a burst of bad
+        # estimates ending) gets a fresh design: the old scale would hold it down for good.
         scale = min(scale, 1.02 * previous.reference_amplitude_n / peak)
     target = phasors.scaled(scale)
     t_force = scale * force

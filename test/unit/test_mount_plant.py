@@ -299,3 +299,23 @@ def test_flux_window_ends_in_the_fail_safe_ramp_to_zero_current(params):
     assert np.max(i1[t < 0.2]) > 0.5
     assert np.all(i1[t > 0.22] == pytest.approx(0.0, abs=1e-6))
     assert np.all(_cat(blocks, 'current_2_a')[t > 0.22] == pytest.approx(0.0, abs=1e-6))
+
+
+def test_a_command_beyond_the_horizon_is_refused_and_the_coils_go_to_zero(params):
+    # 500 s at 3 A from a stray publisher: refused before its samples are copied; the
+    # fail-safe ramps the last valid command's current to zero when that window ends.
+    mp, ap = params
+    plant = MountPlant(MountSettings(), mp, ap)
+    ok = plant.schedule.offer(start_ns=0, rate_hz=RATE, current_1_a=np.full(600, 1.0),
+                              current_2_a=np.zeros(600), voltage_ff_1_v=[], voltage_ff_2_v=[],
+                              enable=True)
+    huge = np.full(round(500 * RATE), 3.0)
+    bad = plant.schedule.offer(start_ns=10_000_000, rate_hz=RATE, current_1_a=huge,
+                               current_2_a=huge, voltage_ff_1_v=[], voltage_ff_2_v=[],
+                               enable=True)
+    assert ok and not bad and 'command horizon' in plant.schedule.last_reject_reason
+    blocks = _run(plant, 0.1, lambda t: 0.0 * t)
+    i1 = _cat(blocks, 'current_1_a')
+    t = np.arange(i1.size) / RATE
+    assert np.max(i1[t < 0.03]) > 0.9
+    assert np.all(np.abs(i1[t > 0.05]) < 1e-6)

@@ -20,6 +20,7 @@ mount_sim:
     resistance_drift_time_s: 60.0             # [s] time over which the coil resistance drifts, linearly from the first block (>= 0.1 and <= 100000)
     current_sense_offset_a: 0.0               # [A] offset of the amplifier's current measurement (coil_sense and its loops) (>= -0.2 and <= 0.2)
     command_rate_hz: 20000.0                  # [Hz] sample rate the amplifier accepts for coil commands (others are rejected) (>= 1000 and <= 200000)
+    command_horizon_s: 0.1                    # [s] longest coil command window accepted (longer ones are refused): no command holds the coils beyond this, the fail-safe takes over when the newest window runs out (>= 0.005 and <= 1)
     failsafe_ramp_s: 0.01                     # [s] ramp time of the current reference from I_max to zero without a command (>= 0.001 and <= 0.02)
     carrier_frequency_hz: 0.0                 # [Hz] inductance-sensing carrier added to both current references (0: off) (>= 0 and <= 10000)
     carrier_amplitude_a: 0.05                 # [A] amplitude of the sensing carrier current (>= 0 and <= 0.5)

@@ -113,6 +113,11 @@ class MountSettings:
     command_rate_hz: float = setting(
         20000.0, unit='Hz', low=1000.0, high=200000.0,
         description='sample rate the amplifier accepts for coil commands (others are rejected)')
+    command_horizon_s: float = setting(
+        0.1, unit='s', low=0.005, high=1.0,
+        description='longest coil command window accepted (longer ones are refused): no '
+        'command holds the coils beyond this, the fail-safe takes over when the newest '
+        'window runs out')
     failsafe_ramp_s: float = setting(
         0.010, unit='s', low=0.001, high=0.020,
         description='ramp time of the current reference from I_max to zero without a command')
@@ -390,12 +395,21 @@ class CommandSchedule:
     max_flux_wb : float, optional
         Largest flux-linkage reference [Wb] (default: unbounded); larger
         samples are clamped and counted.
+    horizon_s : float, optional
+        Longest window accepted [s]: a longer one is refused before its
+        samples are copied (a command may not hold the coils beyond a short
+        horizon; the fail-safe takes over when the newest window runs out).
+    max_windows : int, optional
+        Windows kept at most; the oldest are dropped beyond it.
     """
 
     def __init__(self, *, rate_hz: float, max_current_a: float,
                  max_flux_wb: float = math.inf, flux_constant_h_m: float = 1.0,
                  gap_range_m: tuple[float, float] = (1e-9, math.inf),
-                 nominal_gap_m: float = 1.0) -> None:
+                 nominal_gap_m: float = 1.0, horizon_s: float = math.inf,
+                 max_windows: int = 64) -> None:
+        self.max_samples = math.inf if math.isinf(horizon_s) else round(horizon_s * rate_hz)
+        self.max_windows = int(max_windows)
         self.flux_constant_h_m = flux_constant_h_m
         self.gap_range_m = gap_range_m
         self.nominal_gap_m = nominal_gap_m
@@ -416,6 +430,13 @@ class CommandSchedule:
         A window with flux-linkage arrays (as long as the current arrays, which
         then carry the planned currents for information) is a flux window.
         """
+        lengths = [len(a) for a in (current_1_a, current_2_a, voltage_ff_1_v, voltage_ff_2_v,
+                                    flux_1_wb, flux_2_wb)]
+        if max(lengths) > self.max_samples:
+            self.rejected += 1
+            self.last_reject_reason = (f'window of {max(lengths)} samples is longer than the '
+                                       f'{self.max_samples} of the command horizon')
+            return False
         i1 = np.asarray(current_1_a, dtype=float)
         i2 = np.asarray(current_2_a, dtype=float)
         v1 = np.asarray(voltage_ff_1_v, dtype=float)
@@ -455,6 +476,7 @@ class CommandSchedule:
             fl2 = np.clip(l2, 0.0, self.max_flux_wb)
         self._windows.append(_Window(int(start_ns), rate_hz, i1, i2, v1, v2, bool(enable),
                                      fl1, fl2))
+        del self._windows[:-self.max_windows]
         self.accepted += 1
         return True
 
@@ -561,7 +583,7 @@ class MountPlant:
             max_flux_wb=actuator.flux_constant_h_m * actuator.max_current_a
             / actuator.nominal_gap_m, flux_constant_h_m=actuator.flux_constant_h_m,
             gap_range_m=(actuator.min_gap_m, 2 * actuator.nominal_gap_m - actuator.min_gap_m),
-            nominal_gap_m=actuator.nominal_gap_m)
+            nominal_gap_m=actuator.nominal_gap_m, horizon_s=settings.command_horizon_s)
         l_nom = actuator.coil_inductance_h
         self.kp = 2 * math.pi * settings.current_loop_bandwidth_hz * l_nom
         self.ki = 2 * math.pi * settings.current_loop_integral_hz * self.kp

@@ -59,6 +59,8 @@ def test_a_closed_bag_reads_back_with_rosbags_and_mcap(tmp_path):
     decoded = decode_all_mcap(mcap_file(bag))['/lab/transmitted_force']
     assert [m.sequence for m in decoded] == list(range(50))
     assert list(decoded[3].data) == [3.0] * 300
+    # As rosbag2 on Jazzy writes it: the distribution that serialized the messages.
+    assert 'ros_distro: jazzy' in (bag / 'metadata.yaml').read_text()
 
 
 def test_header_stamp_mode_uses_the_message_stamp(tmp_path):

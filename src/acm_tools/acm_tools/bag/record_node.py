@@ -23,7 +23,10 @@ at 10 ms blocks (about 2 MB/s of bag at real time) are recorded without a loss
 up to about 8 times real time; a sim-time graph that runs faster should use
 ``--sync``.
 
-``--sync`` (sim time): the recorder also takes part in the block protocol of
+``--sync`` (sim time): the node runs on sim time (``use_sim_time``), so the bag's
+log times are the graph's clock as ``ros2 bag record --use-sim-time`` writes them
+(a message gets the latest ``/clock`` tick before it: a block's messages the
+block's start), and the recorder also takes part in the block protocol of
 :mod:`acm_tools.sim_sync` as a listening participant (``BlockObserver``) on the
 topics it records, once their discovery has settled (no new topic for 1 s).
 A time source that lists ``record`` among its participants then never runs
@@ -51,6 +54,7 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -175,7 +179,11 @@ class RecordNode(Node):
     """Thin ROS shell: discovers topics, subscribes raw, hands the bytes to the recorder."""
 
     def __init__(self, cfg: RecordSettings, recorder: BagRecorder) -> None:
-        super().__init__('record')
+        # --sync records a sim-time graph: log times on its clock, as
+        # `ros2 bag record --use-sim-time` writes them (the bag's durations are then
+        # the graph's, not the recorder's wall clock).
+        overrides = [Parameter('use_sim_time', Parameter.Type.BOOL, True)] if cfg.sync else []
+        super().__init__('record', parameter_overrides=overrides)
         self.cfg = cfg
         self.recorder = recorder
         self.done = False

@@ -80,6 +80,7 @@ __all__ = [
     'McapScan',
     'RepairResult',
     'TopicSelection',
+    'mark_jazzy',
     'qos_from_values',
     'repair_bag',
 ]
@@ -165,6 +166,22 @@ def qos_from_values(*, history: int, depth: int, reliability: int, durability: i
                avoid_ros_namespace_conventions=bool(avoid_ros_namespace_conventions))
 
 
+def mark_jazzy(bag: Path) -> None:
+    """Say ``ros_distro: jazzy`` in a bag's ``metadata.yaml``, as rosbag2 on Jazzy writes it.
+
+    rosbags names itself there; readers that go by the distribution (``ros2 bag info``)
+    expect the ROS one the messages were serialized by, and they were by Jazzy's rclpy.
+    """
+    meta = Path(bag) / 'metadata.yaml'
+    try:
+        text = meta.read_text(encoding='utf-8')
+    except OSError:
+        return
+    new = text.replace('ros_distro: rosbags', 'ros_distro: jazzy')
+    if new != text:
+        meta.write_text(new, encoding='utf-8')
+
+
 class BagRecorder:
     """Streams serialized messages into a new rosbag2 bag in MCAP storage.
 
@@ -225,6 +242,7 @@ class BagRecorder:
             self._close_chunk()
             writer, self._writer = self._writer, None
             writer.close()
+            mark_jazzy(self.path)
 
     def __enter__(self) -> BagRecorder:
         self.open()
@@ -520,6 +538,7 @@ def repair_bag(path: os.PathLike | str, *, backup: bool = True) -> RepairResult:
         kept = orig
     new_dir = tmp_root / mcap.stem
     os.replace(new_dir / mcap.name, mcap)
+    mark_jazzy(new_dir)
     os.replace(new_dir / 'metadata.yaml', bag / 'metadata.yaml')
     shutil.rmtree(tmp_root, ignore_errors=True)
     return RepairResult(bag=bag, mcap=mcap, intact=False, messages=sum(counts.values()),

@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 5768835906
+    nanoseconds: 5000000000
   files:
   - duration:
-      nanoseconds: 5768835906
+      nanoseconds: 5000000000
     message_count: 4702
     path: closed_loop_idle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797208035628834608
+      nanoseconds_since_epoch: 0
   message_count: 4702
   relative_file_paths:
   - closed_loop_idle.mcap
-  ros_distro: rosbags
+  ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797208035628834608
+    nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 500
@@ -86,21 +86,6 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         reliability: reliable
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
       serialization_format: cdr
       type: diagnostic_msgs/msg/DiagnosticArray
       type_description_hash: 
@@ -108,22 +93,7 @@ rosbag2_bagfile_information:
   - message_count: 500
     topic_metadata:
       name: /engine/cam
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
+      offered_qos_profiles: []
       serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
       type_description_hash: 
@@ -131,22 +101,7 @@ rosbag2_bagfile_information:
   - message_count: 500
     topic_metadata:
       name: /engine/cas
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
+      offered_qos_profiles: []
       serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
       type_description_hash: 
@@ -176,6 +131,14 @@ rosbag2_bagfile_information:
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
   - message_count: 500
     topic_metadata:
+      name: /vehicle/engine_state
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: acm_msgs/msg/EngineState
+      type_description_hash: 
+        RIHS01_df2a3d2cb071b9eee5ef5840ddae9ec3e1a1f22192b4e582b9ee081331715988
+  - message_count: 500
+    topic_metadata:
       name: /lab/engine_displacement
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -197,29 +160,6 @@ rosbag2_bagfile_information:
       type: acm_msgs/msg/SampledSignal
       type_description_hash: 
         RIHS01_ca21d4c4c012ff67291a26c67fb65df03dba7c73243a2a893f927983f21b86a5
-  - message_count: 500
-    topic_metadata:
-      name: /vehicle/engine_state
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: acm_msgs/msg/EngineState
-      type_description_hash: 
-        RIHS01_df2a3d2cb071b9eee5ef5840ddae9ec3e1a1f22192b4e582b9ee081331715988
   - message_count: 500
     topic_metadata:
       name: /lab/runner_displacement

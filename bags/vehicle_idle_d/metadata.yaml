@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 637787716
+    nanoseconds: 4990000000
   files:
   - duration:
-      nanoseconds: 637787716
+      nanoseconds: 4990000000
     message_count: 2000
     path: vehicle_idle_d.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797193884971901946
+      nanoseconds_since_epoch: 0
   message_count: 2000
   relative_file_paths:
   - vehicle_idle_d.mcap
-  ros_distro: rosbags
+  ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797193884971901946
+    nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 500

@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
-    nanoseconds: 1390634297
+    nanoseconds: 10500000000
   files:
   - duration:
-      nanoseconds: 1390634297
+      nanoseconds: 10500000000
     message_count: 4200
     path: vehicle_runup.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797193890139093554
+      nanoseconds_since_epoch: 0
   message_count: 4200
   relative_file_paths:
   - vehicle_runup.mcap
-  ros_distro: rosbags
+  ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797193890139093554
+    nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1050

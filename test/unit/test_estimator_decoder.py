@@ -384,3 +384,17 @@ def test_time_going_back_resets_and_relocks():
     assert again[0][1] in (Status.NO_SIGNAL, Status.SYNCING)
     assert again[-1][1] == Status.OK
     assert [st for _, st in first] == [st for _, st in again]
+
+
+def test_a_stray_pulse_block_is_named_and_not_taken():
+    from acm_estimator.core.estimator import pulse_block_problem
+
+    ok = pulse_block_problem(10_000_000, 20_000_000, 12, previous_end_ns=10_000_000)
+    assert ok == ''
+    assert pulse_block_problem(0, 10_000_000, 12, previous_end_ns=None) == ''
+    assert 'empty or reversed' in pulse_block_problem(5, 5, 0, previous_end_ns=None)
+    assert 'empty or reversed' in pulse_block_problem(9, 5, 0, previous_end_ns=None)
+    assert 'the stream is at 20000000' in pulse_block_problem(
+        0, 10_000_000, 3, previous_end_ns=20_000_000)
+    assert 'more than the 20000 a block may carry' in pulse_block_problem(
+        0, 10_000_000, 10_000_000, previous_end_ns=None)

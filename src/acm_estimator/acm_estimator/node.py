@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 
 from acm_estimator.core.decoder import Status
 from acm_estimator.core.errors import EstimatorError
-from acm_estimator.core.estimator import Estimator, HarmonicResult
+from acm_estimator.core.estimator import Estimator, HarmonicResult, pulse_block_problem
 from acm_estimator.core.gain_map import load_gain_map
 from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import load_tooth_table, save_tooth_table
@@ -94,6 +94,9 @@ class EstimatorNode(Node):
         self._load = math.nan
         self._fuel_cut = False
         self.bad_blocks = 0
+        self.refused_messages: dict[str, int] = {}
+        self._cas_end: int | None = None
+        self._cam_end: int | None = None
         self.blocks = 0
         self.published = 0
         self.valid_published = 0
@@ -110,13 +113,32 @@ class EstimatorNode(Node):
     # -- inputs ----------------------------------------------------------------
     def _on_cas(self, msg: PulseTrain) -> None:
         self.sync.received(qos.TOPICS['cas'])
-        self._cas[int(msg.window_end_ns)] = msg
-        self.gate.submit(int(msg.window_start_ns), int(msg.window_end_ns))
+        start, end = int(msg.window_start_ns), int(msg.window_end_ns)
+        problem = pulse_block_problem(start, end, len(msg.edge_time_ns),
+                                      previous_end_ns=self._cas_end)
+        if problem:
+            self._refuse('cas', problem)
+            return
+        self._cas_end = end
+        self._cas[end] = msg
+        self.gate.submit(start, end)
 
     def _on_cam(self, msg: PulseTrain) -> None:
         self.sync.received(qos.TOPICS['cam'])
-        self._cam[int(msg.window_end_ns)] = msg
+        start, end = int(msg.window_start_ns), int(msg.window_end_ns)
+        problem = pulse_block_problem(start, end, len(msg.edge_time_ns),
+                                      previous_end_ns=self._cam_end)
+        if problem:
+            self._refuse('cam', problem)
+            return
+        self._cam_end = end
+        self._cam[end] = msg
         self.gate.poll()
+
+    def _refuse(self, stream: str, problem: str) -> None:
+        self.refused_messages[stream] = self.refused_messages.get(stream, 0) + 1
+        self.get_logger().warn(f'/engine/{stream} message refused: {problem}',
+                               throttle_duration_sec=5.0)
 
     def _on_state(self, msg: EngineState) -> None:
         self.sync.received(qos.TOPICS['engine_state'])
@@ -194,6 +216,8 @@ class EstimatorNode(Node):
             'estimates_published': self.published,
             'valid_estimates': self.valid_published,
             'blocks_missing_cas_or_cam': self.bad_blocks,
+            'refused_messages': ' '.join(f'{k}:{v}' for k, v in
+                                         sorted(self.refused_messages.items())) or '0',
             'tooth_tables_learned': self.core.tables_learned,
             'deadline_misses': self.gate.deadline_misses,
         }

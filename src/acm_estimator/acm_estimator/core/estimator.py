@@ -25,9 +25,48 @@ from acm_estimator.core.harmonics import HarmonicAnalyzer, HarmonicEstimate
 from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import ToothErrorLearner, ToothTable
 
-__all__ = ['EdgeBlock', 'Estimator', 'HarmonicResult', 'run_estimator']
+__all__ = ['MAX_EDGES_PER_BLOCK', 'EdgeBlock', 'Estimator', 'HarmonicResult',
+           'pulse_block_problem',
+           'run_estimator']
 
 TWO_PI = 2.0 * math.pi
+
+
+MAX_EDGES_PER_BLOCK = 20000
+"""Most edges one pulse block may carry: 60 teeth at 10000 rev/min for 2 s (a block is
+10 ms; a larger message is refused before its edges are copied)."""
+
+
+def pulse_block_problem(start_ns: int, end_ns: int, n_edges: int, *,
+                        previous_end_ns: int | None,
+                        max_edges: int = MAX_EDGES_PER_BLOCK) -> str:
+    """Why a pulse block cannot be the next block of the stream ('' when it can).
+
+    Parameters
+    ----------
+    start_ns, end_ns : int
+        The block's window [ns].
+    n_edges : int
+        Number of edge times it carries.
+    previous_end_ns : int or None
+        End of the previous accepted block [ns]; None before the first.
+    max_edges : int
+        Largest number of edges accepted.
+
+    Notes
+    -----
+    Only the window and the size are judged here, cheaply and before any copy;
+    edge times outside the window or out of order are the decoder's to refuse.
+    A stray message (another publisher, a cam message on the CAS topic) must
+    not become a block the graph then waits for.
+    """
+    if end_ns <= start_ns:
+        return f'window {start_ns}..{end_ns} ns is empty or reversed'
+    if n_edges > max_edges:
+        return f'{n_edges} edges, more than the {max_edges} a block may carry'
+    if previous_end_ns is not None and start_ns != previous_end_ns:
+        return f'window starts at {start_ns} ns, the stream is at {previous_end_ns} ns'
+    return ''
 
 
 @dataclass(frozen=True)

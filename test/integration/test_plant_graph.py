@@ -95,3 +95,19 @@ def test_bad_parameters_are_refused_with_one_line(ros_domain):
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and needle in lines[0], (exe, arg, r.stderr)
         assert 'Traceback' not in r.stderr
+
+
+def test_engine_sim_takes_the_nodes_that_said_hello_by_default(spawn):
+    # Started by hand: mount_sim first, then engine_sim with default parameters
+    # (participants ['auto']): it waits for mount_sim each block, and mount_sim first
+    # says what it waits for.
+    mount = spawn(node_argv('acm_plant_sim', 'mount_sim'), name='mount_auto')
+    wait_for(lambda: 'waiting for the sim-time source' in mount.output(), timeout=30.0,
+             what='mount_sim to say it waits for a time source')
+    engine = spawn(node_argv('acm_plant_sim', 'engine_sim', '-p', 'duration_s:=0.5'),
+                   name='engine_auto')
+    wait_for(lambda: engine.poll() is not None, timeout=120.0, what='engine_sim to finish')
+    assert engine.wait(5) == 0, engine.tail()
+    assert "waiting for ['/mount_sim']" in engine.output(), engine.tail()
+    assert '0 deadline misses' in engine.output(), engine.tail()
+    mount.stop()

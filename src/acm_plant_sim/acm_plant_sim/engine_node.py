@@ -50,7 +50,9 @@ class TimeSourceSettings:
         1.0, unit='1', low=0.01, high=100.0,
         description='in real_time mode, sim seconds per wall second')
     participants: tuple = setting(
-        (), unit='', description='node names the sim-time source waits for each block')
+        ('auto',), unit='', description="node names the sim-time source waits for each block; "
+        "['auto']: every node that says hello within 2 s of the start (and on while more "
+        "come); ['']: nobody")
     block_timeout_s: float = setting(
         2.0, unit='s', low=0.01, high=60.0,
         description='wall-clock wait for the participants of a block before going on')

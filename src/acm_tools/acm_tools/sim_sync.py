@@ -51,8 +51,8 @@ from acm_model.settings import setting
 from acm_msgs.msg import BlockDone
 from acm_tools import qos
 
-__all__ = ['BlockGate', 'BlockObserver', 'BlockSync', 'ParticipantSettings', 'TimeSource',
-           'UpstreamRecord', 'tick']
+__all__ = ['AUTO', 'BlockGate', 'BlockObserver', 'BlockSync', 'ParticipantSettings',
+           'TimeSource', 'UpstreamRecord', 'tick']
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,18 @@ class ParticipantSettings:
         10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks')
 
 HELLO_BLOCK_NS = -1
+
+AUTO = 'auto'
+"""A time source's participants ``['auto']``: whoever says hello at start-up."""
+
+AUTO_LISTEN_S = 2.0
+"""Wall time an ``auto`` time source listens for hellos before its first block [s]."""
+
+AUTO_QUIET_S = 1.0
+"""... and on, this long after the latest new hello [s]."""
+
+WAITING_LOG_S = 5.0
+"""A participant without a block for this long says once what it waits for [s]."""
 
 #: Period of the BlockGate's steady poll timer [s]. The input callbacks
 #: (BlockDone included) are what complete a block; the timer only notices
@@ -282,7 +294,10 @@ class TimeSource:
         The time source's own BlockSync (its upstream records hold the
         participants' reports).
     participants : iterable of str
-        Node names to wait for (``'mount_sim'`` or ``'/mount_sim'``).
+        Node names to wait for (``'mount_sim'`` or ``'/mount_sim'``); ``['auto']``:
+        every node that says hello during the start-up (:meth:`wait_startup`), so a
+        graph started by hand, nodes first and the time source last, closes the
+        loop with default parameters.
     block_timeout_s : float
         Wall-clock time to wait for a block before going on [s].
     drop_after_misses : int
@@ -292,7 +307,10 @@ class TimeSource:
     def __init__(self, sync: BlockSync, *, participants: Iterable[str], block_timeout_s: float,
                  drop_after_misses: int) -> None:
         self.sync = sync
-        self.participants = tuple(p if p.startswith('/') else '/' + p for p in participants)
+        names = tuple(p for p in participants if p)
+        self.auto = names == (AUTO,)
+        self.participants = () if self.auto else tuple(
+            p if p.startswith('/') else '/' + p for p in names)
         self.block_timeout_s = block_timeout_s
         self.drop_after_misses = drop_after_misses
         self.deadline_misses = 0
@@ -302,8 +320,23 @@ class TimeSource:
 
     def wait_startup(self, spin_once: Callable[[float], None], *, timeout_s: float,
                      settle_s: float) -> list[str]:
-        """Spin until every participant said hello; return those that did not."""
+        """Spin until every participant said hello; return those that did not.
+
+        With ``auto`` participants: listen for hellos for :data:`AUTO_LISTEN_S`,
+        and on while new ones keep coming (each extends the wait by
+        :data:`AUTO_QUIET_S`, up to ``timeout_s``); whoever said hello by then
+        takes part.
+        """
         deadline = time.monotonic() + timeout_s
+        if self.auto:
+            end = time.monotonic() + min(AUTO_LISTEN_S, timeout_s)
+            seen = 0
+            while time.monotonic() < min(end, deadline):
+                spin_once(0.05)
+                if len(self.sync.upstream) > seen:
+                    seen = len(self.sync.upstream)
+                    end = max(end, time.monotonic() + AUTO_QUIET_S)
+            self.participants = tuple(sorted(self.sync.upstream))
         while self.missing_hellos() and time.monotonic() < deadline:
             spin_once(0.05)
         settle_end = time.monotonic() + settle_s
@@ -381,6 +414,22 @@ class BlockGate:
         sync.on_upstream_done = self.poll
         self._timer = node.create_timer(POLL_PERIOD_S, self.poll,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._started = time.monotonic()
+        self._wait_timer = None
+        if self.wait:
+            self._wait_timer = node.create_timer(
+                WAITING_LOG_S, self._say_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _say_waiting(self) -> None:
+        """A line every WAITING_LOG_S while no block has come: what the node waits for."""
+        if self.processed or self._due:
+            self._wait_timer.cancel()
+            return
+        self.node.get_logger().info(
+            f'waiting for the sim-time source for {time.monotonic() - self._started:.0f} s: '
+            'no block yet (start engine_sim or replay BAG, which take every node that said '
+            "hello by default, participants:=['auto']; -p sync_blocks:=false runs this node "
+            'on wall time instead)')
 
     def submit(self, start_ns: int, end_ns: int) -> None:
         """A block ``[start_ns, end_ns)`` is due."""

@@ -612,7 +612,8 @@ class CommandCore:
         gain = gain * self._slew_factor(start, design.reference_amplitude_n, float(gain[0]))
         fw = flux_window(self.actuator, ph, self._crank, design, start_ns=start,
                          sample_rate_hz=rate, n_samples=n, gain=gain,
-                         delay_s=s.delay_compensation_s)
+                         delay_s=s.delay_compensation_s,
+                         initial_flux_wb=self._planned_flux_at(start, rate))
         on = gain > 0.0
         l1, l2, i1, i2 = self._blended(start, rate, fw)
         c0 = complex(ph.actuator_n[0]) * design.force_scale
@@ -620,6 +621,8 @@ class CommandCore:
         if design.saturated:
             notes.insert(0, f'force limited to {100 * design.force_scale:.0f} % by '
                             f'{_LIMIT_NAMES[design.limit]}')
+        if design.supply_limited and not design.saturated:
+            notes.append('supply-limited: fundamental pre-distorted')
         if fw.clipped_samples:
             notes.append(f'{fw.clipped_samples} planned current samples clamped to I_max')
         empty = np.zeros(0)
@@ -629,10 +632,23 @@ class CommandCore:
             voltage_ff_1_v=empty, voltage_ff_2_v=empty, enable=bool(np.any(on)), mode=mode,
             force_amplitude_n=abs(c0) * float(gain[0]), force_phase_rad=float(np.angle(c0)),
             saturated=design.saturated or fw.clipped_samples > 0,
-            reason='; '.join(notes) or 'ok', supply_limited=design.limit == 'supply',
+            reason='; '.join(notes) or 'ok',
+            supply_limited=design.limit == 'supply' or design.supply_limited,
             force_scale=design.force_scale, smoothing_n=design.hand_over_n,
             gain=float(gain[0]), planned_runner_m=fw.runner_m,
             flux_1_wb=l1 * on, flux_2_wb=l2 * on, limit=design.limit)
+
+    def _planned_flux_at(self, start: int, rate: float) -> tuple[float, float] | None:
+        """The previous flux window's planned fluxes at ``start``, where it covers it."""
+        prev = self._last
+        if prev is None or not prev.enable or prev.flux_1_wb.size == 0 or \
+                abs(prev.sample_rate_hz - rate) > 1e-9 * rate:
+            return None
+        pos = (int(start) - prev.start_time_ns) * rate / 1e9
+        k = round(pos)
+        if abs(pos - k) > 1e-6 or not 0 <= k < prev.flux_1_wb.size:
+            return None
+        return float(prev.flux_1_wb[k]), float(prev.flux_2_wb[k])
 
     def _blended(self, start: int, rate: float, fw) -> tuple[np.ndarray, ...]:
         """The window's fluxes and currents, faded in from the previous window's plan.

@@ -21,9 +21,17 @@ no force cap from it (the current drive's ``2 f / g`` of
 3. **Limits**: the peak voltage within ``(1 - margin) V_s`` (``supply``), the
    currents within I_max (``current``), and the runner, anywhere within the
    sensed deviation of its prediction, no closer to a pole than
-   ``travel_margin_m`` beyond the end stop (``travel``). Where the request
-   does not fit, the largest force scale that does is found by bisection,
-   and the design names the limit that bound.
+   ``travel_margin_m`` beyond the end stop (``travel``).
+4. **Beyond the supply**: where the sine needs more voltage than the planning
+   limit, the fluxes are planned as the fastest voltage-limited tracking of
+   the split (per sample ``v = clip(R i + (lambda_ref - lambda) / dt)``), and
+   the request phasor of each order is pre-distorted (fixed-point iteration
+   on this model over one steady-state period) until the force fundamental
+   equals the target in amplitude and phase; the price is harmonic
+   distortion. At 12 V the idle force (58 N at 25 Hz) needs this, and its
+   fundamental comes out right. Where even that cannot reach the target
+   (within 2 %), or I_max or the travel bind, the largest force scale that
+   fits is found by bisection, and the design names the limit that bound.
 
 The window (:func:`flux_window`) evaluates the same laws at the window's
 predicted crank angles: the fluxes for the amplifier, and the planned
@@ -42,7 +50,8 @@ from acm_controller.core.force import CrankReference, ForcePhasors, common_perio
 from acm_model.actuator import coil_current_from_flux, coil_gaps, flux_for_force
 from acm_model.params import ActuatorParams
 
-__all__ = ['FLUX_LIMITS', 'FluxDesign', 'FluxWindow', 'design_flux_drive', 'flux_window']
+__all__ = ['FLUX_LIMITS', 'FluxDesign', 'FluxWindow', 'design_flux_drive', 'flux_window',
+           'track_voltage_limited']
 
 FLUX_LIMITS = ('', 'supply', 'current', 'travel')
 """What can limit a flux design: nothing, the supply voltage, I_max, the runner travel."""
@@ -72,6 +81,13 @@ class FluxDesign:
         Smallest air gap of the predicted runner, less the sensed deviation [m].
     limit : str
         One of :data:`FLUX_LIMITS`: what bound the unscaled request ('' when it fits).
+    correction : tuple of complex
+        Factor per order on the request that makes the fundamental of the
+        voltage-limited plan right (1 when the sine fits the supply) [1].
+    voltage_limit_v : float
+        Planning voltage of the voltage-limited tracking [V]; inf when the sine fits.
+    fundamental_error : float
+        ``max_k |achieved_k / target_k - 1|`` of the plan [1].
     """
 
     orders: tuple[float, ...]
@@ -82,6 +98,14 @@ class FluxDesign:
     peak_current_a: float
     min_gap_m: float
     limit: str
+    correction: tuple[complex, ...] = ()
+    voltage_limit_v: float = math.inf
+    fundamental_error: float = 0.0
+
+    @property
+    def supply_limited(self) -> bool:
+        """True when the fluxes are planned voltage-limited (fundamental pre-distorted)."""
+        return math.isfinite(self.voltage_limit_v)
 
     @property
     def saturated(self) -> bool:
@@ -104,7 +128,8 @@ class FluxWindow:
     current_1_a, current_2_a : numpy.ndarray
         Currents they need at the predicted gaps, in ``[0, I_max]`` [A].
     voltage_1_v, voltage_2_v : numpy.ndarray
-        Coil voltages the plan needs per sample step, ``R i + d lambda / dt`` [V].
+        Coil voltages the plan needs per sample step, ``R i + d lambda / dt`` with the
+        current at the step's start [V].
     clipped_samples : int
         Samples whose planned current was clamped to I_max.
     """
@@ -130,7 +155,7 @@ def _needs(actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: 
     peak_i = 0.0
     for lam, g in ((l1, g1), (l2, g2)):
         i = coil_current_from_flux(actuator, lam, g)
-        v = r * 0.5 * (i[1:] + i[:-1]) + np.diff(lam) / dt
+        v = r * i[:-1] + np.diff(lam) / dt      # the amplifier's law: R i + dlambda/dt
         peak_v = max(peak_v, float(np.max(np.abs(v))))
         peak_i = max(peak_i, float(np.max(i)))
     return peak_v, peak_i
@@ -155,6 +180,79 @@ def _best_hand_over(actuator: ActuatorParams, force: np.ndarray, runner: np.ndar
             x2 = lo + _GOLDEN * (hi - lo)
             f2 = _needs(actuator, force, runner, dt, x2)
     return (x1, *f1) if f1[0] <= f2[0] else (x2, *f2)
+
+
+def track_voltage_limited(actuator: ActuatorParams, reference_wb: np.ndarray,
+                          gap_m: np.ndarray, *, dt_s: float, voltage_limit_v: float,
+                          initial_wb: float | None = None) -> np.ndarray:
+    """Fastest tracking of a flux reference by a coil whose voltage is limited [Wb].
+
+    Per sample step ``v = clip(R i + (lambda_ref[k+1] - lambda[k]) / dt, +-V)``
+    with ``i = lambda g / Lambda`` at the step's start; ``lambda`` starts at
+    ``initial_wb`` (default the reference's first sample) and stays >= 0.
+    Within the limit the result is the reference itself.
+    """
+    ref = np.asarray(reference_wb, dtype=float).tolist()
+    gap = np.asarray(gap_m, dtype=float).tolist()
+    r_over = actuator.coil_resistance_ohm / actuator.flux_constant_h_m
+    vmax = float(voltage_limit_v)
+    lam = float(ref[0] if initial_wb is None else initial_wb)
+    out = [lam]
+    for k in range(len(ref) - 1):
+        drop = r_over * lam * gap[k]
+        v = drop + (ref[k + 1] - lam) / dt_s
+        v = vmax if v > vmax else (-vmax if v < -vmax else v)
+        lam = lam + (v - drop) * dt_s
+        lam = 0.0 if lam < 0.0 else lam
+        out.append(lam)
+    return np.asarray(out)
+
+
+def _limited_fundamental(actuator: ActuatorParams, target: ForcePhasors, request: np.ndarray,
+                         theta: np.ndarray, n: int, dt: float, b: float,
+                         vlim: float) -> tuple[np.ndarray, float]:
+    """Per-order force fundamental of the voltage-limited plan over the last of 3 periods.
+
+    Returns the achieved phasors and the peak current [A].
+    """
+    ext = target.speed_rad_s * dt * np.arange(3 * n + 1)
+    force = harmonic_sum(target.orders, request, ext)
+    runner = target.runner_at(ext, design_period_only=True)
+    l1, l2 = flux_for_force(actuator, force, hand_over_n=b)
+    g1, g2 = coil_gaps(actuator, runner)
+    t1 = track_voltage_limited(actuator, l1, g1, dt_s=dt, voltage_limit_v=vlim)
+    t2 = track_voltage_limited(actuator, l2, g2, dt_s=dt, voltage_limit_v=vlim)
+    last = slice(2 * n, 3 * n)
+    made = (t1[last] ** 2 - t2[last] ** 2) / (2.0 * actuator.flux_constant_h_m)
+    ang = ext[last]
+    achieved = np.array([2.0 / n * np.sum(made * np.exp(-1j * k * ang)) for k in target.orders])
+    peak_i = max(float(np.max(coil_current_from_flux(actuator, t1[last], g1[last]))),
+                 float(np.max(coil_current_from_flux(actuator, t2[last], g2[last]))))
+    return achieved, peak_i
+
+
+def _predistort(actuator: ActuatorParams, target: ForcePhasors, theta: np.ndarray, n: int,
+                dt: float, b: float, vlim: float) -> tuple[np.ndarray, float, float]:
+    """Correction per order that makes the limited plan's fundamental the target's.
+
+    Returns ``(correction, error, peak current)``; the error is
+    ``max_k |achieved / target - 1|`` after the iteration.
+    """
+    want = np.asarray(target.actuator_n, dtype=complex)
+    live = np.abs(want) > 1e-9
+    corr = np.ones(want.size, dtype=complex)
+    err, peak_i = math.inf, 0.0
+    for _ in range(6):
+        achieved, peak_i = _limited_fundamental(actuator, target, want * corr, theta, n, dt,
+                                                b, vlim)
+        ratio = np.ones(want.size, dtype=complex)
+        ratio[live] = achieved[live] / want[live]
+        err = float(np.max(np.abs(ratio[live] - 1.0))) if np.any(live) else 0.0
+        if err < 2e-3:
+            break
+        corr = corr / np.where(np.abs(ratio) > 0.2, ratio, 0.2)
+        corr = np.where(np.abs(corr) > 2.0, 2.0 * corr / np.abs(corr), corr)
+    return corr, err, peak_i
 
 
 def design_flux_drive(
@@ -219,9 +317,40 @@ def design_flux_drive(
             limit = 'travel'
         return limit, b, peak, volts, amps, min_gap
 
+    ones = (1.0 + 0j,) * len(orders)
     limit, b, peak, volts, amps, min_gap = evaluate(1.0)
     if not limit:
-        return FluxDesign(orders, 1.0, b, peak, volts, amps, min_gap, '')
+        return FluxDesign(orders, 1.0, b, peak, volts, amps, min_gap, '', ones)
+    if limit == 'supply':
+        # Voltage-limited plan with a pre-distorted fundamental, at full scale if it reaches
+        # the target there, else at the largest scale that does (and fits I_max, travel).
+        def limited(scale: float) -> tuple[bool, np.ndarray, float, float]:
+            target = phasors.scaled(scale)
+            corr, err, peak_i = _predistort(actuator, target, theta, n, dt, b, vlim)
+            ok = err <= 0.02 and peak_i <= actuator.max_current_a
+            return ok, corr, err, peak_i
+
+        ok, corr, err, peak_i = limited(1.0)
+        scale = 1.0
+        if not ok:
+            lo, hi = 0.0, 1.0
+            best = None
+            for _ in range(8):
+                mid = 0.5 * (lo + hi)
+                got = limited(mid)
+                if got[0]:
+                    lo, best = mid, got
+                else:
+                    hi = mid
+            if best is not None:
+                scale, (ok, corr, err, peak_i) = lo, best
+        gap_ok = evaluate(scale)[5] >= gap_floor
+        if ok and gap_ok:
+            t_peak = float(np.max(np.abs(harmonic_sum(
+                phasors.orders, phasors.scaled(scale).actuator_n, theta))))
+            return FluxDesign(orders, scale, b, t_peak, vlim, peak_i, evaluate(scale)[5],
+                              'supply' if scale < 1.0 - 1e-9 else '',
+                              tuple(complex(c) for c in corr), vlim, err)
     lo, hi = 0.0, 1.0
     best = (0.0, 0.0, 0.0, 0.0, 0.0, min_gap)
     for _ in range(14):
@@ -233,7 +362,7 @@ def design_flux_drive(
             lo = mid
             best = (mid, *got[1:])
     scale, b, peak, volts, amps, min_gap = best
-    return FluxDesign(orders, scale, b, peak, volts, amps, min_gap, limit)
+    return FluxDesign(orders, scale, b, peak, volts, amps, min_gap, limit, ones)
 
 
 def flux_window(
@@ -247,6 +376,7 @@ def flux_window(
     n_samples: int,
     gain: np.ndarray | float | None = None,
     delay_s: float = 0.0,
+    initial_flux_wb: tuple[float, float] | None = None,
 ) -> FluxWindow:
     """Flux-linkage commands and the currents they need for one window.
 
@@ -272,6 +402,9 @@ def flux_window(
     delay_s : float
         Group delay to compensate [s] (the amplifier interpolates flux
         samples linearly, which adds none).
+    initial_flux_wb : (float, float), optional
+        Planned fluxes at the first sample (the previous window's), where a
+        supply-limited plan starts its tracking; default the reference's.
     """
     n = int(n_samples)
     rate = float(sample_rate_hz)
@@ -279,7 +412,10 @@ def flux_window(
     g_ext = np.append(g, g[-1])
     target = phasors.scaled(design.force_scale)
     ahead = crank.angle_at(start_ns, n + 1, rate, advance_s=delay_s)
-    force = harmonic_sum(target.orders, target.actuator_n, ahead) * g_ext
+    request = target.actuator_n
+    if design.correction and len(design.correction) == len(request):
+        request = request * np.asarray(design.correction, dtype=complex)
+    force = harmonic_sum(target.orders, request, ahead) * g_ext
     from_force = harmonic_sum(target.orders, target.runner_from_force_m, ahead)
     runner = target.runner_at(ahead) - (1.0 - g_ext) * from_force
     b = design.hand_over_n * g_ext
@@ -288,11 +424,18 @@ def flux_window(
     l1 = np.sqrt(lam * np.maximum(root + force, 0.0))
     l2 = np.sqrt(lam * np.maximum(root - force, 0.0))
     g1, g2 = coil_gaps(actuator, runner)
+    if design.supply_limited:
+        init = (None, None) if initial_flux_wb is None else initial_flux_wb
+        l1 = track_voltage_limited(actuator, l1, g1, dt_s=1.0 / rate,
+                                   voltage_limit_v=design.voltage_limit_v, initial_wb=init[0])
+        l2 = track_voltage_limited(actuator, l2, g2, dt_s=1.0 / rate,
+                                   voltage_limit_v=design.voltage_limit_v, initial_wb=init[1])
+        force = (l1 ** 2 - l2 ** 2) / (2.0 * lam)
     i1 = coil_current_from_flux(actuator, l1, g1)
     i2 = coil_current_from_flux(actuator, l2, g2)
     r = actuator.coil_resistance_ohm
-    v1 = r * 0.5 * (i1[1:] + i1[:-1]) + np.diff(l1) * rate
-    v2 = r * 0.5 * (i2[1:] + i2[:-1]) + np.diff(l2) * rate
+    v1 = r * i1[:-1] + np.diff(l1) * rate
+    v2 = r * i2[:-1] + np.diff(l2) * rate
     i_max = actuator.max_current_a
     clipped = int(np.count_nonzero(i1[:n] > i_max) + np.count_nonzero(i2[:n] > i_max))
     return FluxWindow(force[:n], runner[:n], l1[:n], l2[:n], np.minimum(i1[:n], i_max),

@@ -504,6 +504,10 @@ def main(argv: list[str] | None = None) -> int:
     th.add_argument('--out', default='out/bench', help='output folder')
     su = sub.add_parser('summary', help='all results of a folder side by side, against the goals')
     su.add_argument('--out', default='out/bench', help='the folder the other commands wrote')
+    rd = sub.add_parser('readme', help="write the headline table into README.md's results "
+                        'section (from summary_readme.md of acm-bench summary)')
+    rd.add_argument('--out', default='out/bench', help='the folder acm-bench summary wrote')
+    rd.add_argument('--readme', type=Path, default=Path('README.md'), help='the README to edit')
     es = sub.add_parser('estimator', help='estimator accuracy, lock and compute time (batch)')
     es.add_argument('--out', default='out/bench', help='output folder')
     me = sub.add_parser('memory', help='RSS per node over a long closed-loop run (flat?)')
@@ -534,6 +538,16 @@ def main(argv: list[str] | None = None) -> int:
             wrote.append(out / 'summary_readme.md')
             print(headline)
         print('wrote ' + ', '.join(str(q) for q in wrote))
+        return 0
+    if args.cmd == 'readme':
+        from acm_tools.readme_results import ReadmeError, update_readme
+
+        try:
+            path = update_readme(args.readme, out)
+        except ReadmeError as exc:
+            print(f'acm-bench: {exc}', file=sys.stderr)
+            return 2
+        print(f'wrote the results section of {path} from {out / "summary_readme.md"}')
         return 0
     if getattr(args, 'duration', 1.0) <= 0:
         print(f'acm-bench: --duration {args.duration:g}: expected a sim time > 0 s',

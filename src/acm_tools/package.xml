@@ -3,7 +3,7 @@
 <package format="3">
   <name>acm_tools</name>
   <version>0.1.0</version>
-  <description>Bag recording and replay (rosbag2 layout, MCAP storage), reports and benchmarks for the ACM graph.</description>
+  <description>Tools on top of the ACM graph: acm-report, acm-bench, acm-demo, acm-gain-map, acm-sample-bags and the in-process batch loop (layer 3: uses every package below).</description>
   <maintainer email="acm-maintainers@example.org">ACM maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,12 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>acm_msgs</exec_depend>
   <exec_depend>acm_model</exec_depend>
+  <exec_depend>acm_graph</exec_depend>
+  <exec_depend>acm_bag</exec_depend>
+  <exec_depend>acm_plant_sim</exec_depend>
+  <exec_depend>acm_estimator</exec_depend>
+  <exec_depend>acm_controller</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>python3-ruamel.yaml</exec_depend>

@@ -21,8 +21,8 @@ setup(
     maintainer='ACM maintainers',
     maintainer_email='acm-maintainers@example.org',
     description=(
-        'Bag recording and replay (rosbag2 layout, MCAP storage), reports and benchmarks '
-        'for the ACM graph.'
+        'Tools on top of the ACM graph: acm-report, acm-bench, acm-demo, acm-gain-map, '
+        'acm-sample-bags and the in-process batch loop.'
     ),
     license='Apache-2.0',
     entry_points={
@@ -31,10 +31,7 @@ setup(
             'acm-gain-map=acm_tools.gain_map_tool:main',
             'acm-demo=acm_tools.demo:main',
             'acm-sample-bags=acm_tools.sample_bags:main',
-            'record = acm_tools.bag.record_node:main',
-            'replay = acm_tools.bag.replay_node:main',
-            'acm-report = acm_tools.bag.report:main',
-            'bag-repair = acm_tools.bag.record_node:repair_main',
+            'acm-report = acm_tools.report:main',
         ],
     },
 )

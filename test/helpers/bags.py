@@ -23,8 +23,8 @@ __all__ = [
 
 
 def make_bag(path: Path, **settings) -> Path:
-    """A synthetic bag (see :mod:`acm_tools.bag.synth`) with the given settings."""
-    from acm_tools.bag.synth import SynthSettings, write_synthetic_bag
+    """A synthetic bag (see :mod:`acm_bag.synth`) with the given settings."""
+    from acm_bag.synth import SynthSettings, write_synthetic_bag
 
     storage = settings.pop('storage', 'mcap')
     write_synthetic_bag(path, SynthSettings(**settings), storage=storage)
@@ -39,8 +39,8 @@ def _unknown_type_bag(path: Path, topic: str) -> Path:
     """A bag whose ``topic`` has a type no installed package defines (defined in the bag)."""
     from rosbags.typesys import get_types_from_msg
 
-    from acm_tools.bag.recorder import BagRecorder
-    from acm_tools.bag.typestore import project_typestore
+    from acm_bag.recorder import BagRecorder
+    from acm_bag.typestore import project_typestore
 
     store = project_typestore()
     store.register(get_types_from_msg('std_msgs/Header header\nfloat64[] data\n',
@@ -98,8 +98,8 @@ def make_bad(kind: str, root: Path, good: Path) -> Path:
         return d
     if kind == 'no_topics':
         # A bag of ROS types that holds none of the topics the tools need.
-        from acm_tools.bag.recorder import BagRecorder
-        from acm_tools.bag.typestore import project_typestore
+        from acm_bag.recorder import BagRecorder
+        from acm_bag.typestore import project_typestore
 
         store = project_typestore()
         d = root / 'other_topics_bag'

@@ -14,9 +14,9 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from acm_graph import qos
+from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
 from acm_msgs.msg import CoilCommand, PulseTrain
-from acm_tools import qos
-from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
 
 
 class Commander(Node):

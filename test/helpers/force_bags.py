@@ -40,8 +40,8 @@ def make_force_bag(path: Path, force: Callable[[np.ndarray, np.ndarray], np.ndar
     block_s : float
         Message length [s].
     """
-    from acm_tools.bag.recorder import BagRecorder
-    from acm_tools.bag.typestore import project_typestore
+    from acm_bag.recorder import BagRecorder
+    from acm_bag.typestore import project_typestore
 
     store = project_typestore()
     ty = store.types

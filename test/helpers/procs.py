@@ -154,8 +154,8 @@ class TestNode:
         participants: it then starts only once every topic here has a
         publisher, and never runs ahead of what this node has received.
         """
-        from acm_tools import qos
-        from acm_tools.sim_sync import BlockObserver, ParticipantSettings
+        from acm_graph import qos
+        from acm_graph.sim_sync import BlockObserver, ParticipantSettings
 
         self.observer = BlockObserver(self.node, topics=topics.keys(),
                                       settings=ParticipantSettings(block_timeout_s=10.0))

@@ -2,7 +2,7 @@
 
 Every ``--period-s`` (10 ms, one block) it publishes one message on each of the
 topics of :data:`TOPICS` (``/diagnostics`` every tenth block), with the QoS
-profiles of :mod:`acm_tools.qos`, for ``--duration`` seconds of wall time. The
+profiles of :mod:`acm_graph.qos`, for ``--duration`` seconds of wall time. The
 content of message ``k`` of a topic is :func:`build(topic, k)`, so a test can
 rebuild every message it expects. It starts once each publisher has a
 subscription (the recorder), waits until every message is acknowledged, and
@@ -26,6 +26,7 @@ from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from acm_graph import qos
 from acm_msgs.msg import (
     BlockDone,
     CoilCommand,
@@ -35,7 +36,6 @@ from acm_msgs.msg import (
     PulseTrain,
     SampledSignal,
 )
-from acm_tools import qos
 
 BLOCK_NS = 10_000_000
 

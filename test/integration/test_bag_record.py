@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from acm_tools.bag.recorder import McapScan
-from acm_tools.bag.replay import BagSource
+from acm_bag.recorder import McapScan
+from acm_bag.replay import BagSource
 from helpers import publish_graph_rates
 from helpers.bags import decode_all_mcap
 from helpers.procs import node_argv, ros_environment, wait_for
@@ -69,7 +69,7 @@ def _scan_counts(bag: Path) -> dict[str, int]:
 
 
 def _start(spawn, tmp_path, out, duration_s):
-    recorder = spawn([*node_argv('acm_tools', 'record'), str(out)], name='record')
+    recorder = spawn([*node_argv('acm_bag', 'record'), str(out)], name='record')
     counts = tmp_path / 'counts.json'
     publisher = spawn([sys.executable, str(PUBLISHER), '--duration', str(duration_s),
                        '--counts', str(counts)], name='publisher')
@@ -139,7 +139,7 @@ def test_sigkill_leaves_a_readable_mcap_that_repair_completes(spawn, tmp_path):
     assert first['/lab/transmitted_force'].sequence == 1
     _same(publish_graph_rates.build('/engine/cas', 0), first['/engine/cas'])
     # record --repair writes the summary and metadata.yaml from what is there.
-    proc = subprocess.run([*node_argv('acm_tools', 'record'), '--repair', str(out)],
+    proc = subprocess.run([*node_argv('acm_bag', 'record'), '--repair', str(out)],
                           capture_output=True, text=True, timeout=60, check=False,
                           env=ros_environment(), stdin=subprocess.DEVNULL)
     assert proc.returncode == 0, proc.stderr

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from acm_tools.bag.recorder import McapScan
-from acm_tools.bag.replay import VEHICLE_TOPICS, BagSource, iter_blocks
+from acm_bag.recorder import McapScan
+from acm_bag.replay import VEHICLE_TOPICS, BagSource, iter_blocks
 from helpers.bags import make_bag, strip_cdr_padding
 from helpers.procs import TestNode, node_argv, wait_for
 
@@ -32,8 +32,8 @@ class _Probe:
     def __init__(self, name: str, topics: dict) -> None:
         from rosgraph_msgs.msg import Clock
 
-        from acm_tools import qos
-        from acm_tools.sim_sync import BlockObserver, ParticipantSettings
+        from acm_graph import qos
+        from acm_graph.sim_sync import BlockObserver, ParticipantSettings
 
         self.test_node = TestNode(name)
         node = self.test_node.node
@@ -84,7 +84,7 @@ def test_sim_time_replay_gives_the_same_blocks_twice(spawn, full_bag):
     for tag in ('a', 'b'):
         probe = _Probe(f'bag_probe_{tag}', _topic_classes(extra=['/lab/transmitted_force']))
         try:
-            replay = spawn([*node_argv('acm_tools', 'replay'), str(full_bag), '--participants',
+            replay = spawn([*node_argv('acm_bag', 'replay'), str(full_bag), '--participants',
                             f'bag_probe_{tag}'], name=f'replay_{tag}')
             wait_for(lambda r=replay: r.poll() is not None, timeout=60.0, what='replay to end')
             assert replay.wait(5) == 0, replay.tail()
@@ -120,7 +120,7 @@ def test_wall_replay_keeps_the_recorded_timing(spawn, tmp_path):
 
     probe = _Probe('bag_probe_wall', {**_topic_classes(), '/test/cam': PulseTrain})
     try:
-        replay = spawn([*node_argv('acm_tools', 'replay'), str(bag), '--wall', '--rate', '2',
+        replay = spawn([*node_argv('acm_bag', 'replay'), str(bag), '--wall', '--rate', '2',
                         '--remap', '/engine/cam:=/test/cam'], name='replay_wall')
         wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
         assert replay.wait(5) == 0, replay.tail()
@@ -142,11 +142,11 @@ def test_wall_replay_keeps_the_recorded_timing(spawn, tmp_path):
 def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
     """replay as fast as the graph allows, record --sync as a participant: the same bytes."""
     out = tmp_path / 'copy'
-    recorder = spawn([*node_argv('acm_tools', 'record'), str(out), '--sync',
+    recorder = spawn([*node_argv('acm_bag', 'record'), str(out), '--sync',
                       '--topics', *DATA_TOPICS], name='record')
     # The recorder finds the topics once replay's publishers exist, and says hello a
     # second after the last one appeared; replay waits for that hello before it starts.
-    replay = spawn([*node_argv('acm_tools', 'replay'), str(full_bag), '--topics', *DATA_TOPICS,
+    replay = spawn([*node_argv('acm_bag', 'replay'), str(full_bag), '--topics', *DATA_TOPICS,
                     '--participants', 'record'], name='replay')
     wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
     assert replay.wait(5) == 0, replay.tail()
@@ -171,7 +171,7 @@ def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
 
 def test_wall_replay_names_the_topics_nobody_listens_to(spawn, tmp_path):
     bag = make_bag(tmp_path / 'vehicle', duration_s=0.2, vehicle_only=True)
-    replay = spawn([*node_argv('acm_tools', 'replay'), str(bag), '--wall', '--rate', '4',
+    replay = spawn([*node_argv('acm_bag', 'replay'), str(bag), '--wall', '--rate', '4',
                     '--no-clock', '--remap', '/engine/cas:=/test/nobody_cas',
                     '--wait-subscribers', '0.5'], name='replay_alone')
     wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')

@@ -18,8 +18,8 @@ def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
                  topics=None, controller='controller'):
     from diagnostic_msgs.msg import DiagnosticArray
 
+    from acm_graph import qos
     from acm_msgs.msg import CoilSense, HarmonicEstimate, SampledSignal
-    from acm_tools import qos
 
     probe = TestNode(f'probe_{tag}')
     topics = topics or {'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense}

@@ -70,8 +70,8 @@ def _feed(probe, pubs, cas, cam, t_end_ns, *, tamper=lambda k, a: a):
 def _probe(tag):
     from diagnostic_msgs.msg import DiagnosticArray
 
+    from acm_graph import qos
     from acm_msgs.msg import EngineState, HarmonicEstimate, PulseTrain
-    from acm_tools import qos
 
     probe = TestNode(f'probe_est_{tag}')
     probe.subscribe(HarmonicEstimate, '/acm/harmonic', qos.DATA)

@@ -29,7 +29,7 @@ def _replay(spawn, *, tag, bag, enable):
     procs = [spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
              spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
              spawn(node_argv('acm_controller', 'controller', *ctl), name=f'ctl_{tag}')]
-    argv = [*node_argv('acm_tools', 'replay'), str(BAGS / bag), '--no-progress',
+    argv = [*node_argv('acm_bag', 'replay'), str(BAGS / bag), '--no-progress',
             '--participants', 'mount_sim', 'estimator', 'controller', name]
     replay = spawn(argv, name=f'replay_{tag}')
     wait_for(lambda: replay.poll() is not None, timeout=600.0, what='the replay')

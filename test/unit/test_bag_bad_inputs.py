@@ -6,7 +6,8 @@ import subprocess
 
 import pytest
 
-from acm_tools.bag import record_node, replay_node, report
+from acm_bag import record_node, replay_node
+from acm_tools import report
 from helpers.bags import BAD_INPUTS, make_bad, make_bag
 from helpers.procs import node_argv
 
@@ -109,7 +110,8 @@ def test_replay_refuses_bad_arguments(bad, capsys):
 def test_the_installed_tools_exit_2_on_a_missing_bag(exe, tmp_path):
     target = tmp_path / 'nothing_here'
     args = ['--repair', str(target)] if exe == 'record' else [str(target)]
-    proc = subprocess.run([*node_argv('acm_tools', exe), *args], capture_output=True, text=True,
+    package = 'acm_tools' if exe == 'acm-report' else 'acm_bag'
+    proc = subprocess.run([*node_argv(package, exe), *args], capture_output=True, text=True,
                           timeout=60, stdin=subprocess.DEVNULL, check=False)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip() == f'{exe}: {target}: no such file or directory'

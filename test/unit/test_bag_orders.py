@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from acm_tools.bag.orders import (
+from acm_tools.orders import (
     CrankSpeedTracker,
     OrderTracker,
     SpectrumAccumulator,

@@ -9,15 +9,15 @@ import pytest
 from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 from rosbags.rosbag2 import Reader
 
-from acm_tools.bag.errors import BagError, CorruptBagError, NotABagError, OutputExistsError
-from acm_tools.bag.recorder import (
+from acm_bag.errors import BagError, CorruptBagError, NotABagError, OutputExistsError
+from acm_bag.recorder import (
     BagRecorder,
     McapScan,
     TopicSelection,
     qos_from_values,
     repair_bag,
 )
-from acm_tools.bag.typestore import project_typestore
+from acm_bag.typestore import project_typestore
 from helpers.bags import decode_all_mcap, mcap_file
 
 
@@ -195,9 +195,9 @@ def test_bag_cores_import_without_rclpy():
     import subprocess
     import sys
 
-    mods = ['acm_tools.bag.errors', 'acm_tools.bag.typestore', 'acm_tools.bag.recorder',
-            'acm_tools.bag.replay', 'acm_tools.bag.orders', 'acm_tools.bag.report',
-            'acm_tools.bag.synth']
+    mods = ['acm_bag.errors', 'acm_bag.typestore', 'acm_bag.recorder',
+            'acm_bag.replay', 'acm_tools.orders', 'acm_tools.report',
+            'acm_bag.synth']
     r = subprocess.run([sys.executable, '-c', BLOCK_ROS, *mods], capture_output=True,
                        text=True, timeout=120, check=False)
     assert r.returncode == 0, r.stderr

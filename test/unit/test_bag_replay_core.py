@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from acm_tools.bag.errors import BagError, MissingTopicError
-from acm_tools.bag.replay import (
+from acm_bag.errors import BagError, MissingTopicError
+from acm_bag.replay import (
     VEHICLE_TOPICS,
     BagSource,
     BlockAssembler,

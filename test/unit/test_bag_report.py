@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from acm_tools.bag import report
-from acm_tools.bag.report import ReportSettings, analyse_bag, write_report
+from acm_tools import report
+from acm_tools.report import ReportSettings, analyse_bag, write_report
 from helpers.bags import decode_all_mcap, make_bag, mcap_file
 
 AMP, A4, NOISE, RED = 60.0, 6.0, 0.5, 20.0

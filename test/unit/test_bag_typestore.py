@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from acm_tools.bag.errors import UnknownTypeError
-from acm_tools.bag.typestore import (
+from acm_bag.errors import UnknownTypeError
+from acm_bag.typestore import (
     bag_typestore,
     ensure_type,
     has_header,

@@ -1,4 +1,4 @@
-"""acm_tools.node_main: the teardown watchdog ends a process whose ROS teardown hangs."""
+"""acm_graph.node_main: the teardown watchdog ends a process whose ROS teardown hangs."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def _run(code: str) -> tuple[subprocess.CompletedProcess, float]:
 def test_a_hanging_teardown_ends_with_its_exit_code_and_one_line():
     r, wall = _run('''
         import time
-        from acm_tools.node_main import teardown_watchdog
+        from acm_graph.node_main import teardown_watchdog
         teardown_watchdog('demo_node', 3, timeout_s=0.3)
         time.sleep(30)   # a teardown that never returns
     ''')
@@ -32,7 +32,7 @@ def test_a_hanging_teardown_ends_with_its_exit_code_and_one_line():
 def test_a_teardown_that_finishes_is_left_alone():
     r, _ = _run('''
         import time
-        from acm_tools.node_main import teardown_watchdog
+        from acm_graph.node_main import teardown_watchdog
         guard = teardown_watchdog('demo_node', 3, timeout_s=0.3)
         guard.cancel()
         time.sleep(0.6)

@@ -21,7 +21,7 @@ def test_parameter_file_lists_every_setting_with_its_default_and_loads(path):
     params = yaml.safe_load(path.read_text())[node]['ros__parameters']
     text = path.read_text()
     module = {'estimator': 'acm_estimator', 'mount_sim': 'acm_plant_sim'}[node]
-    classes = [c for c in _classes(text) if c.__module__.startswith((module, 'acm_tools'))]
+    classes = [c for c in _classes(text) if c.__module__.startswith((module, 'acm_graph'))]
     assert len(classes) == 3
     for cls in classes:
         fields = {f.name: f.default for f in dataclasses.fields(cls)}

@@ -37,14 +37,14 @@ from std_srvs.srv import SetBool
 from acm_controller.core.controller import CommandWindow, Controller, ControllerSettings, Estimate
 from acm_controller.core.errors import ControllerError
 from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
+from acm_graph import diagnostics, qos
+from acm_graph.msg_arrays import as_f64, f64
+from acm_graph.node_main import run_node
+from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
 from acm_model.errors import ParameterError
 from acm_model.settings import setting, settings_from_mapping, settings_to_dict
 from acm_msgs.msg import CoilCommand, CoilSense, HarmonicEstimate, SampledSignal
-from acm_tools import diagnostics, qos
-from acm_tools.msg_arrays import as_f64, f64
-from acm_tools.node_main import run_node
-from acm_tools.ros_settings import declare_settings, read_settings
-from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
 
 __all__ = ['main', 'main_fxlms']
 

@@ -24,12 +24,12 @@ from acm_estimator.core.estimator import Estimator, HarmonicResult, pulse_block_
 from acm_estimator.core.gain_map import load_gain_map
 from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import load_tooth_table, save_tooth_table
+from acm_graph import diagnostics, qos
+from acm_graph.node_main import run_node
+from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, HarmonicEstimate, PulseTrain
-from acm_tools import diagnostics, qos
-from acm_tools.node_main import run_node
-from acm_tools.ros_settings import declare_settings, read_settings
-from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
 
 __all__ = ['default_gain_map_file', 'main']
 

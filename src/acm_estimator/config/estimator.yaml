@@ -50,7 +50,7 @@ estimator:
     publish: 'every_block'                    # every_block: one estimate per block, the newest window re-referenced to the block end (fresh crank angle); every_window: one per analysis window (180 deg) (one of every_block, every_window)
     max_age_s: 0.1                            # [s] every_block: newest window older than this gives an invalid estimate (>= 0 and <= 10)
 
-    # -- sim-time block protocol participant (acm_tools.sim_sync.ParticipantSettings) --
+    # -- sim-time block protocol participant (acm_graph.sim_sync.ParticipantSettings) --
     sync_blocks: true                         # take part in the sim-time block protocol (false: wall time)
     block_timeout_s: 2.0                      # [s] wall-clock wait for a block's inputs before going on without them (>= 0.01 and <= 60)
     drop_after_misses: 3                      # [1] consecutive misses after which a silent upstream node is not waited for (>= 1 and <= 1000)

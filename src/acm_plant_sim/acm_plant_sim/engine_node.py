@@ -5,7 +5,7 @@ and publishes ``/engine/cas`` and ``/engine/cam`` (edge times of the 60-2 crank
 wheel and the cam), ``/lab/engine_displacement`` (the engine-side mount motion,
 the paper's exciter input) and ``/vehicle/engine_state``. In sim time it then
 publishes its ``BlockDone`` and ``/clock`` and waits for the participants of
-the block protocol (:mod:`acm_tools.sim_sync`) before the next block, so the
+the block protocol (:mod:`acm_graph.sim_sync`) before the next block, so the
 graph runs as fast as its nodes allow and deterministically. With
 ``real_time: true`` the same blocks are paced to the wall clock instead.
 """
@@ -19,17 +19,17 @@ from dataclasses import dataclass
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from acm_graph import diagnostics, qos
+from acm_graph.msg_arrays import f64, i64
+from acm_graph.node_main import run_node, stop_requested
+from acm_graph.node_main import spin_once as _spin_once
+from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.sim_sync import BlockSync, TimeSource
 from acm_model.errors import ParameterError
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, PulseTrain, SampledSignal
 from acm_plant_sim.core import kernels
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
-from acm_tools import diagnostics, qos
-from acm_tools.msg_arrays import f64, i64
-from acm_tools.node_main import run_node, stop_requested
-from acm_tools.node_main import spin_once as _spin_once
-from acm_tools.ros_settings import declare_settings, read_settings
-from acm_tools.sim_sync import BlockSync, TimeSource
 
 __all__ = ['main']
 

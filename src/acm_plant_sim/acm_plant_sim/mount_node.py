@@ -5,7 +5,7 @@ Subscribes ``/lab/engine_displacement`` (the exciter input) and
 ``/lab/engine_force`` and ``/lab/runner_displacement`` (truth for evaluation),
 ``/acm/coil_sense`` (what the amplifier measures itself) and ``/diagnostics``.
 One output block per displacement block. In sim time it takes part in the
-block protocol of :mod:`acm_tools.sim_sync` (the command it applies to a block
+block protocol of :mod:`acm_graph.sim_sync` (the command it applies to a block
 is the one the controller computed after the previous block).
 """
 
@@ -16,17 +16,17 @@ from dataclasses import dataclass
 
 from rclpy.node import Node
 
+from acm_graph import diagnostics, qos
+from acm_graph.msg_arrays import f64
+from acm_graph.node_main import run_node
+from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
 from acm_model.errors import ModelError
 from acm_model.params import load_actuator_params, load_mount_params
 from acm_model.settings import setting
 from acm_msgs.msg import CoilCommand, CoilSense, SampledSignal
 from acm_plant_sim.core import kernels
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
-from acm_tools import diagnostics, qos
-from acm_tools.msg_arrays import f64
-from acm_tools.node_main import run_node
-from acm_tools.ros_settings import declare_settings, read_settings
-from acm_tools.sim_sync import BlockGate, BlockSync, ParticipantSettings
 
 __all__ = ['main']
 

@@ -34,7 +34,7 @@ mount_sim:
     mount_params_file: ''                     # mount parameter YAML (Table 2 layout); empty: Table 2
     actuator_params_file: ''                  # actuator parameter YAML (Table 3 layout); empty: Table 3
 
-    # -- sim-time block protocol participant (acm_tools.sim_sync.ParticipantSettings) --
+    # -- sim-time block protocol participant (acm_graph.sim_sync.ParticipantSettings) --
     sync_blocks: true                         # take part in the sim-time block protocol (false: wall time)
     block_timeout_s: 2.0                      # [s] wall-clock wait for a block's inputs before going on without them (>= 0.01 and <= 60)
     drop_after_misses: 3                      # [1] consecutive misses after which a silent upstream node is not waited for (>= 1 and <= 1000)

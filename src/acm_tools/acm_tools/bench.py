@@ -449,7 +449,7 @@ def bench_latency(bag: Path) -> dict:
     import numpy as np
     from rosbags.rosbag2 import Reader
 
-    from acm_tools.bag.typestore import project_typestore
+    from acm_bag.typestore import project_typestore
 
     ts = project_typestore()
     cas, cmd = {}, {}

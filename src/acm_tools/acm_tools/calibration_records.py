@@ -137,13 +137,13 @@ def bag_blocks(path: Path | str, *, insitu: bool | None = None,
 
     Raises
     ------
-    acm_tools.bag.errors.BagError
+    acm_bag.errors.BagError
         Not a bag, or a needed topic is missing (one line naming both).
     EstimatorError
         The coil signals carry no carrier, or samples do not fit their block.
     """
-    from acm_tools.bag.errors import MissingTopicError
-    from acm_tools.bag.replay import BagSource, iter_blocks
+    from acm_bag.errors import MissingTopicError
+    from acm_bag.replay import BagSource, iter_blocks
 
     with BagSource(path) as src:
         need = ['/engine/cas', '/engine/cam', '/vehicle/engine_state']

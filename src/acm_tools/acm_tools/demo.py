@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
           f'{args.duration:g} s of sim time; logs in {out / "logs"}')
     t0 = time.monotonic()
     try:
-        runner.start('acm_tools', 'record', args=[str(bag), '--all', '--sync'])
+        runner.start('acm_bag', 'record', args=[str(bag), '--all', '--sync'])
         runner.start('acm_plant_sim', 'mount_sim')
         runner.start('acm_estimator', 'estimator')
         runner.start('acm_controller', 'controller', '-p', f'enable_at_s:={args.on_at}',

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from acm_bag.errors import BagError
 from acm_estimator.core.calibration import (
     OperatingPoint,
     force_phasor,
@@ -54,7 +55,6 @@ from acm_estimator.core.tooth_learning import ToothTable
 from acm_model.errors import ModelError
 from acm_model.params import MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.engine import EngineSettings
-from acm_tools.bag.errors import BagError
 from acm_tools.calibration_records import (
     Block,
     bag_blocks,

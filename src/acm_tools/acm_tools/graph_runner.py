@@ -216,7 +216,7 @@ def record_graph(bag: Path, log_dir: Path, *, topics: list[str] | tuple[str, ...
         shutil.rmtree(bag)
     runner = GraphRunner(log_dir)
     try:
-        runner.start('acm_tools', 'record', args=[str(bag), '--sync', '--topics', *topics])
+        runner.start('acm_bag', 'record', args=[str(bag), '--sync', '--topics', *topics])
         for package, executable, *ros_args in nodes:
             runner.start(package, executable, *ros_args)
         engine = runner.start_time_source(*engine_args, '-p', 'settle_s:=1.0',

@@ -1,7 +1,7 @@
 """The nodes' commented parameter files, written from the settings classes.
 
 Every node declares one ROS parameter per field of its settings dataclasses
-(:mod:`acm_tools.ros_settings`); the unit, meaning and allowed range of each
+(:mod:`acm_graph.ros_settings`); the unit, meaning and allowed range of each
 field live once, in the field's :func:`acm_model.settings.setting` metadata.
 This module writes them out as a ``--params-file`` YAML with one commented
 line per parameter, so that the file and the code cannot disagree::
@@ -72,7 +72,7 @@ def params_yaml(node: str, sections: Sequence[tuple[str, type]], header: str) ->
 def _estimator() -> str:
     from acm_estimator.core.settings import EstimatorSettings
     from acm_estimator.node import NodeSettings
-    from acm_tools.sim_sync import ParticipantSettings
+    from acm_graph.sim_sync import ParticipantSettings
 
     return params_yaml('estimator', [
         ('estimator core: decoding, tooth learning, harmonics, gain map', EstimatorSettings),
@@ -84,9 +84,9 @@ def _estimator() -> str:
 
 
 def _mount_sim() -> str:
+    from acm_graph.sim_sync import ParticipantSettings
     from acm_plant_sim.core.mount_plant import MountSettings
     from acm_plant_sim.mount_node import NodeSettings
-    from acm_tools.sim_sync import ParticipantSettings
 
     return params_yaml('mount_sim', [
         ('mount plant: integration, amplifier, carrier, chassis', MountSettings),

@@ -1,7 +1,7 @@
 """QoS profiles of the ACM graph, one per kind of stream, defined once.
 
 Every data stream of the graph is reliable with a deep history: the sim-time
-protocol (``acm_tools.sim_sync``) counts messages and must not lose one, and a
+protocol (``acm_graph.sim_sync``) counts messages and must not lose one, and a
 recorder that subscribes with the same profile gets everything. ``/clock`` is
 the exception ROS defines: best effort, depth 1 is not used here because a
 recorder must see every tick, so it is reliable too (compatible with both

@@ -29,7 +29,7 @@ Writes into DIR (default ``<BAG>_report`` beside the bag):
     errors, and the per-frame values they come from (every figure with the
     window it is over).
 
-Definitions (all computable from the bag alone; :mod:`acm_tools.bag.orders`):
+Definitions (all computable from the bag alone; :mod:`acm_tools.orders`):
 ``t_on`` is ``--on-at`` seconds after the first force sample, or else the
 ``start_time_ns`` of the first enabled ``/acm/coil_command``. "Off" is the
 force before ``t_on``, "on" the force from ``t_on + settle`` (default 0.5 s,
@@ -82,8 +82,9 @@ from pathlib import Path
 
 import numpy as np
 
-from acm_tools.bag.errors import BagError, MissingTopicError, OutputExistsError
-from acm_tools.bag.orders import (
+from acm_bag.errors import BagError, MissingTopicError, OutputExistsError
+from acm_bag.replay import BagSource
+from acm_tools.orders import (
     CrankSpeedTracker,
     OrderTracker,
     SpectrumAccumulator,
@@ -91,7 +92,6 @@ from acm_tools.bag.orders import (
     firing_order,
     wrap_rad,
 )
-from acm_tools.bag.replay import BagSource
 
 __all__ = [
     'BAND_FLOOR_N',
@@ -785,7 +785,7 @@ def _summary_md(rep: BagReport, figures: list[str]) -> str:
     if rep.late_or_gaps:
         lines += [f'Note: {rep.late_or_gaps} gaps in the force samples.', '']
     lines += ['Figures: ' + ', '.join(f'[{f}]({f})' for f in figures), '',
-              'Definitions: see `acm-report --help` and acm_tools/bag/report.py.', '']
+              'Definitions: see `acm-report --help` and acm_tools/report.py.', '']
     return '\n'.join(lines)
 
 

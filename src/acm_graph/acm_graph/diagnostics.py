@@ -8,7 +8,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from acm_tools import qos
+from acm_graph import qos
 
 __all__ = ['ERROR', 'OK', 'STALE', 'WARN', 'DiagnosticsPublisher']
 

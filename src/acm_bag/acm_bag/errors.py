@@ -19,7 +19,7 @@ __all__ = [
 
 
 class BagError(Exception):
-    """Root of the errors of :mod:`acm_tools.bag`; the message is one line."""
+    """Root of the errors of :mod:`acm_bag`; the message is one line."""
 
 
 class BagNotFoundError(BagError):

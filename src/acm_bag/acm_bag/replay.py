@@ -1,7 +1,7 @@
 """Reading bags, and cutting them into the graph's blocks for replay. No rclpy here.
 
 :class:`BagSource` opens a rosbag2 bag in MCAP storage after checking that it is
-one (one clear :class:`~acm_tools.bag.errors.BagError` line otherwise), and
+one (one clear :class:`~acm_bag.errors.BagError` line otherwise), and
 streams its messages in bag-time order, a chunk at a time, never the whole bag.
 Its typestore is built from the definitions stored in the bag.
 
@@ -30,7 +30,7 @@ from pathlib import Path
 from rosbags.rosbag2 import Reader
 from ruamel.yaml import YAML
 
-from acm_tools.bag.errors import (
+from acm_bag.errors import (
     BagError,
     BagNotFoundError,
     CorruptBagError,
@@ -39,7 +39,7 @@ from acm_tools.bag.errors import (
     UnknownTypeError,
     UnsupportedBagError,
 )
-from acm_tools.bag.typestore import bag_typestore, has_header, header_stamp_ns
+from acm_bag.typestore import bag_typestore, has_header, header_stamp_ns
 
 __all__ = [
     'BLOCK_TOPIC',

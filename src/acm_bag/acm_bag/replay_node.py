@@ -7,8 +7,8 @@ Usage::
                [--progress | --no-progress] [--ros-args ...]
 
 Default mode, sim time: ``replay`` is the graph's time source and follows
-:mod:`acm_tools.sim_sync` exactly as ``engine_sim`` does. The bag is cut into
-the blocks it was recorded in (:mod:`acm_tools.bag.replay`: the windows of
+:mod:`acm_graph.sim_sync` exactly as ``engine_sim`` does. The bag is cut into
+the blocks it was recorded in (:mod:`acm_bag.replay`: the windows of
 ``/engine/cas``, or ``--block-s``); for each block it publishes the block's
 messages (the recorded CDR bytes, unchanged, with publishers of the real
 message classes), then its ``BlockDone`` with the cumulative counts, then
@@ -55,10 +55,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from acm_tools import diagnostics, qos
-from acm_tools.bag.errors import BagError, MissingTopicError, UnknownTypeError
-from acm_tools.bag.record_node import graph_profile, split_ros_args
-from acm_tools.bag.replay import (
+from acm_bag.errors import BagError, MissingTopicError, UnknownTypeError
+from acm_bag.record_node import graph_profile, split_ros_args
+from acm_bag.replay import (
     BLOCK_TOPIC,
     BagSource,
     Block,
@@ -68,8 +67,9 @@ from acm_tools.bag.replay import (
     progress_line,
     select_topics,
 )
-from acm_tools.bag.typestore import message_class
-from acm_tools.sim_sync import BlockSync, TimeSource
+from acm_bag.typestore import message_class
+from acm_graph import diagnostics, qos
+from acm_graph.sim_sync import BlockSync, TimeSource
 
 __all__ = ['ReplaySettings', 'main']
 
@@ -313,7 +313,7 @@ def _settings(ns: argparse.Namespace) -> ReplaySettings:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run acm_tools replay``."""
+    """Entry point of ``ros2 run acm_bag replay``."""
     cli, ros_argv = split_ros_args(list(sys.argv if args is None else args))
     ns = _parser().parse_args(cli)
     source = None

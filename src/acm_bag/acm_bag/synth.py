@@ -1,6 +1,6 @@
 """Synthetic bags of the whole graph, with known answers, for tests and measurements.
 
-``python -m acm_tools.bag.synth OUT [--duration S] [--rpm A[:B]] [--on-at S] ...``
+``python -m acm_bag.synth OUT [--duration S] [--rpm A[:B]] [--on-at S] ...``
 writes a rosbag2 bag (MCAP storage; sqlite3 on request, for the bad-input
 tests) with the graph's topics at the graph's rates: per 10 ms block
 ``/clock``, ``/engine/cas`` (60-2 wheel), ``/engine/cam``, ``/vehicle/engine_state``,
@@ -9,7 +9,7 @@ tests) with the graph's topics at the graph's rates: per 10 ms block
 ``/lab/transmitted_force``, ``/lab/engine_force``, ``/lab/runner_displacement``
 (20 kHz), ``/sim/block_done``, and ``/diagnostics`` every tenth block; or only
 the vehicle-bag topics. No ROS middleware is involved: messages are
-serialized with the rosbags typestore of :mod:`acm_tools.bag.typestore`.
+serialized with the rosbags typestore of :mod:`acm_bag.typestore`.
 
 The signals have closed forms, so a report can be checked against them. The
 crank speed ramps linearly from ``rpm_start`` to ``rpm_end``; the crank angle
@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from acm_tools.bag.errors import BagError, OutputExistsError
-from acm_tools.bag.recorder import BagRecorder
-from acm_tools.bag.typestore import project_typestore
+from acm_bag.errors import BagError, OutputExistsError
+from acm_bag.recorder import BagRecorder
+from acm_bag.typestore import project_typestore
 
 __all__ = ['ALL_TOPICS', 'SynthSettings', 'crank_angle_rad', 'main', 'write_synthetic_bag']
 
@@ -181,7 +181,7 @@ def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
                              ).astype(np.int64) * _TIMER_NS
     on_ns = None if cfg.on_at_s is None else cfg.start_ns + round(cfg.on_at_s * 1e9)
     if storage == 'mcap':
-        sink = BagRecorder(path, typestore=store, writer_name='acm_tools.bag.synth')
+        sink = BagRecorder(path, typestore=store, writer_name='acm_bag.synth')
         sink.open()
         for t, ty in topics.items():
             sink.add_topic(t, ty)
@@ -288,9 +288,9 @@ def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
 
 
 def main(args: list[str] | None = None) -> int:
-    """``python -m acm_tools.bag.synth OUT [options]``."""
+    """``python -m acm_bag.synth OUT [options]``."""
     argv = list(sys.argv[1:] if args is None else args)
-    p = argparse.ArgumentParser(prog='python -m acm_tools.bag.synth',
+    p = argparse.ArgumentParser(prog='python -m acm_bag.synth',
                                 description='Write a synthetic bag of the ACM graph.')
     p.add_argument('out', type=Path)
     p.add_argument('--duration', type=float, default=20.0, metavar='S')

@@ -8,12 +8,12 @@ Usage::
 
 The node (``/record``) discovers topics twice a second and subscribes to each
 selected one as it appears, raw (the CDR bytes go to the bag untouched), with
-a QoS that matches its publishers: the profile of :mod:`acm_tools.qos` for the
+a QoS that matches its publishers: the profile of :mod:`acm_graph.qos` for the
 graph's own topics, and for other topics the publishers' reliability and
 durability as the ROS graph reports them (best effort as soon as one publisher
 is best effort, so that every publisher matches). The subscription history is
 deeper than the publishers' (1000) so a burst does not overflow it. The core
-(:mod:`acm_tools.bag.recorder`) streams the messages into the MCAP file and
+(:mod:`acm_bag.recorder`) streams the messages into the MCAP file and
 flushes a chunk twice a second; see there for crash safety and for what the bag
 timestamps mean.
 
@@ -27,7 +27,7 @@ up to about 8 times real time; a sim-time graph that runs faster should use
 log times are the graph's clock as ``ros2 bag record --use-sim-time`` writes them
 (a message gets the latest ``/clock`` tick before it: a block's messages the
 block's start), and the recorder also takes part in the block protocol of
-:mod:`acm_tools.sim_sync` as a listening participant (``BlockObserver``) on the
+:mod:`acm_graph.sim_sync` as a listening participant (``BlockObserver``) on the
 topics it records, once their discovery has settled (no new topic for 1 s).
 A time source that lists ``record`` among its participants then never runs
 ahead of what the recorder has received, however fast the graph runs.
@@ -63,18 +63,18 @@ from rclpy.qos import (
 )
 from rclpy.signals import SignalHandlerOptions
 
-from acm_tools import qos
-from acm_tools.bag.errors import BagError, OutputExistsError, UnknownTypeError
-from acm_tools.bag.recorder import (
+from acm_bag.errors import BagError, OutputExistsError, UnknownTypeError
+from acm_bag.recorder import (
     STAMP_MODES,
     BagRecorder,
     TopicSelection,
     qos_from_values,
     repair_bag,
 )
-from acm_tools.bag.typestore import message_class, project_typestore
-from acm_tools.node_main import teardown_watchdog
-from acm_tools.sim_sync import BlockObserver, ParticipantSettings
+from acm_bag.typestore import message_class, project_typestore
+from acm_graph import qos
+from acm_graph.node_main import teardown_watchdog
+from acm_graph.sim_sync import BlockObserver, ParticipantSettings
 
 __all__ = [
     'RECORD_DEPTH',
@@ -113,7 +113,7 @@ class RecordSettings:
 
 
 def graph_profile(topic: str) -> QoSProfile | None:
-    """The :mod:`acm_tools.qos` profile of one of the graph's topics (None for others)."""
+    """The :mod:`acm_graph.qos` profile of one of the graph's topics (None for others)."""
     return _GRAPH_QOS.get(topic)
 
 
@@ -346,7 +346,7 @@ def _repair(bag: Path, *, prog: str, backup: bool = True) -> int:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run acm_tools record``."""
+    """Entry point of ``ros2 run acm_bag record``."""
     cli, ros_argv = split_ros_args(list(sys.argv if args is None else args))
     ns = _parser().parse_args(cli)
     if ns.repair is not None:

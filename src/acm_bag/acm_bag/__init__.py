@@ -1,4 +1,4 @@
-"""Bags of the ACM graph: record, replay, report (rosbag2 directories in MCAP storage).
+"""Bags of the ACM graph: record, replay, bag-repair (rosbag2 directories in MCAP storage).
 
 Without rosbag2 (not on PyPI), these tools read and write the bags ``ros2 bag``
 would, through ``rosbags`` and ``mcap``: a directory with ``metadata.yaml``
@@ -9,8 +9,9 @@ decodes them). Chunks carry a CRC and are flushed twice a second while
 recording, so a killed recording keeps what was flushed and ``bag-repair``
 completes it.
 
-Command-line tools (console scripts of ``acm_tools``, run as ``ros2 run
-acm_tools <tool>`` on a ROS install or from the venv's PATH)::
+Command-line tools (console scripts of ``acm_bag``, run as ``ros2 run
+acm_bag <tool>`` on a ROS install or from the venv's PATH; ``acm-report``, which
+reads a bag back into figures, is ``acm_tools``')::
 
     record OUT_DIR [--topics T ...] [--regex R] [--all] [--duration S] [--sync]
                    [--stamp {receive,header}] [--flush-s S] [--ros-args ...]
@@ -19,7 +20,7 @@ acm_tools <tool>`` on a ROS install or from the venv's PATH)::
                [--participants NODE ...] [--block-s S] [--wall] [--rate F]
                [--progress | --no-progress] [--ros-args ...]
     acm-report BAG [--out DIR] [--on-at S] [--settle S] [--frame-s S] [--cylinders N]
-    python -m acm_tools.bag.synth OUT [--duration S] [--rpm A[:B]] [--on-at S] ...
+    python -m acm_bag.synth OUT [--duration S] [--rpm A[:B]] [--on-at S] ...
 
 Every tool answers a bad input (a missing path, a folder that is no bag, a
 sqlite3 bag, a truncated or damaged MCAP, missing topics, unknown message
@@ -39,14 +40,10 @@ replay
     Reading bags (no rclpy): checks, streaming, blocks, pacing.
 replay_node
     ``replay``: the ROS shell, a sim-time source like ``engine_sim``.
-orders
-    Order analysis: crank speed from the tooth wheel, order tracking, spectra.
-report
-    ``acm-report``: analysis of a bag and its figures and summary.
 synth
     Synthetic graph bags with known answers (tests, measurements).
 """
 
-from acm_tools.bag.errors import BagError
+from acm_bag.errors import BagError
 
 __all__ = ['BagError']

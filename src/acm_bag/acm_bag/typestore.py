@@ -29,7 +29,7 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 from rosbags.typesys.idl import get_types_from_idl
 from rosbags.typesys.store import Typestore
 
-from acm_tools.bag.errors import UnknownTypeError
+from acm_bag.errors import UnknownTypeError
 
 __all__ = [
     'HEADER_TYPE',

@@ -47,9 +47,9 @@ from dataclasses import dataclass, field
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from acm_graph import qos
 from acm_model.settings import setting
 from acm_msgs.msg import BlockDone
-from acm_tools import qos
 
 __all__ = ['AUTO', 'BlockGate', 'BlockObserver', 'BlockSync', 'ParticipantSettings',
            'TimeSource', 'UpstreamRecord', 'tick']

@@ -3,7 +3,7 @@
 A bag is a rosbag2 directory (``metadata.yaml`` plus one ``.mcap`` file), written
 through ``rosbags.rosbag2.Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)``
 with the CDR bytes exactly as they came off the wire, and each topic's full
-message definition as the MCAP schema (see :mod:`acm_tools.bag.typestore`).
+message definition as the MCAP schema (see :mod:`acm_bag.typestore`).
 
 Crash safety. The MCAP writer collects messages in a chunk in memory and writes
 the chunk (with its message index) when it holds 1 MiB; :meth:`BagRecorder.flush`
@@ -58,7 +58,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from acm_tools.bag.errors import (
+from acm_bag.errors import (
     BagError,
     BagNotFoundError,
     CorruptBagError,
@@ -67,7 +67,7 @@ from acm_tools.bag.errors import (
     UnknownTypeError,
     UnsupportedBagError,
 )
-from acm_tools.bag.typestore import (
+from acm_bag.typestore import (
     ensure_type,
     has_header,
     header_stamp_ns,
@@ -191,7 +191,7 @@ class BagRecorder:
         The bag directory to create; it must not exist.
     typestore : rosbags Typestore
         Knows every type that will be added (see
-        :func:`acm_tools.bag.typestore.project_typestore`); unknown types are
+        :func:`acm_bag.typestore.project_typestore`); unknown types are
         registered from their installed package when added.
     stamp : {'receive', 'header'}
         Which time becomes the bag timestamp (module notes).

@@ -203,3 +203,21 @@ def test_graph_speed_goal_carries_the_machine_reference(tmp_path):
     g = _goal(data, 'full graph >= 5x faster than real time')
     assert g['met'] is False
     assert '1.6x' in g['measured'] and 'plant core 0.004 s' in g['measured']
+
+
+def test_the_robustness_goal_goes_by_the_60_s_runs_where_there_are_any(tmp_path):
+    c = _control(plus10=30.0, v12=28.0)   # the 2 s windows alone would meet it
+    c['long_idle']['flux, plant +10 %'] = _idle(31.0, 27.0)
+    c['long_idle']['flux, plant -10 %'] = _idle(36.0, 30.0)
+    c['long_idle']['flux, 12 V supply'] = _idle(24.0, 20.0)   # 60 s says no
+    (tmp_path / 'control.json').write_text(json.dumps(c))
+    _, data = summarize(tmp_path)
+    g = _goal(data, ROBUST_GOAL + ' (median 1 s frame, 60 s)')
+    assert g['met'] is False and '12 V supply: 24.0 (worst 20.0)' in g['measured']
+    c['long_idle']['flux, 12 V supply'] = _idle(33.0, 30.0)
+    (tmp_path / 'control.json').write_text(json.dumps(c))
+    _, data = summarize(tmp_path)
+    assert _goal(data, ROBUST_GOAL + ' (median 1 s frame, 60 s)')['met'] is True
+    table = readme_table(tmp_path, commit='abc1234', day='2026-12-16')
+    assert '| firing order, idle, 12 V supply: flux median / worst 1 s frame over 60 s' in table
+    assert '33.0 / 30.0 dB' in table

@@ -320,14 +320,17 @@ def idle_frames(res, *, enable_at_s: float, settle_s: float = 1.0,
 
 
 def bench_long_idle(*, modes=LONG_IDLE_MODES, on_s: float = 60.0, enable_at_s: float = 3.0,
-                    settle_s: float = 1.0, frame_s: float = 1.0, log=print) -> dict:
+                    settle_s: float = 1.0, frame_s: float = 1.0, variants: bool = True,
+                    log=print) -> dict:
     """A steady idle in D (750 rev/min) with the ACM on for ``on_s``, per drive.
 
     Passive level: the mean firing-order amplitude (and RMS) of the ``frame_s``
     frames in 1 s .. ``enable_at_s`` (ACM off). With the ACM on, after
     ``settle_s``: the reduction against it per frame, its median and worst
     frame (and when that frame was), for the firing order and the RMS
-    (:func:`idle_frames`).
+    (:func:`idle_frames`). With ``variants``, the first drive also with the plant
+    10 % off the model either way and on a 12 V supply (keys ``'<drive>, plant +10 %'``
+    and so on).
     """
     from acm_estimator.core.gain_map import load_gain_map
     from acm_estimator.node import default_gain_map_file
@@ -345,14 +348,38 @@ def bench_long_idle(*, modes=LONG_IDLE_MODES, on_s: float = 60.0, enable_at_s: f
                  f'{enable_at_s:g} s'),
         'scenario': 'idle D 750 rpm', 'enable_at_s': enable_at_s, 'duration_s': duration,
         'settle_s': settle_s, 'frame_s': frame_s, 'passive_s': [1.0, enable_at_s]}}
-    for mode in modes:
+    runs = [(mode, mode, {}) for mode in modes]
+    if variants and modes:
+        # The default drive against a plant 10 % off the model (the gain map measured on
+        # that plant, as a pre-built map is) and on a 12 V supply.
+        runs += [(f'{modes[0]}, {name.removeprefix("idle, ")}', modes[0], opt)
+                 for name, opt in (('idle, plant +10 %', {'mount': +1}),
+                                   ('idle, plant -10 %', {'mount': -1}),
+                                   ('idle, 12 V supply', {'supply': 12.0}))]
+    for key, mode, opt in runs:
         t0 = time.monotonic()
-        res = run_loop(mode=mode, enable_at_s=enable_at_s, duration_s=duration, **kw)
-        out[mode] = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s,
-                                frame_s=frame_s)
-        r = out[mode]
+        extra = {}
+        if 'mount' in opt:
+            from acm_estimator.core.gain_map import make_gain_map
+            from acm_estimator.core.settings import EstimatorSettings
+            from acm_tools.gain_map_tool import build_map
+
+            mount = _mismatch(opt['mount'])
+            rg, lg = [650.0, 700.0, 750.0, 800.0, 850.0], [0.1, 0.2, 0.4]
+            _, g = build_map(rpm_grid=rg, load_grid=lg, insitu=False, seed=7, settle_s=1.0,
+                             measure_s=1.5, log=lambda *_: None, mount=mount)
+            extra = {'plant_mount': mount,
+                     'gain_map': make_gain_map(EstimatorSettings().orders, rg, lg, g,
+                                               origin=key)}
+        if 'supply' in opt:
+            extra = {'supply_voltage_v': opt['supply']}
+        res = run_loop(mode=mode, enable_at_s=enable_at_s, duration_s=duration,
+                       **{**kw, **extra})
+        out[key] = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s,
+                               frame_s=frame_s)
+        r = out[key]
         snap = ' snap' if r['end_stop_steps'] else ''
-        log(f"  {on_s:g} s idle {mode:6s} order median {r['firing_db_median']:5.1f} / worst "
+        log(f"  {on_s:g} s idle {key:6s} order median {r['firing_db_median']:5.1f} / worst "
             f"{r['firing_db_worst']:5.1f} dB at {r['worst_frame_s'][0]:.0f}-"
             f"{r['worst_frame_s'][1]:.0f} s, RMS {r['rms_db_median']:5.1f} / "
             f"{r['rms_db_worst']:5.1f} dB{snap} ({time.monotonic() - t0:.0f} s)")

@@ -102,7 +102,20 @@ def _idle_goals(c: dict, goals: list) -> None:
 
 def _control_goals(c: dict, goals: list) -> None:
     _idle_goals(c, goals)
-    rows = [p for p in ROBUST if p in c]
+    idle = c.get(LONG_IDLE_KEY, {})
+    long_rows = [f"{DEFAULT}, {p.removeprefix('idle, ')}" for p in ROBUST]
+    if all(k in idle for k in long_rows):
+        vals = [(k.removeprefix(f'{DEFAULT}, '), idle[k]['firing_db_median'],
+                 idle[k]['firing_db_worst'], idle[k]['end_stop_steps']) for k in long_rows]
+        text = ', '.join(f'{name}: {med:.1f} (worst {worst:.1f}){" snap" if st else ""}'
+                         for name, med, worst, st in vals)
+        cur = ', '.join(_f(_fd(c, p, CURRENT), '') for p in ROBUST if p in c)
+        _goal(goals, 'plant +-10 % and 12 V supply: >= 25 dB at idle (median 1 s frame, 60 s)',
+              f'{DEFAULT} {text} dB ({CURRENT}, last 2 s of 4.5 s: {cur} dB)',
+              all(med >= 25.0 and not st for _, med, _, st in vals))
+        rows = []
+    else:
+        rows = [p for p in ROBUST if p in c]
     if rows:
         vals = [(p, _fd(c, p, DEFAULT), _snapped(c, p, DEFAULT)) for p in rows]
         text = ', '.join(f"{p.removeprefix('idle, ')}: {_f(v, '')}{' snap' if sn else ''}"
@@ -369,7 +382,15 @@ def readme_table(folder: Path | str, *, commit: str | None = None,
         row('run-up 800-3000 rpm, mean / worst 0.2 s frame', '-', [runup(m) for m in modes],
             '>= 15 dB mean, as good as shaped')
     for p in ROBUST:
-        if p in c:
+        long_key = f"{DEFAULT}, {p.removeprefix('idle, ')}"
+        if long_key in idle:
+            r = idle[long_key]
+            cell = (f"{r['firing_db_median']:.1f} / {r['firing_db_worst']:.1f} dB"
+                    f"{' (snap)' if r['end_stop_steps'] else ''}")
+            row(f'firing order, {p}: {DEFAULT} median / worst 1 s frame over 60 s; '
+                'the others last 2 s of 4.5 s', '-',
+                [cell, *(point(p, m) for m in modes[1:])], '>= 25 dB')
+        elif p in c:
             row(f'firing order, {p}', '-', [point(p, m) for m in modes], '>= 25 dB')
     if pull:
         from acm_tools.bench_pullin import contact_counts

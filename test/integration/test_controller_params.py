@@ -49,3 +49,22 @@ def test_out_of_range_updates_are_refused_with_a_reason_and_good_ones_apply(spaw
         assert ctl.poll() is None, ctl.tail()
     finally:
         probe.close()
+
+
+def test_the_enable_parameter_follows_the_set_enabled_service(spawn):
+    from std_srvs.srv import SetBool
+
+    ctl = spawn(node_argv('acm_controller', 'controller', '-p', 'sync_blocks:=false'),
+                name='ctl_enable')
+    probe = TestNode('probe_enable')
+    try:
+        assert _get(probe, 'enable').bool_value is True
+        client = probe.node.create_client(SetBool, '/acm/set_enabled')
+        wait_for(lambda: client.service_is_ready(), timeout=30.0, what='/acm/set_enabled')
+        fut = client.call_async(SetBool.Request(data=False))
+        wait_for(fut.done, timeout=10.0, what='the service reply')
+        assert fut.result().success
+        assert _get(probe, 'enable').bool_value is False
+        assert ctl.poll() is None, ctl.tail()
+    finally:
+        probe.close()

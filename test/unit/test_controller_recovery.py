@@ -26,3 +26,11 @@ def test_the_force_is_back_within_a_second_after_1_3_s_of_estimates_at_1e6_n(mod
     assert before > 40.0
     assert amplitude[200] < before            # the absurd request was limited, not obeyed
     assert amplitude[230 + 100] == pytest.approx(before, rel=0.01)   # 1 s after: back
+
+
+def test_an_order_the_estimator_does_not_give_is_named():
+    ctl = Controller(ControllerSettings(orders=(2.0, 4.0), ramp_s=0.0))
+    ctl.on_estimate(Estimate(0, True, 'OK', 0.0, W_RAD_S, (2.0,), (34.0,), (0.0,)))
+    w = ctl.command(BLOCK_NS, now_ns=0)
+    assert w.enable and w.force_amplitude_n > 40.0
+    assert 'no order 4 of the orders setting: cancelling 2 only' in w.reason

@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
@@ -176,7 +177,7 @@ class _CommandNode(Node):
 
     def _publish_diagnostics(self, w: CommandWindow) -> None:
         level = diagnostics.OK
-        if not w.enable or w.saturated:
+        if not w.enable or w.saturated or w.reason not in ('ok', 'ramping in'):
             level = diagnostics.WARN
         values = {
             'mode': w.mode, 'enable': w.enable, 'reason': w.reason,
@@ -197,15 +198,32 @@ class _CommandNode(Node):
     # -- enable and parameters ---------------------------------------------------
     def _on_enable_topic(self, msg: Bool) -> None:
         self._pending_enable.append((bool(msg.data), 'disabled on /acm/enable'))
+        self._mirror_enable(bool(msg.data))
 
     def _on_enable_service(self, request: SetBool.Request,
                            response: SetBool.Response) -> SetBool.Response:
         self._pending_enable.append((bool(request.data), 'disabled by /acm/set_enabled'))
+        self._mirror_enable(bool(request.data))
         response.success = True
         response.message = 'enabling' if request.data else 'disabling'
         return response
 
+    def _mirror_enable(self, enabled: bool) -> None:
+        """Keep the ``enable`` parameter what the topic or the service last asked for.
+
+        (``ros2 param get /controller enable`` then tells the truth; the force itself
+        ramps at the next block, as the request says.)
+        """
+        self._mirroring = True
+        try:
+            self.set_parameters([Parameter('enable', value=enabled)])
+        finally:
+            self._mirroring = False
+        self.cfg = replace(self.cfg, enable=enabled)
+
     def _on_parameters(self, params) -> SetParametersResult:
+        if getattr(self, '_mirroring', False):
+            return SetParametersResult(successful=True)   # the mirror of a request above
         values = settings_to_dict(self.cfg)
         names = set(values)
         if getattr(self, 'core', None) is None or not any(p.name in names for p in params):

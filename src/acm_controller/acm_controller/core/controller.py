@@ -819,7 +819,11 @@ class Controller(CommandCore):
             self.mount, orders=[est.orders[i] for i in pick],
             amplitude_n=[est.amplitude_n[i] for i in pick],
             phase_rad=[est.phase_rad[i] for i in pick], speed_rad_s=est.speed_rad_s)
-        self._note = ''
+        absent = [w for w in wanted if not any(abs(float(k) - w) < 1e-6 for k in est.orders)]
+        self._note = (f'the estimate has no order {", ".join(f"{k:g}" for k in absent)} of '
+                      f'the orders setting: cancelling '
+                      f'{", ".join(f"{float(est.orders[i]):g}" for i in pick)} only'
+                      if absent else '')
 
     def on_estimate(self, est: Estimate) -> None:
         """Take a harmonic estimate (valid or not) into account.

@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -149,3 +150,34 @@ def test_sigkill_leaves_a_readable_mcap_that_repair_completes(spawn, tmp_path):
     with BagSource(out) as src:
         cas = [src.decode(m) for m in src.messages(['/engine/cas'])]
     assert [m.sequence for m in cas] == list(range(1, len(cas) + 1))
+
+
+def test_a_topic_seen_through_its_subscriber_first_still_names_the_offered_qos(spawn,
+                                                                               tmp_path):
+    # The estimator subscribes /engine/cas before engine_sim publishes it: the recorder
+    # finds the topic with no publisher yet. The metadata must still say what the
+    # publishers offer (the graph's profile), as rosbag2 writes it.
+    from acm_graph import qos
+    from acm_msgs.msg import PulseTrain
+    from helpers.procs import TestNode
+
+    probe = TestNode('probe_qos_first')
+    try:
+        probe.node.create_subscription(PulseTrain, '/engine/cas', lambda _m: None, qos.DATA)
+        out = tmp_path / 'bag'
+        recorder = spawn([*node_argv('acm_bag', 'record'), str(out), '--topics',
+                          '/engine/cas'], name='record_qos')
+        wait_for(lambda: list(out.glob('*.mcap')), timeout=30.0, what='the bag file')
+        time.sleep(2.0)   # the recorder has discovered the topic through the probe by now
+        pub = probe.node.create_publisher(PulseTrain, '/engine/cas', qos.DATA)
+        wait_for(lambda: pub.get_subscription_count() >= 2, timeout=30.0,
+                 what='the recorder to match the publisher')
+        for k in range(5):
+            pub.publish(PulseTrain(window_start_ns=k * 10, window_end_ns=k * 10 + 10))
+        wait_for(lambda: _scan_counts(out).get('/engine/cas', 0) == 5, timeout=15.0,
+                 what='five messages on disk')
+        assert recorder.stop() == 0, recorder.tail()
+    finally:
+        probe.close()
+    meta = (out / 'metadata.yaml').read_text()
+    assert 'offered_qos_profiles: []' not in meta and 'reliability: reliable' in meta

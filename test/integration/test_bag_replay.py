@@ -161,6 +161,11 @@ def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
     recorder.signal(signal.SIGTERM)                 # SIGTERM closes the bag as SIGINT does
     assert recorder.wait(10) == 0, recorder.tail()
     assert (out / 'metadata.yaml').exists()
+    meta = (out / 'metadata.yaml').read_text()
+    assert 'ros_distro: jazzy' in meta
+    # Every topic says what its publishers offered, as rosbag2 writes it.
+    assert meta.count('offered_qos_profiles:') == len(DATA_TOPICS)
+    assert "offered_qos_profiles: ''" not in meta and 'offered_qos_profiles: []' not in meta
     with BagSource(full_bag) as a, BagSource(out) as b:
         assert set(b.topics) == set(DATA_TOPICS)
         for topic in DATA_TOPICS:

@@ -214,7 +214,10 @@ class RecordNode(Node):
             msgtype = types[0]
             try:
                 cls = message_class(msgtype)
-                self.recorder.add_topic(name, msgtype, offered_qos=[_bag_qos(p) for p in offered])
+                # A graph topic seen through its subscribers first: its publishers offer the
+                # graph's profile (acm_graph.qos), which the metadata then says.
+                in_bag = offered or [_GRAPH_QOS[name]]
+                self.recorder.add_topic(name, msgtype, offered_qos=[_bag_qos(p) for p in in_bag])
             except UnknownTypeError as exc:
                 self.get_logger().warn(f'not recording {name}: {exc}')
                 self._skipped.add(name)

@@ -23,14 +23,6 @@ rosbag2_bagfile_information:
   topics_with_message_count:
   - message_count: 500
     topic_metadata:
-      name: /acm/coil_sense
-      offered_qos_profiles: []
-      serialization_format: cdr
-      type: acm_msgs/msg/CoilSense
-      type_description_hash: 
-        RIHS01_c78a0b7ca1cb4aca66248e6ec01b14be7698108fbcb6bb1d5299f30194387160
-  - message_count: 500
-    topic_metadata:
       name: /acm/harmonic
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -93,7 +85,22 @@ rosbag2_bagfile_information:
   - message_count: 500
     topic_metadata:
       name: /engine/cam
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
       type_description_hash: 
@@ -101,7 +108,22 @@ rosbag2_bagfile_information:
   - message_count: 500
     topic_metadata:
       name: /engine/cas
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
       type_description_hash: 
@@ -132,11 +154,49 @@ rosbag2_bagfile_information:
   - message_count: 500
     topic_metadata:
       name: /vehicle/engine_state
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/EngineState
       type_description_hash: 
         RIHS01_df2a3d2cb071b9eee5ef5840ddae9ec3e1a1f22192b4e582b9ee081331715988
+  - message_count: 500
+    topic_metadata:
+      name: /acm/coil_sense
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 200
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: system_default
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: acm_msgs/msg/CoilSense
+      type_description_hash: 
+        RIHS01_c78a0b7ca1cb4aca66248e6ec01b14be7698108fbcb6bb1d5299f30194387160
   - message_count: 500
     topic_metadata:
       name: /lab/engine_displacement

@@ -1,0 +1,82 @@
+"""The packages stand in layers: each imports only packages below it, and declares them.
+
+Read from the sources (``ast``), not by importing: every ``import`` and ``from ...
+import`` of a project package, at any depth of the module (function-local imports
+count), is checked against the layer table of the graph contract and against the
+importing package's ``package.xml``.
+"""
+
+from __future__ import annotations
+
+import ast
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[2] / 'src'
+
+LAYER = {
+    'acm_msgs': 0,
+    'acm_model': 0,
+    'acm_graph': 1,
+    'acm_plant_sim': 2,
+    'acm_estimator': 2,
+    'acm_controller': 2,
+    'acm_bag': 2,
+    'acm_tools': 3,
+}
+"""Layer of each package (shared/DESIGN.md): an import must go to a lower layer."""
+
+PURE = {'acm_model'}
+"""Packages that must not import ROS (rclpy) at all: the physics everyone shares."""
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(encoding='utf-8'), filename=str(path))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name.split('.')[0]) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.append((node.lineno, node.module.split('.')[0]))
+    return out
+
+
+def _declared(package: str) -> set[str]:
+    root = ET.parse(SRC / package / 'package.xml').getroot()
+    tags = ('depend', 'exec_depend', 'build_depend', 'build_export_depend')
+    return {e.text.strip() for t in tags for e in root.iter(t) if e.text}
+
+
+def _python_packages() -> list[str]:
+    return sorted(p.name for p in SRC.iterdir() if (p / p.name).is_dir())
+
+
+def test_every_package_has_a_layer():
+    found = {p.name for p in SRC.iterdir() if (p / 'package.xml').exists()}
+    assert found == set(LAYER), f'packages without a layer (or gone): {found ^ set(LAYER)}'
+
+
+@pytest.mark.parametrize('package', _python_packages())
+def test_imports_go_down_the_layers_and_are_declared(package):
+    declared = _declared(package)
+    problems = []
+    for path in sorted((SRC / package / package).rglob('*.py')):
+        for line, name in _imports(path):
+            where = f'{path.relative_to(SRC)}:{line}'
+            if name in LAYER and name != package:
+                if LAYER[name] >= LAYER[package]:
+                    problems.append(f'{where}: {package} (layer {LAYER[package]}) imports '
+                                    f'{name} (layer {LAYER[name]})')
+                elif name not in declared:
+                    problems.append(f'{where}: {package} imports {name}, not in its package.xml')
+            if package in PURE and name == 'rclpy':
+                problems.append(f'{where}: {package} is the pure physics and imports rclpy')
+    assert not problems, '\n'.join(problems)
+
+
+def test_the_check_sees_an_upward_import(tmp_path):
+    bad = tmp_path / 'bad.py'
+    bad.write_text('def f():\n    from acm_tools.loop import run_loop\n    return run_loop\n')
+    assert (2, 'acm_tools') in _imports(bad)

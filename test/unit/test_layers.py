@@ -80,3 +80,14 @@ def test_the_check_sees_an_upward_import(tmp_path):
     bad = tmp_path / 'bad.py'
     bad.write_text('def f():\n    from acm_tools.loop import run_loop\n    return run_loop\n')
     assert (2, 'acm_tools') in _imports(bad)
+
+
+def test_the_status_codes_are_the_messages():
+    import re
+
+    from acm_model.status import EstimateStatus
+
+    text = (SRC / 'acm_msgs' / 'msg' / 'HarmonicEstimate.msg').read_text()
+    codes = {m.group(1): int(m.group(2))
+             for m in re.finditer(r'^uint8 STATUS_(\w+) = (\d+)', text, flags=re.M)}
+    assert codes == {s.name: s.value for s in EstimateStatus}

@@ -54,6 +54,7 @@ from acm_model.actuator import runner_stiffness_eq14
 from acm_model.errors import ParameterError
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
 from acm_model.settings import setting
+from acm_model.status import EstimateStatus
 
 __all__ = [
     'CONTROL_MODES',
@@ -89,7 +90,7 @@ CONTROL_MODES = ('flux', *MODES)
 
 _LIMIT_NAMES = {'supply': 'the supply voltage', 'current': 'I_max', 'travel': 'the runner travel'}
 
-STATUS_NAMES = ('OK', 'NO_SIGNAL', 'SYNCING', 'FAULT', 'OUT_OF_RANGE', 'OUTSIDE_MAP')
+STATUS_NAMES = tuple(s.name for s in sorted(EstimateStatus))
 """Names of ``acm_msgs/HarmonicEstimate`` ``STATUS_*`` codes, by code."""
 
 

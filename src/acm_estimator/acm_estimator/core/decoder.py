@@ -49,12 +49,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import IntEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from acm_estimator.core.settings import EstimatorSettings
+from acm_model.status import EstimateStatus
 
 if TYPE_CHECKING:
     from acm_estimator.core.tooth_learning import ToothTable
@@ -89,15 +89,8 @@ FAULT_KINDS = (
 )
 
 
-class Status(IntEnum):
-    """State of the estimate; the values match ``acm_msgs/HarmonicEstimate`` STATUS_*."""
-
-    OK = 0
-    NO_SIGNAL = 1
-    SYNCING = 2
-    FAULT = 3
-    OUT_OF_RANGE = 4
-    OUTSIDE_MAP = 5
+Status = EstimateStatus
+"""State of the estimate (:class:`acm_model.status.EstimateStatus`, the message's codes)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -43,6 +43,7 @@ import yaml
 from acm_estimator.core.decoder import CrankPoints
 from acm_estimator.core.errors import LearningError, ToothTableError
 from acm_estimator.core.settings import EstimatorSettings
+from acm_model.engine import INLINE4_THROWS_RAD, crank_train_inertia
 from acm_model.params import load_yaml_section
 
 __all__ = [
@@ -57,8 +58,7 @@ __all__ = [
 ]
 
 TWO_PI = 2.0 * math.pi
-# crank throw of each cylinder of an inline 4 (firing order 1-3-4-2) [rad]
-INLINE4_THROWS = (0.0, math.pi, math.pi, 0.0)
+INLINE4_THROWS = INLINE4_THROWS_RAD   # crank throws of an inline 4 [rad] (acm_model.engine)
 
 
 @dataclass(frozen=True)
@@ -106,20 +106,13 @@ def crank_inertia(angle_rad: np.ndarray | float, geometry: EngineGeometry) -> np
 
     Notes
     -----
-    Piston position from the crank centre ``s = r cos(phi) + sqrt(l^2 - r^2 sin^2 phi)``,
-    so ``ds/dphi = -r sin(phi) (1 + r cos(phi) / sqrt(l^2 - r^2 sin^2 phi))``,
-    with ``phi = theta - throw_i``.
+    :func:`acm_model.engine.crank_train_inertia`, the simulator's own formula.
     """
-    th = np.asarray(angle_rad, dtype=float)
-    r = geometry.stroke_m / 2.0
-    ln = geometry.conrod_m
-    total = np.zeros(th.shape)
-    for throw in INLINE4_THROWS:
-        phi = th - throw
-        sn, cs = np.sin(phi), np.cos(phi)
-        ds = -r * sn * (1.0 + r * cs / np.sqrt(ln * ln - (r * sn) ** 2))
-        total = total + ds * ds
-    return geometry.crank_inertia_kg_m2 + geometry.reciprocating_mass_kg * total
+    return crank_train_inertia(angle_rad, crank_radius_m=geometry.stroke_m / 2.0,
+                               conrod_length_m=geometry.conrod_m,
+                               reciprocating_mass_kg=geometry.reciprocating_mass_kg,
+                               rotating_inertia_kg_m2=geometry.crank_inertia_kg_m2,
+                               throws_rad=INLINE4_THROWS)
 
 
 _GRID = 1024

@@ -118,6 +118,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acm_model.engine import slider_crank
 from acm_model.errors import ParameterError
 from acm_model.settings import setting, setting_info
 from acm_plant_sim.core.crank_sensors import (
@@ -448,36 +449,6 @@ def _check_settings(settings: EngineSettings) -> None:
 # ------------------------------------------------------------------------------------------
 # Kinematics and cylinder pressure tables
 # ------------------------------------------------------------------------------------------
-
-def slider_crank(alpha_rad: np.ndarray, crank_radius_m: float, conrod_length_m: float,
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exact slider-crank kinematics.
-
-    Parameters
-    ----------
-    alpha_rad : array_like
-        Crank angle from the cylinder's TDC [rad].
-    crank_radius_m : float
-        Crank radius r, half the stroke [m].
-    conrod_length_m : float
-        Con-rod length l [m].
-
-    Returns
-    -------
-    s, ds, d2s : ndarray
-        Piston travel from TDC [m], ds/dalpha [m/rad], d2s/dalpha2 [m/rad^2].
-    """
-    a = np.asarray(alpha_rad, dtype=np.float64)
-    r = crank_radius_m
-    rod = conrod_length_m
-    sa = np.sin(a)
-    ca = np.cos(a)
-    root = np.sqrt(rod * rod - r * r * sa * sa)
-    s = r * (1.0 - ca) + rod - root
-    ds = r * sa * (1.0 + r * ca / root)
-    d2s = r * ca + r * r * (ca * ca - sa * sa) / root + r**4 * sa * sa * ca * ca / root**3
-    return s, ds, d2s
-
 
 @dataclass(frozen=True, eq=False)
 class CylinderTables:

@@ -42,6 +42,7 @@ SOURCES = (
     'acm_plant_sim.core.scenario',
     'acm_plant_sim.core.mount_plant',
     'acm_model.actuator',
+    'acm_model.engine',
 )
 
 AOT_MODULE = 'acm_plant_sim.core._aot_kernels'

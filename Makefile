@@ -6,11 +6,12 @@ STAMP := .venv/.setup-done
 RUN := source env.sh &&
 OUT ?= out
 
-.PHONY: help setup demo test lint bench clean
+.PHONY: help setup demo test test-fast lint bench clean
 
 help:
 	@echo "make demo   - set up if needed, then run the main job (writes to $(OUT)/)"
 	@echo "make test   - set up if needed, then lint (ruff) and run the whole test suite"
+	@echo "make test-fast - lint and the unit tests without the slow ones (about a minute)"
 	@echo "make setup  - create .venv, install ROS 2 Jazzy wheels, colcon build"
 	@echo "make bench  - every benchmark (about 20 min), summary in $(OUT)/bench/summary.md"
 	@echo "make clean  - remove build/, install/, log/ and $(OUT)/ (keeps .venv)"
@@ -37,6 +38,9 @@ bench: setup
 
 lint: setup
 	$(RUN) ruff check src test tools
+
+test-fast: setup
+	$(RUN) ruff check src test tools && tools/run-tests.sh test/unit -m 'not slow and not ros' -q
 
 test: setup
 	$(RUN) ruff check src test tools && tools/run-tests.sh

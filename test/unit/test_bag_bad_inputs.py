@@ -40,6 +40,7 @@ WHY = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('kind', BAD_INPUTS)
 def test_replay_refuses(kind, bad, capsys, ros_domain):
     # ros_domain: a damaged chunk is found only while replaying, with rclpy up.
@@ -73,6 +74,7 @@ def test_repair_refuses(kind, bad, capsys):
     _one_line(capsys, 'bag-repair', bad[kind].name, why)
 
 
+@pytest.mark.slow
 def test_repair_mends_what_it_can(bad, capsys, tmp_path):
     import shutil
 

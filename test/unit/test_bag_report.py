@@ -49,6 +49,7 @@ def test_idle_reductions_match_the_known_signal(idle_bag, tmp_path):
     assert f'{nums["order_reduction_db"]:.1f} dB' in summary
 
 
+@pytest.mark.slow
 def test_the_db_numbers_recomputed_from_the_bag_alone(idle_bag, tmp_path):
     """Decode with mcap + mcap_ros2 only, fit the firing order by least squares."""
     write_report(analyse_bag(idle_bag), tmp_path / 'rep')
@@ -84,6 +85,7 @@ def test_on_at_overrides_the_command_and_settle_is_left_out(idle_bag):
     assert rep.order_reduction_db < RED - 1
 
 
+@pytest.mark.slow
 def test_a_run_up_gets_an_order_versus_rpm_plot(tmp_path):
     bag = make_bag(tmp_path / 'runup', duration_s=8.0, rpm_start=900.0, rpm_end=3000.0,
                    on_at_s=4.0, noise_n=0.2)

@@ -119,6 +119,7 @@ def test_window_commands_match_the_design_force(mount, actuator):
     np.testing.assert_allclose(got, win.force_n, atol=1e-6 * np.max(np.abs(win.force_n)))
 
 
+@pytest.mark.slow
 def test_drive_table_at_13_5_and_12_v(mount, actuator):
     opts = drive.DriveOptions(stiffness_fraction=10.0)  # every mode tries the full 50 N
     reports, text = drive.drive_table(mount, actuator, options=opts)

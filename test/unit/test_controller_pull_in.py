@@ -24,6 +24,8 @@ from acm_estimator.node import default_gain_map_file
 from acm_plant_sim.core.engine import EngineSettings
 from acm_tools.loop import run_loop
 
+pytestmark = pytest.mark.slow  # the whole batch loop per case
+
 
 def _stops(engine: EngineSettings, controller: ControllerSettings | None = None,
            duration_s: float = 4.0) -> int:

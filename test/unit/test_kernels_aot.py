@@ -53,6 +53,8 @@ _SCRIPT = textwrap.dedent('''
                       'failsafe': sum(b.failsafe_steps for b in mnt)}))
 ''')
 
+pytestmark = pytest.mark.slow  # separate interpreters with numba, twice per case
+
 
 def _run(mode: str) -> dict:
     env = dict(os.environ, ACM_KERNELS=mode)

@@ -131,6 +131,7 @@ def _fit_sine(t, sig, f):
     return complex(c, -s_)  # sig = Re(A e^{j w t})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('freq_hz', [5.0, 20.0, 50.0, 100.0])
 @pytest.mark.parametrize('drive', ['x', 'y', 'f_c'])
 def test_time_domain_matches_frequency_response(params, freq_hz, drive):

@@ -39,3 +39,17 @@ def test_a_teardown_that_finishes_is_left_alone():
         print('finished')
     ''')
     assert r.returncode == 0 and r.stdout.strip() == 'finished' and not r.stderr
+
+
+def test_an_oversized_array_is_named_before_it_is_taken():
+    from types import SimpleNamespace
+
+    from acm_graph.msg_arrays import MAX_ARRAY, oversized
+
+    ok = SimpleNamespace(data=[0.0] * 200, order=[2.0])
+    assert oversized(ok, ('data',), 'samples') == ''
+    huge = SimpleNamespace(data=range(MAX_ARRAY['samples'] + 1), order=[2.0] * 17)
+    assert oversized(huge, ('data',), 'samples') == (
+        f"data has {MAX_ARRAY['samples'] + 1} elements, more than the "
+        f"{MAX_ARRAY['samples']} a message may carry")
+    assert 'order has 17 elements' in oversized(huge, ('order',), 'orders')

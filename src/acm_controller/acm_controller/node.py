@@ -39,7 +39,7 @@ from acm_controller.core.controller import CommandWindow, Controller, Controller
 from acm_controller.core.errors import ControllerError
 from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
 from acm_graph import diagnostics, qos
-from acm_graph.msg_arrays import as_f64, f64
+from acm_graph.msg_arrays import as_f64, f64, oversized
 from acm_graph.node_main import run_node
 from acm_graph.ros_settings import declare_settings, read_settings
 from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
@@ -104,6 +104,7 @@ class _CommandNode(Node):
         self.create_subscription(Bool, t['enable'], self._on_enable_topic, qos.DATA)
         self.create_service(SetBool, '/acm/set_enabled', self._on_enable_service)
         self._senses: list[CoilSense] = []
+        self.refused_messages: dict[str, int] = {}
         self.sense_blocks_used = 0
         if self.cfg.runner_sensing:
             self.create_subscription(CoilSense, t['coil_sense'], self._on_sense, qos.DATA)
@@ -141,8 +142,18 @@ class _CommandNode(Node):
     # -- runner sensing ----------------------------------------------------------
     def _on_sense(self, msg: CoilSense) -> None:
         self.sync.received(qos.TOPICS['coil_sense'])
-        self._senses.append(msg)
+        problem = oversized(msg, ('voltage_1_v', 'voltage_2_v', 'current_1_a', 'current_2_a'),
+                            'samples')
+        if problem:
+            self._refuse('coil_sense', problem)
+        else:
+            self._senses.append(msg)
         self.gate.poll()
+
+    def _refuse(self, topic: str, problem: str) -> None:
+        self.refused_messages[topic] = self.refused_messages.get(topic, 0) + 1
+        self.get_logger().warn(f'{topic} message refused: {problem}',
+                               throttle_duration_sec=5.0)
 
     def consume_senses(self, end_ns: int) -> None:
         """Give the core the sense blocks that started before ``end_ns``, in time order."""
@@ -188,6 +199,8 @@ class _CommandNode(Node):
             'max_current_1_a': f'{float(np.max(w.current_1_a, initial=0.0)):.3f}',
             'max_current_2_a': f'{float(np.max(w.current_2_a, initial=0.0)):.3f}',
             'windows': self.sequence, 'deadline_misses': self.gate.deadline_misses,
+            'refused_messages': ' '.join(f'{k}:{v}' for k, v in
+                                         sorted(self.refused_messages.items())) or '0',
         }
         values.update(self.extra_diagnostics())
         self.diag.publish(level, w.reason, values, stamp_ns=self.now_ns)
@@ -280,6 +293,13 @@ class ControllerNode(_CommandNode):
     def _on_harmonic(self, msg: HarmonicEstimate) -> None:
         self.sync.received(qos.TOPICS['harmonic'])
         self.estimates_received += 1
+        problem = oversized(msg, ('order', 'frequency_hz', 'amplitude_n', 'phase_rad',
+                                  'speed_amplitude_rad_s', 'speed_phase_rad', 'quality'),
+                            'orders')
+        if problem:
+            self._refuse('harmonic', problem)
+            self.gate.poll()
+            return
         self._estimates.append(msg)
         if not self.pcfg.sync_blocks:
             self._tick_from(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from rclpy.node import Node
 
 from acm_graph import diagnostics, qos
-from acm_graph.msg_arrays import f64
+from acm_graph.msg_arrays import MAX_ARRAY, f64, oversized
 from acm_graph.node_main import run_node
 from acm_graph.ros_settings import declare_settings, read_settings
 from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
@@ -115,6 +115,11 @@ class MountSimNode(Node):
     def _on_x(self, msg: SampledSignal) -> None:
         self.sync.received(qos.TOPICS['engine_displacement'])
         n = len(msg.data)
+        if oversized(msg, ('data',), 'samples'):
+            self.bad_displacement += 1
+            self.get_logger().warn(f'displacement block of {n} samples refused: more than '
+                                   f"{MAX_ARRAY['samples']}", throttle_duration_sec=5.0)
+            return
         if n == 0 or not (msg.sample_rate_hz > 0.0) or msg.unit not in ('m', ''):
             self.bad_displacement += 1
             return

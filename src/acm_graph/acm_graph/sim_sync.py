@@ -322,21 +322,29 @@ class TimeSource:
                      settle_s: float) -> list[str]:
         """Spin until every participant said hello; return those that did not.
 
-        With ``auto`` participants: listen for hellos for :data:`AUTO_LISTEN_S`,
-        and on while new ones keep coming (each extends the wait by
-        :data:`AUTO_QUIET_S`, up to ``timeout_s``); whoever said hello by then
-        takes part.
+        With ``auto`` participants: look for :data:`AUTO_LISTEN_S`, and on while
+        new ones keep appearing (each extends the look by :data:`AUTO_QUIET_S`, up
+        to ``timeout_s``), for every node with a publisher on ``/sim/block_done``
+        (each participant has one from its start, before its hello, which waits
+        for its inputs' publishers) or that said hello; all of them take part,
+        and the time source then waits for each one's hello as for named ones.
         """
         deadline = time.monotonic() + timeout_s
         if self.auto:
+            me = self.sync.node.get_fully_qualified_name()
             end = time.monotonic() + min(AUTO_LISTEN_S, timeout_s)
-            seen = 0
+            found: set[str] = set()
             while time.monotonic() < min(end, deadline):
                 spin_once(0.05)
-                if len(self.sync.upstream) > seen:
-                    seen = len(self.sync.upstream)
+                now = set(self.sync.upstream) | self.sync._publishers_of(
+                    qos.TOPICS['block_done'], refresh=True)
+                now.discard(me)
+                # An endpoint seen before its node's name: named on a later look.
+                now = {n for n in now if '_NODE_NAME_UNKNOWN_' not in n}
+                if now - found:
+                    found |= now
                     end = max(end, time.monotonic() + AUTO_QUIET_S)
-            self.participants = tuple(sorted(self.sync.upstream))
+            self.participants = tuple(sorted(found))
         while self.missing_hellos() and time.monotonic() < deadline:
             spin_once(0.05)
         settle_end = time.monotonic() + settle_s

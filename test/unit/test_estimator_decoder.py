@@ -394,7 +394,8 @@ def test_a_stray_pulse_block_is_named_and_not_taken():
     assert pulse_block_problem(0, 10_000_000, 12, previous_end_ns=None) == ''
     assert 'empty or reversed' in pulse_block_problem(5, 5, 0, previous_end_ns=None)
     assert 'empty or reversed' in pulse_block_problem(9, 5, 0, previous_end_ns=None)
-    assert 'the stream is at 20000000' in pulse_block_problem(
+    assert "before the stream's 20000000 ns" in pulse_block_problem(
         0, 10_000_000, 3, previous_end_ns=20_000_000)
+    assert pulse_block_problem(40_000_000, 50_000_000, 3, previous_end_ns=20_000_000) == ''
     assert 'more than the 20000 a block may carry' in pulse_block_problem(
         0, 10_000_000, 10_000_000, previous_end_ns=None)

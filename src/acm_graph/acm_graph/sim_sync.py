@@ -75,8 +75,10 @@ HELLO_BLOCK_NS = -1
 AUTO = 'auto'
 """A time source's participants ``['auto']``: whoever says hello at start-up."""
 
-AUTO_LISTEN_S = 2.0
-"""Wall time an ``auto`` time source listens for hellos before its first block [s]."""
+AUTO_LISTEN_S = 5.0
+"""Wall time an ``auto`` time source looks for participants before its first block [s].
+
+A new DDS participant took up to about 2 s here to discover those already running."""
 
 AUTO_QUIET_S = 1.0
 """... and on, this long after the latest new hello [s]."""
@@ -435,9 +437,9 @@ class BlockGate:
             return
         self.node.get_logger().info(
             f'waiting for the sim-time source for {time.monotonic() - self._started:.0f} s: '
-            'no block yet (start engine_sim or replay BAG, which take every node that said '
-            "hello by default, participants:=['auto']; -p sync_blocks:=false runs this node "
-            'on wall time instead)')
+            'no block yet (start engine_sim or replay BAG, which take every running node of '
+            "the block protocol by default, participants:=['auto']; -p sync_blocks:=false "
+            'runs this node on wall time instead)')
 
     def submit(self, start_ns: int, end_ns: int) -> None:
         """A block ``[start_ns, end_ns)`` is due."""

@@ -51,8 +51,8 @@ class TimeSourceSettings:
         description='in real_time mode, sim seconds per wall second')
     participants: tuple = setting(
         ('auto',), unit='', description="node names the sim-time source waits for each block; "
-        "['auto']: every node that says hello within 2 s of the start (and on while more "
-        "come); ['']: nobody")
+        "['auto']: every node of the block protocol found within 5 s of the start (and on "
+        "while more appear); ['']: nobody")
     block_timeout_s: float = setting(
         2.0, unit='s', low=0.01, high=60.0,
         description='wall-clock wait for the participants of a block before going on')

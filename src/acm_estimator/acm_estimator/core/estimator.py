@@ -58,14 +58,16 @@ def pulse_block_problem(start_ns: int, end_ns: int, n_edges: int, *,
     Only the window and the size are judged here, cheaply and before any copy;
     edge times outside the window or out of order are the decoder's to refuse.
     A stray message (another publisher, a cam message on the CAS topic) must
-    not become a block the graph then waits for.
+    not become a block the graph then waits for. A window after a gap is taken
+    (blocks lost upstream are a dropout, which the decoder handles).
     """
     if end_ns <= start_ns:
         return f'window {start_ns}..{end_ns} ns is empty or reversed'
     if n_edges > max_edges:
         return f'{n_edges} edges, more than the {max_edges} a block may carry'
-    if previous_end_ns is not None and start_ns != previous_end_ns:
-        return f'window starts at {start_ns} ns, the stream is at {previous_end_ns} ns'
+    if previous_end_ns is not None and start_ns < previous_end_ns:
+        return (f'window starts at {start_ns} ns, before the stream\'s {previous_end_ns} ns '
+                '(a stray or repeated block)')
     return ''
 
 

@@ -7,6 +7,8 @@ import sys
 import textwrap
 import time
 
+import pytest
+
 
 def _run(code: str) -> tuple[subprocess.CompletedProcess, float]:
     t0 = time.monotonic()
@@ -53,3 +55,23 @@ def test_an_oversized_array_is_named_before_it_is_taken():
         f"data has {MAX_ARRAY['samples'] + 1} elements, more than the "
         f"{MAX_ARRAY['samples']} a message may carry")
     assert 'order has 17 elements' in oversized(huge, ('order',), 'orders')
+
+
+@pytest.mark.parametrize('args, says', [
+    (['--ros-args', '--params-file', '/nonexistent.yaml'],
+     "Couldn't parse params file: '--params-file /nonexistent.yaml'"),
+    (['--ros-args', '-p'], "Couldn't parse trailing -p flag"),
+    (['--ros-args', '-p', 'participants:=5'], 'participants must be a list'),
+])
+def test_a_bad_ros_argument_is_one_line_and_exit_2(args, says):
+    import subprocess
+
+    from helpers.procs import node_argv
+
+    proc = subprocess.run([*node_argv('acm_plant_sim', 'engine_sim'), *args],
+                          capture_output=True, text=True, timeout=60,
+                          stdin=subprocess.DEVNULL, check=False)
+    assert proc.returncode == 2, proc.stderr
+    ours = [line for line in proc.stderr.splitlines() if line.startswith('engine_sim: ')]
+    assert len(ours) == 1 and says in ours[0], proc.stderr
+    assert 'Traceback' not in proc.stderr and ', at /' not in ours[0]

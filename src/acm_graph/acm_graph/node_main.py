@@ -32,12 +32,14 @@ from __future__ import annotations
 
 import faulthandler
 import os
+import re
 import signal
 import sys
 import threading
 from collections.abc import Callable
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -110,6 +112,13 @@ def spin(executor: Executor) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
+def rcl_message(exc: BaseException) -> str:
+    """The first sentence-like part of an rcl error, without its C source locations."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    text = text.removeprefix('failed to initialize rcl: ')
+    return re.sub(r',? at /\S+:\d+', '', text).strip()
+
+
 def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None = None,
              config_errors: tuple[type[BaseException], ...] = (),
              run: Callable[[Node, object], None] | None = None) -> int:
@@ -129,7 +138,13 @@ def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None =
         ``run(node, executor)`` instead of spinning (a time source's own loop).
     """
     errors = CONFIG_ERRORS + tuple(config_errors)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        # A bad --ros-args (a missing or unparsable --params-file, a malformed -p): rcl's
+        # message, without its source locations, in one line.
+        print(f'{name}: {rcl_message(exc)}', file=sys.stderr)
+        return 2
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     node = None

@@ -69,6 +69,10 @@ def read_settings(node: Node, cls: type, *, prefix: str = '') -> Any:
     for f in dataclasses.fields(cls):
         value = node.get_parameter(prefix + f.name).value
         if isinstance(f.default, tuple):
+            if value is not None and not isinstance(value, list | tuple):
+                raise ParameterError(
+                    f'{node.get_name()}: {prefix + f.name} must be a list (e.g. '
+                    f"{prefix + f.name}:=\"[...]\"), got {value!r}")
             value = tuple(value) if value is not None else ()
         elif isinstance(f.default, float) and isinstance(value, int) and not isinstance(
                 value, bool):

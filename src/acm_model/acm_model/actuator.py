@@ -218,7 +218,8 @@ def flux_force(
 
 
 def flux_for_force(
-    params: ActuatorParams, force_n: np.ndarray | float, *, hand_over_n: float
+    params: ActuatorParams, force_n: np.ndarray | float, *,
+    hand_over_n: np.ndarray | float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Both coils' flux linkages for a force, handed over smoothly at its zero crossings [Wb].
 
@@ -228,8 +229,8 @@ def flux_for_force(
         Table 3 parameters.
     force_n : array_like
         Actuator force on the runner, positive towards coil 1 [N].
-    hand_over_n : float
-        Hand-over force ``b`` [N], >= 0: each coil keeps a flux of
+    hand_over_n : array_like
+        Hand-over force ``b`` [N], >= 0, scalar or one per force sample: each coil keeps a flux of
         ``sqrt(Lambda b)`` while the other one takes over. 0 gives the paper's
         unipolar split (coil 1 for f > 0, coil 2 for f < 0).
 
@@ -246,11 +247,12 @@ def flux_for_force(
     wherever f is, so ``d lambda / dt`` stays finite through the zero
     crossings, where the unipolar ``sqrt(|f|)`` needs an unbounded voltage.
     """
-    if not math.isfinite(hand_over_n) or hand_over_n < 0.0:
+    b = np.asarray(hand_over_n, dtype=float)
+    if not np.all(np.isfinite(b)) or np.any(b < 0.0):
         raise ParameterError(f'hand-over force must be finite and >= 0 N, got {hand_over_n!r}')
     f = np.asarray(force_n, dtype=float)
     lam = params.flux_constant_h_m
-    root = np.hypot(f, hand_over_n)
+    root = np.hypot(f, b)
     return np.sqrt(lam * np.maximum(root + f, 0.0)), np.sqrt(lam * np.maximum(root - f, 0.0))
 
 

@@ -68,6 +68,7 @@ __all__ = [
     'cached_design',
     'design_is_reusable',
     'initial_currents_from',
+    'sample_index',
     'zero_command',
 ]
 
@@ -487,11 +488,19 @@ def initial_currents_from(
     """Planned currents of an earlier window at ``start_ns``, when it covers that sample."""
     if window is None or window.current_1_a.size == 0 or not window.enable:
         return None
-    pos = (int(start_ns) - window.start_time_ns) * window.sample_rate_hz / 1e9
+    i = sample_index(window, start_ns)
+    if i is None:
+        return None
+    return float(window.current_1_a[i]), float(window.current_2_a[i])
+
+
+def sample_index(window: CommandWindow, t_ns: int) -> int | None:
+    """Index of the sample of ``window`` at ``t_ns``, when one lies exactly there."""
+    pos = (int(t_ns) - window.start_time_ns) * window.sample_rate_hz / 1e9
     i = round(pos)
     if abs(pos - i) > 1e-6 or not 0 <= i < window.current_1_a.size:
         return None
-    return float(window.current_1_a[i]), float(window.current_2_a[i])
+    return i
 
 
 class CommandCore:
@@ -639,17 +648,20 @@ class CommandCore:
             gain=float(gain[0]), planned_runner_m=fw.runner_m,
             flux_1_wb=l1 * on, flux_2_wb=l2 * on, limit=design.limit)
 
-    def _planned_flux_at(self, start: int, rate: float) -> tuple[float, float] | None:
-        """The previous flux window's planned fluxes at ``start``, where it covers it."""
+    def _previous_flux_sample(self, start: int, rate: float) -> int | None:
+        """Index of ``start`` in the previous window when it is an enabled flux window."""
         prev = self._last
         if prev is None or not prev.enable or prev.flux_1_wb.size == 0 or \
                 abs(prev.sample_rate_hz - rate) > 1e-9 * rate:
             return None
-        pos = (int(start) - prev.start_time_ns) * rate / 1e9
-        k = round(pos)
-        if abs(pos - k) > 1e-6 or not 0 <= k < prev.flux_1_wb.size:
+        return sample_index(prev, start)
+
+    def _planned_flux_at(self, start: int, rate: float) -> tuple[float, float] | None:
+        """The previous flux window's planned fluxes at ``start``, where it covers it."""
+        k = self._previous_flux_sample(start, rate)
+        if k is None:
             return None
-        return float(prev.flux_1_wb[k]), float(prev.flux_2_wb[k])
+        return float(self._last.flux_1_wb[k]), float(self._last.flux_2_wb[k])
 
     def _blended(self, start: int, rate: float, fw) -> tuple[np.ndarray, ...]:
         """The window's fluxes and currents, faded in from the previous window's plan.
@@ -663,12 +675,8 @@ class CommandCore:
         out = [fw.flux_1_wb, fw.flux_2_wb, fw.current_1_a, fw.current_2_a]
         prev = self._last
         m = round(self._settings.flux_blend_s * rate)
-        if prev is None or not prev.enable or prev.flux_1_wb.size == 0 or m < 1 or \
-                abs(prev.sample_rate_hz - rate) > 1e-9 * rate:
-            return tuple(out)
-        pos = (int(start) - prev.start_time_ns) * rate / 1e9
-        k0 = round(pos)
-        if abs(pos - k0) > 1e-6 or k0 < 0:
+        k0 = self._previous_flux_sample(start, rate)
+        if k0 is None or m < 1:
             return tuple(out)
         m = min(m, prev.flux_1_wb.size - k0, out[0].size)
         if m < 1:

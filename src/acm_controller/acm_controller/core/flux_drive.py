@@ -418,11 +418,8 @@ def flux_window(
     force = harmonic_sum(target.orders, request, ahead) * g_ext
     from_force = harmonic_sum(target.orders, target.runner_from_force_m, ahead)
     runner = target.runner_at(ahead) - (1.0 - g_ext) * from_force
-    b = design.hand_over_n * g_ext
     lam = actuator.flux_constant_h_m
-    root = np.hypot(force, b)
-    l1 = np.sqrt(lam * np.maximum(root + force, 0.0))
-    l2 = np.sqrt(lam * np.maximum(root - force, 0.0))
+    l1, l2 = flux_for_force(actuator, force, hand_over_n=design.hand_over_n * g_ext)
     g1, g2 = coil_gaps(actuator, runner)
     if design.supply_limited:
         init = (None, None) if initial_flux_wb is None else initial_flux_wb

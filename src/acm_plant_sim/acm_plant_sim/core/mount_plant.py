@@ -24,8 +24,8 @@ needs:
     at ``flux_correction_hz`` (2 Hz, damping 0.7). The gap of that current
     model is the one the window plans (``Lambda i_plan / lambda_ref``, its
     planned currents and fluxes): the runner's motion correlates with the
-    current, and the nominal gap would bias the mean flux (by 16 % at the
-    idle force). Below the correction's frequency the amplifier follows the
+    current, and the nominal gap would bias the mean flux high at the idle
+    force. Below the correction's frequency the amplifier follows the
     planned currents, above it
     the fluxes. The loop is ``v = R_hat i_meas + dlambda_ref/dt
     + K (lambda_ref - lambda_hat)`` with ``K = 2 pi flux_loop_bandwidth_hz``,

@@ -16,6 +16,7 @@ from acm_model.actuator import (
     maxwell_force,
 )
 from acm_model.params import load_actuator_params, load_mount_params
+from acm_tools import drive_study
 
 
 @pytest.fixture(scope='module')
@@ -62,7 +63,7 @@ def test_planned_current_stays_within_the_voltage_limit(actuator):
 @pytest.mark.parametrize('freq_hz', [25.0, 50.0])
 def test_precompensation_is_exact_when_the_supply_suffices(mount, actuator, freq_hz):
     # 30 N: within 90 % of 13.5 V at 25 and 50 Hz on the 18 mH coil (50 N at 50 Hz is not).
-    rep = drive.evaluate_drive(mount, actuator, mode='shaped', force_amplitude_n=30.0,
+    rep = drive_study.evaluate_drive(mount, actuator, mode='shaped', force_amplitude_n=30.0,
                                freq_hz=freq_hz, supply_voltage_v=13.5)
     assert not rep.supply_limited and not rep.saturated
     assert abs(rep.amplitude_ratio - 1.0) < 0.005
@@ -72,9 +73,9 @@ def test_precompensation_is_exact_when_the_supply_suffices(mount, actuator, freq
 
 
 def test_precompensation_keeps_the_fundamental_at_100_hz_and_13_5_v(mount, actuator):
-    raw = drive.evaluate_drive(mount, actuator, mode='shaped', force_amplitude_n=30.0,
+    raw = drive_study.evaluate_drive(mount, actuator, mode='shaped', force_amplitude_n=30.0,
                                freq_hz=100.0, precompensation=False)
-    pre = drive.evaluate_drive(mount, actuator, mode='shaped', force_amplitude_n=30.0,
+    pre = drive_study.evaluate_drive(mount, actuator, mode='shaped', force_amplitude_n=30.0,
                                freq_hz=100.0, precompensation=True)
     # Without it the supply cannot drive the sqrt zero crossings: 40 % of the force and
     # over 20 deg of phase are lost.
@@ -122,9 +123,10 @@ def test_window_commands_match_the_design_force(mount, actuator):
 @pytest.mark.slow
 def test_drive_table_at_13_5_and_12_v(mount, actuator):
     opts = drive.DriveOptions(stiffness_fraction=10.0)  # every mode tries the full 50 N
-    reports, text = drive.drive_table(mount, actuator, options=opts)
+    reports, text = drive_study.drive_table(mount, actuator, options=opts)
     print('\n' + text)
-    reports_12, text_12 = drive.drive_table(mount, actuator, supply_voltage_v=12.0, options=opts)
+    reports_12, text_12 = drive_study.drive_table(mount, actuator, supply_voltage_v=12.0,
+                                                  options=opts)
     print(text_12)
     assert len(reports) == 18
     by = {(r.mode, r.precompensation, r.freq_hz): r for r in reports}

@@ -9,13 +9,24 @@ shaping
     Coil current shaping: ``shaped`` (Eqs. 17-18 generalised), ``naive``,
     ``bias``; I_max and magnetic-stiffness limits.
 drive
-    Coil electrics pre-compensation within the supply (smooth splits, voltage
-    feed-forward, fundamental correction) and the voltage-limited evaluation.
+    Coil electrics pre-compensation within the supply for the current drives
+    (smooth splits, voltage feed-forward, fundamental correction).
+flux_drive
+    The flux drive (the default): coil flux linkages with a smooth hand-over,
+    within the supply, I_max and the runner travel.
+runner_sense
+    The runner sensed from the amplifier's own coil voltages and currents.
 supervisor
     Enable, ramps and the estimate watchdog.
+controller_settings
+    :class:`ControllerSettings`, the controller node's parameters.
+command
+    :class:`Estimate` in, :class:`CommandWindow` out, and their helpers.
+command_core
+    :class:`~acm_controller.core.command_core.CommandCore`, what both
+    controllers share (parameters, supervisor, sensing, designs, settings changes).
 controller
-    :class:`Controller` and :class:`ControllerSettings`: estimates in,
-    :class:`CommandWindow` out.
+    :class:`Controller`: estimates in, :class:`CommandWindow` out.
 fxlms
     The filtered-x LMS full-sensor peer (load-cell error, crank reference).
 """

@@ -39,18 +39,15 @@ from acm_controller.core.controller import (
     ControllerSettings,
     zero_command,
 )
-from acm_controller.core.drive import DriveDesign
 from acm_controller.core.errors import InputError
 from acm_controller.core.force import (
     CrankReference,
-    ForcePhasors,
     common_period_s,
     phasors_from_actuator_force,
 )
-from acm_controller.core.supervisor import Supervisor
 from acm_model.errors import ParameterError
 from acm_model.mount import frequency_response
-from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
+from acm_model.params import ActuatorParams, MountParams
 from acm_model.settings import setting
 
 __all__ = ['FxlmsController', 'FxlmsSettings', 'demodulate']
@@ -136,26 +133,15 @@ class FxlmsController(CommandCore):
         mount_params: MountParams | None = None,
         actuator_params: ActuatorParams | None = None,
     ) -> None:
-        self._settings = settings if settings is not None else FxlmsSettings()
-        self._settings.validate()
+        super().__init__(
+            settings if settings is not None else FxlmsSettings(), mount_params, actuator_params)
         s = self._settings
-        self.mount = mount_params if mount_params is not None else load_mount_params(
-            s.mount_params_file or None)
-        self.actuator = actuator_params if actuator_params is not None else \
-            load_actuator_params(s.actuator_params_file or None)
-        self.supervisor = Supervisor(enabled=s.enable, ramp_s=s.ramp_s, watchdog_s=s.watchdog_s,
-                                     fault_ramp_s=s.watchdog_ramp_s)
         self.orders = np.asarray([float(k) for k in s.orders])
         self.weights = np.zeros(self.orders.size, dtype=complex)
         self.updates = 0
         self.last_error = np.zeros(self.orders.size, dtype=complex)
-        self._crank: CrankReference | None = None
         self._buf_t: list[np.ndarray] = []
         self._buf_e: list[np.ndarray] = []
-        self._design: DriveDesign | None = None
-        self._design_for: ForcePhasors | None = None
-        self._last: CommandWindow | None = None
-        self._init_sensing()
 
     @property
     def settings(self) -> FxlmsSettings:
@@ -172,29 +158,15 @@ class FxlmsController(CommandCore):
 
         Weights of orders kept are kept; new orders start from zero.
         """
-        settings.validate()
-        old, self._settings = self._settings, settings
-        if settings.mount_params_file != old.mount_params_file:
-            self.mount = load_mount_params(settings.mount_params_file or None)
-        if settings.actuator_params_file != old.actuator_params_file:
-            self.actuator = load_actuator_params(settings.actuator_params_file or None)
-        self.supervisor.reconfigure(ramp_s=settings.ramp_s, watchdog_s=settings.watchdog_s,
-                                    fault_ramp_s=settings.watchdog_ramp_s)
-        if settings.enable != old.enable:
-            self.supervisor.set_enabled(settings.enable, now_ns=now_ns)
-        orders = np.asarray([float(k) for k in settings.orders])
+        super().apply_settings(settings, now_ns=now_ns)
+
+    def _settings_applied(self, old: ControllerSettings) -> None:
+        orders = np.asarray([float(k) for k in self._settings.orders])
         kept = {float(k): w for k, w in zip(self.orders, self.weights, strict=True)}
         self.weights = np.array([kept.get(float(k), 0j) for k in orders], dtype=complex)
         self.last_error = np.zeros(orders.size, dtype=complex)
         self.orders = orders
         self._buf_t, self._buf_e = [], []
-        self._reconfigure_sensing(old)
-        self._design = self._design_for = None
-
-    def set_enabled(self, enabled: bool, *, now_ns: int, reason: str = '') -> None:
-        """Runtime enable/disable; the force ramps over ``ramp_s`` (weights are kept)."""
-        self.supervisor.set_enabled(enabled, now_ns=now_ns,
-                                    reason=reason or 'disabled at runtime')
 
     def secondary_path(self, speed_rad_s: float) -> np.ndarray:
         """``S_k = T_yc(j k w)`` of the model at a crank speed [1]."""

@@ -376,6 +376,8 @@ class DiscreteMount:
     >>> from acm_model.params import load_mount_params
     >>> m = DiscreteMount(load_mount_params(), dt_s=5e-5)
     >>> out = m.step([1e-4, 0.0, 0.0, 0.0])   # one step of x = 0.1 mm
+    >>> out.shape
+    (6,)
     """
 
     def __init__(self, params: MountParams, *, dt_s: float,
@@ -431,7 +433,7 @@ class DiscreteMount:
             ``[F_x, F_y, x_c, x_r, x_t, P]`` at the start of the step.
         """
         u = np.asarray(u, dtype=float)
-        du = 0.0 if u_next is None else np.asarray(u_next, dtype=float) - u
+        du = np.zeros_like(u) if u_next is None else np.asarray(u_next, dtype=float) - u
         w = self.c @ self.state + self.d @ u
         self.state = self.ad @ self.state + self.bd @ u + self.bd1 @ du
         return w

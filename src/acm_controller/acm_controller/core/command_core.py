@@ -9,6 +9,7 @@ A controller derives from it and adds how it gets its force phasors.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Generic, TypeVar
 
 import numpy as np
 
@@ -22,6 +23,7 @@ from acm_controller.core.command import (
 )
 from acm_controller.core.controller_settings import ControllerSettings
 from acm_controller.core.drive import DriveDesign, DriveOptions
+from acm_controller.core.errors import ControllerError
 from acm_controller.core.flux_drive import FluxDesign, design_flux_drive, flux_window
 from acm_controller.core.force import (
     CrankReference,
@@ -48,10 +50,13 @@ magnet pulls with less than a quarter of the runner's restoring stiffness the
 fits fail for want of current (the force taken down after an alarm), and
 taking those for contact would hold the force down for good."""
 
+S = TypeVar('S', bound=ControllerSettings)
+"""The settings type of a controller."""
+
 _LIMIT_NAMES = {'supply': 'the supply voltage', 'current': 'I_max', 'travel': 'the runner travel'}
 
 
-class CommandCore:
+class CommandCore(Generic[S]):
     """What both controllers share: the runner sensing, the design cache, the force slew.
 
     Parameters
@@ -64,7 +69,7 @@ class CommandCore:
 
     def __init__(
         self,
-        settings: ControllerSettings,
+        settings: S,
         mount_params: MountParams | None,
         actuator_params: ActuatorParams | None,
     ) -> None:
@@ -93,11 +98,11 @@ class CommandCore:
         self._init_sensing()
 
     @property
-    def settings(self) -> ControllerSettings:
+    def settings(self) -> S:
         """The settings in use."""
         return self._settings
 
-    def apply_settings(self, settings: ControllerSettings, *, now_ns: int) -> None:
+    def apply_settings(self, settings: S, *, now_ns: int) -> None:
         """Switch to new settings at ``now_ns`` (from a parameter change).
 
         A change of ``enable`` ramps; a change of the parameter files reloads
@@ -122,12 +127,15 @@ class CommandCore:
         self._flux_design = self._flux_design_for = None
         self._settings_applied(old)
 
-    def _settings_applied(self, old: ControllerSettings) -> None:
+    def _settings_applied(self, old: S) -> None:
         """What a controller does after :meth:`apply_settings` (nothing here)."""
 
     def set_enabled(self, enabled: bool, *, now_ns: int, reason: str = '') -> None:
         """Runtime enable/disable (a service call); the force ramps over ``ramp_s``."""
         self.supervisor.set_enabled(enabled, now_ns=now_ns, reason=reason or 'disabled at runtime')
+
+    _flux_design: FluxDesign | None
+    _flux_design_for: ForcePhasors | None
 
     _SENSING_FIELDS = (
         'runner_sensing',
@@ -142,8 +150,8 @@ class CommandCore:
 
     def _init_sensing(self) -> None:
         self.sensing = self._new_sensing(self._settings)
-        self._flux_design: FluxDesign | None = None
-        self._flux_design_for: ForcePhasors | None = None
+        self._flux_design = None
+        self._flux_design_for = None
         self._flux_design_dev = 0.0
         self._design_deviation_m = 0.0
         self._slew: tuple[int, float] | None = None  # (window start [ns], amplitude [N])
@@ -251,6 +259,7 @@ class CommandCore:
         self,
         ph: ForcePhasors,
         *,
+        crank: CrankReference,
         start: int,
         n: int,
         rate: float,
@@ -289,7 +298,7 @@ class CommandCore:
         fw = flux_window(
             self.actuator,
             ph,
-            self._crank,
+            crank,
             design,
             start_ns=start,
             sample_rate_hz=rate,
@@ -336,8 +345,8 @@ class CommandCore:
             limit=design.limit,
         )
 
-    def _previous_flux_sample(self, start: int, rate: float) -> int | None:
-        """Index of ``start`` in the previous window when it is an enabled flux window."""
+    def _previous_flux_sample(self, start: int, rate: float) -> tuple[CommandWindow, int] | None:
+        """The previous window and the index of ``start`` in it, if an enabled flux window."""
         prev = self._last
         if (
             prev is None
@@ -346,14 +355,16 @@ class CommandCore:
             or abs(prev.sample_rate_hz - rate) > 1e-9 * rate
         ):
             return None
-        return sample_index(prev, start)
+        k = sample_index(prev, start)
+        return None if k is None else (prev, k)
 
     def _planned_flux_at(self, start: int, rate: float) -> tuple[float, float] | None:
         """The previous flux window's planned fluxes at ``start``, where it covers it."""
-        k = self._previous_flux_sample(start, rate)
-        if k is None:
+        found = self._previous_flux_sample(start, rate)
+        if found is None:
             return None
-        return float(self._last.flux_1_wb[k]), float(self._last.flux_2_wb[k])
+        prev, k = found
+        return float(prev.flux_1_wb[k]), float(prev.flux_2_wb[k])
 
     def _blended(self, start: int, rate: float, fw) -> tuple[np.ndarray, ...]:
         """The window's fluxes and currents, faded in from the previous window's plan.
@@ -365,11 +376,11 @@ class CommandCore:
         times.
         """
         out = [fw.flux_1_wb, fw.flux_2_wb, fw.current_1_a, fw.current_2_a]
-        prev = self._last
         m = round(self._settings.flux_blend_s * rate)
-        k0 = self._previous_flux_sample(start, rate)
-        if k0 is None or m < 1:
+        found = self._previous_flux_sample(start, rate)
+        if found is None or m < 1:
             return tuple(out)
+        prev, k0 = found
         m = min(m, prev.flux_1_wb.size - k0, out[0].size)
         if m < 1:
             return tuple(out)
@@ -394,9 +405,12 @@ class CommandCore:
         reason: str,
     ) -> CommandWindow:
         """The command window of a request: sensed, designed, slew-limited, built."""
+        crank = self._crank
+        if crank is None:
+            raise ControllerError('a command window needs a crank reference')
         if self._settings.mode == 'flux':
             return self._flux_plan(
-                ph, start=start, n=n, rate=rate, gain=gain, mode=mode, reason=reason
+                ph, crank=crank, start=start, n=n, rate=rate, gain=gain, mode=mode, reason=reason
             )
         ph = self._sensed(ph)
         options = self._options()
@@ -407,7 +421,7 @@ class CommandCore:
             self.actuator,
             self.mount,
             ph,
-            self._crank,
+            crank,
             design,
             options=options,
             start_ns=start,

@@ -75,7 +75,7 @@ __all__ = [
 ]
 
 
-class Controller(CommandCore):
+class Controller(CommandCore[ControllerSettings]):
     """Streaming model-based feed-forward controller.
 
     Parameters

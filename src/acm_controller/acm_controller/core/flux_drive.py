@@ -334,16 +334,16 @@ def design_flux_drive(
         scale = 1.0
         if not ok:
             lo, hi = 0.0, 1.0
-            best = None
+            reached: tuple[bool, np.ndarray, float, float] | None = None
             for _ in range(8):
                 mid = 0.5 * (lo + hi)
                 got = limited(mid)
                 if got[0]:
-                    lo, best = mid, got
+                    lo, reached = mid, got
                 else:
                     hi = mid
-            if best is not None:
-                scale, (ok, corr, err, peak_i) = lo, best
+            if reached is not None:
+                scale, (ok, corr, err, peak_i) = lo, reached
         gap_ok = evaluate(scale)[5] >= gap_floor
         if ok and gap_ok:
             t_peak = float(np.max(np.abs(harmonic_sum(
@@ -355,12 +355,12 @@ def design_flux_drive(
     best = (0.0, 0.0, 0.0, 0.0, 0.0, min_gap)
     for _ in range(14):
         mid = 0.5 * (lo + hi)
-        got = evaluate(mid)
-        if got[0]:
+        res = evaluate(mid)
+        if res[0]:
             hi = mid
         else:
             lo = mid
-            best = (mid, *got[1:])
+            best = (mid, *res[1:])
     scale, b, peak, volts, amps, min_gap = best
     return FluxDesign(orders, scale, b, peak, volts, amps, min_gap, limit, ones)
 

@@ -239,8 +239,10 @@ def _assemble(
     if not np.all(np.isfinite(tyc)) or np.any(tyc == 0.0):
         raise InputError(f'T_yc vanishes at {freq.tolist()!r} Hz: no actuator force can cancel')
     if actuator is None:
+        if chassis is None:
+            raise InputError('a chassis or an actuator force is needed')
         actuator = -chassis / tyc
-    if chassis is None:
+    elif chassis is None:
         chassis = -tyc * actuator
     engine = chassis / resp.kyx
     from_force = runner_compliance(mount, freq) * actuator
@@ -298,8 +300,8 @@ def anti_vibration_phasors(
 def phasors_from_actuator_force(
     mount: MountParams,
     *,
-    orders: Sequence[float],
-    actuator_n: Sequence[complex],
+    orders: Sequence[float] | np.ndarray,
+    actuator_n: Sequence[complex] | np.ndarray,
     speed_rad_s: float,
 ) -> ForcePhasors:
     """The anti-vibration problem for a given actuator force (the FxLMS weights, a bench test).
@@ -335,7 +337,7 @@ def harmonic_sum(orders: np.ndarray, phasors: np.ndarray, angle_rad: np.ndarray)
     return out
 
 
-def common_period_s(orders: Sequence[float], speed_rad_s: float) -> float:
+def common_period_s(orders: Sequence[float] | np.ndarray, speed_rad_s: float) -> float:
     """Period of the sum of the orders' harmonics at a crank speed [s].
 
     Orders are taken as multiples of 1/4 (half orders occur in 4-stroke

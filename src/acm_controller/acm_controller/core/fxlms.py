@@ -109,7 +109,7 @@ def demodulate(
     return coef[1::2] - 1j * coef[2::2]
 
 
-class FxlmsController(CommandCore):
+class FxlmsController(CommandCore[FxlmsSettings]):
     """Streaming narrowband FxLMS controller with the same output path as :class:`Controller`.
 
     Parameters
@@ -143,11 +143,6 @@ class FxlmsController(CommandCore):
         self._buf_t: list[np.ndarray] = []
         self._buf_e: list[np.ndarray] = []
 
-    @property
-    def settings(self) -> FxlmsSettings:
-        """The settings in use."""
-        return self._settings
-
     def reset(self) -> None:
         """Forget the weights and the buffered error."""
         self.weights = np.zeros(self.orders.size, dtype=complex)
@@ -160,7 +155,7 @@ class FxlmsController(CommandCore):
         """
         super().apply_settings(settings, now_ns=now_ns)
 
-    def _settings_applied(self, old: ControllerSettings) -> None:
+    def _settings_applied(self, old: FxlmsSettings) -> None:
         orders = np.asarray([float(k) for k in self._settings.orders])
         kept = {float(k): w for k, w in zip(self.orders, self.weights, strict=True)}
         self.weights = np.array([kept.get(float(k), 0j) for k in orders], dtype=complex)

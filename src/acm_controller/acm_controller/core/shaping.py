@@ -191,7 +191,7 @@ def naive_current_amplitude(actuator: ActuatorParams, force_amplitude_n: float) 
     return actuator.nominal_gap_m * math.sqrt(force_amplitude_n / (km * NAIVE_FUNDAMENTAL_FACTOR))
 
 
-def _finite(name: str, value: np.ndarray) -> np.ndarray:
+def _finite(name: str, value: np.ndarray | float) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(arr)):
         bad = float(arr[~np.isfinite(arr)].ravel()[0])
@@ -323,15 +323,18 @@ def force_scale_limit(
         _finite('runner displacement', runner_from_force_m), force.shape)
     ref = float(np.max(np.abs(force), initial=0.0)) if reference_amplitude_n is None \
         else float(reference_amplitude_n)
-    args = dict(smoothing_n=smoothing_n, bias_a=bias_current_a, reference_n=ref,
-                stiffness_fraction=stiffness_fraction, split=split,
-                runner_deviation_m=runner_deviation_m)
-    if _feasible(actuator, mount, mode, force, runner, from_force, 1.0, **args):
+    def feasible(scale: float) -> bool:
+        return _feasible(actuator, mount, mode, force, runner, from_force, scale,
+                         smoothing_n=smoothing_n, bias_a=bias_current_a, reference_n=ref,
+                         stiffness_fraction=stiffness_fraction, split=split,
+                         runner_deviation_m=runner_deviation_m)
+
+    if feasible(1.0):
         return 1.0
     lo, hi = 0.0, 1.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if _feasible(actuator, mount, mode, force, runner, from_force, mid, **args):
+        if feasible(mid):
             lo = mid
         else:
             hi = mid

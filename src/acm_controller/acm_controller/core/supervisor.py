@@ -236,11 +236,11 @@ class Supervisor:
             reason = (f'estimate invalid: {self._status_text}'
                       if self._last_stamp_ns is not None else 'no valid estimate yet')
         elif tripped:
-            reason = f'no valid estimate for {since / 1e6:.0f} ms'
+            reason = f'no valid estimate for {(since or 0) / 1e6:.0f} ms'
         elif not self._estimate_ok:
             reason = f'estimate invalid: {self._status_text}'
         elif float(self._envelope(np.array([now_ns]))[0]) < 1.0:
-            reason = f'estimate late: none for {since / 1e6:.0f} ms'
+            reason = f'estimate late: none for {(since or 0) / 1e6:.0f} ms'
         elif g < 1.0:
             reason = 'ramping in'
         else:

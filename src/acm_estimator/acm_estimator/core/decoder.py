@@ -382,9 +382,9 @@ class CrankDecoder:
         dt = (tq - ht[-1]) * 1e-9
         ahead = (dt > 0) & (dt <= self.settings.max_extrapolation_s)
         if np.any(ahead):
-            w = self._recent_mean_speed()
-            ang[ahead] = hth[-1] + w * dt[ahead]
-            spd[ahead] = w
+            w_mean = self._recent_mean_speed()
+            ang[ahead] = hth[-1] + w_mean * dt[ahead]
+            spd[ahead] = w_mean
             known[ahead] = True
             extra[ahead] = True
         ang[known] = np.mod(ang[known], FOUR_PI)
@@ -537,7 +537,7 @@ class CrankDecoder:
             self._resolve_cams(t_prev, c_last, t, c_new)
         if self._mode == _WAIT_CAM:
             if self._o is not None:
-                self._lock()
+                self._lock(self._o)
             elif c_new - self._c_start > 2.0 * FOUR_PI:
                 # two cycles counted and no usable cam edge: start again
                 self._counts['cam_missing'] += 1
@@ -625,11 +625,11 @@ class CrankDecoder:
             return
         self._c_last_cam = c_cam
 
-    def _lock(self) -> None:
+    def _lock(self, o: int) -> None:
         self._epoch += 1
         self._mode = _LOCKED
         self._fault_latched = False
-        off = self._tooth0 + TWO_PI * self._o
+        off = self._tooth0 + TWO_PI * o
         self._offset = off
         for p in self._span[:-1]:
             self._emit(p)

@@ -193,8 +193,8 @@ def _cell(x: float, grid: np.ndarray) -> tuple[int, float]:
     return i, (x - grid[i]) / (grid[i + 1] - grid[i])
 
 
-def make_gain_map(orders: Sequence[float], rpm_grid: Sequence[float],
-                  load_grid: Sequence[float], gains: Sequence[Any] | np.ndarray, *,
+def make_gain_map(orders: Sequence[float] | np.ndarray, rpm_grid: Sequence[float] | np.ndarray,
+                  load_grid: Sequence[float] | np.ndarray, gains: Sequence[Any] | np.ndarray, *,
                   metadata: Mapping[str, Any] | None = None, origin: str = 'gain map',
                   source: str = '') -> GainMap:
     """Build and validate a gain map.

@@ -4,7 +4,14 @@ Modules
 -------
 engine
     Crankshaft dynamics, gas and inertia torques, engine roll and the
-    roll-front mount displacement (``EngineSettings``, ``EngineSimulator``).
+    roll-front mount displacement (``EngineSimulator``; model in
+    ``docs/engine_model.md``).
+engine_settings
+    ``EngineSettings``: every parameter of the engine simulator.
+cylinder
+    The cylinder pressure tables (gas exchange, compression, combustion).
+engine_kernels
+    The engine's numba kernels: RK4 steps of crank and roll, gas torque.
 crank_sensors
     The 60-2 crank wheel (CAS) and cam (CAM) edges with tooth errors,
     jitter, timer quantisation and faults; the angle convention.

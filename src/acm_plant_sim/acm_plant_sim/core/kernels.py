@@ -33,12 +33,16 @@ __all__ = ['ENTRIES', 'MODE', 'SOURCES', 'entry', 'kernel', 'source_hash', 'stat
 
 _HERE = Path(__file__).resolve().parent
 
-#: Modules whose text the compiled kernels depend on (the kernels and what they call).
+#: Modules whose text the compiled kernels depend on: the kernels, what they call, and the
+#: Python code that sets the types of their arguments.
 SOURCES = (
     'acm_plant_sim.core.kernels',
     'acm_plant_sim.core.build_kernels',
     'acm_plant_sim.core.crank_sensors',
     'acm_plant_sim.core.engine',
+    'acm_plant_sim.core.engine_kernels',
+    'acm_plant_sim.core.engine_settings',
+    'acm_plant_sim.core.cylinder',
     'acm_plant_sim.core.scenario',
     'acm_plant_sim.core.mount_plant',
     'acm_model.actuator',

@@ -50,7 +50,7 @@ from acm_model.errors import ParameterError
 from acm_plant_sim.core.kernels import entry, kernel
 
 if TYPE_CHECKING:
-    from acm_plant_sim.core.engine import EngineSettings
+    from acm_plant_sim.core.engine_settings import EngineSettings
 
 __all__ = [
     'GEAR_DRIVE',

@@ -10,7 +10,7 @@ OUT ?= out
 
 help:
 	@echo "make demo   - set up if needed, then run the main job (writes to $(OUT)/)"
-	@echo "make test   - set up if needed, then lint (ruff) and run the whole test suite"
+	@echo "make test   - set up if needed, then lint (ruff), type-check the cores (mypy), run every test"
 	@echo "make test-fast - lint and the unit tests without the slow ones (about a minute)"
 	@echo "make setup  - create .venv, install ROS 2 Jazzy wheels, colcon build"
 	@echo "make bench  - every benchmark (about 20 min), summary in $(OUT)/bench/summary.md"
@@ -40,10 +40,10 @@ lint: setup
 	$(RUN) ruff check src test tools
 
 test-fast: setup
-	$(RUN) ruff check src test tools && tools/run-tests.sh test/unit -m 'not slow and not ros' -q
+	$(RUN) ruff check src test tools && mypy && tools/run-tests.sh test/unit -m 'not slow and not ros' -q
 
 test: setup
-	$(RUN) ruff check src test tools && tools/run-tests.sh
+	$(RUN) ruff check src test tools && mypy && tools/run-tests.sh
 
 clean:
 	rm -rf build install log $(OUT) .venv/.setup-done

@@ -23,6 +23,7 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 os.environ['ACM_KERNELS'] = 'jit'  # before any kernel module is imported
 
@@ -61,7 +62,7 @@ def _any_layout(ty):
     return ty
 
 
-def signatures() -> dict[str, object]:
+def signatures() -> dict[str, Any]:
     """Each entry's single compiled signature (layout-free), after :func:`exercise`."""
     from numba.core import typing
 

@@ -28,6 +28,7 @@ import importlib
 import importlib.util
 import os
 from pathlib import Path
+from typing import Any
 
 __all__ = ['ENTRIES', 'MODE', 'SOURCES', 'entry', 'kernel', 'source_hash', 'status']
 
@@ -53,7 +54,7 @@ AOT_MODULE = 'acm_plant_sim.core._aot_kernels'
 HASH_FILE = _HERE / '_aot_kernels.sha256'
 
 #: JIT dispatchers of the entries by exported name (filled in JIT mode only).
-ENTRIES: dict[str, object] = {}
+ENTRIES: dict[str, Any] = {}
 
 
 def _source_path(module: str) -> Path:

@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acm_model.actuator import maxwell_force_scalar
+from acm_model.amplifier import current_loop_gains
 from acm_model.errors import ParameterError
 from acm_model.mount import INPUTS, DiscreteMount
 from acm_model.params import ActuatorParams, MountParams
@@ -347,7 +348,7 @@ def _coil_step(i, v, r_eff, ind, dt):
 
 def resample_linear(
     t_ns: np.ndarray, sample_start_ns: int, rate_hz: float, samples: np.ndarray,
-    prev_tail: tuple[int, float] | None,
+    prev_tail: tuple[float, float] | None,
 ) -> np.ndarray:
     """Linear interpolation of a sampled block at times ``t_ns``.
 
@@ -522,7 +523,7 @@ class CommandSchedule:
             v1[inside] = w.v1[j]
             v2[inside] = w.v2[j]
             valid[inside] = True
-            if w.flux1 is not None:
+            if w.flux1 is not None and w.flux2 is not None:
                 flux[inside] = True
                 nxt = np.minimum(j + 1, len(w.i1) - 1)
                 frac = np.clip(pos[inside] - j, 0.0, 1.0)
@@ -584,12 +585,12 @@ class MountPlant:
             / actuator.nominal_gap_m, flux_constant_h_m=actuator.flux_constant_h_m,
             gap_range_m=(actuator.min_gap_m, 2 * actuator.nominal_gap_m - actuator.min_gap_m),
             nominal_gap_m=actuator.nominal_gap_m, horizon_s=settings.command_horizon_s)
-        l_nom = actuator.coil_inductance_h
-        self.kp = 2 * math.pi * settings.current_loop_bandwidth_hz * l_nom
-        self.ki = 2 * math.pi * settings.current_loop_integral_hz * self.kp
+        self.kp, self.ki = current_loop_gains(
+            actuator, bandwidth_hz=settings.current_loop_bandwidth_hz,
+            integral_hz=settings.current_loop_integral_hz)
         self.kflux = 2 * math.pi * settings.flux_loop_bandwidth_hz
         self._t_first_ns: int | None = None
-        self._x_tail: tuple[int, float] | None = None
+        self._x_tail: tuple[float, float] | None = None  # (time [ns], displacement [m])
         self.time_ns: int | None = None
         w = 2 * math.pi * settings.chassis_frequency_hz
         self._k_ch = settings.chassis_mass_kg * w * w

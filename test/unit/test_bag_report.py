@@ -118,7 +118,7 @@ def test_a_failed_report_leaves_no_output(idle_bag, tmp_path, monkeypatch):
         (out / 'force_time.png').write_bytes(b'half')
         raise OSError(28, 'No space left on device')
 
-    monkeypatch.setattr(report, '_plot', broken)
+    monkeypatch.setattr(report.output, 'plot_figures', broken)
     with pytest.raises(OSError):
         write_report(rep, tmp_path / 'out')
     assert list(tmp_path.iterdir()) == []

@@ -43,8 +43,9 @@ def _unknown_type_bag(path: Path, topic: str) -> Path:
     from acm_bag.typestore import project_typestore
 
     store = project_typestore()
-    store.register(get_types_from_msg('std_msgs/Header header\nfloat64[] data\n',
-                                      'foo_msgs/msg/Signal'))
+    store.register(
+        get_types_from_msg('std_msgs/Header header\nfloat64[] data\n', 'foo_msgs/msg/Signal')
+    )
     rec = BagRecorder(path, typestore=store)
     rec.open()
     rec.add_topic(topic, 'foo_msgs/msg/Signal')
@@ -53,15 +54,26 @@ def _unknown_type_bag(path: Path, topic: str) -> Path:
         msg = t['foo_msgs/msg/Signal'](
             header=t['std_msgs/msg/Header'](
                 stamp=t['builtin_interfaces/msg/Time'](sec=0, nanosec=(k + 1) * 10_000_000),
-                frame_id=''), data=np.arange(10.0))
+                frame_id='',
+            ),
+            data=np.arange(10.0),
+        )
         rec.write(topic, k * 10_000_000, bytes(store.serialize_cdr(msg, 'foo_msgs/msg/Signal')))
     rec.close()
     return path
 
 
 #: Kinds of bad input every tool must refuse with one line and exit code 2.
-BAD_INPUTS = ('missing', 'not_a_bag', 'sqlite3', 'truncated', 'corrupt', 'garbage_mcap',
-              'no_topics', 'unknown_type')
+BAD_INPUTS = (
+    'missing',
+    'not_a_bag',
+    'sqlite3',
+    'truncated',
+    'corrupt',
+    'garbage_mcap',
+    'no_topics',
+    'unknown_type',
+)
 
 
 def make_bad(kind: str, root: Path, good: Path) -> Path:
@@ -107,8 +119,16 @@ def make_bad(kind: str, root: Path, good: Path) -> Path:
         rec.open()
         rec.add_topic('/chatter', 'std_msgs/msg/String')
         for k in range(5):
-            rec.write('/chatter', k, bytes(store.serialize_cdr(
-                store.types['std_msgs/msg/String'](data=f'hello {k}'), 'std_msgs/msg/String')))
+            rec.write(
+                '/chatter',
+                k,
+                bytes(
+                    store.serialize_cdr(
+                        store.types['std_msgs/msg/String'](data=f'hello {k}'),
+                        'std_msgs/msg/String',
+                    )
+                ),
+            )
         rec.close()
         return d
     if kind == 'unknown_type':
@@ -118,9 +138,12 @@ def make_bad(kind: str, root: Path, good: Path) -> Path:
 
 def strip_cdr_padding(data: bytes, reference: bytes) -> bytes:
     """``data`` without the up to 3 zero bytes rmw pads a re-published message with."""
-    if len(data) > len(reference) and len(data) - len(reference) < 4 \
-            and not any(data[len(reference):]):
-        return data[:len(reference)]
+    if (
+        len(data) > len(reference)
+        and len(data) - len(reference) < 4
+        and not any(data[len(reference) :])
+    ):
+        return data[: len(reference)]
     return data
 
 

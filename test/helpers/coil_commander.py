@@ -29,8 +29,9 @@ class Commander(Node):
         t = qos.TOPICS
         self.pub = self.create_publisher(CoilCommand, t['coil_command'], qos.DATA)
         self.sync = BlockSync(self, outputs=[t['coil_command']], inputs={t['cas']: 0})
-        self.gate = BlockGate(self, self.sync, process=self._process,
-                              settings=ParticipantSettings())
+        self.gate = BlockGate(
+            self, self.sync, process=self._process, settings=ParticipantSettings()
+        )
         self.create_subscription(PulseTrain, t['cas'], self._on_cas, qos.DATA)
         self.sync.start_hello(ready=lambda: self.count_publishers(t['cas']) > 0)
         self.seq = 0
@@ -44,9 +45,15 @@ class Commander(Node):
             return
         n = 600
         self.seq += 1
-        m = CoilCommand(start_time_ns=end_ns, sample_rate_hz=self.rate, sequence=self.seq,
-                        enable=True, mode=CoilCommand.MODE_TEST,
-                        current_1_a=[self.i1] * n, current_2_a=[self.i2] * n)
+        m = CoilCommand(
+            start_time_ns=end_ns,
+            sample_rate_hz=self.rate,
+            sequence=self.seq,
+            enable=True,
+            mode=CoilCommand.MODE_TEST,
+            current_1_a=[self.i1] * n,
+            current_2_a=[self.i2] * n,
+        )
         m.header.stamp.sec = end_ns // 1_000_000_000
         m.header.stamp.nanosec = end_ns % 1_000_000_000
         self.pub.publish(m)

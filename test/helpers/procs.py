@@ -21,7 +21,7 @@ def ros_environment(extra: dict[str, str] | None = None) -> dict[str, str]:
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.pop('ROS_LOCALHOST_ONLY', None)
     env['PYTHONUNBUFFERED'] = '1'
-    env['PYTHONFAULTHANDLER'] = '1'   # a hang on SIGINT is dumped by SIGABRT (see stop)
+    env['PYTHONFAULTHANDLER'] = '1'  # a hang on SIGINT is dumped by SIGABRT (see stop)
     if extra:
         env.update(extra)
     return env
@@ -53,8 +53,12 @@ class NodeProcess:
         self.expected_exit = False
         self._log = self.log_path.open('wb')
         self.proc = subprocess.Popen(
-            argv, stdout=self._log, stderr=subprocess.STDOUT, env=env,
-            start_new_session=True, stdin=subprocess.DEVNULL,
+            argv,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+            stdin=subprocess.DEVNULL,
         )
 
     def poll(self) -> int | None:
@@ -157,8 +161,9 @@ class TestNode:
         from acm_graph import qos
         from acm_graph.sim_sync import BlockObserver, ParticipantSettings
 
-        self.observer = BlockObserver(self.node, topics=topics.keys(),
-                                      settings=ParticipantSettings(block_timeout_s=10.0))
+        self.observer = BlockObserver(
+            self.node, topics=topics.keys(), settings=ParticipantSettings(block_timeout_s=10.0)
+        )
         for topic, msg_type in topics.items():
             self.received.setdefault(topic, [])
 

@@ -76,46 +76,98 @@ def build(topic: str, k: int):
         return m
     if topic in ('/engine/cas', '/engine/cam'):
         cas = topic == '/engine/cas'
-        m = PulseTrain(sensor=PulseTrain.SENSOR_CAS if cas else PulseTrain.SENSOR_CAM,
-                       teeth_per_rev=60 if cas else 0, missing_teeth=2 if cas else 0,
-                       timer_resolution_ns=1000, window_start_ns=start, window_end_ns=end,
-                       sequence=k + 1,
-                       edge_time_ns=[start + j * 1_333_000 for j in range(7 if cas else k % 2)])
+        m = PulseTrain(
+            sensor=PulseTrain.SENSOR_CAS if cas else PulseTrain.SENSOR_CAM,
+            teeth_per_rev=60 if cas else 0,
+            missing_teeth=2 if cas else 0,
+            timer_resolution_ns=1000,
+            window_start_ns=start,
+            window_end_ns=end,
+            sequence=k + 1,
+            edge_time_ns=[start + j * 1_333_000 for j in range(7 if cas else k % 2)],
+        )
     elif topic == '/vehicle/engine_state':
-        m = EngineState(load=0.25, throttle=float('nan'), gear=EngineState.GEAR_DRIVE,
-                        coolant_temperature_k=358.15, engine_speed_rpm=750.0 + k,
-                        fuel_cut=bool(k % 7 == 0))
+        m = EngineState(
+            load=0.25,
+            throttle=float('nan'),
+            gear=EngineState.GEAR_DRIVE,
+            coolant_temperature_k=358.15,
+            engine_speed_rpm=750.0 + k,
+            fuel_cut=bool(k % 7 == 0),
+        )
     elif topic == '/engine/crank_state':
         m = JointState(name=['crankshaft'], position=[0.1 * k], velocity=[78.5], effort=[])
     elif topic == '/acm/harmonic':
-        m = HarmonicEstimate(valid=k > 3, status=0 if k > 3 else 2, crank_angle_rad=0.01 * k,
-                             engine_speed_rad_s=78.54, engine_speed_rpm=750.0, load=0.25,
-                             window_s=0.16, order=[2.0], frequency_hz=[25.0],
-                             amplitude_n=[30.0 + k], phase_rad=[0.5], speed_amplitude_rad_s=[2.0],
-                             speed_phase_rad=[0.1], quality=[0.9])
+        m = HarmonicEstimate(
+            valid=k > 3,
+            status=0 if k > 3 else 2,
+            crank_angle_rad=0.01 * k,
+            engine_speed_rad_s=78.54,
+            engine_speed_rpm=750.0,
+            load=0.25,
+            window_s=0.16,
+            order=[2.0],
+            frequency_hz=[25.0],
+            amplitude_n=[30.0 + k],
+            phase_rad=[0.5],
+            speed_amplitude_rad_s=[2.0],
+            speed_phase_rad=[0.1],
+            quality=[0.9],
+        )
     elif topic == '/acm/coil_command':
-        m = CoilCommand(start_time_ns=end, sample_rate_hz=20000.0, sequence=k + 1,
-                        enable=k >= 50, mode=CoilCommand.MODE_SHAPED,
-                        current_1_a=_wave(k, 400, 2.0), current_2_a=_wave(k + 1, 400, 2.0),
-                        force_amplitude_n=40.0, force_phase_rad=0.3)
+        m = CoilCommand(
+            start_time_ns=end,
+            sample_rate_hz=20000.0,
+            sequence=k + 1,
+            enable=k >= 50,
+            mode=CoilCommand.MODE_SHAPED,
+            current_1_a=_wave(k, 400, 2.0),
+            current_2_a=_wave(k + 1, 400, 2.0),
+            force_amplitude_n=40.0,
+            force_phase_rad=0.3,
+        )
     elif topic == '/acm/coil_sense':
-        m = CoilSense(start_time_ns=start, sample_rate_hz=20000.0, sequence=k + 1, state=0,
-                      supply_voltage_v=13.5, carrier_frequency_hz=0.0,
-                      voltage_1_v=_wave(k, 200, 12.0), voltage_2_v=_wave(k + 2, 200, 12.0),
-                      current_1_a=_wave(k + 3, 200, 2.0), current_2_a=_wave(k + 4, 200, 2.0))
+        m = CoilSense(
+            start_time_ns=start,
+            sample_rate_hz=20000.0,
+            sequence=k + 1,
+            state=0,
+            supply_voltage_v=13.5,
+            carrier_frequency_hz=0.0,
+            voltage_1_v=_wave(k, 200, 12.0),
+            voltage_2_v=_wave(k + 2, 200, 12.0),
+            current_1_a=_wave(k + 3, 200, 2.0),
+            current_2_a=_wave(k + 4, 200, 2.0),
+        )
     elif topic.startswith('/lab/'):
         n = 100 if topic == '/lab/engine_displacement' else 200
-        m = SampledSignal(start_time_ns=start, sample_rate_hz=n * 100.0, sequence=k + 1,
-                          quantity=topic.rsplit('/', 1)[1], unit='N' if 'force' in topic else 'm',
-                          data=_wave(k, n, 50.0))
+        m = SampledSignal(
+            start_time_ns=start,
+            sample_rate_hz=n * 100.0,
+            sequence=k + 1,
+            quantity=topic.rsplit('/', 1)[1],
+            unit='N' if 'force' in topic else 'm',
+            data=_wave(k, n, 50.0),
+        )
     elif topic == '/sim/block_done':
-        m = BlockDone(node='/publisher', block_end_ns=end, sequence=k + 1,
-                      topics=['/lab/transmitted_force'], published=[k + 1])
+        m = BlockDone(
+            node='/publisher',
+            block_end_ns=end,
+            sequence=k + 1,
+            topics=['/lab/transmitted_force'],
+            published=[k + 1],
+        )
     elif topic == '/diagnostics':
         m = DiagnosticArray()
-        m.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name='/publisher',
-                                     message='running', hardware_id='test',
-                                     values=[KeyValue(key='blocks', value=str(k))])]
+        m.status = [
+            DiagnosticStatus(
+                level=DiagnosticStatus.OK,
+                name='/publisher',
+                message='running',
+                hardware_id='test',
+                values=[KeyValue(key='blocks', value=str(k))],
+            )
+        ]
     else:
         raise KeyError(topic)
     _stamp(m.header.stamp, end)
@@ -162,12 +214,14 @@ def main(argv: list[str] | None = None) -> int:
             delay = t0 + (k + 1) * ns.period_s - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-        ack_deadline = time.monotonic() + 5.0     # a killed subscriber never acknowledges
+        ack_deadline = time.monotonic() + 5.0  # a killed subscriber never acknowledges
         for pub in pubs.values():
             left = max(0.05, ack_deadline - time.monotonic())
             pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-        print(f'publisher: {sum(counts.values())} messages in {time.monotonic() - t0:.2f} s',
-              flush=True)
+        print(
+            f'publisher: {sum(counts.values())} messages in {time.monotonic() - t0:.2f} s',
+            flush=True,
+        )
         if ns.counts:
             with open(ns.counts, 'w', encoding='utf-8') as f:
                 json.dump(counts, f)

@@ -34,7 +34,7 @@ def _plain(value):
         return [_plain(v) for v in value]
     if isinstance(value, float) and math.isnan(value):
         return 'nan'
-    if isinstance(value, bytes):      # rclpy's scalar 'byte' is bytes of length 1
+    if isinstance(value, bytes):  # rclpy's scalar 'byte' is bytes of length 1
         return value[0] if len(value) == 1 else list(value)
     return value
 
@@ -72,8 +72,10 @@ def _scan_counts(bag: Path) -> dict[str, int]:
 def _start(spawn, tmp_path, out, duration_s):
     recorder = spawn([*node_argv('acm_bag', 'record'), str(out)], name='record')
     counts = tmp_path / 'counts.json'
-    publisher = spawn([sys.executable, str(PUBLISHER), '--duration', str(duration_s),
-                       '--counts', str(counts)], name='publisher')
+    publisher = spawn(
+        [sys.executable, str(PUBLISHER), '--duration', str(duration_s), '--counts', str(counts)],
+        name='publisher',
+    )
     return recorder, publisher, counts
 
 
@@ -83,8 +85,11 @@ def test_record_keeps_every_message_and_field(spawn, tmp_path):
     assert publisher.wait(60) == 0, publisher.tail()
     published = json.loads(counts_file.read_text())
     assert len(published) == 14 and sum(published.values()) == 13 * 300 + 30
-    wait_for(lambda: _scan_counts(out) == published, timeout=15.0,
-             what='the recorder to flush every message')
+    wait_for(
+        lambda: _scan_counts(out) == published,
+        timeout=15.0,
+        what='the recorder to flush every message',
+    )
     assert recorder.stop() == 0, recorder.tail()
     assert (out / 'metadata.yaml').exists()
     with Reader(out) as r:
@@ -111,8 +116,11 @@ def test_sigkill_leaves_a_readable_mcap_that_repair_completes(spawn, tmp_path):
 
     out = tmp_path / 'bag'
     recorder, publisher, _ = _start(spawn, tmp_path, out, 3.0)
-    wait_for(lambda: sum(_scan_counts(out).values()) > 1000, timeout=30.0,
-             what='a second of recording on disk')
+    wait_for(
+        lambda: sum(_scan_counts(out).values()) > 1000,
+        timeout=30.0,
+        what='a second of recording on disk',
+    )
     recorder.kill()
     publisher.stop()
     assert not (out / 'metadata.yaml').exists()
@@ -135,14 +143,21 @@ def test_sigkill_leaves_a_readable_mcap_that_repair_completes(spawn, tmp_path):
     first = {}
     for m in messages:
         ch = channels[m.channel_id]
-        first.setdefault(ch.topic, factory.decoder_for(ch.message_encoding,
-                                                       schemas[ch.schema_id])(m.data))
+        first.setdefault(
+            ch.topic, factory.decoder_for(ch.message_encoding, schemas[ch.schema_id])(m.data)
+        )
     assert first['/lab/transmitted_force'].sequence == 1
     _same(publish_graph_rates.build('/engine/cas', 0), first['/engine/cas'])
     # record --repair writes the summary and metadata.yaml from what is there.
-    proc = subprocess.run([*node_argv('acm_bag', 'record'), '--repair', str(out)],
-                          capture_output=True, text=True, timeout=60, check=False,
-                          env=ros_environment(), stdin=subprocess.DEVNULL)
+    proc = subprocess.run(
+        [*node_argv('acm_bag', 'record'), '--repair', str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        env=ros_environment(),
+        stdin=subprocess.DEVNULL,
+    )
     assert proc.returncode == 0, proc.stderr
     assert 'recovered' in proc.stdout
     with Reader(out) as r:
@@ -152,8 +167,7 @@ def test_sigkill_leaves_a_readable_mcap_that_repair_completes(spawn, tmp_path):
     assert [m.sequence for m in cas] == list(range(1, len(cas) + 1))
 
 
-def test_a_topic_seen_through_its_subscriber_first_still_names_the_offered_qos(spawn,
-                                                                               tmp_path):
+def test_a_topic_seen_through_its_subscriber_first_still_names_the_offered_qos(spawn, tmp_path):
     # The estimator subscribes /engine/cas before engine_sim publishes it: the recorder
     # finds the topic with no publisher yet. The metadata must still say what the
     # publishers offer (the graph's profile), as rosbag2 writes it.
@@ -165,17 +179,25 @@ def test_a_topic_seen_through_its_subscriber_first_still_names_the_offered_qos(s
     try:
         probe.node.create_subscription(PulseTrain, '/engine/cas', lambda _m: None, qos.DATA)
         out = tmp_path / 'bag'
-        recorder = spawn([*node_argv('acm_bag', 'record'), str(out), '--topics',
-                          '/engine/cas'], name='record_qos')
+        recorder = spawn(
+            [*node_argv('acm_bag', 'record'), str(out), '--topics', '/engine/cas'],
+            name='record_qos',
+        )
         wait_for(lambda: list(out.glob('*.mcap')), timeout=30.0, what='the bag file')
-        time.sleep(2.0)   # the recorder has discovered the topic through the probe by now
+        time.sleep(2.0)  # the recorder has discovered the topic through the probe by now
         pub = probe.node.create_publisher(PulseTrain, '/engine/cas', qos.DATA)
-        wait_for(lambda: pub.get_subscription_count() >= 2, timeout=30.0,
-                 what='the recorder to match the publisher')
+        wait_for(
+            lambda: pub.get_subscription_count() >= 2,
+            timeout=30.0,
+            what='the recorder to match the publisher',
+        )
         for k in range(5):
             pub.publish(PulseTrain(window_start_ns=k * 10, window_end_ns=k * 10 + 10))
-        wait_for(lambda: _scan_counts(out).get('/engine/cas', 0) == 5, timeout=15.0,
-                 what='five messages on disk')
+        wait_for(
+            lambda: _scan_counts(out).get('/engine/cas', 0) == 5,
+            timeout=15.0,
+            what='five messages on disk',
+        )
         assert recorder.stop() == 0, recorder.tail()
     finally:
         probe.close()

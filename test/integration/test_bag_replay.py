@@ -16,9 +16,19 @@ from helpers.procs import TestNode, node_argv, wait_for
 
 pytestmark = pytest.mark.ros
 
-DATA_TOPICS = ('/engine/cas', '/engine/cam', '/lab/engine_displacement', '/vehicle/engine_state',
-               '/engine/crank_state', '/acm/harmonic', '/acm/coil_command', '/acm/coil_sense',
-               '/lab/transmitted_force', '/lab/engine_force', '/lab/runner_displacement')
+DATA_TOPICS = (
+    '/engine/cas',
+    '/engine/cam',
+    '/lab/engine_displacement',
+    '/vehicle/engine_state',
+    '/engine/crank_state',
+    '/acm/harmonic',
+    '/acm/coil_command',
+    '/acm/coil_sense',
+    '/lab/transmitted_force',
+    '/lab/engine_force',
+    '/lab/runner_displacement',
+)
 
 
 @pytest.fixture(scope='module')
@@ -42,11 +52,13 @@ class _Probe:
         self.arrivals: list[float] = []
         self.clock: list[int] = []
         watched = [t for t in topics if t in VEHICLE_TOPICS]
-        self.observer = BlockObserver(node, topics=watched,
-                                      settings=ParticipantSettings(block_timeout_s=10.0))
+        self.observer = BlockObserver(
+            node, topics=watched, settings=ParticipantSettings(block_timeout_s=10.0)
+        )
         for topic, cls in topics.items():
-            node.create_subscription(cls, topic, self._callback(topic, topic in watched),
-                                     qos.DATA, raw=True)
+            node.create_subscription(
+                cls, topic, self._callback(topic, topic in watched), qos.DATA, raw=True
+            )
         node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
 
     def _callback(self, topic: str, watched: bool):
@@ -56,6 +68,7 @@ class _Probe:
                 self.arrivals.append(time.monotonic())
             if watched:
                 self.observer.received(topic)
+
         return cb
 
     def _on_clock(self, msg) -> None:
@@ -69,8 +82,12 @@ class _Probe:
 def _topic_classes(extra=()):
     from acm_msgs.msg import EngineState, PulseTrain, SampledSignal
 
-    classes = {'/engine/cas': PulseTrain, '/engine/cam': PulseTrain,
-               '/lab/engine_displacement': SampledSignal, '/vehicle/engine_state': EngineState}
+    classes = {
+        '/engine/cas': PulseTrain,
+        '/engine/cam': PulseTrain,
+        '/lab/engine_displacement': SampledSignal,
+        '/vehicle/engine_state': EngineState,
+    }
     for t in extra:
         classes[t] = SampledSignal
     return classes
@@ -78,14 +95,23 @@ def _topic_classes(extra=()):
 
 def test_sim_time_replay_gives_the_same_blocks_twice(spawn, full_bag):
     with BagSource(full_bag) as src:
-        want = [[(b.index, m.topic, m.data) for m in b.messages]
-                for b in iter_blocks(src, list(VEHICLE_TOPICS))]
+        want = [
+            [(b.index, m.topic, m.data) for m in b.messages]
+            for b in iter_blocks(src, list(VEHICLE_TOPICS))
+        ]
     runs = []
     for tag in ('a', 'b'):
         probe = _Probe(f'bag_probe_{tag}', _topic_classes(extra=['/lab/transmitted_force']))
         try:
-            replay = spawn([*node_argv('acm_bag', 'replay'), str(full_bag), '--participants',
-                            f'bag_probe_{tag}'], name=f'replay_{tag}')
+            replay = spawn(
+                [
+                    *node_argv('acm_bag', 'replay'),
+                    str(full_bag),
+                    '--participants',
+                    f'bag_probe_{tag}',
+                ],
+                name=f'replay_{tag}',
+            )
             wait_for(lambda r=replay: r.poll() is not None, timeout=60.0, what='replay to end')
             assert replay.wait(5) == 0, replay.tail()
             assert '0 deadline misses' in replay.output(), replay.tail()
@@ -106,8 +132,9 @@ def test_sim_time_replay_gives_the_same_blocks_twice(spawn, full_bag):
                 expected.setdefault((index, topic), []).append(data)
         assert by_block.keys() == expected.keys()
         for key, datas in expected.items():
-            assert [strip_cdr_padding(d, w) for d, w in zip(by_block[key], datas,
-                                                             strict=True)] == datas, key
+            assert [
+                strip_cdr_padding(d, w) for d, w in zip(by_block[key], datas, strict=True)
+            ] == datas, key
         ticks = sorted(set(clock))
         assert ticks[-1] == 2_000_000_000 and ticks[1] - ticks[0] == 10_000_000
         runs.append(by_block)
@@ -120,14 +147,27 @@ def test_wall_replay_keeps_the_recorded_timing(spawn, tmp_path):
 
     probe = _Probe('bag_probe_wall', {**_topic_classes(), '/test/cam': PulseTrain})
     try:
-        replay = spawn([*node_argv('acm_bag', 'replay'), str(bag), '--wall', '--rate', '2',
-                        '--remap', '/engine/cam:=/test/cam'], name='replay_wall')
+        replay = spawn(
+            [
+                *node_argv('acm_bag', 'replay'),
+                str(bag),
+                '--wall',
+                '--rate',
+                '2',
+                '--remap',
+                '/engine/cam:=/test/cam',
+            ],
+            name='replay_wall',
+        )
         wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
         assert replay.wait(5) == 0, replay.tail()
         wait_for(lambda: len(probe.got) >= 800, timeout=10.0, what='all 800 messages')
         with probe.lock:
-            cas_times = [t for (_, topic, _), t in zip(probe.got, probe.arrivals, strict=True)
-                         if topic == '/engine/cas']
+            cas_times = [
+                t
+                for (_, topic, _), t in zip(probe.got, probe.arrivals, strict=True)
+                if topic == '/engine/cas'
+            ]
             topics = [topic for _, topic, _ in probe.got]
             clock = list(probe.clock)
     finally:
@@ -135,19 +175,30 @@ def test_wall_replay_keeps_the_recorded_timing(spawn, tmp_path):
     assert topics.count('/test/cam') == 200 and '/engine/cam' not in topics
     assert len(cas_times) == 200
     span = cas_times[-1] - cas_times[0]
-    assert span == pytest.approx(1.99 / 2, abs=0.15)     # 2 s of bag at twice real time
+    assert span == pytest.approx(1.99 / 2, abs=0.15)  # 2 s of bag at twice real time
     assert clock == sorted(clock) and len(clock) >= 199
 
 
 def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
     """replay as fast as the graph allows, record --sync as a participant: the same bytes."""
     out = tmp_path / 'copy'
-    recorder = spawn([*node_argv('acm_bag', 'record'), str(out), '--sync',
-                      '--topics', *DATA_TOPICS], name='record')
+    recorder = spawn(
+        [*node_argv('acm_bag', 'record'), str(out), '--sync', '--topics', *DATA_TOPICS],
+        name='record',
+    )
     # The recorder finds the topics once replay's publishers exist, and says hello a
     # second after the last one appeared; replay waits for that hello before it starts.
-    replay = spawn([*node_argv('acm_bag', 'replay'), str(full_bag), '--topics', *DATA_TOPICS,
-                    '--participants', 'record'], name='replay')
+    replay = spawn(
+        [
+            *node_argv('acm_bag', 'replay'),
+            str(full_bag),
+            '--topics',
+            *DATA_TOPICS,
+            '--participants',
+            'record',
+        ],
+        name='replay',
+    )
     wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
     assert replay.wait(5) == 0, replay.tail()
     assert 'taking part in the block protocol' in recorder.output(), recorder.tail()
@@ -158,7 +209,7 @@ def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
         return sum(1 for r in McapScan(files[0]) if type(r).__name__ == 'Message') if files else 0
 
     wait_for(lambda: flushed() >= 200 * len(DATA_TOPICS), timeout=10.0, what='the copy on disk')
-    recorder.signal(signal.SIGTERM)                 # SIGTERM closes the bag as SIGINT does
+    recorder.signal(signal.SIGTERM)  # SIGTERM closes the bag as SIGINT does
     assert recorder.wait(10) == 0, recorder.tail()
     assert (out / 'metadata.yaml').exists()
     meta = (out / 'metadata.yaml').read_text()
@@ -176,9 +227,21 @@ def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
 
 def test_wall_replay_names_the_topics_nobody_listens_to(spawn, tmp_path):
     bag = make_bag(tmp_path / 'vehicle', duration_s=0.2, vehicle_only=True)
-    replay = spawn([*node_argv('acm_bag', 'replay'), str(bag), '--wall', '--rate', '4',
-                    '--no-clock', '--remap', '/engine/cas:=/test/nobody_cas',
-                    '--wait-subscribers', '0.5'], name='replay_alone')
+    replay = spawn(
+        [
+            *node_argv('acm_bag', 'replay'),
+            str(bag),
+            '--wall',
+            '--rate',
+            '4',
+            '--no-clock',
+            '--remap',
+            '/engine/cas:=/test/nobody_cas',
+            '--wait-subscribers',
+            '0.5',
+        ],
+        name='replay_alone',
+    )
     wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
     assert replay.wait(5) == 0, replay.tail()
     assert 'no subscriber matched within 0.5 s on' in replay.output(), replay.tail()

@@ -14,8 +14,16 @@ pytestmark = pytest.mark.ros
 BLOCK_S = 0.01
 
 
-def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
-                 topics=None, controller='controller'):
+def _start_graph(
+    spawn,
+    *,
+    tag,
+    duration_s,
+    controller_args=(),
+    engine_args=(),
+    topics=None,
+    controller='controller',
+):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from acm_graph import qos
@@ -29,28 +37,47 @@ def _start_graph(spawn, *, tag, duration_s, controller_args=(), engine_args=(),
     procs = {
         'mount_sim': spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
         'estimator': spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
-        controller: spawn(node_argv('acm_controller', controller, *controller_args),
-                          name=f'ctl_{tag}'),
+        controller: spawn(
+            node_argv('acm_controller', controller, *controller_args), name=f'ctl_{tag}'
+        ),
     }
     plist = ','.join(f"'{p}'" for p in (*procs, name))
     procs['engine_sim'] = spawn(
-        node_argv('acm_plant_sim', 'engine_sim', '-p', f'duration_s:={duration_s}',
-                  '-p', f'participants:=[{plist}]', '-p', 'settle_s:=1.0', *engine_args),
-        name=f'engine_{tag}')
+        node_argv(
+            'acm_plant_sim',
+            'engine_sim',
+            '-p',
+            f'duration_s:={duration_s}',
+            '-p',
+            f'participants:=[{plist}]',
+            '-p',
+            'settle_s:=1.0',
+            *engine_args,
+        ),
+        name=f'engine_{tag}',
+    )
     return probe, procs
 
 
 def _series(msgs, field):
     msgs = sorted(msgs, key=lambda m: m.start_time_ns)
     y = np.concatenate([np.asarray(getattr(m, field)) for m in msgs])
-    t = np.concatenate([m.start_time_ns + np.arange(len(getattr(m, field))) * 1e9 /
-                        m.sample_rate_hz for m in msgs]) * 1e-9
+    t = (
+        np.concatenate(
+            [
+                m.start_time_ns + np.arange(len(getattr(m, field))) * 1e9 / m.sample_rate_hz
+                for m in msgs
+            ]
+        )
+        * 1e-9
+    )
     return t, y
 
 
 def _line_amplitude(t, y, f_hz):
-    basis = np.column_stack([np.cos(2 * np.pi * f_hz * t), np.sin(2 * np.pi * f_hz * t),
-                             np.ones_like(t), t - t.mean()])
+    basis = np.column_stack(
+        [np.cos(2 * np.pi * f_hz * t), np.sin(2 * np.pi * f_hz * t), np.ones_like(t), t - t.mean()]
+    )
     c, *_ = np.linalg.lstsq(basis, y, rcond=None)
     return math.hypot(c[0], c[1])
 
@@ -65,25 +92,32 @@ def _last_diag(probe, node):
 
 
 def test_idle_closed_loop_cancels_the_firing_order(spawn):
-    probe, procs = _start_graph(spawn, tag='idle', duration_s=3.5,
-                                controller_args=('-p', 'enable_at_s:=1.5'))
-    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0,
-             what='engine_sim to finish')
+    probe, procs = _start_graph(
+        spawn, tag='idle', duration_s=3.5, controller_args=('-p', 'enable_at_s:=1.5')
+    )
+    wait_for(
+        lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='engine_sim to finish'
+    )
     assert procs['engine_sim'].wait(5) == 0
-    wait_for(lambda: len(probe.messages('/lab/transmitted_force')) >= 350, timeout=30.0,
-             what='all blocks')
+    wait_for(
+        lambda: len(probe.messages('/lab/transmitted_force')) >= 350,
+        timeout=30.0,
+        what='all blocks',
+    )
     probe.close()
     t, f = _series(probe.messages('/lab/transmitted_force'), 'data')
     est = [m for m in probe.messages('/acm/harmonic') if m.valid]
     f_fire = float(np.median([m.frequency_hz[0] for m in est]))
     off = (t > 0.7) & (t < 1.45)
-    on = (t > 2.5)
+    on = t > 2.5
     a_off = _line_amplitude(t[off], f[off], f_fire)
     a_on = _line_amplitude(t[on], f[on], f_fire)
     db = 20 * math.log10(a_off / a_on)
     rms_db = 20 * math.log10(np.std(f[off]) / np.std(f[on]))
-    print(f'\nidle closed loop: firing order {a_off:.1f} N -> {a_on:.2f} N ({db:.1f} dB), '
-          f'RMS {rms_db:.1f} dB')
+    print(
+        f'\nidle closed loop: firing order {a_off:.1f} N -> {a_on:.2f} N ({db:.1f} dB), '
+        f'RMS {rms_db:.1f} dB'
+    )
     assert 24.5 < f_fire < 25.5
     assert a_off > 20.0  # the engine really shakes the mount at idle
     # The goal is 30 dB. The flux drive has no force cap at idle (35-38 dB over 60 s in the
@@ -95,7 +129,7 @@ def test_idle_closed_loop_cancels_the_firing_order(spawn):
     diag = _last_diag(probe, 'controller')
     assert int(diag['sense_blocks_used']) > 100, diag
     assert 0.0 < float(diag['runner_deviation_margin_um']) < 500.0, diag
-    assert int(diag['pole_contact_alarms']) == 0, diag   # idle never puts the runner on a pole
+    assert int(diag['pole_contact_alarms']) == 0, diag  # idle never puts the runner on a pole
 
 
 def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
@@ -111,14 +145,17 @@ def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
     def discovered():
         est, ctl = subs('estimator'), subs('controller')
         # every subscription of both nodes is discovered once their inputs are
-        done = {'/engine/cas', '/engine/cam', '/vehicle/engine_state'} <= est and \
-            {'/acm/harmonic', '/acm/coil_sense', '/clock', '/acm/enable'} <= ctl
+        done = {'/engine/cas', '/engine/cam', '/vehicle/engine_state'} <= est and {
+            '/acm/harmonic',
+            '/acm/coil_sense',
+            '/clock',
+            '/acm/enable',
+        } <= ctl
         return (est, ctl) if done else None
 
     try:
         est_topics, ctl_topics = wait_for(discovered, timeout=30.0, what='the graph')
-        wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=120.0,
-                 what='the end')
+        wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=120.0, what='the end')
         est_topics |= subs('estimator')
         ctl_topics |= subs('controller')
     finally:
@@ -130,9 +167,12 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
     from acm_msgs.msg import CoilSense
 
     probe, procs = _start_graph(
-        spawn, tag='kill', duration_s=2.5,
+        spawn,
+        tag='kill',
+        duration_s=2.5,
         controller_args=('-p', 'enable_at_s:=0.5'),
-        topics={'/acm/coil_sense': CoilSense})
+        topics={'/acm/coil_sense': CoilSense},
+    )
     procs['estimator'].expected_exit = True
 
     def sim_time():
@@ -141,11 +181,17 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
 
     wait_for(lambda: sim_time() > 1.2, timeout=120.0, what='1.2 s of sim time')
     procs['estimator'].kill()
-    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0,
-             what='engine_sim to finish without the estimator')
+    wait_for(
+        lambda: procs['engine_sim'].poll() is not None,
+        timeout=300.0,
+        what='engine_sim to finish without the estimator',
+    )
     probe.close()
-    last_valid = max(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-                     for m in probe.messages('/acm/harmonic') if m.valid)
+    last_valid = max(
+        m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        for m in probe.messages('/acm/harmonic')
+        if m.valid
+    )
     t, i1 = _series(probe.messages('/acm/coil_sense'), 'current_1_a')
     _, i2 = _series(probe.messages('/acm/coil_sense'), 'current_2_a')
     print(f'\nlast valid estimate {last_valid:.3f} s, coil sense up to {t.max():.3f} s')
@@ -161,12 +207,19 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
 def test_closed_loop_repeats_bit_identically(spawn):
     traces = []
     for tag in ('rep_a', 'rep_b'):
-        probe, procs = _start_graph(spawn, tag=tag, duration_s=1.5,
-                                    controller_args=('-p', 'enable_at_s:=0.5'))
-        wait_for(lambda p=procs: p['engine_sim'].poll() is not None, timeout=300.0,
-                 what='engine_sim to finish')
-        wait_for(lambda p=probe: len(p.messages('/lab/transmitted_force')) >= 150,
-                 timeout=30.0, what='all blocks')
+        probe, procs = _start_graph(
+            spawn, tag=tag, duration_s=1.5, controller_args=('-p', 'enable_at_s:=0.5')
+        )
+        wait_for(
+            lambda p=procs: p['engine_sim'].poll() is not None,
+            timeout=300.0,
+            what='engine_sim to finish',
+        )
+        wait_for(
+            lambda p=probe: len(p.messages('/lab/transmitted_force')) >= 150,
+            timeout=30.0,
+            what='all blocks',
+        )
         probe.close()
         for name in ('mount_sim', 'estimator', 'controller'):
             procs[name].stop()
@@ -177,22 +230,34 @@ def test_closed_loop_repeats_bit_identically(spawn):
 
 
 def test_fxlms_peer_with_its_load_cell_cancels_in_the_graph(spawn):
-    probe, procs = _start_graph(spawn, tag='fx', duration_s=3.5, controller='fxlms_controller',
-                                controller_args=('-p', 'enable:=true'))
-    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0,
-             what='engine_sim to finish')
-    wait_for(lambda: len(probe.messages('/lab/transmitted_force')) >= 350, timeout=30.0,
-             what='all blocks')
+    probe, procs = _start_graph(
+        spawn,
+        tag='fx',
+        duration_s=3.5,
+        controller='fxlms_controller',
+        controller_args=('-p', 'enable:=true'),
+    )
+    wait_for(
+        lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='engine_sim to finish'
+    )
+    wait_for(
+        lambda: len(probe.messages('/lab/transmitted_force')) >= 350,
+        timeout=30.0,
+        what='all blocks',
+    )
     probe.close()
     t, f = _series(probe.messages('/lab/transmitted_force'), 'data')
-    f_fire = float(np.median([m.frequency_hz[0] for m in probe.messages('/acm/harmonic')
-                              if m.valid]))
+    f_fire = float(
+        np.median([m.frequency_hz[0] for m in probe.messages('/acm/harmonic') if m.valid])
+    )
     # Reference: the same engine with the mount passive is the plant test's 34 N;
     # here the peer adapts from t = 0, so compare the start with the end.
     a_start = _line_amplitude(t[(t > 0.1) & (t < 0.5)], f[(t > 0.1) & (t < 0.5)], f_fire)
     a_end = _line_amplitude(t[t > 2.5], f[t > 2.5], f_fire)
-    print(f'\nfxlms in the graph: {a_start:.1f} N -> {a_end:.2f} N '
-          f'({20 * math.log10(a_start / a_end):.1f} dB)')
+    print(
+        f'\nfxlms in the graph: {a_start:.1f} N -> {a_end:.2f} N '
+        f'({20 * math.log10(a_start / a_end):.1f} dB)'
+    )
     assert a_start > 20.0
     assert 20 * math.log10(a_start / a_end) > 15.0
 
@@ -205,12 +270,23 @@ def _currents(probe):
 
 def test_cas_dropout_invalidates_ramps_down_and_recovers(spawn):
     probe, procs = _start_graph(
-        spawn, tag='drop', duration_s=4.0, controller_args=('-p', 'enable_at_s:=0.5'),
-        engine_args=('-p', 'fault_kind:=dropout', '-p', 'fault_time_s:=2.0',
-                     '-p', 'dropout_duration_s:=0.2'))
+        spawn,
+        tag='drop',
+        duration_s=4.0,
+        controller_args=('-p', 'enable_at_s:=0.5'),
+        engine_args=(
+            '-p',
+            'fault_kind:=dropout',
+            '-p',
+            'fault_time_s:=2.0',
+            '-p',
+            'dropout_duration_s:=0.2',
+        ),
+    )
     wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='the run')
-    wait_for(lambda: len(probe.messages('/acm/coil_sense')) >= 400, timeout=30.0,
-             what='all blocks')
+    wait_for(
+        lambda: len(probe.messages('/acm/coil_sense')) >= 400, timeout=30.0, what='all blocks'
+    )
     probe.close()
     h = probe.messages('/acm/harmonic')
     stamp = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in h])
@@ -227,9 +303,13 @@ def test_cas_dropout_invalidates_ramps_down_and_recovers(spawn):
 def test_killed_controller_leaves_the_amplifier_to_fail_safe(spawn):
     from acm_msgs.msg import CoilSense
 
-    probe, procs = _start_graph(spawn, tag='kctl', duration_s=2.5,
-                                controller_args=('-p', 'enable_at_s:=0.5'),
-                                topics={'/acm/coil_sense': CoilSense})
+    probe, procs = _start_graph(
+        spawn,
+        tag='kctl',
+        duration_s=2.5,
+        controller_args=('-p', 'enable_at_s:=0.5'),
+        topics={'/acm/coil_sense': CoilSense},
+    )
     procs['controller'].expected_exit = True
 
     def sim_time():
@@ -244,8 +324,11 @@ def test_killed_controller_leaves_the_amplifier_to_fail_safe(spawn):
     t, i = _currents(probe)
     # The last command window ends 30 ms after it started; the amplifier then
     # ramps to zero within 20 ms. The failsafe state marks the blocks.
-    fs = [m.start_time_ns * 1e-9 for m in sense
-          if m.state == CoilSense.STATE_FAILSAFE and m.start_time_ns > 1.0e9]
+    fs = [
+        m.start_time_ns * 1e-9
+        for m in sense
+        if m.state == CoilSense.STATE_FAILSAFE and m.start_time_ns > 1.0e9
+    ]
     assert fs, 'the amplifier never entered its fail-safe'
     first_fs = min(fs)
     assert i[(t > first_fs - 0.3) & (t < first_fs - 0.05)].max() > 0.5

@@ -32,8 +32,9 @@ def _get(probe, name):
 
 
 def test_out_of_range_updates_are_refused_with_a_reason_and_good_ones_apply(spawn):
-    ctl = spawn(node_argv('acm_controller', 'controller', '-p', 'sync_blocks:=false'),
-                name='ctl_params')
+    ctl = spawn(
+        node_argv('acm_controller', 'controller', '-p', 'sync_blocks:=false'), name='ctl_params'
+    )
     probe = TestNode('probe_params')
     try:
         r = _set(probe, 'stiffness_fraction', 5.0)
@@ -41,7 +42,7 @@ def test_out_of_range_updates_are_refused_with_a_reason_and_good_ones_apply(spaw
         assert _get(probe, 'stiffness_fraction').double_value == pytest.approx(1.05)
         r = _set(probe, 'mode', 'sideways')
         assert not r.successful and 'mode' in r.reason, r.reason
-        r = _set(probe, 'sample_rate_hz', 1000.0)   # below the 5 kHz the amplifier needs
+        r = _set(probe, 'sample_rate_hz', 1000.0)  # below the 5 kHz the amplifier needs
         assert not r.successful and 'sample_rate_hz' in r.reason, r.reason
         r = _set(probe, 'mode', 'naive')
         assert r.successful, r.reason
@@ -54,8 +55,9 @@ def test_out_of_range_updates_are_refused_with_a_reason_and_good_ones_apply(spaw
 def test_the_enable_parameter_follows_the_set_enabled_service(spawn):
     from std_srvs.srv import SetBool
 
-    ctl = spawn(node_argv('acm_controller', 'controller', '-p', 'sync_blocks:=false'),
-                name='ctl_enable')
+    ctl = spawn(
+        node_argv('acm_controller', 'controller', '-p', 'sync_blocks:=false'), name='ctl_enable'
+    )
     probe = TestNode('probe_enable')
     try:
         assert _get(probe, 'enable').bool_value is True

@@ -30,14 +30,16 @@ from synthetic_engine import SyntheticEngine, firing_speed, tooth_errors
 pytestmark = pytest.mark.ros
 
 BLOCK_NS = 10_000_000
-AMP_RAD_S = 2.0          # firing-order speed harmonic fed in
+AMP_RAD_S = 2.0  # firing-order speed harmonic fed in
 PHASE_RAD = 0.7
 
 
 def _edges(rpm: float, revs: float):
     eng = SyntheticEngine.from_speed(
         firing_speed(rpm, {2.0: (AMP_RAD_S, PHASE_RAD), 4.0: (0.6, -1.0)}),
-        theta_start=1.0, theta_end=1.0 + revs * 2 * math.pi)
+        theta_start=1.0,
+        theta_end=1.0 + revs * 2 * math.pi,
+    )
     cas, _ang, cam = eng.edges(errors_rad=tooth_errors(1), seed=3)
     return cas, cam, int(eng.t_end_s * 1e9)
 
@@ -49,16 +51,23 @@ def _feed(probe, pubs, cas, cam, t_end_ns, *, tamper=lambda k, a: a):
     t0 = (int(cas[0]) // BLOCK_NS) * BLOCK_NS
     for k, ws in enumerate(range(t0, t_end_ns - BLOCK_NS, BLOCK_NS)):
         we = ws + BLOCK_NS
-        a = tamper(k, cas[np.searchsorted(cas, ws):np.searchsorted(cas, we)])
-        b = cam[np.searchsorted(cam, ws):np.searchsorted(cam, we)]
+        a = tamper(k, cas[np.searchsorted(cas, ws) : np.searchsorted(cas, we)])
+        b = cam[np.searchsorted(cam, ws) : np.searchsorted(cam, we)]
         st = EngineState(load=0.3, gear=1, engine_speed_rpm=math.nan)
         st.header.stamp.sec, st.header.stamp.nanosec = divmod(we, 1_000_000_000)
         pub_state.publish(st)
-        for pub, edges, sensor in ((pub_cam, b, PulseTrain.SENSOR_CAM),
-                                   (pub_cas, a, PulseTrain.SENSOR_CAS)):
-            m = PulseTrain(sensor=sensor, timer_resolution_ns=1000, window_start_ns=ws,
-                           window_end_ns=we, sequence=k + 1,
-                           edge_time_ns=[int(v) for v in edges])
+        for pub, edges, sensor in (
+            (pub_cam, b, PulseTrain.SENSOR_CAM),
+            (pub_cas, a, PulseTrain.SENSOR_CAS),
+        ):
+            m = PulseTrain(
+                sensor=sensor,
+                timer_resolution_ns=1000,
+                window_start_ns=ws,
+                window_end_ns=we,
+                sequence=k + 1,
+                edge_time_ns=[int(v) for v in edges],
+            )
             if sensor == PulseTrain.SENSOR_CAS:
                 m.teeth_per_rev, m.missing_teeth = 60, 2
             m.header.stamp.sec, m.header.stamp.nanosec = divmod(we, 1_000_000_000)
@@ -76,17 +85,31 @@ def _probe(tag):
     probe = TestNode(f'probe_est_{tag}')
     probe.subscribe(HarmonicEstimate, '/acm/harmonic', qos.DATA)
     probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-    pubs = (probe.node.create_publisher(PulseTrain, '/engine/cas', qos.DATA),
-            probe.node.create_publisher(PulseTrain, '/engine/cam', qos.DATA),
-            probe.node.create_publisher(EngineState, '/vehicle/engine_state', qos.DATA))
+    pubs = (
+        probe.node.create_publisher(PulseTrain, '/engine/cas', qos.DATA),
+        probe.node.create_publisher(PulseTrain, '/engine/cam', qos.DATA),
+        probe.node.create_publisher(EngineState, '/vehicle/engine_state', qos.DATA),
+    )
     return probe, pubs
 
 
 def _start(spawn, tag, pubs):
-    est = spawn(node_argv('acm_estimator', 'estimator', '-p', 'sync_blocks:=false',
-                          '-p', 'diagnostics_period_blocks:=10'), name=f'est_{tag}')
-    wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), timeout=30.0,
-             what='the estimator subscribing')
+    est = spawn(
+        node_argv(
+            'acm_estimator',
+            'estimator',
+            '-p',
+            'sync_blocks:=false',
+            '-p',
+            'diagnostics_period_blocks:=10',
+        ),
+        name=f'est_{tag}',
+    )
+    wait_for(
+        lambda: all(p.get_subscription_count() > 0 for p in pubs),
+        timeout=30.0,
+        what='the estimator subscribing',
+    )
     time.sleep(0.5)
     return est
 
@@ -108,7 +131,7 @@ def test_estimator_node_tracks_good_pulses_and_flags_bad_ones(spawn):
     probe, pubs = _probe('good')
     try:
         est = _start(spawn, 'good', pubs)
-        cas, cam, t_end = _edges(1500.0, revs=75)           # 3 s
+        cas, cam, t_end = _edges(1500.0, revs=75)  # 3 s
         bad = {120: 'out_of_order', 160: 'duplicate', **{k: 'dropout' for k in range(200, 210)}}
 
         def tamper(k, a):
@@ -124,11 +147,17 @@ def test_estimator_node_tracks_good_pulses_and_flags_bad_ones(spawn):
 
         t0 = _feed(probe, pubs, cas, cam, t_end, tamper=tamper)
         n_blocks = (t_end - BLOCK_NS - t0) // BLOCK_NS
-        wait_for(lambda: len(probe.messages('/acm/harmonic')) >= n_blocks, timeout=30.0,
-                 what='one estimate per block')
-        wait_for(lambda: int(_last_diag(probe).get('blocks', 0)) >= 10 * (n_blocks // 10),
-                 timeout=10.0, what='the last diagnostics')
-        assert est.poll() is None, est.tail()   # alive through all of it
+        wait_for(
+            lambda: len(probe.messages('/acm/harmonic')) >= n_blocks,
+            timeout=30.0,
+            what='one estimate per block',
+        )
+        wait_for(
+            lambda: int(_last_diag(probe).get('blocks', 0)) >= 10 * (n_blocks // 10),
+            timeout=10.0,
+            what='the last diagnostics',
+        )
+        assert est.poll() is None, est.tail()  # alive through all of it
     finally:
         probe.close()
     h = sorted(probe.messages('/acm/harmonic'), key=_stamp)
@@ -158,35 +187,53 @@ def test_estimator_node_refuses_an_impossible_speed(spawn):
     probe, pubs = _probe('fast')
     try:
         _start(spawn, 'fast', pubs)
-        cas, cam, t_end = _edges(8000.0, revs=100)          # 0.75 s at 8000 rev/min
+        cas, cam, t_end = _edges(8000.0, revs=100)  # 0.75 s at 8000 rev/min
         _feed(probe, pubs, cas, cam, t_end)
-        wait_for(lambda: len(probe.messages('/acm/harmonic')) >= 60, timeout=30.0,
-                 what='estimates')
-        wait_for(lambda: int(_last_diag(probe).get('fault_speed_out_of_range', 0)) >= 1,
-                 timeout=10.0, what='the out-of-range count in /diagnostics')
+        wait_for(
+            lambda: len(probe.messages('/acm/harmonic')) >= 60, timeout=30.0, what='estimates'
+        )
+        wait_for(
+            lambda: int(_last_diag(probe).get('fault_speed_out_of_range', 0)) >= 1,
+            timeout=10.0,
+            what='the out-of-range count in /diagnostics',
+        )
     finally:
         probe.close()
     h = probe.messages('/acm/harmonic')
     assert not any(m.valid for m in h)
     from acm_msgs.msg import HarmonicEstimate
+
     assert h[-1].status == HarmonicEstimate.STATUS_OUT_OF_RANGE
 
 
-@pytest.mark.parametrize('text, what', [
-    ('gain_map: [1, 2', 'map.yaml'),
-    (None, 'map.yaml'),     # a grid that is not increasing
-])
+@pytest.mark.parametrize(
+    'text, what',
+    [
+        ('gain_map: [1, 2', 'map.yaml'),
+        (None, 'map.yaml'),  # a grid that is not increasing
+    ],
+)
 def test_bad_gain_map_file_stops_the_node_with_one_line(tmp_path, ros_domain, text, what):
     path = tmp_path / 'map.yaml'
     if text is None:
-        shipped = Path(__file__).resolve().parents[2] / 'src' / 'acm_estimator' / \
-            'acm_estimator' / 'data' / 'gain_map.yaml'
+        shipped = (
+            Path(__file__).resolve().parents[2]
+            / 'src'
+            / 'acm_estimator'
+            / 'acm_estimator'
+            / 'data'
+            / 'gain_map.yaml'
+        )
         text = shipped.read_text().replace('rpm_grid: [600.0, 650.0', 'rpm_grid: [650.0, 600.0')
         assert 'rpm_grid: [650.0, 600.0' in text
     path.write_text(text)
-    r = subprocess.run(node_argv('acm_estimator', 'estimator', '-p',
-                                 f'gain_map_file:={path}'),
-                       capture_output=True, text=True, timeout=60, env=ros_environment())
+    r = subprocess.run(
+        node_argv('acm_estimator', 'estimator', '-p', f'gain_map_file:={path}'),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ros_environment(),
+    )
     assert r.returncode == 2
     lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
     assert len(lines) == 1 and what in lines[0], r.stderr

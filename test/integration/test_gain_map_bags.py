@@ -25,8 +25,13 @@ GRID = ['--rpm-grid', '700,800', '--load-grid', '0.2', '--settle', '1.0', '--mea
 
 
 def _gain_map(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
-    return subprocess.run([*node_argv('acm_tools', 'acm-gain-map'), *args], text=True,
-                          capture_output=True, env=ros_environment(), timeout=timeout)
+    return subprocess.run(
+        [*node_argv('acm_tools', 'acm-gain-map'), *args],
+        text=True,
+        capture_output=True,
+        env=ros_environment(),
+        timeout=timeout,
+    )
 
 
 @pytest.fixture(scope='module')
@@ -48,9 +53,14 @@ def _gains(path: Path) -> np.ndarray:
 
 def test_record_lab_writes_one_bag_per_grid_node_and_a_coast_down(lab):
     assert sorted(p.name for p in (lab / 'cell').iterdir()) == [
-        'coast_down', 'rpm0700_load0.20', 'rpm0800_load0.20']
+        'coast_down',
+        'rpm0700_load0.20',
+        'rpm0800_load0.20',
+    ]
     assert sorted(p.name for p in (lab / 'insitu').iterdir()) == [
-        'rpm0700_load0.20', 'rpm0800_load0.20']
+        'rpm0700_load0.20',
+        'rpm0800_load0.20',
+    ]
     for bag in (lab / 'insitu').iterdir():
         assert (bag / 'metadata.yaml').is_file()
 
@@ -69,8 +79,15 @@ def test_prebuilt_map_from_bags_equals_the_map_from_simulated_records(lab, tmp_p
 def test_insitu_map_from_coil_bags_is_near_the_load_cell_map(lab, tmp_path):
     r = _gain_map('prebuilt', '--bags', str(lab / 'cell'), '--out', str(tmp_path / 'cell.yaml'))
     assert r.returncode == 0, r.stderr
-    r = _gain_map('insitu', '--bags', str(lab / 'insitu'), '--coast-down',
-                  str(lab / 'cell' / 'coast_down'), '--out', str(tmp_path / 'insitu.yaml'))
+    r = _gain_map(
+        'insitu',
+        '--bags',
+        str(lab / 'insitu'),
+        '--coast-down',
+        str(lab / 'cell' / 'coast_down'),
+        '--out',
+        str(tmp_path / 'insitu.yaml'),
+    )
     assert r.returncode == 0, r.stderr
     g_cell, g_situ = _gains(tmp_path / 'cell.yaml'), _gains(tmp_path / 'insitu.yaml')
     err = np.abs(g_situ / g_cell - 1)
@@ -79,15 +96,18 @@ def test_insitu_map_from_coil_bags_is_near_the_load_cell_map(lab, tmp_path):
     assert np.all(err < 0.03) and np.all(phase < 2.0)  # measured: 0.4-0.6 %, 0.2-0.3 deg
 
 
-@pytest.mark.parametrize('case, expect', [
-    ('vehicle', 'no /lab/transmitted_force in the bag'),
-    ('cell_as_insitu', 'no /acm/coil_sense in the bag'),
-    ('missing_node', 'no bag for 1 grid node(s): 750 rev/min load 0.20'),
-    ('one_speed', 'a map needs at least two'),
-    ('twice', 'give one bag per grid node'),
-    ('not_a_bag', 'not a bag'),
-    ('coast_without_fuel_cut', 'tooth learning'),
-])
+@pytest.mark.parametrize(
+    'case, expect',
+    [
+        ('vehicle', 'no /lab/transmitted_force in the bag'),
+        ('cell_as_insitu', 'no /acm/coil_sense in the bag'),
+        ('missing_node', 'no bag for 1 grid node(s): 750 rev/min load 0.20'),
+        ('one_speed', 'a map needs at least two'),
+        ('twice', 'give one bag per grid node'),
+        ('not_a_bag', 'not a bag'),
+        ('coast_without_fuel_cut', 'tooth learning'),
+    ],
+)
 def test_bad_calibration_bags_give_one_line_and_exit_2(lab, tmp_path, case, expect):
     cell = lab / 'cell'
     top = Path(__file__).resolve().parents[2]
@@ -96,11 +116,20 @@ def test_bad_calibration_bags_give_one_line_and_exit_2(lab, tmp_path, case, expe
         'cell_as_insitu': ['insitu', '--bags', str(cell)],
         'missing_node': ['prebuilt', '--bags', str(cell), '--rpm-grid', '700,750,800'],
         'one_speed': ['prebuilt', '--bags', str(cell / 'rpm0700_load0.20')],
-        'twice': ['prebuilt', '--bags', str(cell / 'rpm0700_load0.20'),
-                  str(cell / 'rpm0700_load0.20')],
+        'twice': [
+            'prebuilt',
+            '--bags',
+            str(cell / 'rpm0700_load0.20'),
+            str(cell / 'rpm0700_load0.20'),
+        ],
         'not_a_bag': ['prebuilt', '--bags', str(tmp_path)],
-        'coast_without_fuel_cut': ['prebuilt', '--bags', str(cell), '--coast-down',
-                                   str(cell / 'rpm0700_load0.20')],
+        'coast_without_fuel_cut': [
+            'prebuilt',
+            '--bags',
+            str(cell),
+            '--coast-down',
+            str(cell / 'rpm0700_load0.20'),
+        ],
     }[case]
     out = tmp_path / 'map.yaml'
     r = _gain_map(*args, '--out', str(out))

@@ -34,8 +34,9 @@ def test_each_message_type_round_trips_between_processes(spawn, rclpy_node):
         rclpy_node.subscribe(type(msg), f'/smoke/{name}')
     spawn([sys.executable, str(HELPER)], name='smoke_publisher')
     for name in expected:
-        wait_for(lambda n=name: rclpy_node.messages(f'/smoke/{n}'), timeout=20.0,
-                 what=f'/smoke/{name}')
+        wait_for(
+            lambda n=name: rclpy_node.messages(f'/smoke/{n}'), timeout=20.0, what=f'/smoke/{name}'
+        )
     for name, sent in expected.items():
         got = rclpy_node.messages(f'/smoke/{name}')[-1]
         assert got.header.frame_id == 'smoke'

@@ -21,25 +21,41 @@ def _collect(node, topic):
     return msgs
 
 
-def _run_plant(spawn, *, tag, duration_s=1.0, extra_participants=(), mount_args=(),
-               engine_args=()):
+def _run_plant(
+    spawn, *, tag, duration_s=1.0, extra_participants=(), mount_args=(), engine_args=()
+):
     """Run the plant; return (engine, mount, probe) with the probe's messages kept."""
     from acm_msgs.msg import CoilSense, SampledSignal
 
     probe = TestNode(f'probe_{tag}')
-    name = probe.observe({'/lab/transmitted_force': SampledSignal,
-                          '/acm/coil_sense': CoilSense})
+    name = probe.observe({'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense})
     participants = ['mount_sim', name, *extra_participants]
     plist = '[' + ','.join(f"'{p}'" for p in participants) + ']'
     mount = spawn(node_argv('acm_plant_sim', 'mount_sim', *mount_args), name=f'mount_{tag}')
-    engine = spawn(node_argv('acm_plant_sim', 'engine_sim', '-p', 'scenario:=idle_d',
-                             '-p', f'duration_s:={duration_s}', '-p', f'participants:={plist}',
-                             '-p', 'settle_s:=1.0', *engine_args), name=f'engine_{tag}')
+    engine = spawn(
+        node_argv(
+            'acm_plant_sim',
+            'engine_sim',
+            '-p',
+            'scenario:=idle_d',
+            '-p',
+            f'duration_s:={duration_s}',
+            '-p',
+            f'participants:={plist}',
+            '-p',
+            'settle_s:=1.0',
+            *engine_args,
+        ),
+        name=f'engine_{tag}',
+    )
     n_blocks = round(duration_s / 0.01)
     wait_for(lambda: engine.poll() is not None, timeout=120.0, what='engine_sim to finish')
     assert engine.wait(5) == 0, engine.tail()
-    wait_for(lambda: len(probe.messages('/lab/transmitted_force')) >= n_blocks,
-             timeout=20.0, what='all transmitted-force blocks')
+    wait_for(
+        lambda: len(probe.messages('/lab/transmitted_force')) >= n_blocks,
+        timeout=20.0,
+        what='all transmitted-force blocks',
+    )
     mount.stop()
     probe.close()
     return engine, mount, probe
@@ -60,15 +76,31 @@ def test_plant_runs_in_lockstep_and_repeats_bit_identically(spawn):
 
 
 def test_amplifier_fails_safe_to_zero_current_within_20_ms(spawn):
-    commander = spawn([sys.executable, str(HELPERS / 'coil_commander.py'), '--ros-args',
-                       '-p', 'stop_after_s:=0.4'], name='commander')
-    _, _, probe = _run_plant(spawn, tag='fs', duration_s=0.8,
-                             extra_participants=['coil_commander'])
+    commander = spawn(
+        [
+            sys.executable,
+            str(HELPERS / 'coil_commander.py'),
+            '--ros-args',
+            '-p',
+            'stop_after_s:=0.4',
+        ],
+        name='commander',
+    )
+    _, _, probe = _run_plant(
+        spawn, tag='fs', duration_s=0.8, extra_participants=['coil_commander']
+    )
     commander.stop()
     sense = _collect(probe, '/acm/coil_sense')
     i1 = np.concatenate([np.asarray(m.current_1_a) for m in sense])
-    t = np.concatenate([m.start_time_ns + np.arange(len(m.current_1_a)) * 1e9 / m.sample_rate_hz
-                        for m in sense]) * 1e-9
+    t = (
+        np.concatenate(
+            [
+                m.start_time_ns + np.arange(len(m.current_1_a)) * 1e9 / m.sample_rate_hz
+                for m in sense
+            ]
+        )
+        * 1e-9
+    )
     assert i1[(t > 0.2) & (t < 0.4)].min() > 1.4  # following the commands
     # The last command window was published after the block ending at 0.40 s
     # and covers 30 ms: it expires at 0.43 s.
@@ -89,8 +121,9 @@ def test_bad_parameters_are_refused_with_one_line(ros_domain):
         ('acm_controller', 'controller', 'mode:=turbo', 'mode'),
         ('acm_controller', 'controller', 'watchdog_s:=0.0', 'watchdog_s'),
     ):
-        r = subprocess.run(node_argv(pkg, exe, '-p', arg), capture_output=True, text=True,
-                           timeout=60, env=env)
+        r = subprocess.run(
+            node_argv(pkg, exe, '-p', arg), capture_output=True, text=True, timeout=60, env=env
+        )
         assert r.returncode == 2, (exe, arg, r.stderr)
         lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and needle in lines[0], (exe, arg, r.stderr)
@@ -102,10 +135,14 @@ def test_engine_sim_takes_the_nodes_that_said_hello_by_default(spawn):
     # (participants ['auto']): it waits for mount_sim each block, and mount_sim first
     # says what it waits for.
     mount = spawn(node_argv('acm_plant_sim', 'mount_sim'), name='mount_auto')
-    wait_for(lambda: 'waiting for the sim-time source' in mount.output(), timeout=30.0,
-             what='mount_sim to say it waits for a time source')
-    engine = spawn(node_argv('acm_plant_sim', 'engine_sim', '-p', 'duration_s:=0.5'),
-                   name='engine_auto')
+    wait_for(
+        lambda: 'waiting for the sim-time source' in mount.output(),
+        timeout=30.0,
+        what='mount_sim to say it waits for a time source',
+    )
+    engine = spawn(
+        node_argv('acm_plant_sim', 'engine_sim', '-p', 'duration_s:=0.5'), name='engine_auto'
+    )
     wait_for(lambda: engine.poll() is not None, timeout=120.0, what='engine_sim to finish')
     assert engine.wait(5) == 0, engine.tail()
     assert "waiting for ['/mount_sim']" in engine.output(), engine.tail()

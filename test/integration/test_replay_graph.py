@@ -23,14 +23,25 @@ def _replay(spawn, *, tag, bag, enable):
     probe = TestNode(f'probe_{tag}')
     # Both topics observed: the replay does not start before the probe hears them, so the
     # crank angle covers the whole record (a late match once cost the first second of it).
-    name = probe.observe({'/lab/transmitted_force': SampledSignal,
-                          '/engine/crank_state': JointState})
+    name = probe.observe(
+        {'/lab/transmitted_force': SampledSignal, '/engine/crank_state': JointState}
+    )
     ctl = ('-p', 'enable_at_s:=2.0') if enable else ('-p', 'enable:=false')
-    procs = [spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
-             spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
-             spawn(node_argv('acm_controller', 'controller', *ctl), name=f'ctl_{tag}')]
-    argv = [*node_argv('acm_bag', 'replay'), str(BAGS / bag), '--no-progress',
-            '--participants', 'mount_sim', 'estimator', 'controller', name]
+    procs = [
+        spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
+        spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
+        spawn(node_argv('acm_controller', 'controller', *ctl), name=f'ctl_{tag}'),
+    ]
+    argv = [
+        *node_argv('acm_bag', 'replay'),
+        str(BAGS / bag),
+        '--no-progress',
+        '--participants',
+        'mount_sim',
+        'estimator',
+        'controller',
+        name,
+    ]
     replay = spawn(argv, name=f'replay_{tag}')
     wait_for(lambda: replay.poll() is not None, timeout=600.0, what='the replay')
     assert replay.wait(5) == 0, replay.tail()
@@ -40,8 +51,12 @@ def _replay(spawn, *, tag, bag, enable):
     probe.close()
     msgs = sorted(probe.messages('/lab/transmitted_force'), key=lambda m: m.start_time_ns)
     f = np.concatenate([np.asarray(m.data) for m in msgs])
-    t = np.concatenate([m.start_time_ns + np.arange(len(m.data)) * 1e9 / m.sample_rate_hz
-                        for m in msgs]) * 1e-9
+    t = (
+        np.concatenate(
+            [m.start_time_ns + np.arange(len(m.data)) * 1e9 / m.sample_rate_hz for m in msgs]
+        )
+        * 1e-9
+    )
     js = [m for m in probe.messages('/engine/crank_state') if math.isfinite(m.position[0])]
     tj = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in js])
     th = np.unwrap(np.array([m.position[0] for m in js]), period=4 * math.pi)
@@ -49,7 +64,7 @@ def _replay(spawn, *, tag, bag, enable):
 
 
 def _order_amplitude(t, f, tj, th):
-    inside = (t >= tj[0]) & (t <= tj[-1])   # no extrapolated crank angle
+    inside = (t >= tj[0]) & (t <= tj[-1])  # no extrapolated crank angle
     t, f = t[inside], f[inside]
     ang = np.interp(t, tj, th)
     basis = np.column_stack([np.cos(2 * ang), np.sin(2 * ang), np.ones_like(t)])
@@ -76,8 +91,14 @@ def test_runup_vehicle_bag_replayed_through_the_graph_is_reduced(spawn):
     db = []
     for start in np.arange(3.0, 10.0, 0.5):  # frames of 0.5 s from 3 s (ACM on at 2 s)
         m = (t0 >= start) & (t0 < start + 0.5)
-        db.append(20 * math.log10(_order_amplitude(t0[m], f0[m], tj0, th0) /
-                                  _order_amplitude(t1[m], f1[m], tj1, th1)))
-    print(f'\nreplayed run-up: firing order reduced {np.mean(db):.1f} dB mean, '
-          f'{np.min(db):.1f} dB worst frame')
+        db.append(
+            20
+            * math.log10(
+                _order_amplitude(t0[m], f0[m], tj0, th0) / _order_amplitude(t1[m], f1[m], tj1, th1)
+            )
+        )
+    print(
+        f'\nreplayed run-up: firing order reduced {np.mean(db):.1f} dB mean, '
+        f'{np.min(db):.1f} dB worst frame'
+    )
     assert np.mean(db) > 10.0

@@ -36,16 +36,17 @@ class MountPlant:
         h = 1.0 / rate_hz
         aug = np.zeros((n + 2 * m, n + 2 * m))
         aug[:n, :n] = ss.a * h
-        aug[:n, n:n + m] = ss.b * h
-        aug[n:n + m, n + m:] = np.eye(m)
+        aug[:n, n : n + m] = ss.b * h
+        aug[n : n + m, n + m :] = np.eye(m)
         e = scipy.linalg.expm(aug)
-        self.ad, self.b0, self.b1 = e[:n, :n], e[:n, n:n + m], e[:n, n + m:]
+        self.ad, self.b0, self.b1 = e[:n, :n], e[:n, n : n + m], e[:n, n + m :]
         self.c, self.d = ss.c, ss.d
         self.z = np.zeros(n)
         self.actuator = actuator
 
-    def run(self, x: np.ndarray, i1: np.ndarray, i2: np.ndarray, *,
-            force_gain: float = 1.0) -> np.ndarray:
+    def run(
+        self, x: np.ndarray, i1: np.ndarray, i2: np.ndarray, *, force_gain: float = 1.0
+    ) -> np.ndarray:
         """Advance over a block; returns F_y [N] per sample. ``force_gain`` mis-scales Eq. 13."""
         a = self.actuator
         km, g0, gmin = a.force_constant_n_m2_per_a2, a.nominal_gap_m, a.min_gap_m
@@ -55,7 +56,7 @@ class MountPlant:
             xr = float(self.c[3] @ z)
             g1 = max(g0 - xr, gmin)
             g2 = max(g0 + xr, gmin)
-            f = force_gain * km * (i1[k] ** 2 / g1 ** 2 - i2[k] ** 2 / g2 ** 2)
+            f = force_gain * km * (i1[k] ** 2 / g1**2 - i2[k] ** 2 / g2**2)
             u = np.array([x[k], 0.0, 0.0, f])
             x_next = x[k + 1] if k + 1 < len(x) else 2 * x[k] - x[k - 1]
             fy[k] = self.c[1] @ z + self.d[1] @ u
@@ -72,8 +73,9 @@ class LoopResult:
     force_n: np.ndarray
     windows: list
 
-    def harmonic(self, order: float, speed_rad_s: float, *, after_s: float,
-                 length_s: float | None = None) -> complex:
+    def harmonic(
+        self, order: float, speed_rad_s: float, *, after_s: float, length_s: float | None = None
+    ) -> complex:
         """Complex amplitude of ``order`` of F_y over ``[after_s, after_s + length_s)``."""
         end = self.time_s[-1] + 1.0 if length_s is None else after_s + length_s
         seg = (self.time_s >= after_s) & (self.time_s < end)
@@ -116,8 +118,8 @@ def run_loop(
             off = (t_ns - w.start_time_ns) * w.sample_rate_hz / 1e9
             k = round(off)
             if k >= 0 and k + block <= w.current_1_a.size:
-                i1 = w.current_1_a[k:k + block]
-                i2 = w.current_2_a[k:k + block]
+                i1 = w.current_1_a[k : k + block]
+                i2 = w.current_2_a[k : k + block]
         t = t_b + np.arange(block) / rate_hz
         x = np.real(engine_phasor_m * np.exp(2j * speed_rad_s * t))
         fy = plant.run(x, i1, i2, force_gain=force_gain)

@@ -52,9 +52,15 @@ class SyntheticEngine:
         self.theta, self.t_s, self.w = theta, t_s, w
 
     @classmethod
-    def from_speed(cls, w_of_theta: Callable[[np.ndarray], np.ndarray], *, theta_start: float,
-                   theta_end: float, t_start_s: float = 1.0,
-                   step_deg: float = 0.1) -> SyntheticEngine:
+    def from_speed(
+        cls,
+        w_of_theta: Callable[[np.ndarray], np.ndarray],
+        *,
+        theta_start: float,
+        theta_end: float,
+        t_start_s: float = 1.0,
+        step_deg: float = 0.1,
+    ) -> SyntheticEngine:
         n = math.ceil((theta_end - theta_start) / math.radians(step_deg)) + 1
         th = np.linspace(theta_start, theta_end, n)
         w = np.asarray(w_of_theta(th), dtype=float)
@@ -72,8 +78,11 @@ class SyntheticEngine:
         t_s = np.asarray(t_s, dtype=float)
         i = np.clip(np.searchsorted(self.t_s, t_s) - 1, 0, self.t_s.size - 2)
         dt = t_s - self.t_s[i]
-        return self.theta[i] + self.w[i] * dt + 0.5 * (self.w[i + 1] - self.w[i]) / (
-            self.t_s[i + 1] - self.t_s[i]) * dt * dt
+        return (
+            self.theta[i]
+            + self.w[i] * dt
+            + 0.5 * (self.w[i + 1] - self.w[i]) / (self.t_s[i + 1] - self.t_s[i]) * dt * dt
+        )
 
     def speed_at(self, t_s: np.ndarray) -> np.ndarray:
         return np.interp(t_s, self.t_s, self.w)
@@ -88,9 +97,15 @@ class SyntheticEngine:
         step = self.theta[i + 1] - self.theta[i]
         return self.t_s[i] + f0 * h + 0.5 * (f1 - f0) / step * h * h
 
-    def edges(self, *, wheel: Wheel = Wheel(), errors_rad: np.ndarray | None = None,
-              timer_ns: int = 1000, jitter_s: float = 0.5e-6,
-              seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def edges(
+        self,
+        *,
+        wheel: Wheel = Wheel(),
+        errors_rad: np.ndarray | None = None,
+        timer_ns: int = 1000,
+        jitter_s: float = 0.5e-6,
+        seed: int = 0,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CAS edge times [ns], their true unwrapped angles [rad], CAM edge times [ns]."""
         n = wheel.teeth_per_rev - wheel.missing_teeth
         pitch = TWO_PI / wheel.teeth_per_rev
@@ -112,19 +127,24 @@ class SyntheticEngine:
         return cas, ang, cam
 
 
-def blocks(cas: np.ndarray, cam: np.ndarray, *, t_start_ns: int, t_end_ns: int,
-           block_ns: int = 10_000_000) -> Iterator[tuple[np.ndarray, np.ndarray, int, int]]:
+def blocks(
+    cas: np.ndarray, cam: np.ndarray, *, t_start_ns: int, t_end_ns: int, block_ns: int = 10_000_000
+) -> Iterator[tuple[np.ndarray, np.ndarray, int, int]]:
     """Cut edges into blocks ``(cas, cam, window_start_ns, window_end_ns)``."""
     for ws in range(int(t_start_ns), int(t_end_ns), int(block_ns)):
         we = min(ws + int(block_ns), int(t_end_ns))
-        yield (cas[np.searchsorted(cas, ws):np.searchsorted(cas, we)],
-               cam[np.searchsorted(cam, ws):np.searchsorted(cam, we)], ws, we)
+        yield (
+            cas[np.searchsorted(cas, ws) : np.searchsorted(cas, we)],
+            cam[np.searchsorted(cam, ws) : np.searchsorted(cam, we)],
+            ws,
+            we,
+        )
 
 
 # ----------------------------------------------------------------------------- speed profiles
-def firing_speed(rpm: float | Callable[[np.ndarray], np.ndarray],
-                 harmonics: dict[float, tuple[float, float]]
-                 ) -> Callable[[np.ndarray], np.ndarray]:
+def firing_speed(
+    rpm: float | Callable[[np.ndarray], np.ndarray], harmonics: dict[float, tuple[float, float]]
+) -> Callable[[np.ndarray], np.ndarray]:
     """``w(theta) = W(theta) + sum_k A_k cos(k theta + phi_k)`` [rad/s].
 
     ``rpm`` is a constant or a function of the angle giving the mean speed in
@@ -141,8 +161,9 @@ def firing_speed(rpm: float | Callable[[np.ndarray], np.ndarray],
     return w
 
 
-def runup_mean_speed(rpm0: float, rpm1: float, duration_s: float,
-                     theta_start: float) -> Callable[[np.ndarray], np.ndarray]:
+def runup_mean_speed(
+    rpm0: float, rpm1: float, duration_s: float, theta_start: float
+) -> Callable[[np.ndarray], np.ndarray]:
     """Mean speed of a constant-acceleration run-up, as a function of angle [rad/s]."""
     w0, w1 = rpm0 * RPM, rpm1 * RPM
     alpha = (w1 - w0) / duration_s
@@ -153,8 +174,14 @@ def runup_mean_speed(rpm0: float, rpm1: float, duration_s: float,
     return wm
 
 
-def piston_inertia(theta: np.ndarray, *, stroke_m: float = 0.086, conrod_m: float = 0.1435,
-                   rec_mass_kg: float = 0.6, j0_kg_m2: float = 0.2) -> np.ndarray:
+def piston_inertia(
+    theta: np.ndarray,
+    *,
+    stroke_m: float = 0.086,
+    conrod_m: float = 0.1435,
+    rec_mass_kg: float = 0.6,
+    j0_kg_m2: float = 0.2,
+) -> np.ndarray:
     """J(theta) of an inline 4 from the piston positions, by numerical differentiation."""
     r, ln = stroke_m / 2.0, conrod_m
     h = 1e-5
@@ -170,10 +197,14 @@ def piston_inertia(theta: np.ndarray, *, stroke_m: float = 0.086, conrod_m: floa
     return j0_kg_m2 + rec_mass_kg * total
 
 
-def coast_speed(*, rpm_start: float, theta_start: float, friction_nm: float,
-                compression: dict[float, tuple[float, float]],
-                geometry: dict[str, float] | None = None
-                ) -> Callable[[np.ndarray], np.ndarray]:
+def coast_speed(
+    *,
+    rpm_start: float,
+    theta_start: float,
+    friction_nm: float,
+    compression: dict[float, tuple[float, float]],
+    geometry: dict[str, float] | None = None,
+) -> Callable[[np.ndarray], np.ndarray]:
     """Fuel-cut coast-down: ``(1/2) J(theta) w^2 = E0 - T_f (theta - theta0) + dE(theta)``.
 
     ``compression`` maps order k to (torque amplitude [N m], phase [rad]) of the
@@ -196,14 +227,24 @@ def coast_speed(*, rpm_start: float, theta_start: float, friction_nm: float,
     return w
 
 
-def run_through(estimator, cas, cam, *, t_start_ns: int, t_end_ns: int,
-                block_ns: int = 10_000_000, fuel_cut: bool = False, load: float = math.nan):
+def run_through(
+    estimator,
+    cas,
+    cam,
+    *,
+    t_start_ns: int,
+    t_end_ns: int,
+    block_ns: int = 10_000_000,
+    fuel_cut: bool = False,
+    load: float = math.nan,
+):
     """Feed an estimator block by block; returns all results and per-block compute times."""
     import time
 
     results, dts = [], []
-    for a, b, ws, we in blocks(cas, cam, t_start_ns=t_start_ns, t_end_ns=t_end_ns,
-                               block_ns=block_ns):
+    for a, b, ws, we in blocks(
+        cas, cam, t_start_ns=t_start_ns, t_end_ns=t_end_ns, block_ns=block_ns
+    ):
         t0 = time.perf_counter()
         results += estimator.process_block(a, b, ws, we, load=load, fuel_cut=fuel_cut)
         dts.append(time.perf_counter() - t0)
@@ -215,8 +256,12 @@ def standard_coast_down(seed: int = 3, errors_seed: int = 1):
     motoring torque of 60 N m at order 2 and 15 N m at order 4 and the tooth errors of
     ``tooth_errors(errors_seed)``; returns (engine, cas, cam, true zero-mean errors)."""
     th0 = 0.5
-    w = coast_speed(rpm_start=4200, theta_start=th0, friction_nm=12.0,
-                    compression={2.0: (60.0, 0.3), 4.0: (15.0, -0.5)})
+    w = coast_speed(
+        rpm_start=4200,
+        theta_start=th0,
+        friction_nm=12.0,
+        compression={2.0: (60.0, 0.3), 4.0: (15.0, -0.5)},
+    )
     th = np.linspace(th0, th0 + 400 * TWO_PI, 100_000)
     th_end = th[np.argmax(w(th) < 1400 * RPM)]
     eng = SyntheticEngine.from_speed(w, theta_start=th0, theta_end=th_end)

@@ -48,7 +48,7 @@ def test_inductance_follows_the_gap_and_inverts(ap):
     back = actuator.gap_from_inductance(ap, actuator.coil_inductance(ap, gaps))
     np.testing.assert_allclose(back, gaps, rtol=1e-12)
     dl = actuator.coil_inductance_gap_derivative(ap, 1e-3)
-    num = (actuator.coil_inductance(ap, 1e-3 + 1e-9) - actuator.coil_inductance(ap, 1e-3 - 1e-9))
+    num = actuator.coil_inductance(ap, 1e-3 + 1e-9) - actuator.coil_inductance(ap, 1e-3 - 1e-9)
     assert dl == pytest.approx(num / 2e-9, rel=1e-5)
 
 
@@ -64,8 +64,9 @@ def test_the_coil_model_is_the_ideal_gap_magnet_of_eq13(ap):
     # Force from the co-energy W'(i, g) = L(g) i^2 / 2 at constant current, by differences.
     h = 1e-9
     w = [0.5 * actuator.coil_inductance(ap, g + s) * i**2 for s in (h, -h)]
-    assert np.allclose(-(w[0] - w[1]) / (2 * h), actuator.maxwell_force(ap, i, 0.0, g0 - g),
-                       rtol=1e-6)
+    assert np.allclose(
+        -(w[0] - w[1]) / (2 * h), actuator.maxwell_force(ap, i, 0.0, g0 - g), rtol=1e-6
+    )
     lam = actuator.coil_flux_linkage(ap, i, g)
     assert np.allclose(actuator.coil_current_from_flux(ap, lam, g), i)
     km = ap.force_constant_n_m2_per_a2
@@ -81,7 +82,7 @@ def test_flux_split_makes_the_force_exactly_and_hands_over_smoothly(ap, b):
     np.testing.assert_allclose(actuator.flux_force(ap, l1, l2), f, atol=1e-9)
     np.testing.assert_allclose(l1 * l2, ap.flux_constant_h_m * b, rtol=1e-9, atol=1e-15)
     steps = np.max(np.abs(np.diff(l1)))
-    if b > 0:   # smooth: no step larger than the sine's own slope would give
+    if b > 0:  # smooth: no step larger than the sine's own slope would give
         assert steps < 0.004
     with pytest.raises(ParameterError, match='hand-over force'):
         actuator.flux_for_force(ap, f, hand_over_n=-1.0)
@@ -89,8 +90,10 @@ def test_flux_split_makes_the_force_exactly_and_hands_over_smoothly(ap, b):
 
 def test_an_old_parameter_file_with_coil_inductance_gets_one_line(tmp_path):
     from acm_model.params import default_actuator_file, load_actuator_params
-    text = default_actuator_file().read_text().replace('measured_inductance_h',
-                                                       'coil_inductance_h')
+
+    text = (
+        default_actuator_file().read_text().replace('measured_inductance_h', 'coil_inductance_h')
+    )
     path = tmp_path / 'old.yaml'
     path.write_text(text)
     with pytest.raises(ParameterError, match='coil_inductance_h is no longer a parameter'):

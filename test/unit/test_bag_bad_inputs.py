@@ -45,12 +45,15 @@ WHY = {
 def test_replay_refuses(kind, bad, capsys, ros_domain):
     # ros_domain: a damaged chunk is found only while replaying, with rclpy up.
     path = bad[kind]
-    rc = replay_node.main(['replay', str(path), '--wall', '--rate', '100',
-                           *REPLAY_EXTRA.get(kind, [])])
+    rc = replay_node.main(
+        ['replay', str(path), '--wall', '--rate', '100', *REPLAY_EXTRA.get(kind, [])]
+    )
     assert rc == 2
-    why = {'no_topics': 'none of the vehicle-bag topics',
-           'unknown_type': 'foo_msgs/msg/Signal'}.get(kind, WHY.get(kind, ''))
-    if kind == 'corrupt':      # found only while reading: the line still names the file
+    why = {
+        'no_topics': 'none of the vehicle-bag topics',
+        'unknown_type': 'foo_msgs/msg/Signal',
+    }.get(kind, WHY.get(kind, ''))
+    if kind == 'corrupt':  # found only while reading: the line still names the file
         why = 'damaged data'
     _one_line(capsys, 'replay', path.name, why)
 
@@ -59,8 +62,10 @@ def test_replay_refuses(kind, bad, capsys, ros_domain):
 def test_report_refuses_and_writes_nothing(kind, bad, capsys, tmp_path):
     out = tmp_path / 'out'
     assert report.main(['acm-report', str(bad[kind]), '--out', str(out)]) == 2
-    why = {'no_topics': 'no /lab/transmitted_force',
-           'unknown_type': 'has type foo_msgs/msg/Signal'}.get(kind, WHY.get(kind, ''))
+    why = {
+        'no_topics': 'no /lab/transmitted_force',
+        'unknown_type': 'has type foo_msgs/msg/Signal',
+    }.get(kind, WHY.get(kind, ''))
     _one_line(capsys, 'acm-report', bad[kind].name, why)
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
@@ -70,7 +75,8 @@ def test_report_refuses_and_writes_nothing(kind, bad, capsys, tmp_path):
 def test_repair_refuses(kind, bad, capsys):
     assert record_node.repair_main(['bag-repair', str(bad[kind])]) == 2
     why = {'not_a_bag': 'no .mcap file', 'garbage_mcap': 'not an MCAP file'}.get(
-        kind, WHY.get(kind, ''))
+        kind, WHY.get(kind, '')
+    )
     _one_line(capsys, 'bag-repair', bad[kind].name, why)
 
 
@@ -113,7 +119,13 @@ def test_the_installed_tools_exit_2_on_a_missing_bag(exe, tmp_path):
     target = tmp_path / 'nothing_here'
     args = ['--repair', str(target)] if exe == 'record' else [str(target)]
     package = 'acm_tools' if exe == 'acm-report' else 'acm_bag'
-    proc = subprocess.run([*node_argv(package, exe), *args], capture_output=True, text=True,
-                          timeout=60, stdin=subprocess.DEVNULL, check=False)
+    proc = subprocess.run(
+        [*node_argv(package, exe), *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        stdin=subprocess.DEVNULL,
+        check=False,
+    )
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip() == f'{exe}: {target}: no such file or directory'

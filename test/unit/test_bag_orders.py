@@ -49,16 +49,17 @@ def test_order_amplitude_reads_amplitude_and_phase_off_bin(freq_hz):
 
 def test_ac_rms_of_a_sine_with_offset():
     t = np.arange(20000) / FS
-    assert ac_rms(5.0 + 10.0 * np.sin(2 * np.pi * 50 * t)) == pytest.approx(10 / math.sqrt(2),
-                                                                          rel=1e-6)
+    assert ac_rms(5.0 + 10.0 * np.sin(2 * np.pi * 50 * t)) == pytest.approx(
+        10 / math.sqrt(2), rel=1e-6
+    )
 
 
 def test_spectrum_peak_reads_the_sine_amplitude_in_db():
     acc = SpectrumAccumulator(rate_hz=FS, segment_s=2.0, max_frequency_hz=500.0)
     t = np.arange(int(10 * FS)) / FS
     x = 60.0 * np.cos(2 * np.pi * 25.0 * t) + 6.0 * np.cos(2 * np.pi * 50.0 * t)
-    for k in range(0, x.size, 200):      # fed block by block, as from a bag
-        acc.add(x[k:k + 200])
+    for k in range(0, x.size, 200):  # fed block by block, as from a bag
+        acc.add(x[k : k + 200])
     amp = acc.amplitude
     i25 = np.argmin(np.abs(acc.frequencies_hz - 25.0))
     i50 = np.argmin(np.abs(acc.frequencies_hz - 50.0))
@@ -102,8 +103,10 @@ def test_crank_speed_from_a_60_minus_2_wheel_in_blocks():
 def test_crank_speed_follows_a_run_up():
     edges = _wheel_edges(lambda t: 1000.0 + 2000.0 * t, 1.0)
     tracker = CrankSpeedTracker()
-    got = [tracker.update(edges[(edges >= k * 10_000_000) & (edges < (k + 1) * 10_000_000)])
-           for k in range(100)]
+    got = [
+        tracker.update(edges[(edges >= k * 10_000_000) & (edges < (k + 1) * 10_000_000)])
+        for k in range(100)
+    ]
     got = [g for g in got if g is not None]
     t_mid = np.array([g[0] for g in got]) * 1e-9
     rpm = np.array([g[1] for g in got])
@@ -121,18 +124,18 @@ def test_order_tracker_follows_a_run_up_with_a_constant_amplitude():
     x = 30.0 * np.cos(phase) + 3.0 * np.cos(2 * phase)
     tracker = OrderTracker(rate_hz=FS, frame_s=0.5, speed=lambda t_ns: rpm(t_ns * 1e-9))
     for k in range(0, x.size, 200):
-        tracker.add(round(k / FS * 1e9), x[k:k + 200])
+        tracker.add(round(k / FS * 1e9), x[k : k + 200])
     assert len(tracker.frames) == 8
     for f in tracker.frames:
         assert abs(f.order) == pytest.approx(30.0, rel=2e-3)
-        assert f.rms == pytest.approx(math.sqrt(30.0 ** 2 / 2 + 3.0 ** 2 / 2), rel=2e-3)
+        assert f.rms == pytest.approx(math.sqrt(30.0**2 / 2 + 3.0**2 / 2), rel=2e-3)
     assert tracker.frames[-1].rpm > tracker.frames[0].rpm + 1500
 
 
 def test_order_tracker_restarts_its_frame_at_a_gap():
     tracker = OrderTracker(rate_hz=1000.0, frame_s=1.0, speed=lambda t: np.full(len(t), 600.0))
     tracker.add(0, np.zeros(600))
-    tracker.add(2_000_000_000, np.zeros(600))      # 1.4 s missing
+    tracker.add(2_000_000_000, np.zeros(600))  # 1.4 s missing
     assert tracker.frames == []
     tracker.add(2_600_000_000, np.zeros(400))
     assert len(tracker.frames) == 1
@@ -148,8 +151,9 @@ def test_order_tracker_measures_in_the_estimators_crank_angle():
     ref = (rt, ang, np.full(rt.size, w), np.full(rt.size, 50.0), np.full(rt.size, -1.2))
     t = np.arange(int(2 * FS)) / FS
     x = 45.0 * np.cos(2 * w * t - 1.2)
-    tracker = OrderTracker(rate_hz=FS, frame_s=0.5, speed=lambda t_ns: np.full(len(t_ns), 750.0),
-                           reference=ref)
+    tracker = OrderTracker(
+        rate_hz=FS, frame_s=0.5, speed=lambda t_ns: np.full(len(t_ns), 750.0), reference=ref
+    )
     tracker.add(0, x)
     f = tracker.frames[1]
     assert abs(f.measured) == pytest.approx(45.0, rel=1e-3)

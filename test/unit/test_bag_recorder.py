@@ -25,9 +25,15 @@ def _signal(store, k: int) -> bytes:
     t = store.types
     msg = t['acm_msgs/msg/SampledSignal'](
         header=t['std_msgs/msg/Header'](
-            stamp=t['builtin_interfaces/msg/Time'](sec=k, nanosec=7), frame_id='x'),
-        start_time_ns=k, sample_rate_hz=100.0, sequence=k, quantity='q', unit='N',
-        data=np.full(300, float(k)))
+            stamp=t['builtin_interfaces/msg/Time'](sec=k, nanosec=7), frame_id='x'
+        ),
+        start_time_ns=k,
+        sample_rate_hz=100.0,
+        sequence=k,
+        quantity='q',
+        unit='N',
+        data=np.full(300, float(k)),
+    )
     return bytes(store.serialize_cdr(msg, 'acm_msgs/msg/SampledSignal'))
 
 
@@ -40,7 +46,7 @@ def _write(path, n: int, *, flush_at: int | None = None, copy_to=None, stamp='re
         rec.write('/lab/transmitted_force', 1_000 + k, _signal(store, k))
         if k == flush_at:
             rec.flush()
-            shutil.copytree(path, copy_to)    # what a SIGKILL right now would leave
+            shutil.copytree(path, copy_to)  # what a SIGKILL right now would leave
     rec.close()
     return rec
 
@@ -70,7 +76,7 @@ def test_header_stamp_mode_uses_the_message_stamp(tmp_path):
 
 
 def test_chunks_carry_a_crc(tmp_path):
-    _write(tmp_path / 'bag', 3000)          # several 1 MiB chunks
+    _write(tmp_path / 'bag', 3000)  # several 1 MiB chunks
     scan = McapScan(mcap_file(tmp_path / 'bag'))
     assert sum(1 for _ in scan) > 3000
     assert scan.chunks >= 3 and scan.complete and not scan.bad_records
@@ -100,7 +106,7 @@ def test_flushed_data_survives_a_kill_and_repair_completes_the_bag(tmp_path):
         assert r.topics['/lab/transmitted_force'].msgtype == 'acm_msgs/msg/SampledSignal'
     decoded = decode_all_mcap(mcap_file(killed))['/lab/transmitted_force']
     assert [m.sequence for m in decoded] == list(range(121))
-    assert repair_bag(killed).intact              # a second repair changes nothing
+    assert repair_bag(killed).intact  # a second repair changes nothing
 
 
 def test_repair_of_a_file_cut_inside_a_chunk_keeps_the_whole_chunks(tmp_path):
@@ -116,7 +122,7 @@ def test_repair_of_a_file_cut_inside_a_chunk_keeps_the_whole_chunks(tmp_path):
     with Reader(killed) as r:
         assert r.message_count == result.messages
     seqs = [m.sequence for m in decode_all_mcap(mcap_file(killed))['/lab/transmitted_force']]
-    assert seqs == list(range(result.messages))     # whole chunks, from the start, in order
+    assert seqs == list(range(result.messages))  # whole chunks, from the start, in order
 
 
 def test_repair_skips_a_damaged_chunk(tmp_path):
@@ -164,20 +170,39 @@ def test_topic_selection():
 
 
 def test_qos_values_convert_to_rosbags():
-    q = qos_from_values(history=1, depth=200, reliability=1, durability=2,
-                        deadline_ns=2**63 - 1, lifespan_ns=0, liveliness=1,
-                        liveliness_lease_ns=1_500_000_000, avoid_ros_namespace_conventions=False)
+    q = qos_from_values(
+        history=1,
+        depth=200,
+        reliability=1,
+        durability=2,
+        deadline_ns=2**63 - 1,
+        lifespan_ns=0,
+        liveliness=1,
+        liveliness_lease_ns=1_500_000_000,
+        avoid_ros_namespace_conventions=False,
+    )
     assert q.history == QosHistory.KEEP_LAST and q.depth == 200
     assert q.reliability == QosReliability.RELIABLE
     assert q.durability == QosDurability.VOLATILE
     assert (q.deadline.sec, q.deadline.nsec) == (9223372036, 854775807)
     assert (q.liveliness_lease_duration.sec, q.liveliness_lease_duration.nsec) == (1, 500_000_000)
-    assert qos_from_values(history=99, depth=0, reliability=0, durability=0, deadline_ns=0,
-                           lifespan_ns=0, liveliness=0, liveliness_lease_ns=0,
-                           avoid_ros_namespace_conventions=True).history == QosHistory.UNKNOWN
+    assert (
+        qos_from_values(
+            history=99,
+            depth=0,
+            reliability=0,
+            durability=0,
+            deadline_ns=0,
+            lifespan_ns=0,
+            liveliness=0,
+            liveliness_lease_ns=0,
+            avoid_ros_namespace_conventions=True,
+        ).history
+        == QosHistory.UNKNOWN
+    )
 
 
-BLOCK_ROS = r'''
+BLOCK_ROS = r"""
 import importlib, importlib.abc, sys
 class Block(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
@@ -188,17 +213,28 @@ sys.meta_path.insert(0, Block())
 for mod in sys.argv[1:]:
     importlib.import_module(mod)
 print('imported', len(sys.argv) - 1)
-'''
+"""
 
 
 def test_bag_cores_import_without_rclpy():
     import subprocess
     import sys
 
-    mods = ['acm_bag.errors', 'acm_bag.typestore', 'acm_bag.recorder',
-            'acm_bag.replay', 'acm_tools.orders', 'acm_tools.report',
-            'acm_bag.synth']
-    r = subprocess.run([sys.executable, '-c', BLOCK_ROS, *mods], capture_output=True,
-                       text=True, timeout=120, check=False)
+    mods = [
+        'acm_bag.errors',
+        'acm_bag.typestore',
+        'acm_bag.recorder',
+        'acm_bag.replay',
+        'acm_tools.orders',
+        'acm_tools.report',
+        'acm_bag.synth',
+    ]
+    r = subprocess.run(
+        [sys.executable, '-c', BLOCK_ROS, *mods],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert r.returncode == 0, r.stderr
     assert f'imported {len(mods)}' in r.stdout

@@ -60,7 +60,11 @@ def test_assembler_fixed_grid():
         asm.add(stamp, stamp)
     blocks = asm.ready() + asm.finish()
     assert [(b.start_ns, b.end_ns, b.messages) for b in blocks] == [
-        (0, 10, (3, 10)), (10, 20, (11,)), (20, 30, ()), (30, 40, (40,))]
+        (0, 10, (3, 10)),
+        (10, 20, (11,)),
+        (20, 30, ()),
+        (30, 40, (40,)),
+    ]
     with pytest.raises(BagError, match='must be positive'):
         BlockAssembler(block_ns=0)
 
@@ -85,8 +89,9 @@ def test_blocks_of_a_bag_are_its_cas_windows_in_order(full_bag):
         again = list(iter_blocks(src, topics))
         grid = list(iter_blocks(src, topics, block_ns=10 * MS))
     assert len(blocks) == 100 and asm.late == 0
-    assert [(b.start_ns, b.end_ns) for b in blocks] == [(k * 10 * MS, (k + 1) * 10 * MS)
-                                                        for k in range(100)]
+    assert [(b.start_ns, b.end_ns) for b in blocks] == [
+        (k * 10 * MS, (k + 1) * 10 * MS) for k in range(100)
+    ]
     assert all([m.topic for m in b.messages] == list(VEHICLE_TOPICS) for b in blocks)
     key = [[(m.topic, m.data) for m in b.messages] for b in blocks]
     assert key == [[(m.topic, m.data) for m in b.messages] for b in again]
@@ -119,7 +124,8 @@ def test_wall_pacer_spreads_blocks_by_the_rate():
 
 
 def test_progress_line():
-    line = progress_line(t_ns=5_000_000_000, t0_ns=0, t_end_ns=10_000_000_000, blocks=500,
-                         wall_s=2.5)
+    line = progress_line(
+        t_ns=5_000_000_000, t0_ns=0, t_end_ns=10_000_000_000, blocks=500, wall_s=2.5
+    )
     assert '50.0 %' in line and '500 blocks' in line and '2.00x' in line
     assert '\n' not in line

@@ -17,13 +17,19 @@ AMP, A4, NOISE, RED = 60.0, 6.0, 0.5, 20.0
 
 @pytest.fixture(scope='module')
 def idle_bag(tmp_path_factory):
-    return make_bag(tmp_path_factory.mktemp('report') / 'idle', duration_s=6.0, on_at_s=3.0,
-                    force_amplitude_n=AMP, order4_amplitude_n=A4, noise_n=NOISE,
-                    reduction_db=RED)
+    return make_bag(
+        tmp_path_factory.mktemp('report') / 'idle',
+        duration_s=6.0,
+        on_at_s=3.0,
+        force_amplitude_n=AMP,
+        order4_amplitude_n=A4,
+        noise_n=NOISE,
+        reduction_db=RED,
+    )
 
 
 def _rms(a2: float) -> float:
-    return math.sqrt(a2 ** 2 / 2 + A4 ** 2 / 2 + NOISE ** 2)
+    return math.sqrt(a2**2 / 2 + A4**2 / 2 + NOISE**2)
 
 
 def test_idle_reductions_match_the_known_signal(idle_bag, tmp_path):
@@ -41,8 +47,13 @@ def test_idle_reductions_match_the_known_signal(idle_bag, tmp_path):
     assert nums['estimate_amplitude_error_db'] == pytest.approx(0.0, abs=0.02)
     assert nums['estimate_phase_error_deg'] == pytest.approx(0.0, abs=0.2)
     assert not nums['run_up']
-    for name in ('force_time.png', 'force_spectrum.png', 'harmonic_estimate.png',
-                 'summary.md', 'frames.csv'):
+    for name in (
+        'force_time.png',
+        'force_spectrum.png',
+        'harmonic_estimate.png',
+        'summary.md',
+        'frames.csv',
+    ):
         assert (out / name).stat().st_size > 0
     assert not (out / 'order_vs_rpm.png').exists()
     summary = (out / 'summary.md').read_text()
@@ -57,38 +68,46 @@ def test_the_db_numbers_recomputed_from_the_bag_alone(idle_bag, tmp_path):
     msgs = decode_all_mcap(mcap_file(idle_bag))
     t_on = min(m.start_time_ns for m in msgs['/acm/coil_command'] if m.enable)
     edges = np.concatenate([np.asarray(m.edge_time_ns) for m in msgs['/engine/cas']])
-    revs = (len(edges) - 1) / 58.0              # 58 edges per turn of a 60-2 wheel
+    revs = (len(edges) - 1) / 58.0  # 58 edges per turn of a 60-2 wheel
     f_fire = 2 * revs / ((edges[-1] - edges[0]) * 1e-9)
-    t = np.concatenate([m.start_time_ns + np.arange(len(m.data)) * 1e9 / m.sample_rate_hz
-                        for m in msgs['/lab/transmitted_force']])
+    t = np.concatenate(
+        [
+            m.start_time_ns + np.arange(len(m.data)) * 1e9 / m.sample_rate_hz
+            for m in msgs['/lab/transmitted_force']
+        ]
+    )
     x = np.concatenate([np.asarray(m.data) for m in msgs['/lab/transmitted_force']])
 
     def levels(sel):
         ts, xs = t[sel] * 1e-9, x[sel] - x[sel].mean()
-        basis = np.column_stack([np.cos(2 * np.pi * f_fire * ts),
-                                 np.sin(2 * np.pi * f_fire * ts)])
+        basis = np.column_stack([np.cos(2 * np.pi * f_fire * ts), np.sin(2 * np.pi * f_fire * ts)])
         coef, *_ = np.linalg.lstsq(basis, xs, rcond=None)
-        return math.hypot(*coef), math.sqrt(np.mean(xs ** 2))
+        return math.hypot(*coef), math.sqrt(np.mean(xs**2))
 
     amp_off, rms_off = levels(t < t_on)
     amp_on, rms_on = levels(t >= t_on + 0.5e9)
-    assert nums['order_reduction_db'] == pytest.approx(20 * math.log10(amp_off / amp_on),
-                                                       abs=0.1)
+    assert nums['order_reduction_db'] == pytest.approx(20 * math.log10(amp_off / amp_on), abs=0.1)
     assert nums['rms_reduction_db'] == pytest.approx(20 * math.log10(rms_off / rms_on), abs=0.1)
 
 
 def test_on_at_overrides_the_command_and_settle_is_left_out(idle_bag):
     rep = analyse_bag(idle_bag, ReportSettings(on_at_s=4.0, settle_s=1.0))
     assert rep.t_on_source == 'on-at' and rep.t_on_ns == 4_000_000_000
-    assert rep.frames_on == 2            # 5.0 .. 6.0 s
+    assert rep.frames_on == 2  # 5.0 .. 6.0 s
     # "off" now holds a second of ACM on: the reduction reads lower than 20 dB.
     assert rep.order_reduction_db < RED - 1
 
 
 @pytest.mark.slow
 def test_a_run_up_gets_an_order_versus_rpm_plot(tmp_path):
-    bag = make_bag(tmp_path / 'runup', duration_s=8.0, rpm_start=900.0, rpm_end=3000.0,
-                   on_at_s=4.0, noise_n=0.2)
+    bag = make_bag(
+        tmp_path / 'runup',
+        duration_s=8.0,
+        rpm_start=900.0,
+        rpm_end=3000.0,
+        on_at_s=4.0,
+        noise_n=0.2,
+    )
     rep = analyse_bag(bag)
     assert rep.run_up
     assert rep.rpm_min < 1000 and rep.rpm_max > 2900
@@ -97,8 +116,9 @@ def test_a_run_up_gets_an_order_versus_rpm_plot(tmp_path):
     files = write_report(rep, tmp_path / 'out')
     assert tmp_path / 'out' / 'order_vs_rpm.png' in files
     # A later report of an idle bag into the same folder removes the stale plot.
-    write_report(analyse_bag(make_bag(tmp_path / 'idle', duration_s=2.0, on_at_s=1.0)),
-                 tmp_path / 'out')
+    write_report(
+        analyse_bag(make_bag(tmp_path / 'idle', duration_s=2.0, on_at_s=1.0)), tmp_path / 'out'
+    )
     assert not (tmp_path / 'out' / 'order_vs_rpm.png').exists()
 
 
@@ -126,12 +146,34 @@ def test_a_failed_report_leaves_no_output(idle_bag, tmp_path, monkeypatch):
 
 # -- long runs: median and worst frame, 1/3-octave bands ------------------------------------
 #: report.json keys other code and older reports rely on (they must stay).
-OLD_KEYS = {'bag', 'force_start_ns', 'force_end_ns', 'rate_hz', 't_on_ns', 't_on_source',
-            'speed_source', 'order', 'rpm_min', 'rpm_max', 'run_up', 'firing_hz_off',
-            'firing_hz_on', 'order_off_n', 'order_on_n', 'order_reduction_db', 'rms_off_n',
-            'rms_on_n', 'rms_reduction_db', 'frames_off', 'frames_on', 'estimate_frames',
-            'estimate_amplitude_error_db', 'estimate_phase_error_deg', 'estimate_phase_rms_deg',
-            'late_or_gaps'}
+OLD_KEYS = {
+    'bag',
+    'force_start_ns',
+    'force_end_ns',
+    'rate_hz',
+    't_on_ns',
+    't_on_source',
+    'speed_source',
+    'order',
+    'rpm_min',
+    'rpm_max',
+    'run_up',
+    'firing_hz_off',
+    'firing_hz_on',
+    'order_off_n',
+    'order_on_n',
+    'order_reduction_db',
+    'rms_off_n',
+    'rms_on_n',
+    'rms_reduction_db',
+    'frames_off',
+    'frames_on',
+    'estimate_frames',
+    'estimate_amplitude_error_db',
+    'estimate_phase_error_deg',
+    'estimate_phase_rms_deg',
+    'late_or_gaps',
+}
 
 #: Firing-order amplitude [N] per second of the long-run bag: off 0-3 s, the switch-on
 #: transient 3-4 s (inside the settle time or the frame that straddles it), then 7 frames.
@@ -149,12 +191,13 @@ def long_bag(tmp_path_factory):
         a = amp[np.minimum(t.astype(int), amp.size - 1)]
         return a * np.cos(2 * theta + 0.7) + A4 * np.cos(4 * theta + 1.1)
 
-    return make_force_bag(tmp_path_factory.mktemp('long') / 'long', force,
-                          duration_s=len(PER_SECOND))
+    return make_force_bag(
+        tmp_path_factory.mktemp('long') / 'long', force, duration_s=len(PER_SECOND)
+    )
 
 
 def _frame_rms(a: float) -> float:
-    return math.sqrt(a ** 2 / 2 + A4 ** 2 / 2)
+    return math.sqrt(a**2 / 2 + A4**2 / 2)
 
 
 @pytest.mark.parametrize('frame_s', [0.5, 1.0])
@@ -176,8 +219,7 @@ def test_the_median_and_the_worst_second_of_acm_on(long_bag, frame_s):
     assert rep.rms_reduction_worst_t_s == pytest.approx(6.5)
 
 
-def test_long_run_numbers_and_windows_in_json_summary_and_terminal(long_bag, tmp_path,
-                                                                    capsys):
+def test_long_run_numbers_and_windows_in_json_summary_and_terminal(long_bag, tmp_path, capsys):
     out = tmp_path / 'rep'
     assert report.main(['acm-report', str(long_bag), '--out', str(out), '--on-at', '3']) == 0
     said = capsys.readouterr().out
@@ -198,8 +240,12 @@ def test_long_run_numbers_and_windows_in_json_summary_and_terminal(long_bag, tmp
 
 
 def test_a_bad_long_frame_is_one_line_and_exit_2(long_bag, tmp_path, capsys):
-    assert report.main(['acm-report', str(long_bag), '--out', str(tmp_path / 'r'),
-                        '--long-frame-s', '0']) == 2
+    assert (
+        report.main(
+            ['acm-report', str(long_bag), '--out', str(tmp_path / 'r'), '--long-frame-s', '0']
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert err.startswith('acm-report: --long-frame-s 0.0') and '\n' not in err
     assert not (tmp_path / 'r').exists()
@@ -207,13 +253,13 @@ def test_a_bad_long_frame_is_one_line_and_exit_2(long_bag, tmp_path, capsys):
 
 # Tones [N amplitude] (off, on) of the band bag; its on part starts at 4.5 s (4 s + settle).
 BAND_TONES = {25.0: (AMP, AMP / 10), 50.0: (A4, A4), 400.0: (0.2, 0.4), 1000.0: (0.005, 0.02)}
-BAND_NOISE_N, BAND_RATE_HZ = 0.01, 20000.0      # white noise, standard deviation [N]
+BAND_NOISE_N, BAND_RATE_HZ = 0.01, 20000.0  # white noise, standard deviation [N]
 
 
 def _band_level(amplitude_n: float, centre_hz: float) -> float:
     """RMS [N] of a tone plus the white noise in the band (one-sided PSD 2 sigma**2 / fs)."""
     lo, hi = report.third_octave_edges_hz(centre_hz)
-    return math.sqrt(amplitude_n ** 2 / 2 + 2 * BAND_NOISE_N ** 2 / BAND_RATE_HZ * (hi - lo))
+    return math.sqrt(amplitude_n**2 / 2 + 2 * BAND_NOISE_N**2 / BAND_RATE_HZ * (hi - lo))
 
 
 @pytest.fixture(scope='module')
@@ -226,12 +272,13 @@ def band_bag(tmp_path_factory):
         on = t >= 4.0
         f = np.zeros_like(t)
         for k, (hz, (off_a, on_a)) in enumerate(BAND_TONES.items()):
-            phase = theta * hz / 12.5 if hz < 60 else 2 * np.pi * hz * t   # orders 2 and 4
+            phase = theta * hz / 12.5 if hz < 60 else 2 * np.pi * hz * t  # orders 2 and 4
             f += np.where(on, on_a, off_a) * np.cos(phase + 0.3 * k)
         return f + rng.normal(0.0, BAND_NOISE_N, t.shape)
 
-    return make_force_bag(tmp_path_factory.mktemp('bands') / 'bands', force, duration_s=8.0,
-                          rate_hz=BAND_RATE_HZ)
+    return make_force_bag(
+        tmp_path_factory.mktemp('bands') / 'bands', force, duration_s=8.0, rate_hz=BAND_RATE_HZ
+    )
 
 
 def test_third_octave_bands_find_the_raised_band(band_bag):
@@ -251,8 +298,8 @@ def test_third_octave_bands_find_the_raised_band(band_bag):
     assert rep.worst_band_rise_db == pytest.approx(20 * math.log10(2), abs=0.05)
     assert rep.band_goal_met is False
     lo, hi = report.third_octave_edges_hz(400.0)
-    assert (lo, hi) == pytest.approx((398.107 / 10 ** 0.05, 398.107 * 10 ** 0.05), rel=1e-5)
-    assert report.third_octave_edges_hz(500.0)[0] == pytest.approx(hi)   # bands abut
+    assert (lo, hi) == pytest.approx((398.107 / 10**0.05, 398.107 * 10**0.05), rel=1e-5)
+    assert report.third_octave_edges_hz(500.0)[0] == pytest.approx(hi)  # bands abut
 
 
 def test_third_octave_bands_recomputed_with_scipy_welch(band_bag, tmp_path):
@@ -267,8 +314,10 @@ def test_third_octave_bands_recomputed_with_scipy_welch(band_bag, tmp_path):
     t = np.concatenate([m.start_time_ns + np.arange(len(m.data)) * 1e9 / fs for m in msgs]) * 1e-9
     x = np.concatenate([np.asarray(m.data) for m in msgs])
     n = round(nums['third_octave_segment_s'] * fs)
-    spec = {s: welch(x[sel], fs=fs, window='hann', nperseg=n, noverlap=n // 2)
-            for s, sel in (('off', t < 4.0), ('on', t >= 4.5))}
+    spec = {
+        s: welch(x[sel], fs=fs, window='hann', nperseg=n, noverlap=n // 2)
+        for s, sel in (('off', t < 4.0), ('on', t >= 4.5))
+    }
     for row in nums['third_octave']:
         if row['on_n_rms'] < report.BAND_FLOOR_N:
             continue
@@ -287,8 +336,9 @@ def test_without_switch_on_the_long_run_and_bands_are_empty(tmp_path):
     rep = analyse_bag(make_bag(tmp_path / 'off', duration_s=2.0, on_at_s=None))
     assert rep.long_frames_on == 0 and rep.order_reduction_median_db is None
     assert rep.order_reduction_worst_db is None and rep.rms_reduction_worst_t_s is None
-    assert rep.third_octave and all(r['on_n_rms'] is None and r['change_db'] is None
-                                    for r in rep.third_octave)
+    assert rep.third_octave and all(
+        r['on_n_rms'] is None and r['change_db'] is None for r in rep.third_octave
+    )
     assert rep.worst_band_rise_db is None and rep.band_goal_met is None
     files = write_report(rep, tmp_path / 'out')
     assert tmp_path / 'out' / 'third_octave.png' in files

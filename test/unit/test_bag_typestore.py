@@ -20,8 +20,15 @@ from acm_bag.typestore import (
     register_definition,
 )
 
-ACM_TYPES = ('BlockDone', 'CoilCommand', 'CoilSense', 'EngineState', 'HarmonicEstimate',
-             'PulseTrain', 'SampledSignal')
+ACM_TYPES = (
+    'BlockDone',
+    'CoilCommand',
+    'CoilSense',
+    'EngineState',
+    'HarmonicEstimate',
+    'PulseTrain',
+    'SampledSignal',
+)
 
 
 def test_every_acm_message_is_registered():
@@ -37,8 +44,9 @@ def test_type_hashes_equal_the_ones_rosidl_generated(name):
     """The RIHS01 hash in the bag matches the one rclpy announces (a stale build fails here)."""
     store = project_typestore()
     info = json.loads((package_msg_dir('acm_msgs') / f'{name}.json').read_text())
-    want = next(h['hash_string'] for h in info['type_hashes']
-                if h['type_name'] == f'acm_msgs/msg/{name}')
+    want = next(
+        h['hash_string'] for h in info['type_hashes'] if h['type_name'] == f'acm_msgs/msg/{name}'
+    )
     assert store.hash_rihs01(f'acm_msgs/msg/{name}') == want
 
 

@@ -15,7 +15,7 @@ from acm_tools.loop import LoopResult
 def _trace(levels, duration_s=20.0, rate_hz=2000.0, stops=0) -> LoopResult:
     """The firing order (25 Hz at 750 rev/min) at ``levels(t)`` [N], nothing else."""
     t = np.arange(round(duration_s * rate_hz)) / rate_hz
-    theta = 2 * math.pi * 12.5 * t        # cycle angle: order 2 at 25 Hz
+    theta = 2 * math.pi * 12.5 * t  # cycle angle: order 2 at 25 Hz
     a = levels(t)
     f = a * np.cos(2 * theta + 0.3)
     z = np.zeros_like(t)
@@ -30,12 +30,12 @@ def test_flux_is_first_and_the_long_idle_is_no_operating_point():
 
 def test_idle_frames_find_median_worst_frame_and_its_time():
     def levels(t):
-        a = np.where(t < 3.0, 30.0, 0.3)          # off: 30 N; on: 40 dB down
-        a = np.where((t >= 11.0) & (t < 12.0), 3.0, a)   # one frame only 20 dB down
+        a = np.where(t < 3.0, 30.0, 0.3)  # off: 30 N; on: 40 dB down
+        a = np.where((t >= 11.0) & (t < 12.0), 3.0, a)  # one frame only 20 dB down
         return np.where((t >= 3.0) & (t < 4.0), 15.0, a)  # settling: not judged
 
     r = idle_frames(_trace(levels), enable_at_s=3.0, settle_s=1.0, frame_s=1.0)
-    assert r['frames'] == 16                      # 4-20 s
+    assert r['frames'] == 16  # 4-20 s
     assert r['passive_order_n'] == pytest.approx(30.0, rel=1e-3)
     assert r['passive_rms_n'] == pytest.approx(30.0 / math.sqrt(2), rel=1e-2)
     assert r['firing_db_median'] == pytest.approx(40.0, abs=0.05)
@@ -54,9 +54,11 @@ def test_long_idle_table_has_a_row_per_drive_and_says_pole_contact():
     def levels(t):
         return np.where(t < 3.0, 30.0, 0.3)
 
-    idle = {'window': {'text': '1 s frames 4-20 s', 'frame_s': 1.0},
-            'flux': idle_frames(_trace(levels), enable_at_s=3.0),
-            'shaped': idle_frames(_trace(levels, stops=12), enable_at_s=3.0)}
+    idle = {
+        'window': {'text': '1 s frames 4-20 s', 'frame_s': 1.0},
+        'flux': idle_frames(_trace(levels), enable_at_s=3.0),
+        'shaped': idle_frames(_trace(levels, stops=12), enable_at_s=3.0),
+    }
     lines = long_idle_table(idle).splitlines()
     assert lines[0].endswith('1 s frames 4-20 s')
     assert lines[4].startswith('| flux | 40.0 / 40.0 |') and lines[4].endswith('| no |')

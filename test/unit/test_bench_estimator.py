@@ -26,18 +26,17 @@ def test_known_error_is_returned_at_every_averaging_time():
     start, end = _windows()
     est = np.full(len(end), F0 * 1.02 * np.exp(1j * math.radians(1.0)))
     for seg in (None, 0.1, 0.25, 'all'):
-        s = segment_phasors(start, end, est, lambda a, b: F0, t_from_s=0.0, t_to_s=1.1,
-                            seg_s=seg)
+        s = segment_phasors(start, end, est, lambda a, b: F0, t_from_s=0.0, t_to_s=1.1, seg_s=seg)
         st = error_stats(s['est'], s['true'])
         assert st['amplitude_bias_pct'] == pytest.approx(2.0, abs=1e-9)
         assert st['amplitude_rms_pct'] == pytest.approx(2.0, abs=1e-9)
         assert st['phase_bias_deg'] == pytest.approx(1.0, abs=1e-9)
         assert st['phase_p95_deg'] == pytest.approx(1.0, abs=1e-9)
         assert st['complex_rms_pct'] == pytest.approx(
-            100 * abs(1.02 * np.exp(1j * math.radians(1.0)) - 1), abs=1e-9)
+            100 * abs(1.02 * np.exp(1j * math.radians(1.0)) - 1), abs=1e-9
+        )
     # 0.1 s segments over [0, 1.1) s, a window ending every 10 ms from 20 ms to 1010 ms
-    s = segment_phasors(start, end, est, lambda a, b: F0, t_from_s=0.0, t_to_s=1.1,
-                        seg_s=0.1)
+    s = segment_phasors(start, end, est, lambda a, b: F0, t_from_s=0.0, t_to_s=1.1, seg_s=0.1)
     assert s['n'].tolist() == [8] + [10] * 9 + [2]
     assert s['span_s'][1] == pytest.approx(0.11)
 
@@ -56,8 +55,9 @@ def test_truth_is_taken_over_the_span_of_the_averaged_windows():
         assert st['amplitude_max_pct'] < 1e-9
         assert st['phase_max_deg'] < 1e-9
     # against the truth of the stamps' span instead, the same estimates would be off
-    s = segment_phasors(start, end, est, lambda a, b: truth(b, b), t_from_s=0.05,
-                        t_to_s=2.0, seg_s=0.2)
+    s = segment_phasors(
+        start, end, est, lambda a, b: truth(b, b), t_from_s=0.05, t_to_s=2.0, seg_s=0.2
+    )
     assert error_stats(s['est'], s['true'])['amplitude_rms_pct'] > 0.1
 
 
@@ -65,16 +65,24 @@ def test_noise_averages_down_and_complex_error_against_a_typical_amplitude():
     rng = np.random.default_rng(3)
     start, end = _windows(n=1000)
     est = F0 + 0.5 * (rng.standard_normal(len(end)) + 1j * rng.standard_normal(len(end)))
-    rms = [error_stats(**_pair(segment_phasors(start, end, est, lambda a, b: F0,
-                                               t_from_s=0.0, t_to_s=10.0, seg_s=seg)))
-           ['complex_rms_pct'] for seg in (None, 0.1, 1.0)]
+    rms = [
+        error_stats(
+            **_pair(
+                segment_phasors(
+                    start, end, est, lambda a, b: F0, t_from_s=0.0, t_to_s=10.0, seg_s=seg
+                )
+            )
+        )['complex_rms_pct']
+        for seg in (None, 0.1, 1.0)
+    ]
     assert rms[0] == pytest.approx(100 * 0.5 * math.sqrt(2) / 10, rel=0.1)
     assert rms[0] > 2.5 * rms[1] > 2.5 * 2.5 * rms[2]
     # a tiny true amplitude: relative error huge, against the typical amplitude it is not
     st = error_stats(np.array([0.2 + 0j]), np.array([0.1 + 0j]), ref_amp=10.0)
     assert st['complex_max_pct'] == pytest.approx(1.0)
-    assert error_stats(np.array([0.2 + 0j]), np.array([0.1 + 0j]))['complex_max_pct'] == \
-        pytest.approx(100.0)
+    assert error_stats(np.array([0.2 + 0j]), np.array([0.1 + 0j]))[
+        'complex_max_pct'
+    ] == pytest.approx(100.0)
 
 
 def _pair(s):
@@ -82,8 +90,14 @@ def _pair(s):
 
 
 def test_short_benchmark_at_1500_rpm_has_finite_small_errors():
-    res = bench_estimator(points=['steady 1500 rpm'], settle_s=0.5, measure_s=1.5,
-                          runup=False, averaging=(None, 0.5, 'all'), log=lambda *_: None)
+    res = bench_estimator(
+        points=['steady 1500 rpm'],
+        settle_s=0.5,
+        measure_s=1.5,
+        runup=False,
+        averaging=(None, 0.5, 'all'),
+        log=lambda *_: None,
+    )
     row = res['points']['steady 1500 rpm']
     # the high-passed truth matches the raw demodulation over the whole interval
     assert row['truth']['difference_pct'] < 1.0

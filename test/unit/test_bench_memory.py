@@ -18,8 +18,9 @@ from acm_tools.bench_memory import (
 )
 
 
-def _samples(slope_mb_per_10min: float, *, duration_s=600.0, step_s=3.0, base=120.0,
-             noise_mb=0.0, seed=1):
+def _samples(
+    slope_mb_per_10min: float, *, duration_s=600.0, step_s=3.0, base=120.0, noise_mb=0.0, seed=1
+):
     rnd = random.Random(seed)
     n = int(duration_s / step_s) + 1
     out = [(None, 40.0), (None, 90.0)]  # start-up, before the first block: no sim time
@@ -80,10 +81,12 @@ def test_no_timed_samples_gives_no_verdict():
 
 
 def test_sim_time_from_the_engine_log():
-    log = ('[INFO] [1000.000000000] [engine_sim]: engine_sim: scenario idle_d, blocks of '
-           "10 ms, waiting for ['/mount_sim']\n"
-           '[INFO] [1400.000000000] [engine_sim]: engine_sim: simulated 600.000 s in 400.000 '
-           's wall (1.50x real time), 0 deadline misses\n')
+    log = (
+        '[INFO] [1000.000000000] [engine_sim]: engine_sim: scenario idle_d, blocks of '
+        "10 ms, waiting for ['/mount_sim']\n"
+        '[INFO] [1400.000000000] [engine_sim]: engine_sim: simulated 600.000 s in 400.000 '
+        's wall (1.50x real time), 0 deadline misses\n'
+    )
     to_sim = sim_time_map(log, duration_s=600.0, first_epoch=990.0, last_epoch=1401.0)
     assert to_sim(999.0) is None
     assert to_sim(1000.0) == pytest.approx(0.0)
@@ -95,25 +98,40 @@ def test_sim_time_from_the_engine_log():
 
 
 def test_table_and_outputs(tmp_path):
-    nodes = {'engine_sim': summarize_node(_samples(0.0), duration_s=600.0),
-             'controller': summarize_node(_samples(6.0), duration_s=600.0)}
+    nodes = {
+        'engine_sim': summarize_node(_samples(0.0), duration_s=600.0),
+        'controller': summarize_node(_samples(6.0), duration_s=600.0),
+    }
     for n in nodes.values():
         n.update(end_uss_mb=80.0, end_pss_mb=100.0, cpu_s=12.0, exit_code=0)
-    res = {'sim_time_s': 600.0, 'loop_wall_s': 400.0, 'realtime_factor': 1.5,
-           'deadline_misses': 0, 'warmup_fraction': 0.1,
-           'flat_threshold_mb_per_10min': FLAT_MB_PER_10MIN, 'goal_mb': 150.0,
-           'nodes': nodes, 'samples': [('engine_sim', None, 50.0, 20.0, 30.0),
-                                       ('engine_sim', 1.5, 120.0, 80.0, 100.0)]}
+    res = {
+        'sim_time_s': 600.0,
+        'loop_wall_s': 400.0,
+        'realtime_factor': 1.5,
+        'deadline_misses': 0,
+        'warmup_fraction': 0.1,
+        'flat_threshold_mb_per_10min': FLAT_MB_PER_10MIN,
+        'goal_mb': 150.0,
+        'nodes': nodes,
+        'samples': [
+            ('engine_sim', None, 50.0, 20.0, 30.0),
+            ('engine_sim', 1.5, 120.0, 80.0, 100.0),
+        ],
+    }
     text = memory_table(res)
     assert '| engine_sim | 120 |' in text
     assert 'NOT flat: controller' in text
     assert 'met by every node' in text
     assert 'Disturbed' not in text
-    res['log_warnings'] = {'engine_sim': {'count': 0, 'first': []},
-                           'mount_sim': {'count': 1, 'first': ['[WARN] [1.0] [mount_sim]: x']}}
+    res['log_warnings'] = {
+        'engine_sim': {'count': 0, 'first': []},
+        'mount_sim': {'count': 1, 'first': ['[WARN] [1.0] [mount_sim]: x']},
+    }
     assert 'Disturbed run' in memory_table(res) and 'mount_sim (1)' in memory_table(res)
     js, cs = write_outputs(res, tmp_path)
     assert 'samples' not in json.loads(js.read_text())
-    assert cs.read_text().splitlines() == ['node,sim_s,rss_mb,uss_mb,pss_mb',
-                                           'engine_sim,,50.00,20.00,30.00',
-                                           'engine_sim,1.50,120.00,80.00,100.00']
+    assert cs.read_text().splitlines() == [
+        'node,sim_s,rss_mb,uss_mb,pss_mb',
+        'engine_sim,,50.00,20.00,30.00',
+        'engine_sim,1.50,120.00,80.00,100.00',
+    ]

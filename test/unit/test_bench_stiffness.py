@@ -22,21 +22,22 @@ def test_reference_is_the_models_passive_force_on_the_virtual_crank() -> None:
     est = reference_estimate(m, f_hz, x, 123_000_000)
     k = complex(frequency_response(m, f_hz).kyx[0])
     assert est.valid and est.orders == (2.0,)
-    assert est.speed_rad_s == pytest.approx(math.pi * f_hz)   # order 2 at 50 Hz
+    assert est.speed_rad_s == pytest.approx(math.pi * f_hz)  # order 2 at 50 Hz
     assert est.amplitude_n[0] == pytest.approx(abs(k) * x)
     # F(t) = A cos(2 theta + phi) with theta = w t / 2: at the stamp it is Re(K X e^{j w t}).
     w = 2 * math.pi * f_hz
     t = 0.123
     f_est = est.amplitude_n[0] * math.cos(2 * est.crank_angle_rad + est.phase_rad[0])
-    assert f_est == pytest.approx((k * x * complex(math.cos(w * t), math.sin(w * t))).real,
-                                  rel=1e-9, abs=1e-9)
+    assert f_est == pytest.approx(
+        (k * x * complex(math.cos(w * t), math.sin(w * t))).real, rel=1e-9, abs=1e-9
+    )
 
 
 def test_passive_stiffness_of_the_plant_is_the_models(result: dict) -> None:
     for row in result['rows']:
         # measured: agreement to better than 0.01 % (same model, exact discretisation)
         assert row['k_passive_n_per_m'] == pytest.approx(row['k_model_n_per_m'], rel=0.01)
-        assert 2e5 < row['k_passive_n_per_m'] < 5e5   # ~340-350 kN/m with Table 2
+        assert 2e5 < row['k_passive_n_per_m'] < 5e5  # ~340-350 kN/m with Table 2
 
 
 def test_control_on_lowers_the_transmitted_force(result: dict) -> None:
@@ -50,5 +51,5 @@ def test_control_on_lowers_the_transmitted_force(result: dict) -> None:
         assert r['end_stop_steps'] == 0
         assert 0 < r['actuator_force_achieved_n'] <= r['actuator_force_required_n'] * 1.05
     table = stiffness_table(result)
-    assert table.count('\n') == 2 + len(rows)   # header, rule, paper row, one per frequency
+    assert table.count('\n') == 2 + len(rows)  # header, rule, paper row, one per frequency
     assert 'Fig. 17' in table

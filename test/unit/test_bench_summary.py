@@ -19,14 +19,30 @@ def _row(db, rms=10.0, stops=0, worst=None):
 
 
 def _idle(median, worst, rms=11.0, stops=0):
-    return {'firing_db_median': median, 'firing_db_worst': worst, 'worst_frame_s': [17.0, 18.0],
-            'rms_db_median': rms, 'rms_db_worst': rms - 1.0, 'passive_order_n': 34.4,
-            'passive_rms_n': 25.7, 'residual_order_median_n': 0.4, 'frames': 59,
-            'end_stop_steps': stops}
+    return {
+        'firing_db_median': median,
+        'firing_db_worst': worst,
+        'worst_frame_s': [17.0, 18.0],
+        'rms_db_median': rms,
+        'rms_db_worst': rms - 1.0,
+        'passive_order_n': 34.4,
+        'passive_rms_n': 25.7,
+        'residual_order_median_n': 0.4,
+        'frames': 59,
+        'end_stop_steps': stops,
+    }
 
 
-def _control(idle=38.0, idle_worst=35.6, s1500=34.0, fx1500=36.0, flux_runup=22.0,
-             plus10=30.0, v12=28.0, shaped_1500=33.0):
+def _control(
+    idle=38.0,
+    idle_worst=35.6,
+    s1500=34.0,
+    fx1500=36.0,
+    flux_runup=22.0,
+    plus10=30.0,
+    v12=28.0,
+    shaped_1500=33.0,
+):
     c = {
         'idle D 750 rpm': {m: _row(20.0) for m in MODES},
         'steady 1500 rpm': {m: _row(s1500) for m in MODES},
@@ -43,9 +59,12 @@ def _control(idle=38.0, idle_worst=35.6, s1500=34.0, fx1500=36.0, flux_runup=22.
     c['idle, plant +10 %']['flux'] = _row(plus10)
     c['idle, plant -10 %']['flux'] = _row(33.0)
     c['idle, 12 V supply']['flux'] = _row(v12)
-    c['long_idle'] = {'window': {'text': '1 s frames 4-63 s', 'frame_s': 1.0},
-                      'flux': _idle(idle, idle_worst), 'shaped': _idle(18.0, 3.5, rms=9.0),
-                      'fxlms': _idle(25.0, 20.0)}
+    c['long_idle'] = {
+        'window': {'text': '1 s frames 4-63 s', 'frame_s': 1.0},
+        'flux': _idle(idle, idle_worst),
+        'shaped': _idle(18.0, 3.5, rms=9.0),
+        'fxlms': _idle(25.0, 20.0),
+    }
     return c
 
 
@@ -64,16 +83,16 @@ def test_goals_are_judged_with_the_flux_drive(tmp_path):
     (tmp_path / 'control.json').write_text(json.dumps(_control()))
     text, data = summarize(tmp_path)
     g = _goal(data, IDLE_GOAL)
-    assert g['met'] is True   # flux 38 dB, although shaped has 18
+    assert g['met'] is True  # flux 38 dB, although shaped has 18
     assert g['measured'].startswith('flux 38.0 dB') and 'shaped 18.0 dB' in g['measured']
     assert 'fxlms 25.0 dB' in g['measured']
     w = _goal(data, 'worst 1 s frame >= 25 dB')
     assert w['met'] is True and 'at 17-18 s' in w['measured']
-    assert _goal(data, 'RMS at idle >= 13 dB')['met'] is False   # 11 dB
+    assert _goal(data, 'RMS at idle >= 13 dB')['met'] is False  # 11 dB
     r = _goal(data, ROBUST_GOAL)
-    assert r['met'] is True   # flux 30 / 33 / 28 dB, shaped 19 / 21 / 18
+    assert r['met'] is True  # flux 30 / 33 / 28 dB, shaped 19 / 21 / 18
     assert 'plant +10 %: 30.0' in r['measured'] and '(shaped 19.0, 21.0, 18.0 dB)' in r['measured']
-    assert _goal(data, AS_SHAPED)['met'] is True   # 22 >= 20, 34 >= 33, 40 >= 40
+    assert _goal(data, AS_SHAPED)['met'] is True  # 22 >= 20, 34 >= 33, 40 >= 40
     assert _goal(data, 'flux within 3 dB of FxLMS, steady 1500 rpm')['met'] is True
     assert _goal(data, 'flux better than FxLMS in the run-up')['met'] is True
     # The 60 s idle is its own table, not an operating point of the main one.
@@ -84,17 +103,18 @@ def test_goals_are_judged_with_the_flux_drive(tmp_path):
 
 
 def test_goals_fail_where_the_flux_numbers_do(tmp_path):
-    (tmp_path / 'control.json').write_text(json.dumps(
-        _control(idle=29.0, idle_worst=24.0, fx1500=38.0, flux_runup=17.0, v12=24.9)))
+    (tmp_path / 'control.json').write_text(
+        json.dumps(_control(idle=29.0, idle_worst=24.0, fx1500=38.0, flux_runup=17.0, v12=24.9))
+    )
     _, data = summarize(tmp_path)
     assert _goal(data, IDLE_GOAL)['met'] is False
     assert _goal(data, 'worst 1 s frame >= 25 dB')['met'] is False
-    assert _goal(data, ROBUST_GOAL)['met'] is False          # 12 V: 24.9 dB
-    assert _goal(data, AS_SHAPED)['met'] is False            # run-up 17 < 20 (shaped)
+    assert _goal(data, ROBUST_GOAL)['met'] is False  # 12 V: 24.9 dB
+    assert _goal(data, AS_SHAPED)['met'] is False  # run-up 17 < 20 (shaped)
     assert _goal(data, 'flux within 3 dB of FxLMS, steady 1500 rpm')['met'] is False
     assert _goal(data, 'flux better than FxLMS in the run-up')['met'] is False  # 17 < 18
     c = _control()
-    c['long_idle']['flux']['end_stop_steps'] = 3   # 38 dB, but the runner hit a pole
+    c['long_idle']['flux']['end_stop_steps'] = 3  # 38 dB, but the runner hit a pole
     (tmp_path / 'control.json').write_text(json.dumps(c))
     _, data = summarize(tmp_path)
     g = _goal(data, IDLE_GOAL)
@@ -117,9 +137,14 @@ def _pull(flux_ms=0.0, sensed_ms=1.3):
     def r(ms):
         return {'end_stop_steps': round(ms / 5e-3), 'contact_ms': ms, 'firing_db': 10.0}
 
-    return {'idle D 750 rpm': {'flux': r(0.0), 'sensed': r(0.0), 'fixed_limit': r(0.0)},
-            '700 rpm, load 0.8, seed 2': {'flux': r(flux_ms), 'sensed': r(sensed_ms),
-                                           'fixed_limit': r(2500.0)}}
+    return {
+        'idle D 750 rpm': {'flux': r(0.0), 'sensed': r(0.0), 'fixed_limit': r(0.0)},
+        '700 rpm, load 0.8, seed 2': {
+            'flux': r(flux_ms),
+            'sensed': r(sensed_ms),
+            'fixed_limit': r(2500.0),
+        },
+    }
 
 
 PULL_GOAL = 'no pole contact in the pull-in sweep with the default drive'
@@ -129,7 +154,7 @@ def test_pullin_goal_is_the_flux_drives_contact(tmp_path):
     (tmp_path / 'pullin.json').write_text(json.dumps(_pull()))
     _, data = summarize(tmp_path)
     g = _goal(data, PULL_GOAL)
-    assert g['met'] is True   # shaped touched, flux did not
+    assert g['met'] is True  # shaped touched, flux did not
     assert g['measured'].startswith('flux: contact in 0 of 2 cases')
     assert 'shaped with runner sensing: contact in 1 of 2 cases (longest 1.30 ms' in g['measured']
     assert 'the fixed limit it replaced: contact in 1 of 2' in g['measured']
@@ -150,22 +175,38 @@ def test_readme_table_heads_with_flux_shaped_fxlms_and_names_commit_and_date(tmp
     text = readme_table(tmp_path, commit='abc1234', day='2025-01-02')
     lines = text.splitlines()
     assert lines[0].startswith('| | paper (Lee & Lee, Fig. 18) | flux (default) | shaped')
-    assert '| firing order at idle, median frame (60 s, 1 s frames) | 20 dB | 38.0 dB | ' \
+    assert (
+        '| firing order at idle, median frame (60 s, 1 s frames) | 20 dB | 38.0 dB | '
         '18.0 dB | 25.0 dB | >= 30 dB |' in lines
-    assert '| firing order at idle, worst 1 s frame | - | 35.6 dB | 3.5 dB | 20.0 dB | ' \
+    )
+    assert (
+        '| firing order at idle, worst 1 s frame | - | 35.6 dB | 3.5 dB | 20.0 dB | '
         '>= 25 dB |' in lines
-    assert '| RMS at idle, median 1 s frame | 13 dB | 11.0 dB | 9.0 dB | 11.0 dB | >= 13 dB |' \
+    )
+    assert (
+        '| RMS at idle, median 1 s frame | 13 dB | 11.0 dB | 9.0 dB | 11.0 dB | >= 13 dB |'
         in lines
-    assert any(x.startswith('| run-up 800-3000 rpm, mean / worst 0.2 s frame | - | '
-                            '22.0 / 4.0 dB | 20.0 / 1.0 dB |') for x in lines)
+    )
+    assert any(
+        x.startswith(
+            '| run-up 800-3000 rpm, mean / worst 0.2 s frame | - | 22.0 / 4.0 dB | 20.0 / 1.0 dB |'
+        )
+        for x in lines
+    )
     assert any(x.startswith('| firing order, idle, 12 V supply | - | 28.0 dB |') for x in lines)
-    assert any(x.startswith('| pull-in sweep: cases with the runner on a pole face | - | 0 of 2 '
-                            '| 1 of 2 |') for x in lines)
+    assert any(
+        x.startswith(
+            '| pull-in sweep: cases with the runner on a pole face | - | 0 of 2 | 1 of 2 |'
+        )
+        for x in lines
+    )
     assert lines[-1].startswith('Commit abc1234, 2025-01-02')
     assert lines[-2] == ''
     # Without a commit given: git's short hash of this checkout, or 'unknown'.
-    assert re.match(r'Commit ([0-9a-f]{4,40}|unknown), \d{4}-\d\d-\d\d ',
-                    readme_table(tmp_path).splitlines()[-1])
+    assert re.match(
+        r'Commit ([0-9a-f]{4,40}|unknown), \d{4}-\d\d-\d\d ',
+        readme_table(tmp_path).splitlines()[-1],
+    )
 
 
 def test_missing_files_are_named_not_guessed(tmp_path):
@@ -175,10 +216,10 @@ def test_missing_files_are_named_not_guessed(tmp_path):
 
 
 def test_a_node_over_the_memory_goal_or_growing_is_not_met(tmp_path):
-    nodes = {'a': {'peak_rss_mb': 120.0, 'growth_mb_per_10min': 0.5, 'under_goal': True,
-                   'flat': True},
-             'b': {'peak_rss_mb': 120.0, 'growth_mb_per_10min': 9.0, 'under_goal': True,
-                   'flat': False}}
+    nodes = {
+        'a': {'peak_rss_mb': 120.0, 'growth_mb_per_10min': 0.5, 'under_goal': True, 'flat': True},
+        'b': {'peak_rss_mb': 120.0, 'growth_mb_per_10min': 9.0, 'under_goal': True, 'flat': False},
+    }
     (tmp_path / 'memory.json').write_text(json.dumps({'sim_time_s': 600.0, 'nodes': nodes}))
     _, data = summarize(tmp_path)
     met = {g['goal'].split(':')[0]: g['met'] for g in data['goals']}
@@ -196,8 +237,11 @@ def test_summary_of_a_folder_without_results_is_one_line_and_exit_2(tmp_path, ca
 
 
 def test_graph_speed_goal_carries_the_machine_reference(tmp_path):
-    graph = {'realtime_factor': 1.6, 'nodes': {},
-             'machine_reference': {'python_loop_s': 0.06, 'plant_core_s': 0.0042}}
+    graph = {
+        'realtime_factor': 1.6,
+        'nodes': {},
+        'machine_reference': {'python_loop_s': 0.06, 'plant_core_s': 0.0042},
+    }
     (tmp_path / 'graph.json').write_text(json.dumps(graph))
     _, data = summarize(tmp_path)
     g = _goal(data, 'full graph >= 5x faster than real time')
@@ -206,10 +250,10 @@ def test_graph_speed_goal_carries_the_machine_reference(tmp_path):
 
 
 def test_the_robustness_goal_goes_by_the_60_s_runs_where_there_are_any(tmp_path):
-    c = _control(plus10=30.0, v12=28.0)   # the 2 s windows alone would meet it
+    c = _control(plus10=30.0, v12=28.0)  # the 2 s windows alone would meet it
     c['long_idle']['flux, plant +10 %'] = _idle(31.0, 27.0)
     c['long_idle']['flux, plant -10 %'] = _idle(36.0, 30.0)
-    c['long_idle']['flux, 12 V supply'] = _idle(24.0, 20.0)   # 60 s says no
+    c['long_idle']['flux, 12 V supply'] = _idle(24.0, 20.0)  # 60 s says no
     (tmp_path / 'control.json').write_text(json.dumps(c))
     _, data = summarize(tmp_path)
     g = _goal(data, ROBUST_GOAL + ' (median 1 s frame, 60 s)')

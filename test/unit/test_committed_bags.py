@@ -9,8 +9,11 @@ from rosbags.rosbag2 import Reader
 
 from acm_bag.typestore import header_stamp_ns
 
-BAGS = sorted(p for p in (Path(__file__).resolve().parents[2] / 'bags').iterdir()
-              if (p / 'metadata.yaml').exists())
+BAGS = sorted(
+    p
+    for p in (Path(__file__).resolve().parents[2] / 'bags').iterdir()
+    if (p / 'metadata.yaml').exists()
+)
 STAMPED = ('/engine/cas', '/lab/engine_displacement', '/lab/transmitted_force')
 
 

@@ -26,17 +26,23 @@ def actuator():
 
 
 def _window(actuator, mount, amplitude_n, freq_hz, supply_v, n=4000):
-    ph = force.phasors_from_actuator_force(mount, orders=[2.0], actuator_n=[amplitude_n],
-                                           speed_rad_s=math.pi * freq_hz)
+    ph = force.phasors_from_actuator_force(
+        mount, orders=[2.0], actuator_n=[amplitude_n], speed_rad_s=math.pi * freq_hz
+    )
     d = design_flux_drive(actuator, ph, supply_voltage_v=supply_v, voltage_margin=0.03)
     crank = force.CrankReference(0, 0.3, ph.speed_rad_s)
     w = flux_window(actuator, ph, crank, d, start_ns=0, sample_rate_hz=RATE, n_samples=n)
     theta = crank.angle_at(0, n, RATE)
     made = flux_force(actuator, w.flux_1_wb, w.flux_2_wb)
-    tail = slice(n // 2, n)   # past the tracking's start-up
+    tail = slice(n // 2, n)  # past the tracking's start-up
     got = 2 / (n // 2) * np.sum(made[tail] * np.exp(-2j * theta[tail]))
-    want = 2 / (n // 2) * np.sum(force.harmonic_sum(ph.orders, ph.actuator_n, theta[tail])
-                                 * np.exp(-2j * theta[tail]))
+    want = (
+        2
+        / (n // 2)
+        * np.sum(
+            force.harmonic_sum(ph.orders, ph.actuator_n, theta[tail]) * np.exp(-2j * theta[tail])
+        )
+    )
     return d, w, got / want
 
 
@@ -44,8 +50,9 @@ def test_idle_force_fits_13_5_v_as_a_sine_and_the_coils_make_it_exactly(actuator
     d, w, ratio = _window(actuator, mount, 58.0, 25.0, 13.5)
     assert d.limit == '' and not d.saturated and not d.supply_limited
     assert d.peak_voltage_v <= 13.5 * 0.97 and d.peak_current_a < actuator.max_current_a
-    np.testing.assert_allclose(flux_force(actuator, w.flux_1_wb, w.flux_2_wb), w.force_n,
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        flux_force(actuator, w.flux_1_wb, w.flux_2_wb), w.force_n, atol=1e-9
+    )
     assert abs(ratio - 1) < 1e-3
     # The planned currents are the fluxes' at the predicted gaps, and the plan's voltage
     # (R i + dlambda/dt) stays within the planning limit.
@@ -54,11 +61,12 @@ def test_idle_force_fits_13_5_v_as_a_sine_and_the_coils_make_it_exactly(actuator
     assert np.max(np.abs(w.voltage_1_v)) <= 13.5 * 0.97 + 0.05
 
 
-@pytest.mark.parametrize('supply_v, freq_hz, amplitude_n', [(12.0, 25.0, 58.0),
-                                                            (13.5, 50.0, 50.0)])
-def test_beyond_the_sine_the_voltage_limited_plan_keeps_the_fundamental(actuator, mount,
-                                                                        supply_v, freq_hz,
-                                                                        amplitude_n):
+@pytest.mark.parametrize(
+    'supply_v, freq_hz, amplitude_n', [(12.0, 25.0, 58.0), (13.5, 50.0, 50.0)]
+)
+def test_beyond_the_sine_the_voltage_limited_plan_keeps_the_fundamental(
+    actuator, mount, supply_v, freq_hz, amplitude_n
+):
     d, w, ratio = _window(actuator, mount, amplitude_n, freq_hz, supply_v)
     assert d.supply_limited and not d.saturated and d.force_scale == 1.0
     assert abs(ratio - 1) < 0.02
@@ -72,11 +80,13 @@ def test_far_beyond_the_supply_the_force_is_scaled_and_the_limit_named(actuator,
 
 
 def test_the_runner_travel_limits_the_force(actuator, mount):
-    ph = force.phasors_from_actuator_force(mount, orders=[2.0], actuator_n=[58.0],
-                                           speed_rad_s=math.pi * 25.0)
+    ph = force.phasors_from_actuator_force(
+        mount, orders=[2.0], actuator_n=[58.0], speed_rad_s=math.pi * 25.0
+    )
     free = design_flux_drive(actuator, ph, supply_voltage_v=24.0, voltage_margin=0.03)
-    tight = design_flux_drive(actuator, ph, supply_voltage_v=24.0, voltage_margin=0.03,
-                              runner_deviation_m=0.7e-3)
+    tight = design_flux_drive(
+        actuator, ph, supply_voltage_v=24.0, voltage_margin=0.03, runner_deviation_m=0.7e-3
+    )
     assert free.limit == '' and tight.limit == 'travel' and tight.force_scale < 1.0
     assert tight.min_gap_m >= actuator.min_gap_m + 0.3e-3 - 1e-9
 
@@ -85,9 +95,12 @@ def test_voltage_limited_tracking_is_the_reference_within_the_limit(actuator):
     t = np.arange(801) / RATE
     ref = 0.03 + 0.01 * np.sin(2 * math.pi * 25 * t)
     g = np.full(t.size, actuator.nominal_gap_m)
-    np.testing.assert_allclose(track_voltage_limited(actuator, ref, g, dt_s=1 / RATE,
-                                                     voltage_limit_v=13.5), ref, atol=1e-12)
+    np.testing.assert_allclose(
+        track_voltage_limited(actuator, ref, g, dt_s=1 / RATE, voltage_limit_v=13.5),
+        ref,
+        atol=1e-12,
+    )
     step = np.where(t < 0.01, 0.0, 0.05)
     out = track_voltage_limited(actuator, step, g, dt_s=1 / RATE, voltage_limit_v=13.5)
-    assert np.all(np.diff(out) <= 13.5 / RATE + 1e-12)   # dlambda/dt never beyond V
+    assert np.all(np.diff(out) <= 13.5 / RATE + 1e-12)  # dlambda/dt never beyond V
     assert out[-1] == pytest.approx(0.05, abs=1e-6)

@@ -29,8 +29,13 @@ def actuator():
 def test_actuator_force_cancels_the_chassis_harmonic_through_t_yc(mount, rpm):
     w = rpm * 2 * math.pi / 60
     orders = [2.0, 4.0, 6.0]
-    ph = force.anti_vibration_phasors(mount, orders=orders, amplitude_n=[30.0, 8.0, 2.0],
-                                      phase_rad=[0.4, -2.0, 3.0], speed_rad_s=w)
+    ph = force.anti_vibration_phasors(
+        mount,
+        orders=orders,
+        amplitude_n=[30.0, 8.0, 2.0],
+        phase_rad=[0.4, -2.0, 3.0],
+        speed_rad_s=w,
+    )
     resp = frequency_response(mount, np.array(orders) * w / (2 * math.pi))
     residual = ph.chassis_n + resp.tyc * ph.actuator_n
     assert np.all(np.abs(residual) / np.abs(ph.chassis_n) < 1e-9)
@@ -41,8 +46,9 @@ def test_actuator_force_cancels_the_chassis_harmonic_through_t_yc(mount, rpm):
 @pytest.mark.parametrize('freq_hz', [25.0, 60.0, 100.0])
 def test_runner_prediction_is_the_mount_response_to_engine_motion_and_force(mount, freq_hz):
     # x_r = T_xc X + H_c f_c, checked against the state-space model (Eqs. 1-6).
-    ph = force.anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[40.0], phase_rad=[1.0],
-                                      speed_rad_s=math.pi * freq_hz)
+    ph = force.anti_vibration_phasors(
+        mount, orders=[2.0], amplitude_n=[40.0], phase_rad=[1.0], speed_rad_s=math.pi * freq_hz
+    )
     ss = state_space(mount)
     s = 2j * math.pi * freq_hz
     g = ss.c @ np.linalg.solve(s * np.eye(4) - ss.a, ss.b) + ss.d
@@ -56,11 +62,13 @@ def test_runner_prediction_is_the_mount_response_to_engine_motion_and_force(moun
 
 def test_synthesis_predicts_the_crank_angle_from_the_stamp(mount):
     w = 2 * math.pi * 1200 / 60
-    ph = force.anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[20.0], phase_rad=[0.7],
-                                      speed_rad_s=w)
+    ph = force.anti_vibration_phasors(
+        mount, orders=[2.0], amplitude_n=[20.0], phase_rad=[0.7], speed_rad_s=w
+    )
     crank = force.CrankReference(stamp_ns=5_000_000_000, angle_rad=1.0, speed_rad_s=w)
-    wf = force.synthesize(ph, crank, start_ns=5_013_000_000, sample_rate_hz=20000.0,
-                          duration_s=0.03)
+    wf = force.synthesize(
+        ph, crank, start_ns=5_013_000_000, sample_rate_hz=20000.0, duration_s=0.03
+    )
     assert wf.time_ns.dtype == np.int64 and wf.time_ns.size == 600
     assert wf.time_ns[0] == 5_013_000_000 and wf.time_ns[1] - wf.time_ns[0] == 50_000
     theta = 1.0 + w * (wf.time_ns - crank.stamp_ns) * 1e-9
@@ -71,8 +79,9 @@ def test_synthesis_predicts_the_crank_angle_from_the_stamp(mount):
 
 def test_delay_compensation_advances_the_waveform(mount):
     w = 2 * math.pi * 3000 / 60
-    ph = force.anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[20.0], phase_rad=[0.0],
-                                      speed_rad_s=w)
+    ph = force.anti_vibration_phasors(
+        mount, orders=[2.0], amplitude_n=[20.0], phase_rad=[0.0], speed_rad_s=w
+    )
     crank = force.CrankReference(0, 0.0, w)
     base = force.synthesize(ph, crank, start_ns=0, n_samples=400)
     ahead = force.synthesize(ph, crank, start_ns=0, n_samples=400, delay_s=100e-6)
@@ -83,8 +92,9 @@ def test_delay_compensation_advances_the_waveform(mount):
 
 def test_overlapping_windows_agree_where_they_overlap(mount):
     w = 2 * math.pi * 900 / 60
-    ph = force.anti_vibration_phasors(mount, orders=[2.0, 4.0], amplitude_n=[25.0, 5.0],
-                                      phase_rad=[0.2, 1.2], speed_rad_s=w)
+    ph = force.anti_vibration_phasors(
+        mount, orders=[2.0, 4.0], amplitude_n=[25.0, 5.0], phase_rad=[0.2, 1.2], speed_rad_s=w
+    )
     crank = force.CrankReference(0, 2.0, w)
     a = force.synthesize(ph, crank, start_ns=10_000_000)
     b = force.synthesize(ph, crank, start_ns=20_000_000)
@@ -102,24 +112,30 @@ def test_common_period_of_orders():
 
 def test_bad_requests_are_rejected_with_the_value(mount):
     with pytest.raises(InputError, match='finite'):
-        force.anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[math.nan],
-                                     phase_rad=[0.0], speed_rad_s=100.0)
+        force.anti_vibration_phasors(
+            mount, orders=[2.0], amplitude_n=[math.nan], phase_rad=[0.0], speed_rad_s=100.0
+        )
     with pytest.raises(InputError, match='speed'):
-        force.anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[1.0], phase_rad=[0.0],
-                                     speed_rad_s=0.0)
+        force.anti_vibration_phasors(
+            mount, orders=[2.0], amplitude_n=[1.0], phase_rad=[0.0], speed_rad_s=0.0
+        )
     with pytest.raises(InputError, match='one amplitude and one phase per order'):
-        force.anti_vibration_phasors(mount, orders=[2.0, 4.0], amplitude_n=[1.0],
-                                     phase_rad=[0.0], speed_rad_s=100.0)
-    ph = force.anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[1.0], phase_rad=[0.0],
-                                      speed_rad_s=100.0)
+        force.anti_vibration_phasors(
+            mount, orders=[2.0, 4.0], amplitude_n=[1.0], phase_rad=[0.0], speed_rad_s=100.0
+        )
+    ph = force.anti_vibration_phasors(
+        mount, orders=[2.0], amplitude_n=[1.0], phase_rad=[0.0], speed_rad_s=100.0
+    )
     with pytest.raises(InputError, match='5000'):
-        force.synthesize(ph, force.CrankReference(0, 0.0, 100.0), start_ns=0,
-                         sample_rate_hz=1000.0)
+        force.synthesize(
+            ph, force.CrankReference(0, 0.0, 100.0), start_ns=0, sample_rate_hz=1000.0
+        )
 
 
 @pytest.mark.parametrize('mode, freq_hz', [('flux', 25.0), ('shaped', 25.0), ('shaped', 50.0)])
-def test_controller_cancels_the_chassis_force_of_the_time_domain_mount(mount, actuator, mode,
-                                                                       freq_hz):
+def test_controller_cancels_the_chassis_force_of_the_time_domain_mount(
+    mount, actuator, mode, freq_hz
+):
     # End to end: estimate -> Eq. 24 -> shaping -> coil force (Eq. 13 at the simulated runner
     # position) -> mount (Eqs. 1-6); the estimate is the passive chassis harmonic K_yx X.
     w = math.pi * freq_hz
@@ -128,18 +144,33 @@ def test_controller_cancels_the_chassis_force_of_the_time_domain_mount(mount, ac
     # The runner of this rig moves exactly as planned: no sensing, no margin for missed motion.
     # (The rig applies the planned currents, so the flux drive runs as the current drive of its
     # plan here; at 50 Hz its 50 N would need more than 13.5 V as a sine: see flux_drive.)
-    settings = ControllerSettings(mode=mode, ramp_s=0.05,
-                                  delay_compensation_s=0.5 / 20000.0 if mode != 'flux' else 0.0,
-                                  runner_sensing=False, deviation_prior_m=0.0)
+    settings = ControllerSettings(
+        mode=mode,
+        ramp_s=0.05,
+        delay_compensation_s=0.5 / 20000.0 if mode != 'flux' else 0.0,
+        runner_sensing=False,
+        deviation_prior_m=0.0,
+    )
     ctl = Controller(settings, mount, actuator)
 
     def on_block(t_ns, theta):
-        ctl.on_estimate(Estimate(t_ns, True, 'OK', theta, w, (2.0,), (abs(f_passive),),
-                                 (float(np.angle(f_passive)),)))
+        ctl.on_estimate(
+            Estimate(
+                t_ns,
+                True,
+                'OK',
+                theta,
+                w,
+                (2.0,),
+                (abs(f_passive),),
+                (float(np.angle(f_passive)),),
+            )
+        )
         return ctl.command(t_ns + 10_000_000, now_ns=t_ns)
 
-    res = run_loop(mount, actuator, engine_phasor_m=x, speed_rad_s=w, seconds=0.5,
-                   on_block=on_block)
+    res = run_loop(
+        mount, actuator, engine_phasor_m=x, speed_rad_s=w, seconds=0.5, on_block=on_block
+    )
     residual = res.harmonic(2.0, w, after_s=0.3)
     reduction_db = 20 * math.log10(abs(residual) / abs(f_passive))
     assert reduction_db < -30.0, reduction_db

@@ -29,8 +29,7 @@ def actuator():
     return load_actuator_params()
 
 
-def _tone_plant_run(mount, actuator, *, freq_hz, path_error=1.0 + 0j, seconds=1.0,
-                    step_size=0.3):
+def _tone_plant_run(mount, actuator, *, freq_hz, path_error=1.0 + 0j, seconds=1.0, step_size=0.3):
     """Pure-tone plant: F_y = Re((D + S W_applied) e^{j 2 theta}) with S = path_error T_yc.
 
     The applied force is the intended force phasor of the window the amplifier plays,
@@ -40,16 +39,20 @@ def _tone_plant_run(mount, actuator, *, freq_hz, path_error=1.0 + 0j, seconds=1.
     s_true = path_error * frequency_response(mount, freq_hz).tyc[0]
     d = 10.0 * np.exp(0.7j)  # within what the coils can cancel at 100 Hz (25 N actuator force)
     # The current drive (shaped): the supply-limited fundamental is pre-distorted there.
-    ctl = FxlmsController(FxlmsSettings(step_size=step_size, ramp_s=0.0, mode='shaped'), mount,
-                          actuator)
+    ctl = FxlmsController(
+        FxlmsSettings(step_size=step_size, ramp_s=0.0, mode='shaped'), mount, actuator
+    )
     playing = None
     residual = []
     for b in range(int(seconds * RATE / BLOCK)):
         t_ns = b * BLOCK * 50_000
         ctl.on_crank(t_ns, (w * t_ns * 1e-9) % (4 * math.pi), w)
         win = ctl.command(t_ns + 10 * MS, now_ns=t_ns)
-        applied = 0j if playing is None else \
-            playing.force_amplitude_n * np.exp(1j * playing.force_phase_rad)
+        applied = (
+            0j
+            if playing is None
+            else playing.force_amplitude_n * np.exp(1j * playing.force_phase_rad)
+        )
         e_phasor = d + s_true * applied
         t = t_ns * 1e-9 + np.arange(BLOCK) / RATE
         ctl.on_error_block(t_ns, RATE, np.real(e_phasor * np.exp(2j * w * t)))
@@ -80,15 +83,26 @@ def test_fxlms_cancels_the_chassis_force_of_the_time_domain_mount(mount, actuato
     x = 0.05e-3 * np.exp(0.3j)
     f_passive = abs(frequency_response(mount, 50.0).kyx[0] * x)
     for force_gain in (1.0, 1.1):
-        ctl = FxlmsController(FxlmsSettings(step_size=0.3, ramp_s=0.0,
-                                            delay_compensation_s=0.5 / RATE), mount, actuator)
+        ctl = FxlmsController(
+            FxlmsSettings(step_size=0.3, ramp_s=0.0, delay_compensation_s=0.5 / RATE),
+            mount,
+            actuator,
+        )
 
         def on_block(t_ns, theta, ctl=ctl):
             ctl.on_crank(t_ns, theta, w)
             return ctl.command(t_ns + 10 * MS, now_ns=t_ns)
 
-        res = run_loop(mount, actuator, engine_phasor_m=x, speed_rad_s=w, seconds=0.6,
-                       on_block=on_block, on_error=ctl.on_error_block, force_gain=force_gain)
+        res = run_loop(
+            mount,
+            actuator,
+            engine_phasor_m=x,
+            speed_rad_s=w,
+            seconds=0.6,
+            on_block=on_block,
+            on_error=ctl.on_error_block,
+            force_gain=force_gain,
+        )
         residual = abs(res.harmonic(2.0, w, after_s=0.4))
         assert 20 * math.log10(residual / f_passive) < -30.0, force_gain
 

@@ -27,10 +27,17 @@ from acm_tools.loop import run_loop
 pytestmark = pytest.mark.slow  # the whole batch loop per case
 
 
-def _stops(engine: EngineSettings, controller: ControllerSettings | None = None,
-           duration_s: float = 4.0) -> int:
-    res = run_loop(engine=engine, mode='shaped', enable_at_s=1.0, duration_s=duration_s,
-                   gain_map=load_gain_map(default_gain_map_file()), controller=controller)
+def _stops(
+    engine: EngineSettings, controller: ControllerSettings | None = None, duration_s: float = 4.0
+) -> int:
+    res = run_loop(
+        engine=engine,
+        mode='shaped',
+        enable_at_s=1.0,
+        duration_s=duration_s,
+        gain_map=load_gain_map(default_gain_map_file()),
+        controller=controller,
+    )
     return res.end_stop_steps
 
 
@@ -38,20 +45,20 @@ def test_idle_request_beyond_the_cap_keeps_the_runner_off_the_poles():
     assert _stops(EngineSettings()) == 0
 
 
-@pytest.mark.parametrize(('rpm', 'load'), [(800.0, 0.4), (750.0, 0.6), (1000.0, 0.6),
-                                           (1200.0, 0.8)])
+@pytest.mark.parametrize(
+    ('rpm', 'load'), [(800.0, 0.4), (750.0, 0.6), (1000.0, 0.6), (1200.0, 0.8)]
+)
 def test_low_speed_high_load_request_keeps_the_runner_off_the_poles(rpm, load):
-    engine = replace(EngineSettings(), scenario='steady', steady_speed_rpm=rpm,
-                     steady_load=load)
+    engine = replace(EngineSettings(), scenario='steady', steady_speed_rpm=rpm, steady_load=load)
     assert _stops(engine) == 0
 
 
 def test_without_runner_sensing_the_fixed_limit_lets_the_runner_onto_the_poles():
     # The failure the sensing removes, kept visible: the old fixed limit at the planned gaps.
-    engine = replace(EngineSettings(), scenario='steady', steady_speed_rpm=800.0,
-                     steady_load=0.4)
-    blind = replace(ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0,
-                    stiffness_fraction=0.65)
+    engine = replace(EngineSettings(), scenario='steady', steady_speed_rpm=800.0, steady_load=0.4)
+    blind = replace(
+        ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0, stiffness_fraction=0.65
+    )
     assert _stops(engine, blind) > 10_000
 
 
@@ -67,8 +74,15 @@ def test_a_reused_limited_design_does_not_command_more_than_it_was_made_for():
 
     from acm_controller.core.controller import Controller, Estimate
 
-    ctl = Controller(replace(ControllerSettings(), ramp_s=0.0, runner_sensing=False,
-                             deviation_prior_m=0.0, force_rise_n_per_s=1e6))
+    ctl = Controller(
+        replace(
+            ControllerSettings(),
+            ramp_s=0.0,
+            runner_sensing=False,
+            deviation_prior_m=0.0,
+            force_rise_n_per_s=1e6,
+        )
+    )
     w = 2 * math.pi * 12.5
 
     def window(t_ms, amp_n):
@@ -79,5 +93,5 @@ def test_a_reused_limited_design_does_not_command_more_than_it_was_made_for():
     assert first.saturated
     design = ctl.design
     second = window(10, 120.0 * 1.015)
-    assert ctl.design is design                      # reused
+    assert ctl.design is design  # reused
     assert second.force_amplitude_n <= first.force_amplitude_n * (1 + 1e-9)

@@ -21,10 +21,13 @@ PKG = Path(__file__).resolve().parents[2] / 'src' / 'acm_controller'
 W = 2 * math.pi * 1500 / 60
 
 
-@pytest.mark.parametrize(('cls', 'name', 'node'), [
-    (ControllerSettings, 'controller.yaml', 'controller'),
-    (FxlmsSettings, 'fxlms_controller.yaml', 'fxlms_controller'),
-])
+@pytest.mark.parametrize(
+    ('cls', 'name', 'node'),
+    [
+        (ControllerSettings, 'controller.yaml', 'controller'),
+        (FxlmsSettings, 'fxlms_controller.yaml', 'fxlms_controller'),
+    ],
+)
 def test_parameter_file_lists_every_setting_with_its_default_and_a_comment(cls, name, node):
     path = PKG / 'config' / name
     params = yaml.safe_load(path.read_text())[node]['ros__parameters']
@@ -60,8 +63,19 @@ def test_parameter_files_load_by_path(tmp_path):
 
 
 def _estimates(n, *, orders=(2.0, 4.0), amps=(25.0, 6.0)):
-    return [Estimate(k * 10_000_000, True, 'OK', (W * k * 0.01) % (4 * math.pi), W, orders,
-                     amps, (0.3, -1.1)) for k in range(n)]
+    return [
+        Estimate(
+            k * 10_000_000,
+            True,
+            'OK',
+            (W * k * 0.01) % (4 * math.pi),
+            W,
+            orders,
+            amps,
+            (0.3, -1.1),
+        )
+        for k in range(n)
+    ]
 
 
 def test_batch_run_equals_the_streaming_calls_and_is_deterministic():
@@ -97,8 +111,9 @@ def test_command_window_fields_follow_the_coil_command_contract():
     out = only4.run(_estimates(3), lead_ns=0)[-1]
     assert not out.enable and 'none of the orders' in out.reason
     # Without pre-compensation no feed-forward is sent.
-    raw = Controller(ControllerSettings(precompensation=False, mode='shaped')).run(
-        _estimates(3))[-1]
+    raw = Controller(ControllerSettings(precompensation=False, mode='shaped')).run(_estimates(3))[
+        -1
+    ]
     assert raw.voltage_ff_1_v.size == 0 and raw.current_1_a.size == 600
     assert raw.flux_1_wb.size == 0
     # The flux drive (the default) sends fluxes and the currents they need, no feed-forward.

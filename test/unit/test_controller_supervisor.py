@@ -76,7 +76,7 @@ def test_ramps_are_monotonic(params):
     for t in range(0, 300, 10):
         ctl.on_estimate(_estimate(t * MS))
         peaks.append(np.max(ctl.command((t + 10) * MS, now_ns=t * MS).current_1_a[:200]))
-    per_period = [max(peaks[i:i + 4]) for i in range(0, 28, 4)]
+    per_period = [max(peaks[i : i + 4]) for i in range(0, 28, 4)]
     assert np.all(np.diff(per_period) >= -1e-9) and per_period[-1] > 1.8 * per_period[0]
 
 
@@ -100,8 +100,10 @@ def test_disable_gives_zero_currents(params):
     ctl.set_enabled(True, now_ns=700 * MS)
     ctl.on_estimate(_estimate(700 * MS))
     assert ctl.command(710 * MS, now_ns=700 * MS).enable
-    ctl.apply_settings(ControllerSettings(enable=False, ramp_s=0.1, runner_sensing=False,
-                                          deviation_prior_m=0.0), now_ns=710 * MS)
+    ctl.apply_settings(
+        ControllerSettings(enable=False, ramp_s=0.1, runner_sensing=False, deviation_prior_m=0.0),
+        now_ns=710 * MS,
+    )
     w = ctl.command(820 * MS, now_ns=820 * MS)
     assert not w.current_1_a.any() and w.reason == 'disabled by parameter'
 
@@ -125,8 +127,10 @@ def test_a_non_finite_estimate_counts_as_invalid(params):
     ctl = _controller(params)
     ctl.on_estimate(_estimate(0))
     ctl.on_estimate(_estimate(10 * MS, amplitude=math.nan))
-    assert ctl.command(20 * MS, now_ns=10 * MS).reason == \
-        'estimate invalid: non-finite amplitude or phase'
+    assert (
+        ctl.command(20 * MS, now_ns=10 * MS).reason
+        == 'estimate invalid: non-finite amplitude or phase'
+    )
 
 
 def test_recovery_after_the_watchdog_ramps_in_from_zero(params):
@@ -151,6 +155,7 @@ def test_supervisor_is_driven_only_by_the_times_given():
         for t in (0, 10, 20, 70, 80):
             sup.on_estimate(t * MS, valid=True)
         return sup.gain(np.arange(0, 200, 1) * MS)
+
     np.testing.assert_array_equal(run(), run())
 
 

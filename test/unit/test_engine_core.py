@@ -33,16 +33,21 @@ QUIET = {'combustion_cov': 0.0, 'combustion_phase_std_deg': 0.0, 'cylinder_varia
 
 # -- helpers ---------------------------------------------------------------------------------
 
+
 def _cat(blocks, name):
     return np.concatenate([getattr(b, name) for b in blocks])
 
 
 def _sample_times_ns(blocks):
-    return np.concatenate([
-        b.displacement_start_ns
-        + np.round(np.arange(b.displacement_m.size) * 1e9 / b.displacement_rate_hz)
-        .astype(np.int64)
-        for b in blocks])
+    return np.concatenate(
+        [
+            b.displacement_start_ns
+            + np.round(np.arange(b.displacement_m.size) * 1e9 / b.displacement_rate_hz).astype(
+                np.int64
+            )
+            for b in blocks
+        ]
+    )
 
 
 def _orders(theta_wrapped, signal):
@@ -69,8 +74,12 @@ def _sensed_angle(blocks, t_ns, lever_m):
     i = np.searchsorted(ts, t_ns, side='right') - 1
     h = (ts[i + 1] - ts[i]) * 1e-9
     s = (t_ns - ts[i]) / (ts[i + 1] - ts[i])
-    theta = np.array([hermite_value(th[k], w[k], th[k + 1], w[k + 1], hk, sk)
-                      for k, hk, sk in zip(i, h, s, strict=True)])
+    theta = np.array(
+        [
+            hermite_value(th[k], w[k], th[k + 1], w[k + 1], hk, sk)
+            for k, hk, sk in zip(i, h, s, strict=True)
+        ]
+    )
     return theta + (x[i] + s * (x[i + 1] - x[i])) / lever_m
 
 
@@ -81,6 +90,7 @@ def idle_run():
 
 
 # -- crank speed and roll ----------------------------------------------------------------------
+
 
 def test_firing_order_dominates_idle_speed_ripple_at_a_realistic_amplitude(idle_run):
     _, blocks = idle_run
@@ -112,9 +122,13 @@ def test_idle_mount_displacement_at_firing_order_is_near_0_1_mm(idle_run):
 
 def test_inertia_second_order_torque_grows_with_rpm_squared():
     def second_order_roll_torque(rpm, mass_kg):
-        s = EngineSettings(scenario='coast_down', coast_down_start_rpm=rpm,
-                           coast_down_end_rpm=rpm - 1.0, coast_down_duration_s=3600.0,
-                           reciprocating_mass_kg=mass_kg)
+        s = EngineSettings(
+            scenario='coast_down',
+            coast_down_start_rpm=rpm,
+            coast_down_end_rpm=rpm - 1.0,
+            coast_down_duration_s=3600.0,
+            reciprocating_mass_kg=mass_kg,
+        )
         blocks = simulate(s, duration_s=0.3)
         w = _cat(blocks, 'crank_speed_rad_s').mean()
         order, spec = _orders(_cat(blocks, 'crank_angle_rad'), _cat(blocks, 'roll_torque_nm'))
@@ -163,9 +177,9 @@ def test_coast_down_has_no_combustion():
 def test_pressure_model_gives_realistic_peaks_and_imep():
     tab = cylinder_tables(EngineSettings())
     idle = int(np.argmin(np.abs(tab.loads - 0.2)))
-    assert 60e5 < tab.peak_pressure_pa[-1] < 80e5          # full load
+    assert 60e5 < tab.peak_pressure_pa[-1] < 80e5  # full load
     assert 10e5 < tab.gross_imep_pa[-1] < 15e5
-    assert 8e5 < tab.peak_pressure_pa[idle] < 20e5          # idle in D
+    assert 8e5 < tab.peak_pressure_pa[idle] < 20e5  # idle in D
     assert 2e5 < tab.gross_imep_pa[idle] < 4.5e5
 
 
@@ -187,8 +201,10 @@ def test_tip_in_shifts_the_quasi_static_displacement_by_the_torque_step():
     before = x[(t > 0.2) & (t < 0.5)].mean()
     after = x[t > 1.2].mean()
     tab = sim.tables
-    torque = 4.0 * tab.mean_motored_torque_nm + np.sum(sim.cylinder_factors) \
-        * tab.mean_combustion_torque_nm
+    torque = (
+        4.0 * tab.mean_motored_torque_nm
+        + np.sum(sim.cylinder_factors) * tab.mean_combustion_torque_nm
+    )
     d_torque = np.interp(0.8, tab.loads, torque) - np.interp(0.15, tab.loads, torque)
     k_roll = s.roll_inertia_kg_m2 * (2.0 * math.pi * s.roll_frequency_hz) ** 2
     assert after - before == pytest.approx(s.mount_lever_arm_m * d_torque / k_roll, rel=0.05)
@@ -196,6 +212,7 @@ def test_tip_in_shifts_the_quasi_static_displacement_by_the_torque_step():
 
 
 # -- sensors ---------------------------------------------------------------------------------
+
 
 def test_crank_wheel_gives_58_edges_per_revolution_and_a_triple_gap():
     s = EngineSettings(scenario='steady')
@@ -267,11 +284,12 @@ def test_tooth_errors_are_fixed_per_seed_and_differ_between_seeds():
     a = EngineSimulator(EngineSettings(seed=7)).wheel.tooth_error_rad
     b = EngineSimulator(EngineSettings(seed=7)).wheel.tooth_error_rad
     c = EngineSimulator(EngineSettings(seed=8)).wheel.tooth_error_rad
-    d = EngineSimulator(EngineSettings(seed=7, edge_jitter_std_ns=2000.0, combustion_cov=0.05)
-                        ).wheel.tooth_error_rad
+    d = EngineSimulator(
+        EngineSettings(seed=7, edge_jitter_std_ns=2000.0, combustion_cov=0.05)
+    ).wheel.tooth_error_rad
     assert a.size == 58
     np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(a, d)          # the wheel has its own random stream
+    np.testing.assert_array_equal(a, d)  # the wheel has its own random stream
     assert not np.allclose(a, c)
     assert 0.03 < np.degrees(a).std() < 0.07
 
@@ -279,10 +297,14 @@ def test_tooth_errors_are_fixed_per_seed_and_differ_between_seeds():
 def test_jitter_and_timer_quantisation_are_applied():
     base = EngineSettings(scenario='steady', edge_jitter_std_ns=0.0, timer_resolution_ns=1)
     ref = _cat(simulate(base, duration_s=0.2), 'cas_edge_ns')
-    jit = _cat(simulate(dataclasses.replace(base, edge_jitter_std_ns=500.0), duration_s=0.2),
-               'cas_edge_ns')
-    q = _cat(simulate(dataclasses.replace(base, timer_resolution_ns=4000), duration_s=0.2),
-             'cas_edge_ns')
+    jit = _cat(
+        simulate(dataclasses.replace(base, edge_jitter_std_ns=500.0), duration_s=0.2),
+        'cas_edge_ns',
+    )
+    q = _cat(
+        simulate(dataclasses.replace(base, timer_resolution_ns=4000), duration_s=0.2),
+        'cas_edge_ns',
+    )
     assert np.std(jit - ref) == pytest.approx(500.0, rel=0.15)
     assert np.all(q % 4000 == 0)
     assert np.all((ref - q >= 0) & (ref - q < 4000))
@@ -297,7 +319,7 @@ def test_each_fault_kind_shows_up_as_it_should(kind):
     ref, bad = _cat(ref_b, 'cas_edge_ns'), _cat(bad_b, 'cas_edge_ns')
     ref_cam, bad_cam = _cat(ref_b, 'cam_edge_ns'), _cat(bad_b, 'cam_edge_ns')
     t_fault = 100_000_000
-    tooth_ns = 700_000          # one tooth pitch at 1500 rev/min is 667 us
+    tooth_ns = 700_000  # one tooth pitch at 1500 rev/min is 667 us
     if kind == 'missed_tooth':
         assert bad.size == ref.size - 1
         lost = np.setdiff1d(ref, bad)
@@ -314,7 +336,7 @@ def test_each_fault_kind_shows_up_as_it_should(kind):
         np.testing.assert_array_equal(np.delete(bad, np.searchsorted(bad, extra[0])), ref)
         np.testing.assert_array_equal(ref_cam, bad_cam)
     else:
-        t_end = t_fault + 90_000_000   # holds one cam edge (one per 80 ms)
+        t_end = t_fault + 90_000_000  # holds one cam edge (one per 80 ms)
 
         def outside(e):
             return e[(e < t_fault - 5000) | (e > t_end + 5000)]
@@ -328,6 +350,7 @@ def test_each_fault_kind_shows_up_as_it_should(kind):
 
 
 # -- determinism, blocks, settings -------------------------------------------------------------
+
 
 def test_same_settings_give_bit_identical_blocks():
     s = EngineSettings(scenario='tip_in', tip_in_time_s=0.05, seed=3)
@@ -350,8 +373,14 @@ def test_output_does_not_depend_on_how_time_is_cut_into_blocks(jitter_ns):
     cuts = np.unique(np.concatenate((rng.integers(1, 1_000_000_000, 60), [1_000_000_000])))
     c = [sim.advance(int(t)) for t in cuts]
     assert len(a) == 100 and len(b) == 50
-    for name in ('cas_edge_ns', 'cam_edge_ns', 'displacement_m', 'crank_angle_rad',
-                 'crank_speed_rad_s', 'roll_torque_nm'):
+    for name in (
+        'cas_edge_ns',
+        'cam_edge_ns',
+        'displacement_m',
+        'crank_angle_rad',
+        'crank_speed_rad_s',
+        'roll_torque_nm',
+    ):
         np.testing.assert_array_equal(_cat(a, name), _cat(b, name))
         np.testing.assert_array_equal(_cat(a, name), _cat(c, name))
     for blocks in (a, b, c):
@@ -365,16 +394,19 @@ def test_output_does_not_depend_on_how_time_is_cut_into_blocks(jitter_ns):
     assert sim.time_ns == 1_000_000_000
 
 
-@pytest.mark.parametrize(('values', 'name'), [
-    ({'steady_speed_rpm': 5000.0}, 'steady_speed_rpm'),
-    ({'scenario': 'drag_race'}, 'scenario'),
-    ({'fault_kind': 'sparks'}, 'fault_kind'),
-    ({'timer_resolution_ns': 0}, 'timer_resolution_ns'),
-    ({'displacement_rate_hz': 12000.0}, 'displacement_rate_hz'),
-    ({'runup_start_rpm': 3000.0, 'runup_end_rpm': 2000.0}, 'runup_end_rpm'),
-    ({'coast_down_end_rpm': 4500.0}, 'coast_down_end_rpm'),
-    ({'conrod_length_m': 0.08}, 'conrod_length_m'),
-])
+@pytest.mark.parametrize(
+    ('values', 'name'),
+    [
+        ({'steady_speed_rpm': 5000.0}, 'steady_speed_rpm'),
+        ({'scenario': 'drag_race'}, 'scenario'),
+        ({'fault_kind': 'sparks'}, 'fault_kind'),
+        ({'timer_resolution_ns': 0}, 'timer_resolution_ns'),
+        ({'displacement_rate_hz': 12000.0}, 'displacement_rate_hz'),
+        ({'runup_start_rpm': 3000.0, 'runup_end_rpm': 2000.0}, 'runup_end_rpm'),
+        ({'coast_down_end_rpm': 4500.0}, 'coast_down_end_rpm'),
+        ({'conrod_length_m': 0.08}, 'conrod_length_m'),
+    ],
+)
 def test_settings_out_of_range_raise_parameter_error_naming_the_setting(values, name):
     with pytest.raises(ParameterError, match=name) as info:
         settings_from_mapping(EngineSettings, values, 'engine_sim')

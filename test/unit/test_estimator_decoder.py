@@ -35,10 +35,14 @@ from acm_estimator.core.tooth_learning import EngineGeometry, crank_inertia
 HALF_TICK = 500  # the decoder adds half of the default 1 us timer tick
 
 
-def _engine(rpm: float, revs: float = 20.0, theta0: float = 1.0, amp: float = 2.0,
-            seed: int = 3) -> tuple[SyntheticEngine, np.ndarray, np.ndarray, np.ndarray]:
-    eng = SyntheticEngine.from_speed(firing_speed(rpm, {2.0: (amp, 0.7), 4.0: (0.3 * amp, -1.0)}),
-                                     theta_start=theta0, theta_end=theta0 + revs * TWO_PI)
+def _engine(
+    rpm: float, revs: float = 20.0, theta0: float = 1.0, amp: float = 2.0, seed: int = 3
+) -> tuple[SyntheticEngine, np.ndarray, np.ndarray, np.ndarray]:
+    eng = SyntheticEngine.from_speed(
+        firing_speed(rpm, {2.0: (amp, 0.7), 4.0: (0.3 * amp, -1.0)}),
+        theta_start=theta0,
+        theta_end=theta0 + revs * TWO_PI,
+    )
     cas, ang, cam = eng.edges(errors_rad=tooth_errors(1), seed=seed)
     return eng, cas, ang, cam
 
@@ -124,16 +128,21 @@ def test_crank_state_interpolates_between_teeth_and_extrapolates():
         assert known.all() and not extra.any()
         true = eng.angle_at(tq * 1e-9) - err.mean()
         inside += [math.remainder(x, 4 * math.pi) for x in ang_q - true]
-        i = np.searchsorted(dec._h_t, tq) - 1   # snapping to the last edge, for comparison
+        i = np.searchsorted(dec._h_t, tq) - 1  # snapping to the last edge, for comparison
         snap += [math.remainder(x, 4 * math.pi) for x in dec._h_th[i] - true]
         st = dec.crank_state_at(we + 10_000_000)
         assert st.valid and st.extrapolated
-        ahead.append(math.remainder(st.angle_rad - eng.angle_at((we + 1e7) * 1e-9) + err.mean(),
-                                    4 * math.pi))
+        ahead.append(
+            math.remainder(
+                st.angle_rad - eng.angle_at((we + 1e7) * 1e-9) + err.mean(), 4 * math.pi
+            )
+        )
     inside_deg = np.degrees(np.abs(inside))
-    print(f'\ncrank angle between teeth at 750 rpm: max {inside_deg.max():.4f} deg '
-          f'(snapping to the last edge: {np.degrees(np.abs(snap)).max():.2f} deg); '
-          f'extrapolated 10 ms past the block: max {np.degrees(np.abs(ahead)).max():.2f} deg')
+    print(
+        f'\ncrank angle between teeth at 750 rpm: max {inside_deg.max():.4f} deg '
+        f'(snapping to the last edge: {np.degrees(np.abs(snap)).max():.2f} deg); '
+        f'extrapolated 10 ms past the block: max {np.degrees(np.abs(ahead)).max():.2f} deg'
+    )
     assert inside_deg.max() < 0.05
     assert np.degrees(np.abs(ahead)).max() < 3.0
     st = dec.crank_state_at(int(eng.t_end_s * 1e9) + int(0.2e9))
@@ -184,11 +193,12 @@ def test_random_noise_edges_and_missed_teeth_never_give_a_wrong_angle():
     bad_cas = np.unique(np.concatenate([np.delete(cas, drop), noise]))
     dec = CrankDecoder()
     pts, worst = [], 0.0
-    for a, b, ws, we in blocks(bad_cas, cam, t_start_ns=int(cas[0]),
-                               t_end_ns=int(eng.t_end_s * 1e9) - 20_000_000):
+    for a, b, ws, we in blocks(
+        bad_cas, cam, t_start_ns=int(cas[0]), t_end_ns=int(eng.t_end_s * 1e9) - 20_000_000
+    ):
         pts.append(dec.process_block(a, b, ws, we).points)
         st = dec.crank_state_at(we)
-        if st.valid:   # a miscount would be 6 deg off, a wrong revolution 360 deg
+        if st.valid:  # a miscount would be 6 deg off, a wrong revolution 360 deg
             err = math.remainder(st.angle_rad - eng.angle_at(we * 1e-9), 4 * math.pi)
             worst = max(worst, abs(math.degrees(err)))
     assert worst < 2.0
@@ -199,18 +209,32 @@ def test_random_noise_edges_and_missed_teeth_never_give_a_wrong_angle():
     assert n > 0.6 * cas.size
 
 
-@pytest.mark.parametrize('case', ['miss_tooth0', 'miss_tooth1', 'miss_tooth56', 'miss_tooth57',
-                                  'noise_end_of_gap', 'noise_start_of_gap', 'noise_after_tooth'])
+@pytest.mark.parametrize(
+    'case',
+    [
+        'miss_tooth0',
+        'miss_tooth1',
+        'miss_tooth56',
+        'miss_tooth57',
+        'noise_end_of_gap',
+        'noise_start_of_gap',
+        'noise_after_tooth',
+    ],
+)
 def test_faults_next_to_the_gap_are_caught(case):
     eng, cas, ang, cam = _engine(3000.0, revs=16)
-    first0 = 58 * 6 + int(np.argmax(np.diff(cas[58 * 6:58 * 8]) > 2 * np.median(np.diff(cas)))) + 1
+    first0 = (
+        58 * 6 + int(np.argmax(np.diff(cas[58 * 6 : 58 * 8]) > 2 * np.median(np.diff(cas)))) + 1
+    )
     tooth = {'miss_tooth0': 0, 'miss_tooth1': 1, 'miss_tooth56': -2, 'miss_tooth57': -1}
     if case in tooth:
         bad = np.delete(cas, first0 + tooth[case])
     else:
-        a, b = {'noise_end_of_gap': (first0 - 1, first0),
-                'noise_start_of_gap': (first0 - 1, first0),
-                'noise_after_tooth': (first0 + 5, first0 + 6)}[case]
+        a, b = {
+            'noise_end_of_gap': (first0 - 1, first0),
+            'noise_start_of_gap': (first0 - 1, first0),
+            'noise_after_tooth': (first0 + 5, first0 + 6),
+        }[case]
         frac = {'noise_end_of_gap': 0.97, 'noise_start_of_gap': 0.03, 'noise_after_tooth': 0.1}
         bad = np.sort(np.append(cas, cas[a] + int(frac[case] * (cas[b] - cas[a]))))
     dec = CrankDecoder()
@@ -255,7 +279,7 @@ def test_bad_block_contents_are_detected(kind):
     counts = dec.fault_counts
     key = 'garbage' if kind.startswith('garbage') else kind
     assert counts[key] >= 1, counts
-    if kind == 'duplicate':   # dropped, the lock is kept
+    if kind == 'duplicate':  # dropped, the lock is kept
         assert all(st == Status.OK for _, st in stats[k_bad:])
     else:
         assert stats[k_bad][1] == Status.FAULT
@@ -289,7 +313,8 @@ def test_no_edges_at_all_is_no_signal():
     dec = CrankDecoder()
     for k in range(5):
         assert dec.process_block([], [], k * 10_000_000, (k + 1) * 10_000_000).status == (
-            Status.NO_SIGNAL)
+            Status.NO_SIGNAL
+        )
 
 
 # ------------------------------------------------------------------------------- tooth learning
@@ -300,8 +325,8 @@ def test_inertia_ripple_matches_the_first_order_formula():
     first_order = -(j - j.mean()) / (2 * j.mean())
     eps = inertia_speed_ripple(th, geo)
     assert np.max(np.abs(eps - first_order)) < 0.02 * np.max(np.abs(first_order))
-    assert 0.004 < np.max(np.abs(eps)) < 0.008       # about 0.55 % for the defaults
-    p = inertia_angle_pattern(th, geo)                # integral of eps, period 180 deg
+    assert 0.004 < np.max(np.abs(eps)) < 0.008  # about 0.55 % for the defaults
+    p = inertia_angle_pattern(th, geo)  # integral of eps, period 180 deg
     np.testing.assert_allclose(np.gradient(p, th)[5:-5], eps[5:-5], atol=2e-5)
     np.testing.assert_allclose(p[:360], p[360:720], atol=1e-12)
 
@@ -316,8 +341,11 @@ def test_learning_in_fuel_cut_recovers_the_tooth_errors(coast_down):
     _eng, cas, cam, truth = coast_down
     points = decode_edges(cas, cam).points
     rms = {}
-    for name, opts in (('full', {}), ('no inertia pattern', {'subtract_inertia': False}),
-                       ('no 1/w^2 regression', {'regress_compression': False})):
+    for name, opts in (
+        ('full', {}),
+        ('no inertia pattern', {'subtract_inertia': False}),
+        ('no 1/w^2 regression', {'regress_compression': False}),
+    ):
         learner = ToothErrorLearner(**opts)
         assert learner.add_points(points, fuel_cut=False) == 0
         learner.add_points(points, fuel_cut=True)
@@ -325,10 +353,12 @@ def test_learning_in_fuel_cut_recovers_the_tooth_errors(coast_down):
     learner = ToothErrorLearner()
     learner.add_points(points, fuel_cut=True)
     table = learner.table()
-    print(f'\ntooth error rms {math.degrees(truth.std()):.4f} deg; left after learning over '
-          f'{table.revolutions_used} revolutions '
-          f'({table.rpm_min:.0f}-{table.rpm_max:.0f} rev/min): '
-          + ', '.join(f'{k} {v:.4f} deg' for k, v in rms.items()))
+    print(
+        f'\ntooth error rms {math.degrees(truth.std()):.4f} deg; left after learning over '
+        f'{table.revolutions_used} revolutions '
+        f'({table.rpm_min:.0f}-{table.rpm_max:.0f} rev/min): '
+        + ', '.join(f'{k} {v:.4f} deg' for k, v in rms.items())
+    )
     assert rms['full'] < 0.1 * math.degrees(truth.std())
     assert rms['no inertia pattern'] > 5 * rms['full']
     assert rms['no 1/w^2 regression'] > 5 * rms['full']
@@ -342,8 +372,9 @@ def test_learner_needs_enough_revolutions_and_speed_spread(coast_down):
     with pytest.raises(LearningError, match='no fuel-cut revolution'):
         learner.corrections()
     few = points.t_ns < points.t_ns[0] + int(0.4e9)
-    sub = type(points)(*(getattr(points, f)[few] for f in
-                         ('t_ns', 'theta_rad', 'tooth', 'revolution', 'epoch')))
+    sub = type(points)(
+        *(getattr(points, f)[few] for f in ('t_ns', 'theta_rad', 'tooth', 'revolution', 'epoch'))
+    )
     learner.add_points(sub, fuel_cut=True)
     assert not learner.ready()
     with pytest.raises(LearningError, match='revolutions'):
@@ -351,8 +382,13 @@ def test_learner_needs_enough_revolutions_and_speed_spread(coast_down):
 
 
 def test_tooth_table_file_round_trip_and_errors(tmp_path):
-    table = ToothTable(tuple(tooth_errors(2) - tooth_errors(2).mean()), revolutions_used=201,
-                       rpm_min=1510.0, rpm_max=3990.0, method='test')
+    table = ToothTable(
+        tuple(tooth_errors(2) - tooth_errors(2).mean()),
+        revolutions_used=201,
+        rpm_min=1510.0,
+        rpm_max=3990.0,
+        method='test',
+    )
     f = tmp_path / 'teeth.yaml'
     save_tooth_table(table, f)
     text = f.read_text()
@@ -379,7 +415,7 @@ def test_time_going_back_resets_and_relocks():
     dec = CrankDecoder()
     t0, t1 = int(cas[0]), int(eng.t_end_s * 1e9)
     _, first = _feed(dec, cas, cam, t0, t1)
-    _, again = _feed(dec, cas, cam, t0, t1)      # the same record once more (a replay loop)
+    _, again = _feed(dec, cas, cam, t0, t1)  # the same record once more (a replay loop)
     assert dec.fault_counts['out_of_order'] == 1
     assert again[0][1] in (Status.NO_SIGNAL, Status.SYNCING)
     assert again[-1][1] == Status.OK
@@ -395,7 +431,9 @@ def test_a_stray_pulse_block_is_named_and_not_taken():
     assert 'empty or reversed' in pulse_block_problem(5, 5, 0, previous_end_ns=None)
     assert 'empty or reversed' in pulse_block_problem(9, 5, 0, previous_end_ns=None)
     assert "before the stream's 20000000 ns" in pulse_block_problem(
-        0, 10_000_000, 3, previous_end_ns=20_000_000)
+        0, 10_000_000, 3, previous_end_ns=20_000_000
+    )
     assert pulse_block_problem(40_000_000, 50_000_000, 3, previous_end_ns=20_000_000) == ''
     assert 'more than the 20000 a block may carry' in pulse_block_problem(
-        0, 10_000_000, 10_000_000, previous_end_ns=None)
+        0, 10_000_000, 10_000_000, previous_end_ns=None
+    )

@@ -16,7 +16,7 @@ import textwrap
 
 import pytest
 
-_SCRIPT = textwrap.dedent('''
+_SCRIPT = textwrap.dedent("""
     import dataclasses, hashlib, json, sys
     import numpy as np
     from acm_plant_sim.core import engine, kernels, mount_plant
@@ -51,15 +51,16 @@ _SCRIPT = textwrap.dedent('''
                       'engine': digest(eng), 'mount': digest(mnt),
                       'stops': sum(b.end_stop_steps for b in mnt),
                       'failsafe': sum(b.failsafe_steps for b in mnt)}))
-''')
+""")
 
 pytestmark = pytest.mark.slow  # separate interpreters with numba, twice per case
 
 
 def _run(mode: str) -> dict:
     env = dict(os.environ, ACM_KERNELS=mode)
-    r = subprocess.run([sys.executable, '-c', _SCRIPT], env=env, capture_output=True,
-                       text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, '-c', _SCRIPT], env=env, capture_output=True, text=True, timeout=300
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
 
@@ -70,8 +71,12 @@ def runs():
 
 
 def test_aot_build_is_current():
-    r = subprocess.run([sys.executable, '-m', 'acm_plant_sim.core.build_kernels', '--check'],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, '-m', 'acm_plant_sim.core.build_kernels', '--check'],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
 
 
@@ -91,8 +96,13 @@ def test_aot_and_jit_give_identical_outputs(runs):
 
 def test_unknown_kernel_mode_is_one_clear_error():
     env = dict(os.environ, ACM_KERNELS='fast')
-    r = subprocess.run([sys.executable, '-c', 'import acm_plant_sim.core.engine'], env=env,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, '-c', 'import acm_plant_sim.core.engine'],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode != 0
     assert "ACM_KERNELS='fast'" in r.stderr
     assert 'Traceback' not in r.stderr and len(r.stderr.strip().splitlines()) == 1
@@ -108,10 +118,19 @@ def test_required_aot_kernels_that_are_stale_stop_with_one_line(tmp_path):
     shutil.copytree(os.path.dirname(acm_plant_sim.__file__), pkg)
     engine = pkg / 'core' / 'engine.py'
     engine.write_text(engine.read_text() + '\n# edited\n')
-    env = dict(os.environ, ACM_KERNELS='aot',
-               PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
-    r = subprocess.run([sys.executable, '-c', 'import acm_plant_sim.core.engine'], env=env,
-                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    env = dict(
+        os.environ,
+        ACM_KERNELS='aot',
+        PYTHONPATH=f'{tmp_path}{os.pathsep}{os.environ.get("PYTHONPATH", "")}',
+    )
+    r = subprocess.run(
+        [sys.executable, '-c', 'import acm_plant_sim.core.engine'],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert r.returncode != 0
     assert 'built from other sources' in r.stderr
     assert 'Traceback' not in r.stderr

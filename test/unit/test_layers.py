@@ -67,8 +67,10 @@ def test_imports_go_down_the_layers_and_are_declared(package):
             where = f'{path.relative_to(SRC)}:{line}'
             if name in LAYER and name != package:
                 if LAYER[name] >= LAYER[package]:
-                    problems.append(f'{where}: {package} (layer {LAYER[package]}) imports '
-                                    f'{name} (layer {LAYER[name]})')
+                    problems.append(
+                        f'{where}: {package} (layer {LAYER[package]}) imports '
+                        f'{name} (layer {LAYER[name]})'
+                    )
                 elif name not in declared:
                     problems.append(f'{where}: {package} imports {name}, not in its package.xml')
             if package in PURE and name == 'rclpy':
@@ -88,6 +90,8 @@ def test_the_status_codes_are_the_messages():
     from acm_model.status import EstimateStatus
 
     text = (SRC / 'acm_msgs' / 'msg' / 'HarmonicEstimate.msg').read_text()
-    codes = {m.group(1): int(m.group(2))
-             for m in re.finditer(r'^uint8 STATUS_(\w+) = (\d+)', text, flags=re.M)}
+    codes = {
+        m.group(1): int(m.group(2))
+        for m in re.finditer(r'^uint8 STATUS_(\w+) = (\d+)', text, flags=re.M)
+    }
     assert codes == {s.name: s.value for s in EstimateStatus}

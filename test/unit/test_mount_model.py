@@ -119,7 +119,9 @@ def test_runner_compliance_tends_to_eq14_with_damping(params):
     s = 2j * np.pi * f
     p = params
     eq14 = 1.0 / (
-        p.runner_mass_kg * s**2 + p.actuator_damping_n_s_per_m * s + p.actuator_stiffness_n_per_m
+        p.runner_mass_kg * s**2
+        + p.actuator_damping_n_s_per_m * s
+        + p.actuator_stiffness_n_per_m
         + p.decoupler_area_m2**2 / p.volumetric_compliance_m5_per_n
     )
     np.testing.assert_allclose(mount.runner_compliance(p, f), eq14, rtol=0.02)

@@ -65,8 +65,15 @@ def test_passive_mount_matches_model_frequency_response(params, freq_hz):
 
 def _command(plant, start_ns, i1, i2, *, n=600):
     t = (start_ns + np.arange(n) * (1e9 / RATE)) * 1e-9
-    plant.schedule.offer(start_ns=start_ns, rate_hz=RATE, current_1_a=i1(t), current_2_a=i2(t),
-                         voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True)
+    plant.schedule.offer(
+        start_ns=start_ns,
+        rate_hz=RATE,
+        current_1_a=i1(t),
+        current_2_a=i2(t),
+        voltage_ff_1_v=[],
+        voltage_ff_2_v=[],
+        enable=True,
+    )
 
 
 def _force_thd(params, mode, freq_hz, force_n):
@@ -83,6 +90,7 @@ def _force_thd(params, mode, freq_hz, force_n):
         return np.imag(xr * np.exp(1j * w * t))
 
     if mode == 'shaped':  # Eqs. 17-18 with the damped runner motion
+
         def i1(t):
             return np.sqrt(np.maximum(f_des(t), 0) / km) * (g0 - x_pred(t))
 
@@ -99,10 +107,10 @@ def _force_thd(params, mode, freq_hz, force_n):
 
     # A 60 V supply and a fast current loop: this test looks at the force law
     # and the runner motion, not at the supply limit.
-    plant = MountPlant(MountSettings(supply_voltage_v=60.0, current_loop_bandwidth_hz=4000.0),
-                       mp, ap)
-    blocks = _run(plant, 1.2, lambda t: 0 * t,
-                  lambda p, s: _command(p, s, i1, i2))
+    plant = MountPlant(
+        MountSettings(supply_voltage_v=60.0, current_loop_bandwidth_hz=4000.0), mp, ap
+    )
+    blocks = _run(plant, 1.2, lambda t: 0 * t, lambda p, s: _command(p, s, i1, i2))
     t = np.arange(len(_cat(blocks, 'actuator_force_n'))) / RATE
     m = t > 0.6  # after the inertia-track transient (5 Hz, tau 57 ms)
     thd = _thd(t[m], _cat(blocks, 'actuator_force_n')[m], freq_hz)
@@ -203,8 +211,12 @@ def test_scalar_force_law_equals_model(params):
     _, ap = params
     xs = np.linspace(-2e-3, 2e-3, 41)
     vec = actuator.maxwell_force(ap, 2.5, 1.5, xs)
-    sca = [actuator.maxwell_force_scalar(ap.force_constant_n_m2_per_a2, ap.nominal_gap_m,
-                                         ap.min_gap_m, 2.5, 1.5, x) for x in xs]
+    sca = [
+        actuator.maxwell_force_scalar(
+            ap.force_constant_n_m2_per_a2, ap.nominal_gap_m, ap.min_gap_m, 2.5, 1.5, x
+        )
+        for x in xs
+    ]
     np.testing.assert_allclose(vec, sca, rtol=1e-12)
 
 
@@ -213,11 +225,17 @@ def _flux_command(plant, start_ns, ap, force_of_t, *, hand_over_n, n=600, runner
     f = force_of_t(t)
     l1, l2 = actuator.flux_for_force(ap, f, hand_over_n=hand_over_n)
     g1, g2 = actuator.coil_gaps(ap, 0.0 if runner_of_t is None else runner_of_t(t))
-    plant.schedule.offer(start_ns=start_ns, rate_hz=RATE,
-                         current_1_a=actuator.coil_current_from_flux(ap, l1, g1),
-                         current_2_a=actuator.coil_current_from_flux(ap, l2, g2),
-                         voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True,
-                         flux_1_wb=l1, flux_2_wb=l2)
+    plant.schedule.offer(
+        start_ns=start_ns,
+        rate_hz=RATE,
+        current_1_a=actuator.coil_current_from_flux(ap, l1, g1),
+        current_2_a=actuator.coil_current_from_flux(ap, l2, g2),
+        voltage_ff_1_v=[],
+        voltage_ff_2_v=[],
+        enable=True,
+        flux_1_wb=l1,
+        flux_2_wb=l2,
+    )
 
 
 def test_energy_balance_of_the_coils_and_runner_within_one_percent(params):
@@ -238,27 +256,37 @@ def test_energy_balance_of_the_coils_and_runner_within_one_percent(params):
     xr, fc = _cat(blocks, 'runner_displacement_m'), _cat(blocks, 'actuator_force_n')
     g1, g2 = actuator.coil_gaps(ap, xr)
     supply = np.sum(v1[:-1] * 0.5 * (i1[:-1] + i1[1:]) + v2[:-1] * 0.5 * (i2[:-1] + i2[1:])) * dt
-    copper = ap.coil_resistance_ohm * np.sum(0.5 * (i1[:-1] ** 2 + i1[1:] ** 2)
-                                             + 0.5 * (i2[:-1] ** 2 + i2[1:] ** 2)) * dt
+    copper = (
+        ap.coil_resistance_ohm
+        * np.sum(0.5 * (i1[:-1] ** 2 + i1[1:] ** 2) + 0.5 * (i2[:-1] ** 2 + i2[1:] ** 2))
+        * dt
+    )
     work = np.sum(0.5 * (fc[:-1] + fc[1:]) * np.diff(xr))
     energy = actuator.magnetic_energy
-    stored = (energy(ap, i1[-1], g1[-1]) + energy(ap, i2[-1], g2[-1])
-              - energy(ap, i1[0], g1[0]) - energy(ap, i2[0], g2[0]))
+    stored = (
+        energy(ap, i1[-1], g1[-1])
+        + energy(ap, i2[-1], g2[-1])
+        - energy(ap, i1[0], g1[0])
+        - energy(ap, i2[0], g2[0])
+    )
     assert supply > 1.0 and abs(work) > 1e-3
     assert copper + work + stored == pytest.approx(supply, rel=0.01)
 
 
-@pytest.mark.parametrize('drift, offset_a, tol', [(0.0, 0.0, 0.03), (0.2, 0.01, 0.08),
-                                                  (-0.2, -0.01, 0.08)])
-def test_flux_amplifier_makes_the_force_whatever_the_resistance_and_the_runner(params, drift,
-                                                                              offset_a, tol):
+@pytest.mark.parametrize(
+    'drift, offset_a, tol', [(0.0, 0.0, 0.03), (0.2, 0.01, 0.08), (-0.2, -0.01, 0.08)]
+)
+def test_flux_amplifier_makes_the_force_whatever_the_resistance_and_the_runner(
+    params, drift, offset_a, tol
+):
     # A flux window: the force fundamental comes out as commanded, with the engine moving
     # the runner (the plan knows the force's share of the runner motion, not the engine's:
     # 2.6 % of the force), the coil resistance drifting by +-20 % in 10 s (some 10 times
     # faster than copper warms) and a current sense offset of 10 mA.
     mp, ap = params
-    s = MountSettings(coil_resistance_drift=drift, resistance_drift_time_s=10.0,
-                      current_sense_offset_a=offset_a)
+    s = MountSettings(
+        coil_resistance_drift=drift, resistance_drift_time_s=10.0, current_sense_offset_a=offset_a
+    )
     plant = MountPlant(s, mp, ap)
     w = 2 * np.pi * 25.0
     force = 55.0
@@ -266,8 +294,14 @@ def test_flux_amplifier_makes_the_force_whatever_the_resistance_and_the_runner(p
     xr = actuator.runner_displacement_harmonic(mp, force, 25.0)
 
     def cmd(p, st):
-        _flux_command(p, st, ap, lambda t: force * np.sin(w * t), hand_over_n=20.0,
-                      runner_of_t=lambda t: np.imag(xr * np.exp(1j * w * t)))
+        _flux_command(
+            p,
+            st,
+            ap,
+            lambda t: force * np.sin(w * t),
+            hand_over_n=20.0,
+            runner_of_t=lambda t: np.imag(xr * np.exp(1j * w * t)),
+        )
 
     blocks = _run(plant, 4.0, lambda t: 1e-4 * np.sin(w * t + 0.3), cmd)
     fc = _cat(blocks, 'actuator_force_n')
@@ -306,13 +340,25 @@ def test_a_command_beyond_the_horizon_is_refused_and_the_coils_go_to_zero(params
     # fail-safe ramps the last valid command's current to zero when that window ends.
     mp, ap = params
     plant = MountPlant(MountSettings(), mp, ap)
-    ok = plant.schedule.offer(start_ns=0, rate_hz=RATE, current_1_a=np.full(600, 1.0),
-                              current_2_a=np.zeros(600), voltage_ff_1_v=[], voltage_ff_2_v=[],
-                              enable=True)
+    ok = plant.schedule.offer(
+        start_ns=0,
+        rate_hz=RATE,
+        current_1_a=np.full(600, 1.0),
+        current_2_a=np.zeros(600),
+        voltage_ff_1_v=[],
+        voltage_ff_2_v=[],
+        enable=True,
+    )
     huge = np.full(round(500 * RATE), 3.0)
-    bad = plant.schedule.offer(start_ns=10_000_000, rate_hz=RATE, current_1_a=huge,
-                               current_2_a=huge, voltage_ff_1_v=[], voltage_ff_2_v=[],
-                               enable=True)
+    bad = plant.schedule.offer(
+        start_ns=10_000_000,
+        rate_hz=RATE,
+        current_1_a=huge,
+        current_2_a=huge,
+        voltage_ff_1_v=[],
+        voltage_ff_2_v=[],
+        enable=True,
+    )
     assert ok and not bad and 'command horizon' in plant.schedule.last_reject_reason
     blocks = _run(plant, 0.1, lambda t: 0.0 * t)
     i1 = _cat(blocks, 'current_1_a')

@@ -26,8 +26,7 @@ def test_parameter_file_lists_every_setting_with_its_default_and_loads(path):
     for cls in classes:
         fields = {f.name: f.default for f in dataclasses.fields(cls)}
         present = {k: v for k, v in fields.items() if v != ()}
-        got = {k: tuple(params[k]) if isinstance(params[k], list) else params[k]
-               for k in present}
+        got = {k: tuple(params[k]) if isinstance(params[k], list) else params[k] for k in present}
         assert got == present, cls.__name__
         settings_from_mapping(cls, got, str(path))  # every value passes the class's checks
     for line in text.splitlines():

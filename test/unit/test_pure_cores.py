@@ -8,7 +8,7 @@ from pathlib import Path
 
 TOP = Path(__file__).resolve().parents[2]
 
-BLOCK_ROS = r'''
+BLOCK_ROS = r"""
 import importlib, importlib.abc, sys
 class Block(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
@@ -19,7 +19,7 @@ sys.meta_path.insert(0, Block())
 for mod in sys.argv[1:]:
     importlib.import_module(mod)
 print('imported', len(sys.argv) - 1)
-'''
+"""
 
 
 def _core_modules() -> list[str]:
@@ -36,8 +36,12 @@ def _core_modules() -> list[str]:
 def test_pure_cores_import_without_rclpy():
     mods = _core_modules()
     assert 'acm_model.mount' in mods and 'acm_model.actuator' in mods
-    r = subprocess.run([sys.executable, '-c', BLOCK_ROS, 'acm_model', *mods],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, '-c', BLOCK_ROS, 'acm_model', *mods],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert f'imported {len(mods) + 1}' in r.stdout
 

@@ -14,13 +14,15 @@ TOP = Path(__file__).resolve().parents[2]
 def test_splice_replaces_only_the_marked_section():
     text = f'# T\n\nbefore\n{BEGIN} (generated) -->\nold 1\nold 2\n{END}\nafter\n'
     out = splice(text, '| a | b |\n|---|---|\n| 1 | 2 |\n')
-    assert out == (f'# T\n\nbefore\n{BEGIN} (generated) -->\n| a | b |\n|---|---|\n| 1 | 2 |\n'
-                   f'{END}\nafter\n')
+    assert out == (
+        f'# T\n\nbefore\n{BEGIN} (generated) -->\n| a | b |\n|---|---|\n| 1 | 2 |\n{END}\nafter\n'
+    )
     assert splice(out, 'x') == f'# T\n\nbefore\n{BEGIN} (generated) -->\nx\n{END}\nafter\n'
 
 
-@pytest.mark.parametrize('text', ['no markers\n', f'{END}\n{BEGIN} -->\n',
-                                  f'{BEGIN} -->\n{BEGIN} -->\n{END}\n'])
+@pytest.mark.parametrize(
+    'text', ['no markers\n', f'{END}\n{BEGIN} -->\n', f'{BEGIN} -->\n{BEGIN} -->\n{END}\n']
+)
 def test_a_readme_without_one_pair_of_markers_is_refused(text):
     with pytest.raises(ReadmeError, match='expected one'):
         splice(text, 'x')
@@ -37,4 +39,4 @@ def test_update_needs_the_summary_table(tmp_path):
 
 
 def test_the_project_readme_has_the_results_markers():
-    splice((TOP / 'README.md').read_text(), 'x')   # raises without exactly one pair
+    splice((TOP / 'README.md').read_text(), 'x')  # raises without exactly one pair

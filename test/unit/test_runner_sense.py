@@ -18,8 +18,8 @@ from acm_model.actuator import (
 from acm_model.params import load_actuator_params, load_mount_params
 
 FS = 20000.0
-BLOCK = 200          # samples per 10 ms block
-SUB = 20             # fine steps per sample for the synthetic coils
+BLOCK = 200  # samples per 10 ms block
+SUB = 20  # fine steps per sample for the synthetic coils
 
 
 @pytest.fixture(scope='module')
@@ -51,8 +51,11 @@ def _coils(act, x_of_t, t0_s, n, *, r_ohm=None):
 
 
 def _runner(t):
-    return 40e-6 + 300e-6 * np.sin(2 * math.pi * 25.0 * t + 0.4) + 30e-6 * np.sin(
-        2 * math.pi * 9.0 * t)
+    return (
+        40e-6
+        + 300e-6 * np.sin(2 * math.pi * 25.0 * t + 0.4)
+        + 30e-6 * np.sin(2 * math.pi * 9.0 * t)
+    )
 
 
 def test_observer_recovers_the_runner_from_voltages_and_currents(act):
@@ -90,7 +93,7 @@ def test_observer_learns_a_coil_inductance_that_is_off(act, factor):
         track = obs.update(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
         if k == 0:
             first = np.max(np.abs(track.runner_m - x))
-    assert first > 25e-6   # 5 % of the constant is 5 % of every gap at first
+    assert first > 25e-6  # 5 % of the constant is 5 % of every gap at first
     assert np.max(np.abs(track.runner_m - x)) < 5e-6
 
 
@@ -108,14 +111,21 @@ def test_observer_says_nothing_without_current_or_on_bad_samples(act):
 
 
 def test_sensing_learns_the_static_offset_and_widens_the_margin_on_a_burst(act):
-    sen = RunnerSensing(act, orders=(0.0, 0.5), learning_s=0.1, margin=0.8, hold_s=0.2,
-                        prior_m=150e-6, fast_margin=1.2)
-    assert sen.deviation_m == pytest.approx(1.2 * 150e-6)   # nothing sensed yet: the prior
+    sen = RunnerSensing(
+        act,
+        orders=(0.0, 0.5),
+        learning_s=0.1,
+        margin=0.8,
+        hold_s=0.2,
+        prior_m=150e-6,
+        fast_margin=1.2,
+    )
+    assert sen.deviation_m == pytest.approx(1.2 * 150e-6)  # nothing sensed yet: the prior
     crank = CrankReference(0, 0.0, 2 * math.pi * 12.5)
     offset = 60e-6
     t_jump = 60 * BLOCK / FS + 0.004
 
-    def runner(t):   # at rest at the offset, then 100 um more within 2 ms (smoothly)
+    def runner(t):  # at rest at the offset, then 100 um more within 2 ms (smoothly)
         u = np.clip((t - t_jump) / 0.002, 0.0, 1.0)
         return offset + 100e-6 * 0.5 * (1.0 - np.cos(math.pi * u))
 
@@ -127,7 +137,7 @@ def test_sensing_learns_the_static_offset_and_widens_the_margin_on_a_burst(act):
         sen.note_window(start, FS, np.full(BLOCK, sen.offset_m))
         assert sen.on_sense(start, FS, v1, v2, i1, i2, active=True, crank=crank)
     assert sen.offset_m == pytest.approx(offset, rel=0.02)
-    assert sen.deviation_m < 10e-6          # learned: the plan no longer misses it
+    assert sen.deviation_m < 10e-6  # learned: the plan no longer misses it
     # A sudden 100 um the plan does not know shows at once in the margin.
     t0 = 60 * BLOCK / FS
     v1, v2, i1, i2, _ = _coils(act, runner, t0, BLOCK)
@@ -137,8 +147,15 @@ def test_sensing_learns_the_static_offset_and_widens_the_margin_on_a_burst(act):
 
 
 def test_an_idle_amplifier_puts_the_margin_back_to_the_prior(act):
-    sen = RunnerSensing(act, orders=(0.0,), learning_s=0.1, margin=0.8, hold_s=0.05,
-                        prior_m=150e-6, fast_margin=1.2)
+    sen = RunnerSensing(
+        act,
+        orders=(0.0,),
+        learning_s=0.1,
+        margin=0.8,
+        hold_s=0.05,
+        prior_m=150e-6,
+        fast_margin=1.2,
+    )
     crank = CrankReference(0, 0.0, 80.0)
     for k in range(10):
         v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, k * BLOCK / FS, BLOCK)
@@ -156,19 +173,21 @@ def test_stiffness_bound_is_the_worst_case_over_the_band(act):
     i2 = np.array([0.3, 1.8, 1.2])
     x = np.array([0.4e-3, -0.3e-3, 0.0])
     d = 0.12e-3
-    dense = np.max([magnetic_stiffness(act, i1, i2, x + e) for e in np.linspace(-d, d, 401)],
-                   axis=0)
+    dense = np.max(
+        [magnetic_stiffness(act, i1, i2, x + e) for e in np.linspace(-d, d, 401)], axis=0
+    )
     assert np.allclose(magnetic_stiffness_bound(act, i1, i2, x, d), dense, rtol=1e-9)
-    assert np.allclose(magnetic_stiffness_bound(act, i1, i2, x, 0.0),
-                       magnetic_stiffness(act, i1, i2, x))
+    assert np.allclose(
+        magnetic_stiffness_bound(act, i1, i2, x, 0.0), magnetic_stiffness(act, i1, i2, x)
+    )
 
 
 def test_sensed_orders_off_the_design_period_are_bounded_not_planned():
     mount = load_mount_params()
-    ph = anti_vibration_phasors(mount, orders=[2.0], amplitude_n=[30.0], phase_rad=[0.0],
-                                speed_rad_s=78.5)
-    sensed = ph.with_sensed_runner(np.array([0.0, 0.5, 4.0]),
-                                   np.array([50e-6, 20e-6 * 1j, 5e-6]))
+    ph = anti_vibration_phasors(
+        mount, orders=[2.0], amplitude_n=[30.0], phase_rad=[0.0], speed_rad_s=78.5
+    )
+    sensed = ph.with_sensed_runner(np.array([0.0, 0.5, 4.0]), np.array([50e-6, 20e-6 * 1j, 5e-6]))
     theta = np.linspace(0.0, 4 * math.pi, 721)
     model = ph.runner_at(theta)
     on_period = sensed.runner_at(theta, design_period_only=True) - model
@@ -185,20 +204,28 @@ def test_a_driven_block_no_free_runner_fits_takes_the_margin_to_the_poles(act):
     crank = CrankReference(0, 0.0, 80.0)
 
     def sensing():
-        sen = RunnerSensing(act, orders=(0.0,), learning_s=0.1, margin=0.8, hold_s=0.05,
-                            prior_m=150e-6, fast_margin=1.2,
-                            alarm_stiffness_n_per_m=0.25 * k_eq14)
+        sen = RunnerSensing(
+            act,
+            orders=(0.0,),
+            learning_s=0.1,
+            margin=0.8,
+            hold_s=0.05,
+            prior_m=150e-6,
+            fast_margin=1.2,
+            alarm_stiffness_n_per_m=0.25 * k_eq14,
+        )
         for k in range(5):
             v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, k * BLOCK / FS, BLOCK)
             sen.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
-            assert sen.on_sense(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2, active=True,
-                                crank=crank)
+            assert sen.on_sense(
+                round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank
+            )
         return sen
 
     t0 = 5 * BLOCK / FS
     v1, _, i1, _, _ = _coils(act, lambda t: 0.0 * t, t0, BLOCK)
-    _, v2, _, i2, _ = _coils(act, lambda t: 0.0 * t + 400e-6, t0, BLOCK)   # coil 2 disagrees
-    v1, v2, i1, i2 = (2.0 * a for a in (v1, v2, i1, i2))   # the coil law is linear in i
+    _, v2, _, i2, _ = _coils(act, lambda t: 0.0 * t + 400e-6, t0, BLOCK)  # coil 2 disagrees
+    v1, v2, i1, i2 = (2.0 * a for a in (v1, v2, i1, i2))  # the coil law is linear in i
     strong = sensing()
     assert magnetic_stiffness(act, i1, i2, 0.0).max() > 0.25 * k_eq14
     assert not strong.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank)
@@ -208,8 +235,9 @@ def test_a_driven_block_no_free_runner_fits_takes_the_margin_to_the_poles(act):
     # The same disagreement with a quarter of the current is a weak fit, not contact.
     weak = sensing()
     assert magnetic_stiffness(act, i1 / 4, i2 / 4, 0.0).max() < 0.25 * k_eq14
-    assert not weak.on_sense(round(t0 * 1e9), FS, v1 / 4, v2 / 4, i1 / 4, i2 / 4, active=True,
-                             crank=crank)
+    assert not weak.on_sense(
+        round(t0 * 1e9), FS, v1 / 4, v2 / 4, i1 / 4, i2 / 4, active=True, crank=crank
+    )
     assert weak.alarm_blocks == 0
     assert weak.deviation_m == pytest.approx(1.2 * 150e-6)
 

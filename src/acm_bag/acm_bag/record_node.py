@@ -90,12 +90,24 @@ __all__ = [
 RECORD_DEPTH = 1000
 
 #: Topics that carry no block data: an observing recorder does not wait for them.
-_NOT_OBSERVED = frozenset({qos.TOPICS['clock'], qos.TOPICS['block_done'],
-                           qos.TOPICS['diagnostics'], '/rosout', '/parameter_events'})
+_NOT_OBSERVED = frozenset(
+    {
+        qos.TOPICS['clock'],
+        qos.TOPICS['block_done'],
+        qos.TOPICS['diagnostics'],
+        '/rosout',
+        '/parameter_events',
+    }
+)
 
 _GRAPH_QOS = {name: qos.DATA for name in qos.TOPICS.values()}
-_GRAPH_QOS.update({qos.TOPICS['clock']: qos.CLOCK, qos.TOPICS['diagnostics']: qos.DIAGNOSTICS,
-                   qos.TOPICS['block_done']: qos.SYNC})
+_GRAPH_QOS.update(
+    {
+        qos.TOPICS['clock']: qos.CLOCK,
+        qos.TOPICS['diagnostics']: qos.DIAGNOSTICS,
+        qos.TOPICS['block_done']: qos.SYNC,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -104,11 +116,11 @@ class RecordSettings:
 
     out: Path
     selection: TopicSelection
-    duration_s: float = 0.0     # stop after this long on the node clock from the first message [s]
-    stamp: str = 'receive'      # bag timestamp: receive time or header stamp
-    flush_s: float = 0.5        # period of chunk flushes [s], wall clock
-    discovery_s: float = 0.5    # period of topic discovery [s], wall clock
-    sync: bool = False          # take part in the sim-time block protocol as an observer
+    duration_s: float = 0.0  # stop after this long on the node clock from the first message [s]
+    stamp: str = 'receive'  # bag timestamp: receive time or header stamp
+    flush_s: float = 0.5  # period of chunk flushes [s], wall clock
+    discovery_s: float = 0.5  # period of topic discovery [s], wall clock
+    sync: bool = False  # take part in the sim-time block protocol as an observer
     sync_settle_s: float = 1.0  # --sync: observe once no new topic appeared for this long [s]
 
 
@@ -133,14 +145,22 @@ def subscription_qos(topic: str, offered: list[QoSProfile]) -> QoSProfile:
         reliability = ReliabilityPolicy.BEST_EFFORT if any_best_effort else base.reliability
         durability = base.durability
     else:
-        reliability = (ReliabilityPolicy.RELIABLE if offered and not any_best_effort
-                       else ReliabilityPolicy.BEST_EFFORT)
-        durability = (DurabilityPolicy.TRANSIENT_LOCAL
-                      if offered and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                                         for p in offered)
-                      else DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
-                      reliability=reliability, durability=durability)
+        reliability = (
+            ReliabilityPolicy.RELIABLE
+            if offered and not any_best_effort
+            else ReliabilityPolicy.BEST_EFFORT
+        )
+        durability = (
+            DurabilityPolicy.TRANSIENT_LOCAL
+            if offered and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+            else DurabilityPolicy.VOLATILE
+        )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=RECORD_DEPTH,
+        reliability=reliability,
+        durability=durability,
+    )
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -167,12 +187,16 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 def _bag_qos(profile: QoSProfile):
     return qos_from_values(
-        history=int(profile.history), depth=int(profile.depth),
-        reliability=int(profile.reliability), durability=int(profile.durability),
-        deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
+        history=int(profile.history),
+        depth=int(profile.depth),
+        reliability=int(profile.reliability),
+        durability=int(profile.durability),
+        deadline_ns=profile.deadline.nanoseconds,
+        lifespan_ns=profile.lifespan.nanoseconds,
         liveliness=int(profile.liveliness),
         liveliness_lease_ns=profile.liveliness_lease_duration.nanoseconds,
-        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
+    )
 
 
 class RecordNode(Node):
@@ -205,8 +229,10 @@ class RecordNode(Node):
             if name in self._subs or name in self._skipped or not self.cfg.selection.matches(name):
                 continue
             if len(types) != 1:
-                self.get_logger().warn(f'not recording {name}: it has several types {types}',
-                                       throttle_duration_sec=10.0)
+                self.get_logger().warn(
+                    f'not recording {name}: it has several types {types}',
+                    throttle_duration_sec=10.0,
+                )
                 continue
             offered = [i.qos_profile for i in self.get_publishers_info_by_topic(name)]
             if not offered and name not in _GRAPH_QOS:
@@ -224,22 +250,31 @@ class RecordNode(Node):
                 continue
             self._callbacks[name] = self._callback(name)
             self._subs[name] = self.create_subscription(
-                cls, name, self._callbacks[name], subscription_qos(name, offered), raw=True)
+                cls, name, self._callbacks[name], subscription_qos(name, offered), raw=True
+            )
             self._last_new = time.monotonic()
             self.get_logger().info(f'recording {name} ({msgtype})')
-        if (self.cfg.sync and self.observer is None and self._subs
-                and time.monotonic() - self._last_new >= self.cfg.sync_settle_s):
+        if (
+            self.cfg.sync
+            and self.observer is None
+            and self._subs
+            and time.monotonic() - self._last_new >= self.cfg.sync_settle_s
+        ):
             self._start_observer()
 
     def _start_observer(self) -> None:
         # Only topics with a publisher: the observer's hello waits for one on each.
-        observed = sorted(t for t in self._subs
-                          if t not in _NOT_OBSERVED and self.count_publishers(t) > 0)
-        self.observer = BlockObserver(self, topics=observed,
-                                      settings=ParticipantSettings(block_timeout_s=10.0))
+        observed = sorted(
+            t for t in self._subs if t not in _NOT_OBSERVED and self.count_publishers(t) > 0
+        )
+        self.observer = BlockObserver(
+            self, topics=observed, settings=ParticipantSettings(block_timeout_s=10.0)
+        )
         self._observed = frozenset(observed)
-        self.get_logger().info(f'taking part in the block protocol as '
-                               f'{self.get_fully_qualified_name()} on {len(observed)} topics')
+        self.get_logger().info(
+            f'taking part in the block protocol as '
+            f'{self.get_fully_qualified_name()} on {len(observed)} topics'
+        )
 
     def _callback(self, topic: str):
         clock = self.get_clock()
@@ -289,27 +324,59 @@ class RecordNode(Node):
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog='record', description='Record ROS 2 topics into a rosbag2 bag (MCAP storage).',
-        epilog='ROS arguments go after --ros-args (e.g. --ros-args -p use_sim_time:=true).')
+        prog='record',
+        description='Record ROS 2 topics into a rosbag2 bag (MCAP storage).',
+        epilog='ROS arguments go after --ros-args (e.g. --ros-args -p use_sim_time:=true).',
+    )
     p.add_argument('out', nargs='?', type=Path, help='bag directory to create (must not exist)')
-    p.add_argument('--topics', nargs='+', default=[], metavar='T',
-                   help='record these topics (as they appear)')
-    p.add_argument('--regex', default=None, metavar='R',
-                   help='record topics whose whole name matches this regular expression')
-    p.add_argument('--all', action='store_true',
-                   help='record every topic, including /rosout and /parameter_events')
-    p.add_argument('--duration', type=float, default=0.0, metavar='S',
-                   help='stop after S seconds on the node clock from the first message')
-    p.add_argument('--sync', action='store_true',
-                   help='sim time: take part in the block protocol (the time source must list '
-                        '"record" among its participants) so that nothing is ever lost')
-    p.add_argument('--stamp', choices=STAMP_MODES, default='receive',
-                   help='bag timestamp: receive time on the node clock (default) or the '
-                        'message header stamp where there is one')
-    p.add_argument('--flush-s', type=float, default=0.5, metavar='S',
-                   help='flush a chunk to disk every S seconds of wall time (default 0.5)')
-    p.add_argument('--repair', type=Path, default=None, metavar='BAG',
-                   help='instead of recording: make a killed recording a complete bag')
+    p.add_argument(
+        '--topics', nargs='+', default=[], metavar='T', help='record these topics (as they appear)'
+    )
+    p.add_argument(
+        '--regex',
+        default=None,
+        metavar='R',
+        help='record topics whose whole name matches this regular expression',
+    )
+    p.add_argument(
+        '--all',
+        action='store_true',
+        help='record every topic, including /rosout and /parameter_events',
+    )
+    p.add_argument(
+        '--duration',
+        type=float,
+        default=0.0,
+        metavar='S',
+        help='stop after S seconds on the node clock from the first message',
+    )
+    p.add_argument(
+        '--sync',
+        action='store_true',
+        help='sim time: take part in the block protocol (the time source must list '
+        '"record" among its participants) so that nothing is ever lost',
+    )
+    p.add_argument(
+        '--stamp',
+        choices=STAMP_MODES,
+        default='receive',
+        help='bag timestamp: receive time on the node clock (default) or the '
+        'message header stamp where there is one',
+    )
+    p.add_argument(
+        '--flush-s',
+        type=float,
+        default=0.5,
+        metavar='S',
+        help='flush a chunk to disk every S seconds of wall time (default 0.5)',
+    )
+    p.add_argument(
+        '--repair',
+        type=Path,
+        default=None,
+        metavar='BAG',
+        help='instead of recording: make a killed recording a complete bag',
+    )
     return p
 
 
@@ -320,9 +387,14 @@ def _settings(ns: argparse.Namespace) -> RecordSettings:
         raise BagError(f'--flush-s {ns.flush_s} and --duration {ns.duration} must be positive')
     if ns.out.exists():
         raise OutputExistsError(f'{ns.out}: exists already; choose a new bag directory')
-    return RecordSettings(out=ns.out, selection=TopicSelection(
-        topics=tuple(ns.topics), regex=ns.regex, all=ns.all), duration_s=ns.duration,
-        stamp=ns.stamp, flush_s=ns.flush_s, sync=ns.sync)
+    return RecordSettings(
+        out=ns.out,
+        selection=TopicSelection(topics=tuple(ns.topics), regex=ns.regex, all=ns.all),
+        duration_s=ns.duration,
+        stamp=ns.stamp,
+        flush_s=ns.flush_s,
+        sync=ns.sync,
+    )
 
 
 def _repair(bag: Path, *, prog: str, backup: bool = True) -> int:
@@ -343,8 +415,10 @@ def _repair(bag: Path, *, prog: str, backup: bool = True) -> int:
     if result.problem:
         cut += f' ({result.problem})'
     kept = f'; original kept as {result.backup.name}' if result.backup else ''
-    print(f'{prog}: {result.bag}: {result.messages} messages on {len(result.topics)} topics '
-          f'recovered from {result.chunks} chunks{cut}{kept}')
+    print(
+        f'{prog}: {result.bag}: {result.messages} messages on {len(result.topics)} topics '
+        f'recovered from {result.chunks} chunks{cut}{kept}'
+    )
     return 0
 
 
@@ -399,8 +473,10 @@ def main(args: list[str] | None = None) -> int:
         guard.cancel()
     if missing:
         print(f'record: {cfg.out}: never saw {" ".join(missing)}', file=sys.stderr)
-    print(f'record: {cfg.out}: {recorder.message_count} messages on {len(recorder.counts)} '
-          f'topics', file=sys.stderr)
+    print(
+        f'record: {cfg.out}: {recorder.message_count} messages on {len(recorder.counts)} topics',
+        file=sys.stderr,
+    )
     return rc
 
 
@@ -409,10 +485,14 @@ def repair_main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     p = argparse.ArgumentParser(
         prog='bag-repair',
-        description='Make a complete bag (MCAP summary, metadata.yaml) of a killed recording.')
+        description='Make a complete bag (MCAP summary, metadata.yaml) of a killed recording.',
+    )
     p.add_argument('bag', type=Path, help='bag directory (or its .mcap file)')
-    p.add_argument('--no-backup', action='store_true',
-                   help='do not keep the original file as <name>.mcap.orig')
+    p.add_argument(
+        '--no-backup',
+        action='store_true',
+        help='do not keep the original file as <name>.mcap.orig',
+    )
     ns = p.parse_args(argv[1:])
     return _repair(ns.bag, prog='bag-repair', backup=not ns.no_backup)
 

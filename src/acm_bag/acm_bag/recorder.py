@@ -119,22 +119,33 @@ class TopicSelection:
             try:
                 re.compile(self.regex)
             except re.error as exc:
-                raise BagError(f'--regex {self.regex!r} is not a regular expression '
-                               f'({exc})') from None
+                raise BagError(
+                    f'--regex {self.regex!r} is not a regular expression ({exc})'
+                ) from None
 
     def matches(self, topic: str) -> bool:
         if self.all:
             return True
         if self.topics or self.regex is not None:
             return topic in self.topics or (
-                self.regex is not None and re.fullmatch(self.regex, topic) is not None)
+                self.regex is not None and re.fullmatch(self.regex, topic) is not None
+            )
         hidden = any(part.startswith('_') for part in topic.split('/'))
         return topic not in ROS_INTERNAL_TOPICS and not hidden
 
 
-def qos_from_values(*, history: int, depth: int, reliability: int, durability: int,
-                    deadline_ns: int, lifespan_ns: int, liveliness: int,
-                    liveliness_lease_ns: int, avoid_ros_namespace_conventions: bool) -> Qos:
+def qos_from_values(
+    *,
+    history: int,
+    depth: int,
+    reliability: int,
+    durability: int,
+    deadline_ns: int,
+    lifespan_ns: int,
+    liveliness: int,
+    liveliness_lease_ns: int,
+    avoid_ros_namespace_conventions: bool,
+) -> Qos:
     """A rosbags :class:`~rosbags.interfaces.Qos` from the rmw enum values and durations.
 
     Parameters
@@ -148,6 +159,7 @@ def qos_from_values(*, history: int, depth: int, reliability: int, durability: i
     avoid_ros_namespace_conventions : bool
         As in the QoS profile.
     """
+
     def enum(cls, value):
         try:
             return cls(int(value))
@@ -158,12 +170,17 @@ def qos_from_values(*, history: int, depth: int, reliability: int, durability: i
         ns = max(0, int(ns))
         return QosTime(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
-    return Qos(history=enum(QosHistory, history), depth=int(depth),
-               reliability=enum(QosReliability, reliability),
-               durability=enum(QosDurability, durability), deadline=dur(deadline_ns),
-               lifespan=dur(lifespan_ns), liveliness=enum(QosLiveliness, liveliness),
-               liveliness_lease_duration=dur(liveliness_lease_ns),
-               avoid_ros_namespace_conventions=bool(avoid_ros_namespace_conventions))
+    return Qos(
+        history=enum(QosHistory, history),
+        depth=int(depth),
+        reliability=enum(QosReliability, reliability),
+        durability=enum(QosDurability, durability),
+        deadline=dur(deadline_ns),
+        lifespan=dur(lifespan_ns),
+        liveliness=enum(QosLiveliness, liveliness),
+        liveliness_lease_duration=dur(liveliness_lease_ns),
+        avoid_ros_namespace_conventions=bool(avoid_ros_namespace_conventions),
+    )
 
 
 def mark_jazzy(bag: Path) -> None:
@@ -204,8 +221,14 @@ class BagRecorder:
         From :meth:`open`, when ``path`` exists.
     """
 
-    def __init__(self, path: os.PathLike | str, *, typestore: Typestore,
-                 stamp: str = 'receive', writer_name: str = 'acm_tools record') -> None:
+    def __init__(
+        self,
+        path: os.PathLike | str,
+        *,
+        typestore: Typestore,
+        stamp: str = 'receive',
+        writer_name: str = 'acm_tools record',
+    ) -> None:
         if stamp not in STAMP_MODES:
             raise BagError(f'stamp mode {stamp!r} is not one of {STAMP_MODES}')
         self.path = Path(path)
@@ -232,8 +255,10 @@ class BagRecorder:
             raise OutputExistsError(f'{self.path}: cannot create the bag ({exc})') from None
         storage = writer.storage
         if not all(hasattr(storage, a) for a in ('close_chunk', 'chunk', 'bio')):
-            raise BagError('rosbags McapWriter lacks close_chunk/chunk/bio: this rosbags '
-                           'version is not supported (tools/constraints.txt pins 0.11.9)')
+            raise BagError(
+                'rosbags McapWriter lacks close_chunk/chunk/bio: this rosbags '
+                'version is not supported (tools/constraints.txt pins 0.11.9)'
+            )
         self._writer = writer
 
     def close(self) -> None:
@@ -273,7 +298,8 @@ class BagRecorder:
             return
         ensure_type(self.typestore, msgtype)
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self.typestore, offered_qos_profiles=list(offered_qos))
+            topic, msgtype, typestore=self.typestore, offered_qos_profiles=list(offered_qos)
+        )
         self._header[topic] = has_header(self.typestore, msgtype)
         self.counts[topic] = 0
 
@@ -281,7 +307,7 @@ class BagRecorder:
         """Write one serialized message received at ``receive_ns`` [ns] on ``topic``."""
         t_ns = int(receive_ns)
         if self.stamp == 'header' and self._header[topic]:
-            with contextlib.suppress(ValueError):    # too short for a stamp: keep receive time
+            with contextlib.suppress(ValueError):  # too short for a stamp: keep receive time
                 t_ns = header_stamp_ns(data)
         _write_with_crc(self._writer, self._connections[topic], t_ns, data)
         self.counts[topic] += 1
@@ -308,7 +334,7 @@ def _close_chunk_with_crc(writer: Writer) -> None:
     start = int.from_bytes(storage.chunks[-1].getvalue()[16:24], 'little')
     bio = storage.bio
     end = bio.tell()
-    bio.seek(start + 9 + 24)            # opcode, length, start, end, size: then the CRC
+    bio.seek(start + 9 + 24)  # opcode, length, start, end, size: then the CRC
     bio.write(crc.to_bytes(4, 'little'))
     bio.seek(end)
 
@@ -371,11 +397,12 @@ class McapScan:
                     records = self._records(op, body, ReadDataStream)
                 except Exception as exc:  # any parse failure means damaged data
                     self.bad_records += 1
-                    self.problem = (f'record at byte {self.good_bytes} does not parse '
-                                    f'({type(exc).__name__})')
+                    self.problem = (
+                        f'record at byte {self.good_bytes} does not parse ({type(exc).__name__})'
+                    )
                     if op != _OP_CHUNK:
                         return
-                    records = []    # a damaged chunk is skipped; its neighbours are fine
+                    records = []  # a damaged chunk is skipped; its neighbours are fine
                 self.good_bytes = f.tell()
                 if records is None:
                     self.complete = True
@@ -410,14 +437,14 @@ class RepairResult:
 
     bag: Path
     mcap: Path
-    intact: bool                      # the bag was complete: nothing was changed
-    messages: int = 0                 # messages in the repaired bag
+    intact: bool  # the bag was complete: nothing was changed
+    messages: int = 0  # messages in the repaired bag
     topics: dict[str, int] = field(default_factory=dict)
-    chunks: int = 0                   # complete chunks recovered
-    dropped_bytes: int = 0            # unreadable bytes at the cut (0 if the data ended well)
-    skipped_chunks: int = 0           # damaged chunks left out
-    problem: str = ''                 # what was wrong ('' if nothing)
-    backup: Path | None = None        # the original MCAP, kept
+    chunks: int = 0  # complete chunks recovered
+    dropped_bytes: int = 0  # unreadable bytes at the cut (0 if the data ended well)
+    skipped_chunks: int = 0  # damaged chunks left out
+    problem: str = ''  # what was wrong ('' if nothing)
+    backup: Path | None = None  # the original MCAP, kept
 
 
 def _locate_for_repair(path: Path) -> tuple[Path, Path]:
@@ -438,8 +465,9 @@ def _locate_for_repair(path: Path) -> tuple[Path, Path]:
         except Exception:  # unreadable metadata is what repair is for
             storage, files = 'mcap', []
         if storage != 'mcap':
-            raise UnsupportedBagError(f'{path}: storage {storage!r}, only MCAP bags can be '
-                                      f'repaired')
+            raise UnsupportedBagError(
+                f'{path}: storage {storage!r}, only MCAP bags can be repaired'
+            )
         if len(files) == 1 and (path / Path(files[0]).name).is_file():
             return path, path / Path(files[0]).name
     mcaps = sorted(p for p in path.glob('*.mcap') if p.is_file())
@@ -448,8 +476,9 @@ def _locate_for_repair(path: Path) -> tuple[Path, Path]:
             raise UnsupportedBagError(f'{path}: a sqlite3 bag; only MCAP bags can be repaired')
         raise NotABagError(f'{path}: not a bag (no .mcap file)')
     if len(mcaps) > 1:
-        raise UnsupportedBagError(f'{path}: holds {len(mcaps)} .mcap files; repair one with '
-                                  f'bag-repair {mcaps[0]}')
+        raise UnsupportedBagError(
+            f'{path}: holds {len(mcaps)} .mcap files; repair one with bag-repair {mcaps[0]}'
+        )
     return path, mcaps[0]
 
 
@@ -492,7 +521,7 @@ def repair_bag(path: os.PathLike | str, *, backup: bool = True) -> RepairResult:
     bag, mcap = _locate_for_repair(Path(path))
     if _bag_is_intact(bag, mcap):
         return RepairResult(bag=bag, mcap=mcap, intact=True)
-    for stale in bag.glob('.repair-*'):       # left by a repair that was itself killed
+    for stale in bag.glob('.repair-*'):  # left by a repair that was itself killed
         shutil.rmtree(stale, ignore_errors=True)
     tmp_root = bag / f'.repair-{os.getpid()}'
     writer = Writer(tmp_root / mcap.stem, version=9, storage_plugin=StoragePlugin.MCAP)
@@ -513,8 +542,9 @@ def repair_bag(path: os.PathLike | str, *, backup: bool = True) -> RepairResult:
             elif isinstance(rec, McapMessage):
                 conn = conns.get(rec.channel_id)
                 if conn is None:
-                    raise CorruptBagError(f'{mcap}: message on channel {rec.channel_id}, which '
-                                          f'was never defined')
+                    raise CorruptBagError(
+                        f'{mcap}: message on channel {rec.channel_id}, which was never defined'
+                    )
                 _write_with_crc(writer, conn, rec.log_time, rec.data)
                 counts[conn.topic] += 1
         if scan.good_bytes <= 8:
@@ -532,7 +562,7 @@ def repair_bag(path: os.PathLike | str, *, backup: bool = True) -> RepairResult:
     orig = mcap.with_name(mcap.name + '.orig')
     if backup and not orig.exists():
         try:
-            os.link(mcap, orig)       # the old inode stays as the backup: no copy
+            os.link(mcap, orig)  # the old inode stays as the backup: no copy
         except OSError:
             shutil.copy2(mcap, orig)
         kept = orig
@@ -541,14 +571,23 @@ def repair_bag(path: os.PathLike | str, *, backup: bool = True) -> RepairResult:
     mark_jazzy(new_dir)
     os.replace(new_dir / 'metadata.yaml', bag / 'metadata.yaml')
     shutil.rmtree(tmp_root, ignore_errors=True)
-    return RepairResult(bag=bag, mcap=mcap, intact=False, messages=sum(counts.values()),
-                        topics=counts, chunks=scan.chunks,
-                        dropped_bytes=0 if scan.complete else scan.size - scan.good_bytes,
-                        skipped_chunks=scan.bad_records, problem=scan.problem, backup=kept)
+    return RepairResult(
+        bag=bag,
+        mcap=mcap,
+        intact=False,
+        messages=sum(counts.values()),
+        topics=counts,
+        chunks=scan.chunks,
+        dropped_bytes=0 if scan.complete else scan.size - scan.good_bytes,
+        skipped_chunks=scan.bad_records,
+        problem=scan.problem,
+        backup=kept,
+    )
 
 
-def _add_channel(writer: Writer, store: Typestore, channel: McapChannel,
-                 schema: McapSchema | None, mcap: Path):
+def _add_channel(
+    writer: Writer, store: Typestore, channel: McapChannel, schema: McapSchema | None, mcap: Path
+):
     if schema is None or not schema.data:
         raise UnknownTypeError(f'{mcap}: topic {channel.topic} has no stored message definition')
     text = schema.data.decode('utf-8', errors='replace')
@@ -561,6 +600,11 @@ def _add_channel(writer: Writer, store: Typestore, channel: McapChannel,
         qos = parse_qos(channel.metadata.get('offered_qos_profiles', '') or [])
     except Exception:  # damaged QoS text: the messages matter more
         qos = []
-    return writer.add_connection(channel.topic, schema.name, msgdef=text, rihs01=rihs01,
-                                 serialization_format=channel.message_encoding,
-                                 offered_qos_profiles=qos)
+    return writer.add_connection(
+        channel.topic,
+        schema.name,
+        msgdef=text,
+        rihs01=rihs01,
+        serialization_format=channel.message_encoding,
+        offered_qos_profiles=qos,
+    )

@@ -59,8 +59,12 @@ __all__ = [
 ]
 
 #: What a vehicle bag holds and a replay publishes by default (shared/DESIGN.md, Bags).
-VEHICLE_TOPICS = ('/engine/cas', '/engine/cam', '/lab/engine_displacement',
-                  '/vehicle/engine_state')
+VEHICLE_TOPICS = (
+    '/engine/cas',
+    '/engine/cam',
+    '/lab/engine_displacement',
+    '/vehicle/engine_state',
+)
 
 #: Topics a replay never re-publishes: the time source makes its own.
 NEVER_REPLAYED = ('/clock', '/sim/block_done')
@@ -89,7 +93,7 @@ class BagMessage:
     msgtype: str
     log_time_ns: int
     data: bytes
-    index: int          # position among the messages read, from 0
+    index: int  # position among the messages read, from 0
 
 
 def find_bag(path: os.PathLike | str) -> tuple[Path, dict]:
@@ -105,21 +109,25 @@ def find_bag(path: os.PathLike | str) -> tuple[Path, dict]:
         raise BagNotFoundError(f'{p}: no such file or directory')
     if p.is_file():
         if p.suffix == '.db3':
-            raise UnsupportedBagError(f'{p}: a sqlite3 bag file; these tools read MCAP bags '
-                                      f'only (ros2 bag convert makes one)')
+            raise UnsupportedBagError(
+                f'{p}: a sqlite3 bag file; these tools read MCAP bags '
+                f'only (ros2 bag convert makes one)'
+            )
         if p.suffix == '.mcap' and (p.parent / 'metadata.yaml').exists():
             p = p.parent
         elif p.suffix == '.mcap':
-            raise NotABagError(f'{p}: an MCAP file without metadata.yaml beside it; run '
-                               f'bag-repair {p.parent} if its recorder was killed')
+            raise NotABagError(
+                f'{p}: an MCAP file without metadata.yaml beside it; run '
+                f'bag-repair {p.parent} if its recorder was killed'
+            )
         else:
-            raise NotABagError(f'{p}: not a bag (a rosbag2 bag is a directory with '
-                               f'metadata.yaml)')
+            raise NotABagError(f'{p}: not a bag (a rosbag2 bag is a directory with metadata.yaml)')
     meta_path = p / 'metadata.yaml'
     if not meta_path.exists():
         if any(p.glob('*.mcap')):
-            raise CorruptBagError(f'{p}: no metadata.yaml (was the recording interrupted?); '
-                                  f'run bag-repair {p}')
+            raise CorruptBagError(
+                f'{p}: no metadata.yaml (was the recording interrupted?); run bag-repair {p}'
+            )
         if any(p.glob('*.db3')):
             raise UnsupportedBagError(f'{p}: a sqlite3 bag; these tools read MCAP bags only')
         raise NotABagError(f'{p}: not a rosbag2 bag (no metadata.yaml)')
@@ -129,11 +137,14 @@ def find_bag(path: os.PathLike | str) -> tuple[Path, dict]:
         storage = info['storage_identifier']
         files = [Path(f).name for f in info['relative_file_paths']]
     except Exception as exc:  # any YAML or structure problem: the metadata is unusable
-        raise CorruptBagError(f'{meta_path}: not rosbag2 metadata ({type(exc).__name__}); '
-                              f'bag-repair {p} rewrites it') from None
+        raise CorruptBagError(
+            f'{meta_path}: not rosbag2 metadata ({type(exc).__name__}); bag-repair {p} rewrites it'
+        ) from None
     if storage != 'mcap':
-        raise UnsupportedBagError(f'{p}: storage {storage!r}; these tools read MCAP bags only '
-                                  f'(ros2 bag convert makes one)')
+        raise UnsupportedBagError(
+            f'{p}: storage {storage!r}; these tools read MCAP bags only '
+            f'(ros2 bag convert makes one)'
+        )
     for f in files:
         if not (p / f).is_file():
             raise CorruptBagError(f'{p / f}: listed in metadata.yaml but missing')
@@ -164,19 +175,26 @@ class BagSource:
         try:
             self._reader.open()
         except Exception as exc:  # a damaged file fails in many ways inside rosbags
-            raise CorruptBagError(f'{self.files[0] if self.files else self.path}: truncated or '
-                                  f'damaged ({_one_line(exc)}); bag-repair {self.path} may '
-                                  f'recover it') from None
+            raise CorruptBagError(
+                f'{self.files[0] if self.files else self.path}: truncated or '
+                f'damaged ({_one_line(exc)}); bag-repair {self.path} may '
+                f'recover it'
+            ) from None
         self.topics: dict[str, BagTopic] = {}
         definitions: dict[str, tuple[str, str]] = {}
         for conn in self._reader.connections:
             old = self.topics.get(conn.topic)
             if old is not None and old.msgtype != conn.msgtype:
-                raise UnsupportedBagError(f'{self.path}: topic {conn.topic} has two types, '
-                                          f'{old.msgtype} and {conn.msgtype}')
+                raise UnsupportedBagError(
+                    f'{self.path}: topic {conn.topic} has two types, '
+                    f'{old.msgtype} and {conn.msgtype}'
+                )
             self.topics[conn.topic] = BagTopic(
-                conn.topic, conn.msgtype, conn.msgcount + (old.count if old else 0),
-                tuple(getattr(conn.ext, 'offered_qos_profiles', ()) or ()))
+                conn.topic,
+                conn.msgtype,
+                conn.msgcount + (old.count if old else 0),
+                tuple(getattr(conn.ext, 'offered_qos_profiles', ()) or ()),
+            )
             fmt = getattr(conn.msgdef.format, 'name', '').upper()
             encoding = 'ros2idl' if fmt == 'IDL' else 'ros2msg'
             if conn.msgdef.data or conn.msgtype not in definitions:
@@ -211,8 +229,9 @@ class BagSource:
         """Raise :class:`UnknownTypeError` when ``topic`` is not of ``msgtype``."""
         have = self.topics[topic].msgtype
         if have != msgtype:
-            raise UnknownTypeError(f'{self.path}: {topic} has type {have}, this tool reads '
-                                   f'{msgtype}')
+            raise UnknownTypeError(
+                f'{self.path}: {topic} has type {have}, this tool reads {msgtype}'
+            )
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
         """Messages of ``topics`` (all when None) in bag-time order, streamed.
@@ -234,8 +253,9 @@ class BagSource:
             except StopIteration:
                 return
             except Exception as exc:  # a damaged chunk shows up as any decoding error
-                raise CorruptBagError(f'{self.files[0]}: damaged data after {index} messages '
-                                      f'({_one_line(exc)})') from None
+                raise CorruptBagError(
+                    f'{self.files[0]}: damaged data after {index} messages ({_one_line(exc)})'
+                ) from None
             yield BagMessage(conn.topic, conn.msgtype, t_ns, bytes(data), index)
             index += 1
 
@@ -250,13 +270,17 @@ class BagSource:
             The bytes do not decode as the type.
         """
         if msg.msgtype not in self.typestore.fielddefs:
-            raise UnknownTypeError(f'{self.path}: no definition of {msg.msgtype} (topic '
-                                   f'{msg.topic}) in the bag or installed here')
+            raise UnknownTypeError(
+                f'{self.path}: no definition of {msg.msgtype} (topic '
+                f'{msg.topic}) in the bag or installed here'
+            )
         try:
             return self.typestore.deserialize_cdr(msg.data, msg.msgtype)
         except Exception as exc:  # wrong bytes for the type
-            raise CorruptBagError(f'{self.path}: message {msg.index} on {msg.topic} does not '
-                                  f'decode as {msg.msgtype} ({_one_line(exc)})') from None
+            raise CorruptBagError(
+                f'{self.path}: message {msg.index} on {msg.topic} does not '
+                f'decode as {msg.msgtype} ({_one_line(exc)})'
+            ) from None
 
 
 def _one_line(exc: BaseException) -> str:
@@ -265,8 +289,9 @@ def _one_line(exc: BaseException) -> str:
 
 
 # -- topic selection -------------------------------------------------------------------------
-def select_topics(bag_topics: Mapping[str, BagTopic], requested: Sequence[str] | None = None,
-                  *, bag: str = 'bag') -> list[str]:
+def select_topics(
+    bag_topics: Mapping[str, BagTopic], requested: Sequence[str] | None = None, *, bag: str = 'bag'
+) -> list[str]:
     """The topics a replay publishes.
 
     Parameters
@@ -289,13 +314,17 @@ def select_topics(bag_topics: Mapping[str, BagTopic], requested: Sequence[str] |
             raise MissingTopicError(f'{bag}: no {", ".join(missing)} in the bag')
         never = [t for t in requested if t in NEVER_REPLAYED]
         if never:
-            raise BagError(f'{bag}: {", ".join(never)} cannot be replayed; replay is the time '
-                           f'source and publishes its own')
+            raise BagError(
+                f'{bag}: {", ".join(never)} cannot be replayed; replay is the time '
+                f'source and publishes its own'
+            )
         return list(dict.fromkeys(requested))
     chosen = [t for t in VEHICLE_TOPICS if t in bag_topics]
     if not chosen:
-        raise MissingTopicError(f'{bag}: none of the vehicle-bag topics '
-                                f'{", ".join(VEHICLE_TOPICS)}; choose topics with --topics')
+        raise MissingTopicError(
+            f'{bag}: none of the vehicle-bag topics '
+            f'{", ".join(VEHICLE_TOPICS)}; choose topics with --topics'
+        )
     return chosen
 
 
@@ -345,8 +374,9 @@ class BlockAssembler:
     block and is counted in :attr:`late`.
     """
 
-    def __init__(self, *, block_ns: int | None = None,
-                 lookahead_blocks: int = _LOOKAHEAD_BLOCKS) -> None:
+    def __init__(
+        self, *, block_ns: int | None = None, lookahead_blocks: int = _LOOKAHEAD_BLOCKS
+    ) -> None:
         if block_ns is not None and block_ns <= 0:
             raise BagError(f'block length {block_ns} ns must be positive')
         self.block_ns = block_ns
@@ -422,9 +452,15 @@ class BlockAssembler:
         return block
 
 
-def iter_blocks(source: BagSource, topics: Sequence[str], *, block_ns: int | None = None,
-                start_s: float = 0.0, duration_s: float = 0.0,
-                assembler: BlockAssembler | None = None) -> Iterator[Block]:
+def iter_blocks(
+    source: BagSource,
+    topics: Sequence[str],
+    *,
+    block_ns: int | None = None,
+    start_s: float = 0.0,
+    duration_s: float = 0.0,
+    assembler: BlockAssembler | None = None,
+) -> Iterator[Block]:
     """The blocks of the bag's ``topics``, streamed.
 
     Parameters
@@ -465,8 +501,9 @@ def iter_blocks(source: BagSource, topics: Sequence[str], *, block_ns: int | Non
                     try:
                         stamp = header_stamp_ns(msg.data)
                     except ValueError:
-                        raise CorruptBagError(f'{source.path}: message {msg.index} on '
-                                              f'{msg.topic} is too short') from None
+                        raise CorruptBagError(
+                            f'{source.path}: message {msg.index} on {msg.topic} is too short'
+                        ) from None
                 asm.add(stamp, msg)
             yield from asm.ready()
         yield from asm.finish()

@@ -69,22 +69,24 @@ class SynthSettings:
     block_s: float = 0.01
     rpm_start: float = 750.0
     rpm_end: float = 750.0
-    force_amplitude_n: float = 60.0         # firing-order (2nd) force amplitude, ACM off [N]
-    phase_rad: float = 0.7                  # its phase, HarmonicEstimate convention [rad]
-    order4_amplitude_n: float = 6.0         # 4th-order force amplitude (not controlled) [N]
-    on_at_s: float | None = 10.0            # ACM switched on (None: never) [s]
-    reduction_db: float = 20.0              # firing-order reduction when on [dB]
-    noise_n: float = 0.5                    # white force noise, standard deviation [N]
-    force_rate_hz: float = 20000.0          # /lab/* force and /acm/coil_sense sample rate [Hz]
-    displacement_rate_hz: float = 10000.0   # /lab/engine_displacement sample rate [Hz]
-    vehicle_only: bool = False              # only the vehicle-bag topics
+    force_amplitude_n: float = 60.0  # firing-order (2nd) force amplitude, ACM off [N]
+    phase_rad: float = 0.7  # its phase, HarmonicEstimate convention [rad]
+    order4_amplitude_n: float = 6.0  # 4th-order force amplitude (not controlled) [N]
+    on_at_s: float | None = 10.0  # ACM switched on (None: never) [s]
+    reduction_db: float = 20.0  # firing-order reduction when on [dB]
+    noise_n: float = 0.5  # white force noise, standard deviation [N]
+    force_rate_hz: float = 20000.0  # /lab/* force and /acm/coil_sense sample rate [Hz]
+    displacement_rate_hz: float = 10000.0  # /lab/engine_displacement sample rate [Hz]
+    vehicle_only: bool = False  # only the vehicle-bag topics
     seed: int = 1
-    start_ns: int = 0                       # graph time of the first block start [ns]
+    start_ns: int = 0  # graph time of the first block start [ns]
 
     def validate(self) -> None:
         block_ns = self.block_s * 1e9
-        for name, rate in (('force_rate_hz', self.force_rate_hz),
-                           ('displacement_rate_hz', self.displacement_rate_hz)):
+        for name, rate in (
+            ('force_rate_hz', self.force_rate_hz),
+            ('displacement_rate_hz', self.displacement_rate_hz),
+        ):
             per_block = self.block_s * rate
             if abs(per_block - round(per_block)) > 1e-6 or per_block < 1:
                 raise BagError(f'{name} = {rate:g} does not give whole samples per block')
@@ -134,18 +136,27 @@ class _Builder:
 
     def header(self, t_ns: int, frame: str = ''):
         return self.types['std_msgs/msg/Header'](
-            stamp=self.types['builtin_interfaces/msg/Time'](sec=t_ns // 1_000_000_000,
-                                                        nanosec=t_ns % 1_000_000_000),
-            frame_id=frame)
+            stamp=self.types['builtin_interfaces/msg/Time'](
+                sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000
+            ),
+            frame_id=frame,
+        )
 
     def signal(self, t_end, start_ns, rate, seq, quantity, unit, data, frame):
         return self.types['acm_msgs/msg/SampledSignal'](
-            header=self.header(t_end, frame), start_time_ns=start_ns, sample_rate_hz=rate,
-            sequence=seq, quantity=quantity, unit=unit, data=np.asarray(data, dtype=np.float64))
+            header=self.header(t_end, frame),
+            start_time_ns=start_ns,
+            sample_rate_hz=rate,
+            sequence=seq,
+            quantity=quantity,
+            unit=unit,
+            data=np.asarray(data, dtype=np.float64),
+        )
 
 
-def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
-                        storage: str = 'mcap') -> dict[str, int]:
+def write_synthetic_bag(
+    path: Path | str, cfg: SynthSettings, *, storage: str = 'mcap'
+) -> dict[str, int]:
     """Write the bag; return the message count per topic.
 
     Raises
@@ -174,11 +185,15 @@ def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
     pitch = 2 * math.pi / _TEETH
     n_idx = np.arange(0, int(total_angle / pitch) + 1)
     n_idx = n_idx[(n_idx % _TEETH) < _TEETH - _MISSING]
-    cas_ns = cfg.start_ns + (_angle_to_time(n_idx * pitch, cfg) * 1e9 // _TIMER_NS
-                             ).astype(np.int64) * _TIMER_NS
+    cas_ns = (
+        cfg.start_ns
+        + (_angle_to_time(n_idx * pitch, cfg) * 1e9 // _TIMER_NS).astype(np.int64) * _TIMER_NS
+    )
     cam_angles = 0.5 + 4 * math.pi * np.arange(0, int(total_angle / (4 * math.pi)) + 1)
-    cam_ns = cfg.start_ns + (_angle_to_time(cam_angles, cfg) * 1e9 // _TIMER_NS
-                             ).astype(np.int64) * _TIMER_NS
+    cam_ns = (
+        cfg.start_ns
+        + (_angle_to_time(cam_angles, cfg) * 1e9 // _TIMER_NS).astype(np.int64) * _TIMER_NS
+    )
     on_ns = None if cfg.on_at_s is None else cfg.start_ns + round(cfg.on_at_s * 1e9)
     if storage == 'mcap':
         sink = BagRecorder(path, typestore=store, writer_name='acm_bag.synth')
@@ -200,7 +215,6 @@ def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
             counts[topic] += 1
 
     try:
-
         for k in range(n_blocks):
             s_ns = cfg.start_ns + k * block_ns
             e_ns = s_ns + block_ns
@@ -208,80 +222,213 @@ def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
             t_log = s_ns  # received while /clock still showed the block start
             for topic, edges, sensor in (('/engine/cas', cas_ns, 0), ('/engine/cam', cam_ns, 1)):
                 sel = edges[(edges >= s_ns) & (edges < e_ns)]
-                put(topic, t_log, types['acm_msgs/msg/PulseTrain'](
-                    header=b.header(e_ns, 'crank_wheel' if sensor == 0 else 'camshaft'),
-                    sensor=sensor, teeth_per_rev=_TEETH if sensor == 0 else 0,
-                    missing_teeth=_MISSING if sensor == 0 else 0, timer_resolution_ns=_TIMER_NS,
-                    window_start_ns=s_ns, window_end_ns=e_ns, sequence=seq,
-                    edge_time_ns=sel.astype(np.int64), edge_polarity=np.zeros(0, np.uint8)))
+                put(
+                    topic,
+                    t_log,
+                    types['acm_msgs/msg/PulseTrain'](
+                        header=b.header(e_ns, 'crank_wheel' if sensor == 0 else 'camshaft'),
+                        sensor=sensor,
+                        teeth_per_rev=_TEETH if sensor == 0 else 0,
+                        missing_teeth=_MISSING if sensor == 0 else 0,
+                        timer_resolution_ns=_TIMER_NS,
+                        window_start_ns=s_ns,
+                        window_end_ns=e_ns,
+                        sequence=seq,
+                        edge_time_ns=sel.astype(np.int64),
+                        edge_polarity=np.zeros(0, np.uint8),
+                    ),
+                )
             tx = (k * block_ns + np.arange(nx) * (1e9 / cfg.displacement_rate_hz)) * 1e-9
             x = 1e-4 * np.cos(2 * crank_angle_rad(tx, cfg) + 0.2)
-            put('/lab/engine_displacement', t_log, b.signal(
-                e_ns, s_ns, cfg.displacement_rate_hz, seq, 'engine_displacement', 'm', x,
-                'roll_front_mount'))
+            put(
+                '/lab/engine_displacement',
+                t_log,
+                b.signal(
+                    e_ns,
+                    s_ns,
+                    cfg.displacement_rate_hz,
+                    seq,
+                    'engine_displacement',
+                    'm',
+                    x,
+                    'roll_front_mount',
+                ),
+            )
             t_mid = (k + 0.5) * cfg.block_s
             rpm = float(_speed(np.array(t_mid), cfg)) * 60 / (2 * math.pi)
-            put('/vehicle/engine_state', t_log, types['acm_msgs/msg/EngineState'](
-                header=b.header(e_ns, 'ecu'), load=0.25, throttle=float('nan'), gear=1,
-                coolant_temperature_k=358.15, engine_speed_rpm=rpm, fuel_cut=False))
+            put(
+                '/vehicle/engine_state',
+                t_log,
+                types['acm_msgs/msg/EngineState'](
+                    header=b.header(e_ns, 'ecu'),
+                    load=0.25,
+                    throttle=float('nan'),
+                    gear=1,
+                    coolant_temperature_k=358.15,
+                    engine_speed_rpm=rpm,
+                    fuel_cut=False,
+                ),
+            )
             if cfg.vehicle_only:
                 continue
-            put('/clock', t_log, types['rosgraph_msgs/msg/Clock'](
-                clock=types['builtin_interfaces/msg/Time'](sec=e_ns // 10**9,
-                                                           nanosec=e_ns % 10**9)))
+            put(
+                '/clock',
+                t_log,
+                types['rosgraph_msgs/msg/Clock'](
+                    clock=types['builtin_interfaces/msg/Time'](
+                        sec=e_ns // 10**9, nanosec=e_ns % 10**9
+                    )
+                ),
+            )
             t_end_s = (k + 1) * cfg.block_s
             theta_end = float(crank_angle_rad(np.array(t_end_s), cfg))
             w_end = float(_speed(np.array(t_end_s), cfg))
-            put('/engine/crank_state', t_log, types['sensor_msgs/msg/JointState'](
-                header=b.header(e_ns, 'crankshaft'), name=['crankshaft'],
-                position=np.array([theta_end % (4 * math.pi)]), velocity=np.array([w_end]),
-                effort=np.zeros(0)))
+            put(
+                '/engine/crank_state',
+                t_log,
+                types['sensor_msgs/msg/JointState'](
+                    header=b.header(e_ns, 'crankshaft'),
+                    name=['crankshaft'],
+                    position=np.array([theta_end % (4 * math.pi)]),
+                    velocity=np.array([w_end]),
+                    effort=np.zeros(0),
+                ),
+            )
             f2 = 2 * w_end / (2 * math.pi)
-            put('/acm/harmonic', t_log, types['acm_msgs/msg/HarmonicEstimate'](
-                header=b.header(e_ns, 'estimator'), valid=True, status=0,
-                crank_angle_rad=theta_end % (4 * math.pi), engine_speed_rad_s=w_end,
-                engine_speed_rpm=w_end * 60 / (2 * math.pi), load=0.25, window_s=0.16,
-                order=np.array([2.0]), frequency_hz=np.array([f2]),
-                amplitude_n=np.array([cfg.force_amplitude_n]), phase_rad=np.array([cfg.phase_rad]),
-                speed_amplitude_rad_s=np.array([1.0]), speed_phase_rad=np.array([0.0]),
-                quality=np.array([1.0])))
+            put(
+                '/acm/harmonic',
+                t_log,
+                types['acm_msgs/msg/HarmonicEstimate'](
+                    header=b.header(e_ns, 'estimator'),
+                    valid=True,
+                    status=0,
+                    crank_angle_rad=theta_end % (4 * math.pi),
+                    engine_speed_rad_s=w_end,
+                    engine_speed_rpm=w_end * 60 / (2 * math.pi),
+                    load=0.25,
+                    window_s=0.16,
+                    order=np.array([2.0]),
+                    frequency_hz=np.array([f2]),
+                    amplitude_n=np.array([cfg.force_amplitude_n]),
+                    phase_rad=np.array([cfg.phase_rad]),
+                    speed_amplitude_rad_s=np.array([1.0]),
+                    speed_phase_rad=np.array([0.0]),
+                    quality=np.array([1.0]),
+                ),
+            )
             enable = on_ns is not None and e_ns >= on_ns
             tc = np.arange(2 * nf) / cfg.force_rate_hz
-            i1 = (2.0 * np.maximum(0.0, np.sin(2 * math.pi * f2 * tc))) if enable else np.zeros(
-                2 * nf)
-            put('/acm/coil_command', t_log, types['acm_msgs/msg/CoilCommand'](
-                header=b.header(e_ns, 'controller'), start_time_ns=e_ns,
-                sample_rate_hz=cfg.force_rate_hz, sequence=seq, enable=enable,
-                mode=1 if enable else 0, current_1_a=i1, current_2_a=i1[::-1].copy(),
-                voltage_ff_1_v=np.zeros(0), voltage_ff_2_v=np.zeros(0),
-                flux_1_wb=np.zeros(0), flux_2_wb=np.zeros(0),
-                force_amplitude_n=cfg.force_amplitude_n if enable else 0.0,
-                force_phase_rad=cfg.phase_rad + math.pi, saturated=False))
+            i1 = (
+                (2.0 * np.maximum(0.0, np.sin(2 * math.pi * f2 * tc)))
+                if enable
+                else np.zeros(2 * nf)
+            )
+            put(
+                '/acm/coil_command',
+                t_log,
+                types['acm_msgs/msg/CoilCommand'](
+                    header=b.header(e_ns, 'controller'),
+                    start_time_ns=e_ns,
+                    sample_rate_hz=cfg.force_rate_hz,
+                    sequence=seq,
+                    enable=enable,
+                    mode=1 if enable else 0,
+                    current_1_a=i1,
+                    current_2_a=i1[::-1].copy(),
+                    voltage_ff_1_v=np.zeros(0),
+                    voltage_ff_2_v=np.zeros(0),
+                    flux_1_wb=np.zeros(0),
+                    flux_2_wb=np.zeros(0),
+                    force_amplitude_n=cfg.force_amplitude_n if enable else 0.0,
+                    force_phase_rad=cfg.phase_rad + math.pi,
+                    saturated=False,
+                ),
+            )
             tf = (k * block_ns + np.arange(nf) * (1e9 / cfg.force_rate_hz)) * 1e-9
             force = _force(tf, cfg, rng)
             v = 12.0 * np.sin(2 * math.pi * f2 * tf)
-            put('/acm/coil_sense', t_log, types['acm_msgs/msg/CoilSense'](
-                header=b.header(e_ns, 'amplifier'), start_time_ns=s_ns,
-                sample_rate_hz=cfg.force_rate_hz, sequence=seq, state=0 if enable else 1,
-                supply_voltage_v=13.5, carrier_frequency_hz=0.0, voltage_1_v=v,
-                voltage_2_v=-v, current_1_a=np.abs(v) / 6, current_2_a=np.abs(v) / 6))
-            put('/lab/transmitted_force', t_log, b.signal(
-                e_ns, s_ns, cfg.force_rate_hz, seq, 'transmitted_force', 'N', force,
-                'load_cell'))
-            put('/lab/engine_force', t_log, b.signal(
-                e_ns, s_ns, cfg.force_rate_hz, seq, 'engine_force', 'N', 3 * force, 'engine'))
-            put('/lab/runner_displacement', t_log, b.signal(
-                e_ns, s_ns, cfg.force_rate_hz, seq, 'runner_displacement', 'm', force * 1e-6,
-                'runner'))
-            put('/sim/block_done', t_log, types['acm_msgs/msg/BlockDone'](
-                header=b.header(e_ns), node='/mount_sim', block_end_ns=e_ns, sequence=seq,
-                topics=['/lab/transmitted_force'], published=np.array([seq], np.uint64)))
+            put(
+                '/acm/coil_sense',
+                t_log,
+                types['acm_msgs/msg/CoilSense'](
+                    header=b.header(e_ns, 'amplifier'),
+                    start_time_ns=s_ns,
+                    sample_rate_hz=cfg.force_rate_hz,
+                    sequence=seq,
+                    state=0 if enable else 1,
+                    supply_voltage_v=13.5,
+                    carrier_frequency_hz=0.0,
+                    voltage_1_v=v,
+                    voltage_2_v=-v,
+                    current_1_a=np.abs(v) / 6,
+                    current_2_a=np.abs(v) / 6,
+                ),
+            )
+            put(
+                '/lab/transmitted_force',
+                t_log,
+                b.signal(
+                    e_ns,
+                    s_ns,
+                    cfg.force_rate_hz,
+                    seq,
+                    'transmitted_force',
+                    'N',
+                    force,
+                    'load_cell',
+                ),
+            )
+            put(
+                '/lab/engine_force',
+                t_log,
+                b.signal(
+                    e_ns, s_ns, cfg.force_rate_hz, seq, 'engine_force', 'N', 3 * force, 'engine'
+                ),
+            )
+            put(
+                '/lab/runner_displacement',
+                t_log,
+                b.signal(
+                    e_ns,
+                    s_ns,
+                    cfg.force_rate_hz,
+                    seq,
+                    'runner_displacement',
+                    'm',
+                    force * 1e-6,
+                    'runner',
+                ),
+            )
+            put(
+                '/sim/block_done',
+                t_log,
+                types['acm_msgs/msg/BlockDone'](
+                    header=b.header(e_ns),
+                    node='/mount_sim',
+                    block_end_ns=e_ns,
+                    sequence=seq,
+                    topics=['/lab/transmitted_force'],
+                    published=np.array([seq], np.uint64),
+                ),
+            )
             if k % 10 == 9:
                 kv = types['diagnostic_msgs/msg/KeyValue'](key='blocks', value=str(seq))
-                put('/diagnostics', t_log, types['diagnostic_msgs/msg/DiagnosticArray'](
-                    header=b.header(e_ns), status=[types['diagnostic_msgs/msg/DiagnosticStatus'](
-                        level=0, name='/mount_sim', message='running', hardware_id='synth',
-                        values=[kv])]))
+                put(
+                    '/diagnostics',
+                    t_log,
+                    types['diagnostic_msgs/msg/DiagnosticArray'](
+                        header=b.header(e_ns),
+                        status=[
+                            types['diagnostic_msgs/msg/DiagnosticStatus'](
+                                level=0,
+                                name='/mount_sim',
+                                message='running',
+                                hardware_id='synth',
+                                values=[kv],
+                            )
+                        ],
+                    ),
+                )
     finally:
         sink.close()
     return counts
@@ -290,14 +437,24 @@ def write_synthetic_bag(path: Path | str, cfg: SynthSettings, *,
 def main(args: list[str] | None = None) -> int:
     """``python -m acm_bag.synth OUT [options]``."""
     argv = list(sys.argv[1:] if args is None else args)
-    p = argparse.ArgumentParser(prog='python -m acm_bag.synth',
-                                description='Write a synthetic bag of the ACM graph.')
+    p = argparse.ArgumentParser(
+        prog='python -m acm_bag.synth', description='Write a synthetic bag of the ACM graph.'
+    )
     p.add_argument('out', type=Path)
     p.add_argument('--duration', type=float, default=20.0, metavar='S')
-    p.add_argument('--rpm', default='750', metavar='A[:B]',
-                   help='crank speed, or a linear run-up from A to B [rev/min]')
-    p.add_argument('--on-at', type=float, default=10.0, metavar='S',
-                   help='ACM switched on at S seconds (negative: never)')
+    p.add_argument(
+        '--rpm',
+        default='750',
+        metavar='A[:B]',
+        help='crank speed, or a linear run-up from A to B [rev/min]',
+    )
+    p.add_argument(
+        '--on-at',
+        type=float,
+        default=10.0,
+        metavar='S',
+        help='ACM switched on at S seconds (negative: never)',
+    )
     p.add_argument('--reduction-db', type=float, default=20.0, metavar='DB')
     p.add_argument('--amplitude', type=float, default=60.0, metavar='N')
     p.add_argument('--noise', type=float, default=0.5, metavar='N')
@@ -312,10 +469,17 @@ def main(args: list[str] | None = None) -> int:
     except ValueError:
         print(f'synth: --rpm {ns.rpm!r} is not A or A:B', file=sys.stderr)
         return 2
-    cfg = SynthSettings(duration_s=ns.duration, rpm_start=rpm0, rpm_end=rpm1,
-                        on_at_s=ns.on_at if ns.on_at >= 0 else None,
-                        reduction_db=ns.reduction_db, force_amplitude_n=ns.amplitude,
-                        noise_n=ns.noise, vehicle_only=ns.vehicle_only, seed=ns.seed)
+    cfg = SynthSettings(
+        duration_s=ns.duration,
+        rpm_start=rpm0,
+        rpm_end=rpm1,
+        on_at_s=ns.on_at if ns.on_at >= 0 else None,
+        reduction_db=ns.reduction_db,
+        force_amplitude_n=ns.amplitude,
+        noise_n=ns.noise,
+        vehicle_only=ns.vehicle_only,
+        seed=ns.seed,
+    )
     try:
         counts = write_synthetic_bag(ns.out, cfg, storage=ns.storage)
     except BagError as exc:

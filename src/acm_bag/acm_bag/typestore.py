@@ -70,7 +70,8 @@ def package_msg_dir(package: str) -> Path:
     except (PackageNotFoundError, ValueError, LookupError):
         raise UnknownTypeError(
             f'message package {package!r} is not installed (not in the ament index; '
-            f'is the workspace sourced?)') from None
+            f'is the workspace sourced?)'
+        ) from None
     return share / 'msg'
 
 
@@ -98,8 +99,9 @@ def register_package(store: Typestore, package: str) -> list[str]:
         try:
             types.update(get_types_from_msg(f.read_text(encoding='utf-8'), name))
         except (OSError, TypesysError) as exc:
-            raise UnknownTypeError(f'{f}: cannot read the message definition '
-                                   f'({_first_line(exc)})') from None
+            raise UnknownTypeError(
+                f'{f}: cannot read the message definition ({_first_line(exc)})'
+            ) from None
     _register_new(store, types, strict=True, origin=str(folder))
     return sorted(types)
 
@@ -128,12 +130,14 @@ def ensure_type(store: Typestore, msgtype: str) -> None:
     except UnknownTypeError as exc:
         raise UnknownTypeError(f'unknown message type {msgtype!r}: {exc}') from None
     if msgtype not in store.fielddefs:
-        raise UnknownTypeError(f'unknown message type {msgtype!r}: package {package!r} '
-                               f'installs no such message')
+        raise UnknownTypeError(
+            f'unknown message type {msgtype!r}: package {package!r} installs no such message'
+        )
 
 
-def register_definition(store: Typestore, msgtype: str, text: str, *,
-                        encoding: str = 'ros2msg') -> None:
+def register_definition(
+    store: Typestore, msgtype: str, text: str, *, encoding: str = 'ros2msg'
+) -> None:
     """Register the types of one stored definition (a bag's MCAP schema) in ``store``.
 
     Types the store already has are kept as they are (the standard types of
@@ -150,8 +154,9 @@ def register_definition(store: Typestore, msgtype: str, text: str, *,
         else:
             types = get_types_from_msg(text, msgtype)
     except TypesysError as exc:
-        raise UnknownTypeError(f'stored definition of {msgtype!r} does not parse '
-                               f'({_first_line(exc)})') from None
+        raise UnknownTypeError(
+            f'stored definition of {msgtype!r} does not parse ({_first_line(exc)})'
+        ) from None
     _register_new(store, types, strict=False, origin=msgtype)
 
 
@@ -174,11 +179,11 @@ def bag_typestore(definitions: Mapping[str, tuple[str, str]]) -> Typestore:
     store = get_typestore(Stores.ROS2_JAZZY)
     for msgtype, (encoding, text) in definitions.items():
         if text and msgtype not in store.fielddefs:
-            with contextlib.suppress(UnknownTypeError):   # then try the installed packages
+            with contextlib.suppress(UnknownTypeError):  # then try the installed packages
                 register_definition(store, msgtype, text, encoding=encoding)
     for msgtype in definitions:
         if msgtype not in store.fielddefs:
-            with contextlib.suppress(UnknownTypeError):   # stays unknown; decode() says so
+            with contextlib.suppress(UnknownTypeError):  # stays unknown; decode() says so
                 ensure_type(store, msgtype)
     return store
 
@@ -226,8 +231,10 @@ def message_class(msgtype: str) -> type:
         module = importlib.import_module(f'{package}.{kind}')
         cls = getattr(module, name)
     except (ImportError, AttributeError):
-        raise UnknownTypeError(f'unknown message type {msgtype!r}: its Python class '
-                               f'{package}.{kind}.{name} is not installed here') from None
+        raise UnknownTypeError(
+            f'unknown message type {msgtype!r}: its Python class '
+            f'{package}.{kind}.{name} is not installed here'
+        ) from None
     return cls
 
 
@@ -240,14 +247,16 @@ def _register_new(store: Typestore, types: dict, *, strict: bool, origin: str) -
             new[name] = definition
             continue
         if strict and _fields(have[1]) != _fields(definition[1]):
-            raise UnknownTypeError(f'{origin}: {name} conflicts with the definition the '
-                                   f'typestore already holds')
+            raise UnknownTypeError(
+                f'{origin}: {name} conflicts with the definition the typestore already holds'
+            )
     if new:
         try:
             store.register(new)
         except TypesysError as exc:
-            raise UnknownTypeError(f'{origin}: cannot register types '
-                                   f'({_first_line(exc)})') from None
+            raise UnknownTypeError(
+                f'{origin}: cannot register types ({_first_line(exc)})'
+            ) from None
 
 
 def _fields(fields: list) -> list:

@@ -49,9 +49,13 @@ from acm_msgs.msg import CoilCommand, CoilSense, HarmonicEstimate, SampledSignal
 
 __all__ = ['main', 'main_fxlms']
 
-_MODES = {'shaped': CoilCommand.MODE_SHAPED, 'naive': CoilCommand.MODE_NAIVE,
-          'bias': CoilCommand.MODE_BIAS, 'fxlms': CoilCommand.MODE_FXLMS,
-          'flux': CoilCommand.MODE_FLUX}
+_MODES = {
+    'shaped': CoilCommand.MODE_SHAPED,
+    'naive': CoilCommand.MODE_NAIVE,
+    'bias': CoilCommand.MODE_BIAS,
+    'fxlms': CoilCommand.MODE_FXLMS,
+    'flux': CoilCommand.MODE_FLUX,
+}
 
 
 def _stamp(header, t_ns: int) -> None:
@@ -61,14 +65,22 @@ def _stamp(header, t_ns: int) -> None:
 
 def command_message(w: CommandWindow, *, now_ns: int, sequence: int) -> CoilCommand:
     """acm_msgs/CoilCommand of a core command window."""
-    m = CoilCommand(start_time_ns=int(w.start_time_ns), sample_rate_hz=float(w.sample_rate_hz),
-                    sequence=sequence, enable=bool(w.enable),
-                    mode=_MODES.get(w.mode, CoilCommand.MODE_OFF),
-                    current_1_a=f64(w.current_1_a), current_2_a=f64(w.current_2_a),
-                    voltage_ff_1_v=f64(w.voltage_ff_1_v), voltage_ff_2_v=f64(w.voltage_ff_2_v),
-                    flux_1_wb=f64(w.flux_1_wb), flux_2_wb=f64(w.flux_2_wb),
-                    force_amplitude_n=float(w.force_amplitude_n),
-                    force_phase_rad=float(w.force_phase_rad), saturated=bool(w.saturated))
+    m = CoilCommand(
+        start_time_ns=int(w.start_time_ns),
+        sample_rate_hz=float(w.sample_rate_hz),
+        sequence=sequence,
+        enable=bool(w.enable),
+        mode=_MODES.get(w.mode, CoilCommand.MODE_OFF),
+        current_1_a=f64(w.current_1_a),
+        current_2_a=f64(w.current_2_a),
+        voltage_ff_1_v=f64(w.voltage_ff_1_v),
+        voltage_ff_2_v=f64(w.voltage_ff_2_v),
+        flux_1_wb=f64(w.flux_1_wb),
+        flux_2_wb=f64(w.flux_2_wb),
+        force_amplitude_n=float(w.force_amplitude_n),
+        force_phase_rad=float(w.force_phase_rad),
+        saturated=bool(w.saturated),
+    )
     _stamp(m.header, now_ns)
     m.header.frame_id = 'acm_actuator'
     return m
@@ -142,8 +154,9 @@ class _CommandNode(Node):
     # -- runner sensing ----------------------------------------------------------
     def _on_sense(self, msg: CoilSense) -> None:
         self.sync.received(qos.TOPICS['coil_sense'])
-        problem = oversized(msg, ('voltage_1_v', 'voltage_2_v', 'current_1_a', 'current_2_a'),
-                            'samples')
+        problem = oversized(
+            msg, ('voltage_1_v', 'voltage_2_v', 'current_1_a', 'current_2_a'), 'samples'
+        )
         if problem:
             self._refuse('coil_sense', problem)
         else:
@@ -152,8 +165,7 @@ class _CommandNode(Node):
 
     def _refuse(self, topic: str, problem: str) -> None:
         self.refused_messages[topic] = self.refused_messages.get(topic, 0) + 1
-        self.get_logger().warn(f'{topic} message refused: {problem}',
-                               throttle_duration_sec=5.0)
+        self.get_logger().warn(f'{topic} message refused: {problem}', throttle_duration_sec=5.0)
 
     def consume_senses(self, end_ns: int) -> None:
         """Give the core the sense blocks that started before ``end_ns``, in time order."""
@@ -162,10 +174,17 @@ class _CommandNode(Node):
             if int(m.start_time_ns) >= end_ns:
                 later.append(m)
                 continue
-            self.sense_blocks_used += int(self.core.on_coil_sense(
-                int(m.start_time_ns), float(m.sample_rate_hz), as_f64(m.voltage_1_v),
-                as_f64(m.voltage_2_v), as_f64(m.current_1_a), as_f64(m.current_2_a),
-                active=int(m.state) == CoilSense.STATE_ACTIVE))
+            self.sense_blocks_used += int(
+                self.core.on_coil_sense(
+                    int(m.start_time_ns),
+                    float(m.sample_rate_hz),
+                    as_f64(m.voltage_1_v),
+                    as_f64(m.voltage_2_v),
+                    as_f64(m.current_1_a),
+                    as_f64(m.current_2_a),
+                    active=int(m.state) == CoilSense.STATE_ACTIVE,
+                )
+            )
         self._senses = later
 
     def sensing_diagnostics(self) -> dict[str, object]:
@@ -173,17 +192,21 @@ class _CommandNode(Node):
         if sen is None:
             return {}
         return {
-            'runner_sensing': 'sensing' if self.sense_blocks_used else
-            'no usable /acm/coil_sense yet: prior margin',
+            'runner_sensing': 'sensing'
+            if self.sense_blocks_used
+            else 'no usable /acm/coil_sense yet: prior margin',
             'sense_blocks_used': self.sense_blocks_used,
             'runner_offset_um': f'{sen.offset_m * 1e6:.1f}',
             'runner_deviation_margin_um': f'{sen.deviation_m * 1e6:.1f}',
-            'sensed_runner_um': ' '.join(f'{k:g}:{abs(z) * 1e6:.1f}'
-                                         for k, z in zip(sen.orders, sen.runner_m, strict=True)),
+            'sensed_runner_um': ' '.join(
+                f'{k:g}:{abs(z) * 1e6:.1f}' for k, z in zip(sen.orders, sen.runner_m, strict=True)
+            ),
             # Driven blocks no free runner fitted: taken as the runner on a pole face.
             'pole_contact_alarms': sen.alarm_blocks,
-            'sense_blocks_refused': ' '.join(f'{k}:{v}' for k, v in
-                                             sorted(sen.refused_blocks.items())) or '0',
+            'sense_blocks_refused': ' '.join(
+                f'{k}:{v}' for k, v in sorted(sen.refused_blocks.items())
+            )
+            or '0',
         }
 
     def _publish_diagnostics(self, w: CommandWindow) -> None:
@@ -191,16 +214,23 @@ class _CommandNode(Node):
         if not w.enable or w.saturated or w.reason not in ('ok', 'ramping in'):
             level = diagnostics.WARN
         values = {
-            'mode': w.mode, 'enable': w.enable, 'reason': w.reason,
+            'mode': w.mode,
+            'enable': w.enable,
+            'reason': w.reason,
             'force_amplitude_n': f'{w.force_amplitude_n:.3f}',
             'force_phase_rad': f'{w.force_phase_rad:.4f}',
-            'saturated': w.saturated, 'saturated_windows': self.saturated_windows,
-            'supply_limited': w.supply_limited, 'force_scale': f'{w.force_scale:.3f}',
+            'saturated': w.saturated,
+            'saturated_windows': self.saturated_windows,
+            'supply_limited': w.supply_limited,
+            'force_scale': f'{w.force_scale:.3f}',
             'max_current_1_a': f'{float(np.max(w.current_1_a, initial=0.0)):.3f}',
             'max_current_2_a': f'{float(np.max(w.current_2_a, initial=0.0)):.3f}',
-            'windows': self.sequence, 'deadline_misses': self.gate.deadline_misses,
-            'refused_messages': ' '.join(f'{k}:{v}' for k, v in
-                                         sorted(self.refused_messages.items())) or '0',
+            'windows': self.sequence,
+            'deadline_misses': self.gate.deadline_misses,
+            'refused_messages': ' '.join(
+                f'{k}:{v}' for k, v in sorted(self.refused_messages.items())
+            )
+            or '0',
         }
         values.update(self.extra_diagnostics())
         self.diag.publish(level, w.reason, values, stamp_ns=self.now_ns)
@@ -213,8 +243,9 @@ class _CommandNode(Node):
         self._pending_enable.append((bool(msg.data), 'disabled on /acm/enable'))
         self._mirror_enable(bool(msg.data))
 
-    def _on_enable_service(self, request: SetBool.Request,
-                           response: SetBool.Response) -> SetBool.Response:
+    def _on_enable_service(
+        self, request: SetBool.Request, response: SetBool.Response
+    ) -> SetBool.Response:
         self._pending_enable.append((bool(request.data), 'disabled by /acm/set_enabled'))
         self._mirror_enable(bool(request.data))
         response.success = True
@@ -236,7 +267,7 @@ class _CommandNode(Node):
 
     def _on_parameters(self, params) -> SetParametersResult:
         if getattr(self, '_mirroring', False):
-            return SetParametersResult(successful=True)   # the mirror of a request above
+            return SetParametersResult(successful=True)  # the mirror of a request above
         values = settings_to_dict(self.cfg)
         names = set(values)
         if getattr(self, 'core', None) is None or not any(p.name in names for p in params):
@@ -259,9 +290,13 @@ class ScheduleSettings:
     """Test-bench schedule of the controller node."""
 
     enable_at_s: float = setting(
-        -1.0, unit='s', low=-1.0, high=1.0e6,
+        -1.0,
+        unit='s',
+        low=-1.0,
+        high=1.0e6,
         description='sim time at which to enable the ACM (the paper\'s "off, then on at '
-        't = 0"); -1: follow the enable parameter only')
+        't = 0"); -1: follow the enable parameter only',
+    )
 
 
 class ControllerNode(_CommandNode):
@@ -276,8 +311,9 @@ class ControllerNode(_CommandNode):
         super().__init__('controller', inputs={t['harmonic']: 0})
         declare_settings(self, ScheduleSettings)
         self.schedule = read_settings(self, ScheduleSettings)
-        self._enable_at_ns = round(self.schedule.enable_at_s * 1e9) \
-            if self.schedule.enable_at_s >= 0 else None
+        self._enable_at_ns = (
+            round(self.schedule.enable_at_s * 1e9) if self.schedule.enable_at_s >= 0 else None
+        )
         if self._enable_at_ns is not None:
             self.cfg = replace(self.cfg, enable=False)
         self.core = Controller(self.cfg)
@@ -288,14 +324,25 @@ class ControllerNode(_CommandNode):
         self.get_logger().info(
             f'controller ready: mode {self.cfg.mode}, orders {list(self.cfg.orders)}, '
             f'{"enabled" if self.cfg.enable else "disabled"}, window {self.cfg.window_s:g} s '
-            f'at {self.cfg.sample_rate_hz:g} Hz')
+            f'at {self.cfg.sample_rate_hz:g} Hz'
+        )
 
     def _on_harmonic(self, msg: HarmonicEstimate) -> None:
         self.sync.received(qos.TOPICS['harmonic'])
         self.estimates_received += 1
-        problem = oversized(msg, ('order', 'frequency_hz', 'amplitude_n', 'phase_rad',
-                                  'speed_amplitude_rad_s', 'speed_phase_rad', 'quality'),
-                            'orders')
+        problem = oversized(
+            msg,
+            (
+                'order',
+                'frequency_hz',
+                'amplitude_n',
+                'phase_rad',
+                'speed_amplitude_rad_s',
+                'speed_phase_rad',
+                'quality',
+            ),
+            'orders',
+        )
         if problem:
             self._refuse('harmonic', problem)
             self.gate.poll()
@@ -311,17 +358,25 @@ class ControllerNode(_CommandNode):
             self._enable_at_ns = None
         self.consume_senses(end_ns)
         keep = []
-        for m in sorted(self._estimates, key=lambda m: (m.header.stamp.sec,
-                                                         m.header.stamp.nanosec)):
+        for m in sorted(
+            self._estimates, key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
+        ):
             stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
             if stamp > end_ns:
                 keep.append(m)
                 continue
-            self.core.on_estimate(Estimate(
-                stamp_ns=stamp, valid=bool(m.valid), status=int(m.status),
-                crank_angle_rad=float(m.crank_angle_rad),
-                speed_rad_s=float(m.engine_speed_rad_s), orders=tuple(m.order),
-                amplitude_n=tuple(m.amplitude_n), phase_rad=tuple(m.phase_rad)))
+            self.core.on_estimate(
+                Estimate(
+                    stamp_ns=stamp,
+                    valid=bool(m.valid),
+                    status=int(m.status),
+                    crank_angle_rad=float(m.crank_angle_rad),
+                    speed_rad_s=float(m.engine_speed_rad_s),
+                    orders=tuple(m.order),
+                    amplitude_n=tuple(m.amplitude_n),
+                    phase_rad=tuple(m.phase_rad),
+                )
+            )
         self._estimates = keep
 
     def extra_diagnostics(self) -> dict[str, object]:
@@ -335,8 +390,9 @@ class FxlmsNode(_CommandNode):
 
     def __init__(self) -> None:
         t = qos.TOPICS
-        super().__init__('fxlms_controller',
-                         inputs={t['transmitted_force']: 0, t['crank_state']: 0})
+        super().__init__(
+            'fxlms_controller', inputs={t['transmitted_force']: 0, t['crank_state']: 0}
+        )
         self.core = FxlmsController(self.cfg)
         self._force: list[SampledSignal] = []
         self._crank: list[JointState] = []
@@ -361,13 +417,18 @@ class FxlmsNode(_CommandNode):
         self.consume_senses(end_ns)
         for m in self._crank:
             t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-            if m.position and m.velocity and math.isfinite(m.position[0]) \
-                    and math.isfinite(m.velocity[0]):
+            if (
+                m.position
+                and m.velocity
+                and math.isfinite(m.position[0])
+                and math.isfinite(m.velocity[0])
+            ):
                 self.core.on_crank(t, float(m.position[0]), float(m.velocity[0]))
         self._crank.clear()
         for m in sorted(self._force, key=lambda m: m.start_time_ns):
-            self.core.on_error_block(int(m.start_time_ns), float(m.sample_rate_hz),
-                                     np.asarray(m.data, dtype=float))
+            self.core.on_error_block(
+                int(m.start_time_ns), float(m.sample_rate_hz), np.asarray(m.data, dtype=float)
+            )
         self._force.clear()
 
 

@@ -44,19 +44,30 @@ class NodeSettings:
     """ROS-side settings of the estimator (beside :class:`EstimatorSettings`)."""
 
     gain_map_file: str = setting(
-        'default', unit='',
-        description="gain map YAML; 'default': the shipped map; '': none (force fields NaN)")
+        'default',
+        unit='',
+        description="gain map YAML; 'default': the shipped map; '': none (force fields NaN)",
+    )
     tooth_table_file: str = setting(
-        '', unit='', description='tooth-pitch error table to load at start ("" for none)')
+        '', unit='', description='tooth-pitch error table to load at start ("" for none)'
+    )
     learned_table_out: str = setting(
-        '', unit='', description='file to write each tooth table learned in a fuel cut ("": no)')
+        '', unit='', description='file to write each tooth table learned in a fuel cut ("": no)'
+    )
     publish: str = setting(
-        'every_block', unit='', choices=('every_block', 'every_window'),
+        'every_block',
+        unit='',
+        choices=('every_block', 'every_window'),
         description='every_block: one estimate per block, the newest window re-referenced to '
-        'the block end (fresh crank angle); every_window: one per analysis window (180 deg)')
+        'the block end (fresh crank angle); every_window: one per analysis window (180 deg)',
+    )
     max_age_s: float = setting(
-        0.1, unit='s', low=0.0, high=10.0,
-        description='every_block: newest window older than this gives an invalid estimate')
+        0.1,
+        unit='s',
+        low=0.0,
+        high=10.0,
+        description='every_block: newest window older than this gives an invalid estimate',
+    )
 
 
 def _stamp(header, t_ns: int) -> None:
@@ -79,14 +90,18 @@ class EstimatorNode(Node):
         if map_file == 'default':
             map_file = default_gain_map_file()
         gain_map = load_gain_map(map_file) if map_file else None
-        table = load_tooth_table(self.ncfg.tooth_table_file) if self.ncfg.tooth_table_file \
-            else None
+        table = (
+            load_tooth_table(self.ncfg.tooth_table_file) if self.ncfg.tooth_table_file else None
+        )
         self.core = Estimator(self.cfg, gain_map=gain_map, tooth_table=table)
         t = qos.TOPICS
         self.pub_h = self.create_publisher(HarmonicEstimate, t['harmonic'], qos.DATA)
         self.pub_js = self.create_publisher(JointState, t['crank_state'], qos.DATA)
-        self.sync = BlockSync(self, outputs=[t['harmonic'], t['crank_state']],
-                              inputs={t['cas']: 0, t['cam']: 0, t['engine_state']: 0})
+        self.sync = BlockSync(
+            self,
+            outputs=[t['harmonic'], t['crank_state']],
+            inputs={t['cas']: 0, t['cam']: 0, t['engine_state']: 0},
+        )
         self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='acm_estimator')
         self._cas: dict[int, PulseTrain] = {}
@@ -108,14 +123,16 @@ class EstimatorNode(Node):
         self.sync.start_hello(ready=lambda: self.count_publishers(t['cas']) > 0)
         self.get_logger().info(
             f'estimator ready: orders {list(self.cfg.orders)}, gain map '
-            f'{map_file or "none"}, tooth table {self.ncfg.tooth_table_file or "none"}')
+            f'{map_file or "none"}, tooth table {self.ncfg.tooth_table_file or "none"}'
+        )
 
     # -- inputs ----------------------------------------------------------------
     def _on_cas(self, msg: PulseTrain) -> None:
         self.sync.received(qos.TOPICS['cas'])
         start, end = int(msg.window_start_ns), int(msg.window_end_ns)
-        problem = pulse_block_problem(start, end, len(msg.edge_time_ns),
-                                      previous_end_ns=self._cas_end)
+        problem = pulse_block_problem(
+            start, end, len(msg.edge_time_ns), previous_end_ns=self._cas_end
+        )
         if problem:
             self._refuse('cas', problem)
             return
@@ -126,8 +143,9 @@ class EstimatorNode(Node):
     def _on_cam(self, msg: PulseTrain) -> None:
         self.sync.received(qos.TOPICS['cam'])
         start, end = int(msg.window_start_ns), int(msg.window_end_ns)
-        problem = pulse_block_problem(start, end, len(msg.edge_time_ns),
-                                      previous_end_ns=self._cam_end)
+        problem = pulse_block_problem(
+            start, end, len(msg.edge_time_ns), previous_end_ns=self._cam_end
+        )
         if problem:
             self._refuse('cam', problem)
             return
@@ -137,8 +155,9 @@ class EstimatorNode(Node):
 
     def _refuse(self, stream: str, problem: str) -> None:
         self.refused_messages[stream] = self.refused_messages.get(stream, 0) + 1
-        self.get_logger().warn(f'/engine/{stream} message refused: {problem}',
-                               throttle_duration_sec=5.0)
+        self.get_logger().warn(
+            f'/engine/{stream} message refused: {problem}', throttle_duration_sec=5.0
+        )
 
     def _on_state(self, msg: EngineState) -> None:
         self.sync.received(qos.TOPICS['engine_state'])
@@ -158,8 +177,9 @@ class EstimatorNode(Node):
         if cas is None or cam is None:
             self.bad_blocks += 1
         learned_before = self.core.tables_learned
-        results = self.core.process_block(cas_edges, cam_edges, start_ns, end_ns,
-                                          load=self._load, fuel_cut=self._fuel_cut)
+        results = self.core.process_block(
+            cas_edges, cam_edges, start_ns, end_ns, load=self._load, fuel_cut=self._fuel_cut
+        )
         if self.ncfg.publish == 'every_block':
             results = [self.core.latest_at(end_ns, max_age_s=self.ncfg.max_age_s)]
         for r in results:
@@ -182,22 +202,29 @@ class EstimatorNode(Node):
         if self.core.tables_learned > learned_before and self.ncfg.learned_table_out:
             save_tooth_table(self.core.tooth_table, self.ncfg.learned_table_out)
             self._tables_saved += 1
-            self.get_logger().info(f'tooth table learned and saved to '
-                                   f'{self.ncfg.learned_table_out}')
+            self.get_logger().info(
+                f'tooth table learned and saved to {self.ncfg.learned_table_out}'
+            )
         if self.blocks % self.pcfg.diagnostics_period_blocks == 0:
             self._publish_diagnostics(end_ns)
 
     def _to_msg(self, r: HarmonicResult) -> HarmonicEstimate:
         m = HarmonicEstimate(
-            valid=bool(r.valid), status=int(r.status), crank_angle_rad=float(r.crank_angle_rad),
-            engine_speed_rad_s=float(r.speed_rad_s), engine_speed_rpm=float(r.speed_rpm),
-            load=float(r.load), window_s=float(r.window_s),
-            order=[float(v) for v in r.orders], frequency_hz=[float(v) for v in r.frequency_hz],
+            valid=bool(r.valid),
+            status=int(r.status),
+            crank_angle_rad=float(r.crank_angle_rad),
+            engine_speed_rad_s=float(r.speed_rad_s),
+            engine_speed_rpm=float(r.speed_rpm),
+            load=float(r.load),
+            window_s=float(r.window_s),
+            order=[float(v) for v in r.orders],
+            frequency_hz=[float(v) for v in r.frequency_hz],
             amplitude_n=[float(v) for v in r.amplitude_n],
             phase_rad=[float(v) for v in r.phase_rad],
             speed_amplitude_rad_s=[float(v) for v in r.speed_amplitude_rad_s],
             speed_phase_rad=[float(v) for v in r.speed_phase_rad],
-            quality=[float(v) for v in r.quality])
+            quality=[float(v) for v in r.quality],
+        )
         if m.valid and not all(math.isfinite(a) for a in m.amplitude_n):
             # Without a gain map there is no force to cancel: not usable downstream.
             m.valid = False
@@ -216,8 +243,10 @@ class EstimatorNode(Node):
             'estimates_published': self.published,
             'valid_estimates': self.valid_published,
             'blocks_missing_cas_or_cam': self.bad_blocks,
-            'refused_messages': ' '.join(f'{k}:{v}' for k, v in
-                                         sorted(self.refused_messages.items())) or '0',
+            'refused_messages': ' '.join(
+                f'{k}:{v}' for k, v in sorted(self.refused_messages.items())
+            )
+            or '0',
             'tooth_tables_learned': self.core.tables_learned,
             'deadline_misses': self.gate.deadline_misses,
         }

@@ -32,11 +32,13 @@ class DiagnosticsPublisher:
     def __init__(self, node: Node, *, hardware_id: str) -> None:
         self._node = node
         self._hardware_id = hardware_id
-        self._pub = node.create_publisher(DiagnosticArray, qos.TOPICS['diagnostics'],
-                                          qos.DIAGNOSTICS)
+        self._pub = node.create_publisher(
+            DiagnosticArray, qos.TOPICS['diagnostics'], qos.DIAGNOSTICS
+        )
 
-    def publish(self, level: bytes, message: str, values: Mapping[str, Any], *,
-                stamp_ns: int | None = None) -> None:
+    def publish(
+        self, level: bytes, message: str, values: Mapping[str, Any], *, stamp_ns: int | None = None
+    ) -> None:
         """Publish the status now (stamped with ``stamp_ns`` or the node clock)."""
         arr = DiagnosticArray()
         if stamp_ns is None:
@@ -44,8 +46,12 @@ class DiagnosticsPublisher:
         else:
             arr.header.stamp.sec = int(stamp_ns // 1_000_000_000)
             arr.header.stamp.nanosec = int(stamp_ns % 1_000_000_000)
-        st = DiagnosticStatus(level=level, name=self._node.get_fully_qualified_name(),
-                              message=message, hardware_id=self._hardware_id)
+        st = DiagnosticStatus(
+            level=level,
+            name=self._node.get_fully_qualified_name(),
+            message=message,
+            hardware_id=self._hardware_id,
+        )
         st.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
         arr.status = [st]
         self._pub.publish(arr)

@@ -16,10 +16,10 @@ import numpy as np
 __all__ = ['MAX_ARRAY', 'as_f64', 'f64', 'i64', 'oversized']
 
 MAX_ARRAY = {
-    'samples': 20000,   # a SampledSignal / CoilSense block: 1 s at 20 kHz (a block is 10 ms)
-    'command': 20000,   # a CoilCommand window's samples (mount_sim's horizon is tighter)
-    'edges': 20000,     # a PulseTrain block: 60 teeth at 10000 rev/min for 2 s
-    'orders': 16,       # a HarmonicEstimate's orders
+    'samples': 20000,  # a SampledSignal / CoilSense block: 1 s at 20 kHz (a block is 10 ms)
+    'command': 20000,  # a CoilCommand window's samples (mount_sim's horizon is tighter)
+    'edges': 20000,  # a PulseTrain block: 60 teeth at 10000 rev/min for 2 s
+    'orders': 16,  # a HarmonicEstimate's orders
 }
 """Largest array a node takes into its state, per kind of field (a few blocks' worth).
 

@@ -46,10 +46,18 @@ from rclpy.signals import SignalHandlerOptions
 
 from acm_model.errors import ModelError
 
-__all__ = ['CONFIG_ERRORS', 'TEARDOWN_S', 'make_executor', 'run_node', 'spin', 'spin_once',
-           'stop_requested', 'teardown_watchdog']
+__all__ = [
+    'CONFIG_ERRORS',
+    'TEARDOWN_S',
+    'make_executor',
+    'run_node',
+    'spin',
+    'spin_once',
+    'stop_requested',
+    'teardown_watchdog',
+]
 
-_STOP: list[int] = []   # signals received (SIGINT, SIGTERM)
+_STOP: list[int] = []  # signals received (SIGINT, SIGTERM)
 
 
 def _on_signal(signum, frame) -> None:
@@ -59,6 +67,7 @@ def _on_signal(signum, frame) -> None:
 def stop_requested() -> bool:
     """True once SIGINT or SIGTERM has arrived (or rclpy was shut down)."""
     return bool(_STOP) or not rclpy.ok()
+
 
 #: Longest ROS teardown (executor, node, context) before the process exits anyway [s].
 TEARDOWN_S = 5.0
@@ -70,9 +79,13 @@ def teardown_watchdog(name: str, exit_code: int, timeout_s: float = TEARDOWN_S) 
     Cancel it when the teardown is done. Only for after the node's own work
     is finished (outputs flushed, a bag closed): it skips what is left.
     """
+
     def _fire() -> None:
-        print(f'{name}: ROS teardown did not finish within {timeout_s:g} s; exiting',
-              file=sys.stderr, flush=True)
+        print(
+            f'{name}: ROS teardown did not finish within {timeout_s:g} s; exiting',
+            file=sys.stderr,
+            flush=True,
+        )
         faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
         os._exit(exit_code)
 
@@ -119,9 +132,14 @@ def rcl_message(exc: BaseException) -> str:
     return re.sub(r',? at /\S+:\d+', '', text).strip()
 
 
-def run_node(name: str, factory: Callable[[], Node], *, args: list[str] | None = None,
-             config_errors: tuple[type[BaseException], ...] = (),
-             run: Callable[[Node, object], None] | None = None) -> int:
+def run_node(
+    name: str,
+    factory: Callable[[], Node],
+    *,
+    args: list[str] | None = None,
+    config_errors: tuple[type[BaseException], ...] = (),
+    run: Callable[[Node, object], None] | None = None,
+) -> int:
     """Run a node until shutdown; return the process exit code.
 
     Parameters

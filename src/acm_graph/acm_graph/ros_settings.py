@@ -72,10 +72,12 @@ def read_settings(node: Node, cls: type, *, prefix: str = '') -> Any:
             if value is not None and not isinstance(value, list | tuple):
                 raise ParameterError(
                     f'{node.get_name()}: {prefix + f.name} must be a list (e.g. '
-                    f"{prefix + f.name}:=\"[...]\"), got {value!r}")
+                    f'{prefix + f.name}:="[...]"), got {value!r}'
+                )
             value = tuple(value) if value is not None else ()
-        elif isinstance(f.default, float) and isinstance(value, int) and not isinstance(
-                value, bool):
+        elif (
+            isinstance(f.default, float) and isinstance(value, int) and not isinstance(value, bool)
+        ):
             value = float(value)
         values[f.name] = value
     try:

@@ -51,8 +51,16 @@ from acm_graph import qos
 from acm_model.settings import setting
 from acm_msgs.msg import BlockDone
 
-__all__ = ['AUTO', 'BlockGate', 'BlockObserver', 'BlockSync', 'ParticipantSettings',
-           'TimeSource', 'UpstreamRecord', 'tick']
+__all__ = [
+    'AUTO',
+    'BlockGate',
+    'BlockObserver',
+    'BlockSync',
+    'ParticipantSettings',
+    'TimeSource',
+    'UpstreamRecord',
+    'tick',
+]
 
 
 @dataclass(frozen=True)
@@ -60,15 +68,26 @@ class ParticipantSettings:
     """ROS parameters every block-protocol participant has."""
 
     sync_blocks: bool = setting(
-        True, unit='', description='take part in the sim-time block protocol (false: wall time)')
+        True, unit='', description='take part in the sim-time block protocol (false: wall time)'
+    )
     block_timeout_s: float = setting(
-        2.0, unit='s', low=0.01, high=60.0,
-        description="wall-clock wait for a block's inputs before going on without them")
+        2.0,
+        unit='s',
+        low=0.01,
+        high=60.0,
+        description="wall-clock wait for a block's inputs before going on without them",
+    )
     drop_after_misses: int = setting(
-        3, unit='1', low=1, high=1000,
-        description='consecutive misses after which a silent upstream node is not waited for')
+        3,
+        unit='1',
+        low=1,
+        high=1000,
+        description='consecutive misses after which a silent upstream node is not waited for',
+    )
     diagnostics_period_blocks: int = setting(
-        10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks')
+        10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks'
+    )
+
 
 HELLO_BLOCK_NS = -1
 
@@ -143,8 +162,9 @@ class BlockSync:
         self.upstream: dict[str, UpstreamRecord] = {}
         self.sequence = 0
         self._pub = node.create_publisher(BlockDone, qos.TOPICS['block_done'], qos.SYNC)
-        self._sub = node.create_subscription(BlockDone, qos.TOPICS['block_done'],
-                                             self._on_done, qos.SYNC)
+        self._sub = node.create_subscription(
+            BlockDone, qos.TOPICS['block_done'], self._on_done, qos.SYNC
+        )
         self._graph_cache: dict[str, set[str]] = {}
         self._graph_time = -1.0
         self._hello_timer = None
@@ -186,8 +206,14 @@ class BlockSync:
             self._graph_cache[topic] = names
         return self._graph_cache[topic]
 
-    def missing_inputs(self, block_end_ns: int, block_ns: int, *, refresh: bool = False,
-                       first_block_end_ns: int | None = None) -> list[str]:
+    def missing_inputs(
+        self,
+        block_end_ns: int,
+        block_ns: int,
+        *,
+        refresh: bool = False,
+        first_block_end_ns: int | None = None,
+    ) -> list[str]:
         """Upstream participants whose data for the block has not all arrived.
 
         Parameters
@@ -269,12 +295,14 @@ class BlockSync:
 
     def start_hello(self, ready: Callable[[], bool] | None = None) -> None:
         """Announce this participant every 0.2 s (wall) until its first block."""
+
         def _hello() -> None:
             if ready is None or ready():
                 self._pub.publish(self._message(HELLO_BLOCK_NS, 0))
 
         self._hello_timer = self.node.create_timer(
-            0.2, _hello, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            0.2, _hello, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
 
     def _stop_hello(self) -> None:
         if self._hello_timer is not None:
@@ -306,13 +334,20 @@ class TimeSource:
         Consecutive misses after which a participant is no longer waited for.
     """
 
-    def __init__(self, sync: BlockSync, *, participants: Iterable[str], block_timeout_s: float,
-                 drop_after_misses: int) -> None:
+    def __init__(
+        self,
+        sync: BlockSync,
+        *,
+        participants: Iterable[str],
+        block_timeout_s: float,
+        drop_after_misses: int,
+    ) -> None:
         self.sync = sync
         names = tuple(p for p in participants if p)
         self.auto = names == (AUTO,)
-        self.participants = () if self.auto else tuple(
-            p if p.startswith('/') else '/' + p for p in names)
+        self.participants = (
+            () if self.auto else tuple(p if p.startswith('/') else '/' + p for p in names)
+        )
         self.block_timeout_s = block_timeout_s
         self.drop_after_misses = drop_after_misses
         self.deadline_misses = 0
@@ -320,8 +355,9 @@ class TimeSource:
     def missing_hellos(self) -> list[str]:
         return [p for p in self.participants if p not in self.sync.upstream]
 
-    def wait_startup(self, spin_once: Callable[[float], None], *, timeout_s: float,
-                     settle_s: float) -> list[str]:
+    def wait_startup(
+        self, spin_once: Callable[[float], None], *, timeout_s: float, settle_s: float
+    ) -> list[str]:
         """Spin until every participant said hello; return those that did not.
 
         With ``auto`` participants: look for :data:`AUTO_LISTEN_S`, and on while
@@ -339,7 +375,8 @@ class TimeSource:
             while time.monotonic() < min(end, deadline):
                 spin_once(0.05)
                 now = set(self.sync.upstream) | self.sync._publishers_of(
-                    qos.TOPICS['block_done'], refresh=True)
+                    qos.TOPICS['block_done'], refresh=True
+                )
                 now.discard(me)
                 # An endpoint seen before its node's name: named on a later look.
                 now = {n for n in now if '_NODE_NAME_UNKNOWN_' not in n}
@@ -408,8 +445,14 @@ class BlockGate:
         Whether to wait (sim time) and for how long.
     """
 
-    def __init__(self, node: Node, sync: BlockSync, *, process: Callable[[int, int], None],
-                 settings: ParticipantSettings) -> None:
+    def __init__(
+        self,
+        node: Node,
+        sync: BlockSync,
+        *,
+        process: Callable[[int, int], None],
+        settings: ParticipantSettings,
+    ) -> None:
         self.node = node
         self.sync = sync
         self.process = process
@@ -422,13 +465,15 @@ class BlockGate:
         self.last_missing: list[str] = []
         self.processed = 0
         sync.on_upstream_done = self.poll
-        self._timer = node.create_timer(POLL_PERIOD_S, self.poll,
-                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._timer = node.create_timer(
+            POLL_PERIOD_S, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self._started = time.monotonic()
         self._wait_timer = None
         if self.wait:
             self._wait_timer = node.create_timer(
-                WAITING_LOG_S, self._say_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
+                WAITING_LOG_S, self._say_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
 
     def _say_waiting(self) -> None:
         """A line every WAITING_LOG_S while no block has come: what the node waits for."""
@@ -439,7 +484,8 @@ class BlockGate:
             f'waiting for the sim-time source for {time.monotonic() - self._started:.0f} s: '
             'no block yet (start engine_sim or replay BAG, which take every running node of '
             "the block protocol by default, participants:=['auto']; -p sync_blocks:=false "
-            'runs this node on wall time instead)')
+            'runs this node on wall time instead)'
+        )
 
     def submit(self, start_ns: int, end_ns: int) -> None:
         """A block ``[start_ns, end_ns)`` is due."""
@@ -453,11 +499,16 @@ class BlockGate:
         while self._due:
             start_ns, end_ns, since = self._due[0]
             if self.wait:
-                missing = self.sync.missing_inputs(end_ns, end_ns - start_ns,
-                                                   first_block_end_ns=self.first_end_ns)
+                missing = self.sync.missing_inputs(
+                    end_ns, end_ns - start_ns, first_block_end_ns=self.first_end_ns
+                )
                 if missing and time.monotonic() - since > 0.05:
-                    missing = self.sync.missing_inputs(end_ns, end_ns - start_ns, refresh=True,
-                                                       first_block_end_ns=self.first_end_ns)
+                    missing = self.sync.missing_inputs(
+                        end_ns,
+                        end_ns - start_ns,
+                        refresh=True,
+                        first_block_end_ns=self.first_end_ns,
+                    )
                 if missing:
                     if time.monotonic() - since < self.block_timeout_s:
                         return
@@ -508,8 +559,9 @@ class BlockObserver:
         Waiting behaviour.
     """
 
-    def __init__(self, node: Node, *, topics: Iterable[str],
-                 settings: ParticipantSettings) -> None:
+    def __init__(
+        self, node: Node, *, topics: Iterable[str], settings: ParticipantSettings
+    ) -> None:
         from rosgraph_msgs.msg import Clock as ClockMsg
 
         self.sync = BlockSync(node, outputs=(), inputs=dict.fromkeys(topics, 0))

@@ -169,8 +169,10 @@ def magnetic_stiffness_bound(
     x = np.asarray(x_r_m, dtype=float)
     if d == 0.0:
         return magnetic_stiffness(params, i1_a, i2_a, x)
-    return np.maximum(magnetic_stiffness(params, i1_a, i2_a, x + d),
-                      magnetic_stiffness(params, i1_a, i2_a, x - d))
+    return np.maximum(
+        magnetic_stiffness(params, i1_a, i2_a, x + d),
+        magnetic_stiffness(params, i1_a, i2_a, x - d),
+    )
 
 
 def coil_inductance(params: ActuatorParams, gap_m: np.ndarray | float) -> np.ndarray:
@@ -183,16 +185,22 @@ def coil_flux_linkage(
     params: ActuatorParams, current_a: np.ndarray | float, gap_m: np.ndarray | float
 ) -> np.ndarray:
     """Flux linkage of a coil, ``lambda = Lambda i / g`` [Wb]."""
-    return params.flux_constant_h_m * np.asarray(current_a, dtype=float) / np.asarray(
-        gap_m, dtype=float)
+    return (
+        params.flux_constant_h_m
+        * np.asarray(current_a, dtype=float)
+        / np.asarray(gap_m, dtype=float)
+    )
 
 
 def coil_current_from_flux(
     params: ActuatorParams, flux_wb: np.ndarray | float, gap_m: np.ndarray | float
 ) -> np.ndarray:
     """Current carrying flux linkage ``flux_wb`` at gap ``gap_m``, ``lambda g / Lambda`` [A]."""
-    return np.asarray(flux_wb, dtype=float) * np.asarray(gap_m, dtype=float) / \
-        params.flux_constant_h_m
+    return (
+        np.asarray(flux_wb, dtype=float)
+        * np.asarray(gap_m, dtype=float)
+        / params.flux_constant_h_m
+    )
 
 
 def magnetic_energy(
@@ -218,7 +226,9 @@ def flux_force(
 
 
 def flux_for_force(
-    params: ActuatorParams, force_n: np.ndarray | float, *,
+    params: ActuatorParams,
+    force_n: np.ndarray | float,
+    *,
     hand_over_n: np.ndarray | float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Both coils' flux linkages for a force, handed over smoothly at its zero crossings [Wb].

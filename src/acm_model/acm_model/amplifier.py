@@ -49,8 +49,15 @@ def current_loop_gains(
 
 
 def pi_current_step(
-    i_cmd_a: float, i_a: float, v_ff_v: float, integral_v: float, *, kp: float, ki: float,
-    supply_v: float, dt_s: float,
+    i_cmd_a: float,
+    i_a: float,
+    v_ff_v: float,
+    integral_v: float,
+    *,
+    kp: float,
+    ki: float,
+    supply_v: float,
+    dt_s: float,
 ) -> tuple[float, float]:
     """One step of the loop: the output voltage [V] and the new integral term [V].
 

@@ -57,27 +57,43 @@ def _cmd_bode(args: argparse.Namespace) -> int:
     csv_path = out / 'fig8_frequency_response.csv'
     with csv_path.open('w', newline='', encoding='utf-8') as fh:
         w = csv.writer(fh)
-        w.writerow([
-            'freq_hz', 'stiffness_n_per_m', 'loss_angle_deg', 'kyy_mag_n_per_m',
-            'txc_mag', 'txc_phase_deg', 'tyc_mag', 'tyc_phase_deg',
-        ])
+        w.writerow(
+            [
+                'freq_hz',
+                'stiffness_n_per_m',
+                'loss_angle_deg',
+                'kyy_mag_n_per_m',
+                'txc_mag',
+                'txc_phase_deg',
+                'tyc_mag',
+                'tyc_phase_deg',
+            ]
+        )
         for i in range(len(f)):
-            w.writerow([
-                f'{f[i]:.6g}', f'{abs(kdp[i]):.6g}', f'{np.degrees(np.angle(kdp[i])):.6g}',
-                f'{abs(r.kyy[i]):.6g}',
-                f'{abs(r.txc[i]):.6g}', f'{np.degrees(np.angle(r.txc[i])):.6g}',
-                f'{abs(r.tyc[i]):.6g}', f'{np.degrees(np.angle(r.tyc[i])):.6g}',
-            ])
+            w.writerow(
+                [
+                    f'{f[i]:.6g}',
+                    f'{abs(kdp[i]):.6g}',
+                    f'{np.degrees(np.angle(kdp[i])):.6g}',
+                    f'{abs(r.kyy[i]):.6g}',
+                    f'{abs(r.txc[i]):.6g}',
+                    f'{np.degrees(np.angle(r.txc[i])):.6g}',
+                    f'{abs(r.tyc[i]):.6g}',
+                    f'{np.degrees(np.angle(r.tyc[i])):.6g}',
+                ]
+            )
     png_path = out / 'fig8_frequency_response.png'
     _plot(f, kdp, r, png_path)
     d = _derived(mp, ap)
     print(f'wrote {csv_path}')
     print(f'wrote {png_path}')
-    print(f"static stiffness {d['static_stiffness_n_per_m'] / 1e3:.1f} kN/m "
-          f"(K_r {mp.main_stiffness_n_per_m / 1e3:.0f} kN/m plus the fluid path); "
-          f"loss-angle peak {d['loss_angle_peak_deg']:.1f} deg at "
-          f"{d['loss_angle_peak_hz']:.1f} Hz; "
-          f"runner resonance {d['runner_resonance_hz']:.0f} Hz")
+    print(
+        f'static stiffness {d["static_stiffness_n_per_m"] / 1e3:.1f} kN/m '
+        f'(K_r {mp.main_stiffness_n_per_m / 1e3:.0f} kN/m plus the fluid path); '
+        f'loss-angle peak {d["loss_angle_peak_deg"]:.1f} deg at '
+        f'{d["loss_angle_peak_hz"]:.1f} Hz; '
+        f'runner resonance {d["runner_resonance_hz"]:.0f} Hz'
+    )
     return 0
 
 

@@ -20,8 +20,11 @@ INLINE4_THROWS_RAD = (0.0, math.pi, math.pi, 0.0)
 """Crank throw of each cylinder of an inline 4 (firing order 1-3-4-2), from cylinder 1 [rad]."""
 
 
-def slider_crank(alpha_rad: np.ndarray | float, crank_radius_m: float, conrod_length_m: float,
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def slider_crank(
+    alpha_rad: np.ndarray | float,
+    crank_radius_m: float,
+    conrod_length_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact slider-crank kinematics of one cylinder.
 
     Parameters
@@ -54,10 +57,15 @@ def slider_crank(alpha_rad: np.ndarray | float, crank_radius_m: float, conrod_le
     return s, ds, d2s
 
 
-def crank_train_inertia(angle_rad: np.ndarray | float, *, crank_radius_m: float,
-                        conrod_length_m: float, reciprocating_mass_kg: float,
-                        rotating_inertia_kg_m2: float,
-                        throws_rad: Sequence[float] = INLINE4_THROWS_RAD) -> np.ndarray:
+def crank_train_inertia(
+    angle_rad: np.ndarray | float,
+    *,
+    crank_radius_m: float,
+    conrod_length_m: float,
+    reciprocating_mass_kg: float,
+    rotating_inertia_kg_m2: float,
+    throws_rad: Sequence[float] = INLINE4_THROWS_RAD,
+) -> np.ndarray:
     """Angle-dependent inertia of the crank train, ``J0 + m_rec sum_i (ds_i/dtheta)^2`` [kg m^2].
 
     Parameters

@@ -380,8 +380,9 @@ class DiscreteMount:
     (6,)
     """
 
-    def __init__(self, params: MountParams, *, dt_s: float,
-                 foh_inputs: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self, params: MountParams, *, dt_s: float, foh_inputs: tuple[str, ...] = ()
+    ) -> None:
         if not np.isfinite(dt_s) or dt_s <= 0.0:
             raise ParameterError(f'integration step must be > 0 s, got {dt_s!r}')
         unknown = [n for n in foh_inputs if n not in INPUTS]
@@ -393,14 +394,14 @@ class DiscreteMount:
         n, m = ss.b.shape
         aug = np.zeros((n + 2 * m, n + 2 * m))
         aug[:n, :n] = ss.a * dt_s
-        aug[:n, n:n + m] = ss.b * dt_s
-        aug[n:n + m, n + m:] = np.eye(m)
+        aug[:n, n : n + m] = ss.b * dt_s
+        aug[n : n + m, n + m :] = np.eye(m)
         import scipy.linalg  # only here: ~20 MB of RSS that the controller node does not need
 
         e = scipy.linalg.expm(aug)
         self.ad = e[:n, :n]
-        self.bd = e[:n, n:n + m]
-        self.bd1 = e[:n, n + m:].copy()
+        self.bd = e[:n, n : n + m]
+        self.bd1 = e[:n, n + m :].copy()
         foh = np.array([name in foh_inputs for name in INPUTS])
         self.bd1[:, ~foh] = 0.0
         self.c = ss.c

@@ -157,8 +157,9 @@ def default_actuator_file() -> Path:
     return Path(str(resources.files('acm_model') / 'data' / 'actuator_table3.yaml'))
 
 
-def load_yaml_section(path: str | Path, section: str, *,
-                      error: type[Exception] = ParameterError) -> dict[str, Any]:
+def load_yaml_section(
+    path: str | Path, section: str, *, error: type[Exception] = ParameterError
+) -> dict[str, Any]:
     """Read one top-level mapping of a YAML file, with one-line errors.
 
     Parameters
@@ -236,7 +237,8 @@ def load_actuator_params(path: str | Path | None = None) -> ActuatorParams:
     if 'coil_inductance_h' in section:
         raise ParameterError(
             f'{path}: coil_inductance_h is no longer a parameter: the inductance follows from '
-            'the force law (Lambda = mu_0 N^2 A_p / 2); rename it measured_inductance_h')
+            'the force law (Lambda = mu_0 N^2 A_p / 2); rename it measured_inductance_h'
+        )
     params = _from_mapping(ActuatorParams, section, str(path))
     if params.min_gap_m >= params.nominal_gap_m:
         raise ParameterError(

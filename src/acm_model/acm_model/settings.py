@@ -46,7 +46,7 @@ class SettingInfo:
         """Human-readable allowed range, e.g. ``'> 0'`` or ``'one of idle_d, steady'``."""
         if self.choices is not None:
             return 'one of ' + ', '.join(str(c) for c in self.choices)
-        lo = '' if self.low is None else f"{'>' if self.low_exclusive else '>='} {self.low:g}"
+        lo = '' if self.low is None else f'{">" if self.low_exclusive else ">="} {self.low:g}'
         hi = '' if self.high is None else f'<= {self.high:g}'
         return ' and '.join(p for p in (lo, hi) if p) or 'any value'
 
@@ -77,8 +77,14 @@ def setting(
     choices : sequence, optional
         The allowed values of a string setting.
     """
-    info = SettingInfo(unit, description, low, high, low_exclusive,
-                       tuple(choices) if choices is not None else None)
+    info = SettingInfo(
+        unit,
+        description,
+        low,
+        high,
+        low_exclusive,
+        tuple(choices) if choices is not None else None,
+    )
     if isinstance(default, list):
         default = tuple(default)
     return dataclasses.field(default=default, metadata={'setting': info})
@@ -121,9 +127,7 @@ def _convert(name: str, default: Any, raw: Any, info: SettingInfo, origin: str) 
         if not isinstance(raw, str):
             raise ParameterError(f'{where}{name} must be a string, got {raw!r}')
         if info.choices is not None and raw not in info.choices:
-            raise ParameterError(
-                f'{where}{name} = {raw!r} is not allowed: {info.range_text()}'
-            )
+            raise ParameterError(f'{where}{name} = {raw!r} is not allowed: {info.range_text()}')
         return raw
     if isinstance(default, tuple):
         if isinstance(raw, str) or not isinstance(raw, Sequence):

@@ -16,8 +16,8 @@ class EstimateStatus(IntEnum):
     """State of the estimate; the values match ``acm_msgs/HarmonicEstimate`` STATUS_*."""
 
     OK = 0
-    NO_SIGNAL = 1       # no pulses (or stale pulses)
-    SYNCING = 2         # searching the tooth-wheel gap or the cam edge
-    FAULT = 3           # tooth count or timing inconsistent; resynchronising
-    OUT_OF_RANGE = 4    # speed outside the valid range
-    OUTSIDE_MAP = 5     # operating point outside the gain map grid
+    NO_SIGNAL = 1  # no pulses (or stale pulses)
+    SYNCING = 2  # searching the tooth-wheel gap or the cam edge
+    FAULT = 3  # tooth count or timing inconsistent; resynchronising
+    OUT_OF_RANGE = 4  # speed outside the valid range
+    OUTSIDE_MAP = 5  # operating point outside the gain map grid

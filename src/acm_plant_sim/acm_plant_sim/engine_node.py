@@ -39,36 +39,70 @@ class TimeSourceSettings:
     """How engine_sim drives time (beside the engine's own :class:`EngineSettings`)."""
 
     block_s: float = setting(
-        0.01, unit='s', low=0.001, high=0.1,
-        description='block length: the time advanced per step of the graph')
+        0.01,
+        unit='s',
+        low=0.001,
+        high=0.1,
+        description='block length: the time advanced per step of the graph',
+    )
     duration_s: float = setting(
-        0.0, unit='s', low=0.0, high=1.0e6,
-        description='simulated time to run, then stop (0: run until interrupted)')
+        0.0,
+        unit='s',
+        low=0.0,
+        high=1.0e6,
+        description='simulated time to run, then stop (0: run until interrupted)',
+    )
     real_time: bool = setting(
-        False, unit='', description='pace blocks to the wall clock instead of sim time')
+        False, unit='', description='pace blocks to the wall clock instead of sim time'
+    )
     rate_factor: float = setting(
-        1.0, unit='1', low=0.01, high=100.0,
-        description='in real_time mode, sim seconds per wall second')
+        1.0,
+        unit='1',
+        low=0.01,
+        high=100.0,
+        description='in real_time mode, sim seconds per wall second',
+    )
     participants: tuple = setting(
-        ('auto',), unit='', description="node names the sim-time source waits for each block; "
+        ('auto',),
+        unit='',
+        description='node names the sim-time source waits for each block; '
         "['auto']: every node of the block protocol found within 5 s of the start (and on "
-        "while more appear); ['']: nobody")
+        "while more appear); ['']: nobody",
+    )
     block_timeout_s: float = setting(
-        2.0, unit='s', low=0.01, high=60.0,
-        description='wall-clock wait for the participants of a block before going on')
+        2.0,
+        unit='s',
+        low=0.01,
+        high=60.0,
+        description='wall-clock wait for the participants of a block before going on',
+    )
     startup_timeout_s: float = setting(
-        30.0, unit='s', low=0.0, high=600.0,
-        description='wall-clock wait for every participant to appear before the first block')
+        30.0,
+        unit='s',
+        low=0.0,
+        high=600.0,
+        description='wall-clock wait for every participant to appear before the first block',
+    )
     settle_s: float = setting(
-        0.5, unit='s', low=0.0, high=10.0,
-        description='extra wall-clock wait after all participants appeared (DDS matching)')
+        0.5,
+        unit='s',
+        low=0.0,
+        high=10.0,
+        description='extra wall-clock wait after all participants appeared (DDS matching)',
+    )
     drop_after_misses: int = setting(
-        3, unit='1', low=1, high=1000,
-        description='consecutive misses after which a participant is no longer waited for')
+        3,
+        unit='1',
+        low=1,
+        high=1000,
+        description='consecutive misses after which a participant is no longer waited for',
+    )
     exit_when_done: bool = setting(
-        True, unit='', description='exit (code 0) when duration_s has been simulated')
+        True, unit='', description='exit (code 0) when duration_s has been simulated'
+    )
     diagnostics_period_blocks: int = setting(
-        10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks')
+        10, unit='1', low=1, high=10000, description='publish /diagnostics every this many blocks'
+    )
 
     def validate(self) -> None:
         ns = self.block_s * 1e9
@@ -98,15 +132,19 @@ class EngineSimNode(Node):
         self.pubs = {
             'cas': self.create_publisher(PulseTrain, t['cas'], qos.DATA),
             'cam': self.create_publisher(PulseTrain, t['cam'], qos.DATA),
-            'engine_displacement': self.create_publisher(SampledSignal,
-                                                         t['engine_displacement'], qos.DATA),
+            'engine_displacement': self.create_publisher(
+                SampledSignal, t['engine_displacement'], qos.DATA
+            ),
             'engine_state': self.create_publisher(EngineState, t['engine_state'], qos.DATA),
         }
         self.clock_pub = self.create_publisher(Clock, t['clock'], qos.CLOCK)
         self.sync = BlockSync(self, outputs=[t[k] for k in self.OUTPUTS], inputs={})
-        self.source = TimeSource(self.sync, participants=self.tcfg.participants,
-                                 block_timeout_s=self.tcfg.block_timeout_s,
-                                 drop_after_misses=self.tcfg.drop_after_misses)
+        self.source = TimeSource(
+            self.sync,
+            participants=self.tcfg.participants,
+            block_timeout_s=self.tcfg.block_timeout_s,
+            drop_after_misses=self.tcfg.drop_after_misses,
+        )
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='engine_sim')
         self.sequence = 0
         self.late_blocks = 0
@@ -119,11 +157,18 @@ class EngineSimNode(Node):
         self.sequence += 1
         start = blk.t_start_ns + t_offset_ns
         end = blk.t_end_ns + t_offset_ns
-        for key, sensor, edges in (('cas', PulseTrain.SENSOR_CAS, blk.cas_edge_ns),
-                                   ('cam', PulseTrain.SENSOR_CAM, blk.cam_edge_ns)):
-            m = PulseTrain(sensor=sensor, timer_resolution_ns=int(self.ecfg.timer_resolution_ns),
-                           window_start_ns=start, window_end_ns=end, sequence=self.sequence,
-                           edge_time_ns=i64(edges + t_offset_ns))
+        for key, sensor, edges in (
+            ('cas', PulseTrain.SENSOR_CAS, blk.cas_edge_ns),
+            ('cam', PulseTrain.SENSOR_CAM, blk.cam_edge_ns),
+        ):
+            m = PulseTrain(
+                sensor=sensor,
+                timer_resolution_ns=int(self.ecfg.timer_resolution_ns),
+                window_start_ns=start,
+                window_end_ns=end,
+                sequence=self.sequence,
+                edge_time_ns=i64(edges + t_offset_ns),
+            )
             if sensor == PulseTrain.SENSOR_CAS:
                 m.teeth_per_rev = int(self.sim.wheel.teeth_per_rev)
                 m.missing_teeth = int(self.sim.wheel.missing_teeth)
@@ -131,17 +176,26 @@ class EngineSimNode(Node):
             m.header.frame_id = 'crank_wheel' if key == 'cas' else 'camshaft'
             self.pubs[key].publish(m)
             self.sync.published(qos.TOPICS[key])
-        x = SampledSignal(start_time_ns=blk.displacement_start_ns + t_offset_ns,
-                          sample_rate_hz=float(blk.displacement_rate_hz), sequence=self.sequence,
-                          quantity='engine_displacement', unit='m',
-                          data=f64(blk.displacement_m))
+        x = SampledSignal(
+            start_time_ns=blk.displacement_start_ns + t_offset_ns,
+            sample_rate_hz=float(blk.displacement_rate_hz),
+            sequence=self.sequence,
+            quantity='engine_displacement',
+            unit='m',
+            data=f64(blk.displacement_m),
+        )
         _to_time(x.header.stamp, end)
         x.header.frame_id = 'roll_front_mount'
         self.pubs['engine_displacement'].publish(x)
         self.sync.published(qos.TOPICS['engine_displacement'])
-        es = EngineState(load=float(blk.load), throttle=float('nan'), gear=int(blk.gear),
-                         coolant_temperature_k=float(blk.coolant_temperature_k),
-                         engine_speed_rpm=float(blk.mean_speed_rpm), fuel_cut=bool(blk.fuel_cut))
+        es = EngineState(
+            load=float(blk.load),
+            throttle=float('nan'),
+            gear=int(blk.gear),
+            coolant_temperature_k=float(blk.coolant_temperature_k),
+            engine_speed_rpm=float(blk.mean_speed_rpm),
+            fuel_cut=bool(blk.fuel_cut),
+        )
         _to_time(es.header.stamp, end)
         es.header.frame_id = 'ecu'
         self.pubs['engine_state'].publish(es)
@@ -155,13 +209,18 @@ class EngineSimNode(Node):
 
     def publish_diagnostics(self, t_ns: int) -> None:
         level = diagnostics.WARN if self.source.deadline_misses else diagnostics.OK
-        self.diag.publish(level, 'running', {
-            'blocks': self.sequence,
-            'sim_time_s': f'{t_ns * 1e-9:.3f}',
-            'deadline_misses': self.source.deadline_misses,
-            'last_late_participants': ' '.join(self.last_late),
-            'scenario': self.ecfg.scenario,
-        }, stamp_ns=t_ns)
+        self.diag.publish(
+            level,
+            'running',
+            {
+                'blocks': self.sequence,
+                'sim_time_s': f'{t_ns * 1e-9:.3f}',
+                'deadline_misses': self.source.deadline_misses,
+                'last_late_participants': ' '.join(self.last_late),
+                'scenario': self.ecfg.scenario,
+            },
+            stamp_ns=t_ns,
+        )
 
 
 def _run(node: EngineSimNode, executor) -> None:
@@ -185,14 +244,17 @@ def _run(node: EngineSimNode, executor) -> None:
         return
 
     node.publish_clock(0)
-    missing = node.source.wait_startup(spin_once, timeout_s=cfg.startup_timeout_s,
-                                       settle_s=cfg.settle_s)
+    missing = node.source.wait_startup(
+        spin_once, timeout_s=cfg.startup_timeout_s, settle_s=cfg.settle_s
+    )
     if missing:
-        node.get_logger().warn(f'starting without participants {missing}: no hello within '
-                               f'{cfg.startup_timeout_s:g} s')
+        node.get_logger().warn(
+            f'starting without participants {missing}: no hello within {cfg.startup_timeout_s:g} s'
+        )
     node.get_logger().info(
         f'engine_sim: scenario {node.ecfg.scenario}, blocks of {cfg.block_s * 1e3:g} ms, '
-        f'waiting for {list(node.source.participants) or "nobody"}; {kernels.status()}')
+        f'waiting for {list(node.source.participants) or "nobody"}; {kernels.status()}'
+    )
     wall0 = time.monotonic()
     while not stop_requested() and (end_ns is None or node.sim.time_ns < end_ns):
         t_end = node.publish_block(0)
@@ -202,8 +264,10 @@ def _run(node: EngineSimNode, executor) -> None:
         if late:
             node.late_blocks += 1
             node.last_late = late
-            node.get_logger().warn(f'block ending {t_end * 1e-9:.3f} s: no answer from {late}',
-                                   throttle_duration_sec=2.0)
+            node.get_logger().warn(
+                f'block ending {t_end * 1e-9:.3f} s: no answer from {late}',
+                throttle_duration_sec=2.0,
+            )
         if node.sequence % cfg.diagnostics_period_blocks == 0:
             node.publish_diagnostics(t_end)
     wall = time.monotonic() - wall0
@@ -211,7 +275,8 @@ def _run(node: EngineSimNode, executor) -> None:
     node.get_logger().info(
         f'engine_sim: simulated {node.sim.time_ns * 1e-9:.3f} s in {wall:.3f} s wall '
         f'({node.sim.time_ns * 1e-9 / max(wall, 1e-9):.2f}x real time), '
-        f'{node.source.deadline_misses} deadline misses')
+        f'{node.source.deadline_misses} deadline misses'
+    )
 
 
 def _run_and_linger(node: EngineSimNode, executor) -> None:

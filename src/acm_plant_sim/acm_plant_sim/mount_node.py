@@ -36,9 +36,11 @@ class NodeSettings:
     """ROS-side settings of mount_sim (beside :class:`MountSettings`)."""
 
     mount_params_file: str = setting(
-        '', unit='', description='mount parameter YAML (Table 2 layout); empty: Table 2')
+        '', unit='', description='mount parameter YAML (Table 2 layout); empty: Table 2'
+    )
     actuator_params_file: str = setting(
-        '', unit='', description='actuator parameter YAML (Table 3 layout); empty: Table 3')
+        '', unit='', description='actuator parameter YAML (Table 3 layout); empty: Table 3'
+    )
 
 
 def _stamp(msg, t_ns: int) -> None:
@@ -83,15 +85,20 @@ class MountSimNode(Node):
         _warm_up(self.plant)
         t = qos.TOPICS
         self.pubs = {
-            'transmitted_force': self.create_publisher(SampledSignal, t['transmitted_force'],
-                                                       qos.DATA),
+            'transmitted_force': self.create_publisher(
+                SampledSignal, t['transmitted_force'], qos.DATA
+            ),
             'engine_force': self.create_publisher(SampledSignal, t['engine_force'], qos.DATA),
-            'runner_displacement': self.create_publisher(SampledSignal,
-                                                         t['runner_displacement'], qos.DATA),
+            'runner_displacement': self.create_publisher(
+                SampledSignal, t['runner_displacement'], qos.DATA
+            ),
             'coil_sense': self.create_publisher(CoilSense, t['coil_sense'], qos.DATA),
         }
-        self.sync = BlockSync(self, outputs=[t[k] for k in self.OUTPUTS],
-                              inputs={t['engine_displacement']: 0, t['coil_command']: 1})
+        self.sync = BlockSync(
+            self,
+            outputs=[t[k] for k in self.OUTPUTS],
+            inputs={t['engine_displacement']: 0, t['coil_command']: 1},
+        )
         self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='acm_mount')
         self._x_blocks: dict[int, SampledSignal] = {}
@@ -103,13 +110,13 @@ class MountSimNode(Node):
         self._failsafe_now = False
         self.create_subscription(SampledSignal, t['engine_displacement'], self._on_x, qos.DATA)
         self.create_subscription(CoilCommand, t['coil_command'], self._on_command, qos.DATA)
-        self.sync.start_hello(
-            ready=lambda: self.count_publishers(t['engine_displacement']) > 0)
+        self.sync.start_hello(ready=lambda: self.count_publishers(t['engine_displacement']) > 0)
         self.get_logger().info(
             f'mount_sim ready: {self.cfg.integration_rate_hz:g} Hz integration, '
             f'{self.cfg.supply_voltage_v:g} V supply, chassis {self.cfg.chassis}, '
             f'{"sim-time block protocol" if self.pcfg.sync_blocks else "wall time"}; '
-            f'{kernels.status()}')
+            f'{kernels.status()}'
+        )
 
     # -- inputs ----------------------------------------------------------------
     def _on_x(self, msg: SampledSignal) -> None:
@@ -117,8 +124,10 @@ class MountSimNode(Node):
         n = len(msg.data)
         if oversized(msg, ('data',), 'samples'):
             self.bad_displacement += 1
-            self.get_logger().warn(f'displacement block of {n} samples refused: more than '
-                                   f"{MAX_ARRAY['samples']}", throttle_duration_sec=5.0)
+            self.get_logger().warn(
+                f'displacement block of {n} samples refused: more than {MAX_ARRAY["samples"]}',
+                throttle_duration_sec=5.0,
+            )
             return
         if n == 0 or not (msg.sample_rate_hz > 0.0) or msg.unit not in ('m', ''):
             self.bad_displacement += 1
@@ -129,7 +138,9 @@ class MountSimNode(Node):
             self.bad_displacement += 1
             self.get_logger().warn(
                 f'displacement block at {start} ns does not continue the simulation at '
-                f'{self._next_start} ns; dropped', throttle_duration_sec=5.0)
+                f'{self._next_start} ns; dropped',
+                throttle_duration_sec=5.0,
+            )
             return
         self._next_start = end
         self._x_blocks[start] = msg
@@ -138,18 +149,29 @@ class MountSimNode(Node):
     def _on_command(self, msg: CoilCommand) -> None:
         self.sync.received(qos.TOPICS['coil_command'])
         self.plant.schedule.offer(
-            start_ns=msg.start_time_ns, rate_hz=msg.sample_rate_hz,
-            current_1_a=msg.current_1_a, current_2_a=msg.current_2_a,
-            voltage_ff_1_v=msg.voltage_ff_1_v, voltage_ff_2_v=msg.voltage_ff_2_v,
-            enable=msg.enable, flux_1_wb=msg.flux_1_wb, flux_2_wb=msg.flux_2_wb)
+            start_ns=msg.start_time_ns,
+            rate_hz=msg.sample_rate_hz,
+            current_1_a=msg.current_1_a,
+            current_2_a=msg.current_2_a,
+            voltage_ff_1_v=msg.voltage_ff_1_v,
+            voltage_ff_2_v=msg.voltage_ff_2_v,
+            enable=msg.enable,
+            flux_1_wb=msg.flux_1_wb,
+            flux_2_wb=msg.flux_2_wb,
+        )
         self.gate.poll()
 
     # -- one block ---------------------------------------------------------------
     def _process(self, start_ns: int, end_ns: int) -> None:
         msg = self._x_blocks.pop(start_ns)
         try:
-            out = self.plant.advance(start_ns, end_ns, x_start_ns=msg.start_time_ns,
-                                     x_rate_hz=msg.sample_rate_hz, x_m=msg.data)
+            out = self.plant.advance(
+                start_ns,
+                end_ns,
+                x_start_ns=msg.start_time_ns,
+                x_rate_hz=msg.sample_rate_hz,
+                x_m=msg.data,
+            )
         except ModelError as exc:
             self.bad_displacement += 1
             self.get_logger().error(f'block {start_ns} ns refused: {exc}')
@@ -162,24 +184,38 @@ class MountSimNode(Node):
         for key, data, quantity, unit, frame in (
             ('transmitted_force', out.transmitted_force_n, 'transmitted_force', 'N', 'load_cell'),
             ('engine_force', out.engine_force_n, 'engine_force', 'N', 'engine_side'),
-            ('runner_displacement', out.runner_displacement_m, 'runner_displacement', 'm',
-             'runner'),
+            (
+                'runner_displacement',
+                out.runner_displacement_m,
+                'runner_displacement',
+                'm',
+                'runner',
+            ),
         ):
-            m = SampledSignal(start_time_ns=out.start_ns, sample_rate_hz=out.rate_hz,
-                              sequence=self.sequence, quantity=quantity, unit=unit,
-                              data=f64(data))
+            m = SampledSignal(
+                start_time_ns=out.start_ns,
+                sample_rate_hz=out.rate_hz,
+                sequence=self.sequence,
+                quantity=quantity,
+                unit=unit,
+                data=f64(data),
+            )
             _stamp(m, end_ns)
             m.header.frame_id = frame
             self.pubs[key].publish(m)
             self.sync.published(qos.TOPICS[key])
-        cs = CoilSense(start_time_ns=out.start_ns, sample_rate_hz=out.rate_hz,
-                       sequence=self.sequence,
-                       state=CoilSense.STATE_FAILSAFE if out.failsafe_steps else
-                       CoilSense.STATE_ACTIVE,
-                       supply_voltage_v=self.cfg.supply_voltage_v,
-                       carrier_frequency_hz=self.cfg.carrier_frequency_hz,
-                       voltage_1_v=f64(out.voltage_1_v), voltage_2_v=f64(out.voltage_2_v),
-                       current_1_a=f64(out.current_1_a), current_2_a=f64(out.current_2_a))
+        cs = CoilSense(
+            start_time_ns=out.start_ns,
+            sample_rate_hz=out.rate_hz,
+            sequence=self.sequence,
+            state=CoilSense.STATE_FAILSAFE if out.failsafe_steps else CoilSense.STATE_ACTIVE,
+            supply_voltage_v=self.cfg.supply_voltage_v,
+            carrier_frequency_hz=self.cfg.carrier_frequency_hz,
+            voltage_1_v=f64(out.voltage_1_v),
+            voltage_2_v=f64(out.voltage_2_v),
+            current_1_a=f64(out.current_1_a),
+            current_2_a=f64(out.current_2_a),
+        )
         _stamp(cs, end_ns)
         cs.header.frame_id = 'acm_amplifier'
         self.pubs['coil_sense'].publish(cs)
@@ -197,20 +233,25 @@ class MountSimNode(Node):
         if s.rejected or self.gate.deadline_misses or self.bad_displacement:
             level = diagnostics.WARN if level == diagnostics.OK else level
         i1, i2 = self.plant.coil_currents_a
-        self.diag.publish(level, msg, {
-            'blocks': self.sequence,
-            'commands_accepted': s.accepted,
-            'commands_rejected': s.rejected,
-            'last_reject_reason': s.last_reject_reason,
-            'clamped_current_samples': s.clamped_samples,
-            'failsafe_steps_total': self.failsafe_steps_total,
-            'voltage_saturated_steps_total': self.saturated_steps_total,
-            'deadline_misses': self.gate.deadline_misses,
-            'last_missing_inputs': ' '.join(self.gate.last_missing),
-            'bad_displacement_blocks': self.bad_displacement,
-            'coil_1_current_a': f'{i1:.4f}',
-            'coil_2_current_a': f'{i2:.4f}',
-        }, stamp_ns=t_ns)
+        self.diag.publish(
+            level,
+            msg,
+            {
+                'blocks': self.sequence,
+                'commands_accepted': s.accepted,
+                'commands_rejected': s.rejected,
+                'last_reject_reason': s.last_reject_reason,
+                'clamped_current_samples': s.clamped_samples,
+                'failsafe_steps_total': self.failsafe_steps_total,
+                'voltage_saturated_steps_total': self.saturated_steps_total,
+                'deadline_misses': self.gate.deadline_misses,
+                'last_missing_inputs': ' '.join(self.gate.last_missing),
+                'bad_displacement_blocks': self.bad_displacement,
+                'coil_1_current_a': f'{i1:.4f}',
+                'coil_2_current_a': f'{i2:.4f}',
+            },
+            stamp_ns=t_ns,
+        )
 
 
 def main(args: list[str] | None = None) -> int:

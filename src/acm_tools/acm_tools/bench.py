@@ -101,8 +101,9 @@ def machine_reference(repeats: int = 3) -> dict[str, float]:
     return {'python_loop_s': round(loop_s, 4), 'plant_core_s': round(plant_s, 4)}
 
 
-def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float,
-                full: bool = False) -> dict:
+def bench_plant(
+    *, scenario: str, duration_s: float, out: Path, rpm: float, full: bool = False
+) -> dict:
     """Run engine_sim + mount_sim (+ estimator and controller when ``full``) for
     ``duration_s`` of sim time; return the figures (with :func:`machine_reference`)."""
     reference = machine_reference()
@@ -112,9 +113,9 @@ def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float,
         if full:
             runner.start('acm_estimator', 'estimator')
             runner.start('acm_controller', 'controller')
-        engine = runner.start_time_source('-p', f'scenario:={scenario}',
-                                          '-p', f'steady_speed_rpm:={rpm}',
-                                          duration_s=duration_s)
+        engine = runner.start_time_source(
+            '-p', f'scenario:={scenario}', '-p', f'steady_speed_rpm:={rpm}', duration_s=duration_s
+        )
         t0 = time.monotonic()
         rc = runner.wait(engine, timeout_s=duration_s * 20 + 120)
         wall = time.monotonic() - t0
@@ -132,9 +133,14 @@ def bench_plant(*, scenario: str, duration_s: float, out: Path, rpm: float,
         'realtime_factor': sim_s / loop_wall_s,
         'deadline_misses': misses,
         'machine_reference': reference,
-        'nodes': {n.name: {'cpu_s': round(n.cpu_s, 3),
-                           'peak_rss_mb': round(n.peak_rss_bytes / 2**20, 1),
-                           'exit_code': codes.get(n.name)} for n in runner.nodes},
+        'nodes': {
+            n.name: {
+                'cpu_s': round(n.cpu_s, 3),
+                'peak_rss_mb': round(n.peak_rss_bytes / 2**20, 1),
+                'exit_code': codes.get(n.name),
+            }
+            for n in runner.nodes
+        },
     }
 
 
@@ -143,9 +149,13 @@ def _mismatch(sign: float):
 
     k = 1.0 + 0.1 * sign
     return load_mount_params().scaled(
-        main_stiffness_n_per_m=k, volumetric_compliance_m5_per_n=2 - k,
-        actuator_stiffness_n_per_m=k, runner_mass_kg=2 - k, actuator_damping_n_s_per_m=k,
-        track_fluid_mass_kg=k)
+        main_stiffness_n_per_m=k,
+        volumetric_compliance_m5_per_n=2 - k,
+        actuator_stiffness_n_per_m=k,
+        runner_mass_kg=2 - k,
+        actuator_damping_n_s_per_m=k,
+        track_fluid_mass_kg=k,
+    )
 
 
 def _rows():
@@ -201,16 +211,31 @@ def bench_control(*, modes=MODES, log=print, long_idle_s: float = 60.0) -> dict:
         if 'mount' in opt:  # the pre-built map is measured on the (mismatched) mount itself
             t0 = time.monotonic()
             rg, lg = [650.0, 700.0, 750.0, 800.0, 850.0], [0.1, 0.2, 0.4]
-            _, g = build_map(rpm_grid=rg, load_grid=lg, insitu=False, seed=7, settle_s=1.0,
-                             measure_s=1.5, log=lambda *_: None, mount=opt['mount'])
+            _, g = build_map(
+                rpm_grid=rg,
+                load_grid=lg,
+                insitu=False,
+                seed=7,
+                settle_s=1.0,
+                measure_s=1.5,
+                log=lambda *_: None,
+                mount=opt['mount'],
+            )
             gm = make_gain_map(EstimatorSettings().orders, rg, lg, g, origin=name)
-            log(f'  {name:22s} gain map of the mismatched mount built '
-                f'({time.monotonic() - t0:.0f} s)')
+            log(
+                f'  {name:22s} gain map of the mismatched mount built '
+                f'({time.monotonic() - t0:.0f} s)'
+            )
         runup = opt.get('runup', False)
         row = {'window': WINDOW_RUNUP if runup else WINDOW_STEADY}
         # The car's own wheel errors, learned in an earlier coast-down (as the ECU keeps them).
-        kw = dict(engine=eng, gain_map=gm, plant_mount=opt.get('mount'),
-                  supply_voltage_v=opt.get('supply', 13.5), tooth_table=learn_tooth_table(eng))
+        kw = dict(
+            engine=eng,
+            gain_map=gm,
+            plant_mount=opt.get('mount'),
+            supply_voltage_v=opt.get('supply', 13.5),
+            tooth_table=learn_tooth_table(eng),
+        )
         if runup:
             ref = run_loop(mode='off', enable_at_s=0.0, duration_s=10.5, **kw)
         for mode in modes:
@@ -223,44 +248,58 @@ def bench_control(*, modes=MODES, log=print, long_idle_s: float = 60.0) -> dict:
                 per = 20 * np.log10(a_off / a_on)
                 worst = int(np.argmin(per))
                 row['order_track'] = {'rpm': rpm.tolist(), 'off_n': a_off.tolist()}
-                row[mode] = {'firing_db': float(np.mean(per)),
-                             'firing_db_worst': float(per[worst]),
-                             # The worst frame is where the passive order is smallest, often.
-                             'worst_rpm': float(rpm[worst]),
-                             'worst_off_n': float(a_off[worst]),
-                             'residual_max_n': float(np.max(a_on)),
-                             'order_track_n': a_on.tolist(),
-                             'rms_db': _db(float(np.std(ref.force_n[sel])),
-                                           float(np.std(res.force_n[sel]))),
-                             'end_stop_steps': res.end_stop_steps}
+                row[mode] = {
+                    'firing_db': float(np.mean(per)),
+                    'firing_db_worst': float(per[worst]),
+                    # The worst frame is where the passive order is smallest, often.
+                    'worst_rpm': float(rpm[worst]),
+                    'worst_off_n': float(a_off[worst]),
+                    'residual_max_n': float(np.max(a_on)),
+                    'order_track_n': a_on.tolist(),
+                    'rms_db': _db(
+                        float(np.std(ref.force_n[sel])), float(np.std(res.force_n[sel]))
+                    ),
+                    'end_stop_steps': res.end_stop_steps,
+                }
             else:
                 # On: the last 2 s of 4.5 s with the ACM on (the runner sensing's prior
                 # margin has been replaced by what it sensed, FxLMS has converged).
                 res = run_loop(mode=mode, enable_at_s=1.5, duration_s=6.0, **kw)
                 off = (res.t_s > 0.7) & (res.t_s < 1.45)
                 on = res.t_s > 4.0
-                a_off = abs(force_phasor(res.t_s[off] * 1e9, res.force_n[off],
-                                         res.crank_angle_rad[off], [2.0])[0])
-                a_on = abs(force_phasor(res.t_s[on] * 1e9, res.force_n[on],
-                                        res.crank_angle_rad[on], [2.0])[0])
-                row[mode] = {'firing_db': _db(a_off, a_on),
-                             'rms_db': _db(float(np.std(res.force_n[off])),
-                                           float(np.std(res.force_n[on]))),
-                             'end_stop_steps': res.end_stop_steps}
+                a_off = abs(
+                    force_phasor(
+                        res.t_s[off] * 1e9, res.force_n[off], res.crank_angle_rad[off], [2.0]
+                    )[0]
+                )
+                a_on = abs(
+                    force_phasor(
+                        res.t_s[on] * 1e9, res.force_n[on], res.crank_angle_rad[on], [2.0]
+                    )[0]
+                )
+                row[mode] = {
+                    'firing_db': _db(a_off, a_on),
+                    'rms_db': _db(float(np.std(res.force_n[off])), float(np.std(res.force_n[on]))),
+                    'end_stop_steps': res.end_stop_steps,
+                }
                 if 'estimator' not in row:
-                    f_true = force_phasor(res.t_s[off] * 1e9, res.force_n[off],
-                                          res.crank_angle_rad[off], [2.0])[0]
+                    f_true = force_phasor(
+                        res.t_s[off] * 1e9, res.force_n[off], res.crank_angle_rad[off], [2.0]
+                    )[0]
                     e = [r for r in res.estimates if 0.7e9 < r.stamp_ns < 1.45e9]
                     f_est = np.mean([r.amplitude_n[0] * np.exp(1j * r.phase_rad[0]) for r in e])
                     row['estimator'] = {
                         'amplitude_error_pct': float(100 * (abs(f_est) / abs(f_true) - 1)),
-                        'phase_error_deg': float(np.degrees(np.angle(f_est / f_true)))}
+                        'phase_error_deg': float(np.degrees(np.angle(f_est / f_true))),
+                    }
             c = row[mode]
-            worst = f" (worst {c['firing_db_worst']:5.1f})" if 'firing_db_worst' in c else ''
+            worst = f' (worst {c["firing_db_worst"]:5.1f})' if 'firing_db_worst' in c else ''
             snap = ' snap' if c['end_stop_steps'] else ''
-            log(f"  {name:22s} {mode:6s} order {c['firing_db']:5.1f}{worst} / RMS "
-                f"{c['rms_db']:5.1f} dB{snap} ({time.monotonic() - t0:.0f} s, "
-                f"{time.monotonic() - t_start:.0f} s in all)")
+            log(
+                f'  {name:22s} {mode:6s} order {c["firing_db"]:5.1f}{worst} / RMS '
+                f'{c["rms_db"]:5.1f} dB{snap} ({time.monotonic() - t0:.0f} s, '
+                f'{time.monotonic() - t_start:.0f} s in all)'
+            )
         out[name] = row
     idle_modes = tuple(m for m in modes if m in LONG_IDLE_MODES)
     if long_idle_s > 0 and idle_modes:
@@ -275,11 +314,10 @@ def _frame_starts(res, sel, frame_s: float):
     idx = np.flatnonzero(sel)
     rate = 1.0 / (res.t_s[1] - res.t_s[0])
     n = max(int(frame_s * rate), 32)
-    return [idx[k:k + n] for k in range(0, len(idx) - n + 1, n)]
+    return [idx[k : k + n] for k in range(0, len(idx) - n + 1, n)]
 
 
-def idle_frames(res, *, enable_at_s: float, settle_s: float = 1.0,
-                frame_s: float = 1.0) -> dict:
+def idle_frames(res, *, enable_at_s: float, settle_s: float = 1.0, frame_s: float = 1.0) -> dict:
     """Per-frame firing-order and RMS reduction of a run with the ACM on from ``enable_at_s``.
 
     The passive level is the mean of the ``frame_s`` frames' firing-order
@@ -308,20 +346,33 @@ def idle_frames(res, *, enable_at_s: float, settle_s: float = 1.0,
     return {
         'firing_db_median': float(np.median(per)),
         'firing_db_worst': float(per[worst]),
-        'worst_frame_s': [round(float(starts[worst]), 3),
-                          round(float(starts[worst]) + frame_s, 3)],
+        'worst_frame_s': [
+            round(float(starts[worst]), 3),
+            round(float(starts[worst]) + frame_s, 3),
+        ],
         'rms_db_median': float(np.median(per_rms)),
         'rms_db_worst': float(np.min(per_rms)),
-        'passive_order_n': a_off, 'passive_rms_n': rms_off,
+        'passive_order_n': a_off,
+        'passive_rms_n': rms_off,
         'residual_order_median_n': float(np.median(a_on)),
-        'frames': len(frames), 'frame_start_s': np.round(starts, 3).tolist(),
-        'firing_db_frames': per.tolist(), 'rms_db_frames': per_rms.tolist(),
-        'end_stop_steps': int(res.end_stop_steps)}
+        'frames': len(frames),
+        'frame_start_s': np.round(starts, 3).tolist(),
+        'firing_db_frames': per.tolist(),
+        'rms_db_frames': per_rms.tolist(),
+        'end_stop_steps': int(res.end_stop_steps),
+    }
 
 
-def bench_long_idle(*, modes=LONG_IDLE_MODES, on_s: float = 60.0, enable_at_s: float = 3.0,
-                    settle_s: float = 1.0, frame_s: float = 1.0, variants: bool = True,
-                    log=print) -> dict:
+def bench_long_idle(
+    *,
+    modes=LONG_IDLE_MODES,
+    on_s: float = 60.0,
+    enable_at_s: float = 3.0,
+    settle_s: float = 1.0,
+    frame_s: float = 1.0,
+    variants: bool = True,
+    log=print,
+) -> dict:
     """A steady idle in D (750 rev/min) with the ACM on for ``on_s``, per drive.
 
     Passive level: the mean firing-order amplitude (and RMS) of the ``frame_s``
@@ -338,24 +389,40 @@ def bench_long_idle(*, modes=LONG_IDLE_MODES, on_s: float = 60.0, enable_at_s: f
     from acm_tools.loop import learn_tooth_table, run_loop
 
     eng = EngineSettings()
-    kw = dict(engine=eng, gain_map=load_gain_map(default_gain_map_file()),
-              tooth_table=learn_tooth_table(eng))
+    kw = dict(
+        engine=eng,
+        gain_map=load_gain_map(default_gain_map_file()),
+        tooth_table=learn_tooth_table(eng),
+    )
     duration = enable_at_s + on_s
     t_on = enable_at_s + settle_s
-    out: dict = {'window': {
-        'text': (f'{frame_s:g} s frames {t_on:g}-{duration:g} s ({on_s:g} s on from '
-                 f'{enable_at_s:g} s, first {settle_s:g} s settling) vs passive 1-'
-                 f'{enable_at_s:g} s'),
-        'scenario': 'idle D 750 rpm', 'enable_at_s': enable_at_s, 'duration_s': duration,
-        'settle_s': settle_s, 'frame_s': frame_s, 'passive_s': [1.0, enable_at_s]}}
+    out: dict = {
+        'window': {
+            'text': (
+                f'{frame_s:g} s frames {t_on:g}-{duration:g} s ({on_s:g} s on from '
+                f'{enable_at_s:g} s, first {settle_s:g} s settling) vs passive 1-'
+                f'{enable_at_s:g} s'
+            ),
+            'scenario': 'idle D 750 rpm',
+            'enable_at_s': enable_at_s,
+            'duration_s': duration,
+            'settle_s': settle_s,
+            'frame_s': frame_s,
+            'passive_s': [1.0, enable_at_s],
+        }
+    }
     runs = [(mode, mode, {}) for mode in modes]
     if variants and modes:
         # The default drive against a plant 10 % off the model (the gain map measured on
         # that plant, as a pre-built map is) and on a 12 V supply.
-        runs += [(f'{modes[0]}, {name.removeprefix("idle, ")}', modes[0], opt)
-                 for name, opt in (('idle, plant +10 %', {'mount': +1}),
-                                   ('idle, plant -10 %', {'mount': -1}),
-                                   ('idle, 12 V supply', {'supply': 12.0}))]
+        runs += [
+            (f'{modes[0]}, {name.removeprefix("idle, ")}', modes[0], opt)
+            for name, opt in (
+                ('idle, plant +10 %', {'mount': +1}),
+                ('idle, plant -10 %', {'mount': -1}),
+                ('idle, 12 V supply', {'supply': 12.0}),
+            )
+        ]
     for key, mode, opt in runs:
         t0 = time.monotonic()
         extra = {}
@@ -366,33 +433,47 @@ def bench_long_idle(*, modes=LONG_IDLE_MODES, on_s: float = 60.0, enable_at_s: f
 
             mount = _mismatch(opt['mount'])
             rg, lg = [650.0, 700.0, 750.0, 800.0, 850.0], [0.1, 0.2, 0.4]
-            _, g = build_map(rpm_grid=rg, load_grid=lg, insitu=False, seed=7, settle_s=1.0,
-                             measure_s=1.5, log=lambda *_: None, mount=mount)
-            extra = {'plant_mount': mount,
-                     'gain_map': make_gain_map(EstimatorSettings().orders, rg, lg, g,
-                                               origin=key)}
+            _, g = build_map(
+                rpm_grid=rg,
+                load_grid=lg,
+                insitu=False,
+                seed=7,
+                settle_s=1.0,
+                measure_s=1.5,
+                log=lambda *_: None,
+                mount=mount,
+            )
+            extra = {
+                'plant_mount': mount,
+                'gain_map': make_gain_map(EstimatorSettings().orders, rg, lg, g, origin=key),
+            }
         if 'supply' in opt:
             extra = {'supply_voltage_v': opt['supply']}
-        res = run_loop(mode=mode, enable_at_s=enable_at_s, duration_s=duration,
-                       **{**kw, **extra})
-        out[key] = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s,
-                               frame_s=frame_s)
+        res = run_loop(mode=mode, enable_at_s=enable_at_s, duration_s=duration, **{**kw, **extra})
+        out[key] = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
         r = out[key]
         snap = ' snap' if r['end_stop_steps'] else ''
-        log(f"  {on_s:g} s idle {key:6s} order median {r['firing_db_median']:5.1f} / worst "
-            f"{r['firing_db_worst']:5.1f} dB at {r['worst_frame_s'][0]:.0f}-"
-            f"{r['worst_frame_s'][1]:.0f} s, RMS {r['rms_db_median']:5.1f} / "
-            f"{r['rms_db_worst']:5.1f} dB{snap} ({time.monotonic() - t0:.0f} s)")
+        log(
+            f'  {on_s:g} s idle {key:6s} order median {r["firing_db_median"]:5.1f} / worst '
+            f'{r["firing_db_worst"]:5.1f} dB at {r["worst_frame_s"][0]:.0f}-'
+            f'{r["worst_frame_s"][1]:.0f} s, RMS {r["rms_db_median"]:5.1f} / '
+            f'{r["rms_db_worst"]:5.1f} dB{snap} ({time.monotonic() - t0:.0f} s)'
+        )
     return out
 
 
 def _control_table(res: dict, modes) -> str:
-    head = '| operating point | window | ' + ' | '.join(f'{m}: order / RMS [dB]'
-                                                      for m in modes) + \
-        ' | estimator amplitude / phase error |'
+    head = (
+        '| operating point | window | '
+        + ' | '.join(f'{m}: order / RMS [dB]' for m in modes)
+        + ' | estimator amplitude / phase error |'
+    )
     lines = [head, '|' + '---|' * (len(modes) + 3)]
-    lines.append('| paper, idle (Lee & Lee Fig. 18) | |' +
-                 ''.join(' 20 / 13 |' if m == 'shaped' else ' |' for m in modes) + ' |')
+    lines.append(
+        '| paper, idle (Lee & Lee Fig. 18) | |'
+        + ''.join(' 20 / 13 |' if m == 'shaped' else ' |' for m in modes)
+        + ' |'
+    )
     for name, row in operating_points(res).items():
         cells = []
         for m in modes:
@@ -400,15 +481,20 @@ def _control_table(res: dict, modes) -> str:
             if c is None:
                 cells.append('')
                 continue
-            worst = (f" (worst {c['firing_db_worst']:.1f} at {c['worst_rpm']:.0f} rpm, "
-                     f"{c['worst_off_n']:.1f} N passive; largest residual "
-                     f"{c['residual_max_n']:.2f} N)") if 'firing_db_worst' in c else ''
+            worst = (
+                (
+                    f' (worst {c["firing_db_worst"]:.1f} at {c["worst_rpm"]:.0f} rpm, '
+                    f'{c["worst_off_n"]:.1f} N passive; largest residual '
+                    f'{c["residual_max_n"]:.2f} N)'
+                )
+                if 'firing_db_worst' in c
+                else ''
+            )
             snap = ' snap' if c['end_stop_steps'] else ''
-            cells.append(f"{c['firing_db']:.1f}{worst} / {c['rms_db']:.1f}{snap}")
+            cells.append(f'{c["firing_db"]:.1f}{worst} / {c["rms_db"]:.1f}{snap}')
         e = row.get('estimator')
-        est = f"{e['amplitude_error_pct']:+.1f} % / {e['phase_error_deg']:+.2f} deg" if e else ''
-        lines.append(f"| {name} | {row.get('window', '')} | " + ' | '.join(cells) +
-                     f' | {est} |')
+        est = f'{e["amplitude_error_pct"]:+.1f} % / {e["phase_error_deg"]:+.2f} deg' if e else ''
+        lines.append(f'| {name} | {row.get("window", "")} | ' + ' | '.join(cells) + f' | {est} |')
     idle = res.get(LONG_IDLE_KEY)
     if idle:
         lines += ['', long_idle_table(idle)]
@@ -418,27 +504,30 @@ def _control_table(res: dict, modes) -> str:
 def long_idle_table(idle: dict) -> str:
     """Markdown table of :func:`bench_long_idle`."""
     w = idle['window']
-    lines = [f"Steady idle in D, 750 rpm, per drive: {w['text']}", '',
-             f"| drive | order: median / worst {w['frame_s']:g} s frame [dB] | worst frame | "
-             'RMS: median / worst [dB] | passive order / RMS [N] | runner on a pole |',
-             '|---|---|---|---|---|---|']
+    lines = [
+        f'Steady idle in D, 750 rpm, per drive: {w["text"]}',
+        '',
+        f'| drive | order: median / worst {w["frame_s"]:g} s frame [dB] | worst frame | '
+        'RMS: median / worst [dB] | passive order / RMS [N] | runner on a pole |',
+        '|---|---|---|---|---|---|',
+    ]
     for m, r in idle.items():
         if m == 'window':
             continue
-        pole = f"yes, {r['end_stop_steps']} steps" if r['end_stop_steps'] else 'no'
+        pole = f'yes, {r["end_stop_steps"]} steps' if r['end_stop_steps'] else 'no'
         lines.append(
-            f"| {m} | {r['firing_db_median']:.1f} / {r['firing_db_worst']:.1f} | "
-            f"{r['worst_frame_s'][0]:.0f}-{r['worst_frame_s'][1]:.0f} s | "
-            f"{r['rms_db_median']:.1f} / {r['rms_db_worst']:.1f} | "
-            f"{r['passive_order_n']:.1f} / {r['passive_rms_n']:.1f} | "
-            f'{pole} |')
+            f'| {m} | {r["firing_db_median"]:.1f} / {r["firing_db_worst"]:.1f} | '
+            f'{r["worst_frame_s"][0]:.0f}-{r["worst_frame_s"][1]:.0f} s | '
+            f'{r["rms_db_median"]:.1f} / {r["rms_db_worst"]:.1f} | '
+            f'{r["passive_order_n"]:.1f} / {r["passive_rms_n"]:.1f} | '
+            f'{pole} |'
+        )
     return '\n'.join(lines)
 
 
 def plot_runup_track(res: dict, modes, path: Path) -> Path | None:
     """Firing-order track of the run-up (level over speed, ACM off and each mode) as a PNG."""
-    row = next((r for r in operating_points(res).values() if 'order_track' in r),
-               None)
+    row = next((r for r in operating_points(res).values() if 'order_track' in r), None)
     if row is None:
         return None
     import matplotlib
@@ -452,8 +541,9 @@ def plot_runup_track(res: dict, modes, path: Path) -> Path | None:
     ax.semilogy(rpm, row['order_track']['off_n'], 'k-', lw=2, label='ACM off (passive)')
     for m in modes:
         if 'order_track_n' in row.get(m, {}):
-            ax.semilogy(rpm, row[m]['order_track_n'], '-',
-                        label=f"{m} ({row[m]['firing_db']:.1f} dB mean)")
+            ax.semilogy(
+                rpm, row[m]['order_track_n'], '-', label=f'{m} ({row[m]["firing_db"]:.1f} dB mean)'
+            )
     ax.set_xlabel('engine speed [rev/min]')
     ax.set_ylabel('firing order (2nd) of the chassis force [N]')
     ax.set_title('Run-up 800-3000 rev/min: firing-order track (0.2 s frames)')
@@ -491,8 +581,12 @@ def bench_latency(bag: Path) -> dict:
     lat = np.array([cmd[k] - cas[k] for k in cas if k in cmd]) * 1e-6
     if len(lat) == 0:
         raise RuntimeError(f'{bag}: no /engine/cas block with a matching /acm/coil_command')
-    return {'blocks': len(lat), 'median_ms': float(np.median(lat)),
-            'p99_ms': float(np.percentile(lat, 99)), 'max_ms': float(lat.max())}
+    return {
+        'blocks': len(lat),
+        'median_ms': float(np.median(lat)),
+        'p99_ms': float(np.percentile(lat, 99)),
+        'max_ms': float(lat.max()),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -504,25 +598,42 @@ def main(argv: list[str] | None = None) -> int:
     pl.add_argument('--rpm', type=float, default=1500.0, help='speed of the steady scenario')
     pl.add_argument('--duration', type=float, default=10.0, help='sim time to run [s]')
     pl.add_argument('--out', default='out/bench', help='output folder')
-    pl.add_argument('--full', action='store_true',
-                    help='the full graph: also estimator and controller')
+    pl.add_argument(
+        '--full', action='store_true', help='the full graph: also estimator and controller'
+    )
     co = sub.add_parser('control', help='reduction per mode and operating point (batch loop)')
     co.add_argument('--modes', nargs='+', default=list(MODES), choices=MODES)
-    co.add_argument('--long-idle', type=float, default=60.0, metavar='SECONDS',
-                    help='time on of the steady idle per drive (flux, shaped, fxlms); 0: skip')
+    co.add_argument(
+        '--long-idle',
+        type=float,
+        default=60.0,
+        metavar='SECONDS',
+        help='time on of the steady idle per drive (flux, shaped, fxlms); 0: skip',
+    )
     co.add_argument('--out', default='out/bench', help='output folder')
-    pi = sub.add_parser('pullin', help='runner on the poles? flux vs shaped (sensing, '
-                        'fixed limit)')
-    pi.add_argument('--margins', nargs='+', default=None, metavar='PEAK/LAST',
-                    help='instead: sweep the sensing stiffness margins (deviation_margin/'
-                    'deviation_fast_margin pairs, e.g. 0.3/0.5 0.8/1.2)')
+    pi = sub.add_parser(
+        'pullin', help='runner on the poles? flux vs shaped (sensing, fixed limit)'
+    )
+    pi.add_argument(
+        '--margins',
+        nargs='+',
+        default=None,
+        metavar='PEAK/LAST',
+        help='instead: sweep the sensing stiffness margins (deviation_margin/'
+        'deviation_fast_margin pairs, e.g. 0.3/0.5 0.8/1.2)',
+    )
     pi.add_argument('--out', default='out/bench', help='output folder')
     la = sub.add_parser('latency', help='CAS block to coil command, from a recorded bag')
     la.add_argument('bag', type=Path, help='bag with /engine/cas and /acm/coil_command')
     la.add_argument('--out', default='out/bench', help='output folder')
     st = sub.add_parser('stiffness', help='dynamic stiffness off vs on, exciter test (Fig. 17)')
-    st.add_argument('--freqs', nargs='+', type=float, default=None,
-                    help='excitation frequencies [Hz] (default 20 25 30 40 ... 100)')
+    st.add_argument(
+        '--freqs',
+        nargs='+',
+        type=float,
+        default=None,
+        help='excitation frequencies [Hz] (default 20 25 30 40 ... 100)',
+    )
     st.add_argument('--amplitude', type=float, default=1e-4, help='displacement amplitude [m]')
     st.add_argument('--mode', default='shaped', choices=('shaped', 'naive', 'bias'))
     st.add_argument('--out', default='out/bench', help='output folder')
@@ -531,18 +642,27 @@ def main(argv: list[str] | None = None) -> int:
     th.add_argument('--out', default='out/bench', help='output folder')
     su = sub.add_parser('summary', help='all results of a folder side by side, against the goals')
     su.add_argument('--out', default='out/bench', help='the folder the other commands wrote')
-    rd = sub.add_parser('readme', help="write the headline table into README.md's results "
-                        'section (from summary_readme.md of acm-bench summary)')
+    rd = sub.add_parser(
+        'readme',
+        help="write the headline table into README.md's results "
+        'section (from summary_readme.md of acm-bench summary)',
+    )
     rd.add_argument('--out', default='out/bench', help='the folder acm-bench summary wrote')
     rd.add_argument('--readme', type=Path, default=Path('README.md'), help='the README to edit')
     es = sub.add_parser('estimator', help='estimator accuracy, lock and compute time (batch)')
     es.add_argument('--out', default='out/bench', help='output folder')
     me = sub.add_parser('memory', help='RSS per node over a long closed-loop run (flat?)')
     me.add_argument('--duration', type=float, default=600.0, help='sim time to run [s]')
-    me.add_argument('--sample-period', type=float, default=3.0,
-                    help='wall time between samples [s]')
-    me.add_argument('--env', nargs='*', default=[], metavar='KEY=VALUE',
-                    help='extra environment of the node processes (experiments)')
+    me.add_argument(
+        '--sample-period', type=float, default=3.0, help='wall time between samples [s]'
+    )
+    me.add_argument(
+        '--env',
+        nargs='*',
+        default=[],
+        metavar='KEY=VALUE',
+        help='extra environment of the node processes (experiments)',
+    )
     me.add_argument('--out', default='out/bench', help='output folder')
     args = p.parse_args(argv)
     out = Path(args.out)
@@ -551,9 +671,11 @@ def main(argv: list[str] | None = None) -> int:
 
         text, data = summarize(out)
         if not data['found']:
-            print(f'acm-bench: {out}: no benchmark results there (control.json, '
-                  f'estimator.json, ...); run the other acm-bench commands first',
-                  file=sys.stderr)
+            print(
+                f'acm-bench: {out}: no benchmark results there (control.json, '
+                f'estimator.json, ...); run the other acm-bench commands first',
+                file=sys.stderr,
+            )
             return 2
         wrote = [out / 'summary.md', out / 'summary.json']
         (out / 'summary.md').write_text(text)
@@ -577,8 +699,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f'wrote the results section of {path} from {out / "summary_readme.md"}')
         return 0
     if getattr(args, 'duration', 1.0) <= 0:
-        print(f'acm-bench: --duration {args.duration:g}: expected a sim time > 0 s',
-              file=sys.stderr)
+        print(
+            f'acm-bench: --duration {args.duration:g}: expected a sim time > 0 s', file=sys.stderr
+        )
         return 2
     out.mkdir(parents=True, exist_ok=True)
     if args.cmd == 'latency':
@@ -588,9 +711,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f'acm-bench: {exc}', file=sys.stderr)
             return 1
         (out / 'latency.json').write_text(json.dumps(res, indent=2))
-        print(f"CAS block -> coil command over {res['blocks']} blocks: median "
-              f"{res['median_ms']:.1f} ms, 99th percentile {res['p99_ms']:.1f} ms, "
-              f"max {res['max_ms']:.1f} ms (wall clock, as the recorder received them)")
+        print(
+            f'CAS block -> coil command over {res["blocks"]} blocks: median '
+            f'{res["median_ms"]:.1f} ms, 99th percentile {res["p99_ms"]:.1f} ms, '
+            f'max {res["max_ms"]:.1f} ms (wall clock, as the recorder received them)'
+        )
         return 0
     if args.cmd == 'thd':
         from acm_tools import bench_stiffness as bs
@@ -602,8 +727,10 @@ def main(argv: list[str] | None = None) -> int:
         (out / 'thd.json').write_text(json.dumps(res, indent=2, default=str))
         print()
         print(bs.thd_table(res))
-        print(f'\n(exciter 0.04 mm, {args.supply:g} V supply, through mount_sim\'s amplifier '
-              f'and force law; "snap": the runner hit a pole face)')
+        print(
+            f"\n(exciter 0.04 mm, {args.supply:g} V supply, through mount_sim's amplifier "
+            f'and force law; "snap": the runner hit a pole face)'
+        )
         print(f'wrote {out / "thd.json"}')
         return 0
     if args.cmd == 'stiffness':
@@ -612,23 +739,31 @@ def main(argv: list[str] | None = None) -> int:
         freqs = tuple(args.freqs or bs.DEFAULT_FREQUENCIES_HZ)
         bad = [f for f in freqs if not 5.0 <= f <= 200.0]
         if bad:
-            print(f'acm-bench: --freqs {bad[0]:g}: the exciter test runs from 5 to 200 Hz',
-                  file=sys.stderr)
+            print(
+                f'acm-bench: --freqs {bad[0]:g}: the exciter test runs from 5 to 200 Hz',
+                file=sys.stderr,
+            )
             return 2
         if not 0.0 < args.amplitude <= 1e-3:
-            print(f'acm-bench: --amplitude {args.amplitude:g}: expected more than 0 and at '
-                  f'most 1e-3 m (the engine side moves about 1e-4 m)', file=sys.stderr)
+            print(
+                f'acm-bench: --amplitude {args.amplitude:g}: expected more than 0 and at '
+                f'most 1e-3 m (the engine side moves about 1e-4 m)',
+                file=sys.stderr,
+            )
             return 2
         t0 = time.monotonic()
-        res = bs.dynamic_stiffness(frequencies_hz=freqs, amplitude_m=args.amplitude,
-                                   mode=args.mode)
+        res = bs.dynamic_stiffness(
+            frequencies_hz=freqs, amplitude_m=args.amplitude, mode=args.mode
+        )
         paths = bs.write_outputs(res, out)
         print()
         print(bs.stiffness_table(res))
         miss = [r for r in res['rows'] if not r['meets_goal']]
-        print(f"\n({time.monotonic() - t0:.0f} s; paper goal <= 1/4 of passive: missed at "
-              f"{len(miss)} of {len(res['rows'])} frequencies (!); "
-              '"snap": the runner hit a pole face)')
+        print(
+            f'\n({time.monotonic() - t0:.0f} s; paper goal <= 1/4 of passive: missed at '
+            f'{len(miss)} of {len(res["rows"])} frequencies (!); '
+            '"snap": the runner hit a pole face)'
+        )
         print('wrote ' + ', '.join(str(q) for q in paths))
         return 0
     if args.cmd == 'estimator':
@@ -647,15 +782,16 @@ def main(argv: list[str] | None = None) -> int:
 
         env = dict(e.split('=', 1) for e in args.env if '=' in e)
         try:
-            res = bm.run_memory(duration_s=args.duration, out=out, env=env,
-                                sample_period_s=args.sample_period)
+            res = bm.run_memory(
+                duration_s=args.duration, out=out, env=env, sample_period_s=args.sample_period
+            )
         except (RuntimeError, FileNotFoundError, TimeoutError) as exc:
             print(f'acm-bench: {exc}', file=sys.stderr)
             return 1
         paths = bm.write_outputs(res, out)
         print()
         print(bm.memory_table(res))
-        print(f"\n({res['process_wall_s']:.0f} s wall)")
+        print(f'\n({res["process_wall_s"]:.0f} s wall)')
         print('wrote ' + ', '.join(str(q) for q in paths))
         return 0
     if args.cmd == 'pullin':
@@ -675,13 +811,21 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.monotonic()
         log = lambda m: print(m, flush=True)  # noqa: E731
         if pairs:
-            print(f'acm-bench pullin: shaped drive, {len(pairs)} margin pairs, one line each',
-                  flush=True)
-            res, table, path = (bench_margins(pairs, log=log), margins_table,
-                                out / 'pullin_margins.json')
+            print(
+                f'acm-bench pullin: shaped drive, {len(pairs)} margin pairs, one line each',
+                flush=True,
+            )
+            res, table, path = (
+                bench_margins(pairs, log=log),
+                margins_table,
+                out / 'pullin_margins.json',
+            )
         else:
-            print('acm-bench pullin: flux (default), shaped with runner sensing, shaped with '
-                  'the fixed limit; one line per case as it finishes', flush=True)
+            print(
+                'acm-bench pullin: flux (default), shaped with runner sensing, shaped with '
+                'the fixed limit; one line per case as it finishes',
+                flush=True,
+            )
             res, table, path = bench_pullin(log=log), pullin_table, out / 'pullin.json'
         path.write_text(json.dumps(res, indent=2))
         print()
@@ -691,19 +835,26 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.cmd == 'control':
         if args.long_idle < 0:
-            print(f'acm-bench: --long-idle {args.long_idle:g}: expected 0 (skip) or a time > 0 s',
-                  file=sys.stderr)
+            print(
+                f'acm-bench: --long-idle {args.long_idle:g}: expected 0 (skip) or a time > 0 s',
+                file=sys.stderr,
+            )
             return 2
         t0 = time.monotonic()
         modes = tuple(m for m in MODES if m in args.modes)
-        n_runs = len(_rows()) * len(modes) + \
-            (sum(m in LONG_IDLE_MODES for m in modes) if args.long_idle > 0 else 0)
-        print(f'acm-bench control: {n_runs} closed-loop runs ({", ".join(modes)}; '
-              f'{len(_rows())} operating points' +
-              (f', {args.long_idle:g} s of idle per drive' if args.long_idle > 0 else '') +
-              '), one line each as it finishes', flush=True)
-        res = bench_control(modes=modes, long_idle_s=args.long_idle,
-                            log=lambda m: print(m, flush=True))
+        n_runs = len(_rows()) * len(modes) + (
+            sum(m in LONG_IDLE_MODES for m in modes) if args.long_idle > 0 else 0
+        )
+        print(
+            f'acm-bench control: {n_runs} closed-loop runs ({", ".join(modes)}; '
+            f'{len(_rows())} operating points'
+            + (f', {args.long_idle:g} s of idle per drive' if args.long_idle > 0 else '')
+            + '), one line each as it finishes',
+            flush=True,
+        )
+        res = bench_control(
+            modes=modes, long_idle_s=args.long_idle, log=lambda m: print(m, flush=True)
+        )
         (out / 'control.json').write_text(json.dumps(res, indent=2))
         print()
         print(_control_table(res, modes))
@@ -715,25 +866,30 @@ def main(argv: list[str] | None = None) -> int:
         print('wrote ' + ', '.join(str(q) for q in wrote))
         return 0
     try:
-        res = bench_plant(scenario=args.scenario, duration_s=args.duration, out=out,
-                          rpm=args.rpm, full=args.full)
+        res = bench_plant(
+            scenario=args.scenario, duration_s=args.duration, out=out, rpm=args.rpm, full=args.full
+        )
     except (RuntimeError, FileNotFoundError, TimeoutError) as exc:
         print(f'acm-bench: {exc}', file=sys.stderr)
         return 1
     stem = 'graph' if args.full else 'plant'
     (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
     graph = 'full graph' if args.full else 'engine_sim + mount_sim'
-    print(f"| graph | scenario | sim time | wall | sim/wall | deadline misses |\n"
-          f"|---|---|---|---|---|---|\n"
-          f"| {graph} | {res['scenario']} | {res['sim_time_s']:.1f} s | "
-          f"{res['loop_wall_s']:.2f} s | {res['realtime_factor']:.1f}x | "
-          f"{res['deadline_misses']} |\n")
+    print(
+        f'| graph | scenario | sim time | wall | sim/wall | deadline misses |\n'
+        f'|---|---|---|---|---|---|\n'
+        f'| {graph} | {res["scenario"]} | {res["sim_time_s"]:.1f} s | '
+        f'{res["loop_wall_s"]:.2f} s | {res["realtime_factor"]:.1f}x | '
+        f'{res["deadline_misses"]} |\n'
+    )
     ref = res['machine_reference']
-    print(f"machine reference: 2e6 Python loop turns {ref['python_loop_s']:.3f} s, mount plant "
-          f"core over 0.2 s of sim time {ref['plant_core_s']:.3f} s\n")
+    print(
+        f'machine reference: 2e6 Python loop turns {ref["python_loop_s"]:.3f} s, mount plant '
+        f'core over 0.2 s of sim time {ref["plant_core_s"]:.3f} s\n'
+    )
     print('| node | CPU [s] | peak RSS [MB] |\n|---|---|---|')
     for name, n in res['nodes'].items():
-        print(f"| {name} | {n['cpu_s']:.2f} | {n['peak_rss_mb']:.0f} |")
+        print(f'| {name} | {n["cpu_s"]:.2f} | {n["peak_rss_mb"]:.0f} |')
     print(f'\nwrote {out / (stem + ".json")}')
     return 0
 

@@ -35,8 +35,16 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
-__all__ = ['FLAT_MB_PER_10MIN', 'GOAL_MB', 'growth_mb_per_10min', 'memory_table', 'run_memory',
-           'sim_time_map', 'summarize_node', 'write_outputs']
+__all__ = [
+    'FLAT_MB_PER_10MIN',
+    'GOAL_MB',
+    'growth_mb_per_10min',
+    'memory_table',
+    'run_memory',
+    'sim_time_map',
+    'summarize_node',
+    'write_outputs',
+]
 
 GOAL_MB = 150.0
 """Issue #7: RSS of each node below this [MB]."""
@@ -68,9 +76,13 @@ def growth_mb_per_10min(t_s: Sequence[float], v_mb: Sequence[float]) -> float:
     return 600.0 * stv / stt
 
 
-def summarize_node(samples: Sequence[tuple[float | None, float]], *, duration_s: float,
-                   warmup_fraction: float = 0.1,
-                   flat_mb_per_10min: float = FLAT_MB_PER_10MIN) -> dict:
+def summarize_node(
+    samples: Sequence[tuple[float | None, float]],
+    *,
+    duration_s: float,
+    warmup_fraction: float = 0.1,
+    flat_mb_per_10min: float = FLAT_MB_PER_10MIN,
+) -> dict:
     """Figures of one node from ``(sim_s or None, rss_mb)`` samples.
 
     ``warmup_rss_mb``: the sample nearest ``warmup_fraction * duration_s``;
@@ -84,9 +96,15 @@ def summarize_node(samples: Sequence[tuple[float | None, float]], *, duration_s:
         raise ValueError('no samples')
     timed = [(t, v) for t, v in samples if t is not None]
     peak = max(v for _, v in samples)
-    out = {'samples': len(samples), 'peak_rss_mb': peak, 'under_goal': peak < GOAL_MB,
-           'warmup_rss_mb': None, 'end_rss_mb': None, 'growth_mb_per_10min': None,
-           'flat': None}
+    out = {
+        'samples': len(samples),
+        'peak_rss_mb': peak,
+        'under_goal': peak < GOAL_MB,
+        'warmup_rss_mb': None,
+        'end_rss_mb': None,
+        'growth_mb_per_10min': None,
+        'flat': None,
+    }
     if not timed:
         return out
     t_warm = warmup_fraction * duration_s
@@ -100,8 +118,9 @@ def summarize_node(samples: Sequence[tuple[float | None, float]], *, duration_s:
     return out
 
 
-def sim_time_map(engine_log: str, *, duration_s: float, first_epoch: float,
-                 last_epoch: float) -> Callable[[float], float | None]:
+def sim_time_map(
+    engine_log: str, *, duration_s: float, first_epoch: float, last_epoch: float
+) -> Callable[[float], float | None]:
     """Wall-clock epoch -> sim time [s] of the run, from the engine's log lines.
 
     Linear between the loop's start line (sim 0) and its end line (the sim
@@ -134,17 +153,31 @@ def _sample(proc) -> tuple[float, float, float] | None:
     return m.rss / MB, m.uss / MB, m.pss / MB
 
 
-def run_memory(*, duration_s: float = 600.0, out: Path, scenario: str = 'idle_d',
-               sample_period_s: float = 3.0, warmup_fraction: float = 0.1,
-               flat_mb_per_10min: float = FLAT_MB_PER_10MIN,
-               env: Mapping[str, str] | None = None, log: Callable[[str], None] = print) -> dict:
+def run_memory(
+    *,
+    duration_s: float = 600.0,
+    out: Path,
+    scenario: str = 'idle_d',
+    sample_period_s: float = 3.0,
+    warmup_fraction: float = 0.1,
+    flat_mb_per_10min: float = FLAT_MB_PER_10MIN,
+    env: Mapping[str, str] | None = None,
+    log: Callable[[str], None] = print,
+) -> dict:
     """Run the full graph closed loop for ``duration_s`` of sim time and sample memory."""
     from acm_tools.graph_runner import GraphRunner
 
     runner = GraphRunner(out / 'logs')  # its domain is reserved, never shared with another graph
-    return _run(runner, duration_s=duration_s, scenario=scenario,
-                sample_period_s=sample_period_s, warmup_fraction=warmup_fraction,
-                flat_mb_per_10min=flat_mb_per_10min, env=env, log=log)
+    return _run(
+        runner,
+        duration_s=duration_s,
+        scenario=scenario,
+        sample_period_s=sample_period_s,
+        warmup_fraction=warmup_fraction,
+        flat_mb_per_10min=flat_mb_per_10min,
+        env=env,
+        log=log,
+    )
 
 
 def _warnings(text: str, keep: int = 5) -> dict:
@@ -152,8 +185,9 @@ def _warnings(text: str, keep: int = 5) -> dict:
     return {'count': len(lines), 'first': lines[:keep]}
 
 
-def _run(runner, *, duration_s, scenario, sample_period_s, warmup_fraction, flat_mb_per_10min,
-         env, log) -> dict:
+def _run(
+    runner, *, duration_s, scenario, sample_period_s, warmup_fraction, flat_mb_per_10min, env, log
+) -> dict:
     import psutil
 
     runner.env.update(env or {})
@@ -171,8 +205,9 @@ def _run(runner, *, duration_s, scenario, sample_period_s, warmup_fraction, flat
             if time.monotonic() > deadline:
                 raise TimeoutError(f'engine_sim did not finish within {duration_s * 20 + 120:g} s')
             if runner.failed():
-                bad = ', '.join(f'{n.name} (exit {n.proc.returncode}, {n.log_path})'
-                                for n in runner.failed())
+                bad = ', '.join(
+                    f'{n.name} (exit {n.proc.returncode}, {n.log_path})' for n in runner.failed()
+                )
                 raise RuntimeError(f'node failed during the run: {bad}')
             runner.sample()
             now = time.time()
@@ -182,9 +217,11 @@ def _run(runner, *, duration_s, scenario, sample_period_s, warmup_fraction, flat
                     rows.append((n.name, now, *s))
             if time.monotonic() >= next_log:
                 next_log += 60.0
-                cur = {r[0]: r[2] for r in rows[-len(runner.nodes):]}
-                log(f'  {time.monotonic() - t_begin:5.0f} s wall: ' +
-                    ', '.join(f'{k} {v:.0f} MB' for k, v in cur.items()))
+                cur = {r[0]: r[2] for r in rows[-len(runner.nodes) :]}
+                log(
+                    f'  {time.monotonic() - t_begin:5.0f} s wall: '
+                    + ', '.join(f'{k} {v:.0f} MB' for k, v in cur.items())
+                )
             time.sleep(sample_period_s)
         rc = engine.proc.returncode
     finally:
@@ -197,17 +234,24 @@ def _run(runner, *, duration_s, scenario, sample_period_s, warmup_fraction, flat
     if rc != 0 or figures is None:
         raise RuntimeError(f'engine_sim failed (exit {rc}); see {engine.log_path}')
     sim_s, loop_wall_s, misses = figures
-    to_sim = sim_time_map(text, duration_s=duration_s, first_epoch=rows[0][1] if rows else 0.0,
-                          last_epoch=rows[-1][1] if rows else 1.0)
+    to_sim = sim_time_map(
+        text,
+        duration_s=duration_s,
+        first_epoch=rows[0][1] if rows else 0.0,
+        last_epoch=rows[-1][1] if rows else 1.0,
+    )
     samples = [(node, to_sim(epoch), rss, uss, pss) for node, epoch, rss, uss, pss in rows]
     nodes = {}
     for n in runner.nodes:
         mine = [s for s in samples if s[0] == n.name]
         if not mine:
             continue
-        fig = summarize_node([(s[1], s[2]) for s in mine], duration_s=sim_s,
-                             warmup_fraction=warmup_fraction,
-                             flat_mb_per_10min=flat_mb_per_10min)
+        fig = summarize_node(
+            [(s[1], s[2]) for s in mine],
+            duration_s=sim_s,
+            warmup_fraction=warmup_fraction,
+            flat_mb_per_10min=flat_mb_per_10min,
+        )
         # the runner's own sampling (every process, also its last moments) for the peak
         fig['peak_rss_mb'] = max(fig['peak_rss_mb'], n.peak_rss_bytes / MB)
         fig['under_goal'] = fig['peak_rss_mb'] < GOAL_MB
@@ -244,38 +288,49 @@ def _f(v, fmt='.0f') -> str:
 def memory_table(res: dict) -> str:
     """Markdown table of :func:`run_memory`'s result, and the verdicts."""
     warm = res['warmup_fraction'] * res['sim_time_s']
-    lines = [f"| node | RSS at {warm:.0f} s [MB] | RSS at end [MB] | peak RSS [MB] | "
-             f"growth, 2nd half [MB/10 min] | USS / PSS at end [MB] | CPU [s] | flat | "
-             f"< {res['goal_mb']:.0f} MB |",
-             '|---|---|---|---|---|---|---|---|---|']
+    lines = [
+        f'| node | RSS at {warm:.0f} s [MB] | RSS at end [MB] | peak RSS [MB] | '
+        f'growth, 2nd half [MB/10 min] | USS / PSS at end [MB] | CPU [s] | flat | '
+        f'< {res["goal_mb"]:.0f} MB |',
+        '|---|---|---|---|---|---|---|---|---|',
+    ]
     for name, n in res['nodes'].items():
         flat = '-' if n['flat'] is None else ('yes' if n['flat'] else '**no**')
         goal = 'yes' if n['under_goal'] else '**no**'
-        lines.append(f"| {name} | {_f(n['warmup_rss_mb'])} | {_f(n['end_rss_mb'])} | "
-                     f"{_f(n['peak_rss_mb'])} | {_f(n['growth_mb_per_10min'], '+.2f')} | "
-                     f"{_f(n['end_uss_mb'])} / {_f(n['end_pss_mb'])} | {n['cpu_s']:.0f} | "
-                     f"{flat} | {goal} |")
+        lines.append(
+            f'| {name} | {_f(n["warmup_rss_mb"])} | {_f(n["end_rss_mb"])} | '
+            f'{_f(n["peak_rss_mb"])} | {_f(n["growth_mb_per_10min"], "+.2f")} | '
+            f'{_f(n["end_uss_mb"])} / {_f(n["end_pss_mb"])} | {n["cpu_s"]:.0f} | '
+            f'{flat} | {goal} |'
+        )
     nodes = res['nodes'].values()
     flat_all = all(n['flat'] for n in nodes)
     over = [k for k, n in res['nodes'].items() if not n['under_goal']]
     grow = [k for k, n in res['nodes'].items() if not n['flat']]
     lines.append('')
     lines.append(
-        f"{res['sim_time_s']:.0f} s sim in {res['loop_wall_s']:.0f} s wall "
-        f"({res['realtime_factor']:.2f}x), {res['deadline_misses']} deadline misses. "
-        + ('Flat: every node grew less than '
-           f"{res['flat_threshold_mb_per_10min']:g} MB per 10 min over the second half."
-           if flat_all else
-           f"NOT flat: {', '.join(grow)} grew {res['flat_threshold_mb_per_10min']:g} MB per "
-           '10 min or more over the second half (or could not be fitted).'))
-    lines.append(f"Goal < {res['goal_mb']:.0f} MB RSS: " +
-                 ('met by every node.' if not over else f"missed by {', '.join(over)}."))
+        f'{res["sim_time_s"]:.0f} s sim in {res["loop_wall_s"]:.0f} s wall '
+        f'({res["realtime_factor"]:.2f}x), {res["deadline_misses"]} deadline misses. '
+        + (
+            'Flat: every node grew less than '
+            f'{res["flat_threshold_mb_per_10min"]:g} MB per 10 min over the second half.'
+            if flat_all
+            else f'NOT flat: {", ".join(grow)} grew {res["flat_threshold_mb_per_10min"]:g} MB per '
+            '10 min or more over the second half (or could not be fitted).'
+        )
+    )
+    lines.append(
+        f'Goal < {res["goal_mb"]:.0f} MB RSS: '
+        + ('met by every node.' if not over else f'missed by {", ".join(over)}.')
+    )
     warn = {k: w for k, w in res.get('log_warnings', {}).items() if w['count']}
     if warn:
         first = next(iter(warn.values()))['first'][0]
-        lines.append('Disturbed run (a step in memory may come from it): warnings in the logs of '
-                     + ', '.join(f"{k} ({w['count']})" for k, w in warn.items())
-                     + f'; first: {first}')
+        lines.append(
+            'Disturbed run (a step in memory may come from it): warnings in the logs of '
+            + ', '.join(f'{k} ({w["count"]})' for k, w in warn.items())
+            + f'; first: {first}'
+        )
     return '\n'.join(lines)
 
 
@@ -288,6 +343,7 @@ def write_outputs(res: dict, out: Path) -> list[Path]:
         w = csv.writer(f)
         w.writerow(['node', 'sim_s', 'rss_mb', 'uss_mb', 'pss_mb'])
         for node, t, rss, uss, pss in res['samples']:
-            w.writerow([node, '' if t is None else f'{t:.2f}', f'{rss:.2f}', f'{uss:.2f}',
-                        f'{pss:.2f}'])
+            w.writerow(
+                [node, '' if t is None else f'{t:.2f}', f'{rss:.2f}', f'{uss:.2f}', f'{pss:.2f}']
+            )
     return [js, cs]

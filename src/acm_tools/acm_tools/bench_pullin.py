@@ -28,16 +28,26 @@ import math
 from dataclasses import replace
 from multiprocessing import get_context
 
-__all__ = ['VARIANTS', 'bench_margins', 'bench_pullin', 'contact_counts', 'margins_table',
-           'parse_margins', 'pullin_table']
+__all__ = [
+    'VARIANTS',
+    'bench_margins',
+    'bench_pullin',
+    'contact_counts',
+    'margins_table',
+    'parse_margins',
+    'pullin_table',
+]
 
 VARIANTS = ('flux', 'sensed', 'fixed_limit')
 """The drives of the sweep: ``flux`` (the default drive, with its runner sensing), ``sensed``
 (the shaped current drive with its runner sensing), ``fixed_limit`` (shaped, the fixed
 stiffness limit 0.65 at the planned gaps, no sensing)."""
 
-VARIANT_TITLES = {'flux': 'flux (default)', 'sensed': 'shaped, runner sensing',
-                  'fixed_limit': 'shaped, fixed limit 0.65'}
+VARIANT_TITLES = {
+    'flux': 'flux (default)',
+    'sensed': 'shaped, runner sensing',
+    'fixed_limit': 'shaped, fixed limit 0.65',
+}
 
 _RPMS = (700.0, 800.0, 1000.0, 1200.0, 1500.0)
 _LOADS = (0.4, 0.6, 0.8)
@@ -51,13 +61,22 @@ def _cases():
     for seed in _SEEDS:
         for rpm in _RPMS:
             for load in _LOADS:
-                out.append((f'{rpm:.0f} rpm, load {load:.1f}, seed {seed}',
-                            dict(scenario='steady', steady_speed_rpm=rpm, steady_load=load,
-                                 seed=seed), 1))
+                out.append(
+                    (
+                        f'{rpm:.0f} rpm, load {load:.1f}, seed {seed}',
+                        dict(scenario='steady', steady_speed_rpm=rpm, steady_load=load, seed=seed),
+                        1,
+                    )
+                )
     out.append(('run-up 800-3000 rpm, load 0.6', dict(scenario='runup', runup_load=0.6), 1))
     for rpm in (800.0, 1000.0, 1500.0):
-        out.append((f'tip-in 0.15 -> 0.8 at {rpm:.0f} rpm',
-                    dict(scenario='tip_in', steady_speed_rpm=rpm), 1))
+        out.append(
+            (
+                f'tip-in 0.15 -> 0.8 at {rpm:.0f} rpm',
+                dict(scenario='tip_in', steady_speed_rpm=rpm),
+                1,
+            )
+        )
     return out
 
 
@@ -73,8 +92,16 @@ def _one(job):
 
     if variant not in VARIANTS:
         raise ValueError(f'pull-in variant {variant!r}: expected one of {VARIANTS}')
-    ctl = replace(ControllerSettings(), runner_sensing=False, deviation_prior_m=0.0,
-                  stiffness_fraction=0.65) if variant == 'fixed_limit' else ControllerSettings()
+    ctl = (
+        replace(
+            ControllerSettings(),
+            runner_sensing=False,
+            deviation_prior_m=0.0,
+            stiffness_fraction=0.65,
+        )
+        if variant == 'fixed_limit'
+        else ControllerSettings()
+    )
     mode = 'flux' if variant == 'flux' else 'shaped'
     if margins:
         ctl = replace(ctl, deviation_margin=margins[0][0], deviation_fast_margin=margins[0][1])
@@ -82,25 +109,49 @@ def _one(job):
     runup = kw.get('scenario') == 'runup'
     duration = 11.0 if runup else 6.0
     enable = 0.5 if kw.get('scenario') == 'tip_in' else 1.0
-    res = run_loop(engine=eng, mode=mode, enable_at_s=enable, duration_s=duration,
-                   gain_map=load_gain_map(default_gain_map_file()), controller=ctl)
+    res = run_loop(
+        engine=eng,
+        mode=mode,
+        enable_at_s=enable,
+        duration_s=duration,
+        gain_map=load_gain_map(default_gain_map_file()),
+        controller=ctl,
+    )
     if runup:
-        ref = run_loop(engine=eng, mode='off', enable_at_s=0.0, duration_s=duration,
-                       gain_map=load_gain_map(default_gain_map_file()))
+        ref = run_loop(
+            engine=eng,
+            mode='off',
+            enable_at_s=0.0,
+            duration_s=duration,
+            gain_map=load_gain_map(default_gain_map_file()),
+        )
         sel = (res.t_s > 1.5) & (res.t_s < 10.5)
         db = float(np.mean(20 * np.log10(order_levels(ref, sel)[0] / order_levels(res, sel)[0])))
     elif kw.get('scenario') == 'tip_in':
         after = res.t_s > 1.5
-        ref = run_loop(engine=eng, mode='off', enable_at_s=0.0, duration_s=duration,
-                       gain_map=load_gain_map(default_gain_map_file()))
-        db = float(20 * np.log10(order_levels(ref, after)[0].mean()
-                                 / order_levels(res, after)[0].mean()))
+        ref = run_loop(
+            engine=eng,
+            mode='off',
+            enable_at_s=0.0,
+            duration_s=duration,
+            gain_map=load_gain_map(default_gain_map_file()),
+        )
+        db = float(
+            20 * np.log10(order_levels(ref, after)[0].mean() / order_levels(res, after)[0].mean())
+        )
     else:
         off = order_levels(res, (res.t_s > 0.3) & (res.t_s < 1.0))[0].mean()
         on = order_levels(res, res.t_s > 2.5)[0].mean()
         db = float(20 * math.log10(off / on))
-    return name, variant, {'end_stop_steps': int(res.end_stop_steps),
-                           'contact_ms': res.end_stop_steps * STEP_S * 1e3, 'firing_db': db}
+    return (
+        name,
+        variant,
+        {
+            'end_stop_steps': int(res.end_stop_steps),
+            'contact_ms': res.end_stop_steps * STEP_S * 1e3,
+            'firing_db': db,
+        },
+    )
 
 
 def bench_pullin(*, variants=VARIANTS, log=print) -> dict:
@@ -116,9 +167,14 @@ def bench_pullin(*, variants=VARIANTS, log=print) -> dict:
         for name, variant, r in pool.imap(_one, jobs):
             out[name][variant] = r
             if len(out[name]) == len(variants):
-                log(f'  {name:34s} ' + ' | '.join(
-                    f"{v} {out[name][v]['contact_ms']:7.2f} ms contact "
-                    f"{out[name][v]['firing_db']:5.1f} dB" for v in variants))
+                log(
+                    f'  {name:34s} '
+                    + ' | '.join(
+                        f'{v} {out[name][v]["contact_ms"]:7.2f} ms contact '
+                        f'{out[name][v]["firing_db"]:5.1f} dB'
+                        for v in variants
+                    )
+                )
     return out
 
 
@@ -131,9 +187,12 @@ def contact_counts(res: dict) -> dict[str, dict]:
             continue
         touched = {n: r['contact_ms'] for n, r in runs.items() if r['end_stop_steps'] > 0}
         worst = max(touched, key=touched.get, default='')
-        out[v] = {'cases': len(runs), 'cases_with_contact': len(touched),
-                  'longest_contact_ms': touched[worst] if worst else 0.0,
-                  'longest_case': worst}
+        out[v] = {
+            'cases': len(runs),
+            'cases_with_contact': len(touched),
+            'longest_contact_ms': touched[worst] if worst else 0.0,
+            'longest_case': worst,
+        }
     return out
 
 
@@ -141,15 +200,22 @@ def pullin_table(res: dict) -> str:
     """Markdown table of :func:`bench_pullin`, with the counts of cases with contact."""
     counts = contact_counts(res)
     vs = [v for v in VARIANTS if v in counts]
-    lines = ['| case | ' + ' | '.join(f'{VARIANT_TITLES[v]}: contact [ms] / firing order [dB]'
-                                      for v in vs) + ' |',
-             '|---|' + '---|' * len(vs)]
+    lines = [
+        '| case | '
+        + ' | '.join(f'{VARIANT_TITLES[v]}: contact [ms] / firing order [dB]' for v in vs)
+        + ' |',
+        '|---|' + '---|' * len(vs),
+    ]
     for name, r in res.items():
-        cells = [f"{r[v]['contact_ms']:.2f} / {r[v]['firing_db']:.1f}" if v in r else ''
-                 for v in vs]
+        cells = [
+            f'{r[v]["contact_ms"]:.2f} / {r[v]["firing_db"]:.1f}' if v in r else '' for v in vs
+        ]
         lines.append(f'| {name} | ' + ' | '.join(cells) + ' |')
-    lines.append('| cases with contact | ' + ' | '.join(
-        f"{counts[v]['cases_with_contact']} of {counts[v]['cases']}" for v in vs) + ' |')
+    lines.append(
+        '| cases with contact | '
+        + ' | '.join(f'{counts[v]["cases_with_contact"]} of {counts[v]["cases"]}' for v in vs)
+        + ' |'
+    )
     return '\n'.join(lines)
 
 
@@ -159,7 +225,8 @@ def parse_margins(text: str) -> tuple[float, float]:
         slow, fast = (float(v) for v in text.split('/'))
     except ValueError:
         raise ValueError(
-            f'margins {text!r}: expected two numbers as PEAK/LAST, e.g. 0.8/1.2') from None
+            f'margins {text!r}: expected two numbers as PEAK/LAST, e.g. 0.8/1.2'
+        ) from None
     if not (0.0 <= slow <= 10.0 and 0.0 <= fast <= 10.0):
         raise ValueError(f'margins {text!r}: each factor must be within 0..10')
     return slow, fast
@@ -175,28 +242,37 @@ def bench_margins(margins: list[tuple[float, float]], *, log=print) -> list[dict
             runs = {name: r for name, _, r in pool.imap(_one, jobs)}
             touched = {n: r for n, r in runs.items() if r['end_stop_steps'] > 0}
             worst = max(touched, key=lambda n: touched[n]['contact_ms'], default='')
-            row = {'deviation_margin': pair[0], 'deviation_fast_margin': pair[1],
-                   'idle_firing_db': runs['idle D 750 rpm']['firing_db'],
-                   'cases': len(runs), 'cases_with_contact': len(touched),
-                   'contact_ms_total': sum(r['contact_ms'] for r in touched.values()),
-                   'worst_case': worst,
-                   'worst_contact_ms': touched[worst]['contact_ms'] if worst else 0.0,
-                   'runs': runs}
-            log(f"  margins {pair[0]:g}/{pair[1]:g}: idle {row['idle_firing_db']:.1f} dB, "
-                f"contact in {len(touched)} of {len(runs)} cases")
+            row = {
+                'deviation_margin': pair[0],
+                'deviation_fast_margin': pair[1],
+                'idle_firing_db': runs['idle D 750 rpm']['firing_db'],
+                'cases': len(runs),
+                'cases_with_contact': len(touched),
+                'contact_ms_total': sum(r['contact_ms'] for r in touched.values()),
+                'worst_case': worst,
+                'worst_contact_ms': touched[worst]['contact_ms'] if worst else 0.0,
+                'runs': runs,
+            }
+            log(
+                f'  margins {pair[0]:g}/{pair[1]:g}: idle {row["idle_firing_db"]:.1f} dB, '
+                f'contact in {len(touched)} of {len(runs)} cases'
+            )
             out.append(row)
     return out
 
 
 def margins_table(rows: list[dict]) -> str:
     """Markdown table of :func:`bench_margins`."""
-    lines = ['| margins (last second / last block) | idle D firing order [dB] '
-             '| cases with contact | contact, all cases [ms] | longest contact |',
-             '|---|---|---|---|---|']
+    lines = [
+        '| margins (last second / last block) | idle D firing order [dB] '
+        '| cases with contact | contact, all cases [ms] | longest contact |',
+        '|---|---|---|---|---|',
+    ]
     for r in rows:
-        worst = (f"{r['worst_contact_ms']:.1f} ms ({r['worst_case']})" if r['worst_case']
-                 else '-')
-        lines.append(f"| {r['deviation_margin']:g} / {r['deviation_fast_margin']:g} | "
-                     f"{r['idle_firing_db']:.1f} | {r['cases_with_contact']} of {r['cases']} | "
-                     f"{r['contact_ms_total']:.1f} | {worst} |")
+        worst = f'{r["worst_contact_ms"]:.1f} ms ({r["worst_case"]})' if r['worst_case'] else '-'
+        lines.append(
+            f'| {r["deviation_margin"]:g} / {r["deviation_fast_margin"]:g} | '
+            f'{r["idle_firing_db"]:.1f} | {r["cases_with_contact"]} of {r["cases"]} | '
+            f'{r["contact_ms_total"]:.1f} | {worst} |'
+        )
     return '\n'.join(lines)

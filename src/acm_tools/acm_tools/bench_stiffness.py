@@ -63,8 +63,14 @@ from acm_model.params import ActuatorParams, MountParams, load_actuator_params, 
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 from acm_tools.loop import BLOCK_NS, feed_coil_sense
 
-__all__ = ['DEFAULT_FREQUENCIES_HZ', 'dynamic_stiffness', 'limiting_factors', 'reference_estimate',
-           'stiffness_table', 'write_outputs']
+__all__ = [
+    'DEFAULT_FREQUENCIES_HZ',
+    'dynamic_stiffness',
+    'limiting_factors',
+    'reference_estimate',
+    'stiffness_table',
+    'write_outputs',
+]
 
 DEFAULT_FREQUENCIES_HZ = (20.0, 25.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
 """The paper's control band, 20-100 Hz [Hz]."""
@@ -81,8 +87,9 @@ def _crank_speed(freq_hz: float) -> float:
     return 2.0 * math.pi * freq_hz / _ORDER
 
 
-def reference_estimate(mount: MountParams, freq_hz: float, amplitude_m: float,
-                       stamp_ns: int) -> Estimate:
+def reference_estimate(
+    mount: MountParams, freq_hz: float, amplitude_m: float, stamp_ns: int
+) -> Estimate:
     """The rig's reference at ``stamp_ns``: the model's passive force for ``X cos(w t)``.
 
     ``F = K_yx(j w) X`` (:func:`acm_model.mount.frequency_response`), on the
@@ -91,12 +98,19 @@ def reference_estimate(mount: MountParams, freq_hz: float, amplitude_m: float,
     speed = _crank_speed(freq_hz)
     f = complex(frequency_response(mount, freq_hz).kyx[0]) * amplitude_m
     theta = math.fmod(speed * stamp_ns * 1e-9, _CYCLE)
-    return Estimate(int(stamp_ns), True, 'OK', theta, speed, (_ORDER,), (abs(f),),
-                    (math.atan2(f.imag, f.real),))
+    return Estimate(
+        int(stamp_ns),
+        True,
+        'OK',
+        theta,
+        speed,
+        (_ORDER,),
+        (abs(f),),
+        (math.atan2(f.imag, f.real),),
+    )
 
 
-def _excitation(t_s: np.ndarray, freq_hz: float, amplitude_m: float, ramp_s: float
-                ) -> np.ndarray:
+def _excitation(t_s: np.ndarray, freq_hz: float, amplitude_m: float, ramp_s: float) -> np.ndarray:
     """``X cos(w t)`` faded in with a raised cosine over ``ramp_s`` (no step at t = 0)."""
     env = np.ones_like(t_s)
     if ramp_s > 0:
@@ -105,8 +119,9 @@ def _excitation(t_s: np.ndarray, freq_hz: float, amplitude_m: float, ramp_s: flo
     return amplitude_m * env * np.cos(2.0 * np.pi * freq_hz * t_s)
 
 
-def limiting_factors(model_mount: MountParams, actuator: ActuatorParams, est: Estimate,
-                     settings: ControllerSettings) -> dict:
+def limiting_factors(
+    model_mount: MountParams, actuator: ActuatorParams, est: Estimate, settings: ControllerSettings
+) -> dict:
     """Which limit caps the actuator force for the rig's reference (diagnosis only).
 
     Runs the controller's own limit search
@@ -116,25 +131,41 @@ def limiting_factors(model_mount: MountParams, actuator: ActuatorParams, est: Es
     negative-stiffness limit ``stiffness_fraction``. A design scale below both
     is the supply (coil voltage) limit.
     """
-    ph = anti_vibration_phasors(model_mount, orders=est.orders, amplitude_n=est.amplitude_n,
-                                phase_rad=est.phase_rad, speed_rad_s=est.speed_rad_s)
+    ph = anti_vibration_phasors(
+        model_mount,
+        orders=est.orders,
+        amplitude_n=est.amplitude_n,
+        phase_rad=est.phase_rad,
+        speed_rad_s=est.speed_rad_s,
+    )
     period = common_period_s(ph.orders, ph.speed_rad_s)
     n = max(math.ceil(period * settings.sample_rate_hz), 32)
     theta = ph.speed_rad_s * period / n * np.arange(n)
     force = harmonic_sum(ph.orders, ph.actuator_n, theta)
-    kw = dict(mode=settings.mode,
-              runner_from_force_m=harmonic_sum(ph.orders, ph.runner_from_force_m, theta),
-              bias_current_a=effective_bias_current(
-                  actuator, model_mount, requested_a=settings.bias_current_a,
-                  stiffness_fraction=settings.bias_stiffness_fraction),
-              reference_amplitude_n=float(np.max(np.abs(force))))
+    kw = dict(
+        mode=settings.mode,
+        runner_from_force_m=harmonic_sum(ph.orders, ph.runner_from_force_m, theta),
+        bias_current_a=effective_bias_current(
+            actuator,
+            model_mount,
+            requested_a=settings.bias_current_a,
+            stiffness_fraction=settings.bias_stiffness_fraction,
+        ),
+        reference_amplitude_n=float(np.max(np.abs(force))),
+    )
     runner = harmonic_sum(ph.orders, ph.runner_m, theta)
     return {
-        'scale_current_only': force_scale_limit(actuator, model_mount, force, runner,
-                                                stiffness_fraction=1e9, **kw),
+        'scale_current_only': force_scale_limit(
+            actuator, model_mount, force, runner, stiffness_fraction=1e9, **kw
+        ),
         'scale_current_and_stiffness': force_scale_limit(
-            actuator, model_mount, force, runner,
-            stiffness_fraction=settings.stiffness_fraction, **kw),
+            actuator,
+            model_mount,
+            force,
+            runner,
+            stiffness_fraction=settings.stiffness_fraction,
+            **kw,
+        ),
         'runner_amplitude_m': float(abs(ph.runner_m[0])),
     }
 
@@ -151,18 +182,31 @@ def _limits(r: dict) -> str:
     return '+'.join(names)
 
 
-def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountParams,
-         model_mount: MountParams, actuator: ActuatorParams, duration_s: float,
-         measure_s: float, ramp_s: float, supply_voltage_v: float,
-         controller: ControllerSettings | None) -> dict:
+def _run(
+    *,
+    freq_hz: float,
+    amplitude_m: float,
+    mode: str,
+    plant_mount: MountParams,
+    model_mount: MountParams,
+    actuator: ActuatorParams,
+    duration_s: float,
+    measure_s: float,
+    ramp_s: float,
+    supply_voltage_v: float,
+    controller: ControllerSettings | None,
+) -> dict:
     """One exciter run at one frequency, control ``mode`` ('off' = passive)."""
     settings = MountSettings(supply_voltage_v=supply_voltage_v)
     plant = MountPlant(settings, plant_mount, actuator)
     ctl = None
     if mode != 'off':
         base = controller or ControllerSettings()
-        ctl = Controller(replace(base, mode=mode, enable=False,
-                                 supply_voltage_v=supply_voltage_v), model_mount, actuator)
+        ctl = Controller(
+            replace(base, mode=mode, enable=False, supply_voltage_v=supply_voltage_v),
+            model_mount,
+            actuator,
+        )
     dt_ns = plant.dt_ns
     n_blocks = round(duration_s * 1e9 / BLOCK_NS)
     speed = _crank_speed(freq_hz)
@@ -180,19 +224,17 @@ def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountPar
         t0, t1 = k * BLOCK_NS, (k + 1) * BLOCK_NS
         ts = np.arange(t0, t1 + dt_ns, dt_ns, dtype=np.int64)  # both ends: exact FOH input
         x = _excitation(ts * 1e-9, freq_hz, amplitude_m, ramp_s)
-        out = plant.advance(t0, t1, x_start_ns=t0, x_rate_hz=settings.integration_rate_hz,
-                            x_m=x)
+        out = plant.advance(t0, t1, x_start_ns=t0, x_rate_hz=settings.integration_rate_hz, x_m=x)
         stops += out.end_stop_steps
         if t1 > t_meas_ns:
             stops_meas += out.end_stop_steps
             vsat_meas += out.voltage_saturated_steps
-        t_list.append(out.start_ns + np.arange(len(out.transmitted_force_n)) *
-                      (1e9 / out.rate_hz))
+        t_list.append(out.start_ns + np.arange(len(out.transmitted_force_n)) * (1e9 / out.rate_hz))
         f_list.append(out.transmitted_force_n)
         fc_list.append(out.actuator_force_n)
         if ctl is None:
             continue
-        feed_coil_sense(ctl, out)   # /acm/coil_sense in the graph
+        feed_coil_sense(ctl, out)  # /acm/coil_sense in the graph
         # The controller starts once the excitation is fully faded in.
         if not enabled and t1 >= round(ramp_s * 1e9):
             ctl.set_enabled(True, now_ns=t1)
@@ -206,10 +248,17 @@ def _run(*, freq_hz: float, amplitude_m: float, mode: str, plant_mount: MountPar
             scale_min = min(scale_min, float(w.force_scale))
             cmd_amp.append(float(w.force_amplitude_n))
             reasons.add(w.reason)
-        plant.schedule.offer(start_ns=w.start_time_ns, rate_hz=w.sample_rate_hz,
-                             current_1_a=w.current_1_a, current_2_a=w.current_2_a,
-                             voltage_ff_1_v=w.voltage_ff_1_v, voltage_ff_2_v=w.voltage_ff_2_v,
-                             enable=w.enable, flux_1_wb=w.flux_1_wb, flux_2_wb=w.flux_2_wb)
+        plant.schedule.offer(
+            start_ns=w.start_time_ns,
+            rate_hz=w.sample_rate_hz,
+            current_1_a=w.current_1_a,
+            current_2_a=w.current_2_a,
+            voltage_ff_1_v=w.voltage_ff_1_v,
+            voltage_ff_2_v=w.voltage_ff_2_v,
+            enable=w.enable,
+            flux_1_wb=w.flux_1_wb,
+            flux_2_wb=w.flux_2_wb,
+        )
     t = np.concatenate(t_list)
     sel = t >= t_meas_ns
     theta = speed * t[sel] * 1e-9
@@ -291,9 +340,17 @@ def dynamic_stiffness(
     model_mount = load_mount_params()
     plant_mount = mount or model_mount
     actuator = load_actuator_params()
-    kw = dict(amplitude_m=amplitude_m, plant_mount=plant_mount, model_mount=model_mount,
-              actuator=actuator, duration_s=duration_s, measure_s=measure_s, ramp_s=ramp_s,
-              supply_voltage_v=supply_voltage_v, controller=controller)
+    kw = dict(
+        amplitude_m=amplitude_m,
+        plant_mount=plant_mount,
+        model_mount=model_mount,
+        actuator=actuator,
+        duration_s=duration_s,
+        measure_s=measure_s,
+        ramp_s=ramp_s,
+        supply_voltage_v=supply_voltage_v,
+        controller=controller,
+    )
     rows = []
     for f_hz in frequencies_hz:
         f_hz = float(f_hz)
@@ -301,8 +358,9 @@ def dynamic_stiffness(
         k_model = complex(resp.kyx[0])
         need = abs(k_model * amplitude_m / complex(resp.tyc[0]))
         base = replace(controller or ControllerSettings(), mode=mode)
-        lim = limiting_factors(model_mount, actuator,
-                               reference_estimate(model_mount, f_hz, amplitude_m, 0), base)
+        lim = limiting_factors(
+            model_mount, actuator, reference_estimate(model_mount, f_hz, amplitude_m, 0), base
+        )
         off = _run(freq_hz=f_hz, mode='off', **kw)
         on = _run(freq_hz=f_hz, mode=mode, **kw)
         k_off = abs(off['force_phasor_n']) / amplitude_m
@@ -335,14 +393,21 @@ def dynamic_stiffness(
         }
         row['limits'] = _limits(row)
         rows.append(row)
-        log(f'  {f_hz:5.0f} Hz  passive {k_off / 1e3:6.1f} kN/m (model {abs(k_model) / 1e3:6.1f})'
+        log(
+            f'  {f_hz:5.0f} Hz  passive {k_off / 1e3:6.1f} kN/m (model {abs(k_model) / 1e3:6.1f})'
             f'  controlled {k_on / 1e3:6.1f} kN/m  ratio {ratio:.3f}'
-            f"  ({row['reduction_db']:.1f} dB)")
+            f'  ({row["reduction_db"]:.1f} dB)'
+        )
     return {
-        'settings': {'amplitude_m': amplitude_m, 'mode': mode, 'duration_s': duration_s,
-                     'measure_s': measure_s, 'ramp_s': ramp_s,
-                     'supply_voltage_v': supply_voltage_v,
-                     'reference': 'F = K_yx(jw) X, acm_model.mount.frequency_response'},
+        'settings': {
+            'amplitude_m': amplitude_m,
+            'mode': mode,
+            'duration_s': duration_s,
+            'measure_s': measure_s,
+            'ramp_s': ramp_s,
+            'supply_voltage_v': supply_voltage_v,
+            'reference': 'F = K_yx(jw) X, acm_model.mount.frequency_response',
+        },
         'rows': rows,
         'goal_ratio': GOAL_RATIO,
         'goal_met': all(r['meets_goal'] for r in rows),
@@ -352,15 +417,18 @@ def dynamic_stiffness(
 def _flags(r: dict) -> str:
     out = []
     if r['saturated']:
-        lim = f", {r['limits']}" if r['limits'] else ''
-        out.append(f"saturated (scale {r['force_scale_min']:.2f}{lim})"
-                   if r['force_scale_min'] < 1 - 1e-9 else 'saturated')
+        lim = f', {r["limits"]}' if r['limits'] else ''
+        out.append(
+            f'saturated (scale {r["force_scale_min"]:.2f}{lim})'
+            if r['force_scale_min'] < 1 - 1e-9
+            else 'saturated'
+        )
     if r['supply_limited']:
         out.append('supply-limited')
     if r['voltage_saturated_steps']:
-        out.append(f"V at supply {r['voltage_saturated_steps']} steps")
+        out.append(f'V at supply {r["voltage_saturated_steps"]} steps')
     if r['end_stop_steps']:
-        out.append(f"snap ({r['end_stop_steps']} steps)")
+        out.append(f'snap ({r["end_stop_steps"]} steps)')
     return ', '.join(out) or '-'
 
 
@@ -374,20 +442,25 @@ def stiffness_table(res: dict) -> str:
     ]
     for r in res['rows']:
         lines.append(
-            f"| {r['frequency_hz']:.0f} | {r['k_model_n_per_m'] / 1e3:.1f} "
-            f"| {r['k_passive_n_per_m'] / 1e3:.1f} ({r['passive_vs_model_pct']:+.2f} %) "
-            f"| {r['k_controlled_n_per_m'] / 1e3:.2f} | {r['ratio']:.3f}"
-            f"{'' if r['meets_goal'] else ' (!)'} | {r['reduction_db']:.1f} "
-            f"| {r['actuator_force_required_n']:.1f} / {r['actuator_force_commanded_n']:.1f} / "
-            f"{r['actuator_force_achieved_n']:.1f} | {100 * r['actuator_thd']:.1f} % "
-            f"| {_flags(r)} |")
+            f'| {r["frequency_hz"]:.0f} | {r["k_model_n_per_m"] / 1e3:.1f} '
+            f'| {r["k_passive_n_per_m"] / 1e3:.1f} ({r["passive_vs_model_pct"]:+.2f} %) '
+            f'| {r["k_controlled_n_per_m"] / 1e3:.2f} | {r["ratio"]:.3f}'
+            f'{"" if r["meets_goal"] else " (!)"} | {r["reduction_db"]:.1f} '
+            f'| {r["actuator_force_required_n"]:.1f} / {r["actuator_force_commanded_n"]:.1f} / '
+            f'{r["actuator_force_achieved_n"]:.1f} | {100 * r["actuator_thd"]:.1f} % '
+            f'| {_flags(r)} |'
+        )
     return '\n'.join(lines)
 
 
-def thd_by_mode(*, modes: Sequence[str] = ('shaped', 'naive', 'bias'),
-                frequencies_hz: Sequence[float] = (25.0, 50.0, 100.0),
-                amplitude_m: float = 4e-5, supply_voltage_v: float = 13.5,
-                log: Callable[[str], None] = print) -> dict:
+def thd_by_mode(
+    *,
+    modes: Sequence[str] = ('shaped', 'naive', 'bias'),
+    frequencies_hz: Sequence[float] = (25.0, 50.0, 100.0),
+    amplitude_m: float = 4e-5,
+    supply_voltage_v: float = 13.5,
+    log: Callable[[str], None] = print,
+) -> dict:
     """Actuator-force THD of each current mode in the exciter test, through the plant.
 
     The controller's commands drive mount_sim's core (PI current loops on the
@@ -403,12 +476,20 @@ def thd_by_mode(*, modes: Sequence[str] = ('shaped', 'naive', 'bias'),
     """
     out: dict = {'settings': {'amplitude_m': amplitude_m, 'supply_voltage_v': supply_voltage_v}}
     for mode in modes:
-        res = dynamic_stiffness(frequencies_hz=frequencies_hz, amplitude_m=amplitude_m,
-                                mode=mode, supply_voltage_v=supply_voltage_v,
-                                log=lambda *_: None)
+        res = dynamic_stiffness(
+            frequencies_hz=frequencies_hz,
+            amplitude_m=amplitude_m,
+            mode=mode,
+            supply_voltage_v=supply_voltage_v,
+            log=lambda *_: None,
+        )
         out[mode] = {f'{r["frequency_hz"]:g}': r for r in res['rows']}
-        log(f'  {mode:7s} ' + '  '.join(f'{r["frequency_hz"]:g} Hz {100 * r["actuator_thd"]:.1f} %'
-                                        for r in res['rows']))
+        log(
+            f'  {mode:7s} '
+            + '  '.join(
+                f'{r["frequency_hz"]:g} Hz {100 * r["actuator_thd"]:.1f} %' for r in res['rows']
+            )
+        )
     return out
 
 
@@ -416,16 +497,20 @@ def thd_table(res: dict) -> str:
     """THD per mode and frequency as Markdown (with the achieved force and flags)."""
     modes = [m for m in res if m != 'settings']
     freqs = list(res[modes[0]])
-    lines = ['| mode | ' + ' | '.join(f'{f} Hz: THD / force [N] / reduction' for f in freqs)
-             + ' |', '|---|' + '---|' * len(freqs)]
+    lines = [
+        '| mode | ' + ' | '.join(f'{f} Hz: THD / force [N] / reduction' for f in freqs) + ' |',
+        '|---|' + '---|' * len(freqs),
+    ]
     for m in modes:
         cells = []
         for f in freqs:
             r = res[m][f]
             flags = ' snap' if r['end_stop_steps'] else ''
             flags += ' (limited)' if r['saturated'] else ''
-            cells.append(f"{100 * r['actuator_thd']:.1f} % / {r['actuator_force_achieved_n']:.1f}"
-                         f" / {r['reduction_db']:.1f} dB{flags}")
+            cells.append(
+                f'{100 * r["actuator_thd"]:.1f} % / {r["actuator_force_achieved_n"]:.1f}'
+                f' / {r["reduction_db"]:.1f} dB{flags}'
+            )
         lines.append(f'| {m} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
@@ -437,15 +522,31 @@ def write_outputs(res: dict, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / 'stiffness.json', out / 'stiffness.csv', out / 'stiffness.png']
     paths[0].write_text(json.dumps(res, indent=2))
-    cols = ('frequency_hz', 'k_model_n_per_m', 'k_passive_n_per_m', 'k_controlled_n_per_m',
-            'ratio', 'reduction_db', 'actuator_force_required_n', 'actuator_force_commanded_n',
-            'actuator_force_achieved_n', 'force_scale_min', 'scale_current_only',
-            'scale_current_and_stiffness', 'runner_amplitude_predicted_m', 'limits',
-            'saturated', 'supply_limited', 'voltage_saturated_steps', 'end_stop_steps')
+    cols = (
+        'frequency_hz',
+        'k_model_n_per_m',
+        'k_passive_n_per_m',
+        'k_controlled_n_per_m',
+        'ratio',
+        'reduction_db',
+        'actuator_force_required_n',
+        'actuator_force_commanded_n',
+        'actuator_force_achieved_n',
+        'force_scale_min',
+        'scale_current_only',
+        'scale_current_and_stiffness',
+        'runner_amplitude_predicted_m',
+        'limits',
+        'saturated',
+        'supply_limited',
+        'voltage_saturated_steps',
+        'end_stop_steps',
+    )
     text = [','.join(cols)]
     for r in res['rows']:
-        text.append(','.join(f'{r[c]:.6g}' if isinstance(r[c], float) else str(r[c])
-                             for c in cols))
+        text.append(
+            ','.join(f'{r[c]:.6g}' if isinstance(r[c], float) else str(r[c]) for c in cols)
+        )
     paths[1].write_text('\n'.join(text) + '\n')
 
     import matplotlib
@@ -458,13 +559,19 @@ def write_outputs(res: dict, out: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(7, 4.5))
     ax.semilogy(f, [r['k_model_n_per_m'] / 1e3 for r in res['rows']], 'k:', label='model K_yx')
     ax.semilogy(f, k_off, 'o-', label='control off (passive)')
-    ax.semilogy(f, [r['k_controlled_n_per_m'] / 1e3 for r in res['rows']], 's-',
-                label=f"control on ({res['settings']['mode']})")
+    ax.semilogy(
+        f,
+        [r['k_controlled_n_per_m'] / 1e3 for r in res['rows']],
+        's-',
+        label=f'control on ({res["settings"]["mode"]})',
+    )
     ax.semilogy(f, GOAL_RATIO * k_off, '--', color='grey', label='paper goal: 1/4 of passive')
     ax.set_xlabel('excitation frequency [Hz]')
     ax.set_ylabel('|K_dyn| = |F_y| / X [kN/m]')
-    ax.set_title(f"Dynamic stiffness, X = {res['settings']['amplitude_m'] * 1e3:g} mm "
-                 '(cf. Lee & Lee Fig. 17)')
+    ax.set_title(
+        f'Dynamic stiffness, X = {res["settings"]["amplitude_m"] * 1e3:g} mm '
+        '(cf. Lee & Lee Fig. 17)'
+    )
     ax.grid(True, which='both', alpha=0.3)
     ax.legend()
     fig.tight_layout()

@@ -43,13 +43,20 @@ from acm_model.params import MountParams, load_actuator_params, load_mount_param
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
-__all__ = ['INSITU_TOPICS', 'PREBUILT_TOPICS', 'Block', 'LabBag', 'bag_blocks',
-           'record_lab_bags', 'simulated_blocks', 'tooth_table_from_bag']
+__all__ = [
+    'INSITU_TOPICS',
+    'PREBUILT_TOPICS',
+    'Block',
+    'LabBag',
+    'bag_blocks',
+    'record_lab_bags',
+    'simulated_blocks',
+    'tooth_table_from_bag',
+]
 
 BLOCK_NS = 10_000_000
 #: Topics a pre-built (load cell) calibration bag must hold.
-PREBUILT_TOPICS = ('/engine/cas', '/engine/cam', '/vehicle/engine_state',
-                   '/lab/transmitted_force')
+PREBUILT_TOPICS = ('/engine/cas', '/engine/cam', '/vehicle/engine_state', '/lab/transmitted_force')
 #: Topics an in-situ calibration bag must hold (no lab sensor).
 INSITU_TOPICS = ('/engine/cas', '/engine/cam', '/vehicle/engine_state', '/acm/coil_sense')
 #: The sensing carrier of the in-situ records [Hz], [A].
@@ -66,11 +73,11 @@ class Block:
     cas_ns: np.ndarray
     cam_ns: np.ndarray
     load: float
-    rate_hz: float               # sample rate of force_n or coil_v/coil_i [Hz]
-    force_n: np.ndarray          # load cell (pre-built), empty for in situ [N]
-    coil_v: np.ndarray           # coil 1 voltage (in situ), empty otherwise [V]
-    coil_i: np.ndarray           # coil 1 current (in situ) [A]
-    carrier_hz: float            # sensing carrier [Hz], 0 without
+    rate_hz: float  # sample rate of force_n or coil_v/coil_i [Hz]
+    force_n: np.ndarray  # load cell (pre-built), empty for in situ [N]
+    coil_v: np.ndarray  # coil 1 voltage (in situ), empty otherwise [V]
+    coil_i: np.ndarray  # coil 1 current (in situ) [A]
+    carrier_hz: float  # sensing carrier [Hz], 0 without
     samples_start_ns: int | None = None  # time of the first sample; None: start_ns
     fuel_cut: bool = False
 
@@ -80,10 +87,17 @@ class Block:
         return self.start_ns if self.samples_start_ns is None else self.samples_start_ns
 
 
-def simulated_blocks(*, rpm: float, load: float, duration_s: float, seed: int,
-                     carrier_hz: float = 0.0, carrier_a: float = CARRIER_A,
-                     engine: EngineSettings | None = None,
-                     mount: MountParams | None = None) -> Iterator[Block]:
+def simulated_blocks(
+    *,
+    rpm: float,
+    load: float,
+    duration_s: float,
+    seed: int,
+    carrier_hz: float = 0.0,
+    carrier_a: float = CARRIER_A,
+    engine: EngineSettings | None = None,
+    mount: MountParams | None = None,
+) -> Iterator[Block]:
     """A steady operating point run on the simulator cores, block by block.
 
     Parameters
@@ -96,8 +110,13 @@ def simulated_blocks(*, rpm: float, load: float, duration_s: float, seed: int,
         Sensing carrier [Hz]; > 0 gives an in-situ record (coil signals, no
         load cell), 0 a pre-built one (load cell force).
     """
-    es = replace(engine or EngineSettings(), scenario='steady', steady_speed_rpm=float(rpm),
-                 steady_load=float(load), seed=int(seed))
+    es = replace(
+        engine or EngineSettings(),
+        scenario='steady',
+        steady_speed_rpm=float(rpm),
+        steady_load=float(load),
+        seed=int(seed),
+    )
     sim = EngineSimulator(es)
     ms = MountSettings(carrier_frequency_hz=carrier_hz, carrier_amplitude_a=carrier_a)
     plant = MountPlant(ms, mount or load_mount_params(), load_actuator_params())
@@ -105,22 +124,42 @@ def simulated_blocks(*, rpm: float, load: float, duration_s: float, seed: int,
     for _ in range(round(duration_s * 1e9 / BLOCK_NS)):
         b = sim.advance(sim.time_ns + BLOCK_NS)
         if carrier_hz > 0:  # a disabled controller keeps commanding zero current
-            plant.schedule.offer(start_ns=b.t_start_ns, rate_hz=ms.command_rate_hz,
-                                 current_1_a=np.zeros(n_cmd), current_2_a=np.zeros(n_cmd),
-                                 voltage_ff_1_v=[], voltage_ff_2_v=[], enable=False)
-        out = plant.advance(b.t_start_ns, b.t_end_ns, x_start_ns=b.displacement_start_ns,
-                            x_rate_hz=b.displacement_rate_hz, x_m=b.displacement_m)
+            plant.schedule.offer(
+                start_ns=b.t_start_ns,
+                rate_hz=ms.command_rate_hz,
+                current_1_a=np.zeros(n_cmd),
+                current_2_a=np.zeros(n_cmd),
+                voltage_ff_1_v=[],
+                voltage_ff_2_v=[],
+                enable=False,
+            )
+        out = plant.advance(
+            b.t_start_ns,
+            b.t_end_ns,
+            x_start_ns=b.displacement_start_ns,
+            x_rate_hz=b.displacement_rate_hz,
+            x_m=b.displacement_m,
+        )
         insitu = carrier_hz > 0
-        yield Block(b.t_start_ns, b.t_end_ns, b.cas_edge_ns, b.cam_edge_ns, float(b.load),
-                    out.rate_hz, np.zeros(0) if insitu else out.transmitted_force_n,
-                    out.voltage_1_v if insitu else np.zeros(0),
-                    out.current_1_a if insitu else np.zeros(0), carrier_hz,
-                    fuel_cut=bool(b.fuel_cut))
+        yield Block(
+            b.t_start_ns,
+            b.t_end_ns,
+            b.cas_edge_ns,
+            b.cam_edge_ns,
+            float(b.load),
+            out.rate_hz,
+            np.zeros(0) if insitu else out.transmitted_force_n,
+            out.voltage_1_v if insitu else np.zeros(0),
+            out.current_1_a if insitu else np.zeros(0),
+            carrier_hz,
+            fuel_cut=bool(b.fuel_cut),
+        )
 
 
 # -- bags -----------------------------------------------------------------------------------
-def bag_blocks(path: Path | str, *, insitu: bool | None = None,
-               require_signal: bool = True) -> Iterator[Block]:
+def bag_blocks(
+    path: Path | str, *, insitu: bool | None = None, require_signal: bool = True
+) -> Iterator[Block]:
     """The calibration blocks of a bag, streamed.
 
     Parameters
@@ -154,8 +193,11 @@ def bag_blocks(path: Path | str, *, insitu: bool | None = None,
                 insitu = '/lab/transmitted_force' not in src.topics
             signal = '/acm/coil_sense' if insitu else '/lab/transmitted_force'
             if signal not in src.topics:
-                what = ('the coil signals of an in-situ record' if insitu
-                        else 'the load cell of a pre-built record')
+                what = (
+                    'the coil signals of an in-situ record'
+                    if insitu
+                    else 'the load cell of a pre-built record'
+                )
                 raise MissingTopicError(f'{src.path}: no {signal} in the bag ({what})')
         topics = [*need, *([signal] if signal else [])]
         load, fuel_cut = math.nan, False
@@ -183,18 +225,33 @@ def bag_blocks(path: Path | str, *, insitu: bool | None = None,
                         raise EstimatorError(
                             f'{src.path}: /acm/coil_sense at {blk.end_ns * 1e-9:.3f} s has no '
                             f'sensing carrier (carrier_frequency_hz = {carrier}); an in-situ '
-                            f'record needs mount_sim with carrier_frequency_hz > 0')
+                            f'record needs mount_sim with carrier_frequency_hz > 0'
+                        )
             if len(force) + len(volt) and rate <= 0:
-                raise EstimatorError(f'{src.path}: samples at {blk.end_ns * 1e-9:.3f} s have '
-                                     f'sample rate {rate} Hz')
+                raise EstimatorError(
+                    f'{src.path}: samples at {blk.end_ns * 1e-9:.3f} s have sample rate {rate} Hz'
+                )
             if carrier <= 0:
                 volt = cur = np.zeros(0)
-            yield Block(blk.start_ns, blk.end_ns, cas, cam, load, rate, force, volt, cur,
-                        carrier, samples_start_ns=s0, fuel_cut=fuel_cut)
+            yield Block(
+                blk.start_ns,
+                blk.end_ns,
+                cas,
+                cam,
+                load,
+                rate,
+                force,
+                volt,
+                cur,
+                carrier,
+                samples_start_ns=s0,
+                fuel_cut=fuel_cut,
+            )
 
 
-def tooth_table_from_bag(path: Path | str, *,
-                         settings: EstimatorSettings | None = None) -> ToothTable:
+def tooth_table_from_bag(
+    path: Path | str, *, settings: EstimatorSettings | None = None
+) -> ToothTable:
     """The wheel's tooth-pitch errors, learned from a coast-down bag (fuel cut).
 
     Raises
@@ -204,15 +261,18 @@ def tooth_table_from_bag(path: Path | str, *,
     """
     est = Estimator(settings or EstimatorSettings())
     for b in bag_blocks(path, require_signal=False):
-        est.process_block(b.cas_ns, b.cam_ns, b.start_ns, b.end_ns, load=b.load,
-                          fuel_cut=b.fuel_cut)
+        est.process_block(
+            b.cas_ns, b.cam_ns, b.start_ns, b.end_ns, load=b.load, fuel_cut=b.fuel_cut
+        )
     try:
         table = est.learner.table()
     except EstimatorError as exc:
         raise EstimatorError(f'{path}: {exc}') from None
     if table is None:
-        raise EstimatorError(f'{path}: no tooth table learned (the bag needs a fuel cut, '
-                             f'/vehicle/engine_state fuel_cut true, over a speed range)')
+        raise EstimatorError(
+            f'{path}: no tooth table learned (the bag needs a fuel cut, '
+            f'/vehicle/engine_state fuel_cut true, over a speed range)'
+        )
     return table
 
 
@@ -231,8 +291,15 @@ def point_name(rpm: float, load: float) -> str:
     return f'rpm{rpm:04.0f}_load{load:.2f}'
 
 
-def _run_graph(bag: Path, log_dir: Path, *, engine_args: Sequence[str], topics: Sequence[str],
-               duration_s: float, plant: str) -> None:
+def _run_graph(
+    bag: Path,
+    log_dir: Path,
+    *,
+    engine_args: Sequence[str],
+    topics: Sequence[str],
+    duration_s: float,
+    plant: str,
+) -> None:
     """One recording: engine_sim + ``record --sync``, with ``plant`` 'none', 'passive'
     (mount_sim) or 'insitu' (mount_sim with the carrier and a disabled controller)."""
     from acm_tools.graph_runner import record_graph
@@ -240,17 +307,39 @@ def _run_graph(bag: Path, log_dir: Path, *, engine_args: Sequence[str], topics: 
     nodes = {
         'none': [],
         'passive': [('acm_plant_sim', 'mount_sim')],
-        'insitu': [('acm_plant_sim', 'mount_sim', '-p', f'carrier_frequency_hz:={CARRIER_HZ}',
-                    '-p', f'carrier_amplitude_a:={CARRIER_A}'),
-                   ('acm_controller', 'controller', '-p', 'enable:=false')],
+        'insitu': [
+            (
+                'acm_plant_sim',
+                'mount_sim',
+                '-p',
+                f'carrier_frequency_hz:={CARRIER_HZ}',
+                '-p',
+                f'carrier_amplitude_a:={CARRIER_A}',
+            ),
+            ('acm_controller', 'controller', '-p', 'enable:=false'),
+        ],
     }[plant]
-    record_graph(bag, log_dir, topics=list(topics), nodes=nodes, engine_args=list(engine_args),
-                 duration_s=duration_s)
+    record_graph(
+        bag,
+        log_dir,
+        topics=list(topics),
+        nodes=nodes,
+        engine_args=list(engine_args),
+        duration_s=duration_s,
+    )
 
 
-def record_lab_bags(out: Path, *, rpm_grid: Sequence[float], load_grid: Sequence[float],
-                    insitu: bool, seed: int, duration_s: float,
-                    coast_down: bool = True, log=print) -> list[LabBag]:
+def record_lab_bags(
+    out: Path,
+    *,
+    rpm_grid: Sequence[float],
+    load_grid: Sequence[float],
+    insitu: bool,
+    seed: int,
+    duration_s: float,
+    coast_down: bool = True,
+    log=print,
+) -> list[LabBag]:
     """Record one calibration bag per grid node with the simulator's node graph.
 
     Parameters
@@ -273,19 +362,36 @@ def record_lab_bags(out: Path, *, rpm_grid: Sequence[float], load_grid: Sequence
     topics = INSITU_TOPICS if insitu else PREBUILT_TOPICS
     if coast_down:
         es = EngineSettings()
-        _run_graph(out / 'coast_down', logs / 'coast_down', topics=PREBUILT_TOPICS[:3],
-                   engine_args=['-p', 'scenario:=coast_down', '-p', f'seed:={seed}'],
-                   duration_s=es.coast_down_duration_s, plant='none')
+        _run_graph(
+            out / 'coast_down',
+            logs / 'coast_down',
+            topics=PREBUILT_TOPICS[:3],
+            engine_args=['-p', 'scenario:=coast_down', '-p', f'seed:={seed}'],
+            duration_s=es.coast_down_duration_s,
+            plant='none',
+        )
         log(f'  recorded {out / "coast_down"}')
     bags = []
     for rpm in rpm_grid:
         for load in load_grid:
             bag = out / point_name(rpm, load)
-            _run_graph(bag, logs / bag.name, topics=topics, duration_s=duration_s,
-                       plant='insitu' if insitu else 'passive',
-                       engine_args=['-p', 'scenario:=steady', '-p', f'seed:={seed}',
-                                    '-p', f'steady_speed_rpm:={float(rpm)}',
-                                    '-p', f'steady_load:={float(load)}'])
+            _run_graph(
+                bag,
+                logs / bag.name,
+                topics=topics,
+                duration_s=duration_s,
+                plant='insitu' if insitu else 'passive',
+                engine_args=[
+                    '-p',
+                    'scenario:=steady',
+                    '-p',
+                    f'seed:={seed}',
+                    '-p',
+                    f'steady_speed_rpm:={float(rpm)}',
+                    '-p',
+                    f'steady_load:={float(load)}',
+                ],
+            )
             bags.append(LabBag(bag, float(rpm), float(load)))
             log(f'  recorded {bag}')
     shutil.rmtree(logs, ignore_errors=True)

@@ -29,12 +29,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
     p.add_argument('--duration', type=float, default=6.0, help='sim time to run [s]')
     p.add_argument('--on-at', type=float, default=3.0, help='sim time the ACM is enabled [s]')
-    p.add_argument('--mode', default='flux', choices=('flux', 'shaped', 'naive', 'bias'),
-                   help='drive of the controller: flux (default) or a current drive')
+    p.add_argument(
+        '--mode',
+        default='flux',
+        choices=('flux', 'shaped', 'naive', 'bias'),
+        help='drive of the controller: flux (default) or a current drive',
+    )
     args = p.parse_args(argv)
     if not 0.5 < args.on_at < args.duration - 0.5:
-        print(f'acm-demo: --on-at {args.on_at:g} must leave 0.5 s before and after it '
-              f'within --duration {args.duration:g}', file=sys.stderr)
+        print(
+            f'acm-demo: --on-at {args.on_at:g} must leave 0.5 s before and after it '
+            f'within --duration {args.duration:g}',
+            file=sys.stderr,
+        )
         return 2
     out = Path(args.out)
     bag = out / 'idle_closed_loop'
@@ -42,17 +49,26 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(bag)
     out.mkdir(parents=True, exist_ok=True)
     runner = GraphRunner(out / 'logs')
-    print(f'acm-demo: idle in D, ACM off until {args.on_at:g} s then on ({args.mode}), '
-          f'{args.duration:g} s of sim time; logs in {out / "logs"}')
+    print(
+        f'acm-demo: idle in D, ACM off until {args.on_at:g} s then on ({args.mode}), '
+        f'{args.duration:g} s of sim time; logs in {out / "logs"}'
+    )
     t0 = time.monotonic()
     try:
         runner.start('acm_bag', 'record', args=[str(bag), '--all', '--sync'])
         runner.start('acm_plant_sim', 'mount_sim')
         runner.start('acm_estimator', 'estimator')
-        runner.start('acm_controller', 'controller', '-p', f'enable_at_s:={args.on_at}',
-                     '-p', f'mode:={args.mode}')
-        engine = runner.start_time_source('-p', 'scenario:=idle_d', '-p', 'settle_s:=1.0',
-                                          duration_s=args.duration)
+        runner.start(
+            'acm_controller',
+            'controller',
+            '-p',
+            f'enable_at_s:={args.on_at}',
+            '-p',
+            f'mode:={args.mode}',
+        )
+        engine = runner.start_time_source(
+            '-p', 'scenario:=idle_d', '-p', 'settle_s:=1.0', duration_s=args.duration
+        )
         rc = runner.wait(engine, timeout_s=args.duration * 60 + 120)
         time.sleep(0.5)
     except (FileNotFoundError, TimeoutError) as exc:
@@ -63,13 +79,25 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.monotonic() - t0
     bad = {k: v for k, v in codes.items() if v not in (0, None)}
     if rc != 0 or bad:
-        print(f'acm-demo: a node failed: {bad or {"engine_sim": rc}}; see {out / "logs"}',
-              file=sys.stderr)
+        print(
+            f'acm-demo: a node failed: {bad or {"engine_sim": rc}}; see {out / "logs"}',
+            file=sys.stderr,
+        )
         return 1
     print(f'acm-demo: graph finished in {wall:.1f} s wall; bag {bag}')
     report = executable_path('acm_tools', 'acm-report')
-    r = subprocess.run([sys.executable, str(report), str(bag), '--out', str(out / 'report'),
-                        '--on-at', f'{args.on_at}'], check=False)
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(report),
+            str(bag),
+            '--out',
+            str(out / 'report'),
+            '--on-at',
+            f'{args.on_at}',
+        ],
+        check=False,
+    )
     return r.returncode
 
 

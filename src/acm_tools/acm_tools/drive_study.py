@@ -96,8 +96,16 @@ class DriveReport:
 
 
 def _simulate_amplifier(
-    actuator: ActuatorParams, target: ForcePhasors, crank: CrankReference, win: DriveWindow,
-    *, rate: float, substeps: int, supply_v: float, bandwidth_hz: float, integral_hz: float,
+    actuator: ActuatorParams,
+    target: ForcePhasors,
+    crank: CrankReference,
+    win: DriveWindow,
+    *,
+    rate: float,
+    substeps: int,
+    supply_v: float,
+    bandwidth_hz: float,
+    integral_hz: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """PI current loop plus voltage feed-forward, clipped at the supply, on both coils.
 
@@ -116,8 +124,10 @@ def _simulate_amplifier(
     nxt = np.minimum(idx + 1, n - 1)
     peak_v = 0.0
     currents = []
-    for cmd, ff, gap in ((win.current_1_a, win.voltage_1_v, g1), (win.current_2_a,
-                                                                   win.voltage_2_v, g2)):
+    for cmd, ff, gap in (
+        (win.current_1_a, win.voltage_1_v, g1),
+        (win.current_2_a, win.voltage_2_v, g2),
+    ):
         ref = (cmd[idx] * (1.0 - frac) + cmd[nxt] * frac).tolist()
         vff = (ff[idx] if ff.size else np.zeros(m)).tolist()
         ind = coil_inductance(actuator, gap)
@@ -128,8 +138,9 @@ def _simulate_amplifier(
         integral = 0.0
         out = [i]
         for s in range(m):
-            v, integral = pi_current_step(ref[s], i, vff[s], integral, kp=kp, ki=ki,
-                                          supply_v=supply_v, dt_s=h)
+            v, integral = pi_current_step(
+                ref[s], i, vff[s], integral, kp=kp, ki=ki, supply_v=supply_v, dt_s=h
+            )
             peak_v = max(peak_v, abs(v))
             lam = max(lam * el[s] + v * kl[s], 0.0)
             i = lam / ind_l[s + 1]
@@ -204,38 +215,69 @@ def evaluate_drive(
     DriveReport
         Fundamental amplitude ratio and phase error, THD (harmonics 2..10).
     """
-    opts = dataclasses.replace(options or DriveOptions(), mode=mode,
-                               precompensation=precompensation,
-                               supply_voltage_v=supply_voltage_v)
+    opts = dataclasses.replace(
+        options or DriveOptions(),
+        mode=mode,
+        precompensation=precompensation,
+        supply_voltage_v=supply_voltage_v,
+    )
     speed = 2.0 * math.pi * freq_hz / order
-    phasors = phasors_from_actuator_force(mount, orders=[order],
-                                          actuator_n=[complex(force_amplitude_n)],
-                                          speed_rad_s=speed)
+    phasors = phasors_from_actuator_force(
+        mount, orders=[order], actuator_n=[complex(force_amplitude_n)], speed_rad_s=speed
+    )
     design = design_drive(actuator, mount, phasors, options=opts, sample_rate_hz=sample_rate_hz)
     crank = CrankReference(0, 0.0, speed)
     per = sample_rate_hz / freq_hz
     n = round((periods + 1) * per)
-    win = drive_window(actuator, mount, phasors, crank, design, options=opts, start_ns=0,
-                       sample_rate_hz=sample_rate_hz, n_samples=n)
+    win = drive_window(
+        actuator,
+        mount,
+        phasors,
+        crank,
+        design,
+        options=opts,
+        start_ns=0,
+        sample_rate_hz=sample_rate_hz,
+        n_samples=n,
+    )
     target = phasors.scaled(design.force_scale)
     i1, i2, runner, theta, peak_v = _simulate_amplifier(
-        actuator, target, crank, win, rate=sample_rate_hz, substeps=substeps,
-        supply_v=supply_voltage_v, bandwidth_hz=loop_bandwidth_hz, integral_hz=loop_integral_hz)
+        actuator,
+        target,
+        crank,
+        win,
+        rate=sample_rate_hz,
+        substeps=substeps,
+        supply_v=supply_voltage_v,
+        bandwidth_hz=loop_bandwidth_hz,
+        integral_hz=loop_integral_hz,
+    )
     m = round(periods * per * substeps)
     seg = slice(i1.size - m, i1.size)
     f = maxwell_force(actuator, i1[seg], i2[seg], runner[seg])
-    harm = np.array([2.0 * np.mean(f * np.exp(-1j * h * order * theta[seg]))
-                     for h in range(1, 11)])
+    harm = np.array(
+        [2.0 * np.mean(f * np.exp(-1j * h * order * theta[seg])) for h in range(1, 11)]
+    )
     fund = harm[0] / force_amplitude_n
     thd = float(np.sqrt(np.sum(np.abs(harm[1:]) ** 2)) / max(abs(harm[0]), 1e-300))
     return DriveReport(
-        mode=mode, precompensation=precompensation, freq_hz=float(freq_hz),
-        force_amplitude_n=float(force_amplitude_n), amplitude_ratio=float(abs(fund)),
-        phase_error_deg=math.degrees(cmath.phase(fund)), thd=thd, peak_voltage_v=peak_v,
-        peak_current_a=float(max(np.max(i1), np.max(i2))), smoothing_n=design.smoothing_n,
-        stiffness_ratio=float(np.max(magnetic_stiffness(actuator, i1[seg], i2[seg], runner[seg]))
-                              / runner_stiffness_eq14(mount)),
-        supply_limited=design.supply_limited, saturated=design.saturated)
+        mode=mode,
+        precompensation=precompensation,
+        freq_hz=float(freq_hz),
+        force_amplitude_n=float(force_amplitude_n),
+        amplitude_ratio=float(abs(fund)),
+        phase_error_deg=math.degrees(cmath.phase(fund)),
+        thd=thd,
+        peak_voltage_v=peak_v,
+        peak_current_a=float(max(np.max(i1), np.max(i2))),
+        smoothing_n=design.smoothing_n,
+        stiffness_ratio=float(
+            np.max(magnetic_stiffness(actuator, i1[seg], i2[seg], runner[seg]))
+            / runner_stiffness_eq14(mount)
+        ),
+        supply_limited=design.supply_limited,
+        saturated=design.saturated,
+    )
 
 
 def drive_table(
@@ -270,22 +312,39 @@ def drive_table(
         A plain-text table: amplitude ratio, phase error [deg], THD [%], peak
         amplifier voltage [V], peak magnetic stiffness / runner stiffness.
     """
-    rows = [('shaped', False), ('shaped', True), ('naive', False), ('naive', True),
-            ('bias', False), ('bias', True)]
+    rows = [
+        ('shaped', False),
+        ('shaped', True),
+        ('naive', False),
+        ('naive', True),
+        ('bias', False),
+        ('bias', True),
+    ]
     reports = []
-    lines = [f'force fundamental of a {force_amplitude_n:g} N request at {supply_voltage_v:g} V: '
-             'amplitude ratio, phase error [deg], THD (2..10), peak V, peak k_mag/K_run',
-             f'{"mode":<16}' + ''.join(f'{f:>34g} Hz' for f in freqs_hz)]
+    lines = [
+        f'force fundamental of a {force_amplitude_n:g} N request at {supply_voltage_v:g} V: '
+        'amplitude ratio, phase error [deg], THD (2..10), peak V, peak k_mag/K_run',
+        f'{"mode":<16}' + ''.join(f'{f:>34g} Hz' for f in freqs_hz),
+    ]
     for mode, pre in rows:
         cells = []
         for f in freqs_hz:
-            rep = evaluate_drive(mount, actuator, mode=mode, force_amplitude_n=force_amplitude_n,
-                                 freq_hz=f, precompensation=pre, options=options,
-                                 supply_voltage_v=supply_voltage_v)
+            rep = evaluate_drive(
+                mount,
+                actuator,
+                mode=mode,
+                force_amplitude_n=force_amplitude_n,
+                freq_hz=f,
+                precompensation=pre,
+                options=options,
+                supply_voltage_v=supply_voltage_v,
+            )
             reports.append(rep)
-            cells.append(f'{rep.amplitude_ratio:6.3f} {rep.phase_error_deg:+6.2f} '
-                         f'{100 * rep.thd:5.1f}% {rep.peak_voltage_v:4.1f}V '
-                         f'{rep.stiffness_ratio:4.2f}{"*" if rep.saturated else " "}')
+            cells.append(
+                f'{rep.amplitude_ratio:6.3f} {rep.phase_error_deg:+6.2f} '
+                f'{100 * rep.thd:5.1f}% {rep.peak_voltage_v:4.1f}V '
+                f'{rep.stiffness_ratio:4.2f}{"*" if rep.saturated else " "}'
+            )
         label = f'{mode} {"pre-comp" if pre else "raw"}'
         lines.append(f'{label:<16}' + ''.join(f'{c:>37}' for c in cells))
     lines.append('* = the force was scaled down by a limit (I_max, stiffness) or not corrected')

@@ -73,10 +73,15 @@ RPM_TOLERANCE = 25.0
 LOAD_TOLERANCE = 0.025
 
 
-def measure_point(blocks: Iterator[Block], *, settle_s: float,
-                  settings: EstimatorSettings | None = None,
-                  tooth_table: ToothTable | None = None, measure_s: float | None = None,
-                  source: str = 'the record') -> OperatingPoint:
+def measure_point(
+    blocks: Iterator[Block],
+    *,
+    settle_s: float,
+    settings: EstimatorSettings | None = None,
+    tooth_table: ToothTable | None = None,
+    measure_s: float | None = None,
+    source: str = 'the record',
+) -> OperatingPoint:
     """Crank-speed and chassis-force harmonics of one steady record.
 
     The blocks from ``settle_s`` after the first block's start on are measured,
@@ -111,8 +116,9 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
                 speeds.append(r.speed_rad_s)
         if measuring and prev is not None:
             n = max(len(prev.force_n), len(prev.coil_v))
-            t = prev.sample_start_ns + \
-                np.round(np.arange(n) * (1e9 / prev.rate_hz)).astype(np.int64)
+            t = prev.sample_start_ns + np.round(np.arange(n) * (1e9 / prev.rate_hz)).astype(
+                np.int64
+            )
             ang, _, known, _ = est.decoder.angle_speed_at(t)
             ok = np.asarray(known, dtype=bool)
             if len(prev.force_n):
@@ -120,8 +126,13 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
             else:
                 insitu = True
                 y = runner_displacement_from_sense(
-                    actuator, voltage_v=prev.coil_v, current_a=prev.coil_i,
-                    rate_hz=prev.rate_hz, carrier_hz=prev.carrier_hz, coil=1)
+                    actuator,
+                    voltage_v=prev.coil_v,
+                    current_a=prev.coil_i,
+                    rate_hz=prev.rate_hz,
+                    carrier_hz=prev.carrier_hz,
+                    coil=1,
+                )
                 ok &= np.isfinite(y)
             t_all.append(t[ok])
             y_all.append(np.asarray(y)[ok])
@@ -129,8 +140,10 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
             loads.append(b.load)
         prev = b
     if not amps or not t_all:
-        raise EstimatorError(f'{source}: no valid estimate, or no force or coil samples, '
-                             f'{settle_s:g} s after its start')
+        raise EstimatorError(
+            f'{source}: no valid estimate, or no force or coil samples, '
+            f'{settle_s:g} s after its start'
+        )
     t = np.concatenate(t_all)
     y = np.concatenate(y_all)
     th = np.concatenate(th_all)
@@ -139,21 +152,35 @@ def measure_point(blocks: Iterator[Block], *, settle_s: float,
     if insitu:
         ph = insitu_force_phasor(mount, ph, orders, speed)
     sp = mean_speed_phasor(np.asarray(amps), np.asarray(phases))
-    return OperatingPoint(rpm=speed * 60 / (2 * math.pi), load=float(np.mean(loads)),
-                          orders=orders, speed_phasor=tuple(complex(v) for v in sp),
-                          force_phasor=tuple(complex(v) for v in ph))
+    return OperatingPoint(
+        rpm=speed * 60 / (2 * math.pi),
+        load=float(np.mean(loads)),
+        orders=orders,
+        speed_phasor=tuple(complex(v) for v in sp),
+        force_phasor=tuple(complex(v) for v in ph),
+    )
 
 
 def _log_point(log, rpm: float, load: float, pt: OperatingPoint) -> None:
     g = pt.gain[0]
-    log(f'  {rpm:6.0f} rev/min  load {load:4.2f}:  |G| {abs(g):8.3f} N/(rad/s)  '
+    log(
+        f'  {rpm:6.0f} rev/min  load {load:4.2f}:  |G| {abs(g):8.3f} N/(rad/s)  '
         f'arg {math.degrees(math.atan2(g.imag, g.real)):7.1f} deg  '
-        f'(|F| {abs(pt.force_phasor[0]):6.2f} N, |S| {abs(pt.speed_phasor[0]):5.3f} rad/s)')
+        f'(|F| {abs(pt.force_phasor[0]):6.2f} N, |S| {abs(pt.speed_phasor[0]):5.3f} rad/s)'
+    )
 
 
-def build_map(*, rpm_grid: Sequence[float], load_grid: Sequence[float], insitu: bool,
-              seed: int, settle_s: float, measure_s: float, log=print,
-              mount: MountParams | None = None):
+def build_map(
+    *,
+    rpm_grid: Sequence[float],
+    load_grid: Sequence[float],
+    insitu: bool,
+    seed: int,
+    settle_s: float,
+    measure_s: float,
+    log=print,
+    mount: MountParams | None = None,
+):
     """Measure every grid node on the simulator cores; return the points and the
     gains (orders, rpm, load).
 
@@ -166,9 +193,14 @@ def build_map(*, rpm_grid: Sequence[float], load_grid: Sequence[float], insitu: 
     points = []
     for rpm in rpm_grid:
         for load in load_grid:
-            blocks = simulated_blocks(rpm=rpm, load=load, duration_s=settle_s + measure_s,
-                                      seed=seed, carrier_hz=2000.0 if insitu else 0.0,
-                                      mount=mount)
+            blocks = simulated_blocks(
+                rpm=rpm,
+                load=load,
+                duration_s=settle_s + measure_s,
+                seed=seed,
+                carrier_hz=2000.0 if insitu else 0.0,
+                mount=mount,
+            )
             pt = measure_point(blocks, settle_s=settle_s, tooth_table=table)
             # Index the point by its grid node (the measured mean wanders a few rev/min).
             points.append(replace(pt, rpm=float(rpm), load=float(load)))
@@ -192,8 +224,11 @@ def find_bags(paths: Sequence[Path | str]) -> tuple[list[Path], Path | None]:
     for p in map(Path, paths):
         if not p.exists():
             raise EstimatorError(f'{p}: no such bag or folder')
-        found = [p] if (p / 'metadata.yaml').is_file() else sorted(
-            d for d in p.iterdir() if (d / 'metadata.yaml').is_file())
+        found = (
+            [p]
+            if (p / 'metadata.yaml').is_file()
+            else sorted(d for d in p.iterdir() if (d / 'metadata.yaml').is_file())
+        )
         if not found:
             raise EstimatorError(f'{p}: not a bag (no metadata.yaml) and holds no bag')
         for b in found:
@@ -202,8 +237,9 @@ def find_bags(paths: Sequence[Path | str]) -> tuple[list[Path], Path | None]:
             else:
                 bags.append(b)
     if not bags:
-        raise EstimatorError(f'{", ".join(map(str, paths))}: only a coast-down bag, no '
-                             f'operating point')
+        raise EstimatorError(
+            f'{", ".join(map(str, paths))}: only a coast-down bag, no operating point'
+        )
     return bags, coast
 
 
@@ -214,10 +250,17 @@ def _snap(value: float, grid: Sequence[float] | None, tol: float, step: float) -
     return float(grid[i]) if abs(grid[i] - value) <= tol else math.nan
 
 
-def bag_points(bags: Sequence[Path], *, insitu: bool, settle_s: float,
-               measure_s: float | None = None, tooth_table: ToothTable | None,
-               rpm_grid: Sequence[float] | None = None,
-               load_grid: Sequence[float] | None = None, log=print):
+def bag_points(
+    bags: Sequence[Path],
+    *,
+    insitu: bool,
+    settle_s: float,
+    measure_s: float | None = None,
+    tooth_table: ToothTable | None,
+    rpm_grid: Sequence[float] | None = None,
+    load_grid: Sequence[float] | None = None,
+    log=print,
+):
     """Measure one operating point per bag and arrange them on a grid.
 
     Each bag's measured mean speed and load name its grid node: the nearest
@@ -237,28 +280,42 @@ def bag_points(bags: Sequence[Path], *, insitu: bool, settle_s: float,
     """
     nodes: dict[tuple[float, float], tuple[Path, OperatingPoint]] = {}
     for bag in bags:
-        pt = measure_point(bag_blocks(bag, insitu=insitu), settle_s=settle_s,
-                           measure_s=measure_s, tooth_table=tooth_table, source=str(bag))
-        key = (_snap(pt.rpm, rpm_grid, RPM_TOLERANCE, 10.0),
-               _snap(pt.load, load_grid, LOAD_TOLERANCE, 0.01))
+        pt = measure_point(
+            bag_blocks(bag, insitu=insitu),
+            settle_s=settle_s,
+            measure_s=measure_s,
+            tooth_table=tooth_table,
+            source=str(bag),
+        )
+        key = (
+            _snap(pt.rpm, rpm_grid, RPM_TOLERANCE, 10.0),
+            _snap(pt.load, load_grid, LOAD_TOLERANCE, 0.01),
+        )
         if not all(math.isfinite(k) for k in key):
-            raise EstimatorError(f'{bag}: measured {pt.rpm:.0f} rev/min, load {pt.load:.2f} is '
-                                 f'not on the grid (within {RPM_TOLERANCE:g} rev/min and '
-                                 f'{LOAD_TOLERANCE:g})')
+            raise EstimatorError(
+                f'{bag}: measured {pt.rpm:.0f} rev/min, load {pt.load:.2f} is '
+                f'not on the grid (within {RPM_TOLERANCE:g} rev/min and '
+                f'{LOAD_TOLERANCE:g})'
+            )
         if key in nodes:
-            raise EstimatorError(f'{bag} and {nodes[key][0]}: both at {key[0]:.0f} rev/min, '
-                                 f'load {key[1]:.2f}; give one bag per grid node')
+            raise EstimatorError(
+                f'{bag} and {nodes[key][0]}: both at {key[0]:.0f} rev/min, '
+                f'load {key[1]:.2f}; give one bag per grid node'
+            )
         nodes[key] = (bag, replace(pt, rpm=key[0], load=key[1]))
         _log_point(log, key[0], key[1], pt)
     rg = list(rpm_grid) if rpm_grid is not None else sorted({k[0] for k in nodes})
     lg = list(load_grid) if load_grid is not None else sorted({k[1] for k in nodes})
     missing = [f'{r:.0f} rev/min load {g:.2f}' for r in rg for g in lg if (r, g) not in nodes]
     if missing:
-        raise EstimatorError(f'no bag for {len(missing)} grid node(s): '
-                             f'{", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""}')
+        raise EstimatorError(
+            f'no bag for {len(missing)} grid node(s): '
+            f'{", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""}'
+        )
     if len(rg) < 2:
-        raise EstimatorError(f'the bags cover one speed ({rg[0]:.0f} rev/min); a map needs '
-                             f'at least two')
+        raise EstimatorError(
+            f'the bags cover one speed ({rg[0]:.0f} rev/min); a map needs at least two'
+        )
     points = [p for _, p in nodes.values()]
     return points, gains_from_points(points, rg, lg), rg, lg
 
@@ -271,8 +328,10 @@ def _grid(text: str) -> list[float]:
 
 
 def _compare(a, b) -> str:
-    lines = ['| rpm | load | |G| a | |G| b | ratio b/a | phase b-a [deg] |',
-             '|---|---|---|---|---|---|']
+    lines = [
+        '| rpm | load | |G| a | |G| b | ratio b/a | phase b-a [deg] |',
+        '|---|---|---|---|---|---|',
+    ]
     worst = 0.0
     for rpm in a.rpm_grid:
         for load in a.load_grid:
@@ -280,31 +339,49 @@ def _compare(a, b) -> str:
             gb = complex(b.lookup(float(rpm), float(load)).gain[0])
             err = abs(gb - ga) / abs(ga)
             worst = max(worst, err)
-            lines.append(f'| {rpm:.0f} | {load:.2f} | {abs(ga):.3f} | {abs(gb):.3f} | '
-                         f'{abs(gb) / abs(ga):.3f} | '
-                         f'{math.degrees(np.angle(gb / ga)):+.2f} |')
+            lines.append(
+                f'| {rpm:.0f} | {load:.2f} | {abs(ga):.3f} | {abs(gb):.3f} | '
+                f'{abs(gb) / abs(ga):.3f} | '
+                f'{math.degrees(np.angle(gb / ga)):+.2f} |'
+            )
     lines.append(f'\nlargest complex difference |G_b - G_a| / |G_a|: {worst:.1%}')
     return '\n'.join(lines)
 
 
 def _write_map(args, rpm_grid, load_grid, gains, source: str, tooth: str) -> Path:
     insitu = args.method == 'insitu'
-    how = ('in situ: runner displacement from the coil carrier (Eq. 26), force through '
-           'T_xc and K_yx of acm_model (Eq. 27)') if insitu else \
-        'pre-built: chassis force of the load cell over the crank-speed harmonic'
-    meta = {'method': args.method, 'how': how, 'settle_s': args.settle,
-            'tooth_errors': tooth, 'source': source}
+    how = (
+        (
+            'in situ: runner displacement from the coil carrier (Eq. 26), force through '
+            'T_xc and K_yx of acm_model (Eq. 27)'
+        )
+        if insitu
+        else 'pre-built: chassis force of the load cell over the crank-speed harmonic'
+    )
+    meta = {
+        'method': args.method,
+        'how': how,
+        'settle_s': args.settle,
+        'tooth_errors': tooth,
+        'source': source,
+    }
     if not args.bags:
         meta.update(seed=args.seed, measure_s=args.measure)
-    gm = make_gain_map(EstimatorSettings().orders, rpm_grid, load_grid, gains,
-                       metadata=meta, origin=args.out)
+    gm = make_gain_map(
+        EstimatorSettings().orders, rpm_grid, load_grid, gains, metadata=meta, origin=args.out
+    )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    save_gain_map(gm, out, header=(
-        f'ACM gain map ({args.method}), written by acm-gain-map.\n'
-        'Complex gain from the crank-speed harmonic S_k [rad/s] to the chassis-force '
-        'harmonic F_k [N]\nthat the estimator outputs: F_k = G_k(rpm, load) S_k, both '
-        'as A cos(k theta + phi).'))
+    save_gain_map(
+        gm,
+        out,
+        header=(
+            f'ACM gain map ({args.method}), written by acm-gain-map.\n'
+            'Complex gain from the crank-speed harmonic S_k [rad/s] to the chassis-force '
+            'harmonic F_k [N]\nthat the estimator outputs: F_k = G_k(rpm, load) S_k, both '
+            'as A cos(k theta + phi).'
+        ),
+    )
     return out
 
 
@@ -314,24 +391,51 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('method', choices=('prebuilt', 'insitu', 'compare', 'record-lab'))
     p.add_argument('folder', nargs='?', help='record-lab: folder for the bags')
     p.add_argument('--out', help='gain map file to write (YAML)')
-    p.add_argument('--bags', nargs='+', metavar='BAG',
-                   help='build from these bags (or folders of bags) instead of simulating')
-    p.add_argument('--coast-down', metavar='BAG',
-                   help='coast-down bag for the tooth-pitch errors (default: a coast_down/ '
-                   'bag among --bags)')
-    p.add_argument('--rpm-grid', help='start:stop:step or a,b,c [rev/min] (default for '
-                   f'simulated records: {DEFAULT_RPM_GRID}; for bags: what they cover)')
-    p.add_argument('--load-grid', help=f'a,b,c or start:stop:step [1] (default '
-                   f'{DEFAULT_LOAD_GRID}; for bags: what they cover)')
+    p.add_argument(
+        '--bags',
+        nargs='+',
+        metavar='BAG',
+        help='build from these bags (or folders of bags) instead of simulating',
+    )
+    p.add_argument(
+        '--coast-down',
+        metavar='BAG',
+        help='coast-down bag for the tooth-pitch errors (default: a coast_down/ bag among --bags)',
+    )
+    p.add_argument(
+        '--rpm-grid',
+        help='start:stop:step or a,b,c [rev/min] (default for '
+        f'simulated records: {DEFAULT_RPM_GRID}; for bags: what they cover)',
+    )
+    p.add_argument(
+        '--load-grid',
+        help=f'a,b,c or start:stop:step [1] (default '
+        f'{DEFAULT_LOAD_GRID}; for bags: what they cover)',
+    )
     p.add_argument('--seed', type=int, default=7, help='seed of the simulated car')
-    p.add_argument('--settle', type=float, default=1.0,
-                   help='settling time at the start of each record, not measured [s]')
-    p.add_argument('--measure', type=float, default=1.5,
-                   help='measuring time per simulated or recorded point [s]')
-    p.add_argument('--insitu', action='store_true', help='record-lab: in-situ records '
-                   '(coil signals with the carrier) instead of the load cell')
-    p.add_argument('--no-coast-down', action='store_true',
-                   help='record-lab: skip the coast-down record (tooth table)')
+    p.add_argument(
+        '--settle',
+        type=float,
+        default=1.0,
+        help='settling time at the start of each record, not measured [s]',
+    )
+    p.add_argument(
+        '--measure',
+        type=float,
+        default=1.5,
+        help='measuring time per simulated or recorded point [s]',
+    )
+    p.add_argument(
+        '--insitu',
+        action='store_true',
+        help='record-lab: in-situ records '
+        '(coil signals with the carrier) instead of the load cell',
+    )
+    p.add_argument(
+        '--no-coast-down',
+        action='store_true',
+        help='record-lab: skip the coast-down record (tooth table)',
+    )
     p.add_argument('--maps', nargs=2, metavar=('A', 'B'), help='compare: two map files')
     args = p.parse_args(argv)
     try:
@@ -350,13 +454,23 @@ def main(argv: list[str] | None = None) -> int:
             lg = load_grid or _grid(DEFAULT_LOAD_GRID)
             bad = [r for r in rg if not 600 <= r <= 3000]
             if bad:
-                raise EstimatorError(f'--rpm-grid {bad[0]:g}: engine_sim holds steady speeds '
-                                     f'from 600 to 3000 rev/min')
-            print(f'acm-gain-map record-lab: {len(rg)} speeds x {len(lg)} loads '
-                  f'({"in situ" if args.insitu else "load cell"}) into {args.folder}')
-            record_lab_bags(Path(args.folder), rpm_grid=rg, load_grid=lg, insitu=args.insitu,
-                            seed=args.seed, duration_s=args.settle + args.measure,
-                            coast_down=not args.no_coast_down)
+                raise EstimatorError(
+                    f'--rpm-grid {bad[0]:g}: engine_sim holds steady speeds '
+                    f'from 600 to 3000 rev/min'
+                )
+            print(
+                f'acm-gain-map record-lab: {len(rg)} speeds x {len(lg)} loads '
+                f'({"in situ" if args.insitu else "load cell"}) into {args.folder}'
+            )
+            record_lab_bags(
+                Path(args.folder),
+                rpm_grid=rg,
+                load_grid=lg,
+                insitu=args.insitu,
+                seed=args.seed,
+                duration_s=args.settle + args.measure,
+                coast_down=not args.no_coast_down,
+            )
             return 0
         if not args.out:
             raise EstimatorError('--out FILE is required')
@@ -366,27 +480,50 @@ def main(argv: list[str] | None = None) -> int:
             coast = Path(args.coast_down) if args.coast_down else coast
             print(f'acm-gain-map {args.method}: {len(bags)} bags')
             table = tooth_table_from_bag(coast) if coast else None
-            tooth = (f'learned from {coast} and removed' if coast else
-                     'not removed (no coast-down record): the map carries the wheel\'s errors')
+            tooth = (
+                f'learned from {coast} and removed'
+                if coast
+                else "not removed (no coast-down record): the map carries the wheel's errors"
+            )
             _, gains, rpm_grid, load_grid = bag_points(
-                bags, insitu=insitu, settle_s=args.settle, measure_s=args.measure,
+                bags,
+                insitu=insitu,
+                settle_s=args.settle,
+                measure_s=args.measure,
                 tooth_table=table,
-                rpm_grid=rpm_grid, load_grid=load_grid)
+                rpm_grid=rpm_grid,
+                load_grid=load_grid,
+            )
             source = 'bags: ' + ', '.join(b.name for b in bags)
         else:
             rpm_grid = rpm_grid or _grid(DEFAULT_RPM_GRID)
             load_grid = load_grid or _grid(DEFAULT_LOAD_GRID)
-            print(f'acm-gain-map {args.method}: {len(rpm_grid)} speeds x {len(load_grid)} '
-                  f'loads (simulated)')
-            _, gains = build_map(rpm_grid=rpm_grid, load_grid=load_grid, insitu=insitu,
-                                 seed=args.seed, settle_s=args.settle, measure_s=args.measure)
+            print(
+                f'acm-gain-map {args.method}: {len(rpm_grid)} speeds x {len(load_grid)} '
+                f'loads (simulated)'
+            )
+            _, gains = build_map(
+                rpm_grid=rpm_grid,
+                load_grid=load_grid,
+                insitu=insitu,
+                seed=args.seed,
+                settle_s=args.settle,
+                measure_s=args.measure,
+            )
             source = 'acm_plant_sim cores (engine_sim, mount_sim)'
             tooth = 'learned in a coast-down and removed'
         out = _write_map(args, rpm_grid, load_grid, gains, source, tooth)
         print(f'wrote {out}')
         return 0
-    except (EstimatorError, ModelError, BagError, OSError, ValueError, RuntimeError,
-            TimeoutError) as exc:
+    except (
+        EstimatorError,
+        ModelError,
+        BagError,
+        OSError,
+        ValueError,
+        RuntimeError,
+        TimeoutError,
+    ) as exc:
         print(f'acm-gain-map: {exc}', file=sys.stderr)
         return 2
 

@@ -20,8 +20,14 @@ from pathlib import Path
 
 import psutil
 
-__all__ = ['GraphRunner', 'NodeRun', 'abort_then_kill', 'executable_path', 'pick_domain_id',
-           'record_graph']
+__all__ = [
+    'GraphRunner',
+    'NodeRun',
+    'abort_then_kill',
+    'executable_path',
+    'pick_domain_id',
+    'record_graph',
+]
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -37,7 +43,8 @@ def executable_path(package: str, executable: str) -> Path:
             return exe
     raise FileNotFoundError(
         f'no executable {executable!r} of package {package!r} on AMENT_PREFIX_PATH '
-        '(source env.sh, or run make setup)')
+        '(source env.sh, or run make setup)'
+    )
 
 
 def pick_domain_id() -> int:
@@ -127,8 +134,14 @@ class GraphRunner:
         self.env['PYTHONFAULTHANDLER'] = '1'
         self.nodes: list[NodeRun] = []
 
-    def start(self, package: str, executable: str, *ros_args: str, name: str | None = None,
-              args: list[str] | None = None) -> NodeRun:
+    def start(
+        self,
+        package: str,
+        executable: str,
+        *ros_args: str,
+        name: str | None = None,
+        args: list[str] | None = None,
+    ) -> NodeRun:
         """Start ``ros2 run package executable [args] --ros-args ros_args``."""
         exe = executable_path(package, executable)
         argv = [sys.executable, str(exe), *(args or [])]
@@ -137,21 +150,35 @@ class GraphRunner:
         name = name or executable
         log_path = self.log_dir / f'{name}.log'
         log = log_path.open('wb')
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+        proc = subprocess.Popen(
+            argv,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=self.env,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         log.close()
         run = NodeRun(name, argv, log_path, proc)
         self.nodes.append(run)
         return run
 
-    def start_time_source(self, *ros_args: str, duration_s: float,
-                          name: str = 'engine_sim') -> NodeRun:
+    def start_time_source(
+        self, *ros_args: str, duration_s: float, name: str = 'engine_sim'
+    ) -> NodeRun:
         """Start engine_sim as the sim-time source, with every node started so far as a
         participant of the block protocol, for ``duration_s`` of sim time."""
         plist = '[' + ','.join(f"'{n.name}'" for n in self.nodes) + ']'
-        return self.start('acm_plant_sim', 'engine_sim', *ros_args,
-                          '-p', f'duration_s:={duration_s}', '-p', f'participants:={plist}',
-                          name=name)
+        return self.start(
+            'acm_plant_sim',
+            'engine_sim',
+            *ros_args,
+            '-p',
+            f'duration_s:={duration_s}',
+            '-p',
+            f'participants:={plist}',
+            name=name,
+        )
 
     def sample(self) -> None:
         """Sample memory and CPU of every running node."""
@@ -194,9 +221,15 @@ class GraphRunner:
         return codes
 
 
-def record_graph(bag: Path, log_dir: Path, *, topics: list[str] | tuple[str, ...],
-                 nodes: list[tuple[str, ...]], engine_args: list[str] | tuple[str, ...],
-                 duration_s: float) -> None:
+def record_graph(
+    bag: Path,
+    log_dir: Path,
+    *,
+    topics: list[str] | tuple[str, ...],
+    nodes: list[tuple[str, ...]],
+    engine_args: list[str] | tuple[str, ...],
+    duration_s: float,
+) -> None:
     """Record one sim-time run of the graph to ``bag`` (replaced if there).
 
     ``record --sync --topics ...`` and the ``nodes`` (``(package, executable,
@@ -219,8 +252,9 @@ def record_graph(bag: Path, log_dir: Path, *, topics: list[str] | tuple[str, ...
         runner.start('acm_bag', 'record', args=[str(bag), '--sync', '--topics', *topics])
         for package, executable, *ros_args in nodes:
             runner.start(package, executable, *ros_args)
-        engine = runner.start_time_source(*engine_args, '-p', 'settle_s:=1.0',
-                                          duration_s=duration_s)
+        engine = runner.start_time_source(
+            *engine_args, '-p', 'settle_s:=1.0', duration_s=duration_s
+        )
         rc = runner.wait(engine, timeout_s=duration_s * 60 + 120)
     finally:
         codes = runner.stop()

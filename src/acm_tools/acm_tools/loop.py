@@ -39,17 +39,18 @@ BLOCK_NS = 10_000_000
 class LoopResult:
     """Traces of one closed-loop run, at the mount's output rate."""
 
-    t_s: np.ndarray                   # sample times [s]
-    force_n: np.ndarray               # chassis force F_y (load cell) [N]
-    actuator_force_n: np.ndarray      # magnetic force f_c [N]
-    crank_angle_rad: np.ndarray       # truth cycle angle, unwrapped [rad]
-    speed_rpm: np.ndarray             # truth crank speed [rev/min]
-    estimates: list                   # estimator results (valid ones)
+    t_s: np.ndarray  # sample times [s]
+    force_n: np.ndarray  # chassis force F_y (load cell) [N]
+    actuator_force_n: np.ndarray  # magnetic force f_c [N]
+    crank_angle_rad: np.ndarray  # truth cycle angle, unwrapped [rad]
+    speed_rpm: np.ndarray  # truth crank speed [rev/min]
+    estimates: list  # estimator results (valid ones)
     end_stop_steps: int
 
 
-def learn_tooth_table(engine: EngineSettings, *,
-                      settings: EstimatorSettings | None = None) -> ToothTable:
+def learn_tooth_table(
+    engine: EngineSettings, *, settings: EstimatorSettings | None = None
+) -> ToothTable:
     """The wheel's tooth-pitch errors, learned as a car learns them: in a coast-down.
 
     Runs engine ``engine``'s wheel (its seed) through the ``coast_down``
@@ -62,8 +63,14 @@ def learn_tooth_table(engine: EngineSettings, *,
     n = round(engine.coast_down_duration_s * 1e9 / BLOCK_NS)
     for _ in range(n):
         b = sim.advance(sim.time_ns + BLOCK_NS)
-        est.process_block(b.cas_edge_ns, b.cam_edge_ns, b.t_start_ns, b.t_end_ns,
-                          load=b.load, fuel_cut=b.fuel_cut)
+        est.process_block(
+            b.cas_edge_ns,
+            b.cam_edge_ns,
+            b.t_start_ns,
+            b.t_end_ns,
+            load=b.load,
+            fuel_cut=b.fuel_cut,
+        )
     return est.learner.table()
 
 
@@ -73,32 +80,51 @@ def feed_coil_sense(ctl, out) -> None:
     What ``/acm/coil_sense`` carries in the graph; ``out`` is a mount_sim
     :class:`~acm_plant_sim.core.mount_plant.MountBlock`.
     """
-    ctl.on_coil_sense(out.start_ns, out.rate_hz, out.voltage_1_v, out.voltage_2_v,
-                      out.current_1_a, out.current_2_a,
-                      active=out.failsafe_steps < len(out.current_1_a))
+    ctl.on_coil_sense(
+        out.start_ns,
+        out.rate_hz,
+        out.voltage_1_v,
+        out.voltage_2_v,
+        out.current_1_a,
+        out.current_2_a,
+        active=out.failsafe_steps < len(out.current_1_a),
+    )
 
 
-def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_s: float,
-             gain_map: GainMap | None, plant_mount: MountParams | None = None,
-             supply_voltage_v: float = 13.5,
-             controller: ControllerSettings | None = None,
-             estimator: EstimatorSettings | None = None,
-             tooth_table: ToothTable | None = None) -> LoopResult:
+def run_loop(
+    *,
+    engine: EngineSettings,
+    mode: str,
+    enable_at_s: float,
+    duration_s: float,
+    gain_map: GainMap | None,
+    plant_mount: MountParams | None = None,
+    supply_voltage_v: float = 13.5,
+    controller: ControllerSettings | None = None,
+    estimator: EstimatorSettings | None = None,
+    tooth_table: ToothTable | None = None,
+) -> LoopResult:
     """Run the closed loop; ``mode`` is shaped, naive, bias, fxlms or off."""
     model_mount = load_mount_params()
     actuator: ActuatorParams = load_actuator_params()
     sim = EngineSimulator(engine)
-    plant = MountPlant(MountSettings(supply_voltage_v=supply_voltage_v),
-                       plant_mount or model_mount, actuator)
-    est = Estimator(estimator or EstimatorSettings(), gain_map=gain_map,
-                    tooth_table=tooth_table)
+    plant = MountPlant(
+        MountSettings(supply_voltage_v=supply_voltage_v), plant_mount or model_mount, actuator
+    )
+    est = Estimator(estimator or EstimatorSettings(), gain_map=gain_map, tooth_table=tooth_table)
     base = controller or ControllerSettings()
     if mode == 'fxlms':
-        ctl = FxlmsController(replace(FxlmsSettings(), enable=False,
-                                      supply_voltage_v=supply_voltage_v), model_mount, actuator)
+        ctl = FxlmsController(
+            replace(FxlmsSettings(), enable=False, supply_voltage_v=supply_voltage_v),
+            model_mount,
+            actuator,
+        )
     elif mode != 'off':
-        ctl = Controller(replace(base, mode=mode, enable=False,
-                                 supply_voltage_v=supply_voltage_v), model_mount, actuator)
+        ctl = Controller(
+            replace(base, mode=mode, enable=False, supply_voltage_v=supply_voltage_v),
+            model_mount,
+            actuator,
+        )
     else:
         ctl = None
     enable_ns = round(enable_at_s * 1e9)
@@ -107,12 +133,18 @@ def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_
     ests, stops = [], 0
     for _ in range(round(duration_s * 1e9 / BLOCK_NS)):
         b = sim.advance(sim.time_ns + BLOCK_NS)
-        out = plant.advance(b.t_start_ns, b.t_end_ns, x_start_ns=b.displacement_start_ns,
-                            x_rate_hz=b.displacement_rate_hz, x_m=b.displacement_m)
+        out = plant.advance(
+            b.t_start_ns,
+            b.t_end_ns,
+            x_start_ns=b.displacement_start_ns,
+            x_rate_hz=b.displacement_rate_hz,
+            x_m=b.displacement_m,
+        )
         stops += out.end_stop_steps
         ts = b.t_start_ns + np.arange(len(out.transmitted_force_n)) * (1e9 / out.rate_hz)
-        td = b.displacement_start_ns + np.arange(len(b.crank_angle_rad)) * \
-            (1e9 / b.displacement_rate_hz)
+        td = b.displacement_start_ns + np.arange(len(b.crank_angle_rad)) * (
+            1e9 / b.displacement_rate_hz
+        )
         t.append(ts * 1e-9)
         f.append(out.transmitted_force_n)
         fc.append(out.actuator_force_n)
@@ -120,8 +152,14 @@ def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_
         sp.append(np.interp(ts, td, b.crank_speed_rad_s) * 60 / (2 * math.pi))
         if ctl is not None:
             feed_coil_sense(ctl, out)
-        est.process_block(b.cas_edge_ns, b.cam_edge_ns, b.t_start_ns, b.t_end_ns,
-                          load=b.load, fuel_cut=b.fuel_cut)
+        est.process_block(
+            b.cas_edge_ns,
+            b.cam_edge_ns,
+            b.t_start_ns,
+            b.t_end_ns,
+            load=b.load,
+            fuel_cut=b.fuel_cut,
+        )
         r = est.latest_at(b.t_end_ns, max_age_s=0.1)
         if r.valid:
             ests.append(r)
@@ -133,23 +171,49 @@ def run_loop(*, engine: EngineSettings, mode: str, enable_at_s: float, duration_
         if mode == 'fxlms':
             st = est.crank_state_at(b.t_end_ns)
             if st.valid:
-                ctl.on_crank(b.t_end_ns, st.angle_rad, r.speed_rad_s if r.valid
-                             else st.speed_rad_s)
+                ctl.on_crank(
+                    b.t_end_ns, st.angle_rad, r.speed_rad_s if r.valid else st.speed_rad_s
+                )
             ctl.on_error_block(out.start_ns, out.rate_hz, out.transmitted_force_n)
         else:
-            ctl.on_estimate(Estimate(r.stamp_ns, r.valid, int(r.status), r.crank_angle_rad,
-                                     r.speed_rad_s, r.orders, r.amplitude_n, r.phase_rad))
+            ctl.on_estimate(
+                Estimate(
+                    r.stamp_ns,
+                    r.valid,
+                    int(r.status),
+                    r.crank_angle_rad,
+                    r.speed_rad_s,
+                    r.orders,
+                    r.amplitude_n,
+                    r.phase_rad,
+                )
+            )
         w = ctl.command(b.t_end_ns, now_ns=b.t_end_ns)
-        plant.schedule.offer(start_ns=w.start_time_ns, rate_hz=w.sample_rate_hz,
-                             current_1_a=w.current_1_a, current_2_a=w.current_2_a,
-                             voltage_ff_1_v=w.voltage_ff_1_v, voltage_ff_2_v=w.voltage_ff_2_v,
-                             enable=w.enable, flux_1_wb=w.flux_1_wb, flux_2_wb=w.flux_2_wb)
-    return LoopResult(np.concatenate(t), np.concatenate(f), np.concatenate(fc),
-                      np.concatenate(th), np.concatenate(sp), ests, stops)
+        plant.schedule.offer(
+            start_ns=w.start_time_ns,
+            rate_hz=w.sample_rate_hz,
+            current_1_a=w.current_1_a,
+            current_2_a=w.current_2_a,
+            voltage_ff_1_v=w.voltage_ff_1_v,
+            voltage_ff_2_v=w.voltage_ff_2_v,
+            enable=w.enable,
+            flux_1_wb=w.flux_1_wb,
+            flux_2_wb=w.flux_2_wb,
+        )
+    return LoopResult(
+        np.concatenate(t),
+        np.concatenate(f),
+        np.concatenate(fc),
+        np.concatenate(th),
+        np.concatenate(sp),
+        ests,
+        stops,
+    )
 
 
-def order_levels(res: LoopResult, sel: np.ndarray, *, order: float = 2.0,
-                 frame_s: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+def order_levels(
+    res: LoopResult, sel: np.ndarray, *, order: float = 2.0, frame_s: float = 0.2
+) -> tuple[np.ndarray, np.ndarray]:
     """Order amplitude [N] and mean speed [rev/min] per frame of the selected samples.
 
     The order is demodulated against the true crank angle, frame by frame,
@@ -162,7 +226,7 @@ def order_levels(res: LoopResult, sel: np.ndarray, *, order: float = 2.0,
     n = max(int(frame_s * rate), 32)
     amps, rpm = [], []
     for k in range(0, len(idx) - n + 1, n):
-        j = idx[k:k + n]
+        j = idx[k : k + n]
         ph = force_phasor(res.t_s[j] * 1e9, res.force_n[j], res.crank_angle_rad[j], [order])
         amps.append(abs(ph[0]))
         rpm.append(float(np.mean(res.speed_rpm[j])))

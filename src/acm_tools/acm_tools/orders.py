@@ -83,8 +83,9 @@ def order_amplitude(x: np.ndarray, phase_rad: np.ndarray) -> complex:
     """
     x = np.asarray(x, dtype=float)
     w = np.hanning(x.size)
-    return complex(2.0 * np.sum(w * (x - x.mean()) * np.exp(-1j * np.asarray(phase_rad)))
-                   / np.sum(w))
+    return complex(
+        2.0 * np.sum(w * (x - x.mean()) * np.exp(-1j * np.asarray(phase_rad))) / np.sum(w)
+    )
 
 
 class CrankSpeedTracker:
@@ -186,16 +187,20 @@ class SpectrumAccumulator:
     (at a gap in the data or where the ACM state changes).
     """
 
-    def __init__(self, *, rate_hz: float, segment_s: float,
-                 max_frequency_hz: float | None = None) -> None:
+    def __init__(
+        self, *, rate_hz: float, segment_s: float, max_frequency_hz: float | None = None
+    ) -> None:
         self.rate_hz = float(rate_hz)
         self.n = max(16, round(segment_s * rate_hz))
         self.hop = self.n // 2
         self._w = np.hanning(self.n)
         freqs = np.fft.rfftfreq(self.n, 1.0 / self.rate_hz)
-        self._keep = freqs.size if max_frequency_hz is None else int(
-            np.searchsorted(freqs, max_frequency_hz, side='right'))
-        self.frequencies_hz = freqs[:self._keep]
+        self._keep = (
+            freqs.size
+            if max_frequency_hz is None
+            else int(np.searchsorted(freqs, max_frequency_hz, side='right'))
+        )
+        self.frequencies_hz = freqs[: self._keep]
         self._power = np.zeros(self._keep)
         self.segments = 0
         self._buf = _Pieces()
@@ -205,7 +210,7 @@ class SpectrumAccumulator:
         self._buf.append(np.asarray(samples, dtype=float))
         while self._buf.size >= self.n:
             seg = self._buf.take(self.n, self.hop)
-            spec = np.fft.rfft(self._w * (seg - seg.mean()))[:self._keep]
+            spec = np.fft.rfft(self._w * (seg - seg.mean()))[: self._keep]
             self._power += (2.0 * np.abs(spec) / self._w.sum()) ** 2
             self.segments += 1
 
@@ -227,12 +232,12 @@ class OrderFrame:
 
     start_ns: int
     end_ns: int
-    rpm: float                  # mean crank speed [rev/min]
-    firing_hz: float            # mean firing frequency [Hz]
-    order: complex              # firing-order complex amplitude, phase arbitrary [N]
-    rms: float                  # AC RMS of the frame [N]
-    measured: complex           # firing order referred to the estimator's crank angle [N]
-    estimated: complex          # the estimator's amplitude and phase, frame mean [N]
+    rpm: float  # mean crank speed [rev/min]
+    firing_hz: float  # mean firing frequency [Hz]
+    order: complex  # firing-order complex amplitude, phase arbitrary [N]
+    rms: float  # AC RMS of the frame [N]
+    measured: complex  # firing order referred to the estimator's crank angle [N]
+    estimated: complex  # the estimator's amplitude and phase, frame mean [N]
 
     @property
     def mid_ns(self) -> int:
@@ -260,15 +265,22 @@ class OrderTracker:
         the estimate (HarmonicEstimate.msg phase convention).
     """
 
-    def __init__(self, *, rate_hz: float, frame_s: float, speed: Callable, order: float = 2.0,
-                 reference: tuple | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        rate_hz: float,
+        frame_s: float,
+        speed: Callable,
+        order: float = 2.0,
+        reference: tuple | None = None,
+    ) -> None:
         self.rate_hz = float(rate_hz)
         self.n = max(16, round(frame_s * rate_hz))
         self.speed = speed
         self.order = float(order)
         self.ref = reference
         self.frames: list[OrderFrame] = []
-        self._t0: int | None = None       # time of the first buffered sample [ns]
+        self._t0: int | None = None  # time of the first buffered sample [ns]
         self._buf = _Pieces()
         self._next_ns: float | None = None
 
@@ -306,9 +318,16 @@ class OrderTracker:
                 theta = ang[idx] + w[idx] * (t - rt[idx]) * 1e-9
                 measured = order_amplitude(x, self.order * theta)
                 sel = slice(idx[0], idx[-1] + 1)
-                estimated = complex(np.mean(amp[sel]) * np.exp(1j * np.angle(
-                    np.mean(np.exp(1j * ph[sel])))))
-        return OrderFrame(start_ns=int(t[0]), end_ns=round(t[-1] + 1e9 / self.rate_hz),
-                          rpm=float(rpm.mean()), firing_hz=float(f.mean()),
-                          order=order_amplitude(x, phase), rms=ac_rms(x), measured=measured,
-                          estimated=estimated)
+                estimated = complex(
+                    np.mean(amp[sel]) * np.exp(1j * np.angle(np.mean(np.exp(1j * ph[sel]))))
+                )
+        return OrderFrame(
+            start_ns=int(t[0]),
+            end_ns=round(t[-1] + 1e9 / self.rate_hz),
+            rpm=float(rpm.mean()),
+            firing_hz=float(f.mean()),
+            order=order_amplitude(x, phase),
+            rms=ac_rms(x),
+            measured=measured,
+            estimated=estimated,
+        )

@@ -51,10 +51,14 @@ def params_yaml(node: str, sections: Sequence[tuple[str, type]], header: str) ->
         Comment text put first (one or more lines, without ``#``).
     """
     lines = [f'# {h}'.rstrip() for h in header.strip().splitlines()]
-    lines += ['#', '# Written by `python -m acm_tools.param_files` from the settings classes',
-              '# (each line: default  # [unit] meaning (allowed values)). Use with',
-              f'#   {node} --ros-args --params-file THIS_FILE',
-              f'{node}:', '  ros__parameters:']
+    lines += [
+        '#',
+        '# Written by `python -m acm_tools.param_files` from the settings classes',
+        '# (each line: default  # [unit] meaning (allowed values)). Use with',
+        f'#   {node} --ros-args --params-file THIS_FILE',
+        f'{node}:',
+        '  ros__parameters:',
+    ]
     for title, cls in sections:
         lines += ['', f'    # -- {title} ({cls.__module__}.{cls.__name__}) --']
         for f in dataclasses.fields(cls):
@@ -74,13 +78,17 @@ def _estimator() -> str:
     from acm_estimator.node import NodeSettings
     from acm_graph.sim_sync import ParticipantSettings
 
-    return params_yaml('estimator', [
-        ('estimator core: decoding, tooth learning, harmonics, gain map', EstimatorSettings),
-        ('node: files and publishing', NodeSettings),
-        ('sim-time block protocol participant', ParticipantSettings)],
+    return params_yaml(
+        'estimator',
+        [
+            ('estimator core: decoding, tooth learning, harmonics, gain map', EstimatorSettings),
+            ('node: files and publishing', NodeSettings),
+            ('sim-time block protocol participant', ParticipantSettings),
+        ],
         'Parameters of the acm_estimator `estimator` node: 60-2 crank decoding with the cam\n'
         'phase, tooth-pitch error learning in fuel cut, firing-order harmonics of the crank\n'
-        'speed, and the gain map to the chassis-force harmonic (paper Section 5).')
+        'speed, and the gain map to the chassis-force harmonic (paper Section 5).',
+    )
 
 
 def _mount_sim() -> str:
@@ -88,13 +96,17 @@ def _mount_sim() -> str:
     from acm_plant_sim.core.mount_plant import MountSettings
     from acm_plant_sim.mount_node import NodeSettings
 
-    return params_yaml('mount_sim', [
-        ('mount plant: integration, amplifier, carrier, chassis', MountSettings),
-        ('node: parameter files of the mount and actuator (Tables 2 and 3)', NodeSettings),
-        ('sim-time block protocol participant', ParticipantSettings)],
+    return params_yaml(
+        'mount_sim',
+        [
+            ('mount plant: integration, amplifier, carrier, chassis', MountSettings),
+            ('node: parameter files of the mount and actuator (Tables 2 and 3)', NodeSettings),
+            ('sim-time block protocol participant', ParticipantSettings),
+        ],
         'Parameters of the acm_plant_sim `mount_sim` node: the hydraulic mount of acm_model\n'
         '(Tables 2 and 3) with the two-coil Maxwell actuator (Eq. 13, end stops), the PI coil\n'
-        'amplifier on the supply, the inductance-sensing carrier and the fail-safe.')
+        'amplifier on the supply, the inductance-sensing carrier and the fail-safe.',
+    )
 
 
 #: Parameter file -> function producing its text.
@@ -106,8 +118,9 @@ FILES = {
 
 def main(argv: list[str] | None = None) -> int:
     """Write (or ``--check``) the generated parameter files."""
-    p = argparse.ArgumentParser(prog='python -m acm_tools.param_files',
-                                description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog='python -m acm_tools.param_files', description=__doc__.splitlines()[0]
+    )
     p.add_argument('--check', action='store_true', help='only report out-of-date files')
     args = p.parse_args(argv)
     stale = []

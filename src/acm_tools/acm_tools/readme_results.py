@@ -40,7 +40,7 @@ def splice(readme_text: str, table_md: str) -> str:
     if len(begins) != 1 or len(ends) != 1 or ends[0] < begins[0]:
         raise ReadmeError(f'expected one {BEGIN!r} line and, after it, one {END!r} line')
     body = table_md.strip('\n') + '\n'
-    return ''.join(lines[:begins[0] + 1]) + body + ''.join(lines[ends[0]:])
+    return ''.join(lines[: begins[0] + 1]) + body + ''.join(lines[ends[0] :])
 
 
 def update_readme(readme: Path, bench_dir: Path) -> Path:

@@ -24,29 +24,60 @@ from acm_tools.graph_runner import record_graph
 
 __all__ = ['BAGS', 'VEHICLE_TOPICS', 'main']
 
-VEHICLE_TOPICS = ('/engine/cas', '/engine/cam', '/lab/engine_displacement',
-                  '/vehicle/engine_state')
-CLOSED_LOOP_TOPICS = (*VEHICLE_TOPICS, '/lab/transmitted_force', '/lab/runner_displacement',
-                      '/acm/harmonic', '/acm/coil_sense', '/engine/crank_state', '/diagnostics')
+VEHICLE_TOPICS = (
+    '/engine/cas',
+    '/engine/cam',
+    '/lab/engine_displacement',
+    '/vehicle/engine_state',
+)
+CLOSED_LOOP_TOPICS = (
+    *VEHICLE_TOPICS,
+    '/lab/transmitted_force',
+    '/lab/runner_displacement',
+    '/acm/harmonic',
+    '/acm/coil_sense',
+    '/engine/crank_state',
+    '/diagnostics',
+)
 
 
 BAGS = {
     'vehicle_idle_d': dict(scenario='idle_d', duration_s=5.0, topics=VEHICLE_TOPICS),
     'vehicle_runup': dict(scenario='runup', duration_s=10.5, topics=VEHICLE_TOPICS),
-    'closed_loop_idle': dict(scenario='idle_d', duration_s=5.0, topics=CLOSED_LOOP_TOPICS,
-                             enable_at_s=2.0),
+    'closed_loop_idle': dict(
+        scenario='idle_d', duration_s=5.0, topics=CLOSED_LOOP_TOPICS, enable_at_s=2.0
+    ),
 }
 """The sample bags: scenario, sim time [s], topics, and when the ACM comes on [s]."""
 
 
-def _record(out: Path, name: str, *, scenario: str, duration_s: float, topics,
-            enable_at_s: float | None = None):
+def _record(
+    out: Path,
+    name: str,
+    *,
+    scenario: str,
+    duration_s: float,
+    topics,
+    enable_at_s: float | None = None,
+):
     bag = out / name
-    nodes = [('acm_plant_sim', 'mount_sim'), ('acm_estimator', 'estimator'),
-             ('acm_controller', 'controller', '-p', f'enable_at_s:={enable_at_s}')] \
-        if enable_at_s is not None else []
-    record_graph(bag, out / 'logs' / name, topics=list(topics), nodes=nodes,
-                 engine_args=['-p', f'scenario:={scenario}'], duration_s=duration_s)
+    nodes = (
+        [
+            ('acm_plant_sim', 'mount_sim'),
+            ('acm_estimator', 'estimator'),
+            ('acm_controller', 'controller', '-p', f'enable_at_s:={enable_at_s}'),
+        ]
+        if enable_at_s is not None
+        else []
+    )
+    record_graph(
+        bag,
+        out / 'logs' / name,
+        topics=list(topics),
+        nodes=nodes,
+        engine_args=['-p', f'scenario:={scenario}'],
+        duration_s=duration_s,
+    )
     size = sum(f.stat().st_size for f in bag.iterdir()) / 2**20
     print(f'wrote {bag} ({size:.1f} MB)')
 

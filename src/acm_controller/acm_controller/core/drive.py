@@ -334,7 +334,7 @@ def plan_voltage_limited(
     v_db = (lam_cmd[1:] - lam_db[:-1] * e) / k
     over = np.flatnonzero(np.abs(v_db) > vmax)
     start = int(over[0]) if over.size else len(e)
-    out_lam = lam_db[:start + 1].tolist()
+    out_lam = lam_db[: start + 1].tolist()
     out_v = v_db[:start].tolist()
     if start == len(e):
         return lam_db / ind, v_db, 0
@@ -391,24 +391,47 @@ class _CoilSteps:
 
 
 def _split_voltage(
-    actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, split: str, b: float,
-    steps: _CoilSteps, k_limit: float, deviation_m: float,
+    actuator: ActuatorParams,
+    force: np.ndarray,
+    runner: np.ndarray,
+    split: str,
+    b: float,
+    steps: _CoilSteps,
+    k_limit: float,
+    deviation_m: float,
 ) -> tuple[float, bool, bool]:
     """Peak required voltage of a split over one period; whether it fits I_max; and k_limit."""
     i1, i2 = split_currents(actuator, force, runner, split=split, smoothing_n=b)
     fits_current = max(float(np.max(i1)), float(np.max(i2))) <= actuator.max_current_a
-    fits_stiffness = float(np.max(magnetic_stiffness_bound(actuator, i1, i2, runner,
-                                                           deviation_m))) <= k_limit
+    fits_stiffness = (
+        float(np.max(magnetic_stiffness_bound(actuator, i1, i2, runner, deviation_m))) <= k_limit
+    )
     return steps.peak_voltage(i1, i2), fits_current, fits_stiffness
 
 
 def _required_voltage(
-    actuator: ActuatorParams, mount: MountParams, mode: str, force: np.ndarray,
-    runner: np.ndarray, rate: float, *, bias_a: float, reference_n: float,
+    actuator: ActuatorParams,
+    mount: MountParams,
+    mode: str,
+    force: np.ndarray,
+    runner: np.ndarray,
+    rate: float,
+    *,
+    bias_a: float,
+    reference_n: float,
 ) -> float:
-    sc = shape_currents(actuator, mount, force, runner, mode=mode, force_scale=1.0,
-                        bias_current_a=max(bias_a, 1e-9), bias_stiffness_fraction=0.999,
-                        stiffness_fraction=1e9, reference_amplitude_n=reference_n)
+    sc = shape_currents(
+        actuator,
+        mount,
+        force,
+        runner,
+        mode=mode,
+        force_scale=1.0,
+        bias_current_a=max(bias_a, 1e-9),
+        bias_stiffness_fraction=0.999,
+        stiffness_fraction=1e9,
+        reference_amplitude_n=reference_n,
+    )
     g1, g2 = coil_gaps(actuator, runner)
     v1 = coil_step_voltage(actuator, sc.current_1_a, g1, sample_rate_hz=rate)
     v2 = coil_step_voltage(actuator, sc.current_2_a, g2, sample_rate_hz=rate)
@@ -416,8 +439,13 @@ def _required_voltage(
 
 
 def _choose_split(
-    actuator: ActuatorParams, mount: MountParams, force: np.ndarray, runner: np.ndarray,
-    rate: float, options: DriveOptions, previous: DriveDesign | None,
+    actuator: ActuatorParams,
+    mount: MountParams,
+    force: np.ndarray,
+    runner: np.ndarray,
+    rate: float,
+    options: DriveOptions,
+    previous: DriveDesign | None,
 ) -> tuple[str, float, float, bool]:
     """The split and its smallest b within the planning voltage.
 
@@ -434,8 +462,9 @@ def _choose_split(
     floors = {'smooth': 0.0, 'flux': 0.25 * peak}
 
     def fits(split: str, b: float) -> tuple[bool, float]:
-        volts, ok_i, ok_k = _split_voltage(actuator, force, runner, split, b, steps, k_limit,
-                                           options.runner_deviation_m)
+        volts, ok_i, ok_k = _split_voltage(
+            actuator, force, runner, split, b, steps, k_limit, options.runner_deviation_m
+        )
         return volts <= limit and ok_i and ok_k, volts
 
     def smallest(split: str, lo: float, hi: float) -> tuple[str, float, float, bool]:
@@ -454,7 +483,8 @@ def _choose_split(
         if previous.supply_limited and not ok_b:
             return split, b, volts, True
         smooth_excluded = split == 'flux' and not any(
-            fits('smooth', peak * q)[0] for q in (0.1, 0.3, 1.0))
+            fits('smooth', peak * q)[0] for q in (0.1, 0.3, 1.0)
+        )
         if not previous.supply_limited and (split == 'smooth' or smooth_excluded):
             if ok_b:
                 below = max(b / 1.05, floors[split])
@@ -469,10 +499,23 @@ def _choose_split(
                         return smallest(split, b, above)
                     b = above
     candidates = []
-    for split, grid in (('smooth', peak * np.geomspace(1e-3, 5.0, 40)),
-                        ('flux', peak * np.geomspace(0.25, 2.0, 24))):
-        results = [_split_voltage(actuator, force, runner, split, float(b), steps, k_limit,
-                                  options.runner_deviation_m) for b in grid]
+    for split, grid in (
+        ('smooth', peak * np.geomspace(1e-3, 5.0, 40)),
+        ('flux', peak * np.geomspace(0.25, 2.0, 24)),
+    ):
+        results = [
+            _split_voltage(
+                actuator,
+                force,
+                runner,
+                split,
+                float(b),
+                steps,
+                k_limit,
+                options.runner_deviation_m,
+            )
+            for b in grid
+        ]
         for j, (volts, ok_i, ok_k) in enumerate(results):
             if ok_i and ok_k and volts <= limit:
                 if j == 0:
@@ -480,9 +523,11 @@ def _choose_split(
                 return smallest(split, float(grid[j - 1]), float(grid[j]))
         # Supply-limited candidates need only fit I_max: the stiffness limit is then met by
         # scaling the (pre-distorted) request down in design_drive.
-        candidates += [(volts, split, float(b)) for (volts, ok_i, _), b in zip(results, grid,
-                                                                              strict=True)
-                       if ok_i]
+        candidates += [
+            (volts, split, float(b))
+            for (volts, ok_i, _), b in zip(results, grid, strict=True)
+            if ok_i
+        ]
     if not candidates:
         return 'smooth', 0.0, math.inf, True
     volts, split, b = min(candidates)
@@ -490,35 +535,69 @@ def _choose_split(
 
 
 def _planned_fundamental(
-    actuator: ActuatorParams, mount: MountParams, target: ForcePhasors, request: np.ndarray,
-    theta: np.ndarray, n: int, dt: float, split: str, b: float, limit_v: float,
+    actuator: ActuatorParams,
+    mount: MountParams,
+    target: ForcePhasors,
+    request: np.ndarray,
+    theta: np.ndarray,
+    n: int,
+    dt: float,
+    split: str,
+    b: float,
+    limit_v: float,
     options: DriveOptions,
 ) -> tuple[np.ndarray, float]:
     """Per-order force fundamental of the voltage-limited plan of a request, and its I_max fit."""
     force = harmonic_sum(target.orders, request, theta)
     runner = target.runner_at(theta, design_period_only=True)
-    sc = shape_currents(actuator, mount, force, runner, mode='shaped', smoothing_n=b,
-                        split=split, force_scale=1.0,
-                        stiffness_fraction=options.stiffness_fraction)
+    sc = shape_currents(
+        actuator,
+        mount,
+        force,
+        runner,
+        mode='shaped',
+        smoothing_n=b,
+        split=split,
+        force_scale=1.0,
+        stiffness_fraction=options.stiffness_fraction,
+    )
     g1, g2 = coil_gaps(actuator, runner)
     rate = 1.0 / dt
-    i1, _, _ = plan_voltage_limited(actuator, sc.current_1_a, g1, sample_rate_hz=rate,
-                                    voltage_limit_v=limit_v)
-    i2, _, _ = plan_voltage_limited(actuator, sc.current_2_a, g2, sample_rate_hz=rate,
-                                    voltage_limit_v=limit_v)
+    i1, _, _ = plan_voltage_limited(
+        actuator, sc.current_1_a, g1, sample_rate_hz=rate, voltage_limit_v=limit_v
+    )
+    i2, _, _ = plan_voltage_limited(
+        actuator, sc.current_2_a, g2, sample_rate_hz=rate, voltage_limit_v=limit_v
+    )
     seg = slice(n, 2 * n)
     f = maxwell_force(actuator, i1[seg], i2[seg], runner[seg])
     comps = np.array([2.0 * np.mean(f * np.exp(-1j * k * theta[seg])) for k in target.orders])
-    fit = force_scale_limit(actuator, mount, force[:n], runner[:n], mode='shaped',
-                            runner_from_force_m=np.zeros(n), smoothing_n=b, split=split,
-                            stiffness_fraction=options.stiffness_fraction,
-                            runner_deviation_m=options.runner_deviation_m)
+    fit = force_scale_limit(
+        actuator,
+        mount,
+        force[:n],
+        runner[:n],
+        mode='shaped',
+        runner_from_force_m=np.zeros(n),
+        smoothing_n=b,
+        split=split,
+        stiffness_fraction=options.stiffness_fraction,
+        runner_deviation_m=options.runner_deviation_m,
+    )
     return comps, fit
 
 
 def _correct_fundamental(
-    actuator: ActuatorParams, mount: MountParams, target: ForcePhasors, theta: np.ndarray,
-    n: int, dt: float, split: str, b: float, limit_v: float, options: DriveOptions,
+    actuator: ActuatorParams,
+    mount: MountParams,
+    target: ForcePhasors,
+    theta: np.ndarray,
+    n: int,
+    dt: float,
+    split: str,
+    b: float,
+    limit_v: float,
+    options: DriveOptions,
     start: np.ndarray,
 ) -> tuple[np.ndarray, float, float]:
     """Secant iteration (in log) on the request phasors: (correction, error, request fit)."""
@@ -529,8 +608,9 @@ def _correct_fundamental(
     err = math.inf
     fit = 1.0
     for _ in range(_MAX_CORRECTION_STEPS):
-        comps, fit = _planned_fundamental(actuator, mount, target, goal * np.exp(z), theta, n,
-                                          dt, split, b, limit_v, options)
+        comps, fit = _planned_fundamental(
+            actuator, mount, target, goal * np.exp(z), theta, n, dt, split, b, limit_v, options
+        )
         ratio = np.where(live, comps / np.where(live, goal, 1.0), 1.0)
         err = float(np.max(np.abs(ratio - 1.0)))
         if err < _CORRECTION_TOL:
@@ -584,30 +664,48 @@ def design_drive(
     theta, dt, n = _period_grid(phasors, sample_rate_hz)
     one = slice(0, n + 1)
     # Sensed runner motion that does not repeat with the period is bounded, not planned.
-    options = replace(options, runner_deviation_m=options.runner_deviation_m
-                      + phasors.sensed_envelope_m())
+    options = replace(
+        options, runner_deviation_m=options.runner_deviation_m + phasors.sensed_envelope_m()
+    )
     force = harmonic_sum(phasors.orders, phasors.actuator_n, theta)
     runner = phasors.runner_at(theta, design_period_only=True)
     from_force = harmonic_sum(phasors.orders, phasors.runner_from_force_m, theta)
     orders = tuple(float(k) for k in phasors.orders)
     ones = (1.0 + 0j,) * len(orders)
-    bias = effective_bias_current(actuator, mount, requested_a=options.bias_current_a,
-                                  stiffness_fraction=options.bias_stiffness_fraction)
+    bias = effective_bias_current(
+        actuator,
+        mount,
+        requested_a=options.bias_current_a,
+        stiffness_fraction=options.bias_stiffness_fraction,
+    )
     peak = float(np.max(np.abs(force)))
     vlim = options.voltage_limit_v
     if peak <= 0.0:
-        return DriveDesign(options.mode, orders, 1.0, 'smooth', 0.0, ones, 0.0, bias, 0.0, vlim,
-                           False, False, 0.0)
+        return DriveDesign(
+            options.mode, orders, 1.0, 'smooth', 0.0, ones, 0.0, bias, 0.0, vlim, False, False, 0.0
+        )
     scale = force_scale_limit(
-        actuator, mount, force[:n], runner[:n], mode=options.mode,
-        runner_from_force_m=from_force[:n], bias_current_a=bias, reference_amplitude_n=peak,
+        actuator,
+        mount,
+        force[:n],
+        runner[:n],
+        mode=options.mode,
+        runner_from_force_m=from_force[:n],
+        bias_current_a=bias,
+        reference_amplitude_n=peak,
         stiffness_fraction=options.stiffness_fraction,
-        runner_deviation_m=options.runner_deviation_m)
+        runner_deviation_m=options.runner_deviation_m,
+    )
     rate = 1.0 / dt
-    if previous is not None and previous.saturated and previous.orders == orders and \
-            options.mode == 'shaped' and options.precompensation and \
-            previous.force_scale > 1e-6 and \
-            abs(previous.reference_amplitude_n / previous.force_scale / peak - 1.0) < 0.1:
+    if (
+        previous is not None
+        and previous.saturated
+        and previous.orders == orders
+        and options.mode == 'shaped'
+        and options.precompensation
+        and previous.force_scale > 1e-6
+        and abs(previous.reference_amplitude_n / previous.force_scale / peak - 1.0) < 0.1
+    ):
         # Start near what the previous design could make for about the same request (it
         # may grow by 2 % per design). A request that changed by more (a burst of bad
         # estimates ending) gets a fresh design: the old scale would hold it down for good.
@@ -616,19 +714,40 @@ def design_drive(
     t_force = scale * force
     t_runner = target.runner_at(theta, design_period_only=True)
     if options.mode != 'shaped' or not options.precompensation:
-        volts = _required_voltage(actuator, mount, options.mode, t_force[one], t_runner[one],
-                                  rate, bias_a=bias, reference_n=scale * peak)
+        volts = _required_voltage(
+            actuator,
+            mount,
+            options.mode,
+            t_force[one],
+            t_runner[one],
+            rate,
+            bias_a=bias,
+            reference_n=scale * peak,
+        )
         limited = volts > vlim
-        return DriveDesign(options.mode, orders, scale, 'smooth', 0.0, ones, scale * peak, bias,
-                           volts, options.supply_voltage_v if limited else vlim, limited,
-                           scale < 1.0 - 1e-9, 0.0)
+        return DriveDesign(
+            options.mode,
+            orders,
+            scale,
+            'smooth',
+            0.0,
+            ones,
+            scale * peak,
+            bias,
+            volts,
+            options.supply_voltage_v if limited else vlim,
+            limited,
+            scale < 1.0 - 1e-9,
+            0.0,
+        )
     correction = np.ones(len(orders), dtype=complex)
     if previous is not None and previous.orders == orders and previous.mode == 'shaped':
         correction = np.asarray(previous.correction, dtype=complex)
     err = 0.0
     for _ in range(8):
-        split, b, volts, limited = _choose_split(actuator, mount, t_force[one], t_runner[one],
-                                                 rate, options, previous)
+        split, b, volts, limited = _choose_split(
+            actuator, mount, t_force[one], t_runner[one], rate, options, previous
+        )
         if not limited:
             correction = np.ones(len(orders), dtype=complex)
             err = 0.0
@@ -636,7 +755,8 @@ def design_drive(
         # No split fits the margin: use the whole supply and pre-distort the request.
         vlim = options.supply_voltage_v
         correction, err, fit = _correct_fundamental(
-            actuator, mount, target, theta, n, dt, split, b, vlim, options, correction)
+            actuator, mount, target, theta, n, dt, split, b, vlim, options, correction
+        )
         if fit >= 1.0 and err <= 0.02:
             break
         # Beyond what the supply can make, or the pre-distorted request exceeds I_max or the
@@ -649,8 +769,21 @@ def design_drive(
         t_runner = target.runner_at(theta, design_period_only=True)
         previous = None
     saturated = scale < 1.0 - 1e-9 or err > 0.02
-    return DriveDesign('shaped', orders, scale, split, b, tuple(complex(c) for c in correction),
-                       scale * peak, bias, volts, vlim, limited, saturated, err)
+    return DriveDesign(
+        'shaped',
+        orders,
+        scale,
+        split,
+        b,
+        tuple(complex(c) for c in correction),
+        scale * peak,
+        bias,
+        volts,
+        vlim,
+        limited,
+        saturated,
+        err,
+    )
 
 
 def drive_window(
@@ -710,24 +843,43 @@ def drive_window(
     runner = target.runner_at(ahead)
     from_force = harmonic_sum(target.orders, target.runner_from_force_m, ahead)
     sc = shape_currents(
-        actuator, mount, force, runner, mode=options.mode, runner_from_force_m=from_force,
-        gain=g_ext, smoothing_n=design.smoothing_n, split=design.split,
+        actuator,
+        mount,
+        force,
+        runner,
+        mode=options.mode,
+        runner_from_force_m=from_force,
+        gain=g_ext,
+        smoothing_n=design.smoothing_n,
+        split=design.split,
         bias_current_a=options.bias_current_a,
         bias_stiffness_fraction=options.bias_stiffness_fraction,
         stiffness_fraction=options.stiffness_fraction,
-        reference_amplitude_n=design.reference_amplitude_n, force_scale=1.0)
+        reference_amplitude_n=design.reference_amplitude_n,
+        force_scale=1.0,
+    )
     x = runner - (1.0 - g_ext) * from_force
     intended = harmonic_sum(target.orders, target.actuator_n, ahead) * g_ext
     supply_limited = False
     if options.precompensation:
         g1, g2 = coil_gaps(actuator, x)
         init = (None, None) if initial_currents_a is None else initial_currents_a
-        i1, v1, l1 = plan_voltage_limited(actuator, sc.current_1_a, g1, sample_rate_hz=rate,
-                                          voltage_limit_v=design.planning_voltage_v,
-                                          initial_current_a=init[0])
-        i2, v2, l2 = plan_voltage_limited(actuator, sc.current_2_a, g2, sample_rate_hz=rate,
-                                          voltage_limit_v=design.planning_voltage_v,
-                                          initial_current_a=init[1])
+        i1, v1, l1 = plan_voltage_limited(
+            actuator,
+            sc.current_1_a,
+            g1,
+            sample_rate_hz=rate,
+            voltage_limit_v=design.planning_voltage_v,
+            initial_current_a=init[0],
+        )
+        i2, v2, l2 = plan_voltage_limited(
+            actuator,
+            sc.current_2_a,
+            g2,
+            sample_rate_hz=rate,
+            voltage_limit_v=design.planning_voltage_v,
+            initial_current_a=init[1],
+        )
         i1, i2 = i1[:n], i2[:n]
         supply_limited = (l1 + l2) > 0
     else:

@@ -50,8 +50,14 @@ from acm_controller.core.force import CrankReference, ForcePhasors, common_perio
 from acm_model.actuator import coil_current_from_flux, coil_gaps, flux_for_force
 from acm_model.params import ActuatorParams
 
-__all__ = ['FLUX_LIMITS', 'FluxDesign', 'FluxWindow', 'design_flux_drive', 'flux_window',
-           'track_voltage_limited']
+__all__ = [
+    'FLUX_LIMITS',
+    'FluxDesign',
+    'FluxWindow',
+    'design_flux_drive',
+    'flux_window',
+    'track_voltage_limited',
+]
 
 FLUX_LIMITS = ('', 'supply', 'current', 'travel')
 """What can limit a flux design: nothing, the supply voltage, I_max, the runner travel."""
@@ -145,8 +151,9 @@ class FluxWindow:
     clipped_samples: int
 
 
-def _needs(actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: float,
-           b: float) -> tuple[float, float]:
+def _needs(
+    actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: float, b: float
+) -> tuple[float, float]:
     """Peak voltage [V] and peak current [A] of the split with hand-over ``b``."""
     l1, l2 = flux_for_force(actuator, force, hand_over_n=b)
     g1, g2 = coil_gaps(actuator, runner)
@@ -155,14 +162,15 @@ def _needs(actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: 
     peak_i = 0.0
     for lam, g in ((l1, g1), (l2, g2)):
         i = coil_current_from_flux(actuator, lam, g)
-        v = r * i[:-1] + np.diff(lam) / dt      # the amplifier's law: R i + dlambda/dt
+        v = r * i[:-1] + np.diff(lam) / dt  # the amplifier's law: R i + dlambda/dt
         peak_v = max(peak_v, float(np.max(np.abs(v))))
         peak_i = max(peak_i, float(np.max(i)))
     return peak_v, peak_i
 
 
-def _best_hand_over(actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray,
-                    dt: float) -> tuple[float, float, float]:
+def _best_hand_over(
+    actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: float
+) -> tuple[float, float, float]:
     """Hand-over force with the lowest peak voltage: (b [N], peak V, peak A)."""
     peak = float(np.max(np.abs(force)))
     lo, hi = 0.02 * peak, 1.5 * peak
@@ -182,9 +190,15 @@ def _best_hand_over(actuator: ActuatorParams, force: np.ndarray, runner: np.ndar
     return (x1, *f1) if f1[0] <= f2[0] else (x2, *f2)
 
 
-def track_voltage_limited(actuator: ActuatorParams, reference_wb: np.ndarray,
-                          gap_m: np.ndarray, *, dt_s: float, voltage_limit_v: float,
-                          initial_wb: float | None = None) -> np.ndarray:
+def track_voltage_limited(
+    actuator: ActuatorParams,
+    reference_wb: np.ndarray,
+    gap_m: np.ndarray,
+    *,
+    dt_s: float,
+    voltage_limit_v: float,
+    initial_wb: float | None = None,
+) -> np.ndarray:
     """Fastest tracking of a flux reference by a coil whose voltage is limited [Wb].
 
     Per sample step ``v = clip(R i + (lambda_ref[k+1] - lambda[k]) / dt, +-V)``
@@ -208,9 +222,16 @@ def track_voltage_limited(actuator: ActuatorParams, reference_wb: np.ndarray,
     return np.asarray(out)
 
 
-def _limited_fundamental(actuator: ActuatorParams, target: ForcePhasors, request: np.ndarray,
-                         theta: np.ndarray, n: int, dt: float, b: float,
-                         vlim: float) -> tuple[np.ndarray, float]:
+def _limited_fundamental(
+    actuator: ActuatorParams,
+    target: ForcePhasors,
+    request: np.ndarray,
+    theta: np.ndarray,
+    n: int,
+    dt: float,
+    b: float,
+    vlim: float,
+) -> tuple[np.ndarray, float]:
     """Per-order force fundamental of the voltage-limited plan over the last of 3 periods.
 
     Returns the achieved phasors and the peak current [A].
@@ -226,13 +247,22 @@ def _limited_fundamental(actuator: ActuatorParams, target: ForcePhasors, request
     made = (t1[last] ** 2 - t2[last] ** 2) / (2.0 * actuator.flux_constant_h_m)
     ang = ext[last]
     achieved = np.array([2.0 / n * np.sum(made * np.exp(-1j * k * ang)) for k in target.orders])
-    peak_i = max(float(np.max(coil_current_from_flux(actuator, t1[last], g1[last]))),
-                 float(np.max(coil_current_from_flux(actuator, t2[last], g2[last]))))
+    peak_i = max(
+        float(np.max(coil_current_from_flux(actuator, t1[last], g1[last]))),
+        float(np.max(coil_current_from_flux(actuator, t2[last], g2[last]))),
+    )
     return achieved, peak_i
 
 
-def _predistort(actuator: ActuatorParams, target: ForcePhasors, theta: np.ndarray, n: int,
-                dt: float, b: float, vlim: float) -> tuple[np.ndarray, float, float]:
+def _predistort(
+    actuator: ActuatorParams,
+    target: ForcePhasors,
+    theta: np.ndarray,
+    n: int,
+    dt: float,
+    b: float,
+    vlim: float,
+) -> tuple[np.ndarray, float, float]:
     """Correction per order that makes the limited plan's fundamental the target's.
 
     Returns ``(correction, error, peak current)``; the error is
@@ -243,8 +273,9 @@ def _predistort(actuator: ActuatorParams, target: ForcePhasors, theta: np.ndarra
     corr = np.ones(want.size, dtype=complex)
     err, peak_i = math.inf, 0.0
     for _ in range(6):
-        achieved, peak_i = _limited_fundamental(actuator, target, want * corr, theta, n, dt,
-                                                b, vlim)
+        achieved, peak_i = _limited_fundamental(
+            actuator, target, want * corr, theta, n, dt, b, vlim
+        )
         ratio = np.ones(want.size, dtype=complex)
         ratio[live] = achieved[live] / want[live]
         err = float(np.max(np.abs(ratio[live] - 1.0))) if np.any(live) else 0.0
@@ -346,11 +377,24 @@ def design_flux_drive(
                 scale, (ok, corr, err, peak_i) = lo, reached
         gap_ok = evaluate(scale)[5] >= gap_floor
         if ok and gap_ok:
-            t_peak = float(np.max(np.abs(harmonic_sum(
-                phasors.orders, phasors.scaled(scale).actuator_n, theta))))
-            return FluxDesign(orders, scale, b, t_peak, vlim, peak_i, evaluate(scale)[5],
-                              'supply' if scale < 1.0 - 1e-9 else '',
-                              tuple(complex(c) for c in corr), vlim, err)
+            t_peak = float(
+                np.max(
+                    np.abs(harmonic_sum(phasors.orders, phasors.scaled(scale).actuator_n, theta))
+                )
+            )
+            return FluxDesign(
+                orders,
+                scale,
+                b,
+                t_peak,
+                vlim,
+                peak_i,
+                evaluate(scale)[5],
+                'supply' if scale < 1.0 - 1e-9 else '',
+                tuple(complex(c) for c in corr),
+                vlim,
+                err,
+            )
     lo, hi = 0.0, 1.0
     best = (0.0, 0.0, 0.0, 0.0, 0.0, min_gap)
     for _ in range(14):
@@ -423,11 +467,23 @@ def flux_window(
     g1, g2 = coil_gaps(actuator, runner)
     if design.supply_limited:
         init = (None, None) if initial_flux_wb is None else initial_flux_wb
-        l1 = track_voltage_limited(actuator, l1, g1, dt_s=1.0 / rate,
-                                   voltage_limit_v=design.voltage_limit_v, initial_wb=init[0])
-        l2 = track_voltage_limited(actuator, l2, g2, dt_s=1.0 / rate,
-                                   voltage_limit_v=design.voltage_limit_v, initial_wb=init[1])
-        force = (l1 ** 2 - l2 ** 2) / (2.0 * lam)
+        l1 = track_voltage_limited(
+            actuator,
+            l1,
+            g1,
+            dt_s=1.0 / rate,
+            voltage_limit_v=design.voltage_limit_v,
+            initial_wb=init[0],
+        )
+        l2 = track_voltage_limited(
+            actuator,
+            l2,
+            g2,
+            dt_s=1.0 / rate,
+            voltage_limit_v=design.voltage_limit_v,
+            initial_wb=init[1],
+        )
+        force = (l1**2 - l2**2) / (2.0 * lam)
     i1 = coil_current_from_flux(actuator, l1, g1)
     i2 = coil_current_from_flux(actuator, l2, g2)
     r = actuator.coil_resistance_ohm
@@ -435,5 +491,14 @@ def flux_window(
     v2 = r * i2[:-1] + np.diff(l2) * rate
     i_max = actuator.max_current_a
     clipped = int(np.count_nonzero(i1[:n] > i_max) + np.count_nonzero(i2[:n] > i_max))
-    return FluxWindow(force[:n], runner[:n], l1[:n], l2[:n], np.minimum(i1[:n], i_max),
-                      np.minimum(i2[:n], i_max), v1, v2, clipped)
+    return FluxWindow(
+        force[:n],
+        runner[:n],
+        l1[:n],
+        l2[:n],
+        np.minimum(i1[:n], i_max),
+        np.minimum(i2[:n], i_max),
+        v1,
+        v2,
+        clipped,
+    )

@@ -133,8 +133,7 @@ class ForcePhasors:
     sensed_orders: np.ndarray = field(default_factory=lambda: np.zeros(0))
     sensed_runner_m: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
 
-    def runner_at(self, angle_rad: np.ndarray, *, design_period_only: bool = False
-                  ) -> np.ndarray:
+    def runner_at(self, angle_rad: np.ndarray, *, design_period_only: bool = False) -> np.ndarray:
         """Predicted runner motion x_r at crank angles [m]: the model's plus the sensed part.
 
         ``design_period_only`` keeps only the sensed orders that repeat with
@@ -143,11 +142,15 @@ class ForcePhasors:
         """
         out = harmonic_sum(self.orders, self.runner_m, angle_rad)
         if self.sensed_orders.size:
-            keep = self._on_design_period() if design_period_only else \
-                np.ones(self.sensed_orders.size, dtype=bool)
+            keep = (
+                self._on_design_period()
+                if design_period_only
+                else np.ones(self.sensed_orders.size, dtype=bool)
+            )
             if np.any(keep):
-                out = out + harmonic_sum(self.sensed_orders[keep], self.sensed_runner_m[keep],
-                                         angle_rad)
+                out = out + harmonic_sum(
+                    self.sensed_orders[keep], self.sensed_runner_m[keep], angle_rad
+                )
         return out
 
     def sensed_envelope_m(self) -> float:
@@ -166,8 +169,11 @@ class ForcePhasors:
         """The same problem with a sensed runner correction (see the attributes)."""
         k = np.asarray(orders, dtype=float)
         z = np.asarray(runner_m, dtype=complex)
-        if k.shape != z.shape or k.ndim != 1 or not (np.all(np.isfinite(k))
-                                                      and np.all(np.isfinite(z))):
+        if (
+            k.shape != z.shape
+            or k.ndim != 1
+            or not (np.all(np.isfinite(k)) and np.all(np.isfinite(z)))
+        ):
             raise InputError('sensed runner orders and phasors must be finite, of one length')
         return replace(self, sensed_orders=k, sensed_runner_m=z)
 
@@ -179,10 +185,16 @@ class ForcePhasors:
         """
         fixed = self.runner_m - self.runner_from_force_m
         return ForcePhasors(
-            self.orders, self.speed_rad_s, self.freq_hz, self.chassis_n,
-            self.actuator_n * factor, self.engine_m,
-            fixed + self.runner_from_force_m * factor, self.runner_from_force_m * factor,
-            self.sensed_orders, self.sensed_runner_m,
+            self.orders,
+            self.speed_rad_s,
+            self.freq_hz,
+            self.chassis_n,
+            self.actuator_n * factor,
+            self.engine_m,
+            fixed + self.runner_from_force_m * factor,
+            self.runner_from_force_m * factor,
+            self.sensed_orders,
+            self.sensed_runner_m,
         )
 
 
@@ -230,7 +242,10 @@ def _check_speed(speed_rad_s: float) -> float:
 
 
 def _assemble(
-    mount: MountParams, orders: np.ndarray, speed: float, chassis: np.ndarray | None,
+    mount: MountParams,
+    orders: np.ndarray,
+    speed: float,
+    chassis: np.ndarray | None,
     actuator: np.ndarray | None,
 ) -> ForcePhasors:
     freq = orders * speed / (2.0 * math.pi)
@@ -393,7 +408,8 @@ def synthesize(
     rate = float(sample_rate_hz)
     if not math.isfinite(rate) or rate < MIN_SAMPLE_RATE_HZ:
         raise InputError(
-            f'sample rate must be >= {MIN_SAMPLE_RATE_HZ:g} Hz, got {sample_rate_hz!r}')
+            f'sample rate must be >= {MIN_SAMPLE_RATE_HZ:g} Hz, got {sample_rate_hz!r}'
+        )
     if not math.isfinite(delay_s) or delay_s < 0.0:
         raise InputError(f'delay compensation must be finite and >= 0 s, got {delay_s!r}')
     n = round(duration_s * rate) if n_samples is None else int(n_samples)

@@ -57,31 +57,60 @@ __all__ = ['FxlmsController', 'FxlmsSettings', 'demodulate']
 class FxlmsSettings(ControllerSettings):
     """Settings of the FxLMS peer: the controller's plus the adaptation (fxlms_controller.yaml)."""
 
-    step_size: float = setting(0.2, unit='1', low=0.0, low_exclusive=True, high=1.0,
-                               description=(
-        'normalised LMS step per update (1 = cancel a steady tone in one update with an '
-        'exact secondary path)'))
-    leakage: float = setting(1e-4, unit='1', low=0.0, high=0.1, description=(
-        'weight leakage per update (forgets weights that the error no longer supports)'))
-    max_force_n: float = setting(200.0, unit='N', low=0.0, low_exclusive=True, high=1e4,
-                                 description='bound on the magnitude of each weight')
-    demod_cycles: float = setting(0.5, unit='1', low=0.25, high=20.0, description=(
-        'shortest error record per update, in periods of the lowest cancelled order'))
-    min_speed_rad_s: float = setting(20.0, unit='rad/s', low=0.0, low_exclusive=True,
-                                     high=2000.0, description=(
-        'crank speed below which the crank reference counts as invalid'))
+    step_size: float = setting(
+        0.2,
+        unit='1',
+        low=0.0,
+        low_exclusive=True,
+        high=1.0,
+        description=(
+            'normalised LMS step per update (1 = cancel a steady tone in one update with an '
+            'exact secondary path)'
+        ),
+    )
+    leakage: float = setting(
+        1e-4,
+        unit='1',
+        low=0.0,
+        high=0.1,
+        description=(
+            'weight leakage per update (forgets weights that the error no longer supports)'
+        ),
+    )
+    max_force_n: float = setting(
+        200.0,
+        unit='N',
+        low=0.0,
+        low_exclusive=True,
+        high=1e4,
+        description='bound on the magnitude of each weight',
+    )
+    demod_cycles: float = setting(
+        0.5,
+        unit='1',
+        low=0.25,
+        high=20.0,
+        description=('shortest error record per update, in periods of the lowest cancelled order'),
+    )
+    min_speed_rad_s: float = setting(
+        20.0,
+        unit='rad/s',
+        low=0.0,
+        low_exclusive=True,
+        high=2000.0,
+        description=('crank speed below which the crank reference counts as invalid'),
+    )
 
     def validate(self) -> None:
         """Cross-field rules; raises :class:`~acm_model.errors.ParameterError`."""
         super().validate()
         if self.leakage >= self.step_size:
             raise ParameterError(
-                f'leakage ({self.leakage!r}) must be smaller than step_size ({self.step_size!r})')
+                f'leakage ({self.leakage!r}) must be smaller than step_size ({self.step_size!r})'
+            )
 
 
-def demodulate(
-    orders: np.ndarray, theta_rad: np.ndarray, samples: np.ndarray
-) -> np.ndarray:
+def demodulate(orders: np.ndarray, theta_rad: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """Per-order phasors ``E_k`` with ``e ~ c + sum_k Re(E_k e^{j k theta})`` (least squares).
 
     Parameters
@@ -134,7 +163,8 @@ class FxlmsController(CommandCore[FxlmsSettings]):
         actuator_params: ActuatorParams | None = None,
     ) -> None:
         super().__init__(
-            settings if settings is not None else FxlmsSettings(), mount_params, actuator_params)
+            settings if settings is not None else FxlmsSettings(), mount_params, actuator_params
+        )
         s = self._settings
         self.orders = np.asarray([float(k) for k in s.orders])
         self.weights = np.zeros(self.orders.size, dtype=complex)
@@ -170,10 +200,14 @@ class FxlmsController(CommandCore[FxlmsSettings]):
 
     def on_crank(self, t_ns: int, theta_rad: float, speed_rad_s: float) -> None:
         """Take the crank angle [rad] and speed [rad/s] at ``t_ns`` (the reference signal)."""
-        ok = (math.isfinite(theta_rad) and math.isfinite(speed_rad_s)
-              and speed_rad_s >= self._settings.min_speed_rad_s)
-        self.supervisor.on_estimate(int(t_ns), valid=ok,
-                                    status='OK' if ok else f'crank speed {speed_rad_s!r} rad/s')
+        ok = (
+            math.isfinite(theta_rad)
+            and math.isfinite(speed_rad_s)
+            and speed_rad_s >= self._settings.min_speed_rad_s
+        )
+        self.supervisor.on_estimate(
+            int(t_ns), valid=ok, status='OK' if ok else f'crank speed {speed_rad_s!r} rad/s'
+        )
         if ok:
             self._crank = CrankReference(int(t_ns), float(theta_rad), float(speed_rad_s))
 
@@ -239,13 +273,22 @@ class FxlmsController(CommandCore[FxlmsSettings]):
         status = self.supervisor.status(int(now_ns))
         if self._crank is None or not np.any(gain > 0.0):
             reason = status.reason if self._crank is not None else 'no crank reference yet'
-            self._last = zero_command(start, n_samples=n, sample_rate_hz=rate, mode='fxlms',
-                                      voltages=s.precompensation, reason=reason)
+            self._last = zero_command(
+                start,
+                n_samples=n,
+                sample_rate_hz=rate,
+                mode='fxlms',
+                voltages=s.precompensation,
+                reason=reason,
+            )
             return self._noted(self._last)
-        ph = phasors_from_actuator_force(self.mount, orders=self.orders,
-                                         actuator_n=self.weights,
-                                         speed_rad_s=self._crank.speed_rad_s)
-        self._last = self._plan_window(ph, start=start, n=n, rate=rate, gain=gain, mode='fxlms',
-                                       reason=status.reason)
+        ph = phasors_from_actuator_force(
+            self.mount,
+            orders=self.orders,
+            actuator_n=self.weights,
+            speed_rad_s=self._crank.speed_rad_s,
+        )
+        self._last = self._plan_window(
+            ph, start=start, n=n, rate=rate, gain=gain, mode='fxlms', reason=status.reason
+        )
         return self._noted(self._last)
-

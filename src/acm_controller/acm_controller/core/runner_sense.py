@@ -45,12 +45,12 @@ from acm_model.params import ActuatorParams
 __all__ = ['RunnerObserver', 'RunnerSensing', 'RunnerTrack']
 
 _GN_STEPS = 6
-_PRIOR_REL = 1e-3       # weight of the e = 0 prior, relative to the data's normal matrix
-_GAP_TOL = 1e-7         # [m] Gauss-Newton stop on the largest gap correction
-_R_GAIN = 0.5           # [1] share of a block's fitted resistance error taken into R
-_R_STEP = 0.03          # [1] largest resistance change per block, fraction of R
+_PRIOR_REL = 1e-3  # weight of the e = 0 prior, relative to the data's normal matrix
+_GAP_TOL = 1e-7  # [m] Gauss-Newton stop on the largest gap correction
+_R_GAIN = 0.5  # [1] share of a block's fitted resistance error taken into R
+_R_STEP = 0.03  # [1] largest resistance change per block, fraction of R
 _LEARN_LIMIT_M = 600e-6  # [m] a block missing the plan by more than this is not learned from
-_JUMP_M = 50e-6         # [m] largest runner step between blocks (the runner has mass)
+_JUMP_M = 50e-6  # [m] largest runner step between blocks (the runner has mass)
 _MAX_RESIDUAL_M = 20e-6  # [m] RMS disagreement of the two gaps beyond which a fit is refused
 _NOT_FOLLOWED = ('residual', 'jump', 'beyond_poles')
 """Refusals of a driven block that mean the runner is not where a free runner can be."""
@@ -110,15 +110,20 @@ class RunnerObserver:
     True
     """
 
-    def __init__(self, actuator: ActuatorParams, *, min_current_a: float = 0.02,
-                 position_current_a: float = 0.1) -> None:
+    def __init__(
+        self,
+        actuator: ActuatorParams,
+        *,
+        min_current_a: float = 0.02,
+        position_current_a: float = 0.1,
+    ) -> None:
         if not math.isfinite(min_current_a) or min_current_a <= 0.0:
             raise InputError(f'minimum sensing current must be > 0 A, got {min_current_a!r}')
         self.actuator = actuator
         self.min_current_a = float(min_current_a)
         self.position_current_a = float(position_current_a)
-        self._c = actuator.coil_inductance_h * actuator.nominal_gap_m   # C = L_0 g_0 [H m]
-        self._flux: np.ndarray | None = None     # flux linkage at _next_ns [Wb]
+        self._c = actuator.coil_inductance_h * actuator.nominal_gap_m  # C = L_0 g_0 [H m]
+        self._flux: np.ndarray | None = None  # flux linkage at _next_ns [Wb]
         self._pending: tuple[np.ndarray, np.ndarray] | None = None  # last (v, i), both coils
         self._next_ns: int | None = None
         self._last_x: float | None = None
@@ -133,8 +138,9 @@ class RunnerObserver:
         self._flux = self._pending = self._next_ns = None
         self._last_x = None
 
-    def update(self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v,
-               current_1_a, current_2_a) -> RunnerTrack | None:
+    def update(
+        self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v, current_1_a, current_2_a
+    ) -> RunnerTrack | None:
         """Take one sense block; the sensed runner track, or None without enough current.
 
         Blocks must follow each other without a gap; a block that does not
@@ -143,11 +149,17 @@ class RunnerObserver:
         sensed and restarts it too.
         """
         rate = float(rate_hz)
-        arrays = [np.asarray(a, dtype=float).ravel()
-                  for a in (voltage_1_v, voltage_2_v, current_1_a, current_2_a)]
+        arrays = [
+            np.asarray(a, dtype=float).ravel()
+            for a in (voltage_1_v, voltage_2_v, current_1_a, current_2_a)
+        ]
         n = arrays[0].size
-        if not math.isfinite(rate) or rate <= 0.0 or n == 0 \
-                or any(a.size != n or not np.all(np.isfinite(a)) for a in arrays):
+        if (
+            not math.isfinite(rate)
+            or rate <= 0.0
+            or n == 0
+            or any(a.size != n or not np.all(np.isfinite(a)) for a in arrays)
+        ):
             self.reset()
             self.refusal = 'malformed'
             return None
@@ -156,8 +168,12 @@ class RunnerObserver:
         dt = 1.0 / rate
         r = self._r
         flux0: np.ndarray | None = None
-        if self._next_ns is not None and abs(int(start_ns) - self._next_ns) <= 0.5e9 * dt \
-                and self._flux is not None and self._pending is not None:
+        if (
+            self._next_ns is not None
+            and abs(int(start_ns) - self._next_ns) <= 0.5e9 * dt
+            and self._flux is not None
+            and self._pending is not None
+        ):
             pv, pi = self._pending
             flux0 = self._flux + pv * dt - r * 0.5 * (pi + i[:, 0]) * dt
         # Charge and flux increments over the block (trapezoid for the current;
@@ -191,8 +207,14 @@ class RunnerObserver:
         self._r = np.clip(r + step, 0.5 * r_nom, 2.0 * r_nom)
         c_nom = self.actuator.coil_inductance_h * self.actuator.nominal_gap_m
         c_block = self._c * (1.0 + dc)
-        self._c = float(np.clip(self._c + np.clip(_R_GAIN * (c_block - self._c), -_R_STEP * c_nom,
-                                                  _R_STEP * c_nom), 0.5 * c_nom, 2.0 * c_nom))
+        self._c = float(
+            np.clip(
+                self._c
+                + np.clip(_R_GAIN * (c_block - self._c), -_R_STEP * c_nom, _R_STEP * c_nom),
+                0.5 * c_nom,
+                2.0 * c_nom,
+            )
+        )
         self._flux = lam[:, -1].copy()
         g0 = self.actuator.nominal_gap_m
         with np.errstate(divide='ignore', invalid='ignore'):
@@ -223,27 +245,32 @@ class RunnerObserver:
         """The coil resistances the observer currently uses [ohm]."""
         return float(self._r[0]), float(self._r[1])
 
-    def _fit(self, lam: np.ndarray, q: np.ndarray, i: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    def _fit(
+        self, lam: np.ndarray, q: np.ndarray, i: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """Flux offsets e_k [Wb], resistance errors dR_k [ohm] and the relative error of C.
 
         They make the two gaps complementary over the block.
         """
         c, g0 = self._c, self.actuator.nominal_gap_m
-        p = np.zeros(5)            # e_1, e_2, dR_1, dR_2, dC / C
+        p = np.zeros(5)  # e_1, e_2, dR_1, dR_2, dC / C
         for _ in range(_GN_STEPS):
             lk = lam + p[:2, None] - p[2:4, None] * q
             if np.any(lk <= 0.0):
-                p = np.zeros(5)    # a bad start: fall back to the integrated flux
+                p = np.zeros(5)  # a bad start: fall back to the integrated flux
                 lk = np.maximum(lam, 1e-12)
             g = (1.0 + p[4]) * c * i / lk
             res = g[0] + g[1] - 2.0 * g0
-            dg = -g / lk                                    # d g_k / d lambda_k
+            dg = -g / lk  # d g_k / d lambda_k
             # The integrated flux errs by an additive amount: weight each sample by
             # the inverse variance that gives its gap sum (small currents count less).
             sw = 1.0 / np.sqrt(dg[0] ** 2 + dg[1] ** 2)
-            jac = np.column_stack([dg[0], dg[1], -dg[0] * q[0], -dg[1] * q[1],
-                                   (g[0] + g[1]) / (1.0 + p[4])]) * sw[:, None]
+            jac = (
+                np.column_stack(
+                    [dg[0], dg[1], -dg[0] * q[0], -dg[1] * q[1], (g[0] + g[1]) / (1.0 + p[4])]
+                )
+                * sw[:, None]
+            )
             ata = jac.T @ jac
             damp = _PRIOR_REL * np.diag(np.diag(ata)) + 1e-30 * np.eye(5)
             step = np.linalg.solve(ata + damp, -jac.T @ (res * sw))
@@ -303,9 +330,18 @@ class RunnerSensing:
         blocks that do not fit count as unsensed (0: every such block alarms).
     """
 
-    def __init__(self, actuator: ActuatorParams, *, orders, learning_s: float, margin: float,
-                 hold_s: float, prior_m: float = 0.0, fast_margin: float = 0.0,
-                 alarm_stiffness_n_per_m: float = 0.0) -> None:
+    def __init__(
+        self,
+        actuator: ActuatorParams,
+        *,
+        orders,
+        learning_s: float,
+        margin: float,
+        hold_s: float,
+        prior_m: float = 0.0,
+        fast_margin: float = 0.0,
+        alarm_stiffness_n_per_m: float = 0.0,
+    ) -> None:
         self.observer = RunnerObserver(actuator)
         self.orders = np.asarray(tuple(orders), dtype=float)
         self.learning_s = float(learning_s)
@@ -317,7 +353,7 @@ class RunnerSensing:
         self.alarm_stiffness_n_per_m = float(alarm_stiffness_n_per_m)
         #: Driven blocks taken as the runner on (or slamming into) a pole face.
         self.alarm_blocks = 0
-        self._peaks: deque[tuple[float, float]] = deque()   # (duration [s], peak [m])
+        self._peaks: deque[tuple[float, float]] = deque()  # (duration [s], peak [m])
         self._hold(self.hold_s, self.prior_m)
         self._windows: deque[tuple[int, float, np.ndarray]] = deque(maxlen=6)
         self.sensed_blocks = 0
@@ -347,8 +383,12 @@ class RunnerSensing:
 
         Only for blocks the observer took in (well-formed, equal lengths).
         """
-        k = magnetic_stiffness(self.observer.actuator, np.asarray(current_1_a, dtype=float),
-                               np.asarray(current_2_a, dtype=float), 0.0)
+        k = magnetic_stiffness(
+            self.observer.actuator,
+            np.asarray(current_1_a, dtype=float),
+            np.asarray(current_2_a, dtype=float),
+            0.0,
+        )
         return float(np.max(k))
 
     @property
@@ -367,13 +407,14 @@ class RunnerSensing:
 
     def note_window(self, start_ns: int, rate_hz: float, planned_runner_m: np.ndarray) -> None:
         """Record the runner motion planned for a command window (empty: no plan, zero current)."""
-        self._windows.append((int(start_ns), float(rate_hz),
-                              np.asarray(planned_runner_m, dtype=float)))
+        self._windows.append(
+            (int(start_ns), float(rate_hz), np.asarray(planned_runner_m, dtype=float))
+        )
 
     def _planned_at(self, times_ns: np.ndarray) -> np.ndarray:
         """The plan the amplifier followed at each time (the newest window started by then)."""
         out = np.full(times_ns.size, np.nan)
-        for start, rate, plan in self._windows:   # oldest first: newer windows take over
+        for start, rate, plan in self._windows:  # oldest first: newer windows take over
             later = times_ns >= start
             out[later] = np.nan
             if plan.size:
@@ -382,8 +423,18 @@ class RunnerSensing:
                 out[inside] = plan[k[inside]]
         return out
 
-    def on_sense(self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v, current_1_a,
-                 current_2_a, *, active: bool, crank) -> bool:
+    def on_sense(
+        self,
+        start_ns: int,
+        rate_hz: float,
+        voltage_1_v,
+        voltage_2_v,
+        current_1_a,
+        current_2_a,
+        *,
+        active: bool,
+        crank,
+    ) -> bool:
         """Take one sense block; True when it taught something.
 
         ``active`` is False when the amplifier was idle or in fail-safe (the
@@ -397,18 +448,22 @@ class RunnerSensing:
             self.observer.reset()
             self._unseen(unseen)
             return False
-        track = self.observer.update(start_ns, rate_hz, voltage_1_v, voltage_2_v, current_1_a,
-                                     current_2_a)
+        track = self.observer.update(
+            start_ns, rate_hz, voltage_1_v, voltage_2_v, current_1_a, current_2_a
+        )
         travel = self.observer.actuator.travel_m
         if track is not None and float(np.nanmax(np.abs(track.runner_m), initial=0.0)) > travel:
-            track = None   # beyond the pole faces: not a runner position, a bad fit
+            track = None  # beyond the pole faces: not a runner position, a bad fit
             self.observer.reset()
             self.observer.refusal = 'beyond_poles'
         if track is None:
             why = self.observer.refusal
             self.refused_blocks[why] = self.refused_blocks.get(why, 0) + 1
-        if track is None and self.observer.refusal in _NOT_FOLLOWED \
-                and self._block_stiffness(current_1_a, current_2_a) > self.alarm_stiffness_n_per_m:
+        if (
+            track is None
+            and self.observer.refusal in _NOT_FOLLOWED
+            and self._block_stiffness(current_1_a, current_2_a) > self.alarm_stiffness_n_per_m
+        ):
             # Driven, yet no free runner fits the coils (it sits on a pole face or is
             # slamming into one): assume the runner anywhere up to the poles until
             # it is sensed again, which takes the force down at once.

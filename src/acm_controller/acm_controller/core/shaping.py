@@ -200,8 +200,15 @@ def _finite(name: str, value: np.ndarray | float) -> np.ndarray:
 
 
 def _raw_currents(
-    actuator: ActuatorParams, mode: str, force: np.ndarray, runner: np.ndarray, *,
-    smoothing_n: float | np.ndarray, bias_a: float, reference_n: float, split: str = 'smooth',
+    actuator: ActuatorParams,
+    mode: str,
+    force: np.ndarray,
+    runner: np.ndarray,
+    *,
+    smoothing_n: float | np.ndarray,
+    bias_a: float,
+    reference_n: float,
+    split: str = 'smooth',
 ) -> tuple[np.ndarray, np.ndarray]:
     km = actuator.force_constant_n_m2_per_a2
     if mode == 'shaped' and split == 'flux':
@@ -210,8 +217,10 @@ def _raw_currents(
         # which is Eqs. 17-18 (one coil off), so the force stays exact.
         b = np.maximum(np.maximum(smoothing_n, 0.25 * np.abs(force)), 1e-300)
         root = 4.0 * np.sqrt(km * b)
-        return (g1 * np.maximum(4.0 * b + force, 0.0) / root,
-                g2 * np.maximum(4.0 * b - force, 0.0) / root)
+        return (
+            g1 * np.maximum(4.0 * b + force, 0.0) / root,
+            g2 * np.maximum(4.0 * b - force, 0.0) / root,
+        )
     if mode == 'shaped':
         g1, g2 = coil_gaps(actuator, runner)
         total = np.hypot(force, smoothing_n)
@@ -244,27 +253,54 @@ def split_currents(
     """
     if split not in SPLITS:
         raise InputError(f'split {split!r} is not one of {", ".join(SPLITS)}')
-    return _raw_currents(actuator, 'shaped', np.asarray(force_n, dtype=float),
-                         np.asarray(runner_m, dtype=float), smoothing_n=smoothing_n,
-                         bias_a=0.0, reference_n=0.0, split=split)
+    return _raw_currents(
+        actuator,
+        'shaped',
+        np.asarray(force_n, dtype=float),
+        np.asarray(runner_m, dtype=float),
+        smoothing_n=smoothing_n,
+        bias_a=0.0,
+        reference_n=0.0,
+        split=split,
+    )
 
 
 def _feasible(
-    actuator: ActuatorParams, mount: MountParams, mode: str, force: np.ndarray,
-    runner: np.ndarray, from_force: np.ndarray, scale: float, *, smoothing_n: float,
-    bias_a: float, reference_n: float, stiffness_fraction: float, split: str,
+    actuator: ActuatorParams,
+    mount: MountParams,
+    mode: str,
+    force: np.ndarray,
+    runner: np.ndarray,
+    from_force: np.ndarray,
+    scale: float,
+    *,
+    smoothing_n: float,
+    bias_a: float,
+    reference_n: float,
+    stiffness_fraction: float,
+    split: str,
     runner_deviation_m: float = 0.0,
 ) -> bool:
     x = runner - (1.0 - scale) * from_force
-    i1, i2 = _raw_currents(actuator, mode, scale * force, x, smoothing_n=smoothing_n,
-                           bias_a=bias_a, reference_n=scale * reference_n, split=split)
+    i1, i2 = _raw_currents(
+        actuator,
+        mode,
+        scale * force,
+        x,
+        smoothing_n=smoothing_n,
+        bias_a=bias_a,
+        reference_n=scale * reference_n,
+        split=split,
+    )
     imax = actuator.max_current_a * (1.0 + _TOL)
     if max(float(np.max(i1)), float(np.max(i2))) > imax:
         return False
     if min(float(np.min(i1)), float(np.min(i2))) < -_TOL * actuator.max_current_a:
         return False
-    return bool(np.max(magnetic_stiffness_bound(actuator, i1, i2, x, runner_deviation_m))
-                <= stiffness_fraction * runner_stiffness_eq14(mount) * (1.0 + _TOL))
+    return bool(
+        np.max(magnetic_stiffness_bound(actuator, i1, i2, x, runner_deviation_m))
+        <= stiffness_fraction * runner_stiffness_eq14(mount) * (1.0 + _TOL)
+    )
 
 
 def force_scale_limit(
@@ -319,15 +355,33 @@ def force_scale_limit(
     """
     force = _finite('force request', force_n)
     runner = np.broadcast_to(_finite('runner displacement', runner_m), force.shape)
-    from_force = runner if runner_from_force_m is None else np.broadcast_to(
-        _finite('runner displacement', runner_from_force_m), force.shape)
-    ref = float(np.max(np.abs(force), initial=0.0)) if reference_amplitude_n is None \
+    from_force = (
+        runner
+        if runner_from_force_m is None
+        else np.broadcast_to(_finite('runner displacement', runner_from_force_m), force.shape)
+    )
+    ref = (
+        float(np.max(np.abs(force), initial=0.0))
+        if reference_amplitude_n is None
         else float(reference_amplitude_n)
+    )
+
     def feasible(scale: float) -> bool:
-        return _feasible(actuator, mount, mode, force, runner, from_force, scale,
-                         smoothing_n=smoothing_n, bias_a=bias_current_a, reference_n=ref,
-                         stiffness_fraction=stiffness_fraction, split=split,
-                         runner_deviation_m=runner_deviation_m)
+        return _feasible(
+            actuator,
+            mount,
+            mode,
+            force,
+            runner,
+            from_force,
+            scale,
+            smoothing_n=smoothing_n,
+            bias_a=bias_current_a,
+            reference_n=ref,
+            stiffness_fraction=stiffness_fraction,
+            split=split,
+            runner_deviation_m=runner_deviation_m,
+        )
 
     if feasible(1.0):
         return 1.0
@@ -414,8 +468,11 @@ def shape_currents(
         raise InputError(f'current shaping mode {mode!r} is not one of {", ".join(MODES)}')
     force = np.atleast_1d(_finite('force request', force_n))
     runner = np.broadcast_to(_finite('runner displacement', runner_m), force.shape)
-    from_force = runner if runner_from_force_m is None else np.broadcast_to(
-        _finite('runner displacement', runner_from_force_m), force.shape)
+    from_force = (
+        runner
+        if runner_from_force_m is None
+        else np.broadcast_to(_finite('runner displacement', runner_from_force_m), force.shape)
+    )
     g = np.broadcast_to(_finite('gain', 1.0 if gain is None else gain), force.shape)
     if np.any(g < 0.0) or np.any(g > 1.0):
         raise InputError('gain must be within [0, 1]')
@@ -423,17 +480,33 @@ def shape_currents(
         raise InputError(f'smoothing force must be finite and >= 0 N, got {smoothing_n!r}')
     if split not in SPLITS:
         raise InputError(f'split {split!r} is not one of {", ".join(SPLITS)}')
-    bias = effective_bias_current(actuator, mount, requested_a=bias_current_a,
-                                  stiffness_fraction=bias_stiffness_fraction) \
-        if mode == 'bias' else 0.0
-    ref = float(np.max(np.abs(force), initial=0.0)) if reference_amplitude_n is None \
+    bias = (
+        effective_bias_current(
+            actuator, mount, requested_a=bias_current_a, stiffness_fraction=bias_stiffness_fraction
+        )
+        if mode == 'bias'
+        else 0.0
+    )
+    ref = (
+        float(np.max(np.abs(force), initial=0.0))
+        if reference_amplitude_n is None
         else float(reference_amplitude_n)
+    )
     if force_scale is None:
         scale = force_scale_limit(
-            actuator, mount, force, runner, mode=mode, runner_from_force_m=from_force,
-            smoothing_n=smoothing_n, split=split, bias_current_a=max(bias, _TOL),
-            reference_amplitude_n=ref, stiffness_fraction=stiffness_fraction,
-            runner_deviation_m=runner_deviation_m)
+            actuator,
+            mount,
+            force,
+            runner,
+            mode=mode,
+            runner_from_force_m=from_force,
+            smoothing_n=smoothing_n,
+            split=split,
+            bias_current_a=max(bias, _TOL),
+            reference_amplitude_n=ref,
+            stiffness_fraction=stiffness_fraction,
+            runner_deviation_m=runner_deviation_m,
+        )
     else:
         scale = float(force_scale)
         if not 0.0 <= scale <= 1.0:
@@ -441,12 +514,21 @@ def shape_currents(
     if mode == 'shaped':
         eff = scale * g
         x = runner - (1.0 - eff) * from_force
-        i1, i2 = _raw_currents(actuator, mode, eff * force, x, smoothing_n=smoothing_n * g,
-                               bias_a=bias, reference_n=ref, split=split)
+        i1, i2 = _raw_currents(
+            actuator,
+            mode,
+            eff * force,
+            x,
+            smoothing_n=smoothing_n * g,
+            bias_a=bias,
+            reference_n=ref,
+            split=split,
+        )
     else:
         x = runner - (1.0 - scale) * from_force
-        i1, i2 = _raw_currents(actuator, mode, scale * force, x, smoothing_n=0.0,
-                               bias_a=bias, reference_n=scale * ref)
+        i1, i2 = _raw_currents(
+            actuator, mode, scale * force, x, smoothing_n=0.0, bias_a=bias, reference_n=scale * ref
+        )
         root = np.sqrt(g)
         i1, i2 = i1 * root, i2 * root
     imax = actuator.max_current_a

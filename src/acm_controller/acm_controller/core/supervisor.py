@@ -233,8 +233,11 @@ class Supervisor:
         if not self._enabled:
             reason = self._disable_reason
         elif self._last_valid_ns is None:
-            reason = (f'estimate invalid: {self._status_text}'
-                      if self._last_stamp_ns is not None else 'no valid estimate yet')
+            reason = (
+                f'estimate invalid: {self._status_text}'
+                if self._last_stamp_ns is not None
+                else 'no valid estimate yet'
+            )
         elif tripped:
             reason = f'no valid estimate for {(since or 0) / 1e6:.0f} ms'
         elif not self._estimate_ok:

@@ -71,8 +71,9 @@ class OperatingPoint:
         return np.asarray(self.force_phasor) / np.asarray(self.speed_phasor)
 
 
-def force_phasor(t_ns: np.ndarray, force_n: np.ndarray, crank_angle_rad: np.ndarray,
-                 orders: Sequence[float]) -> np.ndarray:
+def force_phasor(
+    t_ns: np.ndarray, force_n: np.ndarray, crank_angle_rad: np.ndarray, orders: Sequence[float]
+) -> np.ndarray:
     """Harmonics ``F_k`` with ``F(t) ~ sum_k |F_k| cos(k theta(t) + arg F_k)`` [N].
 
     Parameters
@@ -116,8 +117,9 @@ def mean_speed_phasor(amplitudes: np.ndarray, phases: np.ndarray) -> np.ndarray:
     return np.mean(a * np.exp(1j * p), axis=0)
 
 
-def gains_from_points(points: Sequence[OperatingPoint], rpm_grid: Sequence[float],
-                      load_grid: Sequence[float]) -> np.ndarray:
+def gains_from_points(
+    points: Sequence[OperatingPoint], rpm_grid: Sequence[float], load_grid: Sequence[float]
+) -> np.ndarray:
     """Arrange measured points on the grid: gains of shape (orders, rpm, load).
 
     Every grid node must have exactly one point (matched to 1 rev/min and
@@ -139,8 +141,14 @@ def gains_from_points(points: Sequence[OperatingPoint], rpm_grid: Sequence[float
 
 
 def runner_displacement_from_sense(
-    actuator: ActuatorParams, *, voltage_v: np.ndarray, current_a: np.ndarray,
-    rate_hz: float, carrier_hz: float, coil: int, window: int | None = None,
+    actuator: ActuatorParams,
+    *,
+    voltage_v: np.ndarray,
+    current_a: np.ndarray,
+    rate_hz: float,
+    carrier_hz: float,
+    coil: int,
+    window: int | None = None,
 ) -> np.ndarray:
     """Runner displacement from one coil's sampled voltage and current (Eq. 26) [m].
 
@@ -204,13 +212,18 @@ def runner_displacement_from_sense(
     v_ind = np.abs(z.imag) * i_amp
     out = np.full(n, np.nan)
     out[ok] = act.runner_displacement_from_carrier(
-        actuator, carrier_omega_rad_s=2 * np.pi * carrier_hz, current_amplitude_a=i_amp[ok],
-        voltage_amplitude_v=v_ind[ok], coil=coil)
+        actuator,
+        carrier_omega_rad_s=2 * np.pi * carrier_hz,
+        current_amplitude_a=i_amp[ok],
+        voltage_amplitude_v=v_ind[ok],
+        coil=coil,
+    )
     return out
 
 
-def insitu_force_phasor(mount: MountParams, runner_phasor_m: np.ndarray,
-                        orders: Sequence[float], speed_rad_s: float) -> np.ndarray:
+def insitu_force_phasor(
+    mount: MountParams, runner_phasor_m: np.ndarray, orders: Sequence[float], speed_rad_s: float
+) -> np.ndarray:
     """Chassis-force harmonics from the runner's harmonics, through the model [N].
 
     With the actuator passive (carrier only) and the base fixed, the runner
@@ -224,4 +237,3 @@ def insitu_force_phasor(mount: MountParams, runner_phasor_m: np.ndarray,
         r = mnt.frequency_response(mount, f_hz)
         out.append(complex(r.kyx[0] / r.txc[0] * xr))
     return np.array(out)
-

@@ -74,17 +74,17 @@ TWO_PI = 2.0 * math.pi
 FOUR_PI = 4.0 * math.pi
 
 FAULT_KINDS = (
-    'missed_tooth',        # a period about twice (or more) its prediction
-    'extra_edge',          # a period much shorter than its prediction (noise edge)
-    'gap_mismatch',        # the gap where a tooth should be, or a tooth where the gap should be
-    'dropout',             # no edge for dropout_periods expected periods
-    'out_of_order',        # edge times not ascending (in a block, or across blocks)
-    'duplicate',           # the same edge time twice (dropped, the lock is kept)
-    'garbage',             # NaN, non-integer, or outside the block window
-    'block_gap',           # a block window does not start where the previous one ended
-    'cam_mismatch',        # a cam edge contradicting the revolution count (resync)
-    'cam_spurious',        # a cam edge far from where any cam edge can be (ignored)
-    'cam_missing',         # a cycle without its cam edge (the lock is kept)
+    'missed_tooth',  # a period about twice (or more) its prediction
+    'extra_edge',  # a period much shorter than its prediction (noise edge)
+    'gap_mismatch',  # the gap where a tooth should be, or a tooth where the gap should be
+    'dropout',  # no edge for dropout_periods expected periods
+    'out_of_order',  # edge times not ascending (in a block, or across blocks)
+    'duplicate',  # the same edge time twice (dropped, the lock is kept)
+    'garbage',  # NaN, non-integer, or outside the block window
+    'block_gap',  # a block window does not start where the previous one ended
+    'cam_mismatch',  # a cam edge contradicting the revolution count (resync)
+    'cam_spurious',  # a cam edge far from where any cam edge can be (ignored)
+    'cam_missing',  # a cycle without its cam edge (the lock is kept)
     'speed_out_of_range',  # entered OUT_OF_RANGE
 )
 
@@ -133,8 +133,12 @@ class CrankPoints:
         parts = [p for p in parts if len(p)]
         if not parts:
             return cls.empty()
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                     ('t_ns', 'theta_rad', 'tooth', 'revolution', 'epoch')))
+        return cls(
+            *(
+                np.concatenate([getattr(p, f) for p in parts])
+                for f in ('t_ns', 'theta_rad', 'tooth', 'revolution', 'epoch')
+            )
+        )
 
 
 @dataclass(frozen=True)
@@ -218,8 +222,9 @@ class CrankDecoder:
         Learned tooth-pitch errors to remove; none if omitted.
     """
 
-    def __init__(self, settings: EstimatorSettings | None = None, *,
-                 tooth_table: ToothTable | None = None) -> None:
+    def __init__(
+        self, settings: EstimatorSettings | None = None, *, tooth_table: ToothTable | None = None
+    ) -> None:
         self.settings = settings if settings is not None else EstimatorSettings()
         self.settings.validate()
         s = self.settings
@@ -298,9 +303,13 @@ class CrankDecoder:
         """Faults seen so far, by kind (every kind of :data:`FAULT_KINDS` present)."""
         return dict(self._counts)
 
-    def process_block(self, cas_edges_ns: Sequence[int] | np.ndarray,
-                      cam_edges_ns: Sequence[int] | np.ndarray,
-                      window_start_ns: int, window_end_ns: int) -> DecodedBlock:
+    def process_block(
+        self,
+        cas_edges_ns: Sequence[int] | np.ndarray,
+        cam_edges_ns: Sequence[int] | np.ndarray,
+        window_start_ns: int,
+        window_end_ns: int,
+    ) -> DecodedBlock:
         """Decode one block of edges.
 
         Parameters
@@ -340,8 +349,9 @@ class CrankDecoder:
         self._out = []
         return DecodedBlock(pts, self.status, we)
 
-    def angle_speed_at(self, t_ns: np.ndarray | Sequence[int] | int
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def angle_speed_at(
+        self, t_ns: np.ndarray | Sequence[int] | int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Crank angle and speed at given times, by a local cubic through the tooth points.
 
         Between confirmed edges a cubic is fitted by least squares to the 6
@@ -394,8 +404,14 @@ class CrankDecoder:
         """The crank joint state at ``t_ns`` (see :meth:`angle_speed_at`)."""
         a, w, known, extra = self.angle_speed_at(int(t_ns))
         status = self.status
-        return CrankState(int(t_ns), bool(known[0]) and status == Status.OK, status,
-                          float(a[0]), float(w[0]), bool(extra[0]))
+        return CrankState(
+            int(t_ns),
+            bool(known[0]) and status == Status.OK,
+            status,
+            float(a[0]),
+            float(w[0]),
+            bool(extra[0]),
+        )
 
     def mean_speed_rad_s(self) -> float:
         """Mean crank speed over the last firing period of confirmed edges [rad/s], NaN if none."""
@@ -434,8 +450,9 @@ class CrankDecoder:
         if t is not None:
             self._hist = [t]
 
-    def _clean(self, edges: Sequence[int] | np.ndarray, ws: int, we: int, *,
-               cam: bool) -> np.ndarray | None:
+    def _clean(
+        self, edges: Sequence[int] | np.ndarray, ws: int, we: int, *, cam: bool
+    ) -> np.ndarray | None:
         """Validated edge times (+ half a tick), or None after a fault that voids the block."""
         try:
             arr = np.asarray(edges)
@@ -524,7 +541,8 @@ class CrankDecoder:
                 self._emit(p)
             self._pending = (t, j_next, rev)
             if self._c_last_cam is not None and c_new - self._c_last_cam > (
-                    FOUR_PI + 2.0 * self._cam_tol):
+                FOUR_PI + 2.0 * self._cam_tol
+            ):
                 self._counts['cam_missing'] += 1
                 self._c_last_cam += FOUR_PI
             return
@@ -550,7 +568,8 @@ class CrankDecoder:
         if r > self.settings.dropout_periods:
             kind = 'dropout'
         elif (j_next == 0 and r < self._lo) or (
-                j_next != 0 and self.settings.gap_ratio_min <= r <= self.settings.gap_ratio_max):
+            j_next != 0 and self.settings.gap_ratio_min <= r <= self.settings.gap_ratio_max
+        ):
             kind = 'gap_mismatch'
         elif r > self._hi:
             kind = 'missed_tooth'
@@ -574,8 +593,11 @@ class CrankDecoder:
         s = self.settings
         r_norm = p1 / p0
         g1, g2 = p2 / p1, p2 / p3
-        if not (self._lo <= r_norm <= self._hi and s.gap_ratio_min <= g1 <= s.gap_ratio_max
-                and s.gap_ratio_min <= g2 <= s.gap_ratio_max):
+        if not (
+            self._lo <= r_norm <= self._hi
+            and s.gap_ratio_min <= g1 <= s.gap_ratio_max
+            and s.gap_ratio_min <= g2 <= s.gap_ratio_max
+        ):
             return
         # h[3] is tooth 0, h[4] tooth 1 of revolution 0
         a, dang = self._a, self._dang
@@ -646,9 +668,13 @@ class CrankDecoder:
         if not out:
             return CrankPoints.empty()
         t, th, j, rev = zip(*out, strict=True)
-        return CrankPoints(np.array(t, dtype=np.int64), np.array(th), np.array(j, dtype=np.int64),
-                           np.array(rev, dtype=np.int64),
-                           np.full(len(t), self._epoch, dtype=np.int64))
+        return CrankPoints(
+            np.array(t, dtype=np.int64),
+            np.array(th),
+            np.array(j, dtype=np.int64),
+            np.array(rev, dtype=np.int64),
+            np.full(len(t), self._epoch, dtype=np.int64),
+        )
 
     def _flush_history(self) -> None:
         if not self._h_new:
@@ -731,11 +757,16 @@ def _local_cubic(ht: np.ndarray, hth: np.ndarray, tq: np.ndarray) -> tuple[np.nd
     return ang, spd
 
 
-def decode_edges(cas_edges_ns: Sequence[int] | np.ndarray,
-                 cam_edges_ns: Sequence[int] | np.ndarray, *,
-                 settings: EstimatorSettings | None = None,
-                 tooth_table: ToothTable | None = None, block_ns: int = 10_000_000,
-                 start_ns: int | None = None, end_ns: int | None = None) -> DecodedTrack:
+def decode_edges(
+    cas_edges_ns: Sequence[int] | np.ndarray,
+    cam_edges_ns: Sequence[int] | np.ndarray,
+    *,
+    settings: EstimatorSettings | None = None,
+    tooth_table: ToothTable | None = None,
+    block_ns: int = 10_000_000,
+    start_ns: int | None = None,
+    end_ns: int | None = None,
+) -> DecodedTrack:
     """Run the streaming decoder over a whole record (batch form, for replay and tests).
 
     Parameters
@@ -766,11 +797,16 @@ def decode_edges(cas_edges_ns: Sequence[int] | np.ndarray,
     parts, ends, stats = [], [], []
     for ws in range(t0, t1, int(block_ns)):
         we = min(ws + int(block_ns), t1)
-        a = cas[np.searchsorted(cas, ws):np.searchsorted(cas, we)]
-        b = cam[np.searchsorted(cam, ws):np.searchsorted(cam, we)]
+        a = cas[np.searchsorted(cas, ws) : np.searchsorted(cas, we)]
+        b = cam[np.searchsorted(cam, ws) : np.searchsorted(cam, we)]
         out = dec.process_block(a, b, ws, we)
         parts.append(out.points)
         ends.append(we)
         stats.append(int(out.status))
-    return DecodedTrack(CrankPoints.concatenate(parts), np.array(ends, dtype=np.int64),
-                        np.array(stats, dtype=np.int64), dec.fault_counts, dec)
+    return DecodedTrack(
+        CrankPoints.concatenate(parts),
+        np.array(ends, dtype=np.int64),
+        np.array(stats, dtype=np.int64),
+        dec.fault_counts,
+        dec,
+    )

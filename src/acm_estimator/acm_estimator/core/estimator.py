@@ -25,9 +25,14 @@ from acm_estimator.core.harmonics import HarmonicAnalyzer, HarmonicEstimate
 from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import ToothErrorLearner, ToothTable
 
-__all__ = ['MAX_EDGES_PER_BLOCK', 'EdgeBlock', 'Estimator', 'HarmonicResult',
-           'pulse_block_problem',
-           'run_estimator']
+__all__ = [
+    'MAX_EDGES_PER_BLOCK',
+    'EdgeBlock',
+    'Estimator',
+    'HarmonicResult',
+    'pulse_block_problem',
+    'run_estimator',
+]
 
 TWO_PI = 2.0 * math.pi
 
@@ -37,9 +42,14 @@ MAX_EDGES_PER_BLOCK = 20000
 10 ms; a larger message is refused before its edges are copied)."""
 
 
-def pulse_block_problem(start_ns: int, end_ns: int, n_edges: int, *,
-                        previous_end_ns: int | None,
-                        max_edges: int = MAX_EDGES_PER_BLOCK) -> str:
+def pulse_block_problem(
+    start_ns: int,
+    end_ns: int,
+    n_edges: int,
+    *,
+    previous_end_ns: int | None,
+    max_edges: int = MAX_EDGES_PER_BLOCK,
+) -> str:
     """Why a pulse block cannot be the next block of the stream ('' when it can).
 
     Parameters
@@ -66,8 +76,10 @@ def pulse_block_problem(start_ns: int, end_ns: int, n_edges: int, *,
     if n_edges > max_edges:
         return f'{n_edges} edges, more than the {max_edges} a block may carry'
     if previous_end_ns is not None and start_ns < previous_end_ns:
-        return (f'window starts at {start_ns} ns, before the stream\'s {previous_end_ns} ns '
-                '(a stray or repeated block)')
+        return (
+            f"window starts at {start_ns} ns, before the stream's {previous_end_ns} ns "
+            '(a stray or repeated block)'
+        )
     return ''
 
 
@@ -149,9 +161,13 @@ class Estimator:
         Tooth-pitch errors to remove from the start (e.g. loaded from a file).
     """
 
-    def __init__(self, settings: EstimatorSettings | None = None, *,
-                 gain_map: GainMap | None = None,
-                 tooth_table: ToothTable | None = None) -> None:
+    def __init__(
+        self,
+        settings: EstimatorSettings | None = None,
+        *,
+        gain_map: GainMap | None = None,
+        tooth_table: ToothTable | None = None,
+    ) -> None:
         self.settings = settings if settings is not None else EstimatorSettings()
         self.settings.validate()
         self.decoder = CrankDecoder(self.settings, tooth_table=tooth_table)
@@ -201,10 +217,16 @@ class Estimator:
         """Crank joint state at ``t_ns`` (interpolated, or extrapolated a little)."""
         return self.decoder.crank_state_at(t_ns)
 
-    def process_block(self, cas_edges_ns: Sequence[int] | np.ndarray,
-                      cam_edges_ns: Sequence[int] | np.ndarray, window_start_ns: int,
-                      window_end_ns: int, *, load: float = math.nan,
-                      fuel_cut: bool = False) -> list[HarmonicResult]:
+    def process_block(
+        self,
+        cas_edges_ns: Sequence[int] | np.ndarray,
+        cam_edges_ns: Sequence[int] | np.ndarray,
+        window_start_ns: int,
+        window_end_ns: int,
+        *,
+        load: float = math.nan,
+        fuel_cut: bool = False,
+    ) -> list[HarmonicResult]:
         """Process one block of crank and cam edges.
 
         Parameters
@@ -226,8 +248,9 @@ class Estimator:
             plus, when the decoder is not OK at the block end, one invalid
             result stamped ``window_end_ns`` carrying the status.
         """
-        block = self.decoder.process_block(cas_edges_ns, cam_edges_ns, window_start_ns,
-                                           window_end_ns)
+        block = self.decoder.process_block(
+            cas_edges_ns, cam_edges_ns, window_start_ns, window_end_ns
+        )
         s = self.settings
         if s.learn_tooth_errors:
             self.learner.add_points(block.points, fuel_cut=bool(fuel_cut))
@@ -274,16 +297,27 @@ class Estimator:
         st = self.decoder.crank_state_at(int(t_ns))
         last = self._latest
         if last is None:
-            return self._status_only(int(t_ns), self.decoder.status if self.decoder.status
-                                     != Status.OK else Status.SYNCING, math.nan)
+            return self._status_only(
+                int(t_ns),
+                self.decoder.status if self.decoder.status != Status.OK else Status.SYNCING,
+                math.nan,
+            )
         age_ok = (int(t_ns) - last.stamp_ns) * 1e-9 <= max_age_s
         valid = bool(last.valid and st.valid and age_ok)
-        status = last.status if not last.valid else (st.status if not st.valid else (
-            Status.OK if age_ok else Status.NO_SIGNAL))
+        status = (
+            last.status
+            if not last.valid
+            else (st.status if not st.valid else (Status.OK if age_ok else Status.NO_SIGNAL))
+        )
         # The mean (trend) speed of the window, not the instantaneous one, is
         # what extrapolates the angle over the command window.
-        return replace(last, stamp_ns=int(t_ns), valid=valid, status=status,
-                       crank_angle_rad=float(st.angle_rad) if st.valid else math.nan)
+        return replace(
+            last,
+            stamp_ns=int(t_ns),
+            valid=valid,
+            status=status,
+            crank_angle_rad=float(st.angle_rad) if st.valid else math.nan,
+        )
 
     # ------------------------------------------------------------------ internals
     def _result(self, est: HarmonicEstimate, load: float) -> HarmonicResult:
@@ -295,9 +329,13 @@ class Estimator:
         ph_n = (math.nan,) * m
         rpm = est.speed_rad_s * 60.0 / TWO_PI
         if valid and self.gain_map is not None:
-            look = self.gain_map.lookup(rpm, load, orders=est.orders,
-                                        rpm_margin=s.map_rpm_margin,
-                                        load_margin=s.map_load_margin)
+            look = self.gain_map.lookup(
+                rpm,
+                load,
+                orders=est.orders,
+                rpm_margin=s.map_rpm_margin,
+                load_margin=s.map_load_margin,
+            )
             if not look.inside:
                 status, valid = Status.OUTSIDE_MAP, False
             else:
@@ -306,12 +344,22 @@ class Estimator:
                 amp_n = tuple(float(v) for v in np.abs(f))
                 ph_n = tuple(float(v) for v in np.angle(f))
         return HarmonicResult(
-            stamp_ns=est.stamp_ns, valid=valid, status=status,
-            crank_angle_rad=est.crank_angle_rad, speed_rad_s=est.speed_rad_s, speed_rpm=rpm,
-            load=load, window_s=est.window_s, orders=est.orders,
-            frequency_hz=est.frequency_hz, amplitude_n=amp_n, phase_rad=ph_n,
-            speed_amplitude_rad_s=est.amplitude_rad_s, speed_phase_rad=est.phase_rad,
-            quality=est.quality)
+            stamp_ns=est.stamp_ns,
+            valid=valid,
+            status=status,
+            crank_angle_rad=est.crank_angle_rad,
+            speed_rad_s=est.speed_rad_s,
+            speed_rpm=rpm,
+            load=load,
+            window_s=est.window_s,
+            orders=est.orders,
+            frequency_hz=est.frequency_hz,
+            amplitude_n=amp_n,
+            phase_rad=ph_n,
+            speed_amplitude_rad_s=est.amplitude_rad_s,
+            speed_phase_rad=est.phase_rad,
+            quality=est.quality,
+        )
 
     def _status_only(self, stamp_ns: int, status: Status, load: float) -> HarmonicResult:
         orders = tuple(float(k) for k in self.settings.orders)
@@ -320,17 +368,31 @@ class Estimator:
         st = self.decoder.crank_state_at(stamp_ns)
         w = st.speed_rad_s if math.isfinite(st.speed_rad_s) else math.nan
         return HarmonicResult(
-            stamp_ns=stamp_ns, valid=False, status=status, crank_angle_rad=st.angle_rad,
-            speed_rad_s=w, speed_rpm=w * 60.0 / TWO_PI, load=load, window_s=0.0,
-            orders=orders, frequency_hz=tuple(float(k * w / TWO_PI) for k in orders),
-            amplitude_n=nan, phase_rad=nan, speed_amplitude_rad_s=nan, speed_phase_rad=nan,
-            quality=(0.0,) * m)
+            stamp_ns=stamp_ns,
+            valid=False,
+            status=status,
+            crank_angle_rad=st.angle_rad,
+            speed_rad_s=w,
+            speed_rpm=w * 60.0 / TWO_PI,
+            load=load,
+            window_s=0.0,
+            orders=orders,
+            frequency_hz=tuple(float(k * w / TWO_PI) for k in orders),
+            amplitude_n=nan,
+            phase_rad=nan,
+            speed_amplitude_rad_s=nan,
+            speed_phase_rad=nan,
+            quality=(0.0,) * m,
+        )
 
 
-def run_estimator(blocks: Iterable[EdgeBlock], *, settings: EstimatorSettings | None = None,
-                  gain_map: GainMap | None = None,
-                  tooth_table: ToothTable | None = None) -> tuple[list[HarmonicResult],
-                                                                  Estimator]:
+def run_estimator(
+    blocks: Iterable[EdgeBlock],
+    *,
+    settings: EstimatorSettings | None = None,
+    gain_map: GainMap | None = None,
+    tooth_table: ToothTable | None = None,
+) -> tuple[list[HarmonicResult], Estimator]:
     """Batch form of :class:`Estimator`: all blocks of a record in, all results out.
 
     Parameters
@@ -350,6 +412,12 @@ def run_estimator(blocks: Iterable[EdgeBlock], *, settings: EstimatorSettings | 
     est = Estimator(settings, gain_map=gain_map, tooth_table=tooth_table)
     out: list[HarmonicResult] = []
     for b in blocks:
-        out += est.process_block(b.cas_edges_ns, b.cam_edges_ns, b.window_start_ns,
-                                 b.window_end_ns, load=b.load, fuel_cut=b.fuel_cut)
+        out += est.process_block(
+            b.cas_edges_ns,
+            b.cam_edges_ns,
+            b.window_start_ns,
+            b.window_end_ns,
+            load=b.load,
+            fuel_cut=b.fuel_cut,
+        )
     return out, est

@@ -113,8 +113,15 @@ class GainMap:
     metadata: dict[str, Any] = field(default_factory=dict)
     source: str = ''
 
-    def lookup(self, rpm: float, load: float, *, orders: Sequence[float] | None = None,
-               rpm_margin: float = 100.0, load_margin: float = 0.05) -> GainLookup:
+    def lookup(
+        self,
+        rpm: float,
+        load: float,
+        *,
+        orders: Sequence[float] | None = None,
+        rpm_margin: float = 100.0,
+        load_margin: float = 0.05,
+    ) -> GainLookup:
         """Gains at an operating point.
 
         Parameters
@@ -154,8 +161,12 @@ class GainMap:
         j, fq = _cell(q, lg)
         g = self.gain
         i1, j1 = min(i + 1, rg.size - 1), min(j + 1, lg.size - 1)
-        val = ((1 - fr) * (1 - fq) * g[:, i, j] + fr * (1 - fq) * g[:, i1, j]
-               + (1 - fr) * fq * g[:, i, j1] + fr * fq * g[:, i1, j1])
+        val = (
+            (1 - fr) * (1 - fq) * g[:, i, j]
+            + fr * (1 - fq) * g[:, i1, j]
+            + (1 - fr) * fq * g[:, i, j1]
+            + fr * fq * g[:, i1, j1]
+        )
         out = nan.copy()
         for n, k in enumerate(want):
             for m, ko in enumerate(self.orders):
@@ -193,10 +204,16 @@ def _cell(x: float, grid: np.ndarray) -> tuple[int, float]:
     return i, (x - grid[i]) / (grid[i + 1] - grid[i])
 
 
-def make_gain_map(orders: Sequence[float] | np.ndarray, rpm_grid: Sequence[float] | np.ndarray,
-                  load_grid: Sequence[float] | np.ndarray, gains: Sequence[Any] | np.ndarray, *,
-                  metadata: Mapping[str, Any] | None = None, origin: str = 'gain map',
-                  source: str = '') -> GainMap:
+def make_gain_map(
+    orders: Sequence[float] | np.ndarray,
+    rpm_grid: Sequence[float] | np.ndarray,
+    load_grid: Sequence[float] | np.ndarray,
+    gains: Sequence[Any] | np.ndarray,
+    *,
+    metadata: Mapping[str, Any] | None = None,
+    origin: str = 'gain map',
+    source: str = '',
+) -> GainMap:
     """Build and validate a gain map.
 
     Parameters
@@ -225,8 +242,9 @@ def make_gain_map(orders: Sequence[float] | np.ndarray, rpm_grid: Sequence[float
     g = np.asarray(gains, dtype=complex)
     want = (len(ords), rg.size, lg.size)
     if g.shape != want:
-        raise GainMapError(f'{origin}: gains have shape {g.shape}, expected {want} '
-                           '(orders, rpm_grid, load_grid)')
+        raise GainMapError(
+            f'{origin}: gains have shape {g.shape}, expected {want} (orders, rpm_grid, load_grid)'
+        )
     if not np.all(np.isfinite(g)):
         raise GainMapError(f'{origin}: gains must be finite')
     return GainMap(tuple(ords), rg, lg, g, dict(metadata or {}), source)
@@ -239,8 +257,9 @@ def _grid(values: Any, name: str, origin: str) -> np.ndarray:
     bad = np.flatnonzero(np.diff(grid) <= 0)
     if bad.size:
         i = int(bad[0])
-        raise GainMapError(f'{origin}: {name} must be strictly increasing '
-                           f'(got {grid[i + 1]:g} after {grid[i]:g})')
+        raise GainMapError(
+            f'{origin}: {name} must be strictly increasing (got {grid[i + 1]:g} after {grid[i]:g})'
+        )
     if name == 'rpm_grid' and grid[0] <= 0:
         raise GainMapError(f'{origin}: rpm_grid must be positive, got {grid[0]:g}')
     return grid
@@ -265,8 +284,9 @@ def _matrix(values: Any, name: str, shape: tuple[int, int], origin: str) -> np.n
     rows = []
     for i, row in enumerate(values):
         if not isinstance(row, list) or len(row) != shape[1]:
-            raise GainMapError(f'{origin}: {name}[{i}] must be a list of {shape[1]} numbers '
-                               '(one per load)')
+            raise GainMapError(
+                f'{origin}: {name}[{i}] must be a list of {shape[1]} numbers (one per load)'
+            )
         rows.append(_numbers(row, f'{name}[{i}]', origin))
     return np.array(rows, dtype=float)
 
@@ -303,8 +323,9 @@ def load_gain_map(path: str | Path) -> GainMap:
     lg = _grid(m['load_grid'], 'load_grid', origin)
     entries = m['gains']
     if not isinstance(entries, list) or len(entries) != len(ords):
-        raise GainMapError(f'{origin}: gains must be a list with one entry per order '
-                           f'({len(ords)})')
+        raise GainMapError(
+            f'{origin}: gains must be a list with one entry per order ({len(ords)})'
+        )
     tables = []
     for n, (k, ent) in enumerate(zip(ords, entries, strict=True)):
         if not isinstance(ent, dict):
@@ -325,8 +346,15 @@ def load_gain_map(path: str | Path) -> GainMap:
     meta = m.get('metadata') or {}
     if not isinstance(meta, dict):
         raise GainMapError(f'{origin}: metadata must be a mapping')
-    return make_gain_map(ords, rg, lg, np.array(tables) if tables else np.zeros((0, 0, 0)),
-                         metadata=meta, origin=origin, source=origin)
+    return make_gain_map(
+        ords,
+        rg,
+        lg,
+        np.array(tables) if tables else np.zeros((0, 0, 0)),
+        metadata=meta,
+        origin=origin,
+        source=origin,
+    )
 
 
 def save_gain_map(gain_map: GainMap, path: str | Path, *, header: str = '') -> None:
@@ -350,15 +378,16 @@ def save_gain_map(gain_map: GainMap, path: str | Path, *, header: str = '') -> N
         'rpm_grid': [float(v) for v in gain_map.rpm_grid],
         'load_grid': [float(v) for v in gain_map.load_grid],
         'gains': [
-            {'order': float(k),
-             'gain_real': [[float(v) for v in row] for row in gain_map.gain[n].real],
-             'gain_imag': [[float(v) for v in row] for row in gain_map.gain[n].imag]}
+            {
+                'order': float(k),
+                'gain_real': [[float(v) for v in row] for row in gain_map.gain[n].real],
+                'gain_imag': [[float(v) for v in row] for row in gain_map.gain[n].imag],
+            }
             for n, k in enumerate(gain_map.orders)
         ],
         'metadata': _plain(gain_map.metadata),
     }
-    text = yaml.safe_dump({'gain_map': body}, default_flow_style=None, sort_keys=False,
-                          width=99)
+    text = yaml.safe_dump({'gain_map': body}, default_flow_style=None, sort_keys=False, width=99)
     Path(path).write_text('\n'.join(lines) + '\n' + text, encoding='utf-8')
 
 

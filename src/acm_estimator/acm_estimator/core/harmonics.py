@@ -173,25 +173,26 @@ class HarmonicEstimate:
 
 
 class _Design(NamedTuple):
-    x: np.ndarray        # (N, p) basis of the time fit at the tooth angles
-    pinv: np.ndarray     # (p, N)
+    x: np.ndarray  # (N, p) basis of the time fit at the tooth angles
+    pinv: np.ndarray  # (p, N)
     cov_diag: np.ndarray  # diag of (X^T X)^-1, (p,)
-    dgrid: np.ndarray    # (G, p) d basis / d theta on the grid
-    proj: np.ndarray     # (p, G) least-squares projection of the speed on its basis
+    dgrid: np.ndarray  # (G, p) d basis / d theta on the grid
+    proj: np.ndarray  # (p, G) least-squares projection of the speed on its basis
     end_row: np.ndarray  # (p,) speed basis at the window end (trend part only)
 
 
 _cache: dict[bytes, _Design] = {}
 
 
-def _basis(theta: np.ndarray, thc: float, half: float, cyc0: float, degree: int,
-           orders: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _basis(
+    theta: np.ndarray, thc: float, half: float, cyc0: float, degree: int, orders: tuple[float, ...]
+) -> tuple[np.ndarray, np.ndarray]:
     """Basis values and angle derivatives at ``theta`` (unwrapped) [1], [1/rad]."""
     u = (theta - thc) / half
     arg = theta - cyc0
     cols, dcols = [], []
     for p in range(degree + 1):
-        cols.append(u ** p)
+        cols.append(u**p)
         dcols.append(p * u ** (p - 1) / half if p else np.zeros_like(u))
     for k in orders:
         c, s = np.cos(k * arg), np.sin(k * arg)
@@ -203,8 +204,10 @@ def _basis(theta: np.ndarray, thc: float, half: float, cyc0: float, degree: int,
 def _design(theta: np.ndarray, degree: int, orders: tuple[float, ...]) -> _Design:
     th0 = float(theta[0])
     cyc0 = FOUR_PI * math.floor(th0 / FOUR_PI)
-    key = (np.round(theta - th0, 10).tobytes()
-           + np.array([round(th0 - cyc0, 10), degree, *orders]).tobytes())
+    key = (
+        np.round(theta - th0, 10).tobytes()
+        + np.array([round(th0 - cyc0, 10), degree, *orders]).tobytes()
+    )
     d = _cache.get(key)
     if d is not None:
         return d
@@ -217,7 +220,7 @@ def _design(theta: np.ndarray, degree: int, orders: tuple[float, ...]) -> _Desig
     sg, dg = _basis(grid, thc, half, cyc0, degree, orders)
     proj = np.linalg.pinv(sg)
     end_row = np.zeros(x.shape[1])
-    end_row[:degree + 1] = 1.0   # u = 1 at the window end
+    end_row[: degree + 1] = 1.0  # u = 1 at the window end
     d = _Design(x, pinv, cov_diag, dg, proj, end_row)
     if len(_cache) >= _CACHE_MAX:
         _cache.clear()
@@ -225,8 +228,9 @@ def _design(theta: np.ndarray, degree: int, orders: tuple[float, ...]) -> _Desig
     return d
 
 
-def fit_window(t_ns: np.ndarray, theta_rad: np.ndarray, orders: tuple[float, ...], *,
-               trend_degree: int = 3) -> WindowFit:
+def fit_window(
+    t_ns: np.ndarray, theta_rad: np.ndarray, orders: tuple[float, ...], *, trend_degree: int = 3
+) -> WindowFit:
     """Speed harmonics of one window of tooth edges.
 
     Parameters
@@ -259,28 +263,49 @@ def fit_window(t_ns: np.ndarray, theta_rad: np.ndarray, orders: tuple[float, ...
     nk = len(orders)
     nan = np.full(nk, np.nan)
     if not np.all(g > 0.0):
-        return WindowFit(int(tn[0]), int(tn[-1]), float(th[0]), float(th[-1]), tuple(orders),
-                         nan.astype(complex), nan, math.nan, math.nan, math.sqrt(sigma2), n,
-                         False)
+        return WindowFit(
+            int(tn[0]),
+            int(tn[-1]),
+            float(th[0]),
+            float(th[-1]),
+            tuple(orders),
+            nan.astype(complex),
+            nan,
+            math.nan,
+            math.nan,
+            math.sqrt(sigma2),
+            n,
+            False,
+        )
     w = 1.0 / g
     sc = d.proj @ w
     w_mean = float(w.mean())
     i0 = trend_degree + 1
-    alpha, beta = sc[i0::2], sc[i0 + 1::2]
+    alpha, beta = sc[i0::2], sc[i0 + 1 :: 2]
     phasor = alpha - 1j * beta
     ks = np.asarray(orders, dtype=float)
-    se_t = np.sqrt(sigma2 * 0.5 * (d.cov_diag[i0::2] + d.cov_diag[i0 + 1::2]))
+    se_t = np.sqrt(sigma2 * 0.5 * (d.cov_diag[i0::2] + d.cov_diag[i0 + 1 :: 2]))
     se = ks * w_mean * w_mean * se_t
-    return WindowFit(int(tn[0]), int(tn[-1]), float(th[0]), float(th[-1]), tuple(orders),
-                     phasor, se, float(d.end_row @ sc), w_mean,
-                     math.sqrt(float(resid @ resid) / n), n, True)
+    return WindowFit(
+        int(tn[0]),
+        int(tn[-1]),
+        float(th[0]),
+        float(th[-1]),
+        tuple(orders),
+        phasor,
+        se,
+        float(d.end_row @ sc),
+        w_mean,
+        math.sqrt(float(resid @ resid) / n),
+        n,
+        True,
+    )
 
 
 def boundary_teeth(settings: EstimatorSettings) -> tuple[int, ...]:
     """Teeth whose edges end the analysis windows: nearest to revolution angles 0 and 180 deg."""
     n = settings.teeth_present
-    psi = np.mod(settings.tooth0_angle_deg + np.arange(n) * 360.0 / settings.teeth_per_rev,
-                 360.0)
+    psi = np.mod(settings.tooth0_angle_deg + np.arange(n) * 360.0 / settings.teeth_per_rev, 360.0)
     out = []
     for target in (0.0, 180.0):
         dist = np.abs((psi - target + 180.0) % 360.0 - 180.0)
@@ -351,7 +376,7 @@ class HarmonicAnalyzer:
 
     def _trim(self) -> None:
         if len(self._bidx) > self._kb:
-            self._bidx = self._bidx[-self._kb:]
+            self._bidx = self._bidx[-self._kb :]
         cut = self._bidx[0] if self._bidx else max(self._t.size - 1, 0)
         if cut > 0:
             self._t, self._th = self._t[cut:], self._th[cut:]
@@ -363,13 +388,17 @@ class HarmonicAnalyzer:
         if int(self._ep[s]) != ep:
             return None
         n = self.settings.teeth_present
-        if not np.all(np.mod(np.diff(self._tooth[s:e + 1]), n) == 1):
+        if not np.all(np.mod(np.diff(self._tooth[s : e + 1]), n) == 1):
             return None
         span = self._th[e] - self._th[s]
         if abs(span - self._window) > math.radians(1.0):
             return None
-        fit = fit_window(self._t[s:e + 1], self._th[s:e + 1], self._fit_orders,
-                         trend_degree=self.settings.trend_degree)
+        fit = fit_window(
+            self._t[s : e + 1],
+            self._th[s : e + 1],
+            self._fit_orders,
+            trend_degree=self.settings.trend_degree,
+        )
         if not fit.ok:
             return None
         if self._fits and self._fits[-1][0] != ep:
@@ -418,8 +447,9 @@ class HarmonicAnalyzer:
         )
 
 
-def analyse_points(points: CrankPoints, *,
-                   settings: EstimatorSettings | None = None) -> list[HarmonicEstimate]:
+def analyse_points(
+    points: CrankPoints, *, settings: EstimatorSettings | None = None
+) -> list[HarmonicEstimate]:
     """Batch form of :class:`HarmonicAnalyzer` over a whole record of confirmed points.
 
     Parameters

@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 TWO_PI = 2.0 * math.pi
-INLINE4_THROWS = INLINE4_THROWS_RAD   # crank throws of an inline 4 [rad] (acm_model.engine)
+INLINE4_THROWS = INLINE4_THROWS_RAD  # crank throws of an inline 4 [rad] (acm_model.engine)
 
 
 @dataclass(frozen=True)
@@ -85,8 +85,12 @@ class EngineGeometry:
     @classmethod
     def from_settings(cls, settings: EstimatorSettings) -> EngineGeometry:
         """The geometry fields of ``settings``."""
-        return cls(settings.stroke_m, settings.conrod_m, settings.reciprocating_mass_kg,
-                   settings.crank_inertia_kg_m2)
+        return cls(
+            settings.stroke_m,
+            settings.conrod_m,
+            settings.reciprocating_mass_kg,
+            settings.crank_inertia_kg_m2,
+        )
 
 
 def crank_inertia(angle_rad: np.ndarray | float, geometry: EngineGeometry) -> np.ndarray:
@@ -108,11 +112,14 @@ def crank_inertia(angle_rad: np.ndarray | float, geometry: EngineGeometry) -> np
     -----
     :func:`acm_model.engine.crank_train_inertia`, the simulator's own formula.
     """
-    return crank_train_inertia(angle_rad, crank_radius_m=geometry.stroke_m / 2.0,
-                               conrod_length_m=geometry.conrod_m,
-                               reciprocating_mass_kg=geometry.reciprocating_mass_kg,
-                               rotating_inertia_kg_m2=geometry.crank_inertia_kg_m2,
-                               throws_rad=INLINE4_THROWS)
+    return crank_train_inertia(
+        angle_rad,
+        crank_radius_m=geometry.stroke_m / 2.0,
+        conrod_length_m=geometry.conrod_m,
+        reciprocating_mass_kg=geometry.reciprocating_mass_kg,
+        rotating_inertia_kg_m2=geometry.crank_inertia_kg_m2,
+        throws_rad=INLINE4_THROWS,
+    )
 
 
 _GRID = 1024
@@ -150,8 +157,7 @@ def inertia_speed_ripple(angle_rad: np.ndarray | float, geometry: EngineGeometry
     return inv / np.mean(crank_inertia(grid, geometry) ** -0.5) - 1.0
 
 
-def inertia_angle_pattern(angle_rad: np.ndarray | float,
-                          geometry: EngineGeometry) -> np.ndarray:
+def inertia_angle_pattern(angle_rad: np.ndarray | float, geometry: EngineGeometry) -> np.ndarray:
     """``P(theta) = integral eps dtheta`` (zero mean): the apparent tooth error it causes.
 
     A constant-speed trend fitted to the crank of :func:`inertia_speed_ripple`
@@ -208,23 +214,36 @@ class ToothTable:
 
     def check_wheel(self, settings: EstimatorSettings, origin: str = 'tooth table') -> None:
         """Raise :class:`ToothTableError` when the table is not for the wheel of ``settings``."""
-        if (self.teeth_per_rev, self.missing_teeth) != (settings.teeth_per_rev,
-                                                        settings.missing_teeth):
+        if (self.teeth_per_rev, self.missing_teeth) != (
+            settings.teeth_per_rev,
+            settings.missing_teeth,
+        ):
             raise ToothTableError(
                 f'{origin}: made for a {self.teeth_per_rev}-{self.missing_teeth} wheel, '
-                f'the decoder has {settings.teeth_per_rev}-{settings.missing_teeth}')
+                f'the decoder has {settings.teeth_per_rev}-{settings.missing_teeth}'
+            )
         if abs(self.tooth0_angle_deg - settings.tooth0_angle_deg) > 1e-6:
             raise ToothTableError(
                 f'{origin}: made for tooth0_angle_deg = {self.tooth0_angle_deg:g}, '
-                f'the decoder has {settings.tooth0_angle_deg:g}')
+                f'the decoder has {settings.tooth0_angle_deg:g}'
+            )
         if len(self.correction_rad) != settings.teeth_present:
             raise ToothTableError(
                 f'{origin}: {len(self.correction_rad)} corrections for '
-                f'{settings.teeth_present} teeth')
+                f'{settings.teeth_present} teeth'
+            )
 
 
-_TABLE_KEYS = ('teeth_per_rev', 'missing_teeth', 'tooth0_angle_deg', 'revolutions_used',
-               'rpm_min', 'rpm_max', 'method', 'correction_rad')
+_TABLE_KEYS = (
+    'teeth_per_rev',
+    'missing_teeth',
+    'tooth0_angle_deg',
+    'revolutions_used',
+    'rpm_min',
+    'rpm_max',
+    'method',
+    'correction_rad',
+)
 
 
 def save_tooth_table(table: ToothTable, path: str | Path) -> None:
@@ -246,8 +265,11 @@ def save_tooth_table(table: ToothTable, path: str | Path) -> None:
         '# correction_rad[j]: true angle of the edge of tooth j minus its nominal angle',
         f'#   tooth0_angle_deg + {pitch:g} j [rad], mean zero; the decoder adds it.',
         f'# revolutions used: {table.revolutions_used}'
-        + (f' ({table.rpm_min:.0f} to {table.rpm_max:.0f} rev/min)'
-           if math.isfinite(table.rpm_min) else ''),
+        + (
+            f' ({table.rpm_min:.0f} to {table.rpm_max:.0f} rev/min)'
+            if math.isfinite(table.rpm_min)
+            else ''
+        ),
         f'# method: {table.method or "not stated"}',
     ]
     body = {
@@ -260,8 +282,9 @@ def save_tooth_table(table: ToothTable, path: str | Path) -> None:
         'method': str(table.method),
         'correction_rad': [float(x) for x in table.correction_rad],
     }
-    text = yaml.safe_dump({'tooth_table': body}, default_flow_style=None, sort_keys=False,
-                          width=99)
+    text = yaml.safe_dump(
+        {'tooth_table': body}, default_flow_style=None, sort_keys=False, width=99
+    )
     path.write_text('\n'.join(header) + '\n' + text, encoding='utf-8')
 
 
@@ -276,8 +299,11 @@ def load_tooth_table(path: str | Path) -> ToothTable:
     """
     path = Path(path)
     data = load_yaml_section(path, 'tooth_table', error=ToothTableError)
-    missing = [k for k in ('teeth_per_rev', 'missing_teeth', 'tooth0_angle_deg',
-                           'correction_rad') if k not in data]
+    missing = [
+        k
+        for k in ('teeth_per_rev', 'missing_teeth', 'tooth0_angle_deg', 'correction_rad')
+        if k not in data
+    ]
     if missing:
         raise ToothTableError(f'{path}: missing key {missing[0]!r}')
     unknown = sorted(set(data) - set(_TABLE_KEYS))
@@ -294,8 +320,10 @@ def load_tooth_table(path: str | Path) -> ToothTable:
 
     n_teeth, n_missing = num('teeth_per_rev'), num('missing_teeth')
     if not (n_teeth.is_integer() and n_missing.is_integer() and 0 < n_missing < n_teeth):
-        raise ToothTableError(f'{path}: teeth_per_rev and missing_teeth must be whole numbers '
-                              f'with 0 < missing_teeth < teeth_per_rev')
+        raise ToothTableError(
+            f'{path}: teeth_per_rev and missing_teeth must be whole numbers '
+            f'with 0 < missing_teeth < teeth_per_rev'
+        )
     corr = data['correction_rad']
     n = int(n_teeth - n_missing)
     if not isinstance(corr, list) or len(corr) != n:
@@ -303,15 +331,23 @@ def load_tooth_table(path: str | Path) -> ToothTable:
     vals = []
     for i, v in enumerate(corr):
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ToothTableError(f'{path}: correction_rad[{i}] must be a finite number, '
-                                  f'got {v!r}')
+            raise ToothTableError(
+                f'{path}: correction_rad[{i}] must be a finite number, got {v!r}'
+            )
         if abs(v) > 0.25 * TWO_PI / n_teeth:
             raise ToothTableError(f'{path}: correction_rad[{i}] = {v!r} exceeds a quarter pitch')
         vals.append(float(v))
     method = data.get('method', '')
-    return ToothTable(tuple(vals), int(n_teeth), int(n_missing), num('tooth0_angle_deg'),
-                      int(num('revolutions_used', 0.0)), num('rpm_min'), num('rpm_max'),
-                      str(method) if method is not None else '')
+    return ToothTable(
+        tuple(vals),
+        int(n_teeth),
+        int(n_missing),
+        num('tooth0_angle_deg'),
+        int(num('revolutions_used', 0.0)),
+        num('rpm_min'),
+        num('rpm_max'),
+        str(method) if method is not None else '',
+    )
 
 
 class ToothErrorLearner:
@@ -334,8 +370,13 @@ class ToothErrorLearner:
     ``x``, ``x^2`` and the count (``x = 1 / W_r^2``, ``y`` = apparent error).
     """
 
-    def __init__(self, settings: EstimatorSettings | None = None, *,
-                 subtract_inertia: bool = True, regress_compression: bool = True) -> None:
+    def __init__(
+        self,
+        settings: EstimatorSettings | None = None,
+        *,
+        subtract_inertia: bool = True,
+        regress_compression: bool = True,
+    ) -> None:
         self.settings = settings if settings is not None else EstimatorSettings()
         s = self.settings
         self.subtract_inertia = subtract_inertia
@@ -361,7 +402,7 @@ class ToothErrorLearner:
         self._cut_revs = 0
 
     def _restart(self) -> None:
-        self._key: tuple[int, int] | None = None   # (epoch, revolution) being filled
+        self._key: tuple[int, int] | None = None  # (epoch, revolution) being filled
         self._times = np.full(self._n, -1, dtype=np.int64)
         self._done: list[tuple[np.ndarray, bool]] = []  # consecutive complete revolutions
 
@@ -407,13 +448,22 @@ class ToothErrorLearner:
             return 0
         added = 0
         n = self._n
-        for t, j, rev, ep in zip(points.t_ns.tolist(), points.tooth.tolist(),
-                                 points.revolution.tolist(), points.epoch.tolist(), strict=True):
+        for t, j, rev, ep in zip(
+            points.t_ns.tolist(),
+            points.tooth.tolist(),
+            points.revolution.tolist(),
+            points.epoch.tolist(),
+            strict=True,
+        ):
             key = (ep, rev)
             if key != self._key:
                 complete = self._key is not None and bool(np.all(self._times >= 0))
-                contiguous = (self._key is not None and ep == self._key[0]
-                              and rev == self._key[1] + 1 and j == 0)
+                contiguous = (
+                    self._key is not None
+                    and ep == self._key[0]
+                    and rev == self._key[1] + 1
+                    and j == 0
+                )
                 if complete and contiguous:
                     self._cut_revs += 1
                     usable = self._cut_revs > self.settings.learn_settle_revolutions
@@ -476,8 +526,9 @@ class ToothErrorLearner:
         if self.regress_compression:
             det = c * self._sxx - self._sx * self._sx
             if c < 3 or det <= 1e-12 * (c * self._sxx):
-                raise LearningError('tooth learning: speed range too narrow to separate the '
-                                    'compression ripple')
+                raise LearningError(
+                    'tooth learning: speed range too narrow to separate the compression ripple'
+                )
             slope = (c * self._sxy - self._sx * self._sy) / det
             icpt = (self._sy - slope * self._sx) / c
         else:
@@ -498,13 +549,24 @@ class ToothErrorLearner:
             raise LearningError(
                 f'tooth learning: {self._count} revolutions ({lo:.0f} to {hi:.0f} rev/min) of '
                 f'{s.learn_min_revolutions} needed with a speed ratio of '
-                f'{s.learn_min_speed_ratio:g}')
+                f'{s.learn_min_speed_ratio:g}'
+            )
         lo, hi = self.rpm_range
         parts = ['fuel-cut coast-down']
         if self.subtract_inertia:
             parts.append('reciprocating-inertia pattern subtracted')
-        parts.append('compression ripple regressed on 1/w^2, intercept kept'
-                     if self.regress_compression else 'plain average')
-        return ToothTable(tuple(float(v) for v in self.corrections()), s.teeth_per_rev,
-                          s.missing_teeth, s.tooth0_angle_deg, self._count, lo, hi,
-                          '; '.join(parts))
+        parts.append(
+            'compression ripple regressed on 1/w^2, intercept kept'
+            if self.regress_compression
+            else 'plain average'
+        )
+        return ToothTable(
+            tuple(float(v) for v in self.corrections()),
+            s.teeth_per_rev,
+            s.missing_teeth,
+            s.tooth0_angle_deg,
+            self._count,
+            lo,
+            hi,
+            '; '.join(parts),
+        )

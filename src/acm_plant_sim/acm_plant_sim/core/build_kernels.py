@@ -71,8 +71,10 @@ def signatures() -> dict[str, Any]:
     for name, dispatcher in sorted(kernels.ENTRIES.items()):
         sigs = dispatcher.nopython_signatures
         if len(sigs) != 1:
-            raise SystemExit(f'build_kernels: entry {name} was compiled for {len(sigs)} '
-                             'signatures; exercise() must call it exactly with the types used')
+            raise SystemExit(
+                f'build_kernels: entry {name} was compiled for {len(sigs)} '
+                'signatures; exercise() must call it exactly with the types used'
+            )
         sig = sigs[0]
         out[name] = typing.signature(sig.return_type, *(_any_layout(a) for a in sig.args))
     return out

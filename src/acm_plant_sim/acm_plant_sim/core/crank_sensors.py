@@ -189,14 +189,16 @@ def make_wheel(
     n = teeth_per_rev - missing_teeth
     if n < 2:
         raise ParameterError(
-            f'wheel_missing_teeth = {missing_teeth} leaves fewer than 2 teeth on the wheel')
+            f'wheel_missing_teeth = {missing_teeth} leaves fewer than 2 teeth on the wheel'
+        )
     err = rng.standard_normal(n) * math.radians(tooth_error_std_deg)
     if n > 1:
         err = err - err.mean()
     pitch = 360.0 / teeth_per_rev
     if np.any(np.abs(err) >= math.radians(0.4 * pitch)):
         raise ParameterError(
-            f'tooth_pitch_error_std_deg = {tooth_error_std_deg:g} gives teeth out of order')
+            f'tooth_pitch_error_std_deg = {tooth_error_std_deg:g} gives teeth out of order'
+        )
     return CrankWheel(
         teeth_per_rev=int(teeth_per_rev),
         missing_teeth=int(missing_teeth),
@@ -223,13 +225,16 @@ def hermite_value(y0: float, v0: float, y1: float, v1: float, h: float, s: float
     """
     s2 = s * s
     s3 = s2 * s
-    return ((2.0 * s3 - 3.0 * s2 + 1.0) * y0 + (s3 - 2.0 * s2 + s) * h * v0
-            + (-2.0 * s3 + 3.0 * s2) * y1 + (s3 - s2) * h * v1)
+    return (
+        (2.0 * s3 - 3.0 * s2 + 1.0) * y0
+        + (s3 - 2.0 * s2 + s) * h * v0
+        + (-2.0 * s3 + 3.0 * s2) * y1
+        + (s3 - s2) * h * v1
+    )
 
 
 @entry()
-def hermite_crossing(y0: float, v0: float, y1: float, v1: float, h: float,
-                     target: float) -> float:
+def hermite_crossing(y0: float, v0: float, y1: float, v1: float, h: float, target: float) -> float:
     """Fraction ``s`` of a step where the cubic Hermite interpolant reaches ``target``.
 
     Parameters
@@ -265,8 +270,11 @@ def hermite_crossing(y0: float, v0: float, y1: float, v1: float, h: float,
             hi = s
         else:
             lo = s
-        df = ((3.0 * s2 - 4.0 * s + 1.0) * a0 + (-6.0 * s2 + 6.0 * s) * d1
-              + (3.0 * s2 - 2.0 * s) * a1)
+        df = (
+            (3.0 * s2 - 4.0 * s + 1.0) * a0
+            + (-6.0 * s2 + 6.0 * s) * d1
+            + (3.0 * s2 - 2.0 * s) * a1
+        )
         s_new = s - f / df if df > 0.0 else 0.5 * (lo + hi)
         if s_new <= lo or s_new >= hi:
             s_new = 0.5 * (lo + hi)
@@ -278,10 +286,27 @@ def hermite_crossing(y0: float, v0: float, y1: float, v1: float, h: float,
 
 @kernel()
 def sensor_step(
-    psi0, v0, psi1, v1, h_ns, step_ns,
-    edge_angles, pitch, sens_f, sens_i,
-    fault_kind, fault_ns, fault_end_ns,
-    cas_step, cas_frac, cas_id, n_cas, cam_step, cam_frac, cam_ok, n_cam,
+    psi0,
+    v0,
+    psi1,
+    v1,
+    h_ns,
+    step_ns,
+    edge_angles,
+    pitch,
+    sens_f,
+    sens_i,
+    fault_kind,
+    fault_ns,
+    fault_end_ns,
+    cas_step,
+    cas_frac,
+    cas_id,
+    n_cas,
+    cam_step,
+    cam_frac,
+    cam_ok,
+    n_cam,
 ):
     """Find the CAS and CAM edges the sensed angle crosses in one integration step.
 
@@ -349,12 +374,18 @@ def sensor_step(
             tid = ID_SPURIOUS
         else:
             tid = j
-            if fault_kind == FAULT_MISSED_TOOTH and sens_i[SI_FAULT_DONE] == 0 \
-                    and t_true >= fault_ns:
+            if (
+                fault_kind == FAULT_MISSED_TOOTH
+                and sens_i[SI_FAULT_DONE] == 0
+                and t_true >= fault_ns
+            ):
                 emit = False
                 sens_i[SI_FAULT_DONE] = 1
-            elif fault_kind == FAULT_EXTRA_EDGE and sens_i[SI_FAULT_DONE] == 0 \
-                    and t_true >= fault_ns:
+            elif (
+                fault_kind == FAULT_EXTRA_EDGE
+                and sens_i[SI_FAULT_DONE] == 0
+                and t_true >= fault_ns
+            ):
                 sens_f[SF_EXTRA] = target + 0.5 * pitch
                 sens_i[SI_FAULT_DONE] = 1
             j += 1
@@ -385,8 +416,9 @@ def sensor_step(
             return n_cas, -1
         cam_step[n_cam] = step_ns
         cam_frac[n_cam] = off
-        cam_ok[n_cam] = 0 if fault_kind == FAULT_DROPOUT and fault_ns <= t_true < fault_end_ns \
-            else 1
+        cam_ok[n_cam] = (
+            0 if fault_kind == FAULT_DROPOUT and fault_ns <= t_true < fault_end_ns else 1
+        )
         n_cam += 1
     return n_cas, n_cam
 
@@ -439,22 +471,29 @@ class EdgeStamper:
         block sizes).
     """
 
-    def __init__(self, jitter_std_ns: float, resolution_ns: int, rng: np.random.Generator,
-                 *, chunk: int = 4096) -> None:
+    def __init__(
+        self,
+        jitter_std_ns: float,
+        resolution_ns: int,
+        rng: np.random.Generator,
+        *,
+        chunk: int = 4096,
+    ) -> None:
         self._std = float(jitter_std_ns)
         self._res = int(resolution_ns)
         self._rng = rng
         self._chunk = int(chunk)
         self._buf = np.empty(0)
-        self._used = 0          # deviates of _buf already given out
+        self._used = 0  # deviates of _buf already given out
 
     @property
     def lookahead_ns(self) -> int:
         """Largest amount [ns] by which a stamp can precede its true edge time."""
         return math.ceil(JITTER_CLIP_SIGMA * self._std) + self._res + 1
 
-    def stamp(self, step_ns: np.ndarray, offset_ns: np.ndarray, *,
-              jittered: np.ndarray | None = None) -> np.ndarray:
+    def stamp(
+        self, step_ns: np.ndarray, offset_ns: np.ndarray, *, jittered: np.ndarray | None = None
+    ) -> np.ndarray:
         """Stamps of the next edges in sequence.
 
         Parameters
@@ -480,10 +519,10 @@ class EdgeStamper:
         if self._std > 0.0 and k:
             while self._buf.size - self._used < k:
                 new = self._rng.standard_normal(self._chunk)
-                self._buf = np.concatenate((self._buf[self._used:], new))
+                self._buf = np.concatenate((self._buf[self._used :], new))
                 self._used = 0
             dev = np.zeros(n)
-            dev[mask] = self._buf[self._used:self._used + k]
+            dev[mask] = self._buf[self._used : self._used + k]
             self._used += k
             clip = JITTER_CLIP_SIGMA
             off = off + self._std * np.clip(dev, -clip, clip)

@@ -27,9 +27,9 @@ __all__ = ['CylinderTables', 'cylinder_pressure', 'cylinder_tables', 'ivc_index'
 
 _TWO_PI = 2.0 * math.pi
 _FOUR_PI = 4.0 * math.pi
-_R_AIR = 287.05                 # specific gas constant of air [J/(kg K)]
-_TABLE_STEP_DEG = 0.1           # crank-angle step of the pressure tables [deg]
-_N_LOADS = 21                   # load grid points of the pressure tables, 0..1
+_R_AIR = 287.05  # specific gas constant of air [J/(kg K)]
+_TABLE_STEP_DEG = 0.1  # crank-angle step of the pressure tables [deg]
+_N_LOADS = 21  # load grid points of the pressure tables, 0..1
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,20 +123,32 @@ def cylinder_tables(settings: EngineSettings) -> CylinderTables:
     gross = (alpha >= -math.pi) & (alpha <= math.pi)
     for m, load in enumerate(loads):
         p_im = s.manifold_pressure_closed_pa + load * (
-            s.manifold_pressure_wot_pa - s.manifold_pressure_closed_pa)
+            s.manifold_pressure_wot_pa - s.manifold_pressure_closed_pa
+        )
         poly = np.where(closed, p_im * (v_ivc / vol) ** k, p_im)
         pm = np.where(alpha >= evo, p_exh + (poly - p_exh) * wbd, poly)
         # exhaust stroke ends at TDC (alpha = 2 pi == -2 pi): gas exchange
         pm = np.where(alpha < ivc, p_im, pm)
         motored[m] = pm
         frac = s.heat_release_fraction_low_load + load * (
-            s.heat_release_fraction_full_load - s.heat_release_fraction_low_load)
-        q = (s.fuel_energy_per_air_mass_j_per_kg * frac * s.volumetric_efficiency * p_im * vd
-             / (_R_AIR * s.intake_temperature_k))
-        soc = math.radians(s.combustion_start_low_load_deg + load * (
-            s.combustion_start_full_load_deg - s.combustion_start_low_load_deg))
-        dur = math.radians(s.burn_duration_low_load_deg + load * (
-            s.burn_duration_full_load_deg - s.burn_duration_low_load_deg))
+            s.heat_release_fraction_full_load - s.heat_release_fraction_low_load
+        )
+        q = (
+            s.fuel_energy_per_air_mass_j_per_kg
+            * frac
+            * s.volumetric_efficiency
+            * p_im
+            * vd
+            / (_R_AIR * s.intake_temperature_k)
+        )
+        soc = math.radians(
+            s.combustion_start_low_load_deg
+            + load * (s.combustion_start_full_load_deg - s.combustion_start_low_load_deg)
+        )
+        dur = math.radians(
+            s.burn_duration_low_load_deg
+            + load * (s.burn_duration_full_load_deg - s.burn_duration_low_load_deg)
+        )
         z = np.clip((alpha - soc) / dur, 0.0, None)
         xb = 1.0 - np.exp(-s.wiebe_efficiency * z ** (s.wiebe_exponent + 1.0))
         dq = q * np.gradient(xb, dalpha)
@@ -151,13 +163,22 @@ def cylinder_tables(settings: EngineSettings) -> CylinderTables:
         mean_comb[m] = trapz_uniform(pc * wbd * dvol, dalpha) / _FOUR_PI
         imep[m] = trapz_uniform(np.where(gross, p_tot * dvol, 0.0), dalpha) / vd
     return CylinderTables(
-        alpha0_rad=-_TWO_PI, dalpha_rad=float(dalpha), loads=loads, motored_pa=motored,
-        combustion_pa=comb, blowdown=wbd, mean_motored_torque_nm=mean_mot,
-        mean_combustion_torque_nm=mean_comb, piston_area_m2=area, crank_radius_m=r,
-        conrod_length_m=rod, intake_valve_close_rad=ivc,
+        alpha0_rad=-_TWO_PI,
+        dalpha_rad=float(dalpha),
+        loads=loads,
+        motored_pa=motored,
+        combustion_pa=comb,
+        blowdown=wbd,
+        mean_motored_torque_nm=mean_mot,
+        mean_combustion_torque_nm=mean_comb,
+        piston_area_m2=area,
+        crank_radius_m=r,
+        conrod_length_m=rod,
+        intake_valve_close_rad=ivc,
         manifold_pressure_closed_pa=s.manifold_pressure_closed_pa,
         manifold_pressure_span_pa=s.manifold_pressure_wot_pa - s.manifold_pressure_closed_pa,
-        peak_pressure_pa=peak, gross_imep_pa=imep,
+        peak_pressure_pa=peak,
+        gross_imep_pa=imep,
     )
 
 
@@ -166,9 +187,15 @@ def trapz_uniform(y: np.ndarray, dx: float) -> float:
     return float(dx * (np.sum(y) - 0.5 * (y[0] + y[-1])))
 
 
-def cylinder_pressure(tables: CylinderTables, alpha_rad: np.ndarray, load: float, *,
-                      combustion_factor: float = 1.0, phase_shift_rad: float = 0.0,
-                      intake_load: float | None = None) -> np.ndarray:
+def cylinder_pressure(
+    tables: CylinderTables,
+    alpha_rad: np.ndarray,
+    load: float,
+    *,
+    combustion_factor: float = 1.0,
+    phase_shift_rad: float = 0.0,
+    intake_load: float | None = None,
+) -> np.ndarray:
     """Cylinder pressure, exactly as the simulator computes it.
 
     Parameters
@@ -195,10 +222,19 @@ def cylinder_pressure(tables: CylinderTables, alpha_rad: np.ndarray, load: float
     a = _wrap_local_np(np.asarray(alpha_rad, dtype=np.float64))
     row = np.empty((1, tables.blowdown.size))
     k_ivc = ivc_index(tables)
-    latch_table(row, 0, tables.motored_pa, tables.combustion_pa, tables.blowdown, float(load),
-                float(combustion_factor), float(phase_shift_rad), tables.dalpha_rad, k_ivc)
-    closed = np.interp(a, tables.alpha0_rad + tables.dalpha_rad * np.arange(row.shape[1]),
-                       row[0])
+    latch_table(
+        row,
+        0,
+        tables.motored_pa,
+        tables.combustion_pa,
+        tables.blowdown,
+        float(load),
+        float(combustion_factor),
+        float(phase_shift_rad),
+        tables.dalpha_rad,
+        k_ivc,
+    )
+    closed = np.interp(a, tables.alpha0_rad + tables.dalpha_rad * np.arange(row.shape[1]), row[0])
     li = float(load if intake_load is None else intake_load)
     p_im = tables.manifold_pressure_closed_pa + li * tables.manifold_pressure_span_pa
     return np.where(a < tables.intake_valve_close_rad, p_im, closed)

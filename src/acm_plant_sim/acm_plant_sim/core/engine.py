@@ -125,7 +125,7 @@ CYLINDER_PHASE_DEG = (0.0, 540.0, 180.0, 360.0)
 
 _TWO_PI = 2.0 * math.pi
 _FOUR_PI = 4.0 * math.pi
-_RPM = _TWO_PI / 60.0       # rad/s per rev/min
+_RPM = _TWO_PI / 60.0  # rad/s per rev/min
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,8 +212,8 @@ class EngineSimulator:
     100
     """
 
-    _EVENT_CHUNK = 1024         # combustion events drawn at a time
-    _MAX_CHUNK_STEPS = 20000    # integration steps per kernel call at most
+    _EVENT_CHUNK = 1024  # combustion events drawn at a time
+    _MAX_CHUNK_STEPS = 20000  # integration steps per kernel call at most
 
     def __init__(self, settings: EngineSettings) -> None:
         check_settings(settings)
@@ -221,15 +221,21 @@ class EngineSimulator:
         self._settings = s
         streams = random_streams(s.seed)
         self._wheel = make_wheel(
-            teeth_per_rev=s.wheel_teeth, missing_teeth=s.wheel_missing_teeth,
-            tooth0_angle_deg=s.tooth0_angle_deg, cam_edge_angle_deg=s.cam_edge_angle_deg,
-            tooth_error_std_deg=s.tooth_pitch_error_std_deg, rng=streams['tooth_error'])
+            teeth_per_rev=s.wheel_teeth,
+            missing_teeth=s.wheel_missing_teeth,
+            tooth0_angle_deg=s.tooth0_angle_deg,
+            cam_edge_angle_deg=s.cam_edge_angle_deg,
+            tooth_error_std_deg=s.tooth_pitch_error_std_deg,
+            rng=streams['tooth_error'],
+        )
         self._cyl_factor = 1.0 + s.cylinder_variation * streams['cylinder'].uniform(-1.0, 1.0, 4)
         self._comb_rng = streams['combustion']
-        self._cas_stamper = EdgeStamper(s.edge_jitter_std_ns, s.timer_resolution_ns,
-                                        streams['cas_jitter'])
-        self._cam_stamper = EdgeStamper(s.edge_jitter_std_ns, s.timer_resolution_ns,
-                                        streams['cam_jitter'])
+        self._cas_stamper = EdgeStamper(
+            s.edge_jitter_std_ns, s.timer_resolution_ns, streams['cas_jitter']
+        )
+        self._cam_stamper = EdgeStamper(
+            s.edge_jitter_std_ns, s.timer_resolution_ns, streams['cam_jitter']
+        )
         self._scenario = build_scenario(s)
         self._kt = self._scenario.kernel_tables()
         self._tables = tab = cylinder_tables(s)
@@ -246,8 +252,8 @@ class EngineSimulator:
         self._fault_ns = round(s.fault_time_s * 1e9)
         self._fault_end_ns = self._fault_ns + round(s.dropout_duration_s * 1e9)
         # integration state
-        self._step = 0                       # global index of the next step
-        self._t_ns = 0                       # block time reached by advance()
+        self._step = 0  # global index of the next step
+        self._t_ns = 0  # block time reached by advance()
         self._y = np.zeros(N_STATES)
         self._cyl_tab = np.zeros((4, self._tables.blowdown.size))
         self._k_ivc = ivc_index(self._tables)
@@ -320,10 +326,11 @@ class EngineSimulator:
         if t_end_ns < t_start_ns:
             raise ParameterError(
                 f't_end_ns = {t_end_ns} is out of range: allowed >= the simulator time '
-                f'{t_start_ns} ns')
+                f'{t_start_ns} ns'
+            )
         need_ns = t_end_ns + self._lookahead_ns
         n_steps = max(0, -(-(need_ns - self._step * self._h_ns) // self._h_ns))
-        while n_steps > 0:              # in chunks, to bound the buffers of a long call
+        while n_steps > 0:  # in chunks, to bound the buffers of a long call
             chunk = min(n_steps, self._MAX_CHUNK_STEPS)
             self._integrate(chunk)
             n_steps -= chunk
@@ -338,8 +345,10 @@ class EngineSimulator:
         p = np.zeros(N_PARAMS)
         j0 = s.crank_inertia_kg_m2
         theta = np.linspace(0.0, _FOUR_PI, 2880, endpoint=False)
-        g = sum(slider_crank(theta - ph, tab.crank_radius_m, tab.conrod_length_m)[1] ** 2
-                for ph in np.radians(CYLINDER_PHASE_DEG))
+        g = sum(
+            slider_crank(theta - ph, tab.crank_radius_m, tab.conrod_length_m)[1] ** 2
+            for ph in np.radians(CYLINDER_PHASE_DEG)
+        )
         jmean = j0 + s.reciprocating_mass_kg * float(np.mean(g))
         wg = _TWO_PI * s.governor_bandwidth_hz
         wr = _TWO_PI * s.roll_frequency_hz
@@ -378,13 +387,21 @@ class EngineSimulator:
         fuel0 = 0.0 if self._scenario.fuel_cut_at(0.0) else 1.0
         w_t = self._scenario.target_speed_rpm(0.0) * _RPM
         for i in range(4):
-            latch_table(self._cyl_tab, i, tab.motored_pa, tab.combustion_pa, tab.blowdown,
-                        load0, float(self._cyl_factor[i] * fuel0), 0.0, tab.dalpha_rad,
-                        self._k_ivc)
+            latch_table(
+                self._cyl_tab,
+                i,
+                tab.motored_pa,
+                tab.combustion_pa,
+                tab.blowdown,
+                load0,
+                float(self._cyl_factor[i] * fuel0),
+                0.0,
+                tab.dalpha_rad,
+                self._k_ivc,
+            )
         m = 2880
         theta = np.linspace(0.0, _FOUR_PI, m + 1)
-        tg, g, dg = torque_grid(theta, load0, p, self._phase, self._cph, self._sph,
-                                self._cyl_tab)
+        tg, g, dg = torque_grid(theta, load0, p, self._phase, self._cph, self._sph, self._cyl_tab)
         dth = theta[1] - theta[0]
         t_mean = trapz_uniform(tg, dth) / _FOUR_PI
         de = np.concatenate(([0.0], np.cumsum(0.5 * (tg[1:] + tg[:-1] - 2.0 * t_mean) * dth)))
@@ -429,7 +446,7 @@ class EngineSimulator:
 
     def _ensure_normals(self, n_events: int) -> None:
         used = int(self._ev_count[0]) - self._ev_base
-        self._normals = self._normals[2 * used:]
+        self._normals = self._normals[2 * used :]
         self._ev_base = int(self._ev_count[0])
         while self._normals.size < 2 * n_events:
             new = self._comb_rng.standard_normal(2 * self._EVENT_CHUNK)
@@ -451,29 +468,67 @@ class EngineSimulator:
         st, sv, lt, lv, ft, fv = self._kt
         step0 = self._step
         ns, n_cas, n_cam, done = run_steps(
-            n_steps, step0, step0 * self._h_ns, self._h_ns, self._sps,
-            self._y, self._params, self._phase, self._cph, self._sph, self._cyl_tab,
-            tab.motored_pa, tab.combustion_pa, tab.blowdown, self._k_ivc,
-            self._tm_mot, self._tm_comb, st, sv, lt, lv, ft, fv,
-            self._prev_alpha, self._cyl_factor,
-            self._normals, self._ev_base, self._ev_count,
-            self._edge_angles, self._wheel.pitch_rad, self._sens_f, self._sens_i,
-            self._fault_kind, self._fault_ns, self._fault_end_ns,
-            out[0], out[1], out[2], out[3], out[4],
-            cas_step, cas_frac, cas_id, cam_step, cam_frac, cam_ok,
+            n_steps,
+            step0,
+            step0 * self._h_ns,
+            self._h_ns,
+            self._sps,
+            self._y,
+            self._params,
+            self._phase,
+            self._cph,
+            self._sph,
+            self._cyl_tab,
+            tab.motored_pa,
+            tab.combustion_pa,
+            tab.blowdown,
+            self._k_ivc,
+            self._tm_mot,
+            self._tm_comb,
+            st,
+            sv,
+            lt,
+            lv,
+            ft,
+            fv,
+            self._prev_alpha,
+            self._cyl_factor,
+            self._normals,
+            self._ev_base,
+            self._ev_count,
+            self._edge_angles,
+            self._wheel.pitch_rad,
+            self._sens_f,
+            self._sens_i,
+            self._fault_kind,
+            self._fault_ns,
+            self._fault_end_ns,
+            out[0],
+            out[1],
+            out[2],
+            out[3],
+            out[4],
+            cas_step,
+            cas_frac,
+            cas_id,
+            cam_step,
+            cam_frac,
+            cam_ok,
         )
         if n_cas < 0 or n_cam < 0 or done != n_steps:
             raise ParameterError(
                 f'engine speed too high for integration_step_ns = {s.integration_step_ns}: '
-                'edge buffer full')
+                'edge buffer full'
+            )
         self._step += n_steps
         first = -(-step0 // self._sps) * self._sps
         t_samp = (first + self._sps * np.arange(ns, dtype=np.int64)) * self._h_ns
         self._pend_t = np.concatenate((self._pend_t, t_samp))
         self._pend = np.concatenate((self._pend, out[:, :ns]), axis=1)
         ids = cas_id[:n_cas]
-        cas = self._cas_stamper.stamp(cas_step[:n_cas], cas_frac[:n_cas],
-                                      jittered=ids != ID_SPURIOUS)[ids != ID_SUPPRESSED]
+        cas = self._cas_stamper.stamp(
+            cas_step[:n_cas], cas_frac[:n_cas], jittered=ids != ID_SPURIOUS
+        )[ids != ID_SUPPRESSED]
         cam = self._cam_stamper.stamp(cam_step[:n_cam], cam_frac[:n_cam])[cam_ok[:n_cam] != 0]
         self._pend_cas = np.sort(np.concatenate((self._pend_cas, cas)), kind='stable')
         self._pend_cam = np.sort(np.concatenate((self._pend_cam, cam)), kind='stable')
@@ -482,8 +537,8 @@ class EngineSimulator:
         s = self._settings
         # An edge at t = 0 can be stamped before it by its jitter; the sensors
         # start observing at the first block's start, so such an edge is not seen.
-        self._pend_cas = self._pend_cas[np.searchsorted(self._pend_cas, t_start_ns, 'left'):]
-        self._pend_cam = self._pend_cam[np.searchsorted(self._pend_cam, t_start_ns, 'left'):]
+        self._pend_cas = self._pend_cas[np.searchsorted(self._pend_cas, t_start_ns, 'left') :]
+        self._pend_cam = self._pend_cam[np.searchsorted(self._pend_cam, t_start_ns, 'left') :]
         kc = int(np.searchsorted(self._pend_cas, t_end_ns, side='left'))
         km = int(np.searchsorted(self._pend_cam, t_end_ns, side='left'))
         ks = int(np.searchsorted(self._pend_t, t_end_ns, side='left'))
@@ -501,18 +556,27 @@ class EngineSimulator:
             mean_rpm = float(self._y[Y_W]) / _RPM
             load = float(self._y[Y_LOAD])
         return EngineBlock(
-            t_start_ns=t_start_ns, t_end_ns=t_end_ns, cas_edge_ns=cas, cam_edge_ns=cam,
-            displacement_start_ns=int(d_start), displacement_rate_hz=float(s.displacement_rate_hz),
-            displacement_m=samples[2].copy(), load=load, gear=int(self._scenario.gear),
-            fuel_cut=self._scenario.fuel_cut_at(t_last), mean_speed_rpm=mean_rpm,
+            t_start_ns=t_start_ns,
+            t_end_ns=t_end_ns,
+            cas_edge_ns=cas,
+            cam_edge_ns=cam,
+            displacement_start_ns=int(d_start),
+            displacement_rate_hz=float(s.displacement_rate_hz),
+            displacement_m=samples[2].copy(),
+            load=load,
+            gear=int(self._scenario.gear),
+            fuel_cut=self._scenario.fuel_cut_at(t_last),
+            mean_speed_rpm=mean_rpm,
             coolant_temperature_k=float(s.coolant_temperature_k),
-            crank_angle_rad=samples[0].copy(), crank_speed_rad_s=samples[1].copy(),
+            crank_angle_rad=samples[0].copy(),
+            crank_speed_rad_s=samples[1].copy(),
             roll_torque_nm=samples[3].copy(),
         )
 
 
-def simulate(settings: EngineSettings, *, duration_s: float,
-             block_s: float = 0.01) -> list[EngineBlock]:
+def simulate(
+    settings: EngineSettings, *, duration_s: float, block_s: float = 0.01
+) -> list[EngineBlock]:
     """Batch form: simulate ``duration_s`` in blocks of ``block_s`` from t = 0.
 
     Parameters

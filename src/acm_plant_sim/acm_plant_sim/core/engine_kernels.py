@@ -21,10 +21,44 @@ from acm_plant_sim.core.kernels import entry, kernel
 from acm_plant_sim.core.scenario import piecewise_constant, piecewise_linear
 
 __all__ = [
-    'N_PARAMS', 'N_STATES', 'P_A0', 'P_AREA', 'P_COV', 'P_CROLL', 'P_DA', 'P_FA', 'P_FB',
-    'P_IROLL', 'P_IVC', 'P_J0', 'P_JMEAN', 'P_KI', 'P_KP', 'P_KROLL', 'P_L', 'P_LEVER', 'P_MREC',
-    'P_PCC', 'P_PHSTD', 'P_PIM0', 'P_PIMD', 'P_R', 'P_SOB', 'P_TAU', 'P_WF', 'Y_INT', 'Y_LOAD',
-    'Y_PHI', 'Y_PHID', 'Y_TH', 'Y_W', 'Y_WF1', 'Y_WF2', 'latch_table', 'run_steps', 'torque_grid',
+    'N_PARAMS',
+    'N_STATES',
+    'P_A0',
+    'P_AREA',
+    'P_COV',
+    'P_CROLL',
+    'P_DA',
+    'P_FA',
+    'P_FB',
+    'P_IROLL',
+    'P_IVC',
+    'P_J0',
+    'P_JMEAN',
+    'P_KI',
+    'P_KP',
+    'P_KROLL',
+    'P_L',
+    'P_LEVER',
+    'P_MREC',
+    'P_PCC',
+    'P_PHSTD',
+    'P_PIM0',
+    'P_PIMD',
+    'P_R',
+    'P_SOB',
+    'P_TAU',
+    'P_WF',
+    'Y_INT',
+    'Y_LOAD',
+    'Y_PHI',
+    'Y_PHID',
+    'Y_TH',
+    'Y_W',
+    'Y_WF1',
+    'Y_WF2',
+    'latch_table',
+    'run_steps',
+    'torque_grid',
     'wrap_local',
 ]
 
@@ -32,9 +66,33 @@ _TWO_PI = 2.0 * math.pi
 _FOUR_PI = 4.0 * math.pi
 
 #: Indices of the float parameter vector ``prm`` of the kernels.
-(P_J0, P_MREC, P_R, P_L, P_AREA, P_PCC, P_FA, P_FB, P_KP, P_KI, P_WF, P_TAU, P_IROLL,
- P_KROLL, P_CROLL, P_LEVER, P_JMEAN, P_IVC, P_COV, P_PHSTD, P_SOB, P_A0, P_DA, P_PIM0,
- P_PIMD) = range(25)
+(
+    P_J0,
+    P_MREC,
+    P_R,
+    P_L,
+    P_AREA,
+    P_PCC,
+    P_FA,
+    P_FB,
+    P_KP,
+    P_KI,
+    P_WF,
+    P_TAU,
+    P_IROLL,
+    P_KROLL,
+    P_CROLL,
+    P_LEVER,
+    P_JMEAN,
+    P_IVC,
+    P_COV,
+    P_PHSTD,
+    P_SOB,
+    P_A0,
+    P_DA,
+    P_PIM0,
+    P_PIMD,
+) = range(25)
 N_PARAMS = 25
 #: Indices of the state vector ``y``: crank angle [rad], speed [rad/s], roll [rad], roll rate
 #: [rad/s], the two governor low-passes [rad/s], the governor integral [rad], charge [1].
@@ -68,8 +126,9 @@ def latch_table(cyl_tab, i, pm, pc, wbd, load, fac, shift, da, k_ivc):
                 j = na - 2
                 u = float(na - 1)
             f = u - j
-            c = ((1.0 - fl) * ((1.0 - f) * pc[m, j] + f * pc[m, j + 1])
-                 + fl * ((1.0 - f) * pc[m + 1, j] + f * pc[m + 1, j + 1]))
+            c = (1.0 - fl) * ((1.0 - f) * pc[m, j] + f * pc[m, j + 1]) + fl * (
+                (1.0 - f) * pc[m + 1, j] + f * pc[m + 1, j + 1]
+            )
             p += fac * w * c
         cyl_tab[i, k] = p
 
@@ -100,8 +159,11 @@ def _gas_torque(theta, load_now, prm, phase, cph, sph, cyl_tab):
         ca = cth * cph[i] + sth * sph[i]
         root = math.sqrt(rod * rod - r * r * sa * sa)
         ds = r * sa * (1.0 + r * ca / root)
-        d2s = (r * ca + r * r * (ca * ca - sa * sa) / root
-               + r * r * r * r * sa * sa * ca * ca / (root * root * root))
+        d2s = (
+            r * ca
+            + r * r * (ca * ca - sa * sa) / root
+            + r * r * r * r * sa * sa * ca * ca / (root * root * root)
+        )
         g += ds * ds
         dg += 2.0 * ds * d2s
         a = wrap_local(theta - phase[i])
@@ -127,8 +189,13 @@ def _rhs(y, dy, prm, phase, cph, sph, cyl_tab, tgm, wt, dwt, lcmd):
     w = y[Y_W]
     tg, g, dg = _gas_torque(y[Y_TH], y[Y_LOAD], prm, phase, cph, sph, cyl_tab)
     err = wt - y[Y_WF2]
-    tload = (tgm - (prm[P_FA] + prm[P_FB] * wt) - prm[P_JMEAN] * dwt
-             - prm[P_KP] * err - prm[P_KI] * y[Y_INT])
+    tload = (
+        tgm
+        - (prm[P_FA] + prm[P_FB] * wt)
+        - prm[P_JMEAN] * dwt
+        - prm[P_KP] * err
+        - prm[P_KI] * y[Y_INT]
+    )
     jj = prm[P_J0] + prm[P_MREC] * g
     djj = prm[P_MREC] * dg
     wdot = (tg - tload - (prm[P_FA] + prm[P_FB] * w) - 0.5 * djj * w * w) / jj
@@ -146,12 +213,52 @@ def _rhs(y, dy, prm, phase, cph, sph, cyl_tab, tgm, wt, dwt, lcmd):
 
 @entry(error_model='numpy')
 def run_steps(
-    n_steps, step0, t0_ns, h_ns, sps,
-    y, prm, phase, cph, sph, cyl_tab, pm, pc, wbd, k_ivc, tm_mot, tm_comb,
-    st, sv, lt, lv, ft, fv, prev_alpha, cyl_factor, normals, ev_base, ev_count,
-    edge_angles, pitch, sens_f, sens_i, fault_kind, fault_ns, fault_end_ns,
-    out_theta, out_w, out_x, out_tq, out_load,
-    cas_step, cas_frac, cas_id, cam_step, cam_frac, cam_ok,
+    n_steps,
+    step0,
+    t0_ns,
+    h_ns,
+    sps,
+    y,
+    prm,
+    phase,
+    cph,
+    sph,
+    cyl_tab,
+    pm,
+    pc,
+    wbd,
+    k_ivc,
+    tm_mot,
+    tm_comb,
+    st,
+    sv,
+    lt,
+    lv,
+    ft,
+    fv,
+    prev_alpha,
+    cyl_factor,
+    normals,
+    ev_base,
+    ev_count,
+    edge_angles,
+    pitch,
+    sens_f,
+    sens_i,
+    fault_kind,
+    fault_ns,
+    fault_end_ns,
+    out_theta,
+    out_w,
+    out_x,
+    out_tq,
+    out_load,
+    cas_step,
+    cas_frac,
+    cas_id,
+    cam_step,
+    cam_frac,
+    cam_ok,
 ):
     """Advance ``n_steps`` RK4 steps from ``t0_ns``; fills the outputs, returns the counts.
 
@@ -190,8 +297,11 @@ def run_steps(
         v = min(max(y[Y_LOAD], 0.0), 1.0) * nl1
         m = min(int(v), nl1 - 1)
         fl = v - m
-        tgm = (1.0 - fl) * tm_mot[m] + fl * tm_mot[m + 1] + fuel * (
-            (1.0 - fl) * tm_comb[m] + fl * tm_comb[m + 1])
+        tgm = (
+            (1.0 - fl) * tm_mot[m]
+            + fl * tm_mot[m + 1]
+            + fuel * ((1.0 - fl) * tm_comb[m] + fl * tm_comb[m + 1])
+        )
         # -- RK4 --
         _, _, troll = _rhs(y, k1, prm, phase, cph, sph, cyl_tab, tgm, wt, dwt, lc)
         if (step0 + n) % sps == 0:
@@ -203,12 +313,14 @@ def run_steps(
             ns += 1
         for q in range(N_STATES):
             yt[q] = y[q] + 0.5 * h * k1[q]
-        _rhs(yt, k2, prm, phase, cph, sph, cyl_tab, tgm, wt + 0.5 * h * dwt, dwt,
-             lc + 0.5 * h * dlc)
+        _rhs(
+            yt, k2, prm, phase, cph, sph, cyl_tab, tgm, wt + 0.5 * h * dwt, dwt, lc + 0.5 * h * dlc
+        )
         for q in range(N_STATES):
             yt[q] = y[q] + 0.5 * h * k2[q]
-        _rhs(yt, k3, prm, phase, cph, sph, cyl_tab, tgm, wt + 0.5 * h * dwt, dwt,
-             lc + 0.5 * h * dlc)
+        _rhs(
+            yt, k3, prm, phase, cph, sph, cyl_tab, tgm, wt + 0.5 * h * dwt, dwt, lc + 0.5 * h * dlc
+        )
         for q in range(N_STATES):
             yt[q] = y[q] + h * k3[q]
         _rhs(yt, k4, prm, phase, cph, sph, cyl_tab, tgm, wt + h * dwt, dwt, lc + h * dlc)
@@ -219,10 +331,29 @@ def run_steps(
         psi1 = y[Y_TH] - sob * y[Y_PHI]
         v1 = y[Y_W] - sob * y[Y_PHID]
         # -- sensor edges inside the step --
-        n_cas, n_cam = sensor_step(psi0, v0, psi1, v1, h_ns, step_ns, edge_angles, pitch,
-                                   sens_f, sens_i, fault_kind, fault_ns, fault_end_ns,
-                                   cas_step, cas_frac, cas_id, n_cas, cam_step, cam_frac,
-                                   cam_ok, n_cam)
+        n_cas, n_cam = sensor_step(
+            psi0,
+            v0,
+            psi1,
+            v1,
+            h_ns,
+            step_ns,
+            edge_angles,
+            pitch,
+            sens_f,
+            sens_i,
+            fault_kind,
+            fault_ns,
+            fault_end_ns,
+            cas_step,
+            cas_frac,
+            cas_id,
+            n_cas,
+            cam_step,
+            cam_frac,
+            cam_ok,
+            n_cam,
+        )
         if n_cas < 0 or n_cam < 0:
             return ns, n_cas, n_cam, n + 1
         if y[Y_TH] >= _FOUR_PI:

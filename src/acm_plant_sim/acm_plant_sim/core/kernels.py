@@ -60,7 +60,7 @@ ENTRIES: dict[str, Any] = {}
 def _source_path(module: str) -> Path:
     prefix = 'acm_plant_sim.core.'
     if module.startswith(prefix):
-        return _HERE / (module[len(prefix):] + '.py')
+        return _HERE / (module[len(prefix) :] + '.py')
     spec = importlib.util.find_spec(module)
     if spec is None or spec.origin is None:
         raise ImportError(f'kernel source module {module} not found')
@@ -111,7 +111,7 @@ def status() -> str:
 
 def exported_name(func) -> str:
     """Name of ``func``'s entry in the ahead-of-time module: ``<module>__<function>``."""
-    return f"{func.__module__.rsplit('.', 1)[-1]}__{func.__name__}"
+    return f'{func.__module__.rsplit(".", 1)[-1]}__{func.__name__}'
 
 
 def kernel(**options):
@@ -125,6 +125,7 @@ def kernel(**options):
 
 def entry(**options):
     """Decorator of a kernel that Python calls: the ahead-of-time function or a JIT dispatcher."""
+
     def decorate(func):
         name = exported_name(func)
         if _AOT is not None:
@@ -137,4 +138,5 @@ def entry(**options):
         dispatcher = numba.njit(cache=True, **options)(func)
         ENTRIES[name] = dispatcher
         return dispatcher
+
     return decorate

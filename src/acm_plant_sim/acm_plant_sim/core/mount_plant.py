@@ -79,73 +79,135 @@ class MountSettings:
     """Settings of the simulated ACM (``mount_sim``)."""
 
     integration_rate_hz: float = setting(
-        200000.0, unit='Hz', low=5000.0, high=1000000.0,
+        200000.0,
+        unit='Hz',
+        low=5000.0,
+        high=1000000.0,
         description='integration and amplifier loop rate; a block must be whole steps (10 '
         'steps per 20 kHz command sample: the amplifier within 1 us of continuous time; at '
-        '20 kHz its 100 Hz force came out 2.6 % short and 0.8 deg early)')
+        '20 kHz its 100 Hz force came out 2.6 % short and 0.8 deg early)',
+    )
     supply_voltage_v: float = setting(
-        13.5, unit='V', low=1.0, high=60.0, description='coil amplifier supply voltage')
+        13.5, unit='V', low=1.0, high=60.0, description='coil amplifier supply voltage'
+    )
     current_loop_bandwidth_hz: float = setting(
-        1500.0, unit='Hz', low=50.0, high=5000.0,
-        description='bandwidth of the amplifier PI current loop (at the nominal inductance)')
+        1500.0,
+        unit='Hz',
+        low=50.0,
+        high=5000.0,
+        description='bandwidth of the amplifier PI current loop (at the nominal inductance)',
+    )
     current_loop_integral_hz: float = setting(
-        150.0, unit='Hz', low=0.0, high=2000.0,
-        description='corner of the integral part of the current loop (0: proportional only)')
+        150.0,
+        unit='Hz',
+        low=0.0,
+        high=2000.0,
+        description='corner of the integral part of the current loop (0: proportional only)',
+    )
     use_voltage_feedforward: bool = setting(
-        True, unit='', description='add the command\'s voltage feed-forward to the current loop')
+        True, unit='', description="add the command's voltage feed-forward to the current loop"
+    )
     flux_loop_bandwidth_hz: float = setting(
-        1500.0, unit='Hz', low=50.0, high=10000.0,
-        description='bandwidth of the amplifier flux loop (flux command windows)')
+        1500.0,
+        unit='Hz',
+        low=50.0,
+        high=10000.0,
+        description='bandwidth of the amplifier flux loop (flux command windows)',
+    )
     flux_correction_hz: float = setting(
-        2.0, unit='Hz', low=0.01, high=20.0,
-        description='natural frequency of the flux estimate\'s correction by the current '
+        2.0,
+        unit='Hz',
+        low=0.01,
+        high=20.0,
+        description="natural frequency of the flux estimate's correction by the current "
         'model at the planned gap, which also adapts the resistance estimate (below it the '
-        'drive follows the planned currents)')
+        'drive follows the planned currents)',
+    )
     coil_resistance_drift: float = setting(
-        0.0, unit='1', low=-0.5, high=1.0,
+        0.0,
+        unit='1',
+        low=-0.5,
+        high=1.0,
         description='true coil resistance change over resistance_drift_time_s, fraction of R '
-        '(copper warming; the amplifier is not told)')
+        '(copper warming; the amplifier is not told)',
+    )
     resistance_drift_time_s: float = setting(
-        60.0, unit='s', low=0.1, high=1.0e5,
-        description='time over which the coil resistance drifts, linearly from the first block')
+        60.0,
+        unit='s',
+        low=0.1,
+        high=1.0e5,
+        description='time over which the coil resistance drifts, linearly from the first block',
+    )
     current_sense_offset_a: float = setting(
-        0.0, unit='A', low=-0.2, high=0.2,
-        description='offset of the amplifier\'s current measurement (coil_sense and its loops)')
+        0.0,
+        unit='A',
+        low=-0.2,
+        high=0.2,
+        description="offset of the amplifier's current measurement (coil_sense and its loops)",
+    )
     command_rate_hz: float = setting(
-        20000.0, unit='Hz', low=1000.0, high=200000.0,
-        description='sample rate the amplifier accepts for coil commands (others are rejected)')
+        20000.0,
+        unit='Hz',
+        low=1000.0,
+        high=200000.0,
+        description='sample rate the amplifier accepts for coil commands (others are rejected)',
+    )
     command_horizon_s: float = setting(
-        0.1, unit='s', low=0.005, high=1.0,
+        0.1,
+        unit='s',
+        low=0.005,
+        high=1.0,
         description='longest coil command window accepted (longer ones are refused): no '
         'command holds the coils beyond this, the fail-safe takes over when the newest '
-        'window runs out')
+        'window runs out',
+    )
     failsafe_ramp_s: float = setting(
-        0.010, unit='s', low=0.001, high=0.020,
-        description='ramp time of the current reference from I_max to zero without a command')
+        0.010,
+        unit='s',
+        low=0.001,
+        high=0.020,
+        description='ramp time of the current reference from I_max to zero without a command',
+    )
     carrier_frequency_hz: float = setting(
-        0.0, unit='Hz', low=0.0, high=10000.0,
-        description='inductance-sensing carrier added to both current references (0: off)')
+        0.0,
+        unit='Hz',
+        low=0.0,
+        high=10000.0,
+        description='inductance-sensing carrier added to both current references (0: off)',
+    )
     carrier_amplitude_a: float = setting(
-        0.05, unit='A', low=0.0, high=0.5, description='amplitude of the sensing carrier current')
+        0.05, unit='A', low=0.0, high=0.5, description='amplitude of the sensing carrier current'
+    )
     chassis: str = setting(
-        'fixed', unit='', choices=('fixed', 'mass_spring'),
-        description='chassis side: fixed base (exciter test) or a mass-spring-damper')
+        'fixed',
+        unit='',
+        choices=('fixed', 'mass_spring'),
+        description='chassis side: fixed base (exciter test) or a mass-spring-damper',
+    )
     chassis_mass_kg: float = setting(
-        40.0, unit='kg', low=0.1, high=1.0e4, description='effective chassis mass at the mount')
+        40.0, unit='kg', low=0.1, high=1.0e4, description='effective chassis mass at the mount'
+    )
     chassis_frequency_hz: float = setting(
-        35.0, unit='Hz', low=1.0, high=500.0, description='natural frequency of the chassis mode')
+        35.0, unit='Hz', low=1.0, high=500.0, description='natural frequency of the chassis mode'
+    )
     chassis_damping_ratio: float = setting(
-        0.05, unit='1', low=0.0, high=1.0, description='damping ratio of the chassis mode')
+        0.05, unit='1', low=0.0, high=1.0, description='damping ratio of the chassis mode'
+    )
     output_rate_hz: float = setting(
-        20000.0, unit='Hz', low=1000.0, high=200000.0,
-        description='sample rate of /lab/* and /acm/coil_sense (divides the integration rate)')
+        20000.0,
+        unit='Hz',
+        low=1000.0,
+        high=200000.0,
+        description='sample rate of /lab/* and /acm/coil_sense (divides the integration rate)',
+    )
 
     def validate(self) -> None:
         ratio = self.integration_rate_hz / self.output_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
             raise ParameterError(
                 f'output_rate_hz = {self.output_rate_hz:g} must divide integration_rate_hz '
-                f'= {self.integration_rate_hz:g}')
+                f'= {self.integration_rate_hz:g}'
+            )
 
 
 @dataclass(frozen=True)
@@ -161,30 +223,78 @@ class MountBlock:
 
     start_ns: int
     rate_hz: float
-    transmitted_force_n: np.ndarray      # F_y, chassis side (load cell) [N]
-    engine_force_n: np.ndarray           # F_x, force on the engine [N]
-    runner_displacement_m: np.ndarray    # x_r relative to the base [m]
-    actuator_force_n: np.ndarray         # f_c, Eq. 13 (magnetic force only) [N]
+    transmitted_force_n: np.ndarray  # F_y, chassis side (load cell) [N]
+    engine_force_n: np.ndarray  # F_x, force on the engine [N]
+    runner_displacement_m: np.ndarray  # x_r relative to the base [m]
+    actuator_force_n: np.ndarray  # f_c, Eq. 13 (magnetic force only) [N]
     current_1_a: np.ndarray
     current_2_a: np.ndarray
     voltage_1_v: np.ndarray
     voltage_2_v: np.ndarray
-    chassis_displacement_m: np.ndarray   # y [m]
-    failsafe_steps: int                  # steps of the block without a valid command
-    voltage_saturated_steps: int         # steps with a coil voltage at the supply limit
-    end_stop_steps: int                  # steps with the runner on an end stop
-    flux_steps: int = 0                  # steps driven by a flux window
-    resistance_estimate_ohm: tuple = (math.nan, math.nan)   # the amplifier's R_hat per coil
+    chassis_displacement_m: np.ndarray  # y [m]
+    failsafe_steps: int  # steps of the block without a valid command
+    voltage_saturated_steps: int  # steps with a coil voltage at the supply limit
+    end_stop_steps: int  # steps with the runner on an end stop
+    flux_steps: int = 0  # steps driven by a flux window
+    resistance_estimate_ohm: tuple = (math.nan, math.nan)  # the amplifier's R_hat per coil
 
 
 @entry()
 def _run_block(
-    n, dt, ad, bd, bd1, c, d, z, st, x_in, ref1, ref2, vff1, vff2, valid,
-    fmode, fl1, fl2, fd1, fd2, gp1, gp2,
-    km, g0, gmin, l0g0, r_coil, vs, imax, kp, ki, ramp_rate, car_a, car_w, t0,
-    travel, chassis_dyn, m_ch, k_ch, c_ch,
-    r_true, i_off, kflux, wn, r_nom,
-    out_fy, out_fx, out_xr, out_fc, out_i1, out_i2, out_v1, out_v2, out_y,
+    n,
+    dt,
+    ad,
+    bd,
+    bd1,
+    c,
+    d,
+    z,
+    st,
+    x_in,
+    ref1,
+    ref2,
+    vff1,
+    vff2,
+    valid,
+    fmode,
+    fl1,
+    fl2,
+    fd1,
+    fd2,
+    gp1,
+    gp2,
+    km,
+    g0,
+    gmin,
+    l0g0,
+    r_coil,
+    vs,
+    imax,
+    kp,
+    ki,
+    ramp_rate,
+    car_a,
+    car_w,
+    t0,
+    travel,
+    chassis_dyn,
+    m_ch,
+    k_ch,
+    c_ch,
+    r_true,
+    i_off,
+    kflux,
+    wn,
+    r_nom,
+    out_fy,
+    out_fx,
+    out_xr,
+    out_fc,
+    out_i1,
+    out_i2,
+    out_v1,
+    out_v2,
+    out_y,
 ):
     # st: [i1, i2, int1, int2, ref_last1, ref_last2, y, vy,
     #      lam_hat1, lam_hat2, (unused), (unused), ibar1, ibar2, r_hat1, r_hat2]
@@ -314,7 +424,7 @@ def _run_block(
         g2 = max(g0 + xr, gmin)
         l1 = l0g0 / g1
         l2 = l0g0 / g2
-        ldot1 = l0g0 / (g1 * g1) * vr        # dL1/dt = -L0g0/g1^2 * dg1/dt, dg1/dt = -vr
+        ldot1 = l0g0 / (g1 * g1) * vr  # dL1/dt = -L0g0/g1^2 * dg1/dt, dg1/dt = -vr
         ldot2 = -l0g0 / (g2 * g2) * vr
         st[0] = _coil_step(i1, v1, r_true + ldot1, l1, dt)
         st[1] = _coil_step(i2, v2, r_true + ldot2, l2, dt)
@@ -347,7 +457,10 @@ def _coil_step(i, v, r_eff, ind, dt):
 
 
 def resample_linear(
-    t_ns: np.ndarray, sample_start_ns: int, rate_hz: float, samples: np.ndarray,
+    t_ns: np.ndarray,
+    sample_start_ns: int,
+    rate_hz: float,
+    samples: np.ndarray,
     prev_tail: tuple[float, float] | None,
 ) -> np.ndarray:
     """Linear interpolation of a sampled block at times ``t_ns``.
@@ -380,7 +493,7 @@ class _Window:
     v1: np.ndarray
     v2: np.ndarray
     enable: bool
-    flux1: np.ndarray | None = None     # flux-linkage references [Wb]; None: a current window
+    flux1: np.ndarray | None = None  # flux-linkage references [Wb]; None: a current window
     flux2: np.ndarray | None = None
 
 
@@ -404,11 +517,18 @@ class CommandSchedule:
         Windows kept at most; the oldest are dropped beyond it.
     """
 
-    def __init__(self, *, rate_hz: float, max_current_a: float,
-                 max_flux_wb: float = math.inf, flux_constant_h_m: float = 1.0,
-                 gap_range_m: tuple[float, float] = (1e-9, math.inf),
-                 nominal_gap_m: float = 1.0, horizon_s: float = math.inf,
-                 max_windows: int = 64) -> None:
+    def __init__(
+        self,
+        *,
+        rate_hz: float,
+        max_current_a: float,
+        max_flux_wb: float = math.inf,
+        flux_constant_h_m: float = 1.0,
+        gap_range_m: tuple[float, float] = (1e-9, math.inf),
+        nominal_gap_m: float = 1.0,
+        horizon_s: float = math.inf,
+        max_windows: int = 64,
+    ) -> None:
         self.max_samples = math.inf if math.isinf(horizon_s) else round(horizon_s * rate_hz)
         self.max_windows = int(max_windows)
         self.flux_constant_h_m = flux_constant_h_m
@@ -423,20 +543,41 @@ class CommandSchedule:
         self.clamped_samples = 0
         self.last_reject_reason = ''
 
-    def offer(self, *, start_ns: int, rate_hz: float, current_1_a, current_2_a,
-              voltage_ff_1_v, voltage_ff_2_v, enable: bool,
-              flux_1_wb=(), flux_2_wb=()) -> bool:
+    def offer(
+        self,
+        *,
+        start_ns: int,
+        rate_hz: float,
+        current_1_a,
+        current_2_a,
+        voltage_ff_1_v,
+        voltage_ff_2_v,
+        enable: bool,
+        flux_1_wb=(),
+        flux_2_wb=(),
+    ) -> bool:
         """Validate and store a command window; return whether it was accepted.
 
         A window with flux-linkage arrays (as long as the current arrays, which
         then carry the planned currents for information) is a flux window.
         """
-        lengths = [len(a) for a in (current_1_a, current_2_a, voltage_ff_1_v, voltage_ff_2_v,
-                                    flux_1_wb, flux_2_wb)]
+        lengths = [
+            len(a)
+            for a in (
+                current_1_a,
+                current_2_a,
+                voltage_ff_1_v,
+                voltage_ff_2_v,
+                flux_1_wb,
+                flux_2_wb,
+            )
+        ]
         if max(lengths) > self.max_samples:
             self.rejected += 1
-            self.last_reject_reason = (f'window of {max(lengths)} samples is longer than the '
-                                       f'{self.max_samples} of the command horizon')
+            self.last_reject_reason = (
+                f'window of {max(lengths)} samples is longer than the '
+                f'{self.max_samples} of the command horizon'
+            )
             return False
         i1 = np.asarray(current_1_a, dtype=float)
         i2 = np.asarray(current_2_a, dtype=float)
@@ -453,9 +594,14 @@ class CommandSchedule:
             reason = f'voltage feed-forward lengths {len(v1)}, {len(v2)} for {len(i1)} samples'
         elif len(l1) != len(l2) or len(l1) not in (0, len(i1)):
             reason = f'flux lengths {len(l1)}, {len(l2)} for {len(i1)} samples'
-        elif not (np.all(np.isfinite(i1)) and np.all(np.isfinite(i2))
-                  and np.all(np.isfinite(v1)) and np.all(np.isfinite(v2))
-                  and np.all(np.isfinite(l1)) and np.all(np.isfinite(l2))):
+        elif not (
+            np.all(np.isfinite(i1))
+            and np.all(np.isfinite(i2))
+            and np.all(np.isfinite(v1))
+            and np.all(np.isfinite(v2))
+            and np.all(np.isfinite(l1))
+            and np.all(np.isfinite(l2))
+        ):
             reason = 'NaN or infinite samples'
         if reason:
             self.rejected += 1
@@ -475,9 +621,10 @@ class CommandSchedule:
             self.clamped_samples += int(np.count_nonzero(over))
             fl1 = np.clip(l1, 0.0, self.max_flux_wb)
             fl2 = np.clip(l2, 0.0, self.max_flux_wb)
-        self._windows.append(_Window(int(start_ns), rate_hz, i1, i2, v1, v2, bool(enable),
-                                     fl1, fl2))
-        del self._windows[:-self.max_windows]
+        self._windows.append(
+            _Window(int(start_ns), rate_hz, i1, i2, v1, v2, bool(enable), fl1, fl2)
+        )
+        del self._windows[: -self.max_windows]
         self.accepted += 1
         return True
 
@@ -528,14 +675,17 @@ class CommandSchedule:
                 nxt = np.minimum(j + 1, len(w.i1) - 1)
                 frac = np.clip(pos[inside] - j, 0.0, 1.0)
                 lo, hi = self.gap_range_m
-                for ref, cur, out, slope, gap in ((w.flux1, w.i1, fl[0], fd[0], gp[0]),
-                                                  (w.flux2, w.i2, fl[1], fd[1], gp[1])):
+                for ref, cur, out, slope, gap in (
+                    (w.flux1, w.i1, fl[0], fd[0], gp[0]),
+                    (w.flux2, w.i2, fl[1], fd[1], gp[1]),
+                ):
                     step = ref[nxt] - ref[j]
                     out[inside] = ref[j] + frac * step
                     slope[inside] = step * w.rate_hz
                     planned = self.flux_constant_h_m * cur[j] / np.maximum(ref[j], 1e-12)
-                    gap[inside] = np.where(ref[j] > 1e-6, np.clip(planned, lo, hi),
-                                           self.nominal_gap_m)
+                    gap[inside] = np.where(
+                        ref[j] > 1e-6, np.clip(planned, lo, hi), self.nominal_gap_m
+                    )
         return i1, i2, v1, v2, valid, flux, fl[0], fl[1], fd[0], fd[1], gp[0], gp[1]
 
     def forget_before(self, t_ns: int) -> None:
@@ -561,8 +711,9 @@ class MountPlant:
         Actuator parameters (Table 3 layout).
     """
 
-    def __init__(self, settings: MountSettings, mount: MountParams,
-                 actuator: ActuatorParams) -> None:
+    def __init__(
+        self, settings: MountSettings, mount: MountParams, actuator: ActuatorParams
+    ) -> None:
         self.settings = settings
         self.mount = mount
         self.actuator = actuator
@@ -570,7 +721,8 @@ class MountPlant:
         if abs(self.dt_ns - 1e9 / settings.integration_rate_hz) > 1e-6:
             raise ParameterError(
                 f'integration_rate_hz = {settings.integration_rate_hz:g} gives a step that is not '
-                'a whole number of nanoseconds')
+                'a whole number of nanoseconds'
+            )
         self.dt = self.dt_ns * 1e-9
         fixed = settings.chassis == 'fixed'
         foh = ('x', 'y', 'v_y') if fixed else ('x',)
@@ -580,14 +732,21 @@ class MountPlant:
         self.st = np.zeros(16)
         self.st[14:16] = actuator.coil_resistance_ohm
         self.schedule = CommandSchedule(
-            rate_hz=settings.command_rate_hz, max_current_a=actuator.max_current_a,
-            max_flux_wb=actuator.flux_constant_h_m * actuator.max_current_a
-            / actuator.nominal_gap_m, flux_constant_h_m=actuator.flux_constant_h_m,
+            rate_hz=settings.command_rate_hz,
+            max_current_a=actuator.max_current_a,
+            max_flux_wb=actuator.flux_constant_h_m
+            * actuator.max_current_a
+            / actuator.nominal_gap_m,
+            flux_constant_h_m=actuator.flux_constant_h_m,
             gap_range_m=(actuator.min_gap_m, 2 * actuator.nominal_gap_m - actuator.min_gap_m),
-            nominal_gap_m=actuator.nominal_gap_m, horizon_s=settings.command_horizon_s)
+            nominal_gap_m=actuator.nominal_gap_m,
+            horizon_s=settings.command_horizon_s,
+        )
         self.kp, self.ki = current_loop_gains(
-            actuator, bandwidth_hz=settings.current_loop_bandwidth_hz,
-            integral_hz=settings.current_loop_integral_hz)
+            actuator,
+            bandwidth_hz=settings.current_loop_bandwidth_hz,
+            integral_hz=settings.current_loop_integral_hz,
+        )
         self.kflux = 2 * math.pi * settings.flux_loop_bandwidth_hz
         self._t_first_ns: int | None = None
         self._x_tail: tuple[float, float] | None = None  # (time [ns], displacement [m])
@@ -617,10 +776,12 @@ class MountPlant:
         t0 = self._t_first_ns if self._t_first_ns is not None else t_ns
         age = max(t_ns - t0, 0) * 1e-9
         return self.actuator.coil_resistance_ohm * (
-            1.0 + s.coil_resistance_drift * min(age / s.resistance_drift_time_s, 1.0))
+            1.0 + s.coil_resistance_drift * min(age / s.resistance_drift_time_s, 1.0)
+        )
 
-    def advance(self, start_ns: int, end_ns: int, *, x_start_ns: int, x_rate_hz: float,
-                x_m: np.ndarray) -> MountBlock:
+    def advance(
+        self, start_ns: int, end_ns: int, *, x_start_ns: int, x_rate_hz: float, x_m: np.ndarray
+    ) -> MountBlock:
         """Integrate ``[start_ns, end_ns)`` driven by engine displacement samples.
 
         Parameters
@@ -639,7 +800,8 @@ class MountPlant:
         span = end_ns - start_ns
         if span <= 0 or span % self.dt_ns:
             raise ParameterError(
-                f'block length {span} ns is not a positive multiple of the step {self.dt_ns} ns')
+                f'block length {span} ns is not a positive multiple of the step {self.dt_ns} ns'
+            )
         x_m = np.asarray(x_m, dtype=float)
         if len(x_m) == 0 or not np.all(np.isfinite(x_m)):
             raise ParameterError('engine displacement block is empty or not finite')
@@ -649,8 +811,9 @@ class MountPlant:
         self._x_tail = (x_start_ns + (len(x_m) - 1) * 1e9 / x_rate_hz, float(x_m[-1]))
         if self._t_first_ns is None:
             self._t_first_ns = start_ns
-        (ref1, ref2, vff1, vff2, valid, fmode, fl1, fl2, fd1,
-         fd2, gp1, gp2) = self.schedule.sample(t_steps[:-1])
+        (ref1, ref2, vff1, vff2, valid, fmode, fl1, fl2, fd1, fd2, gp1, gp2) = (
+            self.schedule.sample(t_steps[:-1])
+        )
         if not self.settings.use_voltage_feedforward:
             vff1 = np.zeros(n)
             vff2 = np.zeros(n)
@@ -658,19 +821,52 @@ class MountPlant:
         out = [np.empty(n) for _ in range(9)]
         fixed = s.chassis == 'fixed'
         nfs, nsat, nstop, nflux = _run_block(
-            n, self.dt, self._dm.ad, self._dm.bd, self._dm.bd1, self._dm.c, self._dm.d,
-            self.z, self.st, x_in, ref1, ref2, vff1, vff2, valid, fmode, fl1, fl2, fd1, fd2,
-            gp1, gp2,
-            self.actuator.force_constant_n_m2_per_a2, self.actuator.nominal_gap_m,
-            self.actuator.min_gap_m, self.actuator.flux_constant_h_m,
-            self.actuator.coil_resistance_ohm, s.supply_voltage_v, self.actuator.max_current_a,
-            self.kp, self.ki, self.actuator.max_current_a / s.failsafe_ramp_s,
+            n,
+            self.dt,
+            self._dm.ad,
+            self._dm.bd,
+            self._dm.bd1,
+            self._dm.c,
+            self._dm.d,
+            self.z,
+            self.st,
+            x_in,
+            ref1,
+            ref2,
+            vff1,
+            vff2,
+            valid,
+            fmode,
+            fl1,
+            fl2,
+            fd1,
+            fd2,
+            gp1,
+            gp2,
+            self.actuator.force_constant_n_m2_per_a2,
+            self.actuator.nominal_gap_m,
+            self.actuator.min_gap_m,
+            self.actuator.flux_constant_h_m,
+            self.actuator.coil_resistance_ohm,
+            s.supply_voltage_v,
+            self.actuator.max_current_a,
+            self.kp,
+            self.ki,
+            self.actuator.max_current_a / s.failsafe_ramp_s,
             s.carrier_amplitude_a if s.carrier_frequency_hz > 0 else 0.0,
-            2 * math.pi * s.carrier_frequency_hz, start_ns * 1e-9,
+            2 * math.pi * s.carrier_frequency_hz,
+            start_ns * 1e-9,
             self.actuator.travel_m,
-            not fixed, s.chassis_mass_kg, self._k_ch, self._c_ch,
-            self.true_resistance_ohm(start_ns), s.current_sense_offset_a, self.kflux,
-            2 * math.pi * s.flux_correction_hz, self.actuator.coil_resistance_ohm, *out,
+            not fixed,
+            s.chassis_mass_kg,
+            self._k_ch,
+            self._c_ch,
+            self.true_resistance_ohm(start_ns),
+            s.current_sense_offset_a,
+            self.kflux,
+            2 * math.pi * s.flux_correction_hz,
+            self.actuator.coil_resistance_ohm,
+            *out,
         )
         self.time_ns = end_ns
         self.schedule.forget_before(end_ns)
@@ -680,6 +876,21 @@ class MountPlant:
             v1, v2 = (a.reshape(-1, dec).mean(axis=1) for a in out[6:8])
         else:  # a block that is not whole output periods: the held voltage at the sample
             v1, v2 = (a[::dec].copy() for a in out[6:8])
-        return MountBlock(start_ns, s.output_rate_hz, fy, fx, xr, fc, i1, i2, v1, v2, y,
-                          int(nfs), int(nsat), int(nstop), int(nflux),
-                          self.resistance_estimate_ohm)
+        return MountBlock(
+            start_ns,
+            s.output_rate_hz,
+            fy,
+            fx,
+            xr,
+            fc,
+            i1,
+            i2,
+            v1,
+            v2,
+            y,
+            int(nfs),
+            int(nsat),
+            int(nstop),
+            int(nflux),
+            self.resistance_estimate_ohm,
+        )

@@ -233,22 +233,28 @@ def build_scenario(settings: EngineSettings) -> Scenario:
         return Scenario(name, s.gear, ((0.0, s.steady_speed_rpm),), ((0.0, s.steady_load),))
     if name == 'runup':
         return Scenario(
-            name, s.gear,
+            name,
+            s.gear,
             ((0.0, s.runup_start_rpm), (s.runup_duration_s, s.runup_end_rpm)),
             ((0.0, s.runup_load),),
         )
     if name == 'tip_in':
         return Scenario(
-            name, s.gear, ((0.0, s.steady_speed_rpm),),
-            ((0.0, s.tip_in_load_before), (s.tip_in_time_s, s.tip_in_load_before),
-             (s.tip_in_time_s, s.tip_in_load_after)),
+            name,
+            s.gear,
+            ((0.0, s.steady_speed_rpm),),
+            (
+                (0.0, s.tip_in_load_before),
+                (s.tip_in_time_s, s.tip_in_load_before),
+                (s.tip_in_time_s, s.tip_in_load_after),
+            ),
         )
     if name == 'coast_down':
         return Scenario(
-            name, s.gear,
+            name,
+            s.gear,
             ((0.0, s.coast_down_start_rpm), (s.coast_down_duration_s, s.coast_down_end_rpm)),
             ((0.0, 0.0),),
             ((0.0, True),),
         )
-    raise ParameterError(
-        f'scenario = {name!r} is not allowed: one of {", ".join(SCENARIOS)}')
+    raise ParameterError(f'scenario = {name!r} is not allowed: one of {", ".join(SCENARIOS)}')

@@ -21,8 +21,8 @@ from acm_tools.report.passes import BagContext, ForcePass, SwitchOn, read_small_
 
 __all__ = ['analyse_bag']
 
-_RUNUP_RPM = 200.0           # a crank-speed span of this or more is a run-up [rev/min]
-_AMPLITUDE_FLOOR_N = 1e-12   # frame levels below this count as this (finite dB) [N]
+_RUNUP_RPM = 200.0  # a crank-speed span of this or more is a run-up [rev/min]
+_AMPLITUDE_FLOOR_N = 1e-12  # frame levels below this count as this (finite dB) [N]
 _DEFAULT_SETTINGS = ReportSettings()
 
 
@@ -66,17 +66,33 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = _DEFAULT_SETTINGS
     return rep
 
 
-def _new_report(path: os.PathLike | str, ctx: BagContext, cfg: ReportSettings,
-                switch: SwitchOn, frames: list, *, gaps: int) -> BagReport:
+def _new_report(
+    path: os.PathLike | str,
+    ctx: BagContext,
+    cfg: ReportSettings,
+    switch: SwitchOn,
+    frames: list,
+    *,
+    gaps: int,
+) -> BagReport:
     """The report with what the bag is: force extent, switch-on, crank speed range."""
     rpm = np.array([f.rpm for f in frames]) if frames else ctx.speed_rpm
     return BagReport(
-        bag=str(Path(path)), force_start_ns=ctx.force_start_ns, force_end_ns=ctx.force_end_ns,
-        rate_hz=ctx.rate_hz, t_on_ns=switch.t_on_ns, t_on_source=switch.source,
-        speed_source=ctx.speed_source, order=firing_order(cfg.cylinders),
-        rpm_min=float(np.min(rpm)), rpm_max=float(np.max(rpm)),
-        run_up=float(np.ptp(rpm)) >= _RUNUP_RPM, late_or_gaps=gaps, frame_s=cfg.frame_s,
-        long_frame_s=cfg.long_frame_s)
+        bag=str(Path(path)),
+        force_start_ns=ctx.force_start_ns,
+        force_end_ns=ctx.force_end_ns,
+        rate_hz=ctx.rate_hz,
+        t_on_ns=switch.t_on_ns,
+        t_on_source=switch.source,
+        speed_source=ctx.speed_source,
+        order=firing_order(cfg.cylinders),
+        rpm_min=float(np.min(rpm)),
+        rpm_max=float(np.max(rpm)),
+        run_up=float(np.ptp(rpm)) >= _RUNUP_RPM,
+        late_or_gaps=gaps,
+        frame_s=cfg.frame_s,
+        long_frame_s=cfg.long_frame_s,
+    )
 
 
 def _window_s(frames: list, t0_ns: int) -> list | None:
@@ -101,7 +117,7 @@ def _off_on_levels(rep: BagReport, frames: list, states: list[str]) -> None:
         if not sel:
             continue
         amp = math.sqrt(float(np.mean([abs(f.order) ** 2 for f in sel])))
-        rms = math.sqrt(float(np.mean([f.rms ** 2 for f in sel])))
+        rms = math.sqrt(float(np.mean([f.rms**2 for f in sel])))
         fhz = float(np.mean([f.firing_hz for f in sel]))
         sums[s] = (amp, rms)
         setattr(rep, f'order_{s}_n', amp)
@@ -118,8 +134,10 @@ def _long_run(rep: BagReport, long_frames: list, switch: SwitchOn) -> None:
     on = [f for f in long_frames if switch.state(f.start_ns, f.end_ns) == 'on']
     rep.long_frames_on = len(on)
     rep.long_on_window_s = _window_s(on, rep.force_start_ns)
-    for kind, ref, level in (('order', rep.order_off_n, lambda f: abs(f.order)),
-                             ('rms', rep.rms_off_n, lambda f: f.rms)):
+    for kind, ref, level in (
+        ('order', rep.order_off_n, lambda f: abs(f.order)),
+        ('rms', rep.rms_off_n, lambda f: f.rms),
+    ):
         if not on or ref is None or not ref > 0:
             continue
         red = np.array([20.0 * math.log10(ref / max(level(f), _AMPLITUDE_FLOOR_N)) for f in on])
@@ -138,23 +156,31 @@ def _third_octave(rep: BagReport, force: ForcePass, ctx: BagContext) -> None:
     rep.third_octave_segments_off = bands['off'].segments
     rep.third_octave_segments_on = bands['on'].segments
     if bands['off'].segments:
-        rep.third_octave_off_window_s = _span_s(force.span['off'], ctx.force_start_ns,
-                                                ctx.force_end_ns)
+        rep.third_octave_off_window_s = _span_s(
+            force.span['off'], ctx.force_start_ns, ctx.force_end_ns
+        )
     if bands['on'].segments:
-        rep.third_octave_on_window_s = _span_s(force.span['on'], ctx.force_start_ns,
-                                               ctx.force_end_ns)
+        rep.third_octave_on_window_s = _span_s(
+            force.span['on'], ctx.force_start_ns, ctx.force_end_ns
+        )
 
 
 def _estimate_errors(rep: BagReport, frames: list, states: list[str]) -> None:
     """Estimated against measured firing harmonic over the ACM-off frames, into ``rep``."""
-    est = [f for f, st in zip(frames, states, strict=True)
-           if st == 'off' and np.isfinite(f.measured.real) and np.isfinite(f.estimated.real)
-           and abs(f.measured) > 0]
+    est = [
+        f
+        for f, st in zip(frames, states, strict=True)
+        if st == 'off'
+        and np.isfinite(f.measured.real)
+        and np.isfinite(f.estimated.real)
+        and abs(f.measured) > 0
+    ]
     if not est:
         return
     rep.estimate_frames = len(est)
-    rep.estimate_amplitude_error_db = float(np.mean([db(abs(f.estimated) / abs(f.measured))
-                                                     for f in est]))
+    rep.estimate_amplitude_error_db = float(
+        np.mean([db(abs(f.estimated) / abs(f.measured)) for f in est])
+    )
     err = np.degrees(wrap_rad([np.angle(f.estimated) - np.angle(f.measured) for f in est]))
     rep.estimate_phase_error_deg = float(np.mean(err))
-    rep.estimate_phase_rms_deg = float(np.sqrt(np.mean(err ** 2)))
+    rep.estimate_phase_rms_deg = float(np.sqrt(np.mean(err**2)))

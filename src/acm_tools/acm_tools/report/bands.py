@@ -65,8 +65,9 @@ def band_rms(freqs_hz: np.ndarray, psd: np.ndarray, lower_hz: float, upper_hz: f
     if f.size < 2:
         return float('nan')
     df = f[1] - f[0]
-    overlap = np.clip(np.minimum(f + df / 2, upper_hz) - np.maximum(f - df / 2, lower_hz),
-                      0.0, None)
+    overlap = np.clip(
+        np.minimum(f + df / 2, upper_hz) - np.maximum(f - df / 2, lower_hz), 0.0, None
+    )
     return math.sqrt(max(0.0, float(np.sum(np.asarray(psd, dtype=float) * overlap))))
 
 
@@ -77,7 +78,7 @@ def psd_n2_per_hz(acc: SpectrumAccumulator) -> np.ndarray:
     density is ``2 |X|**2 / (fs sum w**2)``: ``amp**2 (sum w)**2 / (2 fs sum w**2)``.
     """
     w = np.hanning(acc.n)
-    return acc.amplitude ** 2 * float(w.sum()) ** 2 / (2.0 * acc.rate_hz * float(np.sum(w * w)))
+    return acc.amplitude**2 * float(w.sum()) ** 2 / (2.0 * acc.rate_hz * float(np.sum(w * w)))
 
 
 def third_octave_table(spectra: dict, rate_hz: float) -> list[dict]:
@@ -98,20 +99,33 @@ def third_octave_table(spectra: dict, rate_hz: float) -> list[dict]:
         change = None
         if lv['off'] is not None and lv['on'] is not None:
             change = db(max(lv['on'], LEVEL_FLOOR_N) / max(lv['off'], LEVEL_FLOOR_N))
-        rows.append({'centre_hz': fc, 'lower_hz': lo, 'upper_hz': hi, 'off_n_rms': lv['off'],
-                     'on_n_rms': lv['on'], 'change_db': change})
+        rows.append(
+            {
+                'centre_hz': fc,
+                'lower_hz': lo,
+                'upper_hz': hi,
+                'off_n_rms': lv['off'],
+                'on_n_rms': lv['on'],
+                'change_db': change,
+            }
+        )
     return rows
 
 
 def band_goal(rep: BagReport) -> None:
     """The largest change among bands whose ACM-on level exceeds the floor, into ``rep``."""
-    counted = [r for r in rep.third_octave if r['on_n_rms'] is not None
-               and r['change_db'] is not None and r['on_n_rms'] > rep.band_floor_n
-               and math.isfinite(r['change_db'])]
+    counted = [
+        r
+        for r in rep.third_octave
+        if r['on_n_rms'] is not None
+        and r['change_db'] is not None
+        and r['on_n_rms'] > rep.band_floor_n
+        and math.isfinite(r['change_db'])
+    ]
     if counted:
         worst = max(counted, key=lambda r: r['change_db'])
         rep.worst_band_rise_db = worst['change_db']
         rep.worst_band_centre_hz = worst['centre_hz']
         rep.band_goal_met = bool(worst['change_db'] <= rep.band_rise_limit_db)
     elif any(r['change_db'] is not None for r in rep.third_octave):
-        rep.band_goal_met = True            # no band above the floor: none raised above it
+        rep.band_goal_met = True  # no band above the floor: none raised above it

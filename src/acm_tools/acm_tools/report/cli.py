@@ -19,25 +19,61 @@ def main(args: list[str] | None = None) -> int:
     """Entry point of ``acm-report``."""
     argv = list(sys.argv[1:] if args is None else args[1:])
     p = argparse.ArgumentParser(
-        prog='acm-report', description='Figures and a summary of what the ACM did, from a bag.')
+        prog='acm-report', description='Figures and a summary of what the ACM did, from a bag.'
+    )
     p.add_argument('bag', type=Path, help='rosbag2 bag directory (MCAP storage)')
-    p.add_argument('--out', type=Path, default=None, metavar='DIR',
-                   help='output folder (default: <BAG>_report beside the bag)')
-    p.add_argument('--on-at', type=float, default=None, metavar='S',
-                   help='ACM on S seconds after the first force sample (default: the first '
-                        'enabled /acm/coil_command)')
-    p.add_argument('--settle', type=float, default=0.5, metavar='S',
-                   help='seconds after switch-on left out of "on" (default 0.5)')
-    p.add_argument('--frame-s', type=float, default=0.5, metavar='S',
-                   help='analysis frame length (default 0.5)')
-    p.add_argument('--long-frame-s', type=float, default=1.0, metavar='S',
-                   help='frame of the long-run median and worst reduction (default 1)')
-    p.add_argument('--cylinders', type=int, default=4, metavar='N',
-                   help='cylinders of the inline four-stroke engine (default 4)')
+    p.add_argument(
+        '--out',
+        type=Path,
+        default=None,
+        metavar='DIR',
+        help='output folder (default: <BAG>_report beside the bag)',
+    )
+    p.add_argument(
+        '--on-at',
+        type=float,
+        default=None,
+        metavar='S',
+        help='ACM on S seconds after the first force sample (default: the first '
+        'enabled /acm/coil_command)',
+    )
+    p.add_argument(
+        '--settle',
+        type=float,
+        default=0.5,
+        metavar='S',
+        help='seconds after switch-on left out of "on" (default 0.5)',
+    )
+    p.add_argument(
+        '--frame-s',
+        type=float,
+        default=0.5,
+        metavar='S',
+        help='analysis frame length (default 0.5)',
+    )
+    p.add_argument(
+        '--long-frame-s',
+        type=float,
+        default=1.0,
+        metavar='S',
+        help='frame of the long-run median and worst reduction (default 1)',
+    )
+    p.add_argument(
+        '--cylinders',
+        type=int,
+        default=4,
+        metavar='N',
+        help='cylinders of the inline four-stroke engine (default 4)',
+    )
     ns = p.parse_args(argv)
     out = ns.out if ns.out is not None else ns.bag.parent / f'{ns.bag.name}_report'
-    cfg = ReportSettings(on_at_s=ns.on_at, settle_s=ns.settle, frame_s=ns.frame_s,
-                         long_frame_s=ns.long_frame_s, cylinders=ns.cylinders)
+    cfg = ReportSettings(
+        on_at_s=ns.on_at,
+        settle_s=ns.settle,
+        frame_s=ns.frame_s,
+        long_frame_s=ns.long_frame_s,
+        cylinders=ns.cylinders,
+    )
     try:
         rep = analyse_bag(ns.bag, cfg)
         files = write_report(rep, out)
@@ -47,9 +83,11 @@ def main(args: list[str] | None = None) -> int:
     except OSError as exc:
         print(f'acm-report: {exc.filename or out}: {exc.strerror or exc}', file=sys.stderr)
         return 2
-    print(f'acm-report: {out}: {len(files)} files; firing order '
-          f'{fmt(rep.order_reduction_db, ".1f", " dB")}, RMS '
-          f'{fmt(rep.rms_reduction_db, ".1f", " dB")}')
+    print(
+        f'acm-report: {out}: {len(files)} files; firing order '
+        f'{fmt(rep.order_reduction_db, ".1f", " dB")}, RMS '
+        f'{fmt(rep.rms_reduction_db, ".1f", " dB")}'
+    )
     for line in window_lines(rep):
         print(f'  {line}')
     return 0

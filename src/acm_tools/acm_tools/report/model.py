@@ -32,14 +32,47 @@ HARMONIC_TOPIC = '/acm/harmonic'
 COMMAND_TOPIC = '/acm/coil_command'
 
 #: Every file the report may write (a re-run removes those it no longer makes).
-OUTPUT_FILES = ('force_time.png', 'force_spectrum.png', 'order_vs_rpm.png',
-                'harmonic_estimate.png', 'third_octave.png', 'frames.csv', 'report.json',
-                'summary.md')
+OUTPUT_FILES = (
+    'force_time.png',
+    'force_spectrum.png',
+    'order_vs_rpm.png',
+    'harmonic_estimate.png',
+    'third_octave.png',
+    'frames.csv',
+    'report.json',
+    'summary.md',
+)
 
 #: IEC 61260-1 base-10 nominal 1/3-octave centre frequencies of the table [Hz].
-THIRD_OCTAVE_CENTRES_HZ = (5.0, 6.3, 8.0, 10.0, 12.5, 16.0, 20.0, 25.0, 31.5, 40.0, 50.0, 63.0,
-                           80.0, 100.0, 125.0, 160.0, 200.0, 250.0, 315.0, 400.0, 500.0, 630.0,
-                           800.0, 1000.0, 1250.0, 1600.0, 2000.0)
+THIRD_OCTAVE_CENTRES_HZ = (
+    5.0,
+    6.3,
+    8.0,
+    10.0,
+    12.5,
+    16.0,
+    20.0,
+    25.0,
+    31.5,
+    40.0,
+    50.0,
+    63.0,
+    80.0,
+    100.0,
+    125.0,
+    160.0,
+    200.0,
+    250.0,
+    315.0,
+    400.0,
+    500.0,
+    630.0,
+    800.0,
+    1000.0,
+    1250.0,
+    1600.0,
+    2000.0,
+)
 #: Bands whose ACM-on level exceeds this count for the band goal [N RMS].
 BAND_FLOOR_N = 0.03
 #: The band goal: no counted band raised by more than this [dB].
@@ -86,14 +119,19 @@ class ReportSettings:
         if not 0.05 <= self.long_frame_s <= 60.0:
             raise BagError(f'--long-frame-s {self.long_frame_s!r} must be within 0.05 .. 60 s')
         if not 0.25 <= self.third_octave_segment_s <= 60.0:
-            raise BagError(f'third_octave_segment_s {self.third_octave_segment_s!r} must be '
-                           f'within 0.25 .. 60 s')
+            raise BagError(
+                f'third_octave_segment_s {self.third_octave_segment_s!r} must be '
+                f'within 0.25 .. 60 s'
+            )
         if not self.settle_s >= 0:
             raise BagError(f'--settle {self.settle_s!r} must not be negative')
         if self.on_at_s is not None and not self.on_at_s >= 0:
             raise BagError(f'--on-at {self.on_at_s!r} must not be negative')
-        if not (isinstance(self.cylinders, int) and 2 <= self.cylinders <= 16
-                and self.cylinders % 2 == 0):
+        if not (
+            isinstance(self.cylinders, int)
+            and 2 <= self.cylinders <= 16
+            and self.cylinders % 2 == 0
+        ):
             raise BagError(f'--cylinders {self.cylinders!r}: an even number 2 .. 16')
 
 
@@ -106,8 +144,8 @@ class BagReport:
     force_end_ns: int
     rate_hz: float
     t_on_ns: int | None
-    t_on_source: str                    # 'on-at', 'coil_command' or 'none'
-    speed_source: str                   # 'engine/cas' or 'acm/harmonic'
+    t_on_source: str  # 'on-at', 'coil_command' or 'none'
+    speed_source: str  # 'engine/cas' or 'acm/harmonic'
     order: float
     rpm_min: float
     rpm_max: float
@@ -123,21 +161,21 @@ class BagReport:
     frames_off: int = 0
     frames_on: int = 0
     estimate_frames: int = 0
-    estimate_amplitude_error_db: float | None = None   # mean 20 log10(est / measured), ACM off
-    estimate_phase_error_deg: float | None = None      # mean wrap(est - measured), ACM off
+    estimate_amplitude_error_db: float | None = None  # mean 20 log10(est / measured), ACM off
+    estimate_phase_error_deg: float | None = None  # mean wrap(est - measured), ACM off
     estimate_phase_rms_deg: float | None = None
     late_or_gaps: int = 0
     # Windows of the figures above: [start, end] of their frames, s after the first force sample.
     off_window_s: list | None = None
     on_window_s: list | None = None
-    frame_s: float = 0.5                                # frame of the figures above [s]
+    frame_s: float = 0.5  # frame of the figures above [s]
     # Long run: one reduction per long frame wholly in "on", against order_off_n / rms_off_n.
     long_frame_s: float = 1.0
     long_frames_on: int = 0
     long_on_window_s: list | None = None
     order_reduction_median_db: float | None = None
-    order_reduction_worst_db: float | None = None    # the smallest frame reduction
-    order_reduction_worst_t_s: float | None = None   # mid of that frame [s after first sample]
+    order_reduction_worst_db: float | None = None  # the smallest frame reduction
+    order_reduction_worst_t_s: float | None = None  # mid of that frame [s after first sample]
     rms_reduction_median_db: float | None = None
     rms_reduction_worst_db: float | None = None
     rms_reduction_worst_t_s: float | None = None
@@ -152,9 +190,9 @@ class BagReport:
     third_octave_on_window_s: list | None = None
     band_floor_n: float = BAND_FLOOR_N
     band_rise_limit_db: float = BAND_RISE_LIMIT_DB
-    worst_band_rise_db: float | None = None          # largest change_db, bands on > floor
+    worst_band_rise_db: float | None = None  # largest change_db, bands on > floor
     worst_band_centre_hz: float | None = None
-    band_goal_met: bool | None = None                # worst_band_rise_db <= the limit
+    band_goal_met: bool | None = None  # worst_band_rise_db <= the limit
     curves: dict = field(default_factory=dict, repr=False)
     frames: list = field(default_factory=list, repr=False)
     long_frames: list = field(default_factory=list, repr=False)

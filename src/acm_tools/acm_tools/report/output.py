@@ -37,8 +37,9 @@ def write_report(rep: BagReport, out: os.PathLike | str) -> list[Path]:
     try:
         made = plot_figures(rep, tmp)
         write_frames_csv(rep, tmp / 'frames.csv')
-        (tmp / 'report.json').write_text(json.dumps(rep.numbers(), indent=2) + '\n',
-                                         encoding='utf-8')
+        (tmp / 'report.json').write_text(
+            json.dumps(rep.numbers(), indent=2) + '\n', encoding='utf-8'
+        )
         (tmp / 'summary.md').write_text(summary_md(rep, made), encoding='utf-8')
         files = [*made, 'frames.csv', 'report.json', 'summary.md']
         if not out.exists():
@@ -47,7 +48,7 @@ def write_report(rep: BagReport, out: os.PathLike | str) -> list[Path]:
             for name in OUTPUT_FILES:
                 if name not in files and (out / name).exists():
                     (out / name).unlink()
-            for name in files:             # summary.md last: it marks a complete report
+            for name in files:  # summary.md last: it marks a complete report
                 os.replace(tmp / name, out / name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

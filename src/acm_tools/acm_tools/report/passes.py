@@ -35,8 +35,8 @@ from acm_tools.report.model import (
 
 __all__ = ['BagContext', 'Envelope', 'ForcePass', 'SwitchOn', 'read_small_topics', 'switch_on']
 
-_ENVELOPE_POINTS = 3000      # buckets of the min/max envelope of the time plot [1]
-_ZOOM_S = 0.25               # half width of the full-resolution zoom on the switch-on [s]
+_ENVELOPE_POINTS = 3000  # buckets of the min/max envelope of the time plot [1]
+_ZOOM_S = 0.25  # half width of the full-resolution zoom on the switch-on [s]
 
 
 # -- pass 1: the small topics ----------------------------------------------------------------
@@ -44,16 +44,16 @@ _ZOOM_S = 0.25               # half width of the full-resolution zoom on the swi
 class BagContext:
     """What pass 1 finds: crank speed, harmonic estimates, switch-on, extent of the force."""
 
-    speed_t: np.ndarray       # crank-speed sample times [ns]
-    speed_rpm: np.ndarray     # crank speed [rev/min]
-    speed_source: str         # 'engine/cas' or 'acm/harmonic'
+    speed_t: np.ndarray  # crank-speed sample times [ns]
+    speed_rpm: np.ndarray  # crank speed [rev/min]
+    speed_source: str  # 'engine/cas' or 'acm/harmonic'
     # /acm/harmonic's firing harmonic (None without): t [ns], crank angle [rad],
     # speed [rad/s], amplitude [N], phase [rad].
     ref: tuple | None
-    t_on_cmd: int | None      # start_time_ns of the first enabled /acm/coil_command [ns]
+    t_on_cmd: int | None  # start_time_ns of the first enabled /acm/coil_command [ns]
     force_start_ns: int
     force_end_ns: int
-    rate_hz: float            # force sample rate [Hz]
+    rate_hz: float  # force sample rate [Hz]
 
 
 def _check_topics(src: BagSource) -> None:
@@ -63,8 +63,10 @@ def _check_topics(src: BagSource) -> None:
     have_cas = CAS_TOPIC in src.topics
     have_h = HARMONIC_TOPIC in src.topics
     if not (have_cas or have_h):
-        raise MissingTopicError(f'{src.path}: neither {CAS_TOPIC} nor {HARMONIC_TOPIC} in the '
-                                f'bag, so the firing frequency is unknown')
+        raise MissingTopicError(
+            f'{src.path}: neither {CAS_TOPIC} nor {HARMONIC_TOPIC} in the '
+            f'bag, so the firing frequency is unknown'
+        )
     if have_cas:
         src.require_type(CAS_TOPIC, 'acm_msgs/msg/PulseTrain')
     if have_h:
@@ -95,8 +97,9 @@ class _SmallTopics:
 
     def _cas(self, m) -> None:
         if self.tracker is None:
-            self.tracker = CrankSpeedTracker(teeth_per_rev=int(m.teeth_per_rev) or 60,
-                                             missing_teeth=int(m.missing_teeth))
+            self.tracker = CrankSpeedTracker(
+                teeth_per_rev=int(m.teeth_per_rev) or 60, missing_teeth=int(m.missing_teeth)
+            )
         got = self.tracker.update(m.edge_time_ns)
         if got is not None:
             self.cas_t.append(got[0])
@@ -111,9 +114,16 @@ class _SmallTopics:
             return
         i = int(hit[0])
         t = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
-        self.h_rows.append((t, float(m.crank_angle_rad), float(m.engine_speed_rad_s),
-                            float(m.amplitude_n[i]), float(m.phase_rad[i]),
-                            float(m.engine_speed_rpm)))
+        self.h_rows.append(
+            (
+                t,
+                float(m.crank_angle_rad),
+                float(m.engine_speed_rad_s),
+                float(m.amplitude_n[i]),
+                float(m.phase_rad[i]),
+                float(m.engine_speed_rpm),
+            )
+        )
 
     def harmonic(self) -> np.ndarray | None:
         """The harmonic rows sorted by time (stable), None without any."""
@@ -149,8 +159,9 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
     _check_topics(src)
     small = _SmallTopics(firing_order(cfg.cylinders))
     first_force = last_force = None
-    topics = [t for t in (CAS_TOPIC, HARMONIC_TOPIC, COMMAND_TOPIC, FORCE_TOPIC)
-              if t in src.topics]
+    topics = [
+        t for t in (CAS_TOPIC, HARMONIC_TOPIC, COMMAND_TOPIC, FORCE_TOPIC) if t in src.topics
+    ]
     for msg in src.messages(topics):
         if msg.topic == FORCE_TOPIC:
             if first_force is None:
@@ -167,8 +178,9 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
     elif h is not None:
         speed_t, speed_rpm, source = ref[0], h[:, 5], 'acm/harmonic'
     else:
-        raise MissingTopicError(f'{src.path}: no crank speed in {CAS_TOPIC} or valid '
-                                f'{HARMONIC_TOPIC} messages')
+        raise MissingTopicError(
+            f'{src.path}: no crank speed in {CAS_TOPIC} or valid {HARMONIC_TOPIC} messages'
+        )
     return BagContext(speed_t, speed_rpm, source, ref, small.t_on_cmd, start, end, rate)
 
 
@@ -176,8 +188,8 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
 class SwitchOn(NamedTuple):
     """When the ACM came on and how long after it the transient lasts."""
 
-    t_on_ns: int | None     # None: never
-    source: str             # 'on-at', 'coil_command' or 'none'
+    t_on_ns: int | None  # None: never
+    source: str  # 'on-at', 'coil_command' or 'none'
     settle_ns: int
 
     def state(self, start_ns: int, end_ns: int) -> str:
@@ -191,8 +203,10 @@ class SwitchOn(NamedTuple):
     def spans(self, start_ns: int, end_ns: int) -> dict[str, tuple[int, int]]:
         """The off and on parts of the force ``start_ns .. end_ns`` [ns]."""
         t_on = self.t_on_ns
-        return {'off': (start_ns, t_on if t_on is not None else end_ns),
-                'on': (t_on + self.settle_ns if t_on is not None else end_ns, end_ns)}
+        return {
+            'off': (start_ns, t_on if t_on is not None else end_ns),
+            'on': (t_on + self.settle_ns if t_on is not None else end_ns, end_ns),
+        }
 
 
 def switch_on(ctx: BagContext, cfg: ReportSettings) -> SwitchOn:
@@ -232,8 +246,10 @@ def _spectra(ctx: BagContext, cfg: ReportSettings, span: dict, order: float) -> 
     halves = [(b - a) * 1e-9 / 2 for a, b in span.values() if b > a]
     seg_s = min(cfg.spectrum_segment_s, max([0.25, *halves]))
     fmax = max(250.0, 6 * order * float(np.max(ctx.speed_rpm)) / 60.0)
-    return {s: SpectrumAccumulator(rate_hz=ctx.rate_hz, segment_s=seg_s, max_frequency_hz=fmax)
-            for s in ('off', 'on')}
+    return {
+        s: SpectrumAccumulator(rate_hz=ctx.rate_hz, segment_s=seg_s, max_frequency_hz=fmax)
+        for s in ('off', 'on')
+    }
 
 
 def _band_spectra(ctx: BagContext, cfg: ReportSettings, span: dict) -> dict:
@@ -244,8 +260,12 @@ def _band_spectra(ctx: BagContext, cfg: ReportSettings, span: dict) -> dict:
     lengths = [(b - a) * 1e-9 for a, b in span.values() if b > a]
     band_seg_s = min(cfg.third_octave_segment_s, max([0.25, min(lengths, default=0) / 2]))
     band_fmax = third_octave_edges_hz(THIRD_OCTAVE_CENTRES_HZ[-1])[1] * 1.05
-    return {s: SpectrumAccumulator(rate_hz=ctx.rate_hz, segment_s=band_seg_s,
-                                   max_frequency_hz=band_fmax) for s in ('off', 'on')}
+    return {
+        s: SpectrumAccumulator(
+            rate_hz=ctx.rate_hz, segment_s=band_seg_s, max_frequency_hz=band_fmax
+        )
+        for s in ('off', 'on')
+    }
 
 
 class ForcePass:
@@ -269,18 +289,24 @@ class ForcePass:
 
         self.rate_hz = ctx.rate_hz
         self.t_on_ns = switch.t_on_ns
-        self.tracker = OrderTracker(rate_hz=ctx.rate_hz, frame_s=cfg.frame_s, speed=speed,
-                                    order=order, reference=ctx.ref)
+        self.tracker = OrderTracker(
+            rate_hz=ctx.rate_hz, frame_s=cfg.frame_s, speed=speed, order=order, reference=ctx.ref
+        )
         # The long-run frames: the same per-frame measurement, a second frame length.
-        self.long_tracker = None if cfg.long_frame_s == cfg.frame_s else OrderTracker(
-            rate_hz=ctx.rate_hz, frame_s=cfg.long_frame_s, speed=speed, order=order)
+        self.long_tracker = (
+            None
+            if cfg.long_frame_s == cfg.frame_s
+            else OrderTracker(
+                rate_hz=ctx.rate_hz, frame_s=cfg.long_frame_s, speed=speed, order=order
+            )
+        )
         self.span = switch.spans(ctx.force_start_ns, ctx.force_end_ns)
         self.spectra = _spectra(ctx, cfg, self.span, order)
         self.bands = _band_spectra(ctx, cfg, self.span)
         self.env = Envelope(ctx.force_start_ns, ctx.force_end_ns, _ENVELOPE_POINTS)
         self.zoom_t: list[np.ndarray] = []
         self.zoom_x: list[np.ndarray] = []
-        self.period = 1e9 / ctx.rate_hz     # sample period [ns]
+        self.period = 1e9 / ctx.rate_hz  # sample period [ns]
         self.expected: float | None = None  # start of the next block without a gap [ns]
         self.gaps = 0
 
@@ -298,8 +324,10 @@ class ForcePass:
             if not x.size:
                 continue
             if abs(float(m.sample_rate_hz) - self.rate_hz) > 1e-6 * self.rate_hz:
-                raise BagError(f'{src.path}: {FORCE_TOPIC} changes its sample rate to '
-                               f'{m.sample_rate_hz!r} Hz at message {msg.index}')
+                raise BagError(
+                    f'{src.path}: {FORCE_TOPIC} changes its sample rate to '
+                    f'{m.sample_rate_hz!r} Hz at message {msg.index}'
+                )
             self.add(int(m.start_time_ns), x)
 
     def add(self, start_ns: int, x: np.ndarray) -> None:
@@ -324,10 +352,10 @@ class ForcePass:
                 continue
             for acc in (self.spectra[s], self.bands[s]):
                 if not sel[0]:
-                    acc.break_()        # the state begins inside this block
+                    acc.break_()  # the state begins inside this block
                 acc.add(x[sel])
                 if not sel[-1]:
-                    acc.break_()        # ... or ends inside it
+                    acc.break_()  # ... or ends inside it
 
     def _add_zoom(self, t: np.ndarray, x: np.ndarray) -> None:
         if self.t_on_ns is not None:
@@ -351,9 +379,12 @@ class ForcePass:
         et, elo, ehi = self.env.curves()
         return {
             'envelope': (et, elo, ehi),
-            'zoom': (np.concatenate(self.zoom_t) if self.zoom_t else np.zeros(0),
-                     np.concatenate(self.zoom_x) if self.zoom_x else np.zeros(0)),
-            'spectrum': {s: (a.frequencies_hz, a.amplitude, a.segments)
-                         for s, a in self.spectra.items()},
+            'zoom': (
+                np.concatenate(self.zoom_t) if self.zoom_t else np.zeros(0),
+                np.concatenate(self.zoom_x) if self.zoom_x else np.zeros(0),
+            ),
+            'spectrum': {
+                s: (a.frequencies_hz, a.amplitude, a.segments) for s, a in self.spectra.items()
+            },
             'has_estimate': has_estimate,
         }

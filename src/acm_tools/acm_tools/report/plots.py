@@ -64,13 +64,16 @@ def _plot_force_time(rep: BagReport, path: Path, plt) -> None:
         axes[0].fill_between(ts, elo, ehi, color=_COLORS['off'], lw=0, label='ACM off')
     else:
         off = ts < 0
-        axes[0].fill_between(ts[off], elo[off], ehi[off], color=_COLORS['off'], lw=0,
-                             label='ACM off')
-        axes[0].fill_between(ts[~off], elo[~off], ehi[~off], color=_COLORS['on'], lw=0,
-                             label='ACM on')
+        axes[0].fill_between(
+            ts[off], elo[off], ehi[off], color=_COLORS['off'], lw=0, label='ACM off'
+        )
+        axes[0].fill_between(
+            ts[~off], elo[~off], ehi[~off], color=_COLORS['on'], lw=0, label='ACM on'
+        )
         axes[0].axvline(0.0, color='k', lw=0.8, ls='--')
-    axes[0].set(xlabel=t_label, ylabel='transmitted force [N]',
-                title='Chassis force (min/max envelope)')
+    axes[0].set(
+        xlabel=t_label, ylabel='transmitted force [N]', title='Chassis force (min/max envelope)'
+    )
     axes[0].legend(loc='upper right')
     zt, zx = rep.curves['zoom']
     if zt.size:
@@ -79,10 +82,15 @@ def _plot_force_time(rep: BagReport, path: Path, plt) -> None:
     axes[1].set(xlabel=t_label, ylabel='force [N]', title='Switch-on, full resolution')
     if frames:
         tm = t_axis([f.mid_ns for f, _ in frames], rep)
-        axes[2].plot(tm, [20 * np.log10(max(abs(f.order), 1e-12)) for f, _ in frames],
-                     '.-', label=f'order {rep.order:g}')
-        axes[2].plot(tm, [20 * np.log10(max(f.rms, 1e-12)) for f, _ in frames], '.-',
-                     label='RMS (AC)')
+        axes[2].plot(
+            tm,
+            [20 * np.log10(max(abs(f.order), 1e-12)) for f, _ in frames],
+            '.-',
+            label=f'order {rep.order:g}',
+        )
+        axes[2].plot(
+            tm, [20 * np.log10(max(f.rms, 1e-12)) for f, _ in frames], '.-', label='RMS (AC)'
+        )
         axes[2].legend(loc='upper right')
     axes[2].set(xlabel=t_label, ylabel='level [dB re 1 N]', title='Per frame')
     for ax in axes:
@@ -96,18 +104,31 @@ def _plot_spectrum(rep: BagReport, path: Path, plt) -> None:
     fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
     for s, (freqs, amp, nseg) in rep.curves['spectrum'].items():
         if nseg:
-            ax.plot(freqs, 20 * np.log10(np.maximum(amp, 1e-9)), color=_COLORS[s], lw=0.9,
-                    label=f'ACM {s} ({nseg} segments)')
+            ax.plot(
+                freqs,
+                20 * np.log10(np.maximum(amp, 1e-9)),
+                color=_COLORS[s],
+                lw=0.9,
+                label=f'ACM {s} ({nseg} segments)',
+            )
     for s in ('off', 'on'):
         f = getattr(rep, f'firing_hz_{s}')
         if f is not None:
             ax.axvline(f, color=_COLORS[s], ls='--', lw=0.8)
     fhz = rep.firing_hz_off if rep.firing_hz_off is not None else rep.firing_hz_on
     if fhz is not None and rep.order_reduction_db is not None:
-        ax.annotate(f'firing order: {rep.order_reduction_db:.1f} dB', xy=(fhz, 0.98),
-                    xycoords=('data', 'axes fraction'), ha='left', va='top')
-    ax.set(xlabel='frequency [Hz]', ylabel='amplitude [dB re 1 N]',
-           title='Chassis force spectrum' + (f' (firing order at {fhz:.1f} Hz)' if fhz else ''))
+        ax.annotate(
+            f'firing order: {rep.order_reduction_db:.1f} dB',
+            xy=(fhz, 0.98),
+            xycoords=('data', 'axes fraction'),
+            ha='left',
+            va='top',
+        )
+    ax.set(
+        xlabel='frequency [Hz]',
+        ylabel='amplitude [dB re 1 N]',
+        title='Chassis force spectrum' + (f' (firing order at {fhz:.1f} Hz)' if fhz else ''),
+    )
     ax.set_xlim(0, max(4 * fhz if fhz else 0, 100.0))
     ax.grid(True, alpha=0.3)
     ax.legend(loc='upper right')
@@ -125,12 +146,25 @@ def _plot_order_vs_rpm(rep: BagReport, path: Path, plt) -> bool:
         sel = [f for f, st in frames if st == s]
         if sel:
             r = [f.rpm for f in sel]
-            ax.plot(r, [20 * np.log10(max(abs(f.order), 1e-12)) for f in sel], '.-',
-                    color=_COLORS[s], label=f'order {rep.order:g}, ACM {s}')
-            ax.plot(r, [20 * np.log10(max(f.rms, 1e-12)) for f in sel], ':',
-                    color=_COLORS[s], label=f'overall RMS, ACM {s}')
-    ax.set(xlabel='crank speed [rev/min]', ylabel='level [dB re 1 N]',
-           title='Firing-order cut and overall level against speed')
+            ax.plot(
+                r,
+                [20 * np.log10(max(abs(f.order), 1e-12)) for f in sel],
+                '.-',
+                color=_COLORS[s],
+                label=f'order {rep.order:g}, ACM {s}',
+            )
+            ax.plot(
+                r,
+                [20 * np.log10(max(f.rms, 1e-12)) for f in sel],
+                ':',
+                color=_COLORS[s],
+                label=f'overall RMS, ACM {s}',
+            )
+    ax.set(
+        xlabel='crank speed [rev/min]',
+        ylabel='level [dB re 1 N]',
+        title='Firing-order cut and overall level against speed',
+    )
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.savefig(path, dpi=_DPI)
@@ -140,23 +174,26 @@ def _plot_order_vs_rpm(rep: BagReport, path: Path, plt) -> bool:
 
 def _plot_harmonic_estimate(rep: BagReport, path: Path, plt) -> bool:
     """Estimated against measured amplitude [N] and phase [deg] of the firing harmonic."""
-    est = [(f, s) for f, s in rep.frames if np.isfinite(f.estimated.real)
-           and np.isfinite(f.measured.real)]
+    est = [
+        (f, s)
+        for f, s in rep.frames
+        if np.isfinite(f.estimated.real) and np.isfinite(f.measured.real)
+    ]
     if not est:
         return False
     fig, axes = plt.subplots(2, 1, figsize=(9, 7), constrained_layout=True, sharex=True)
     tm = t_axis([f.mid_ns for f, _ in est], rep)
     axes[0].plot(tm, [abs(f.estimated) for f, _ in est], '.-', label='estimated')
     axes[0].plot(tm, [abs(f.measured) for f, _ in est], '.-', label='measured')
-    axes[0].set(ylabel='amplitude [N]', title='Firing harmonic: estimate vs measurement '
-                '(comparable while the ACM is off)')
-    axes[1].plot(tm, np.degrees([np.angle(f.estimated) for f, _ in est]), '.-',
-                 label='estimated')
-    axes[1].plot(tm, np.degrees([np.angle(f.measured) for f, _ in est]), '.-',
-                 label='measured')
+    axes[0].set(
+        ylabel='amplitude [N]',
+        title='Firing harmonic: estimate vs measurement (comparable while the ACM is off)',
+    )
+    axes[1].plot(tm, np.degrees([np.angle(f.estimated) for f, _ in est]), '.-', label='estimated')
+    axes[1].plot(tm, np.degrees([np.angle(f.measured) for f, _ in est]), '.-', label='measured')
     axes[1].set(xlabel=_t_label(rep), ylabel='phase [deg]')
     lo, hi = axes[1].get_ylim()
-    if hi - lo < 10.0:                  # do not blow hundredths of a degree up
+    if hi - lo < 10.0:  # do not blow hundredths of a degree up
         mid = 0.5 * (lo + hi)
         axes[1].set_ylim(mid - 5.0, mid + 5.0)
     for ax in axes:
@@ -181,24 +218,38 @@ def _plot_third_octave(rep: BagReport, path: Path, plt) -> bool:
         if all(v is None for v in lv):
             continue
         level = 20 * np.log10(np.maximum(np.array(lv, dtype=float), LEVEL_FLOOR_N))
-        axes[0].stairs(level, edges, color=_COLORS[s], lw=1.4, baseline=None,
-                       label=f'ACM {s} {fmt_win(win)}')
-    axes[0].axhline(20 * math.log10(rep.band_floor_n), color='k', ls=':', lw=0.8,
-                    label=f'{rep.band_floor_n:g} N RMS')
-    axes[0].set(ylabel='band level [dB re 1 N RMS]',
-                title='Chassis force, 1/3-octave bands (exact edges, Welch PSD)')
+        axes[0].stairs(
+            level, edges, color=_COLORS[s], lw=1.4, baseline=None, label=f'ACM {s} {fmt_win(win)}'
+        )
+    axes[0].axhline(
+        20 * math.log10(rep.band_floor_n),
+        color='k',
+        ls=':',
+        lw=0.8,
+        label=f'{rep.band_floor_n:g} N RMS',
+    )
+    axes[0].set(
+        ylabel='band level [dB re 1 N RMS]',
+        title='Chassis force, 1/3-octave bands (exact edges, Welch PSD)',
+    )
     axes[0].legend(loc='upper right')
     change = np.array([np.nan if r['change_db'] is None else r['change_db'] for r in rows])
     if np.isfinite(change).any():
-        counted = np.array([r['on_n_rms'] is not None and r['on_n_rms'] > rep.band_floor_n
-                            for r in rows])
+        counted = np.array(
+            [r['on_n_rms'] is not None and r['on_n_rms'] > rep.band_floor_n for r in rows]
+        )
         bad = counted & (change > rep.band_rise_limit_db)
-        left, right = edges[:-1] * 1.02, edges[1:] / 1.02     # a gap between the bars
+        left, right = edges[:-1] * 1.02, edges[1:] / 1.02  # a gap between the bars
         face = np.where(bad, 'tab:red', np.where(counted, 'tab:blue', '0.75'))
         axes[1].bar(left, np.nan_to_num(change), width=right - left, align='edge', color=face)
-        axes[1].axhline(rep.band_rise_limit_db, color='tab:red', ls='--', lw=0.8,
-                        label=f'+{rep.band_rise_limit_db:g} dB (bands above '
-                              f'{rep.band_floor_n:g} N RMS: blue; grey: below)')
+        axes[1].axhline(
+            rep.band_rise_limit_db,
+            color='tab:red',
+            ls='--',
+            lw=0.8,
+            label=f'+{rep.band_rise_limit_db:g} dB (bands above '
+            f'{rep.band_floor_n:g} N RMS: blue; grey: below)',
+        )
         axes[1].axhline(0.0, color='k', lw=0.6)
         axes[1].legend(loc='lower right')
     axes[1].set(xlabel='frequency [Hz]', ylabel='change on vs off [dB]')

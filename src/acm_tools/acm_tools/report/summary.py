@@ -38,9 +38,11 @@ def window_lines(rep: BagReport) -> list[str]:
     """What each figure is over, one line each (the summary and the terminal)."""
     off = frames_of(rep.frames_off, rep.frame_s)
     on = frames_of(rep.frames_on, rep.frame_s)
-    lines = [f'ACM off {fmt_win(rep.off_window_s)} ({off}) vs ACM on {fmt_win(rep.on_window_s)} '
-             f'({on}): firing order {fmt(rep.order_reduction_db, ".1f", " dB")}, RMS '
-             f'{fmt(rep.rms_reduction_db, ".1f", " dB")}']
+    lines = [
+        f'ACM off {fmt_win(rep.off_window_s)} ({off}) vs ACM on {fmt_win(rep.on_window_s)} '
+        f'({on}): firing order {fmt(rep.order_reduction_db, ".1f", " dB")}, RMS '
+        f'{fmt(rep.rms_reduction_db, ".1f", " dB")}'
+    ]
     if rep.long_frames_on:
         long = frames_of(rep.long_frames_on, rep.long_frame_s)
         lines.append(
@@ -50,20 +52,25 @@ def window_lines(rep: BagReport) -> list[str]:
             f'(at {fmt(rep.order_reduction_worst_t_s, ".1f", " s")}); RMS median '
             f'{fmt(rep.rms_reduction_median_db, ".1f", " dB")}, worst '
             f'{fmt(rep.rms_reduction_worst_db, ".1f", " dB")} '
-            f'(at {fmt(rep.rms_reduction_worst_t_s, ".1f", " s")})')
+            f'(at {fmt(rep.rms_reduction_worst_t_s, ".1f", " s")})'
+        )
     else:
         lines.append(f'ACM on: no whole frame of {rep.long_frame_s:g} s after the settle time')
     if rep.worst_band_rise_db is not None:
         goal = 'met' if rep.band_goal_met else 'NOT met'
-        band = (f'largest change of a band above {rep.band_floor_n:g} N RMS '
-                f'{rep.worst_band_rise_db:+.1f} dB at {rep.worst_band_centre_hz:g} Hz '
-                f'(goal <= {rep.band_rise_limit_db:+g} dB: {goal})')
+        band = (
+            f'largest change of a band above {rep.band_floor_n:g} N RMS '
+            f'{rep.worst_band_rise_db:+.1f} dB at {rep.worst_band_centre_hz:g} Hz '
+            f'(goal <= {rep.band_rise_limit_db:+g} dB: {goal})'
+        )
     elif rep.band_goal_met:
         band = f'no band above {rep.band_floor_n:g} N RMS with the ACM on'
     else:
         band = 'no comparison (needs force with the ACM off and on)'
-    lines.append(f'1/3 octaves 5 Hz-2 kHz, ACM off {fmt_win(rep.third_octave_off_window_s)} vs '
-                 f'ACM on {fmt_win(rep.third_octave_on_window_s)}: {band}')
+    lines.append(
+        f'1/3 octaves 5 Hz-2 kHz, ACM off {fmt_win(rep.third_octave_off_window_s)} vs '
+        f'ACM on {fmt_win(rep.third_octave_on_window_s)}: {band}'
+    )
     return lines
 
 
@@ -79,16 +86,23 @@ def summary_md(rep: BagReport, figures: list[str]) -> str:
         lines += _estimate_lines(rep)
     if rep.late_or_gaps:
         lines += [f'Note: {rep.late_or_gaps} gaps in the force samples.', '']
-    lines += ['Figures: ' + ', '.join(f'[{f}]({f})' for f in figures), '',
-              'Definitions: see `acm-report --help` and the docstring of acm_tools.report.', '']
+    lines += [
+        'Figures: ' + ', '.join(f'[{f}]({f})' for f in figures),
+        '',
+        'Definitions: see `acm-report --help` and the docstring of acm_tools.report.',
+        '',
+    ]
     return '\n'.join(lines)
 
 
 def _overview_lines(rep: BagReport) -> list[str]:
     """Title, force, switch-on, crank speed and the off/on table."""
-    on = ('never (no enabled /acm/coil_command, no --on-at)' if rep.t_on_ns is None else
-          f'{(rep.t_on_ns - rep.force_start_ns) * 1e-9:.3f} s after the first force sample '
-          f'(from {rep.t_on_source})')
+    on = (
+        'never (no enabled /acm/coil_command, no --on-at)'
+        if rep.t_on_ns is None
+        else f'{(rep.t_on_ns - rep.force_start_ns) * 1e-9:.3f} s after the first force sample '
+        f'(from {rep.t_on_source})'
+    )
     lines = [
         f'# ACM report: `{rep.bag}`',
         '',
@@ -157,19 +171,27 @@ def _third_octave_lines(rep: BagReport) -> list[str]:
     ]
     for r in rep.third_octave:
         ch = fmt(r['change_db'], '+.1f')
-        if (r['change_db'] is not None and r['on_n_rms'] is not None
-                and r['on_n_rms'] > rep.band_floor_n
-                and r['change_db'] > rep.band_rise_limit_db):
+        if (
+            r['change_db'] is not None
+            and r['on_n_rms'] is not None
+            and r['on_n_rms'] > rep.band_floor_n
+            and r['change_db'] > rep.band_rise_limit_db
+        ):
             ch = f'**{ch}**'
-        lines.append(f'| {r["centre_hz"]:g} | {r["lower_hz"]:.4g}-{r["upper_hz"]:.4g} | '
-                     f'{fmt(r["off_n_rms"], ".3g")} | {fmt(r["on_n_rms"], ".3g")} | '
-                     f'{ch} |')
+        lines.append(
+            f'| {r["centre_hz"]:g} | {r["lower_hz"]:.4g}-{r["upper_hz"]:.4g} | '
+            f'{fmt(r["off_n_rms"], ".3g")} | {fmt(r["on_n_rms"], ".3g")} | '
+            f'{ch} |'
+        )
     lines.append('')
     if rep.worst_band_rise_db is not None:
-        lines += [f'Largest change of a band above {rep.band_floor_n:g} N RMS (ACM on): '
-                  f'**{rep.worst_band_rise_db:+.1f} dB at {rep.worst_band_centre_hz:g} Hz**; '
-                  f'goal "no such band raised by more than {rep.band_rise_limit_db:g} dB": '
-                  f'{"met" if rep.band_goal_met else "NOT met"}.', '']
+        lines += [
+            f'Largest change of a band above {rep.band_floor_n:g} N RMS (ACM on): '
+            f'**{rep.worst_band_rise_db:+.1f} dB at {rep.worst_band_centre_hz:g} Hz**; '
+            f'goal "no such band raised by more than {rep.band_rise_limit_db:g} dB": '
+            f'{"met" if rep.band_goal_met else "NOT met"}.',
+            '',
+        ]
     return lines
 
 
@@ -188,11 +210,32 @@ def write_frames_csv(rep: BagReport, path: Path) -> None:
     """``frames.csv``: one row per frame of ``frame_s`` (``t_mid_s``: after the first sample)."""
     with path.open('w', newline='', encoding='utf-8') as f:
         w = csv.writer(f)
-        w.writerow(['t_mid_s', 'state', 'rpm', 'firing_hz', 'order_amplitude_n', 'rms_n',
-                    'estimated_amplitude_n', 'estimated_phase_rad', 'measured_amplitude_n',
-                    'measured_phase_rad'])
+        w.writerow(
+            [
+                't_mid_s',
+                'state',
+                'rpm',
+                'firing_hz',
+                'order_amplitude_n',
+                'rms_n',
+                'estimated_amplitude_n',
+                'estimated_phase_rad',
+                'measured_amplitude_n',
+                'measured_phase_rad',
+            ]
+        )
         for fr, st in rep.frames:
-            w.writerow([f'{(fr.mid_ns - rep.force_start_ns) * 1e-9:.6f}', st, f'{fr.rpm:.3f}',
-                        f'{fr.firing_hz:.5f}', f'{abs(fr.order):.6g}', f'{fr.rms:.6g}',
-                        f'{abs(fr.estimated):.6g}', f'{np.angle(fr.estimated):.6f}',
-                        f'{abs(fr.measured):.6g}', f'{np.angle(fr.measured):.6f}'])
+            w.writerow(
+                [
+                    f'{(fr.mid_ns - rep.force_start_ns) * 1e-9:.6f}',
+                    st,
+                    f'{fr.rpm:.3f}',
+                    f'{fr.firing_hz:.5f}',
+                    f'{abs(fr.order):.6g}',
+                    f'{fr.rms:.6g}',
+                    f'{abs(fr.estimated):.6g}',
+                    f'{np.angle(fr.estimated):.6f}',
+                    f'{abs(fr.measured):.6g}',
+                    f'{np.angle(fr.measured):.6f}',
+                ]
+            )

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from acm_controller.core import drive, force
+from acm_controller.core import coil_electrics, drive, force
 from acm_controller.core.shaping import split_currents
 from acm_model.actuator import (
     coil_gaps,
@@ -35,7 +35,7 @@ def test_step_voltage_is_r_i_plus_the_flux_derivative(actuator):
     t = np.arange(2001) / rate
     i = 1.5 + np.sin(2 * math.pi * 80 * t)
     g = actuator.nominal_gap_m - 0.4e-3 * np.sin(2 * math.pi * 80 * t - 0.5)
-    v = drive.coil_step_voltage(actuator, i, g, sample_rate_hz=rate)
+    v = coil_electrics.coil_step_voltage(actuator, i, g, sample_rate_hz=rate)
     mid = 0.5 * (t[1:] + t[:-1])
     i_m = 1.5 + np.sin(2 * math.pi * 80 * mid)
     g_m = actuator.nominal_gap_m - 0.4e-3 * np.sin(2 * math.pi * 80 * mid - 0.5)
@@ -54,14 +54,14 @@ def test_planned_current_stays_within_the_voltage_limit(actuator):
     t = np.arange(801) / rate
     cmd = 3.0 * np.abs(np.sin(2 * math.pi * 50 * t)) ** 0.5  # the raw sqrt shape
     g = np.full(t.shape, actuator.nominal_gap_m)
-    cur, volts, limited = drive.plan_voltage_limited(
+    cur, volts, limited = coil_electrics.plan_voltage_limited(
         actuator, cmd, g, sample_rate_hz=rate, voltage_limit_v=13.5
     )
     assert limited > 0 and np.max(np.abs(volts)) <= 13.5 + 1e-12
     assert np.all(cur >= 0.0) and np.all(cur <= actuator.max_current_a)
     # Re-deriving the voltage of the plan gives back the plan's voltage.
     np.testing.assert_allclose(
-        drive.coil_step_voltage(actuator, cur, g, sample_rate_hz=rate), volts, atol=1e-9
+        coil_electrics.coil_step_voltage(actuator, cur, g, sample_rate_hz=rate), volts, atol=1e-9
     )
 
 
@@ -120,9 +120,10 @@ def test_design_prefers_the_smallest_smoothing_that_fits(mount, actuator):
     rate = 20000.0  # 800 samples over the 40 ms period, as the design samples it
     for design, fits in ((d, True), (smaller, False)):
         i1, i2 = split_currents(actuator, f, x, split='smooth', smoothing_n=design.smoothing_n)
+        step_voltage = coil_electrics.coil_step_voltage
         v = max(
-            np.max(np.abs(drive.coil_step_voltage(actuator, i1, g1, sample_rate_hz=rate))),
-            np.max(np.abs(drive.coil_step_voltage(actuator, i2, g2, sample_rate_hz=rate))),
+            np.max(np.abs(step_voltage(actuator, i1, g1, sample_rate_hz=rate))),
+            np.max(np.abs(step_voltage(actuator, i2, g2, sample_rate_hz=rate))),
         )
         assert bool(v <= opts.voltage_limit_v * 1.001) == fits
 

@@ -8,6 +8,9 @@ force
 shaping
     Coil current shaping: ``shaped`` (Eqs. 17-18 generalised), ``naive``,
     ``bias``; I_max and magnetic-stiffness limits.
+coil_electrics
+    A coil's voltage for a planned current over a sample step, and the
+    fastest current a voltage limit allows.
 drive
     Coil electrics pre-compensation within the supply for the current drives
     (smooth splits, voltage feed-forward, fundamental correction).

@@ -19,4 +19,8 @@ scenario
     Target mean speed, load, gear and fuel cut versus time.
 mount_plant
     The simulated ACM mount, actuator and coil amplifier.
+command_schedule
+    The amplifier's command memory: coil command windows, newest wins.
+kernels, build_kernels
+    How the numba kernels are compiled (ahead of time, or JIT).
 """

@@ -1,4 +1,4 @@
-"""acm-bench control: the 60 s idle's per-frame figures (acm_tools.bench.idle_frames) on a
+"""acm-bench control: the 60 s idle's per-frame figures (acm_tools.bench.control.idle_frames) on a
 synthetic trace with known levels, and its table."""
 
 from __future__ import annotations
@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from acm_tools.bench import LONG_IDLE_KEY, MODES, idle_frames, long_idle_table, operating_points
+from acm_tools.bench.control import MODES, idle_frames
+from acm_tools.bench.control_tables import LONG_IDLE_KEY, long_idle_table, operating_points
 from acm_tools.loop import LoopResult
 
 

@@ -7,12 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from acm_tools.bench_estimator import (
-    bench_estimator,
-    error_stats,
-    markdown_table,
-    segment_phasors,
-)
+from acm_tools.bench.estimator import bench_estimator
+from acm_tools.bench.estimator_stats import error_stats, segment_phasors
+from acm_tools.bench.estimator_tables import markdown_table
 
 F0 = 10.0 * np.exp(1j * math.radians(30.0))
 

@@ -8,7 +8,7 @@ import random
 
 import pytest
 
-from acm_tools.bench_memory import (
+from acm_tools.bench.memory import (
     FLAT_MB_PER_10MIN,
     growth_mb_per_10min,
     memory_table,

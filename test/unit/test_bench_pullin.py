@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from acm_tools.bench_pullin import (
+from acm_tools.bench.pullin import (
     VARIANTS,
     _one,
     contact_counts,

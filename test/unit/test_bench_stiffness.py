@@ -1,4 +1,5 @@
-"""The dynamic-stiffness test of the paper's Fig. 17 on the cores (acm_tools.bench_stiffness)."""
+"""The dynamic-stiffness test of the paper's Fig. 17 on the cores
+(acm_tools.bench.stiffness_rig)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import pytest
 
 from acm_model.mount import frequency_response
 from acm_model.params import load_mount_params
-from acm_tools.bench_stiffness import dynamic_stiffness, reference_estimate, stiffness_table
+from acm_tools.bench.stiffness import stiffness_table
+from acm_tools.bench.stiffness_rig import dynamic_stiffness, reference_estimate
 
 
 @pytest.fixture(scope='module')

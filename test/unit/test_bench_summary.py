@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import re
 
-from acm_tools.bench_summary import readme_table, summarize
+from acm_tools.bench.summary import readme_table, summarize
 
 MODES = ('flux', 'shaped', 'naive', 'bias', 'fxlms')
 

@@ -7,33 +7,44 @@ there) and writes ``summary.md`` and ``summary.json``: one table of the
 operating points (firing order and RMS per drive: the flux drive, the
 current drives and the FxLMS peer; estimator error, actuator THD), the 60 s
 idle per drive, the paper's figures as the reference row, and a list of the
-goals with the measured value and whether it is met. The goals are judged
-with the default drive, ``flux``; the current drive ``shaped`` is shown
-beside it. :func:`readme_table` is the short headline table
-(``summary_readme.md``) for a README to include verbatim. Nothing is
-measured here; a missing input file leaves its rows out and says so.
+goals with the measured value and whether it is met
+(:mod:`acm_tools.bench.summary_goals`). The goals are judged with the default drive,
+``flux``; the current drive ``shaped`` is shown beside it. :func:`readme_table` is the
+short headline table (``summary_readme.md``) for a README to include verbatim (``acm-bench
+readme`` puts it there). Nothing is measured here; a missing input file leaves its rows
+out and says so.
 """
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import json
 import subprocess
 from pathlib import Path
 
-from acm_tools.bench import LONG_IDLE_KEY, long_idle_table, operating_points
+from acm_tools.bench.common import add_out, error
+from acm_tools.bench.control_tables import LONG_IDLE_KEY, long_idle_table, operating_points
+from acm_tools.bench.pullin import contact_counts
+from acm_tools.bench.summary_goals import (
+    CURRENT,
+    DEFAULT,
+    ROBUST,
+    RUNUP,
+    STEADY,
+    add_goal,
+    control_goals,
+    estimator_goals,
+    firing_db,
+    mode_result,
+    pullin_goal,
+    snapped,
+)
 
-__all__ = ['readme_table', 'summarize']
+__all__ = ['add_parser', 'readme_table', 'run', 'summarize']
 
 MODES = ('flux', 'shaped', 'naive', 'bias', 'fxlms')
-DEFAULT = 'flux'
-"""The default drive: the goals are judged with it."""
-CURRENT = 'shaped'
-"""The current drive shown beside it."""
-STEADY = ('steady 1500 rpm', 'steady 3000 rpm')
-RUNUP = 'run-up 800-3000 rpm'
 IDLE = 'idle D 750 rpm'
-ROBUST = ('idle, plant +10 %', 'idle, plant -10 %', 'idle, 12 V supply')
 PAPER_IDLE_DB = (20.0, 13.0)
 """Lee & Lee, Fig. 18: firing order and RMS reduction at idle [dB]."""
 
@@ -46,239 +57,6 @@ def _load(folder: Path, name: str) -> dict | None:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-
-
-def _goal(rows: list, what: str, measured: str, met: bool | None) -> None:
-    rows.append({'goal': what, 'measured': measured, 'met': None if met is None else bool(met)})
-
-
-def _cell(c: dict, point: str, mode: str) -> dict | None:
-    return c.get(point, {}).get(mode)
-
-
-def _fd(c: dict, point: str, mode: str) -> float | None:
-    r = _cell(c, point, mode)
-    return None if r is None else float(r['firing_db'])
-
-
-def _snapped(c: dict, point: str, mode: str) -> bool:
-    r = _cell(c, point, mode)
-    return bool(r and r['end_stop_steps'])
-
-
-def _f(x: float | None, unit: str = ' dB') -> str:
-    return 'not run' if x is None else f'{x:.1f}{unit}'
-
-
-def _idle_goals(c: dict, goals: list) -> None:
-    idle = c.get(LONG_IDLE_KEY) or {}
-    d, s, fx = idle.get(DEFAULT), idle.get(CURRENT), idle.get('fxlms')
-
-    def beside(key: str) -> str:
-        parts = [f'{m} {r[key]:.1f} dB' for m, r in ((CURRENT, s), ('fxlms', fx)) if r]
-        return f' ({", ".join(parts)})' if parts else ''
-
-    def snap(r: dict) -> str:
-        return ' (runner snapped)' if r['end_stop_steps'] else ''
-
-    for what, key, limit in (
-        ('firing order at idle >= 30 dB (median 1 s frame over 60 s)', 'firing_db_median', 30.0),
-        ('worst 1 s frame >= 25 dB', 'firing_db_worst', 25.0),
-        ('RMS at idle >= 13 dB', 'rms_db_median', 13.0),
-    ):
-        if d is None:
-            _goal(
-                goals,
-                what,
-                f'no 60 s idle with {DEFAULT} in control.json (acm-bench control)',
-                None,
-            )
-            continue
-        at = ''
-        if key == 'firing_db_worst':
-            at = f' at {d["worst_frame_s"][0]:.0f}-{d["worst_frame_s"][1]:.0f} s'
-        if key == 'rms_db_median':
-            at = ', median 1 s frame'
-        _goal(
-            goals,
-            what,
-            f'{DEFAULT} {d[key]:.1f} dB{at}{snap(d)}{beside(key)}',
-            d[key] >= limit and not d['end_stop_steps'],
-        )
-
-
-def _control_goals(c: dict, goals: list) -> None:
-    _idle_goals(c, goals)
-    idle = c.get(LONG_IDLE_KEY, {})
-    long_rows = [f'{DEFAULT}, {p.removeprefix("idle, ")}' for p in ROBUST]
-    if all(k in idle for k in long_rows):
-        vals = [
-            (
-                k.removeprefix(f'{DEFAULT}, '),
-                idle[k]['firing_db_median'],
-                idle[k]['firing_db_worst'],
-                idle[k]['end_stop_steps'],
-            )
-            for k in long_rows
-        ]
-        text = ', '.join(
-            f'{name}: {med:.1f} (worst {worst:.1f}){" snap" if st else ""}'
-            for name, med, worst, st in vals
-        )
-        cur = ', '.join(_f(_fd(c, p, CURRENT), '') for p in ROBUST if p in c)
-        _goal(
-            goals,
-            'plant +-10 % and 12 V supply: >= 25 dB at idle (median 1 s frame, 60 s)',
-            f'{DEFAULT} {text} dB ({CURRENT}, last 2 s of 4.5 s: {cur} dB)',
-            all(med >= 25.0 and not st for _, med, _, st in vals),
-        )
-        rows = []
-    else:
-        rows = [p for p in ROBUST if p in c]
-    if rows:
-        vals = [(p, _fd(c, p, DEFAULT), _snapped(c, p, DEFAULT)) for p in rows]
-        text = ', '.join(
-            f'{p.removeprefix("idle, ")}: {_f(v, "")}{" snap" if sn else ""}' for p, v, sn in vals
-        )
-        cur = ', '.join(_f(_fd(c, p, CURRENT), '') for p in rows)
-        ok = (
-            None
-            if any(v is None for _, v, _ in vals)
-            else all(v >= 25.0 and not sn for _, v, sn in vals)
-        )
-        _goal(
-            goals,
-            'plant +-10 % and 12 V supply: >= 25 dB at idle',
-            f'{DEFAULT} {text} dB ({CURRENT} {cur} dB)',
-            ok,
-        )
-    pts = [p for p in (RUNUP, *STEADY) if p in c]
-    if pts:
-        pairs = [(p, _fd(c, p, DEFAULT), _fd(c, p, CURRENT)) for p in pts]
-        ok = (
-            None
-            if any(v is None or w is None for _, v, w in pairs)
-            else all(v >= w for _, v, w in pairs)
-        )
-        _goal(
-            goals,
-            'run-up and 1500/3000 rpm at least as good as shaped',
-            '; '.join(
-                f'{p.replace("steady ", "").replace(" 800-3000 rpm", " (mean)")}: '
-                f'{_f(v, "")} vs {_f(w, "")} dB'
-                for p, v, w in pairs
-            ),
-            ok,
-        )
-    for p in STEADY:
-        if p not in c:
-            continue
-        v, fx = _fd(c, p, DEFAULT), _fd(c, p, 'fxlms')
-        _goal(
-            goals,
-            f'{DEFAULT}: firing order >= 25 dB, {p}',
-            f'{_f(v)} ({CURRENT} {_f(_fd(c, p, CURRENT))})',
-            None if v is None else v >= 25,
-        )
-        _goal(
-            goals,
-            f'{DEFAULT} within 3 dB of FxLMS, {p}',
-            f'{_f(v, "")} vs {_f(fx)} ({CURRENT} {_f(_fd(c, p, CURRENT))})',
-            None if v is None or fx is None else fx - v <= 3.0,
-        )
-    if RUNUP in c:
-        v, fx = _fd(c, RUNUP, DEFAULT), _fd(c, RUNUP, 'fxlms')
-        _goal(
-            goals,
-            f'{DEFAULT}: firing order >= 15 dB through the run-up (mean of 0.2 s frames)',
-            f'{_f(v)} ({CURRENT} {_f(_fd(c, RUNUP, CURRENT))})',
-            None if v is None else v >= 15.0,
-        )
-        _goal(
-            goals,
-            f'{DEFAULT} better than FxLMS in the run-up',
-            f'{_f(v, "")} vs {_f(fx)} ({CURRENT} {_f(_fd(c, RUNUP, CURRENT))})',
-            None if v is None or fx is None else v > fx,
-        )
-
-
-def _pullin_goal(pull: dict, goals: list) -> None:
-    from acm_tools.bench_pullin import contact_counts
-
-    counts = contact_counts(pull)
-
-    def text(v: str, label: str) -> str:
-        k = counts[v]
-        worst = (
-            f' (longest {k["longest_contact_ms"]:.2f} ms, {k["longest_case"]})'
-            if k['cases_with_contact']
-            else ''
-        )
-        return f'{label}: contact in {k["cases_with_contact"]} of {k["cases"]} cases{worst}'
-
-    others = '; '.join(
-        text(v, label)
-        for v, label in (
-            ('sensed', 'shaped with runner sensing'),
-            ('fixed_limit', 'the fixed limit it replaced'),
-        )
-        if v in counts
-    )
-    what = 'no pole contact in the pull-in sweep with the default drive'
-    if DEFAULT not in counts:
-        _goal(goals, what, f'pullin.json has no {DEFAULT} runs (acm-bench pullin); {others}', None)
-        return
-    _goal(
-        goals,
-        what,
-        text(DEFAULT, DEFAULT) + (f'; {others}' if others else ''),
-        counts[DEFAULT]['cases_with_contact'] == 0,
-    )
-
-
-def _estimator_goals(e: dict, goals: list) -> None:
-    for name, p in e.get('points', {}).items():
-        if 'accuracy' in p:
-            rows = {r['averaging_s']: r for r in p['accuracy'].get('learned', [])}
-            best = next(
-                (rows[a] for a in (0.1, 0.2, 0.5, 1.0) if a in rows and rows[a]['meets_goal_p95']),
-                None,
-            )
-            one = rows.get(None)
-            if one is not None:
-                _goal(
-                    goals,
-                    f'estimator <= 2 % and 1 deg (95th pct), {name}, one window',
-                    f'{one["amplitude_p95_pct"]:.1f} % / {one["phase_p95_deg"]:.2f} deg',
-                    bool(one['meets_goal_p95']),
-                )
-            longest = rows.get(1.0)
-            shown = best or longest
-            if shown is not None:
-                _goal(
-                    goals,
-                    f'estimator <= 2 % and 1 deg (95th pct), {name}, averaged',
-                    f'{shown["amplitude_p95_pct"]:.1f} % / {shown["phase_p95_deg"]:.2f} deg '
-                    f'over {shown["averaging_s"]:g} s',
-                    best is not None,
-                )
-        if 'runup' in p:
-            fr = p['runup']['learned']['frames']
-            _goal(
-                goals,
-                'estimator run-up phase error <= 3 deg (0.2 s frames)',
-                f'{fr["phase_max_deg"]:.2f} deg max',
-                fr['phase_max_deg'] <= 3.0,
-            )
-        lock = p.get('lock', {}).get('learned')
-        if lock:
-            worst = max(lock['at_start_cycles'], lock['sweep_max_cycles'])
-            _goal(
-                goals,
-                f'estimator lock within 2 engine cycles, {name}',
-                f'{worst:.2f} cycles',
-                worst <= 2.0,
-            )
 
 
 def _table(c: dict, e: dict | None, thd: dict | None) -> list[str]:
@@ -373,16 +151,16 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     ]
     if c:
         md += [*_table(c, e, thd), '']
-        _control_goals(c, goals)
+        control_goals(c, goals)
     if e:
-        _estimator_goals(e, goals)
+        estimator_goals(e, goals)
     if pull:
-        _pullin_goal(pull, goals)
+        pullin_goal(pull, goals)
     if st:
         rows = st['rows']
         bad = [r['frequency_hz'] for r in rows if not r['meets_goal']]
         worst = max(rows, key=lambda r: r['ratio'])
-        _goal(
+        add_goal(
             goals,
             'dynamic stiffness <= 1/4 of passive over 20-100 Hz (paper, Fig. 17)',
             f'ratio {min(r["ratio"] for r in rows):.3f}-{worst["ratio"]:.3f}; over 1/4 at '
@@ -398,10 +176,10 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             if ref
             else ''
         )
-        _goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
+        add_goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
     if mem:
         for name, n in mem['nodes'].items():
-            _goal(
+            add_goal(
                 goals,
                 f'{name}: RSS < 150 MB, flat over {mem["sim_time_s"] / 60:.0f} min',
                 f'peak {n["peak_rss_mb"]:.0f} MB, {n["growth_mb_per_10min"]:+.1f} MB/10 min',
@@ -409,14 +187,14 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             )
     elif graph:
         for name, n in graph['nodes'].items():
-            _goal(
+            add_goal(
                 goals,
                 f'{name}: RSS < 150 MB',
                 f'peak {n["peak_rss_mb"]:.0f} MB',
                 n['peak_rss_mb'] < 150.0,
             )
     if lat:
-        _goal(
+        add_goal(
             goals,
             'CAS block to coil command (wall clock)',
             f'median {lat["median_ms"]:.1f} ms, p99 {lat["p99_ms"]:.1f} ms',
@@ -484,10 +262,10 @@ def readme_table(
         return '-' if r is None else db(r[key], bool(r['end_stop_steps']))
 
     def point(p: str, m: str) -> str:
-        return db(_fd(c, p, m), _snapped(c, p, m))
+        return db(firing_db(c, p, m), snapped(c, p, m))
 
     def runup(m: str) -> str:
-        r = _cell(c, RUNUP, m)
+        r = mode_result(c, RUNUP, m)
         if r is None:
             return '-'
         snap = ' (snap)' if r['end_stop_steps'] else ''
@@ -555,8 +333,6 @@ def readme_table(
         elif p in c:
             row(f'firing order, {p}', '-', [point(p, m) for m in modes], '>= 25 dB')
     if pull:
-        from acm_tools.bench_pullin import contact_counts
-
         k = contact_counts(pull)
 
         def contact(v: str) -> str:
@@ -574,3 +350,35 @@ def readme_table(
         '(`acm-bench control`, `acm-bench pullin`, `acm-bench summary`).',
     ]
     return '\n'.join(lines) + '\n'
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``acm-bench summary`` (its options) with the top parser's ``subparsers``."""
+    su = subparsers.add_parser(
+        'summary', help='all results of a folder side by side, against the goals'
+    )
+    add_out(su, 'the folder the other commands wrote')
+    su.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``acm-bench summary`` with the parsed ``args``; the exit code."""
+    out = Path(args.out)
+    text, data = summarize(out)
+    if not data['found']:
+        error(
+            f'{out}: no benchmark results there (control.json, '
+            f'estimator.json, ...); run the other acm-bench commands first'
+        )
+        return 2
+    wrote = [out / 'summary.md', out / 'summary.json']
+    (out / 'summary.md').write_text(text)
+    (out / 'summary.json').write_text(json.dumps(data, indent=2))
+    print(text)
+    headline = readme_table(out)
+    if headline is not None:
+        (out / 'summary_readme.md').write_text(headline)
+        wrote.append(out / 'summary_readme.md')
+        print(headline)
+    print('wrote ' + ', '.join(str(q) for q in wrote))
+    return 0

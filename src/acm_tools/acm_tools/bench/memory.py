@@ -27,6 +27,7 @@ Writes ``memory.json`` (summary) and ``memory_samples.csv`` (all samples).
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
@@ -35,11 +36,15 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
+from acm_tools.bench.common import add_out, duration_ok, engine_figures, error, out_folder
+
 __all__ = [
     'FLAT_MB_PER_10MIN',
     'GOAL_MB',
+    'add_parser',
     'growth_mb_per_10min',
     'memory_table',
+    'run',
     'run_memory',
     'sim_time_map',
     'summarize_node',
@@ -168,7 +173,7 @@ def run_memory(
     from acm_tools.graph_runner import GraphRunner
 
     runner = GraphRunner(out / 'logs')  # its domain is reserved, never shared with another graph
-    return _run(
+    return _run_graph(
         runner,
         duration_s=duration_s,
         scenario=scenario,
@@ -185,7 +190,7 @@ def _warnings(text: str, keep: int = 5) -> dict:
     return {'count': len(lines), 'first': lines[:keep]}
 
 
-def _run(
+def _run_graph(
     runner, *, duration_s, scenario, sample_period_s, warmup_fraction, flat_mb_per_10min, env, log
 ) -> dict:
     import psutil
@@ -228,9 +233,7 @@ def _run(
         codes = runner.stop()
     wall = time.monotonic() - t_begin
     text = engine.output()
-    from acm_tools.bench import _engine_figures
-
-    figures = _engine_figures(text)
+    figures = engine_figures(text)
     if rc != 0 or figures is None:
         raise RuntimeError(f'engine_sim failed (exit {rc}); see {engine.log_path}')
     sim_s, loop_wall_s, misses = figures
@@ -347,3 +350,42 @@ def write_outputs(res: dict, out: Path) -> list[Path]:
                 [node, '' if t is None else f'{t:.2f}', f'{rss:.2f}', f'{uss:.2f}', f'{pss:.2f}']
             )
     return [js, cs]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``acm-bench memory`` (its options) with the top parser's ``subparsers``."""
+    me = subparsers.add_parser('memory', help='RSS per node over a long closed-loop run (flat?)')
+    me.add_argument('--duration', type=float, default=600.0, help='sim time to run [s]')
+    me.add_argument(
+        '--sample-period', type=float, default=3.0, help='wall time between samples [s]'
+    )
+    me.add_argument(
+        '--env',
+        nargs='*',
+        default=[],
+        metavar='KEY=VALUE',
+        help='extra environment of the node processes (experiments)',
+    )
+    add_out(me)
+    me.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``acm-bench memory`` with the parsed ``args``; the exit code."""
+    if not duration_ok(args.duration):
+        return 2
+    out = out_folder(args)
+    env = dict(e.split('=', 1) for e in args.env if '=' in e)
+    try:
+        res = run_memory(
+            duration_s=args.duration, out=out, env=env, sample_period_s=args.sample_period
+        )
+    except (RuntimeError, FileNotFoundError, TimeoutError) as exc:
+        error(str(exc))
+        return 1
+    paths = write_outputs(res, out)
+    print()
+    print(memory_table(res))
+    print(f'\n({res["process_wall_s"]:.0f} s wall)')
+    print('wrote ' + ', '.join(str(q) for q in paths))
+    return 0

@@ -1,4 +1,4 @@
-"""The dynamic-stiffness test of the paper's Fig. 17, run on the cores (batch, no ROS).
+"""The exciter rig of ``acm-bench stiffness``: the paper's Fig. 17 test on the cores.
 
 The rig (paper Section 6, Fig. 16): a hydraulic test machine moves the
 engine side of the ACM harmonically, ``x(t) = X cos(w t)`` with X = 0.1 mm,
@@ -50,7 +50,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
@@ -61,22 +60,14 @@ from acm_estimator.core.calibration import force_phasor
 from acm_model.mount import frequency_response
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
+from acm_tools.bench.stiffness import DEFAULT_FREQUENCIES_HZ, GOAL_RATIO
 from acm_tools.loop import BLOCK_NS, feed_coil_sense
 
 __all__ = [
-    'DEFAULT_FREQUENCIES_HZ',
     'dynamic_stiffness',
     'limiting_factors',
     'reference_estimate',
-    'stiffness_table',
-    'write_outputs',
 ]
-
-DEFAULT_FREQUENCIES_HZ = (20.0, 25.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
-"""The paper's control band, 20-100 Hz [Hz]."""
-
-GOAL_RATIO = 0.25
-"""Paper Fig. 17: controlled dynamic stiffness at most 1/4 of the passive one."""
 
 _CYCLE = 4.0 * math.pi
 _ORDER = 2.0
@@ -412,169 +403,3 @@ def dynamic_stiffness(
         'goal_ratio': GOAL_RATIO,
         'goal_met': all(r['meets_goal'] for r in rows),
     }
-
-
-def _flags(r: dict) -> str:
-    out = []
-    if r['saturated']:
-        lim = f', {r["limits"]}' if r['limits'] else ''
-        out.append(
-            f'saturated (scale {r["force_scale_min"]:.2f}{lim})'
-            if r['force_scale_min'] < 1 - 1e-9
-            else 'saturated'
-        )
-    if r['supply_limited']:
-        out.append('supply-limited')
-    if r['voltage_saturated_steps']:
-        out.append(f'V at supply {r["voltage_saturated_steps"]} steps')
-    if r['end_stop_steps']:
-        out.append(f'snap ({r["end_stop_steps"]} steps)')
-    return ', '.join(out) or '-'
-
-
-def stiffness_table(res: dict) -> str:
-    """The result as a Markdown table, with the paper's figure as the reference row."""
-    lines = [
-        '| f [Hz] | model K_yx [kN/m] | passive [kN/m] | controlled [kN/m] | ratio '
-        '| reduction [dB] | actuator force req. / cmd / achieved [N] | force THD | flags |',
-        '|---|---|---|---|---|---|---|---|---|',
-        '| paper (Lee & Lee Fig. 17), 20-100 Hz | | | | <= 0.25 | >= 12.0 | | | |',
-    ]
-    for r in res['rows']:
-        lines.append(
-            f'| {r["frequency_hz"]:.0f} | {r["k_model_n_per_m"] / 1e3:.1f} '
-            f'| {r["k_passive_n_per_m"] / 1e3:.1f} ({r["passive_vs_model_pct"]:+.2f} %) '
-            f'| {r["k_controlled_n_per_m"] / 1e3:.2f} | {r["ratio"]:.3f}'
-            f'{"" if r["meets_goal"] else " (!)"} | {r["reduction_db"]:.1f} '
-            f'| {r["actuator_force_required_n"]:.1f} / {r["actuator_force_commanded_n"]:.1f} / '
-            f'{r["actuator_force_achieved_n"]:.1f} | {100 * r["actuator_thd"]:.1f} % '
-            f'| {_flags(r)} |'
-        )
-    return '\n'.join(lines)
-
-
-def thd_by_mode(
-    *,
-    modes: Sequence[str] = ('shaped', 'naive', 'bias'),
-    frequencies_hz: Sequence[float] = (25.0, 50.0, 100.0),
-    amplitude_m: float = 4e-5,
-    supply_voltage_v: float = 13.5,
-    log: Callable[[str], None] = print,
-) -> dict:
-    """Actuator-force THD of each current mode in the exciter test, through the plant.
-
-    The controller's commands drive mount_sim's core (PI current loops on the
-    supply, Eq. 13 at the simulated runner position), cancelling the force of
-    an ``amplitude_m`` excitation (default 0.04 mm: about 20-35 N of actuator
-    force over 25-100 Hz, under the limits at 25 Hz); the THD is harmonics 2
-    to 10 of the actuator force over its fundamental.
-
-    Returns
-    -------
-    dict
-        ``{mode: {frequency: row of dynamic_stiffness}}`` plus ``settings``.
-    """
-    out: dict = {'settings': {'amplitude_m': amplitude_m, 'supply_voltage_v': supply_voltage_v}}
-    for mode in modes:
-        res = dynamic_stiffness(
-            frequencies_hz=frequencies_hz,
-            amplitude_m=amplitude_m,
-            mode=mode,
-            supply_voltage_v=supply_voltage_v,
-            log=lambda *_: None,
-        )
-        out[mode] = {f'{r["frequency_hz"]:g}': r for r in res['rows']}
-        log(
-            f'  {mode:7s} '
-            + '  '.join(
-                f'{r["frequency_hz"]:g} Hz {100 * r["actuator_thd"]:.1f} %' for r in res['rows']
-            )
-        )
-    return out
-
-
-def thd_table(res: dict) -> str:
-    """THD per mode and frequency as Markdown (with the achieved force and flags)."""
-    modes = [m for m in res if m != 'settings']
-    freqs = list(res[modes[0]])
-    lines = [
-        '| mode | ' + ' | '.join(f'{f} Hz: THD / force [N] / reduction' for f in freqs) + ' |',
-        '|---|' + '---|' * len(freqs),
-    ]
-    for m in modes:
-        cells = []
-        for f in freqs:
-            r = res[m][f]
-            flags = ' snap' if r['end_stop_steps'] else ''
-            flags += ' (limited)' if r['saturated'] else ''
-            cells.append(
-                f'{100 * r["actuator_thd"]:.1f} % / {r["actuator_force_achieved_n"]:.1f}'
-                f' / {r["reduction_db"]:.1f} dB{flags}'
-            )
-        lines.append(f'| {m} | ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
-
-
-def write_outputs(res: dict, out: Path) -> list[Path]:
-    """Write ``stiffness.json``, ``stiffness.csv`` and ``stiffness.png`` into ``out``."""
-    import json
-
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [out / 'stiffness.json', out / 'stiffness.csv', out / 'stiffness.png']
-    paths[0].write_text(json.dumps(res, indent=2))
-    cols = (
-        'frequency_hz',
-        'k_model_n_per_m',
-        'k_passive_n_per_m',
-        'k_controlled_n_per_m',
-        'ratio',
-        'reduction_db',
-        'actuator_force_required_n',
-        'actuator_force_commanded_n',
-        'actuator_force_achieved_n',
-        'force_scale_min',
-        'scale_current_only',
-        'scale_current_and_stiffness',
-        'runner_amplitude_predicted_m',
-        'limits',
-        'saturated',
-        'supply_limited',
-        'voltage_saturated_steps',
-        'end_stop_steps',
-    )
-    text = [','.join(cols)]
-    for r in res['rows']:
-        text.append(
-            ','.join(f'{r[c]:.6g}' if isinstance(r[c], float) else str(r[c]) for c in cols)
-        )
-    paths[1].write_text('\n'.join(text) + '\n')
-
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    f = [r['frequency_hz'] for r in res['rows']]
-    k_off = np.array([r['k_passive_n_per_m'] for r in res['rows']]) / 1e3
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.semilogy(f, [r['k_model_n_per_m'] / 1e3 for r in res['rows']], 'k:', label='model K_yx')
-    ax.semilogy(f, k_off, 'o-', label='control off (passive)')
-    ax.semilogy(
-        f,
-        [r['k_controlled_n_per_m'] / 1e3 for r in res['rows']],
-        's-',
-        label=f'control on ({res["settings"]["mode"]})',
-    )
-    ax.semilogy(f, GOAL_RATIO * k_off, '--', color='grey', label='paper goal: 1/4 of passive')
-    ax.set_xlabel('excitation frequency [Hz]')
-    ax.set_ylabel('|K_dyn| = |F_y| / X [kN/m]')
-    ax.set_title(
-        f'Dynamic stiffness, X = {res["settings"]["amplitude_m"] * 1e3:g} mm '
-        '(cf. Lee & Lee Fig. 17)'
-    )
-    ax.grid(True, which='both', alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(paths[2], dpi=120)
-    plt.close(fig)
-    return paths

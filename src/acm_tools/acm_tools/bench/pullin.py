@@ -24,18 +24,25 @@ the heavy points, for tuning a vehicle's calibration.
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
+import time
 from dataclasses import replace
 from multiprocessing import get_context
 
+from acm_tools.bench.common import add_out, error, out_folder, progress
+
 __all__ = [
     'VARIANTS',
+    'add_parser',
     'bench_margins',
     'bench_pullin',
     'contact_counts',
     'margins_table',
     'parse_margins',
     'pullin_table',
+    'run',
 ]
 
 VARIANTS = ('flux', 'sensed', 'fixed_limit')
@@ -276,3 +283,54 @@ def margins_table(rows: list[dict]) -> str:
             f'{r["contact_ms_total"]:.1f} | {worst} |'
         )
     return '\n'.join(lines)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``acm-bench pullin`` (its options) with the top parser's ``subparsers``."""
+    pi = subparsers.add_parser(
+        'pullin', help='runner on the poles? flux vs shaped (sensing, fixed limit)'
+    )
+    pi.add_argument(
+        '--margins',
+        nargs='+',
+        default=None,
+        metavar='PEAK/LAST',
+        help='instead: sweep the sensing stiffness margins (deviation_margin/'
+        'deviation_fast_margin pairs, e.g. 0.3/0.5 0.8/1.2)',
+    )
+    add_out(pi)
+    pi.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``acm-bench pullin`` with the parsed ``args``; the exit code."""
+    out = out_folder(args)
+    try:
+        pairs = [parse_margins(m) for m in args.margins or ()]
+    except ValueError as exc:
+        error(str(exc), prog='acm-bench pullin')
+        return 2
+    t0 = time.monotonic()
+    if pairs:
+        print(
+            f'acm-bench pullin: shaped drive, {len(pairs)} margin pairs, one line each',
+            flush=True,
+        )
+        res, table, path = (
+            bench_margins(pairs, log=progress),
+            margins_table,
+            out / 'pullin_margins.json',
+        )
+    else:
+        print(
+            'acm-bench pullin: flux (default), shaped with runner sensing, shaped with '
+            'the fixed limit; one line per case as it finishes',
+            flush=True,
+        )
+        res, table, path = bench_pullin(log=progress), pullin_table, out / 'pullin.json'
+    path.write_text(json.dumps(res, indent=2))
+    print()
+    print(table(res))
+    print(f'\n({time.monotonic() - t0:.0f} s)')
+    print(f'wrote {path}')
+    return 0

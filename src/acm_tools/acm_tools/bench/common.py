@@ -1,0 +1,108 @@
+"""Helpers the ``acm-bench`` commands share.
+
+The machine reference (how fast this machine is), the figures engine_sim logs at the end
+of a run, decibels, progress and error lines, and the ``--out`` folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+__all__ = [
+    'DEFAULT_OUT',
+    'add_out',
+    'db',
+    'duration_ok',
+    'engine_figures',
+    'error',
+    'machine_reference',
+    'out_folder',
+    'progress',
+]
+
+DEFAULT_OUT = 'out/bench'
+"""Default ``--out`` folder of every command."""
+
+_RATIO = re.compile(r'simulated ([0-9.]+) s in ([0-9.]+) s wall .*?(\d+) deadline misses')
+
+
+def engine_figures(text: str) -> tuple[float, float, int] | None:
+    """(sim time [s], loop wall time [s], deadline misses) from engine_sim's log, or None."""
+    m = _RATIO.search(text)
+    if not m:
+        return None
+    return float(m.group(1)), float(m.group(2)), int(m.group(3))
+
+
+def machine_reference(repeats: int = 3) -> dict[str, float]:
+    """Wall times of two fixed workloads on this machine, best of ``repeats`` [s].
+
+    ``python_loop_s``: 2e6 turns of a pure-Python loop; ``plant_core_s``: the
+    mount plant core (its compiled kernel and numpy glue) over 0.2 s of sim
+    time. The graph's sim/wall ratio is only comparable between runs with
+    similar references. They do not catch everything: in one slow spell of
+    this machine the plant core ran 1.4-1.6x slower and the graph 1.5x
+    slower with up to half of its CPU idle (the virtual machine's wake-ups),
+    while the Python loop did not slow down.
+    """
+    import numpy as np
+
+    from acm_model.params import load_actuator_params, load_mount_params
+    from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
+
+    mount, actuator = load_mount_params(), load_actuator_params()
+    x = 1e-4 * np.sin(2 * np.pi * 25.0 * np.arange(200) / 20000.0)
+    loop_s = plant_s = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        acc = 0
+        for k in range(2_000_000):
+            acc += k
+        loop_s = min(loop_s, time.perf_counter() - t0)
+        plant = MountPlant(MountSettings(), mount, actuator)
+        t0 = time.perf_counter()
+        for b in range(20):
+            s = b * 10_000_000
+            plant.advance(s, s + 10_000_000, x_start_ns=s, x_rate_hz=20000.0, x_m=x)
+        plant_s = min(plant_s, time.perf_counter() - t0)
+    return {'python_loop_s': round(loop_s, 4), 'plant_core_s': round(plant_s, 4)}
+
+
+def db(a: float, b: float) -> float:
+    """``20 log10(a / b)`` [dB]; inf when ``b`` is not positive."""
+    return 20 * math.log10(a / b) if b > 0 else float('inf')
+
+
+def progress(message: str) -> None:
+    """Print a progress line at once (flushed: the runs take minutes)."""
+    print(message, flush=True)
+
+
+def error(message: str, *, prog: str = 'acm-bench') -> None:
+    """Print ``prog: message`` to stderr, the one line a bad input or a failed run gives."""
+    print(f'{prog}: {message}', file=sys.stderr)
+
+
+def duration_ok(duration_s: float) -> bool:
+    """Whether ``--duration`` is a sim time > 0 s; says so on stderr when it is not."""
+    if duration_s <= 0:
+        error(f'--duration {duration_s:g}: expected a sim time > 0 s')
+        return False
+    return True
+
+
+def add_out(parser: argparse.ArgumentParser, help_text: str = 'output folder') -> None:
+    """Add the ``--out`` folder option (default :data:`DEFAULT_OUT`) to ``parser``."""
+    parser.add_argument('--out', default=DEFAULT_OUT, help=help_text)
+
+
+def out_folder(args: argparse.Namespace) -> Path:
+    """``args.out`` as a path, created if need be."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    return out

@@ -1,0 +1,124 @@
+"""The result of ``acm-bench estimator`` as Markdown tables (:func:`markdown_table`)."""
+
+from __future__ import annotations
+
+import math
+
+from acm_tools.bench.estimator import LOCK_PHASES, TINY
+
+__all__ = ['markdown_table']
+
+
+def _avg_label(seg) -> str:
+    if seg is None:
+        return 'one window'
+    if seg == 'all':
+        return 'whole interval'
+    return f'{seg:g} s'
+
+
+def markdown_table(res: dict) -> str:
+    """The figures of :func:`acm_tools.bench.estimator.bench_estimator` as Markdown tables."""
+    s = res['settings']
+    lines = [
+        f'Estimator accuracy against the load-cell truth (order {s["order"]:g}, '
+        f'{s["window_deg"]:g} deg windows, {s["timer_resolution_ns"] / 1000:g} us timer, '
+        f'tooth errors {s["tooth_pitch_error_std_deg"]:g} deg std; steady points judged '
+        f'from {s["settle_s"]:g} s for {s["measure_s"]:g} s). Errors over the segments: '
+        'bias (mean) / RMS / 95th percentile; complex error |F_e - F_t| / |F_t|. '
+        f'Goal: {s["goals"]["amplitude_pct"]:g} % and {s["goals"]["phase_deg"]:g} deg. '
+        "Truth spread: RMS of the segments' truth about the whole-interval truth (the "
+        "firing order's own variation).",
+        '',
+        '| operating point | tooth table | averaging | segments | span [s] | amplitude [N] '
+        '| amplitude error [%] | phase error [deg] | complex error RMS / p95 [%] '
+        '| p95 within goal | truth spread [% / deg] |',
+        '|---|---|---|---|---|---|---|---|---|---|---|',
+    ]
+    for name, row in res['points'].items():
+        for v, rows in row.get('accuracy', {}).items():
+            for r in rows:
+                lines.append(
+                    f'| {name} | {v} | {_avg_label(r["averaging_s"])} | {r["segments"]} | '
+                    f'{r["mean_span_s"]:.3f} | {r["true_amplitude_n"]:.2f} | '
+                    f'{r["amplitude_bias_pct"]:+.2f} / {r["amplitude_rms_pct"]:.2f} / '
+                    f'{r["amplitude_p95_pct"]:.2f} | {r["phase_bias_deg"]:+.2f} / '
+                    f'{r["phase_rms_deg"]:.2f} / {r["phase_p95_deg"]:.2f} | '
+                    f'{r["complex_rms_pct"]:.2f} / {r["complex_p95_pct"]:.2f} | '
+                    f'{"yes" if r["meets_goal_p95"] else "no"} | '
+                    f'{r["truth_spread"]["amplitude_rms_pct"]:.2f} / '
+                    f'{r["truth_spread"]["phase_rms_deg"]:.2f} |'
+                )
+    ru = [(n, r) for n, r in res['points'].items() if 'runup' in r]
+    if ru:
+        lines += [
+            '',
+            f'Run-up tracking, {s["goals"]["runup_phase_deg"]:g} deg goal: phase and '
+            f'amplitude over the frames with |F_t| >= {TINY:g} x median |F_t|; complex '
+            'error |F_e - F_t| over all frames, relative to max(|F_t|, median |F_t|) '
+            '(relative where the force is above its typical amplitude, against the '
+            'typical one near the gas / inertia cancellation) and to the median alone. '
+            'rpm: mean true speed of the frame.',
+            '',
+            '| run-up | tooth table | averaging | frames (judged) | median / min '
+            'amplitude [N] (min at rpm) | phase error max / RMS [deg] (worst at rpm) '
+            '| amplitude error RMS / max [%] | complex / typical max / RMS [%] '
+            '(worst at rpm) | complex / median max / RMS [%] | within goal |',
+            '|---|---|---|---|---|---|---|---|---|---|',
+        ]
+        for name, row in ru:
+            for v, d in row['runup'].items():
+                for key, lab in (('frames', '0.2 s frames'), ('single', 'one window')):
+                    r = d[key]
+                    lines.append(
+                        f'| {name} | {v} | {lab} | {r["segments"]} '
+                        f'({r["segments_phase_judged"]}) | {r["median_amplitude_n"]:.2f} / '
+                        f'{r["min_amplitude_n"]:.2f} ({r["rpm_min_amplitude"]:.0f}) | '
+                        f'{r["phase_max_deg"]:.2f} / {r["phase_rms_deg"]:.2f} '
+                        f'({r["phase_worst_rpm"]:.0f}) | {r["amplitude_rms_pct"]:.2f} / '
+                        f'{r["amplitude_max_pct"]:.2f} | {r["complex_vs_typical_max_pct"]:.2f} / '
+                        f'{r["complex_vs_typical_rms_pct"]:.2f} ({r["complex_worst_rpm"]:.0f}) | '
+                        f'{r["complex_vs_median_max_pct"]:.2f} / '
+                        f'{r["complex_vs_median_rms_pct"]:.2f} | '
+                        f'{"yes" if r["meets_goal"] else "no"} |'
+                    )
+    lines += [
+        '',
+        f'Lock: first CAS edge to the end of the block giving the first valid '
+        f'estimate, in engine cycles (720 deg); goal {s["goals"]["lock_cycles"]:g}. '
+        "'engine_sim start': the run's own start (engine at speed at t = 0, "
+        f"cylinder-1 TDC); 'any phase': {LOCK_PHASES} fresh estimators started over "
+        'one cycle later in the run.',
+        '',
+        '| operating point | tooth table | engine_sim start [cycles] | any phase: '
+        'median / max [cycles] | faults at start |',
+        '|---|---|---|---|---|',
+    ]
+    for name, row in res['points'].items():
+        for v, lk in row['lock'].items():
+            faults = ', '.join(f'{k} {n}' for k, n in lk['start_faults'].items()) or '-'
+            lines.append(
+                f'| {name} | {v} | {lk["at_start_cycles"]:.2f} | '
+                f'{lk["sweep_median_cycles"]:.2f} / {lk["sweep_max_cycles"]:.2f} | '
+                f'{faults} |'
+            )
+    la = res.get('load_average', {})
+    lines += [
+        '',
+        'Compute: process_block + latest_at per 10 ms block, wall clock '
+        '(time.perf_counter) and CPU time of the thread (time.thread_time); load average '
+        f'{la.get("before", math.nan):.1f} before, {la.get("after", math.nan):.1f} after, '
+        f'on {la.get("cpus", "?")} CPUs (wall-clock tails include preemption).',
+        '',
+        '| operating point | tooth table | blocks | wall median / p99 / max [ms] '
+        '| CPU median / p99 / max [ms] |',
+        '|---|---|---|---|---|',
+    ]
+    for name, row in res['points'].items():
+        for v, c in row['compute'].items():
+            lines.append(
+                f'| {name} | {v} | {c["blocks"]} | {c["median_ms"]:.3f} / '
+                f'{c["p99_ms"]:.3f} / {c["max_ms"]:.3f} | {c["cpu_median_ms"]:.3f} / '
+                f'{c["cpu_p99_ms"]:.3f} / {c["cpu_max_ms"]:.3f} |'
+            )
+    return '\n'.join(lines)

@@ -1,0 +1,116 @@
+"""``acm-bench plant``: the graph's speed, CPU time and memory per node.
+
+Runs engine_sim + mount_sim (``--full``: also the estimator and the controller) as separate
+processes on the sim-time block protocol and prints the sim-time / wall-time ratio, CPU time
+and peak resident memory of each node, as a Markdown table, and writes ``plant.json``
+(``graph.json`` with ``--full``) with :func:`~acm_tools.bench.common.machine_reference`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from acm_tools.bench.common import (
+    add_out,
+    duration_ok,
+    engine_figures,
+    error,
+    machine_reference,
+    out_folder,
+)
+from acm_tools.graph_runner import GraphRunner
+
+__all__ = ['add_parser', 'bench_plant', 'run']
+
+
+def bench_plant(
+    *, scenario: str, duration_s: float, out: Path, rpm: float, full: bool = False
+) -> dict:
+    """Run engine_sim + mount_sim (+ estimator and controller when ``full``) for
+    ``duration_s`` of sim time; return the figures (with :func:`machine_reference`)."""
+    reference = machine_reference()
+    runner = GraphRunner(out / 'logs')
+    try:
+        runner.start('acm_plant_sim', 'mount_sim')
+        if full:
+            runner.start('acm_estimator', 'estimator')
+            runner.start('acm_controller', 'controller')
+        engine = runner.start_time_source(
+            '-p', f'scenario:={scenario}', '-p', f'steady_speed_rpm:={rpm}', duration_s=duration_s
+        )
+        t0 = time.monotonic()
+        rc = runner.wait(engine, timeout_s=duration_s * 20 + 120)
+        wall = time.monotonic() - t0
+    finally:
+        codes = runner.stop()
+    figures = engine_figures(engine.output())
+    if rc != 0 or figures is None:
+        raise RuntimeError(f'engine_sim failed (exit {rc}); see {engine.log_path}')
+    sim_s, loop_wall_s, misses = figures
+    return {
+        'scenario': scenario,
+        'sim_time_s': sim_s,
+        'loop_wall_s': loop_wall_s,
+        'process_wall_s': wall,
+        'realtime_factor': sim_s / loop_wall_s,
+        'deadline_misses': misses,
+        'machine_reference': reference,
+        'nodes': {
+            n.name: {
+                'cpu_s': round(n.cpu_s, 3),
+                'peak_rss_mb': round(n.peak_rss_bytes / 2**20, 1),
+                'exit_code': codes.get(n.name),
+            }
+            for n in runner.nodes
+        },
+    }
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``acm-bench plant`` (its options) with the top parser's ``subparsers``."""
+    pl = subparsers.add_parser('plant', help='sim-time / wall-time ratio, CPU and memory per node')
+    pl.add_argument('--scenario', default='idle_d')
+    pl.add_argument('--rpm', type=float, default=1500.0, help='speed of the steady scenario')
+    pl.add_argument('--duration', type=float, default=10.0, help='sim time to run [s]')
+    add_out(pl)
+    pl.add_argument(
+        '--full', action='store_true', help='the full graph: also estimator and controller'
+    )
+    pl.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``acm-bench plant`` with the parsed ``args``; the exit code."""
+    if not duration_ok(args.duration):
+        return 2
+    out = out_folder(args)
+    try:
+        res = bench_plant(
+            scenario=args.scenario, duration_s=args.duration, out=out, rpm=args.rpm, full=args.full
+        )
+    except (RuntimeError, FileNotFoundError, TimeoutError) as exc:
+        error(str(exc))
+        return 1
+    stem = 'graph' if args.full else 'plant'
+    (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
+    graph = 'full graph' if args.full else 'engine_sim + mount_sim'
+    print(
+        f'| graph | scenario | sim time | wall | sim/wall | deadline misses |\n'
+        f'|---|---|---|---|---|---|\n'
+        f'| {graph} | {res["scenario"]} | {res["sim_time_s"]:.1f} s | '
+        f'{res["loop_wall_s"]:.2f} s | {res["realtime_factor"]:.1f}x | '
+        f'{res["deadline_misses"]} |\n'
+    )
+    ref = res['machine_reference']
+    print(
+        f'machine reference: 2e6 Python loop turns {ref["python_loop_s"]:.3f} s, mount plant '
+        f'core over 0.2 s of sim time {ref["plant_core_s"]:.3f} s\n'
+    )
+    print('| node | CPU [s] | peak RSS [MB] |\n|---|---|---|')
+    for name, n in res['nodes'].items():
+        print(f'| {name} | {n["cpu_s"]:.2f} | {n["peak_rss_mb"]:.0f} |')
+    print(f'\nwrote {out / (stem + ".json")}')
+    return 0

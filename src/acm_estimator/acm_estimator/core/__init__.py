@@ -3,8 +3,13 @@
 Modules
 -------
 decoder
-    60-2 crank wheel + cam: gap search, tooth counting, cam phase, faults;
-    crank angle and speed at any time (:class:`CrankDecoder`).
+    60-2 crank wheel + cam: the state machine of gap search, tooth counting,
+    cam phase and faults (:class:`CrankDecoder`), and its batch form.
+edge_checks, cam_phase
+    The decoder's tests: input validation, tooth period and gap; cam edge placing.
+crank_state
+    What the decoder reports (confirmed points, per block), and the crank
+    angle and speed at any time from the points (local cubic, extrapolation).
 tooth_learning
     Tooth-pitch errors learned during fuel cut (inertia pattern subtracted,
     compression ripple regressed on 1/w^2), stored as a YAML table.

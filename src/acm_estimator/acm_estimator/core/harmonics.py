@@ -52,7 +52,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from acm_estimator.core.decoder import CrankPoints, Status
+from acm_estimator.core.crank_state import CrankPoints, Status
 from acm_estimator.core.settings import EstimatorSettings
 
 __all__ = [

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from acm_estimator.core.decoder import CrankPoints
+from acm_estimator.core.crank_state import CrankPoints
 from acm_estimator.core.errors import LearningError, ToothTableError
 from acm_estimator.core.settings import EstimatorSettings
 from acm_model.engine import INLINE4_THROWS_RAD, crank_train_inertia

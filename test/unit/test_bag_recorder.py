@@ -17,7 +17,7 @@ from acm_bag.recorder import (
     qos_from_values,
     repair_bag,
 )
-from acm_bag.typestore import project_typestore
+from acm_bag.typestore import package_msg_dir, project_typestore
 from helpers.bags import decode_all_mcap, mcap_file
 
 
@@ -67,6 +67,15 @@ def test_a_closed_bag_reads_back_with_rosbags_and_mcap(tmp_path):
     assert list(decoded[3].data) == [3.0] * 300
     # As rosbag2 on Jazzy writes it: the distribution that serialized the messages.
     assert 'ros_distro: jazzy' in (bag / 'metadata.yaml').read_text()
+    # The MCAP schema is the installed .msg text, comments and units included.
+    from mcap.reader import make_reader
+
+    with mcap_file(bag).open('rb') as f:
+        (schema,) = make_reader(f).get_summary().schemas.values()
+    assert schema.encoding == 'ros2msg'
+    text = schema.data.decode()
+    assert text.startswith((package_msg_dir('acm_msgs') / 'SampledSignal.msg').read_text())
+    assert 'MSG: std_msgs/Header' in text
 
 
 def test_header_stamp_mode_uses_the_message_stamp(tmp_path):

@@ -10,11 +10,13 @@ from rosbags.typesys import Stores, get_typestore
 
 from acm_bag.errors import UnknownTypeError
 from acm_bag.typestore import (
+    DEFINITION_DELIMITER,
     bag_typestore,
     ensure_type,
     has_header,
     header_stamp_ns,
     message_class,
+    message_definition,
     package_msg_dir,
     project_typestore,
     register_definition,
@@ -100,3 +102,29 @@ def test_installed_msg_files_are_found_through_the_ament_index():
     folder = package_msg_dir('acm_msgs')
     assert isinstance(folder, Path)
     assert {p.stem for p in folder.glob('*.msg')} >= set(ACM_TYPES)
+
+
+def test_the_schema_text_keeps_the_msg_comments_and_units():
+    store = project_typestore()
+    text = message_definition(store, 'acm_msgs/msg/HarmonicEstimate')
+    own = (package_msg_dir('acm_msgs') / 'HarmonicEstimate.msg').read_text(encoding='utf-8')
+    assert text.startswith(own)  # the installed file as it is, comments included
+    assert '# Phase convention' in text and '[rad]' in text
+    # Nested types follow in rosbag2's layout: delimiter, then MSG: pkg/Type.
+    assert f'\n{DEFINITION_DELIMITER}\nMSG: std_msgs/Header\n' in text
+    assert text.count('MSG: builtin_interfaces/Time') == 1
+
+
+def test_the_schema_text_decodes_to_the_same_types_and_hash():
+    store = project_typestore()
+    for name in ACM_TYPES:
+        msgtype = f'acm_msgs/msg/{name}'
+        plain = get_typestore(Stores.ROS2_JAZZY)
+        register_definition(plain, msgtype, message_definition(store, msgtype))
+        assert plain.fielddefs[msgtype] == store.fielddefs[msgtype]
+        assert plain.hash_rihs01(msgtype) == store.hash_rihs01(msgtype)
+
+
+def test_an_unknown_type_has_no_schema_text():
+    with pytest.raises(UnknownTypeError, match='acm_msgs/msg/Nope'):
+        message_definition(project_typestore(), 'acm_msgs/msg/Nope')

@@ -3,7 +3,9 @@
 A bag is a rosbag2 directory (``metadata.yaml`` plus one ``.mcap`` file), written
 through ``rosbags.rosbag2.Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)``
 with the CDR bytes exactly as they came off the wire, and each topic's full
-message definition as the MCAP schema (see :mod:`acm_bag.typestore`).
+message definition as the MCAP schema: the installed ``.msg`` text with its
+comments and units, as ``ros2 bag record`` stores it
+(:func:`acm_bag.typestore.message_definition`).
 
 Crash safety. The MCAP writer collects messages in a chunk in memory and writes
 the chunk (with its message index) when it holds 1 MiB; :meth:`BagRecorder.flush`
@@ -71,6 +73,7 @@ from acm_bag.typestore import (
     ensure_type,
     has_header,
     header_stamp_ns,
+    message_definition,
     register_definition,
 )
 
@@ -285,7 +288,7 @@ class BagRecorder:
         return sum(self.counts.values())
 
     def add_topic(self, topic: str, msgtype: str, *, offered_qos: Sequence[Qos] = ()) -> None:
-        """Add a topic (its definition goes into the MCAP schema).
+        """Add a topic (its full definition, comments included, goes into the MCAP schema).
 
         Raises
         ------
@@ -298,7 +301,11 @@ class BagRecorder:
             return
         ensure_type(self.typestore, msgtype)
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self.typestore, offered_qos_profiles=list(offered_qos)
+            topic,
+            msgtype,
+            msgdef=message_definition(self.typestore, msgtype),
+            rihs01=self.typestore.hash_rihs01(msgtype),
+            offered_qos_profiles=list(offered_qos),
         )
         self._header[topic] = has_header(self.typestore, msgtype)
         self.counts[topic] = 0

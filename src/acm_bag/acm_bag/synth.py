@@ -35,7 +35,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from acm_bag.errors import BagError, OutputExistsError
 from acm_bag.recorder import BagRecorder
-from acm_bag.typestore import project_typestore
+from acm_bag.typestore import message_definition, project_typestore
 
 __all__ = ['ALL_TOPICS', 'SynthSettings', 'crank_angle_rad', 'main', 'write_synthetic_bag']
 
@@ -204,7 +204,12 @@ def write_synthetic_bag(
     else:
         sink = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
         sink.open()
-        conns = {t: sink.add_connection(t, ty, typestore=store) for t, ty in topics.items()}
+        conns = {
+            t: sink.add_connection(
+                t, ty, msgdef=message_definition(store, ty), rihs01=store.hash_rihs01(ty)
+            )
+            for t, ty in topics.items()
+        }
 
         def write(topic, t_log, data):
             sink.write(conns[topic], t_log, data)

@@ -3,10 +3,12 @@
 A bag must be readable without this project, so the recorder stores the full
 message definition of every topic in the MCAP schema (``ros2msg``, the text of
 the ``.msg`` files with their nested types, as ``ros2 bag record`` does). The
-definitions come from a rosbags :class:`~rosbags.typesys.store.Typestore`
-built from the ROS 2 Jazzy types that rosbags ships and the ``.msg`` files the
-message packages install under ``share/<package>/msg/`` (found through the
-ament index, so the same code works in this workspace and on a ROS install).
+types come from a rosbags :class:`~rosbags.typesys.store.Typestore` built from
+the ROS 2 Jazzy types that rosbags ships and the ``.msg`` files the message
+packages install under ``share/<package>/msg/`` (found through the ament index,
+so the same code works in this workspace and on a ROS install).
+:func:`message_definition` writes the schema text from those installed files,
+comments and units included, in rosbag2's layout.
 
 Readers go the other way: :func:`bag_typestore` builds a typestore from the
 definitions stored in the bag itself, so an old bag still decodes after a
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import re
 import struct
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -39,6 +42,7 @@ __all__ = [
     'has_header',
     'header_stamp_ns',
     'message_class',
+    'message_definition',
     'package_msg_dir',
     'project_typestore',
     'register_definition',
@@ -51,8 +55,20 @@ PROJECT_PACKAGES = ('acm_msgs',)
 #: The standard header type (first field of every acm_msgs message).
 HEADER_TYPE = 'std_msgs/msg/Header'
 
+#: The line before each nested type's definition in a ``ros2msg`` schema (then ``MSG: pkg/Type``).
+DEFINITION_DELIMITER = '=' * 80
+
 _STAMP = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
+
+# How rosbag2 finds the field types of a .msg text (the first word of a line, array
+# brackets dropped): rosbag2_cpp's local_message_definition_source.cpp.
+_MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
+_PRIMITIVE_TYPES = frozenset(
+    {'bool', 'byte', 'char', 'string', 'float32', 'float64'}
+    | {f'{sign}int{bits}' for sign in ('', 'u') for bits in (8, 16, 32, 64)}
+)
+_MAX_DEPTH = 50
 
 
 def package_msg_dir(package: str) -> Path:
@@ -186,6 +202,112 @@ def bag_typestore(definitions: Mapping[str, tuple[str, str]]) -> Typestore:
             with contextlib.suppress(UnknownTypeError):  # stays unknown; decode() says so
                 ensure_type(store, msgtype)
     return store
+
+
+def message_definition(store: Typestore, msgtype: str) -> str:
+    """The full ``ros2msg`` definition of ``msgtype`` for a bag's schema, comments included.
+
+    The text is what ``ros2 bag record`` stores: the type's own installed
+    ``.msg`` file as it is (comments and units included), then each nested
+    type not yet given, depth first in sorted order, as an empty line, the
+    80-character ``=`` delimiter, ``MSG: pkg/Type`` and that type's ``.msg``
+    file.
+
+    Parameters
+    ----------
+    store : rosbags Typestore
+        Knows ``msgtype`` (see :func:`ensure_type`); the digest written beside
+        the definition is the store's.
+    msgtype : str
+        The type name, ``'pkg/msg/Name'``.
+
+    Returns
+    -------
+    str
+        The definition text.
+
+    Raises
+    ------
+    UnknownTypeError
+        The store does not know ``msgtype``.
+
+    Notes
+    -----
+    A type whose ``.msg`` file is not installed is given by the store's
+    generated text of that type (fields and constants, no comments). If the
+    installed files do not describe the types the store holds (a stale
+    install), the whole definition is the store's generated text, so that
+    text, fields and digest always agree.
+    """
+    if msgtype not in store.fielddefs:
+        raise UnknownTypeError(f'unknown message type {msgtype!r}: not in the typestore')
+    try:
+        text = _installed_definition(store, msgtype)
+        if _describes_store_types(store, msgtype, text):
+            return text
+    except (UnknownTypeError, TypesysError, KeyError):
+        pass  # the store's generated text, below
+    return store.generate_msgdef(msgtype, ros_version=2)[0]
+
+
+def _installed_definition(store: Typestore, msgtype: str) -> str:
+    """rosbag2's full text of ``msgtype`` from the installed ``.msg`` files."""
+    seen: set[str] = set()
+
+    def append(name: str, depth: int) -> str:
+        if depth <= 0:
+            raise UnknownTypeError(f'{msgtype}: nested types deeper than {_MAX_DEPTH}')
+        package, text = _own_text(store, name)
+        out = text
+        for dep in _msg_dependencies(text, package):
+            if dep not in seen:
+                seen.add(dep)
+                out += f'\n{DEFINITION_DELIMITER}\nMSG: {dep}\n' + append(dep, depth - 1)
+        return out
+
+    return append(msgtype, _MAX_DEPTH)
+
+
+def _own_text(store: Typestore, name: str) -> tuple[str, str]:
+    """Package and definition text of one type (``pkg/Name`` or ``pkg/msg/Name``)."""
+    parts = name.split('/')
+    if len(parts) not in (2, 3) or not all(parts):
+        raise UnknownTypeError(f'{name!r} is not a message type name')
+    package, short = parts[0], parts[-1]
+    try:
+        return package, (package_msg_dir(package) / f'{short}.msg').read_text(encoding='utf-8')
+    except (UnknownTypeError, OSError):
+        pass  # not installed: the store's own text of this type, without comments
+    full = f'{package}/msg/{short}'
+    if full not in store.fielddefs:
+        raise UnknownTypeError(f'{full}: neither installed nor in the typestore')
+    generated = store.generate_msgdef(full, ros_version=2)[0]
+    return package, generated.split(f'\n{DEFINITION_DELIMITER}\n', 1)[0].rstrip('\n') + '\n'
+
+
+def _msg_dependencies(text: str, package: str) -> list[str]:
+    """Nested types of a ``.msg`` text in sorted order, as rosbag2 finds them."""
+    deps = set()
+    for match in _MSG_FIELD_TYPE.finditer(text):
+        name = match.group(1)
+        if name in _PRIMITIVE_TYPES:
+            continue
+        deps.add(name if '/' in name else f'{package}/{name}')
+    return sorted(deps)
+
+
+def _describes_store_types(store: Typestore, msgtype: str, text: str) -> bool:
+    """True when ``text`` parses to exactly the store's definitions of the types it holds."""
+    parsed = get_types_from_msg(text, msgtype)
+    if msgtype not in parsed:
+        return False
+    for name, (consts, fields) in parsed.items():
+        have = store.fielddefs.get(name)
+        if have is None or _fields(have[1]) != _fields(fields):
+            return False
+        if sorted(have[0]) != sorted(consts):
+            return False
+    return True
 
 
 def has_header(store: Typestore, msgtype: str) -> bool:

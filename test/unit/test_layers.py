@@ -95,3 +95,18 @@ def test_the_status_codes_are_the_messages():
         for m in re.finditer(r'^uint8 STATUS_(\w+) = (\d+)', text, flags=re.M)
     }
     assert codes == {s.name: s.value for s in EstimateStatus}
+
+
+MAX_MODULE_LINES = 800
+"""No source module longer than this (issue #17): a longer one is split along its seams."""
+
+
+def test_no_source_module_is_longer_than_the_limit():
+    files = [p for p in SRC.glob('*/*/**/*.py') if 'build' not in p.parts]
+    assert files, 'no sources found'
+    long = {
+        str(p.relative_to(SRC)): n
+        for p in files
+        if (n := len(p.read_text(encoding='utf-8').splitlines())) > MAX_MODULE_LINES
+    }
+    assert not long, f'modules over {MAX_MODULE_LINES} lines: {long}'

@@ -1,4 +1,4 @@
-"""The controller node refuses out-of-range parameter updates with a reason, over DDS."""
+"""The controller refuses out-of-range and read-only parameter updates with a reason, over DDS."""
 
 from __future__ import annotations
 
@@ -44,6 +44,10 @@ def test_out_of_range_updates_are_refused_with_a_reason_and_good_ones_apply(spaw
         assert not r.successful and 'mode' in r.reason, r.reason
         r = _set(probe, 'sample_rate_hz', 1000.0)  # below the 5 kHz the amplifier needs
         assert not r.successful and 'sample_rate_hz' in r.reason, r.reason
+        # A setting read only at start-up is refused, not accepted and ignored.
+        r = _set(probe, 'sync_blocks', True)
+        assert not r.successful and 'read-only' in r.reason, r.reason
+        assert _get(probe, 'sync_blocks').bool_value is False
         r = _set(probe, 'mode', 'naive')
         assert r.successful, r.reason
         assert _get(probe, 'mode').string_value == 'naive'

@@ -130,6 +130,37 @@ def test_bad_parameters_are_refused_with_one_line(ros_domain):
         assert 'Traceback' not in r.stderr
 
 
+def test_unknown_parameters_and_stray_arguments_are_refused_with_one_line(ros_domain):
+    # ROS itself ignores a parameter no node declares: a misspelled name would run
+    # with the default. Each node refuses it and names the nearest parameter.
+    env = ros_environment()
+    for pkg, exe, arg, nearest in (
+        ('acm_plant_sim', 'engine_sim', 'participant:=x', 'participants'),
+        ('acm_plant_sim', 'mount_sim', 'supply_voltage:=12.0', 'supply_voltage_v'),
+        ('acm_estimator', 'estimator', 'gain_map_fle:=x.yaml', 'gain_map_file'),
+        ('acm_controller', 'controller', 'watchdog_s_:=0.5', 'watchdog_s'),
+        ('acm_controller', 'fxlms_controller', 'step_sise:=0.1', 'step_size'),
+        ('acm_controller', 'controller', 'zzz:=1', None),
+    ):
+        r = subprocess.run(
+            node_argv(pkg, exe, '-p', arg), capture_output=True, text=True, timeout=60, env=env
+        )
+        assert r.returncode == 2, (exe, arg, r.stderr)
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        name = arg.split(':=')[0]
+        assert len(lines) == 1 and f"unknown parameter '{name}'" in lines[0], (exe, r.stderr)
+        if nearest:
+            assert f"did you mean '{nearest}'" in lines[0], lines[0]
+        assert 'ready' not in r.stdout + r.stderr  # refused before the node says it runs
+    argv = [*node_argv('acm_controller', 'controller'), '--bogus']
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=60, env=env)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip() == (
+        "controller: unknown argument '--bogus': the node takes ROS arguments only "
+        '(--ros-args -p NAME:=VALUE, --params-file FILE)'
+    )
+
+
 def test_engine_sim_takes_the_nodes_that_said_hello_by_default(spawn):
     # Started by hand: mount_sim first, then engine_sim with default parameters
     # (participants ['auto']): it waits for mount_sim each block, and mount_sim first

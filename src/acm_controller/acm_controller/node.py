@@ -41,7 +41,7 @@ from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
 from acm_graph import diagnostics, qos
 from acm_graph.msg_arrays import as_f64, f64, oversized
 from acm_graph.node_main import run_node
-from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
 from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings, tick
 from acm_model.errors import ParameterError
 from acm_model.settings import setting, settings_from_mapping, settings_to_dict
@@ -93,7 +93,7 @@ class _CommandNode(Node):
 
     def __init__(self, name: str, inputs: dict[str, int]) -> None:
         super().__init__(name)
-        declare_settings(self, self.settings_cls)
+        declare_settings(self, self.settings_cls, read_only=False)
         declare_settings(self, ParticipantSettings)
         self.cfg = read_settings(self, self.settings_cls)
         self.pcfg = read_settings(self, ParticipantSettings)
@@ -311,6 +311,7 @@ class ControllerNode(_CommandNode):
         super().__init__('controller', inputs={t['harmonic']: 0})
         declare_settings(self, ScheduleSettings)
         self.schedule = read_settings(self, ScheduleSettings)
+        check_overrides(self)
         self._enable_at_ns = (
             round(self.schedule.enable_at_s * 1e9) if self.schedule.enable_at_s >= 0 else None
         )
@@ -393,6 +394,7 @@ class FxlmsNode(_CommandNode):
         super().__init__(
             'fxlms_controller', inputs={t['transmitted_force']: 0, t['crank_state']: 0}
         )
+        check_overrides(self)
         self.core = FxlmsController(self.cfg)
         self._force: list[SampledSignal] = []
         self._crank: list[JointState] = []

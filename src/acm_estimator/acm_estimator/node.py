@@ -26,7 +26,7 @@ from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import load_tooth_table, save_tooth_table
 from acm_graph import diagnostics, qos
 from acm_graph.node_main import run_node
-from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
 from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, HarmonicEstimate, PulseTrain
@@ -86,6 +86,7 @@ class EstimatorNode(Node):
         self.cfg = read_settings(self, EstimatorSettings)
         self.ncfg = read_settings(self, NodeSettings)
         self.pcfg = read_settings(self, ParticipantSettings)
+        check_overrides(self)
         map_file = self.ncfg.gain_map_file
         if map_file == 'default':
             map_file = default_gain_map_file()

@@ -3,7 +3,10 @@
 ``rclpy.init``; build the node; spin; ``KeyboardInterrupt`` and
 ``ExternalShutdownException`` (SIGINT, SIGTERM) end it with exit code 0; a
 configuration error (an out-of-range parameter, a missing or malformed file)
-ends it with one line on stderr and exit code 2, never a traceback; finally
+ends it with one line on stderr and exit code 2, never a traceback (so do a
+command-line argument outside ``--ros-args`` and a parameter the node does not
+declare, which each node refuses with
+:func:`~acm_graph.ros_settings.check_overrides`); finally
 the node is destroyed and rclpy shut down.
 
 Nodes spin on rclpy's ``EventsExecutor`` (``rclpy.experimental``, in C++).
@@ -43,6 +46,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from acm_model.errors import ModelError
 
@@ -156,6 +160,15 @@ def run_node(
         ``run(node, executor)`` instead of spinning (a time source's own loop).
     """
     errors = CONFIG_ERRORS + tuple(config_errors)
+    argv = list(sys.argv if args is None else args)
+    stray = remove_ros_args(argv)[1:]
+    if stray:
+        print(
+            f'{name}: unknown argument {stray[0]!r}: the node takes ROS arguments only '
+            '(--ros-args -p NAME:=VALUE, --params-file FILE)',
+            file=sys.stderr,
+        )
+        return 2
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
@@ -177,7 +190,8 @@ def run_node(
         else:
             spin(executor)
     except errors as exc:
-        print(f'{name}: {exc}', file=sys.stderr)
+        text = str(exc)
+        print(text if text.startswith(f'{name}: ') else f'{name}: {text}', file=sys.stderr)
         rc = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

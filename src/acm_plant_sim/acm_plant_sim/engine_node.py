@@ -23,7 +23,7 @@ from acm_graph import diagnostics, qos
 from acm_graph.msg_arrays import f64, i64
 from acm_graph.node_main import run_node, stop_requested
 from acm_graph.node_main import spin_once as _spin_once
-from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
 from acm_graph.sim_sync import BlockSync, TimeSource
 from acm_model.errors import ParameterError
 from acm_model.settings import setting
@@ -126,6 +126,7 @@ class EngineSimNode(Node):
         declare_settings(self, TimeSourceSettings)
         self.ecfg = read_settings(self, EngineSettings)
         self.tcfg = read_settings(self, TimeSourceSettings)
+        check_overrides(self)
         self.block_ns = round(self.tcfg.block_s * 1e9)
         self.sim = EngineSimulator(self.ecfg)
         t = qos.TOPICS

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from acm_graph import diagnostics, qos
 from acm_graph.msg_arrays import MAX_ARRAY, f64, oversized
 from acm_graph.node_main import run_node
-from acm_graph.ros_settings import declare_settings, read_settings
+from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
 from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
 from acm_model.errors import ModelError
 from acm_model.params import load_actuator_params, load_mount_params
@@ -79,6 +79,7 @@ class MountSimNode(Node):
         self.cfg = read_settings(self, MountSettings)
         self.ncfg = read_settings(self, NodeSettings)
         self.pcfg = read_settings(self, ParticipantSettings)
+        check_overrides(self)
         mount = load_mount_params(self.ncfg.mount_params_file or None)
         actuator = load_actuator_params(self.ncfg.actuator_params_file or None)
         self.plant = MountPlant(self.cfg, mount, actuator)

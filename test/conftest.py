@@ -21,7 +21,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from helpers.procs import NodeProcess, ros_environment  # noqa: E402
 
 
+MARKERS = (
+    'ros: spawns real rclpy processes talking over DDS',
+    'slow: a unit test of more than a second or two (left out of make test-fast)',
+)
+"""The suite's markers, registered here so that every way of running it knows them
+(``make test`` from the top, ``colcon test`` from each package's folder)."""
+
+
 def pytest_configure(config: pytest.Config) -> None:
+    for marker in MARKERS:
+        config.addinivalue_line('markers', marker)
+    config.addinivalue_line(
+        'filterwarnings', "ignore:module 'sre_constants' is deprecated:DeprecationWarning"
+    )
     if not os.environ.get('AMENT_PREFIX_PATH'):
         raise pytest.UsageError(
             'the workspace environment is not set: run the suite with `make test` '

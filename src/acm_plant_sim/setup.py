@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},  # colcon test runs pytest (pytest.ini)
     zip_safe=True,
     maintainer='ACM maintainers',
     maintainer_email='acm-maintainers@example.org',

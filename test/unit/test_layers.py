@@ -110,3 +110,25 @@ def test_no_source_module_is_longer_than_the_limit():
         if (n := len(p.read_text(encoding='utf-8').splitlines())) > MAX_MODULE_LINES
     }
     assert not long, f'modules over {MAX_MODULE_LINES} lines: {long}'
+
+
+def _colcon_test_paths(package: str) -> list[str]:
+    import configparser
+
+    ini = configparser.ConfigParser()
+    ini.read(SRC / package / 'pytest.ini', encoding='utf-8')
+    return ini['pytest']['testpaths'].split()
+
+
+def test_colcon_test_runs_every_test_file_in_exactly_one_package():
+    top = SRC.parent
+    owner: dict[str, list[str]] = {}
+    for package in _python_packages():
+        for pattern in _colcon_test_paths(package):
+            matched = sorted((SRC / package).glob(pattern))
+            assert matched, f'{package}/pytest.ini: {pattern} matches no test file'
+            for path in matched:
+                owner.setdefault(str(path.resolve().relative_to(top)), []).append(package)
+    tests = {str(p.relative_to(top)) for p in (top / 'test').glob('*/test_*.py')}
+    assert tests - set(owner) == set(), 'test files that colcon test never runs'
+    assert {t: o for t, o in owner.items() if len(o) > 1} == {}, 'test files run twice'

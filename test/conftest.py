@@ -20,7 +20,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from helpers.procs import NodeProcess, ros_environment  # noqa: E402
 
-
 MARKERS = (
     'ros: spawns real rclpy processes talking over DDS',
     'slow: a unit test of more than a second or two (left out of make test-fast)',

@@ -30,6 +30,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 from collections.abc import Iterator, Sequence
@@ -320,11 +321,32 @@ def bag_points(
     return points, gains_from_points(points, rg, lg), rg, lg
 
 
-def _grid(text: str) -> list[float]:
+def _grid(text: str, flag: str) -> list[float]:
+    """The grid of ``start:stop:step`` or ``a,b,c``: finite, strictly increasing, not empty.
+
+    Raises
+    ------
+    EstimatorError
+        One line naming ``flag`` and what is wrong with ``text``.
+    """
+    try:
+        parts = [float(v) for v in text.split(':' if ':' in text else ',')]
+    except ValueError:
+        raise EstimatorError(f'{flag} {text!r}: give start:stop:step or a,b,c (numbers)') from None
+    if not all(math.isfinite(v) for v in parts):
+        raise EstimatorError(f'{flag} {text!r}: every value must be finite')
     if ':' in text:
-        a, b, c = (float(v) for v in text.split(':'))
-        return [float(v) for v in np.arange(a, b + 1e-9, c)]
-    return [float(v) for v in text.split(',')]
+        if len(parts) != 3:
+            raise EstimatorError(f'{flag} {text!r}: start:stop:step takes three numbers')
+        a, b, c = parts
+        if c <= 0.0:
+            raise EstimatorError(f'{flag} {text!r}: the step must be > 0')
+        if b < a:
+            raise EstimatorError(f'{flag} {text!r}: stop is below start (an empty grid)')
+        parts = [float(v) for v in np.arange(a, b + 1e-9 * max(1.0, abs(b)), c)]
+    if any(q <= p for p, q in itertools.pairwise(parts)):
+        raise EstimatorError(f'{flag} {text!r}: the values must increase')
+    return parts
 
 
 def _compare(a, b) -> str:
@@ -439,19 +461,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--maps', nargs=2, metavar=('A', 'B'), help='compare: two map files')
     args = p.parse_args(argv)
     try:
+        if not (math.isfinite(args.settle) and args.settle >= 0.0):
+            raise EstimatorError(f'--settle {args.settle:g}: must be >= 0 [s]')
+        if not (math.isfinite(args.measure) and args.measure > 0.0):
+            raise EstimatorError(f'--measure {args.measure:g}: must be > 0 [s]')
         if args.method == 'compare':
             if not args.maps:
                 raise EstimatorError('compare needs --maps A B')
             a, b = (load_gain_map(f) for f in args.maps)
             print(_compare(a, b))
             return 0
-        rpm_grid = _grid(args.rpm_grid) if args.rpm_grid else None
-        load_grid = _grid(args.load_grid) if args.load_grid else None
+        rpm_grid = _grid(args.rpm_grid, '--rpm-grid') if args.rpm_grid is not None else None
+        load_grid = _grid(args.load_grid, '--load-grid') if args.load_grid is not None else None
         if args.method == 'record-lab':
             if not args.folder:
                 raise EstimatorError('record-lab needs the folder for the bags')
-            rg = rpm_grid or _grid(DEFAULT_RPM_GRID)
-            lg = load_grid or _grid(DEFAULT_LOAD_GRID)
+            rg = rpm_grid or _grid(DEFAULT_RPM_GRID, '--rpm-grid')
+            lg = load_grid or _grid(DEFAULT_LOAD_GRID, '--load-grid')
             bad = [r for r in rg if not 600 <= r <= 3000]
             if bad:
                 raise EstimatorError(
@@ -496,8 +522,8 @@ def main(argv: list[str] | None = None) -> int:
             )
             source = 'bags: ' + ', '.join(b.name for b in bags)
         else:
-            rpm_grid = rpm_grid or _grid(DEFAULT_RPM_GRID)
-            load_grid = load_grid or _grid(DEFAULT_LOAD_GRID)
+            rpm_grid = rpm_grid or _grid(DEFAULT_RPM_GRID, '--rpm-grid')
+            load_grid = load_grid or _grid(DEFAULT_LOAD_GRID, '--load-grid')
             print(
                 f'acm-gain-map {args.method}: {len(rpm_grid)} speeds x {len(load_grid)} '
                 f'loads (simulated)'

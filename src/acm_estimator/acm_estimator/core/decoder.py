@@ -10,10 +10,12 @@ SEARCH
     The reference gap is searched with a ratio test (the gap period is
     ``missing_teeth + 1`` times its neighbours, both neighbours must agree).
 COUNT
-    Teeth are counted, every period checked against a prediction from the two
-    previous ones (linear extrapolation of the speed in angle, so the firing
-    ripple and the 3-pitch gap are predicted, not tolerated); a revolution is
-    confirmed when the next gap comes exactly ``teeth_present`` edges later.
+    Teeth are counted, every period checked against the same pitch one
+    revolution before scaled by the speed trend (in the first revolution:
+    against the previous period), within ``pitch_tolerance`` plus two timer
+    ticks (:mod:`acm_estimator.core.edge_checks`: the wheel's pitch errors and
+    the per-revolution speed ripple cancel); a revolution is confirmed when the
+    next gap comes exactly ``teeth_present`` edges later.
 WAIT_CAM
     The count goes on until a cam edge (one per 720 deg; it may have come
     during COUNT) has told the two revolutions of the cycle apart, then the
@@ -69,7 +71,13 @@ from acm_estimator.core.crank_state import (
     recent_mean_speed,
     unknown_angle_speed,
 )
-from acm_estimator.core.edge_checks import FAULT_KINDS, PeriodTest, check_edges, predict_speed
+from acm_estimator.core.edge_checks import (
+    FAULT_KINDS,
+    TREND_PERIODS,
+    PeriodTest,
+    check_edges,
+    expected_period_ns,
+)
 from acm_estimator.core.settings import EstimatorSettings
 
 if TYPE_CHECKING:
@@ -297,9 +305,7 @@ class CrankDecoder:
         self._c_last = 0.0
         self._c_start = 0.0
         self._s1 = 0.0
-        self._m1 = 0.0
-        self._s2: float | None = None
-        self._m2 = 0.0
+        self._recent: list[int] = []
         self._n_since = 0
         self._h_t = np.zeros(0, dtype=np.int64)
         self._h_th = np.zeros(0)
@@ -349,19 +355,19 @@ class CrankDecoder:
         j_next = j + 1 if j + 1 < n else 0
         dang = self._dang[j]
         c_last = self._c_last
-        m_next = c_last + 0.5 * dang
-        s1 = self._s1
-        sp = predict_speed(s1, self._m1, self._s2, self._m2, m_next)
-        period = (t - self._t_last) * 1e-9
-        r = period * sp / dang
-        if not self._test.accepts(r):
-            self._fault(self._test.fault_kind(r, gap_next=j_next == 0), t)
+        expected = expected_period_ns(
+            self._recent, per_rev=n, previous_based_ns=dang / self._s1 * 1e9
+        )
+        period_ns = t - self._t_last
+        r = period_ns / expected
+        if not self._test.accepts(r, expected):
+            self._fault(self._test.fault_kind(r, expected, gap_next=j_next == 0), t)
             return
         # accepted
         rev = self._rev + (1 if j_next == 0 else 0)
         c_new = TWO_PI * rev + float(self._a[j_next])
-        self._s2, self._m2 = s1, self._m1
-        self._s1, self._m1 = dang / period, m_next
+        self._s1 = dang / (period_ns * 1e-9)
+        self._push(t)
         t_prev = self._t_last
         self._t_last, self._c_last, self._j, self._rev = t, c_new, j_next, rev
         if mode == _LOCKED:
@@ -406,21 +412,27 @@ class CrankDecoder:
             return
         # h[3] is tooth 0, h[4] tooth 1 of revolution 0
         a, dang = self._a, self._dang
-        n = self._n
-        gap_ang = dang[n - 1]
         self._rev = 0
         self._j = 1
         self._t_last = h[4]
         self._c_start = float(a[0])
         self._c_last = float(a[1])
-        self._s2, self._m2 = gap_ang / (p2 * 1e-9), float(a[0]) - 0.5 * gap_ang
-        self._s1, self._m1 = dang[0] / (p3 * 1e-9), float(a[0]) + 0.5 * dang[0]
+        self._s1 = dang[0] / (p3 * 1e-9)
+        self._recent = list(h)  # teeth n-3, n-2, n-1, 0, 1: consecutive edges
         self._n_since = 1
         self._span = [(h[3], 0, 0), (h[4], 1, 0)]
         self._cam.forget()
         self._mode = _COUNT
         self._place_cams(h[3], float(a[0]), h[4], float(a[1]))
         self._hist = []
+
+    def _push(self, t: int) -> None:
+        """Keep ``t`` among the recent edge times (a revolution and the trend pitches)."""
+        rec = self._recent
+        rec.append(t)
+        keep = self._n + TREND_PERIODS + 1
+        if len(rec) > 2 * keep:
+            del rec[:-keep]
 
     def _place_cams(self, t0: int, c0: float, t1: int, c1: float) -> bool:
         """Place queued cam edges between two accepted tooth edges; True if one contradicted."""

@@ -6,14 +6,33 @@ integer times in the block window (garbage) and times that do not ascend (out
 of order, also across blocks) void the block, a repeated time is dropped and
 counted as a duplicate.
 
-Tooth periods are predicted from the two previous speed samples
-``s = pitch / period`` by linear extrapolation in angle (clamped to +-30 %,
-:func:`predict_speed`), and a period is accepted within
-``1 / (1 + pitch_tolerance)`` .. ``1 + pitch_tolerance`` of the prediction
-(:class:`PeriodTest`). With the default 0.2 a missed tooth (ratio 2), a missed
-first tooth after the gap (24 / 18 = 1.33) and any noise edge (it splits a
-pitch, so one part is at most half a pitch, or is caught by the next edge) all
-fail.
+Expected tooth period (:func:`expected_period_ns`)
+---------------------------------------------------
+Once a revolution and :data:`TREND_PERIODS` more edges have been counted, a
+period is expected to equal *the same pitch one revolution before*, scaled by
+the speed trend: the time of the last ``TREND_PERIODS`` pitches over the time
+of the same pitches a revolution earlier. The same teeth appear on both sides,
+so the wheel's pitch errors (and its run-out) cancel exactly, and so does
+every speed ripple that repeats each revolution (the firing orders of an
+inline 4 and the reciprocating inertia). Before that (the first revolution
+after the gap is found) the period is expected from the previous one alone,
+scaled by the two pitches' angles (tooth table included): the pitch errors
+enter as the difference of two neighbouring periods. (Extrapolating the speed
+from the two previous periods, as this module once did, predicts the firing
+ripple better but turns the pitch errors into a third difference, about 4.5
+times their size, and the timer quantum into up to 4 ticks.)
+
+Tolerance (:class:`PeriodTest`)
+-------------------------------
+A period ``T`` is accepted when ``T / T_expected`` is within ``1 / (1 +
+tol)`` .. ``1 + tol`` with ``tol = pitch_tolerance + 2 q / T_expected``: edge
+times floored to a timer tick ``q`` (``timer_resolution_ns``) make each
+measured period up to one tick off, the expected one too, so the test widens
+by two ticks at any speed (at 3000 rev/min a pitch lasts 333 us: 6 % for a
+10 us timer). With the default 0.2 a missed tooth (ratio 2), a missed first
+tooth after the gap (24 / 18 = 1.33, the gap's two ticks are 3 times smaller
+in relative terms) and any noise edge (it splits a pitch, so one part is at
+most half a pitch, or is caught by the next edge) all fail.
 
 The reference gap is searched with a ratio test on five edges
 (:meth:`PeriodTest.is_gap`): the gap period is ``missing_teeth + 1`` times its
@@ -33,11 +52,15 @@ from acm_estimator.core.settings import EstimatorSettings
 
 __all__ = [
     'FAULT_KINDS',
+    'TREND_PERIODS',
     'CheckedEdges',
     'PeriodTest',
     'check_edges',
-    'predict_speed',
+    'expected_period_ns',
 ]
+
+#: Pitches over which the speed trend of the one-revolution-back period test is taken [1].
+TREND_PERIODS = 8
 
 FAULT_KINDS = (
     'missed_tooth',  # a period about twice (or more) its prediction
@@ -132,82 +155,107 @@ def check_edges(
     return CheckedEdges(arr, '', duplicates)
 
 
-def predict_speed(s1: float, m1: float, s2: float | None, m2: float, m_next: float) -> float:
-    """Speed predicted for the next pitch from the two previous ones [rad/s].
+def expected_period_ns(
+    recent_ns: Sequence[int], *, per_rev: int, previous_based_ns: float
+) -> float:
+    """Expected duration of the next tooth period [ns].
 
     Parameters
     ----------
-    s1, m1 : float
-        Speed of the last pitch [rad/s] and the count angle of its middle [rad].
-    s2, m2 : float
-        The same for the pitch before; ``s2`` None when there is none yet.
-    m_next : float
-        Count angle of the middle of the next pitch [rad].
+    recent_ns : sequence of int
+        Accepted edge times of the current count, oldest first, the last one
+        the start of the period expected [ns].
+    per_rev : int
+        Edges per revolution (``teeth_present``) [1].
+    previous_based_ns : float
+        The expectation from the previous period alone, ``T_(k-1) dang_k /
+        dang_(k-1)`` [ns]: the answer while fewer than ``per_rev +
+        TREND_PERIODS + 1`` edges are known.
 
     Returns
     -------
     float
-        ``s1`` extrapolated linearly in angle to ``m_next``, clamped to
-        ``0.7 s1 .. 1.3 s1``; ``s1`` alone without ``s2``.
+        ``T_(k-N) (t_(k-1) - t_(k-1-M)) / (t_(k-1-N) - t_(k-1-N-M))`` with
+        ``N = per_rev``, ``M = TREND_PERIODS`` and ``t_(k-1)`` the last edge:
+        the same pitch one revolution before, scaled by the speed trend.
     """
-    if s2 is None:
-        return s1
-    sp = s1 + (s1 - s2) * (m_next - m1) / (m1 - m2)
-    return min(max(sp, 0.7 * s1), 1.3 * s1)
+    n, m = per_rev, TREND_PERIODS
+    if len(recent_ns) < n + m + 1:
+        return previous_based_ns
+    t1 = recent_ns[-1]
+    t_n = recent_ns[-1 - n]
+    same = recent_ns[-n] - t_n
+    return same * (t1 - recent_ns[-1 - m]) / (t_n - recent_ns[-1 - n - m])
 
 
 @dataclass(frozen=True)
 class PeriodTest:
-    """The tooth-period test: limits on the ratio of a period to its prediction.
+    """The tooth-period test: limits on the ratio of a period to its expected value.
 
     Attributes
     ----------
-    lo, hi : float
-        Accepted ratios ``1 / (1 + pitch_tolerance)`` .. ``1 + pitch_tolerance`` [1].
+    tolerance : float
+        ``pitch_tolerance``: accepted ratios ``1 / (1 + tol)`` .. ``1 + tol``
+        with ``tol`` this plus the timer's share [1].
+    timer_ns : int
+        Timer tick the edge times are floored to [ns]; two of them are added
+        to the accepted deviation of every period.
     gap_ratio_min, gap_ratio_max : float
         Ratios of the gap period to a tooth period that make a gap [1].
     dropout_periods : float
         A ratio above this is a dropout [1].
     """
 
-    lo: float
-    hi: float
+    tolerance: float
+    timer_ns: int
     gap_ratio_min: float
     gap_ratio_max: float
     dropout_periods: float
 
     @classmethod
     def from_settings(cls, settings: EstimatorSettings) -> PeriodTest:
-        """The test of ``settings`` (pitch tolerance, gap ratios, dropout periods)."""
+        """The test of ``settings`` (pitch tolerance, timer, gap ratios, dropout periods)."""
         return cls(
-            1.0 / (1.0 + settings.pitch_tolerance),
-            1.0 + settings.pitch_tolerance,
+            settings.pitch_tolerance,
+            settings.timer_resolution_ns,
             settings.gap_ratio_min,
             settings.gap_ratio_max,
             settings.dropout_periods,
         )
 
-    def accepts(self, r: float) -> bool:
-        """True when a period ``r`` times its prediction is a plausible tooth period."""
-        return not (r < self.lo or r > self.hi)
+    def limits(self, expected_ns: float) -> tuple[float, float]:
+        """Accepted ratios ``(lo, hi)`` of a period expected to last ``expected_ns`` [ns].
 
-    def fault_kind(self, r: float, *, gap_next: bool) -> str:
+        ``hi = 1 + pitch_tolerance + 2 timer_ns / expected_ns``, ``lo = 1 / hi``.
+        """
+        hi = 1.0 + self.tolerance + 2.0 * self.timer_ns / max(expected_ns, 1.0)
+        return 1.0 / hi, hi
+
+    def accepts(self, r: float, expected_ns: float) -> bool:
+        """True when a period ``r`` times its expected ``expected_ns`` [ns] is plausible."""
+        lo, hi = self.limits(expected_ns)
+        return not (r < lo or r > hi)
+
+    def fault_kind(self, r: float, expected_ns: float, *, gap_next: bool) -> str:
         """The fault (a :data:`FAULT_KINDS` entry) of a period the test did not accept.
 
         Parameters
         ----------
         r : float
-            Period over its prediction [1].
+            Period over its expected value [1].
+        expected_ns : float
+            The expected period [ns].
         gap_next : bool
             True when the period should have been the gap's.
         """
+        lo, hi = self.limits(expected_ns)
         if r > self.dropout_periods:
             return 'dropout'
-        if (gap_next and r < self.lo) or (
+        if (gap_next and r < lo) or (
             not gap_next and self.gap_ratio_min <= r <= self.gap_ratio_max
         ):
             return 'gap_mismatch'
-        if r > self.hi:
+        if r > hi:
             return 'missed_tooth'
         return 'extra_edge'
 
@@ -222,15 +270,16 @@ class PeriodTest:
         Returns
         -------
         bool
-            ``p1 / p0`` a plausible tooth ratio and ``p2`` a gap against both
-            ``p1`` and ``p3``.
+            ``p1 / p0`` a plausible tooth ratio (:meth:`limits` of ``p0``) and
+            ``p2`` a gap against both ``p1`` and ``p3``.
         """
         if min(p0, p1, p2, p3) <= 0:
             return False
+        lo, hi = self.limits(p0)
         r_norm = p1 / p0
         g1, g2 = p2 / p1, p2 / p3
         return (
-            self.lo <= r_norm <= self.hi
+            lo <= r_norm <= hi
             and self.gap_ratio_min <= g1 <= self.gap_ratio_max
             and self.gap_ratio_min <= g2 <= self.gap_ratio_max
         )

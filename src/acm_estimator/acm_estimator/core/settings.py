@@ -66,7 +66,7 @@ class EstimatorSettings:
         1000,
         unit='ns',
         description='sensor timer tick; edge times are assumed floored to it, '
-        'the decoder adds half a tick',
+        'the decoder adds half a tick and widens the tooth-period test by two ticks',
         low=0,
         high=1_000_000,
     )
@@ -74,8 +74,9 @@ class EstimatorSettings:
     pitch_tolerance: float = setting(
         0.2,
         unit='1',
-        description='relative deviation of a tooth period from its prediction '
-        'that is accepted (0.2: 0.83 to 1.2 times the prediction)',
+        description='relative deviation of a tooth period from the same pitch one '
+        'revolution before (scaled by the speed trend) that is accepted, beyond two '
+        'timer ticks (0.2: 0.83 to 1.2 times the expected period)',
         low=0.02,
         high=0.3,
     )

@@ -90,6 +90,7 @@ engine_sim:
     tooth0_angle_deg: 270.0                 # [deg] crank revolution angle of the first tooth edge after the gap (>= 0 and <= 360)
     cam_edge_angle_deg: 630.0               # [deg] cycle angle of the cam edge (630: 90 deg before cylinder-1 firing TDC) (>= 0 and <= 720)
     tooth_pitch_error_std_deg: 0.05         # [deg] standard deviation of the fixed per-tooth edge angle error (>= 0 and <= 0.5)
+    wheel_runout_deg: 0.0                   # [deg] once-per-revolution edge angle error of an eccentric wheel (amplitude; phase drawn with the tooth errors), added to them (>= 0 and <= 0.5)
     timer_resolution_ns: 1000               # [ns] sensor timer resolution: edge stamps are floored to multiples of it (>= 1 and <= 100000)
     edge_jitter_std_ns: 500.0               # [ns] standard deviation of the Gaussian edge timing jitter (>= 0 and <= 100000)
 

@@ -167,9 +167,10 @@ def make_wheel(
     tooth0_angle_deg: float,
     cam_edge_angle_deg: float,
     tooth_error_std_deg: float,
+    runout_deg: float = 0.0,
     rng: np.random.Generator,
 ) -> CrankWheel:
-    """A wheel with Gaussian per-tooth angle errors drawn from ``rng``.
+    """A wheel with Gaussian per-tooth angle errors drawn from ``rng``, and a run-out.
 
     Parameters
     ----------
@@ -183,6 +184,11 @@ def make_wheel(
         Standard deviation of the per-tooth edge angle error [deg]; the drawn
         errors are made zero-mean (a common offset is the wheel's mounting
         angle, i.e. ``tooth0_angle_deg``).
+    runout_deg : float, optional
+        Amplitude of a once-per-revolution edge angle error ``a sin(psi +
+        phi)`` [deg] (a wheel mounted off centre by ``e`` at radius ``R``:
+        ``a = e / R``), its phase ``phi`` drawn from ``rng`` after the tooth
+        errors (which stay the same); 0: none, nothing drawn.
     rng : numpy.random.Generator
         The wheel's own random stream.
     """
@@ -192,12 +198,16 @@ def make_wheel(
             f'wheel_missing_teeth = {missing_teeth} leaves fewer than 2 teeth on the wheel'
         )
     err = rng.standard_normal(n) * math.radians(tooth_error_std_deg)
+    if runout_deg > 0.0:
+        psi = math.radians(tooth0_angle_deg) + np.arange(n) * (_TWO_PI / teeth_per_rev)
+        err = err + math.radians(runout_deg) * np.sin(psi + rng.uniform(0.0, _TWO_PI))
     if n > 1:
         err = err - err.mean()
     pitch = 360.0 / teeth_per_rev
     if np.any(np.abs(err) >= math.radians(0.4 * pitch)):
         raise ParameterError(
-            f'tooth_pitch_error_std_deg = {tooth_error_std_deg:g} gives teeth out of order'
+            f'tooth_pitch_error_std_deg = {tooth_error_std_deg:g} with wheel_runout_deg = '
+            f'{runout_deg:g} gives teeth out of order'
         )
     return CrankWheel(
         teeth_per_rev=int(teeth_per_rev),

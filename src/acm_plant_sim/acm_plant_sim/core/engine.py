@@ -226,6 +226,7 @@ class EngineSimulator:
             tooth0_angle_deg=s.tooth0_angle_deg,
             cam_edge_angle_deg=s.cam_edge_angle_deg,
             tooth_error_std_deg=s.tooth_pitch_error_std_deg,
+            runout_deg=s.wheel_runout_deg,
             rng=streams['tooth_error'],
         )
         self._cyl_factor = 1.0 + s.cylinder_variation * streams['cylinder'].uniform(-1.0, 1.0, 4)

@@ -365,6 +365,14 @@ class EngineSettings:
         high=0.5,
         description='standard deviation of the fixed per-tooth edge angle error',
     )
+    wheel_runout_deg: float = setting(
+        0.0,
+        unit='deg',
+        low=0.0,
+        high=0.5,
+        description='once-per-revolution edge angle error of an eccentric wheel '
+        '(amplitude; phase drawn with the tooth errors), added to them',
+    )
     timer_resolution_ns: int = setting(
         1000,
         unit='ns',

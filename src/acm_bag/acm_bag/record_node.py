@@ -430,7 +430,12 @@ def main(args: list[str] | None = None) -> int:
         return _repair(ns.repair, prog='record')
     try:
         cfg = _settings(ns)
-        recorder = BagRecorder(cfg.out, typestore=project_typestore(), stamp=cfg.stamp)
+        recorder = BagRecorder(
+            cfg.out,
+            typestore=project_typestore(),
+            stamp=cfg.stamp,
+            clock='sim' if cfg.sync else 'wall',
+        )
         recorder.open()
     except BagError as exc:
         print(f'record: {exc}', file=sys.stderr)

@@ -90,6 +90,8 @@ __all__ = [
 
 #: How the bag timestamp of a message is chosen (see the module notes).
 STAMP_MODES = ('receive', 'header')
+#: Clocks of a bag's log times (custom data ``acm_tools.clock``).
+CLOCKS = ('wall', 'sim')
 
 #: A chunk is closed before it would grow past this [bytes] (rosbags' own limit).
 CHUNK_BYTES = 2**20
@@ -217,6 +219,10 @@ class BagRecorder:
         Which time becomes the bag timestamp (module notes).
     writer_name : str
         Stored in the bag's custom data as ``acm_tools.recorder``.
+    clock : {'wall', 'sim'}
+        The clock of the log times, stored as ``acm_tools.clock``: ``'sim'``
+        when the recorder runs on the graph's sim time (``record --sync``), so
+        that readers know the log times measure no wall-clock delay.
 
     Raises
     ------
@@ -231,9 +237,13 @@ class BagRecorder:
         typestore: Typestore,
         stamp: str = 'receive',
         writer_name: str = 'acm_tools record',
+        clock: str = 'wall',
     ) -> None:
         if stamp not in STAMP_MODES:
             raise BagError(f'stamp mode {stamp!r} is not one of {STAMP_MODES}')
+        if clock not in CLOCKS:
+            raise BagError(f'clock {clock!r} is not one of {CLOCKS}')
+        self.clock = clock
         self.path = Path(path)
         self.typestore = typestore
         self.stamp = stamp
@@ -252,6 +262,7 @@ class BagRecorder:
         writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         writer.set_custom_data('acm_tools.recorder', self.writer_name)
         writer.set_custom_data('acm_tools.timestamps', self.stamp)
+        writer.set_custom_data('acm_tools.clock', self.clock)
         try:
             writer.open()
         except (WriterError, OSError) as exc:

@@ -166,11 +166,18 @@ class BagSource:
         Bag time of the first message and just after the last [ns].
     typestore : rosbags Typestore
         Built from the bag's stored definitions (installed packages fill gaps).
+    custom_data : dict of str to str
+        The ``custom_data`` of ``metadata.yaml`` (the recorder's
+        ``acm_tools.clock``: ``'sim'`` or ``'wall'`` log times).
     """
 
     def __init__(self, path: os.PathLike | str) -> None:
         self.path, info = find_bag(path)
         self.files = [self.path / Path(f).name for f in info['relative_file_paths']]
+        custom = info.get('custom_data') or {}
+        self.custom_data = (
+            {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
+        )
         self._reader = Reader(self.path)
         try:
             self._reader.open()

@@ -35,6 +35,14 @@ def main(argv: list[str] | None = None) -> int:
         choices=('flux', 'shaped', 'naive', 'bias'),
         help='drive of the controller: flux (default) or a current drive',
     )
+    p.add_argument(
+        '--bag-clock',
+        default='sim',
+        choices=('sim', 'wall'),
+        help='log times of the bag: sim (record --sync, the default: the graph waits for '
+        'the recorder) or wall (receive time of a recorder that only listens, for '
+        'acm-bench latency)',
+    )
     args = p.parse_args(argv)
     if not 0.5 < args.on_at < args.duration - 0.5:
         print(
@@ -55,7 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     t0 = time.monotonic()
     try:
-        runner.start('acm_bag', 'record', args=[str(bag), '--all', '--sync'])
+        if args.bag_clock == 'sim':
+            runner.start('acm_bag', 'record', args=[str(bag), '--all', '--sync'])
+        else:
+            runner.start('acm_bag', 'record', args=[str(bag), '--all'], participant=False)
         runner.start('acm_plant_sim', 'mount_sim')
         runner.start('acm_estimator', 'estimator')
         runner.start(

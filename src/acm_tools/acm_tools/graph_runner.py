@@ -77,6 +77,7 @@ class NodeRun:
     peak_rss_bytes: int = 0
     rss_samples: list[tuple[float, int]] = field(default_factory=list)
     cpu_s: float = 0.0
+    participant: bool = True  # answers the block protocol (engine_sim waits for it)
 
     def sample(self) -> None:
         """Record the process's resident memory and CPU time now."""
@@ -141,8 +142,13 @@ class GraphRunner:
         *ros_args: str,
         name: str | None = None,
         args: list[str] | None = None,
+        participant: bool = True,
     ) -> NodeRun:
-        """Start ``ros2 run package executable [args] --ros-args ros_args``."""
+        """Start ``ros2 run package executable [args] --ros-args ros_args``.
+
+        ``participant=False`` for a node that does not take part in the block
+        protocol (a recorder without ``--sync``): the time source does not wait for it.
+        """
         exe = executable_path(package, executable)
         argv = [sys.executable, str(exe), *(args or [])]
         if ros_args:
@@ -159,7 +165,7 @@ class GraphRunner:
             start_new_session=True,
         )
         log.close()
-        run = NodeRun(name, argv, log_path, proc)
+        run = NodeRun(name, argv, log_path, proc, participant=participant)
         self.nodes.append(run)
         return run
 
@@ -168,7 +174,7 @@ class GraphRunner:
     ) -> NodeRun:
         """Start engine_sim as the sim-time source, with every node started so far as a
         participant of the block protocol, for ``duration_s`` of sim time."""
-        plist = '[' + ','.join(f"'{n.name}'" for n in self.nodes) + ']'
+        plist = '[' + ','.join(f"'{n.name}'" for n in self.nodes if n.participant) + ']'
         return self.start(
             'acm_plant_sim',
             'engine_sim',

@@ -161,20 +161,21 @@ def run_node(
     """
     errors = CONFIG_ERRORS + tuple(config_errors)
     argv = list(sys.argv if args is None else args)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        # A bad --ros-args (a missing or unparsable --params-file, a malformed -p): rcl's
+        # message, without its source locations, in one line.
+        print(f'{name}: {rcl_message(exc)}', file=sys.stderr)
+        return 2
     stray = remove_ros_args(argv)[1:]
     if stray:
+        rclpy.try_shutdown()
         print(
             f'{name}: unknown argument {stray[0]!r}: the node takes ROS arguments only '
             '(--ros-args -p NAME:=VALUE, --params-file FILE)',
             file=sys.stderr,
         )
-        return 2
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except RCLError as exc:
-        # A bad --ros-args (a missing or unparsable --params-file, a malformed -p): rcl's
-        # message, without its source locations, in one line.
-        print(f'{name}: {rcl_message(exc)}', file=sys.stderr)
         return 2
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)

@@ -44,3 +44,20 @@ def test_bad_parameter_file_is_one_line_and_exit_2(tmp_path):
 def test_bad_frequency_range_is_refused(tmp_path):
     r = _run('bode', '--fmin', '10', '--fmax', '5', '--out', str(tmp_path))
     assert r.returncode == 2 and '--fmin' in r.stderr
+
+
+def test_too_many_points_are_refused_before_any_work(tmp_path):
+    r = _run('bode', '--points', '100000000', '--out', str(tmp_path / 'x'))
+    assert r.returncode == 2 and '--points must be from 2 to 100000' in r.stderr, r.stderr
+    assert not (tmp_path / 'x').exists()
+
+
+def test_a_binary_parameter_file_is_one_line_and_exit_2(tmp_path):
+    junk = tmp_path / 'junk.yaml'
+    junk.write_bytes(bytes(range(128, 256)) * 8)
+    for flag in ('--mount', '--actuator'):
+        r = _run(flag, str(junk), 'info')
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.strip().splitlines() == [
+            f'acm-model: {junk}: not a YAML text file (byte 0x80 at offset 0 is not UTF-8)'
+        ]

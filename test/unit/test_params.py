@@ -30,6 +30,15 @@ def test_malformed_yaml_is_one_line(tmp_path):
     assert '\n' not in str(info.value)
 
 
+def test_a_binary_file_is_one_line(tmp_path):
+    f = tmp_path / 'mount.yaml'
+    f.write_bytes(bytes([0xBF, 0x00, 0xFF]) * 100)
+    for load in (load_mount_params, load_actuator_params):
+        with pytest.raises(ParameterError, match=r'mount\.yaml: not a YAML text file') as info:
+            load(f)
+        assert '\n' not in str(info.value)
+
+
 def test_missing_and_bad_keys_are_named(tmp_path):
     f = tmp_path / 'm.yaml'
     f.write_text('mount:\n  main_stiffness_n_per_m: 1.0\n')

@@ -39,13 +39,17 @@ def _derived(mp, ap) -> dict[str, float]:
     }
 
 
+#: Most frequencies of one Bode plot (a few seconds of work; more adds nothing to a plot).
+MAX_POINTS = 100_000
+
+
 def _cmd_bode(args: argparse.Namespace) -> int:
     mp = load_mount_params(args.mount)
     ap = load_actuator_params(args.actuator)
     if not (0.0 < args.fmin < args.fmax):
         raise ModelError(f'need 0 < --fmin < --fmax, got {args.fmin} and {args.fmax}')
-    if args.points < 2:
-        raise ModelError(f'--points must be >= 2, got {args.points}')
+    if not 2 <= args.points <= MAX_POINTS:
+        raise ModelError(f'--points must be from 2 to {MAX_POINTS}, got {args.points}')
     f = np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.points)
     r = mount.frequency_response(mp, f)
     kdp = -r.kxx

@@ -174,7 +174,7 @@ def load_yaml_section(
     Raises
     ------
     error
-        When the file is missing, is not YAML, or lacks the section; the
+        When the file is missing, is not text, is not YAML, or lacks the section; the
         message is one line that starts with the file name.
     """
     path = Path(path)
@@ -182,6 +182,11 @@ def load_yaml_section(
         text = path.read_text(encoding='utf-8')
     except FileNotFoundError:
         raise error(f'{path}: file not found') from None
+    except UnicodeDecodeError as exc:
+        raise error(
+            f'{path}: not a YAML text file (byte 0x{exc.object[exc.start]:02x} at '
+            f'offset {exc.start} is not UTF-8)'
+        ) from None
     except OSError as exc:
         raise error(f'{path}: cannot read ({exc.strerror})') from None
     try:

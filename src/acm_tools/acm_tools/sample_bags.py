@@ -89,7 +89,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--only', choices=sorted(BAGS), default=None, help='record this bag only')
     args = p.parse_args(argv)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / '.acm-sample-bags-write-test'
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        print(f'acm-sample-bags: {out}: cannot write there ({exc.strerror})', file=sys.stderr)
+        return 2
     try:
         for name, spec in BAGS.items():
             if args.only in (None, name):

@@ -251,6 +251,16 @@ def test_a_bad_long_frame_is_one_line_and_exit_2(long_bag, tmp_path, capsys):
     assert not (tmp_path / 'r').exists()
 
 
+def test_an_on_at_past_the_force_record_is_one_line_and_exit_2(long_bag, tmp_path, capsys):
+    out = tmp_path / 'r'
+    assert report.main(['acm-report', str(long_bag), '--out', str(out), '--on-at', '1000']) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('acm-report: --on-at 1000 s is not inside the force record') and (
+        '\n' not in err
+    )
+    assert not out.exists()
+
+
 # Tones [N amplitude] (off, on) of the band bag; its on part starts at 4.5 s (4 s + settle).
 BAND_TONES = {25.0: (AMP, AMP / 10), 50.0: (A4, A4), 400.0: (0.2, 0.4), 1000.0: (0.005, 0.02)}
 BAND_NOISE_N, BAND_RATE_HZ = 0.01, 20000.0  # white noise, standard deviation [N]

@@ -210,10 +210,24 @@ class SwitchOn(NamedTuple):
 
 
 def switch_on(ctx: BagContext, cfg: ReportSettings) -> SwitchOn:
-    """``t_on`` from ``--on-at``, else the first enabled coil command, else never."""
+    """``t_on`` from ``--on-at``, else the first enabled coil command, else never.
+
+    Raises
+    ------
+    BagError
+        ``--on-at`` is not inside the recorded force: there would be nothing
+        to compare (a typo such as 1000 for 1.0).
+    """
     settle_ns = round(cfg.settle_s * 1e9)
     if cfg.on_at_s is not None:
-        return SwitchOn(ctx.force_start_ns + round(cfg.on_at_s * 1e9), 'on-at', settle_ns)
+        t_on = ctx.force_start_ns + round(cfg.on_at_s * 1e9)
+        if t_on >= ctx.force_end_ns:
+            length_s = (ctx.force_end_ns - ctx.force_start_ns) * 1e-9
+            raise BagError(
+                f'--on-at {cfg.on_at_s:g} s is not inside the force record, which lasts '
+                f'{length_s:.3g} s from its first sample'
+            )
+        return SwitchOn(t_on, 'on-at', settle_ns)
     if ctx.t_on_cmd is not None:
         return SwitchOn(ctx.t_on_cmd, 'coil_command', settle_ns)
     return SwitchOn(None, 'none', settle_ns)

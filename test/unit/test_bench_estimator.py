@@ -9,7 +9,8 @@ import pytest
 
 from acm_tools.bench.estimator import bench_estimator
 from acm_tools.bench.estimator_stats import error_stats, segment_phasors
-from acm_tools.bench.estimator_tables import markdown_table
+from acm_tools.bench.estimator_tables import markdown_table, wheels_table
+from acm_tools.bench.estimator_wheels import CONDITIONS, bench_wheels
 
 F0 = 10.0 * np.exp(1j * math.radians(30.0))
 
@@ -94,6 +95,7 @@ def test_short_benchmark_at_1500_rpm_has_finite_small_errors():
         runup=False,
         averaging=(None, 0.5, 'all'),
         log=lambda *_: None,
+        wheels=False,
     )
     row = res['points']['steady 1500 rpm']
     # the high-passed truth matches the raw demodulation over the whole interval
@@ -114,3 +116,33 @@ def test_short_benchmark_at_1500_rpm_has_finite_small_errors():
     assert abs(whole['phase_bias_deg']) < 3.0 and abs(whole['amplitude_bias_pct']) < 5.0
     text = markdown_table(res)
     assert 'steady 1500 rpm' in text and 'one window' in text
+
+
+def test_short_wheel_bench_10us_rough_wheel_no_false_fault_and_a_learned_table():
+    from acm_estimator.core.gain_map import load_gain_map
+    from acm_estimator.node import default_gain_map_file
+
+    cond = [c for c in CONDITIONS if c[1] == 10_000 and c[3] > 0]
+    rows = bench_wheels(
+        gain_map=load_gain_map(default_gain_map_file()),
+        log=lambda *_: None,
+        settle_s=0.5,
+        measure_s=1.0,
+        sweep_s=0.3,
+        conditions=cond,
+        points=['steady 3000 rpm'],
+    )
+    (row,) = rows
+    lr = row['learning']
+    assert lr['revolutions'] >= 100
+    assert lr['residual_rms_deg'] < 0.1 * lr['wheel_rms_deg']
+    pt = row['points']['steady 3000 rpm']
+    assert pt['faults'] == {'learned': {}, 'none': {}}
+    assert pt['sweep']['wheels_with_faults'] == 0
+    for v in ('learned', 'none'):
+        d = pt['variants'][v]
+        assert 95.0 <= d['valid_windows_pct'] <= 100.0
+        assert d['lock_at_start_cycles'] < 3.0
+    assert abs(pt['variants']['learned']['whole']['phase_bias_deg']) < 3.0
+    text = '\n'.join(wheels_table(rows))
+    assert '10 us, 0.08 deg + 0.1 deg run-out' in text and 'steady 3000 rpm' in text

@@ -61,6 +61,11 @@ Compute
     median and 99th percentile, on whatever machine runs it (the wall-clock
     tail includes preemption by other processes; the load average is kept).
 
+Wheels and timers
+    The decoder's false faults, the tooth learning and the accuracy with timers
+    of 1 and 10 us and rough wheels (0.08 deg tooth errors with run-out), in short
+    runs: :mod:`acm_tools.bench.estimator_wheels`.
+
 The runs are made in :mod:`acm_tools.bench.estimator_sim`, judged in
 :mod:`acm_tools.bench.estimator_stats` and tabulated in :mod:`acm_tools.bench.estimator_tables`.
 """
@@ -121,6 +126,7 @@ def bench_estimator(
     averaging: Sequence = AVERAGING_S,
     gain_map: GainMap | None = None,
     tooth_table: ToothTable | None = None,
+    wheels: bool = True,
 ) -> dict:
     """Accuracy against averaging time, run-up tracking, lock and compute time.
 
@@ -140,13 +146,17 @@ def bench_estimator(
     gain_map, tooth_table : optional
         The shipped map and the table learned in the default engine's
         coast-down unless given.
+    wheels : bool
+        Also the wheel and timer conditions
+        (:func:`acm_tools.bench.estimator_wheels.bench_wheels`, about 25 s).
 
     Returns
     -------
     dict
         JSON-ready: ``settings``, and per operating point ``accuracy`` (per
         tooth-table variant, one row per averaging time) or ``runup``, and
-        ``lock`` and ``compute``.
+        ``lock`` and ``compute``; ``wheels``: one row per wheel and timer
+        condition.
     """
     from acm_estimator.core.gain_map import load_gain_map
     from acm_estimator.core.settings import EstimatorSettings
@@ -237,6 +247,11 @@ def bench_estimator(
             f'  {"run-up 800-3000 rpm":18s} phase max {r["phase_max_deg"]:.2f} deg at '
             f'{r["phase_worst_rpm"]:.0f} rpm ({time.monotonic() - t_start:.0f} s)'
         )
+    if wheels:
+        from acm_tools.bench.estimator_wheels import bench_wheels
+
+        res['wheels'] = bench_wheels(gain_map=gm, log=log)
+        log(f'  wheels and timers ({time.monotonic() - t_start:.0f} s)')
     res['wall_s'] = time.monotonic() - t_start
     res['load_average'] = {
         'before': load_before,

@@ -6,7 +6,7 @@ import math
 
 from acm_tools.bench.estimator import LOCK_PHASES, TINY
 
-__all__ = ['markdown_table']
+__all__ = ['markdown_table', 'wheels_table']
 
 
 def _avg_label(seg) -> str:
@@ -102,6 +102,7 @@ def markdown_table(res: dict) -> str:
                 f'{lk["sweep_median_cycles"]:.2f} / {lk["sweep_max_cycles"]:.2f} | '
                 f'{faults} |'
             )
+    lines += wheels_table(res.get('wheels', []))
     la = res.get('load_average', {})
     lines += [
         '',
@@ -122,3 +123,48 @@ def markdown_table(res: dict) -> str:
                 f'{c["cpu_p99_ms"]:.3f} / {c["cpu_max_ms"]:.3f} |'
             )
     return '\n'.join(lines)
+
+
+def _faults(d: dict) -> str:
+    return ', '.join(f'{k} {n}' for k, n in d.items()) or '0'
+
+
+def wheels_table(rows: list[dict]) -> list[str]:
+    """Lines of the wheel and timer table (:mod:`acm_tools.bench.estimator_wheels`); [] if none."""
+    if not rows:
+        return []
+    lines = [
+        '',
+        'Wheels and timers (clean data: every fault is a false one). Table: learned in one '
+        'coast-down of that wheel and timer, held against the true tooth errors. Per '
+        'operating point, with the learned table / without: faults, valid analysis windows '
+        'of the judged interval, phase error of single windows (bias / RMS) and of the whole '
+        'interval. Sweep: the decoder alone on more wheels (seeds 1..) at each point.',
+        '',
+        '| wheel and timer | table: revs, wheel / left RMS [deg] | operating point '
+        '| faults learned / none | valid windows [%] | phase one window, learned '
+        '[deg] | phase one window, none [deg] | phase whole, learned / none [deg] '
+        '| sweep: faults (wheels with any) |',
+        '|---|---|---|---|---|---|---|---|---|',
+    ]
+    for r in rows:
+        lr = r['learning']
+        tab = f'{lr["revolutions"]}, {lr["wheel_rms_deg"]:.3f} / {lr["residual_rms_deg"]:.4f}'
+        for name, p in r['points'].items():
+            a, b = p['variants']['learned'], p['variants']['none']
+            sw = p.get('sweep')
+            sweep = (
+                f'{_faults(sw["faults"])} ({sw["wheels_with_faults"]} of {sw["wheels"]}, '
+                f'{sw["seconds"]:g} s each)'
+                if sw
+                else '-'
+            )
+            lines.append(
+                f'| {r["condition"]} | {tab} | {name} | {_faults(p["faults"]["learned"])} / '
+                f'{_faults(p["faults"]["none"])} | {a["valid_windows_pct"]:.1f} / '
+                f'{b["valid_windows_pct"]:.1f} | {a["single"]["phase_bias_deg"]:+.2f} / '
+                f'{a["single"]["phase_rms_deg"]:.2f} | {b["single"]["phase_bias_deg"]:+.2f} / '
+                f'{b["single"]["phase_rms_deg"]:.2f} | {a["whole"]["phase_bias_deg"]:+.2f} / '
+                f'{b["whole"]["phase_bias_deg"]:+.2f} | {sweep} |'
+            )
+    return lines

@@ -42,8 +42,15 @@ WHY = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize('kind', BAD_INPUTS)
-def test_replay_refuses(kind, bad, capsys, ros_domain):
-    # ros_domain: a damaged chunk is found only while replaying, with rclpy up.
+def test_replay_refuses(kind, bad, capsys, ros_domain, monkeypatch):
+    # Every bad bag is refused before rclpy starts, so nothing of it reaches the graph
+    # (a damaged chunk too: replay reads the whole bag once before its first message).
+    import rclpy
+
+    def _no_start(*_args, **_kw):
+        raise AssertionError('replay started ROS with a bad bag')
+
+    monkeypatch.setattr(rclpy, 'init', _no_start)
     path = bad[kind]
     rc = replay_node.main(
         ['replay', str(path), '--wall', '--rate', '100', *REPLAY_EXTRA.get(kind, [])]
@@ -53,8 +60,6 @@ def test_replay_refuses(kind, bad, capsys, ros_domain):
         'no_topics': 'none of the vehicle-bag topics',
         'unknown_type': 'foo_msgs/msg/Signal',
     }.get(kind, WHY.get(kind, ''))
-    if kind == 'corrupt':  # found only while reading: the line still names the file
-        why = 'damaged data'
     _one_line(capsys, 'replay', path.name, why)
 
 

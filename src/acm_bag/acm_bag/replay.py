@@ -266,6 +266,29 @@ class BagSource:
             yield BagMessage(conn.topic, conn.msgtype, t_ns, bytes(data), index)
             index += 1
 
+    def verify(self, topics: Iterable[str] | None = None) -> int:
+        """Read every message of ``topics`` (all when None) once; return how many there are.
+
+        What a tool does before it acts on a bag (``replay`` before its first
+        message goes out): a damaged chunk raises here, not half-way through.
+        Reads the bytes only (no decoding): about a second for 100 MB.
+
+        Raises
+        ------
+        CorruptBagError
+            A chunk cannot be read, or the bag holds fewer messages of the
+            topics than its index says.
+        """
+        wanted = list(self.topics) if topics is None else list(topics)
+        n = sum(1 for _ in self.messages(wanted))
+        indexed = sum(self.topics[t].count for t in wanted if t in self.topics)
+        if n != indexed:
+            raise CorruptBagError(
+                f'{self.files[0]}: {n} messages readable of the {indexed} its metadata lists; '
+                f'bag-repair {self.path} may recover it'
+            )
+        return n
+
     def decode(self, msg: BagMessage):
         """Deserialize one message with the bag's typestore.
 

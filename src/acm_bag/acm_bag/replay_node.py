@@ -433,6 +433,7 @@ def main(args: list[str] | None = None) -> int:
         if block_ns is None:
             source.require([BLOCK_TOPIC], why='its windows define the blocks; or give --block-s')
             source.require_type(BLOCK_TOPIC, 'acm_msgs/msg/PulseTrain')
+        source.verify(topics)  # a damaged bag fails here, before anything is published
     except BagError as exc:
         if source is not None:
             source.close()

@@ -11,6 +11,7 @@ from rosbags.rosbag2 import Reader
 
 from acm_bag.errors import BagError, CorruptBagError, NotABagError, OutputExistsError
 from acm_bag.recorder import (
+    CHUNK_BYTES,
     BagRecorder,
     McapScan,
     TopicSelection,
@@ -143,7 +144,8 @@ def test_repair_skips_a_damaged_chunk(tmp_path):
         fh.write(b'\xff' * 32)
     result = repair_bag(bag)
     assert result.skipped_chunks == 1
-    assert 0 < result.messages < 3000
+    # One small chunk is lost (32 bytes damaged: about 52 of the 3000 messages of 2.5 kB).
+    assert 3000 - CHUNK_BYTES // 2400 - 1 <= result.messages < 3000
     with Reader(bag) as r:
         assert r.message_count == result.messages
 

@@ -8,7 +8,7 @@ comments and units, as ``ros2 bag record`` stores it
 (:func:`acm_bag.typestore.message_definition`).
 
 Crash safety. The MCAP writer collects messages in a chunk in memory and writes
-the chunk (with its message index) when it holds 1 MiB; :meth:`BagRecorder.flush`
+the chunk (with its message index) when it holds 128 KiB; :meth:`BagRecorder.flush`
 also closes the pending chunk and flushes the file, and the recorder node calls
 it twice a second. After a SIGKILL the file holds every chunk flushed so far, as
 complete records, but no summary, no footer and no ``metadata.yaml``: an MCAP
@@ -93,8 +93,11 @@ STAMP_MODES = ('receive', 'header')
 #: Clocks of a bag's log times (custom data ``acm_tools.clock``).
 CLOCKS = ('wall', 'sim')
 
-#: A chunk is closed before it would grow past this [bytes] (rosbags' own limit).
-CHUNK_BYTES = 2**20
+#: A chunk is closed before it would grow past this [bytes]. Small, so that a damaged
+#: byte costs little: bag-repair keeps only chunks whose CRC checks out (the records of a
+#: damaged chunk may parse but their content cannot be trusted), about 0.1 s of the full
+#: graph's 1.2 MB/s. rosbags' own limit is 1 MiB.
+CHUNK_BYTES = 2**17
 
 _MAGIC = b'\x89MCAP0\r\n'
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6

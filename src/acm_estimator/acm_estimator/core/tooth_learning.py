@@ -366,14 +366,8 @@ class ToothErrorLearner:
 
     Notes
     -----
-    Memory is constant: per tooth the weighted sums of ``y``, ``x y`` and,
-    shared, of ``1``, ``x``, ``x^2`` and the count (``x = 1 / W_r^2``, ``y`` =
-    apparent error). Each revolution is weighted by ``(w_min / W_r)^2``
-    (``w_min`` = ``learn_rpm_min``): the edge times carry a timing noise of
-    their own (timer quantum, jitter), which puts an angle noise proportional
-    to the speed on each apparent error; weighting by the inverse of its
-    variance makes the regression least-squares optimal (with a 10 us timer the
-    table's error is about 10 % smaller than unweighted).
+    Memory is constant: per tooth the sums of ``y``, ``x y`` and, shared,
+    ``x``, ``x^2`` and the count (``x = 1 / W_r^2``, ``y`` = apparent error).
     """
 
     def __init__(
@@ -397,7 +391,6 @@ class ToothErrorLearner:
 
     def reset(self) -> None:
         """Forget everything learned."""
-        self._sw = 0.0
         self._sx = 0.0
         self._sxx = 0.0
         self._count = 0
@@ -510,13 +503,11 @@ class ToothErrorLearner:
             y = y + self._pattern
         y = y - y.mean()
         x = 1.0 / (w * w)
-        wt = (self._wmin / w) ** 2  # timing noise: angle noise ~ w, variance ~ w^2
-        self._sw += wt
-        self._sx += wt * x
-        self._sxx += wt * x * x
+        self._sx += x
+        self._sxx += x * x
         self._count += 1
-        self._sy += wt * y
-        self._sxy += wt * x * y
+        self._sy += y
+        self._sxy += x * y
         self._w_lo = min(self._w_lo, w)
         self._w_hi = max(self._w_hi, w)
         return 1
@@ -529,19 +520,19 @@ class ToothErrorLearner:
         LearningError
             When no revolution was used yet, or the regression is degenerate.
         """
-        if self._count == 0:
+        c = self._count
+        if c == 0:
             raise LearningError('tooth learning: no fuel-cut revolution in the learning range yet')
         if self.regress_compression:
-            c = self._sw
             det = c * self._sxx - self._sx * self._sx
-            if self._count < 3 or det <= 1e-12 * (c * self._sxx):
+            if c < 3 or det <= 1e-12 * (c * self._sxx):
                 raise LearningError(
                     'tooth learning: speed range too narrow to separate the compression ripple'
                 )
             slope = (c * self._sxy - self._sx * self._sy) / det
             icpt = (self._sy - slope * self._sx) / c
         else:
-            icpt = self._sy / self._sw
+            icpt = self._sy / c
         return icpt - icpt.mean()
 
     def table(self) -> ToothTable:

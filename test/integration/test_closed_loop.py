@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -187,6 +188,11 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
         what='engine_sim to finish without the estimator',
     )
     probe.close()
+    # DDS liveliness tells the graph the estimator is gone: the time source drops it at
+    # the first block it misses (no timeout per block until drop_after_misses), and the
+    # controller, which waits for its estimates, likewise.
+    misses = re.search(r'(\d+) deadline misses', procs['engine_sim'].output())
+    assert misses and int(misses.group(1)) == 1, procs['engine_sim'].tail()
     last_valid = max(
         m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         for m in probe.messages('/acm/harmonic')
@@ -333,3 +339,41 @@ def test_killed_controller_leaves_the_amplifier_to_fail_safe(spawn):
     first_fs = min(fs)
     assert i[(t > first_fs - 0.3) & (t < first_fs - 0.05)].max() > 0.5
     assert i[t > first_fs + 0.010 + 0.020].max() < 1e-3
+
+
+def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
+    import signal
+    import time
+
+    from acm_msgs.msg import CoilSense
+
+    probe, procs = _start_graph(
+        spawn,
+        tag='pause',
+        duration_s=8.0,
+        controller_args=('-p', 'enable_at_s:=0.5'),
+        topics={'/acm/coil_sense': CoilSense},
+    )
+
+    def sim_time():
+        s = probe.messages('/acm/coil_sense')
+        return (s[-1].start_time_ns * 1e-9) if s else 0.0
+
+    wait_for(lambda: sim_time() > 1.2, timeout=120.0, what='1.2 s of sim time')
+    procs['controller'].signal(signal.SIGSTOP)
+    paused_at = sim_time()
+    time.sleep(2.5)  # longer than a block timeout: the graph must not wait for it
+    moved = sim_time() - paused_at
+    print(f'\nsim time moved {moved:.2f} s from {paused_at:.2f} s while stopped')
+    procs['controller'].signal(signal.SIGCONT)
+    wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='the run')
+    probe.close()
+    # Liveliness: the stopped controller is dropped at the first block it misses, and
+    # the graph goes on without it (the amplifier falls back to its fail-safe).
+    assert moved > 0.5, f'sim time moved {moved:.2f} s in 2.5 s while the controller was stopped'
+    misses = re.search(r'(\d+) deadline misses', procs['engine_sim'].output())
+    assert misses and int(misses.group(1)) <= 2, procs['engine_sim'].tail()
+    # Once it runs again it takes part again: the coils carry the ACM's current at the end.
+    t, i = _currents(probe)
+    assert paused_at + moved < 7.0, 'the pause outlasted the run: nothing left to check'
+    assert i[t > 7.5].max() > 0.5

@@ -104,7 +104,9 @@ class _CommandNode(Node):
         t = qos.TOPICS
         self.pub = self.create_publisher(CoilCommand, t['coil_command'], qos.DATA)
         self.sync = BlockSync(self, outputs=[t['coil_command']], inputs=inputs)
-        self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
+        self.gate = BlockGate(
+            self, self.sync, process=self._process, settings=self.pcfg, skip_stale=True
+        )
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id=name)
         self.sequence = 0
         self.saturated_windows = 0
@@ -227,6 +229,7 @@ class _CommandNode(Node):
             'max_current_2_a': f'{float(np.max(w.current_2_a, initial=0.0)):.3f}',
             'windows': self.sequence,
             'deadline_misses': self.gate.deadline_misses,
+            'stale_blocks_skipped': self.gate.skipped,
             'refused_messages': ' '.join(
                 f'{k}:{v}' for k, v in sorted(self.refused_messages.items())
             )

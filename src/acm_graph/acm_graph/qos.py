@@ -10,9 +10,21 @@ kinds of subscriber).
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
-__all__ = ['CLOCK', 'DATA', 'DIAGNOSTICS', 'SYNC', 'TOPICS']
+__all__ = ['CLOCK', 'DATA', 'DIAGNOSTICS', 'LIVELINESS_LEASE_S', 'SYNC', 'TOPICS']
+
+#: Liveliness lease of the block handshake [s]: DDS asserts each participant's
+#: BlockDone writer alive about every 2/3 of it, so a killed or stopped node is
+#: noticed within about this long (see acm_graph.sim_sync).
+LIVELINESS_LEASE_S = 0.2
 
 #: Block data (pulses, sampled signals, estimates, commands): reliable, keep 200.
 DATA = QoSProfile(
@@ -22,8 +34,16 @@ DATA = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: The block handshake on /sim/block_done: reliable, keep 200.
-SYNC = DATA
+#: The block handshake on /sim/block_done: reliable, keep 200, automatic liveliness with
+#: a lease of LIVELINESS_LEASE_S (compatible with subscribers that ask for none).
+SYNC = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=200,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    liveliness=LivelinessPolicy.AUTOMATIC,
+    liveliness_lease_duration=Duration(nanoseconds=round(LIVELINESS_LEASE_S * 1e9)),
+)
 
 #: /clock from the time source: reliable, keep 50.
 CLOCK = QoSProfile(

@@ -25,8 +25,15 @@ compensates).
 Upstream publishers that do not take part in the protocol (a vehicle gateway,
 a tool) are not waited for. A participant that stops answering is waited for
 up to the timeout each block, and dropped after ``drop_after_misses``
-consecutive misses until it answers again, so a crashed node slows the graph
-only briefly. With the same inputs and no timeouts, every node sees the same
+consecutive misses until it answers again. A killed or stopped (SIGSTOP)
+participant is noticed sooner, by DDS liveliness: every BlockDone writer has
+a lease of :data:`~acm_graph.qos.LIVELINESS_LEASE_S`, and while a writer on
+``/sim/block_done`` is not alive, whoever waits longer than the lease for a
+block drops the participants it still waits for at once (they take part
+again with their next BlockDone), so a dead node costs the graph about 0.2 s,
+not a timeout per block. (Which writer died DDS does not say; the ones
+still pending are the candidates. A live participant dropped with them only
+loses the wait for that block.) With the same inputs and no timeouts, every node sees the same
 messages for each block on every run: the results are deterministic whatever
 the CPU load. In wall-time mode nobody waits; ``BlockDone`` is still sent.
 
@@ -45,6 +52,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
 from acm_graph import qos
@@ -162,8 +170,15 @@ class BlockSync:
         self.upstream: dict[str, UpstreamRecord] = {}
         self.sequence = 0
         self._pub = node.create_publisher(BlockDone, qos.TOPICS['block_done'], qos.SYNC)
+        #: Writers on /sim/block_done that DDS says are not alive (killed, stopped).
+        self.not_alive = 0
+        self.liveliness_losses = 0
         self._sub = node.create_subscription(
-            BlockDone, qos.TOPICS['block_done'], self._on_done, qos.SYNC
+            BlockDone,
+            qos.TOPICS['block_done'],
+            self._on_done,
+            qos.SYNC,
+            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness),
         )
         self._graph_cache: dict[str, set[str]] = {}
         self._graph_time = -1.0
@@ -180,6 +195,17 @@ class BlockSync:
         self._received[topic] += 1
 
     # -- upstream ------------------------------------------------------------
+    def _on_liveliness(self, info) -> None:
+        self.not_alive = int(info.not_alive_count)
+        if info.not_alive_count_change > 0:
+            self.liveliness_losses += int(info.not_alive_count_change)
+        if self.on_upstream_done is not None:
+            self.on_upstream_done()
+
+    def someone_died(self, waiting_since: float) -> bool:
+        """True when a BlockDone writer is not alive and the wait began over a lease ago."""
+        return self.not_alive > 0 and time.monotonic() - waiting_since > qos.LIVELINESS_LEASE_S
+
     def _on_done(self, msg: BlockDone) -> None:
         if msg.node == self.name:
             return
@@ -404,17 +430,19 @@ class TimeSource:
 
     def wait_block(self, block_end_ns: int, spin_once: Callable[[float], None]) -> list[str]:
         """Spin until all participants reported ``block_end_ns``; return the late ones."""
-        deadline = time.monotonic() + self.block_timeout_s
+        since = time.monotonic()
+        deadline = since + self.block_timeout_s
         while True:
             waiting = self.pending(block_end_ns)
             if not waiting:
                 return []
-            if time.monotonic() > deadline:
+            died = self.sync.someone_died(since)
+            if died or time.monotonic() > deadline:
                 self.deadline_misses += 1
                 for p in waiting:
                     rec = self.sync.upstream.setdefault(p, UpstreamRecord())
                     rec.misses += 1
-                    if rec.misses >= self.drop_after_misses:
+                    if died or rec.misses >= self.drop_after_misses:
                         rec.dropped = True
                 return waiting
             spin_once(0.01)
@@ -443,6 +471,13 @@ class BlockGate:
         and counting them with ``sync.published``.
     settings : ParticipantSettings
         Whether to wait (sim time) and for how long.
+    skip_stale : bool
+        For the real-time software (the controllers): when more than one block is
+        due, the node was left behind (stopped, then dropped by the time source);
+        it reports the stale blocks done without processing them and computes the
+        newest, with every input received meanwhile, as a controller that lost
+        time must. A simulator of the physical world (mount_sim) processes every
+        block. In a running graph at most one block is due at a time.
     """
 
     def __init__(
@@ -452,6 +487,7 @@ class BlockGate:
         *,
         process: Callable[[int, int], None],
         settings: ParticipantSettings,
+        skip_stale: bool = False,
     ) -> None:
         self.node = node
         self.sync = sync
@@ -464,6 +500,9 @@ class BlockGate:
         self.deadline_misses = 0
         self.last_missing: list[str] = []
         self.processed = 0
+        self.skip_stale = skip_stale
+        self.skipped = 0  # stale blocks reported done without processing
+        self._resync = False  # blocks were skipped: inputs lost meanwhile are not waited for
         sync.on_upstream_done = self.poll
         self._timer = node.create_timer(
             POLL_PERIOD_S, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -496,6 +535,11 @@ class BlockGate:
 
     def poll(self) -> None:
         """Process every due block whose inputs are complete (or whose wait timed out)."""
+        while self.skip_stale and self.wait and len(self._due) > 1:
+            _, end_ns, _ = self._due.popleft()
+            self.skipped += 1
+            self._resync = True
+            self.sync.done(end_ns)
         while self._due:
             start_ns, end_ns, since = self._due[0]
             if self.wait:
@@ -509,13 +553,20 @@ class BlockGate:
                         refresh=True,
                         first_block_end_ns=self.first_end_ns,
                     )
+                if missing and self._resync and all(m.startswith('*:') for m in missing):
+                    # Every upstream block is reported; what is short was published while
+                    # this node was stopped and is gone from the DDS history: absorbed.
+                    self.sync.note_timeout([], self.drop_after_misses)
+                    missing = []
                 if missing:
-                    if time.monotonic() - since < self.block_timeout_s:
+                    died = self.sync.someone_died(since)
+                    if not died and time.monotonic() - since < self.block_timeout_s:
                         return
                     self.deadline_misses += 1
                     self.last_missing = missing
-                    self.sync.note_timeout(missing, self.drop_after_misses)
+                    self.sync.note_timeout(missing, 1 if died else self.drop_after_misses)
             self._due.popleft()
+            self._resync = False
             self.process(start_ns, end_ns)
             self.processed += 1
             self.sync.done(end_ns)

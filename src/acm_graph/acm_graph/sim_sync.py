@@ -27,15 +27,17 @@ a tool) are not waited for. A participant that stops answering is waited for
 up to the timeout each block, and dropped after ``drop_after_misses``
 consecutive misses until it answers again. A killed or stopped (SIGSTOP)
 participant is noticed sooner, by DDS liveliness: every BlockDone writer has
-a lease of :data:`~acm_graph.qos.LIVELINESS_LEASE_S`, and while a writer on
-``/sim/block_done`` is not alive, whoever waits longer than the lease for a
-block drops the participants it still waits for at once (they take part
-again with their next BlockDone), so a dead node costs the graph about 0.2 s,
-not a timeout per block. (Which writer died DDS does not say; the ones
-still pending are the candidates. A live participant dropped with them only
-loses the wait for that block.) With the same inputs and no timeouts, every node sees the same
-messages for each block on every run: the results are deterministic whatever
-the CPU load. In wall-time mode nobody waits; ``BlockDone`` is still sent.
+a lease of :data:`~acm_graph.qos.LIVELINESS_LEASE_S`; when DDS reports a
+writer on ``/sim/block_done`` lost during a wait that has lasted two leases,
+the waiting node drops the participants it still waits for at once (they take
+part again with their next BlockDone), so a dead node costs the graph about
+0.4 s, not a timeout per block. (Which writer died DDS does not say; the ones
+still pending are the candidates, and a live one dropped with them only loses
+the wait for that block. A writer lost long before the wait, such as a
+crashed process of an earlier run on the domain, does not count.) With the
+same inputs and no timeouts, every node sees the same messages for each block
+on every run: the results are deterministic whatever the CPU load. In
+wall-time mode nobody waits; ``BlockDone`` is still sent.
 
 Start-up: participants publish a hello (``BlockDone`` with ``sequence = 0``
 and ``block_end_ns = -1``) every 0.2 s until their first block, once each of
@@ -173,6 +175,7 @@ class BlockSync:
         #: Writers on /sim/block_done that DDS says are not alive (killed, stopped).
         self.not_alive = 0
         self.liveliness_losses = 0
+        self._last_loss: float | None = None  # monotonic time of the latest loss event
         self._sub = node.create_subscription(
             BlockDone,
             qos.TOPICS['block_done'],
@@ -199,12 +202,26 @@ class BlockSync:
         self.not_alive = int(info.not_alive_count)
         if info.not_alive_count_change > 0:
             self.liveliness_losses += int(info.not_alive_count_change)
+            self._last_loss = time.monotonic()
         if self.on_upstream_done is not None:
             self.on_upstream_done()
 
     def someone_died(self, waiting_since: float) -> bool:
-        """True when a BlockDone writer is not alive and the wait began over a lease ago."""
-        return self.not_alive > 0 and time.monotonic() - waiting_since > qos.LIVELINESS_LEASE_S
+        """True when a BlockDone writer died around this wait, which has lasted two leases.
+
+        The loss must be fresh (reported at most two leases before the wait began,
+        DDS reports it a lease after the death): a writer that is not alive for long
+        (a crashed process of an earlier run on the domain, until its DDS participant
+        expires) says nothing about the participants of this block.
+        """
+        lease = qos.LIVELINESS_LEASE_S
+        now = time.monotonic()
+        return (
+            self.not_alive > 0
+            and self._last_loss is not None
+            and self._last_loss >= waiting_since - 2 * lease
+            and now - waiting_since > 2 * lease
+        )
 
     def _on_done(self, msg: BlockDone) -> None:
         if msg.node == self.name:

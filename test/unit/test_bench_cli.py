@@ -12,6 +12,7 @@ from acm_tools.bench import cli, main
 
 NAMES = (
     'plant',
+    'profile',
     'control',
     'pullin',
     'latency',

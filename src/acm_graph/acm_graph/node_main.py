@@ -24,6 +24,10 @@ rclpy's handler the context was shut down from whatever callback the signal
 interrupted, and now and then the EventsExecutor did not return from that
 (a controller stopped by SIGINT was still there 10 s later).
 
+With ``ACM_PROFILE_DIR`` set in the environment the node runs under
+``cProfile`` and writes ``<name>.prof`` there when it stops (``acm-bench
+profile`` reads them: where each node's time goes, per block).
+
 The ROS teardown after the loop (executor, node, context: DDS participant
 deletion) runs under a watchdog (:func:`teardown_watchdog`): on a slow spell
 of the machine a recorder's teardown once did not finish within 10 s, with its
@@ -33,12 +37,15 @@ dumps where it hangs, and exits with the code it would have returned.
 
 from __future__ import annotations
 
+import contextlib
+import cProfile
 import faulthandler
 import os
 import re
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 
 import rclpy
@@ -182,6 +189,11 @@ def run_node(
     node = None
     executor = None
     rc = 0
+    profile_dir = os.environ.get('ACM_PROFILE_DIR')
+    # Main-thread CPU time, so that waiting in the executor costs nothing.
+    profiler = cProfile.Profile(time.thread_time) if profile_dir else None
+    if profiler is not None:
+        profiler.enable()
     try:
         node = factory()
         executor = make_executor()
@@ -197,6 +209,11 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if profiler is not None:
+            profiler.disable()
+            with contextlib.suppress(OSError):
+                os.makedirs(profile_dir, exist_ok=True)
+                profiler.dump_stats(os.path.join(profile_dir, f'{name}.prof'))
         guard = teardown_watchdog(name, rc)
         if executor is not None:
             executor.shutdown()

@@ -7,7 +7,9 @@ command (``run``, its exit code).
 ``acm-bench plant`` runs engine_sim + mount_sim as separate processes on the
 sim-time block protocol and prints the sim-time / wall-time ratio, CPU time
 and peak resident memory of each node, as a Markdown table, and writes JSON
-(:mod:`acm_tools.bench.plant`).
+(:mod:`acm_tools.bench.plant`). ``acm-bench profile`` runs the full graph with every node
+under cProfile and splits each node's CPU per block into kinds of work
+(:mod:`acm_tools.bench.profile`).
 
 ``acm-bench control`` sweeps the drives (flux, the default, and the current
 drives shaped, naive and bias, and the FxLMS peer) over the operating points
@@ -52,6 +54,7 @@ from acm_tools.bench import (
     latency,
     memory,
     plant,
+    profile,
     pullin,
     readme,
     stiffness,
@@ -61,7 +64,19 @@ from acm_tools.bench import (
 
 __all__ = ['COMMANDS', 'build_parser', 'main']
 
-COMMANDS = (plant, control, pullin, latency, stiffness, thd, summary, readme, estimator, memory)
+COMMANDS = (
+    plant,
+    profile,
+    control,
+    pullin,
+    latency,
+    stiffness,
+    thd,
+    summary,
+    readme,
+    estimator,
+    memory,
+)
 """The command modules, in the order ``acm-bench --help`` lists them. Each has
 ``add_parser(subparsers)`` (which sets ``run`` as the sub-parser's default) and
 ``run(args) -> int``; their imports are light, the heavy ones happen in ``run``."""

@@ -12,6 +12,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from acm_tools.graph_runner import die_with_parent
+
 __all__ = ['NodeProcess', 'TestNode', 'node_argv', 'ros_environment', 'wait_for']
 
 
@@ -59,6 +61,7 @@ class NodeProcess:
             env=env,
             start_new_session=True,
             stdin=subprocess.DEVNULL,
+            preexec_fn=die_with_parent,  # no node outlives a killed test run
         )
 
     def poll(self) -> int | None:

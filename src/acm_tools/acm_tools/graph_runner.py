@@ -5,6 +5,12 @@ project's tools need: run each node's installed executable (the file ``ros2
 run PKG EXE`` would start) with ROS arguments, in its own session, with its
 output in a log file; watch CPU time and resident memory; stop everything
 with SIGINT to each process group, then SIGKILL after a timeout.
+
+A node outlives nothing that started it: each is started with the kernel's
+parent-death signal (Linux ``PR_SET_PDEATHSIG``, SIGTERM), so when the tool
+is killed (``timeout``, SIGKILL, a crash) before it could stop them, its nodes
+end too instead of staying on the ROS domain, where the next graph that
+claims it would find them.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ __all__ = [
     'GraphRunner',
     'NodeRun',
     'abort_then_kill',
+    'die_with_parent',
     'executable_path',
     'pick_domain_id',
     'record_graph',
@@ -45,6 +52,21 @@ def executable_path(package: str, executable: str) -> Path:
         f'no executable {executable!r} of package {package!r} on AMENT_PREFIX_PATH '
         '(source env.sh, or run make setup)'
     )
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> None:
+    """``preexec_fn`` for a child process: SIGTERM when its parent dies (Linux; else nothing)."""
+    parent = os.getppid()
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def pick_domain_id() -> int:
@@ -163,6 +185,7 @@ class GraphRunner:
             env=self.env,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=die_with_parent,
         )
         log.close()
         run = NodeRun(name, argv, log_path, proc, participant=participant)

@@ -87,7 +87,11 @@ def test_amplifier_fails_safe_to_zero_current_within_20_ms(spawn):
         name='commander',
     )
     _, _, probe = _run_plant(
-        spawn, tag='fs', duration_s=0.8, extra_participants=['coil_commander']
+        spawn,
+        tag='fs',
+        duration_s=0.8,
+        extra_participants=['coil_commander'],
+        mount_args=('-p', "command_publishers:=['coil_commander']"),
     )
     commander.stop()
     sense = _collect(probe, '/acm/coil_sense')
@@ -107,6 +111,39 @@ def test_amplifier_fails_safe_to_zero_current_within_20_ms(spawn):
     expiry = 0.43
     assert np.abs(i1[t > expiry + 0.020]).max() < 1e-3
     assert np.abs(i1[(t > 0.40) & (t < expiry - 0.001)]).min() > 1.4
+
+
+def test_commands_of_a_node_that_is_not_a_configured_controller_are_refused(spawn):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from acm_graph import qos
+
+    commander = spawn(
+        [sys.executable, str(HELPERS / 'coil_commander.py'), '--ros-args'], name='intruder'
+    )
+    diag = TestNode('probe_diag_intruder')
+    diag.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+    try:
+        # Default command_publishers (controller, fxlms_controller): coil_commander is not one.
+        _, _, probe = _run_plant(
+            spawn, tag='intruder', duration_s=0.6, extra_participants=['coil_commander']
+        )
+    finally:
+        diag.close()
+    commander.stop()
+    sense = _collect(probe, '/acm/coil_sense')
+    i1 = np.concatenate([np.asarray(m.current_1_a) for m in sense])
+    assert len(i1) > 0 and np.abs(i1).max() < 1e-3  # never obeyed: the coils stay at zero
+    mount = [
+        s
+        for a in diag.messages('/diagnostics')
+        for s in a.status
+        if s.hardware_id == 'acm_mount' and 'coil_commander' in s.message
+    ]
+    assert mount, 'mount_sim never named the intruder in /diagnostics'
+    assert all(s.level == s.ERROR for s in mount)
+    values = {v.key: v.value for v in mount[-1].values}
+    assert int(values['commands_refused_foreign_publisher']) > 0
 
 
 def test_bad_parameters_are_refused_with_one_line(ros_domain):

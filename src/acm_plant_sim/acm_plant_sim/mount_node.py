@@ -11,7 +11,9 @@ is the one the controller computed after the previous block).
 
 from __future__ import annotations
 
+import math
 import sys
+import time
 from dataclasses import dataclass
 
 from rclpy.node import Node
@@ -41,6 +43,18 @@ class NodeSettings:
     actuator_params_file: str = setting(
         '', unit='', description='actuator parameter YAML (Table 3 layout); empty: Table 3'
     )
+    command_publishers: tuple[str, ...] = setting(
+        ('controller', 'fxlms_controller'),
+        unit='',
+        description='the only nodes whose /acm/coil_command the amplifier obeys: while any '
+        'other node publishes the topic, every command is refused and the coils go to zero '
+        "(ERROR in /diagnostics); ['*']: any node. On a vehicle, SROS2 enclaves keep "
+        'others off the domain (docs/setup.md)',
+    )
+
+
+#: How often the amplifier looks at who publishes /acm/coil_command [s] (wall clock).
+PUBLISHER_CHECK_S = 0.5
 
 
 def _stamp(msg, t_ns: int) -> None:
@@ -109,6 +123,9 @@ class MountSimNode(Node):
         self.failsafe_steps_total = 0
         self.saturated_steps_total = 0
         self._failsafe_now = False
+        self._foreign: tuple[str, ...] = ()  # publishers of coil commands not configured
+        self._foreign_checked = -math.inf
+        self.foreign_commands = 0
         self.create_subscription(SampledSignal, t['engine_displacement'], self._on_x, qos.DATA)
         self.create_subscription(CoilCommand, t['coil_command'], self._on_command, qos.DATA)
         self.sync.start_hello(ready=lambda: self.count_publishers(t['engine_displacement']) > 0)
@@ -147,8 +164,36 @@ class MountSimNode(Node):
         self._x_blocks[start] = msg
         self.gate.submit(start, end)
 
+    def foreign_publishers(self) -> tuple[str, ...]:
+        """Nodes publishing /acm/coil_command that are not in ``command_publishers``."""
+        allowed = self.ncfg.command_publishers
+        if '*' in allowed:
+            return ()
+        now = time.monotonic()
+        if now - self._foreign_checked > PUBLISHER_CHECK_S:
+            self._foreign_checked = now
+            infos = self.get_publishers_info_by_topic(qos.TOPICS['coil_command'])
+            names = {allowed_name.strip('/') for allowed_name in allowed}
+            self._foreign = tuple(
+                sorted({i.node_name for i in infos} - names - {'_NODE_NAME_UNKNOWN_'})
+            )
+        return self._foreign
+
     def _on_command(self, msg: CoilCommand) -> None:
         self.sync.received(qos.TOPICS['coil_command'])
+        foreign = self.foreign_publishers()
+        if foreign:
+            # Someone else commands the coils: nothing is obeyed, not even the controller
+            # (which of the two sent a message DDS does not tell the subscriber).
+            self.foreign_commands += 1
+            self.plant.schedule.clear()
+            self.get_logger().error(
+                f'coil commands refused: /acm/coil_command is also published by '
+                f'{", ".join(foreign)}, not a configured controller (command_publishers)',
+                throttle_duration_sec=5.0,
+            )
+            self.gate.poll()
+            return
         self.plant.schedule.offer(
             start_ns=msg.start_time_ns,
             rate_hz=msg.sample_rate_hz,
@@ -231,6 +276,12 @@ class MountSimNode(Node):
         if out.failsafe_steps:
             level = diagnostics.WARN
             msg = 'fail-safe: no valid coil command, currents ramped to zero'
+        if self._foreign:
+            level = diagnostics.ERROR
+            msg = (
+                'fail-safe: coil commands refused, /acm/coil_command is also published by '
+                f'{", ".join(self._foreign)} (not in command_publishers)'
+            )
         if s.rejected or self.gate.deadline_misses or self.bad_displacement:
             level = diagnostics.WARN if level == diagnostics.OK else level
         i1, i2 = self.plant.coil_currents_a
@@ -241,6 +292,7 @@ class MountSimNode(Node):
                 'blocks': self.sequence,
                 'commands_accepted': s.accepted,
                 'commands_rejected': s.rejected,
+                'commands_refused_foreign_publisher': self.foreign_commands,
                 'last_reject_reason': s.last_reject_reason,
                 'clamped_current_samples': s.clamped_samples,
                 'failsafe_steps_total': self.failsafe_steps_total,

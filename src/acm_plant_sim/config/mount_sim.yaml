@@ -33,6 +33,7 @@ mount_sim:
     # -- node: parameter files of the mount and actuator (Tables 2 and 3) (acm_plant_sim.mount_node.NodeSettings) --
     mount_params_file: ''                     # mount parameter YAML (Table 2 layout); empty: Table 2
     actuator_params_file: ''                  # actuator parameter YAML (Table 3 layout); empty: Table 3
+    command_publishers: ['controller', 'fxlms_controller']  # the only nodes whose /acm/coil_command the amplifier obeys: while any other node publishes the topic, every command is refused and the coils go to zero (ERROR in /diagnostics); ['*']: any node. On a vehicle, SROS2 enclaves keep others off the domain (docs/setup.md)
 
     # -- sim-time block protocol participant (acm_graph.sim_sync.ParticipantSettings) --
     sync_blocks: true                         # take part in the sim-time block protocol (false: wall time)

@@ -223,6 +223,10 @@ class CommandSchedule:
                     )
         return i1, i2, v1, v2, valid, flux, fl[0], fl[1], fd[0], fd[1], gp[0], gp[1]
 
+    def clear(self) -> None:
+        """Drop every window: from now on the fail-safe (zero current) until a new one."""
+        self._windows = []
+
     def forget_before(self, t_ns: int) -> None:
         """Drop windows that ended before ``t_ns`` (and are superseded)."""
         keep = []

@@ -369,8 +369,14 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='the run')
     probe.close()
     # Liveliness: the stopped controller is dropped at the first block it misses, and
-    # the graph goes on without it (the amplifier falls back to its fail-safe).
-    assert moved > 0.5, f'sim time moved {moved:.2f} s in 2.5 s while the controller was stopped'
+    # the graph goes on without it (the amplifier falls back to its fail-safe); without
+    # liveliness every block waited the 2 s timeout for it and sim time stood still.
+    assert moved > 0.5, (
+        f'sim time moved {moved:.2f} s in 2.5 s while the controller was stopped\n'
+        + procs['engine_sim'].tail()
+    )
+    # The drop is one miss (not one timeout per block); once it runs again it is not
+    # waited for until it has caught up, and the block where it rejoins may be one more.
     misses = re.search(r'(\d+) deadline misses', procs['engine_sim'].output())
     assert misses and int(misses.group(1)) <= 2, procs['engine_sim'].tail()
     # Once it runs again it takes part again: the coils carry the ACM's current at the end.

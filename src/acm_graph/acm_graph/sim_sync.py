@@ -28,13 +28,13 @@ up to the timeout each block, and dropped after ``drop_after_misses``
 consecutive misses until it answers again. A killed or stopped (SIGSTOP)
 participant is noticed sooner, by DDS liveliness: every BlockDone writer has
 a lease of :data:`~acm_graph.qos.LIVELINESS_LEASE_S`; when DDS reports a
-writer on ``/sim/block_done`` lost during a wait that has lasted two leases,
-the waiting node drops the participants it still waits for at once (they take
-part again with their next BlockDone), so a dead node costs the graph about
-0.4 s, not a timeout per block. (Which writer died DDS does not say; the ones
-still pending are the candidates, and a live one dropped with them only loses
-the wait for that block. A writer lost long before the wait, such as a
-crashed process of an earlier run on the domain, does not count.) With the
+writer on ``/sim/block_done`` lost around a wait, a participant's gate drops
+after two leases the upstream nodes it waits for that have been silent as
+long, and the time source after three leases (by then the others have dropped
+the dead one and answered): a dead node costs the graph about 0.6 s, not a
+timeout per block. (DDS does not say which writer died: silence tells. A
+writer lost long before the wait, such as a crashed process of an earlier run
+on the domain, does not count, nor does a node just heard of.) With the
 same inputs and no timeouts, every node sees the same messages for each block
 on every run: the results are deterministic whatever the CPU load. In
 wall-time mode nobody waits; ``BlockDone`` is still sent.
@@ -130,6 +130,11 @@ class UpstreamRecord:
     topics: tuple[str, ...] = ()
     misses: int = 0
     dropped: bool = False
+    heard: float = -1.0  # monotonic time of its latest BlockDone or hello [s]
+
+    def silent_for(self, now: float) -> float:
+        """Wall time since it was last heard of [s] (infinite if never)."""
+        return now - self.heard if self.heard >= 0.0 else float('inf')
 
     def counts_at(self, block_end_ns: int) -> dict[str, int] | None:
         for end, counts in reversed(self.done):
@@ -176,6 +181,10 @@ class BlockSync:
         self.not_alive = 0
         self.liveliness_losses = 0
         self._last_loss: float | None = None  # monotonic time of the latest loss event
+        # The block this node is at [ns] and the length of its blocks: a dropped upstream
+        # node takes part again once it reports a block this recent (caught up).
+        self.current_end_ns: int | None = None
+        self._block_hint_ns = 0
         self._sub = node.create_subscription(
             BlockDone,
             qos.TOPICS['block_done'],
@@ -206,32 +215,39 @@ class BlockSync:
         if self.on_upstream_done is not None:
             self.on_upstream_done()
 
-    def someone_died(self, waiting_since: float) -> bool:
-        """True when a BlockDone writer died around this wait, which has lasted two leases.
+    def dead_among(self, nodes: Iterable[str], waiting_since: float, leases: float) -> set[str]:
+        """Those of ``nodes`` taken for dead: silent while DDS reported a BlockDone writer lost.
 
-        The loss must be fresh (reported at most two leases before the wait began,
-        DDS reports it a lease after the death): a writer that is not alive for long
-        (a crashed process of an earlier run on the domain, until its DDS participant
-        expires) says nothing about the participants of this block.
+        Once the wait has lasted ``leases`` leases, a node waited for is dead when
+        DDS reported a writer on ``/sim/block_done`` lost after the node's latest
+        BlockDone (or hello) and the node has been silent for as long. A writer
+        lost before that (a crashed process of an earlier run on the domain,
+        until its DDS participant expires) says nothing about it, and a node just
+        heard of (one that resumes) is alive.
         """
-        lease = qos.LIVELINESS_LEASE_S
+        span = leases * qos.LIVELINESS_LEASE_S
         now = time.monotonic()
-        return (
-            self.not_alive > 0
-            and self._last_loss is not None
-            and self._last_loss >= waiting_since - 2 * lease
-            and now - waiting_since > 2 * lease
-        )
+        if self.not_alive <= 0 or self._last_loss is None or now - waiting_since <= span:
+            return set()
+        records = {n: self.upstream.setdefault(n, UpstreamRecord()) for n in nodes}
+        return {
+            n
+            for n, rec in records.items()
+            if self._last_loss > rec.heard and rec.silent_for(now) > span
+        }
 
     def _on_done(self, msg: BlockDone) -> None:
         if msg.node == self.name:
             return
         rec = self.upstream.setdefault(msg.node, UpstreamRecord())
+        rec.heard = time.monotonic()
         rec.topics = tuple(msg.topics)
         if msg.block_end_ns != HELLO_BLOCK_NS:
             rec.done.append((msg.block_end_ns, dict(zip(msg.topics, msg.published, strict=False))))
             rec.misses = 0
-            rec.dropped = False
+            now = self.current_end_ns
+            if now is None or msg.block_end_ns >= now - 2 * self._block_hint_ns:
+                rec.dropped = False  # (a node still catching up stays dropped)
         if self.on_upstream_done is not None:
             self.on_upstream_done()
 
@@ -248,6 +264,12 @@ class BlockSync:
                 names.add(f'{ns}/{i.node_name}')
             self._graph_cache[topic] = names
         return self._graph_cache[topic]
+
+    def at_block(self, block_end_ns: int) -> None:
+        """This node is now at the block ending ``block_end_ns`` [ns]."""
+        if self.current_end_ns is not None and block_end_ns > self.current_end_ns:
+            self._block_hint_ns = block_end_ns - self.current_end_ns
+        self.current_end_ns = block_end_ns
 
     def missing_inputs(
         self,
@@ -301,23 +323,26 @@ class BlockSync:
                 missing.append(f'*:{topic} ({have}/{expected})')
         return missing
 
-    def note_timeout(self, missing: list[str], drop_after_misses: int) -> None:
+    def note_timeout(
+        self, missing: list[str], drop_after_misses: int, dead: Iterable[str] = ()
+    ) -> None:
         """Count a deadline miss against each named upstream node; drop chronic ones.
 
         A count shortfall that outlives the timeout is taken as messages
         published before this node subscribed (a late join, or a lost
         message): it is absorbed once so the following blocks are checked
-        strictly again.
+        strictly again. Nodes in ``dead`` (:meth:`dead_among`) are dropped at once.
         """
         for topic, short in self._shortfall.items():
             self._offset[topic] += short
         self._shortfall = {}
+        dead = set(dead)
         for entry in missing:
             node = entry.split(':', 1)[0]
             rec = self.upstream.get(node)
             if rec is not None:
                 rec.misses += 1
-                if rec.misses >= drop_after_misses:
+                if rec.misses >= drop_after_misses or node in dead:
                     rec.dropped = True
 
     # -- downstream ----------------------------------------------------------
@@ -449,17 +474,20 @@ class TimeSource:
         """Spin until all participants reported ``block_end_ns``; return the late ones."""
         since = time.monotonic()
         deadline = since + self.block_timeout_s
+        self.sync.at_block(block_end_ns)
         while True:
             waiting = self.pending(block_end_ns)
             if not waiting:
                 return []
-            died = self.sync.someone_died(since)
-            if died or time.monotonic() > deadline:
+            # Three leases: the participants' own gates drop a dead upstream after two and
+            # answer, so that only the dead one is still waited for here.
+            dead = self.sync.dead_among(waiting, since, 3)
+            if dead or time.monotonic() > deadline:
                 self.deadline_misses += 1
                 for p in waiting:
                     rec = self.sync.upstream.setdefault(p, UpstreamRecord())
                     rec.misses += 1
-                    if died or rec.misses >= self.drop_after_misses:
+                    if p in dead or rec.misses >= self.drop_after_misses:
                         rec.dropped = True
                 return waiting
             spin_once(0.01)
@@ -520,6 +548,7 @@ class BlockGate:
         self.skip_stale = skip_stale
         self.skipped = 0  # stale blocks reported done without processing
         self._resync = False  # blocks were skipped: inputs lost meanwhile are not waited for
+        self._block_ns = 0  # length of the latest ordinary block [ns]
         sync.on_upstream_done = self.poll
         self._timer = node.create_timer(
             POLL_PERIOD_S, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -547,6 +576,14 @@ class BlockGate:
         """A block ``[start_ns, end_ns)`` is due."""
         if self.first_end_ns is None:
             self.first_end_ns = end_ns
+        length = end_ns - start_ns
+        if self.skip_stale and self._block_ns and length > 2 * self._block_ns:
+            # Ticks were lost: this node was stopped long enough for its /clock history
+            # to overflow, and takes part again with the newest block (see skip_stale).
+            self.skipped += 1
+            self._resync = True
+        elif length > 0:
+            self._block_ns = length
         self._due.append((start_ns, end_ns, time.monotonic()))
         self.poll()
 
@@ -559,6 +596,7 @@ class BlockGate:
             self.sync.done(end_ns)
         while self._due:
             start_ns, end_ns, since = self._due[0]
+            self.sync.at_block(end_ns)
             if self.wait:
                 missing = self.sync.missing_inputs(
                     end_ns, end_ns - start_ns, first_block_end_ns=self.first_end_ns
@@ -576,12 +614,13 @@ class BlockGate:
                     self.sync.note_timeout([], self.drop_after_misses)
                     missing = []
                 if missing:
-                    died = self.sync.someone_died(since)
-                    if not died and time.monotonic() - since < self.block_timeout_s:
+                    upstream = {m.split(':', 1)[0] for m in missing} - {'*'}
+                    dead = self.sync.dead_among(upstream, since, 2)
+                    if not dead and time.monotonic() - since < self.block_timeout_s:
                         return
                     self.deadline_misses += 1
                     self.last_missing = missing
-                    self.sync.note_timeout(missing, 1 if died else self.drop_after_misses)
+                    self.sync.note_timeout(missing, self.drop_after_misses, dead)
             self._due.popleft()
             self._resync = False
             self.process(start_ns, end_ns)

@@ -14,8 +14,15 @@ source "$_acm_top/install/setup.bash"
 unset _acm_nounset
 export ROS_DISTRO=jazzy
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
-# Keep DDS discovery on this machine unless the user asked otherwise.
-export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+# Keep DDS on this machine: Fast DDS with UDP on the loopback interface only and shared
+# memory (the profile decides, so the rmw's own range stays at SYSTEM_DEFAULT). For a graph
+# over several machines: ACM_DDS_LOCALHOST=0 before sourcing (docs/setup.md).
+if [ "${ACM_DDS_LOCALHOST:-1}" = 1 ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_acm_top/src/acm_graph/config/fastdds_localhost.xml"
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
+else
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-SUBNET}
+fi
 unset ROS_LOCALHOST_ONLY
 # Compiled numba kernels of the simulator are cached here (first start compiles).
 export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$_acm_top/.cache/numba}

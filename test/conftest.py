@@ -18,6 +18,7 @@ import pytest
 TOP = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from acm_tools.graph_runner import keep_dds_local  # noqa: E402
 from helpers.procs import NodeProcess, ros_environment  # noqa: E402
 
 MARKERS = (
@@ -48,8 +49,7 @@ def ros_domain() -> Iterator[int]:
 
     with domain_id() as did:
         os.environ['ROS_DOMAIN_ID'] = str(did)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        os.environ.pop('ROS_LOCALHOST_ONLY', None)
+        keep_dds_local(os.environ)  # type: ignore[arg-type]
         yield did
 
 

@@ -1,5 +1,7 @@
 """ament_python setup of acm_graph."""
 
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'acm_graph'
@@ -11,6 +13,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.xml')),
     ],
     install_requires=['setuptools'],
     extras_require={'test': ['pytest']},  # colcon test runs pytest (pytest.ini)

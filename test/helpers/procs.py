@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from acm_tools.graph_runner import die_with_parent
+from acm_tools.graph_runner import die_with_parent, keep_dds_local
 
 __all__ = ['NodeProcess', 'TestNode', 'node_argv', 'ros_environment', 'wait_for']
 
@@ -20,8 +20,7 @@ __all__ = ['NodeProcess', 'TestNode', 'node_argv', 'ros_environment', 'wait_for'
 def ros_environment(extra: dict[str, str] | None = None) -> dict[str, str]:
     """The current environment with this run's ROS domain and localhost discovery."""
     env = dict(os.environ)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.pop('ROS_LOCALHOST_ONLY', None)
+    keep_dds_local(env)
     env['PYTHONUNBUFFERED'] = '1'
     env['PYTHONFAULTHANDLER'] = '1'  # a hang on SIGINT is dumped by SIGABRT (see stop)
     if extra:

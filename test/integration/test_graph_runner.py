@@ -52,3 +52,17 @@ def test_the_nodes_of_a_killed_tool_do_not_stay_on_the_domain(tmp_path, ros_doma
         with_node = [p for p in psutil.process_iter(['pid']) if p.info['pid'] == node_pid]
         for p in with_node:
             p.kill()
+
+
+def test_a_node_listens_on_the_loopback_interface_only(spawn):
+    # env.sh's Fast DDS profile: UDP on 127.0.0.1 and shared memory; no socket on the
+    # machine's external addresses or on 0.0.0.0 (the multicast group of discovery
+    # is joined on loopback).
+    from helpers.procs import node_argv
+
+    node = spawn(node_argv('acm_plant_sim', 'mount_sim'), name='mount_sockets')
+    wait_for(lambda: 'mount_sim ready' in node.output(), timeout=30.0, what='mount_sim')
+    proc = psutil.Process(node.proc.pid)
+    wait_for(lambda: proc.net_connections(kind='udp'), timeout=10.0, what='its sockets')
+    addresses = {c.laddr.ip for c in proc.net_connections(kind='udp')}
+    assert addresses <= {'127.0.0.1', '239.255.0.1'}, addresses

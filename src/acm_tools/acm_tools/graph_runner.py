@@ -32,6 +32,7 @@ __all__ = [
     'abort_then_kill',
     'die_with_parent',
     'executable_path',
+    'keep_dds_local',
     'pick_domain_id',
     'record_graph',
 ]
@@ -67,6 +68,24 @@ def die_with_parent() -> None:
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     if os.getppid() != parent:  # the parent died before the signal was armed
         os.kill(os.getpid(), signal.SIGTERM)
+
+
+LOCALHOST_PROFILE = 'fastdds_localhost.xml'
+"""The Fast DDS profile env.sh sets (src/acm_graph/config): UDP on loopback and shared memory."""
+
+
+def keep_dds_local(env: dict[str, str]) -> None:
+    """Keep the DDS traffic of processes started with ``env`` on this machine.
+
+    With the project's loopback profile in effect (env.sh's default) the profile
+    alone decides (``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT``: the rmw's own
+    localhost mode would open sockets on every interface again); without it, the
+    rmw's ``LOCALHOST`` discovery range.
+    """
+    profile = env.get('FASTRTPS_DEFAULT_PROFILES_FILE', '')
+    local = Path(profile).name == LOCALHOST_PROFILE
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT' if local else 'LOCALHOST'
+    env.pop('ROS_LOCALHOST_ONLY', None)
 
 
 def pick_domain_id() -> int:
@@ -149,8 +168,7 @@ class GraphRunner:
         if domain_id is None:
             domain_id, self._claim = _claim_domain()
         self.env['ROS_DOMAIN_ID'] = str(domain_id)
-        self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        self.env.pop('ROS_LOCALHOST_ONLY', None)
+        keep_dds_local(self.env)
         self.env['PYTHONUNBUFFERED'] = '1'
         # A node that hangs on SIGINT gets SIGABRT before SIGKILL: the tracebacks of all
         # its threads land in its log.

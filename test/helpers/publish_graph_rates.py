@@ -180,6 +180,8 @@ def _profile(topic: str):
         return qos.CLOCK
     if topic == '/diagnostics':
         return qos.DIAGNOSTICS
+    if topic == '/sim/block_done':
+        return qos.SYNC
     return qos.DATA
 
 

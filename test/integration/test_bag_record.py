@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import time
@@ -203,3 +204,75 @@ def test_a_topic_seen_through_its_subscriber_first_still_names_the_offered_qos(s
         probe.close()
     meta = (out / 'metadata.yaml').read_text()
     assert 'offered_qos_profiles: []' not in meta and 'reliability: reliable' in meta
+
+
+def _plant(spawn, tag, duration_s):
+    mount = spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}')
+    engine = spawn(
+        node_argv(
+            'acm_plant_sim',
+            'engine_sim',
+            '-p',
+            f'duration_s:={duration_s}',
+            '-p',
+            "participants:=['mount_sim']",
+            '-p',
+            'settle_s:=1.0',
+        ),
+        name=f'engine_{tag}',
+    )
+    return mount, engine
+
+
+def test_a_recorder_started_first_loses_nothing_of_the_named_graph_topics(spawn, tmp_path):
+    # Without --sync the graph does not wait for the recorder: it subscribes to the named
+    # topics of the graph contract at once, before any publisher exists.
+    out = tmp_path / 'bag'
+    recorder = spawn(
+        [*node_argv('acm_bag', 'record'), str(out), '--topics', '/engine/cas', '/clock'],
+        name='record_first',
+    )
+    wait_for(
+        lambda: 'recording /engine/cas' in recorder.output(),
+        timeout=30.0,
+        what='the recorder to subscribe before the graph exists',
+    )
+    mount, engine = _plant(spawn, 'first', 1.0)
+    assert engine.wait(120) == 0, engine.tail()
+    wait_for(
+        lambda: _scan_counts(out).get('/engine/cas', 0) >= 100,
+        timeout=15.0,
+        what='all 100 CAS blocks in the bag',
+    )
+    mount.stop()
+    assert recorder.stop() == 0, recorder.tail()
+    counts = _scan_counts(out)
+    assert counts['/engine/cas'] == 100  # every block of 1.0 s, the first included
+    assert counts['/clock'] >= 100
+    assert 'messages its publishers sent' not in recorder.output(), recorder.tail()
+
+
+def test_a_recorder_started_late_says_what_it_missed(spawn, tmp_path):
+    mount, engine = _plant(spawn, 'late', 600.0)
+    wait_for(lambda: 'waiting for' in engine.output(), timeout=30.0, what='engine_sim')
+    time.sleep(2.5)  # the graph runs for a while before the recorder starts
+    out = tmp_path / 'bag'
+    recorder = spawn(
+        [*node_argv('acm_bag', 'record'), str(out), '--topics', '/engine/cas'],
+        name='record_late',
+    )
+    wait_for(
+        lambda: _scan_counts(out).get('/engine/cas', 0) >= 50,
+        timeout=60.0,
+        what='some CAS blocks in the bag',
+    )
+    engine.stop()
+    mount.stop()
+    time.sleep(1.0)
+    assert recorder.stop() == 0, recorder.tail()
+    got = _scan_counts(out).get('/engine/cas', 0)
+    line = re.search(
+        r'/engine/cas: (\d+) of the (\d+) messages its publishers sent', recorder.output()
+    )
+    assert line, recorder.tail()
+    assert int(line.group(1)) == got and int(line.group(2)) > got

@@ -75,6 +75,7 @@ from acm_bag.typestore import message_class, project_typestore
 from acm_graph import qos
 from acm_graph.node_main import teardown_watchdog
 from acm_graph.sim_sync import BlockObserver, ParticipantSettings
+from acm_msgs.msg import BlockDone
 
 __all__ = [
     'RECORD_DEPTH',
@@ -218,10 +219,53 @@ class RecordNode(Node):
         self._last_new = time.monotonic()
         self.observer: BlockObserver | None = None
         self._observed: frozenset[str] = frozenset()
+        # What the participants of the block protocol say they published, per topic and
+        # node (their BlockDone counts): what the bag should hold, to report a shortfall.
+        self._published: dict[tuple[str, str], int] = {}
+        self.create_subscription(
+            BlockDone, qos.TOPICS['block_done'], self._on_block_done, qos.SYNC
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(cfg.discovery_s, self.discover, clock=steady)
         self.create_timer(cfg.flush_s, self.flush, clock=steady)
+        self.subscribe_named_graph_topics()
         self.discover()
+
+    def subscribe_named_graph_topics(self) -> None:
+        """Subscribe at once to each named topic of the graph contract, before any publisher.
+
+        A graph started after the recorder then loses nothing at its start: the
+        type and QoS are the contract's (:data:`acm_graph.qos.TOPIC_TYPES`), so
+        nothing needs to be discovered first.
+        """
+        for name in self.cfg.selection.topics:
+            msgtype = qos.TOPIC_TYPES.get(name)
+            if msgtype is None or name in self._subs:
+                continue
+            self._subscribe(name, msgtype, [])
+
+    def _on_block_done(self, msg: BlockDone) -> None:
+        for topic, count in zip(msg.topics, msg.published, strict=False):
+            key = (msg.node, topic)
+            self._published[key] = max(self._published.get(key, 0), int(count))
+
+    def shortfall(self) -> dict[str, tuple[int, int]]:
+        """Recorded topics with fewer messages than their publishers reported sent.
+
+        ``topic -> (in the bag, published)``, from the block protocol's counts:
+        messages published before the recorder subscribed (a graph that started
+        first) or after it stopped. Topics of publishers outside the protocol
+        are not counted.
+        """
+        published: dict[str, int] = {}
+        for (_node, topic), count in self._published.items():
+            published[topic] = published.get(topic, 0) + count
+        out = {}
+        for topic, n in sorted(published.items()):
+            got = self.recorder.counts.get(topic)
+            if got is not None and got < n:
+                out[topic] = (got, n)
+        return out
 
     def discover(self) -> None:
         """Subscribe to every selected topic that has appeared since the last look."""
@@ -237,23 +281,7 @@ class RecordNode(Node):
             offered = [i.qos_profile for i in self.get_publishers_info_by_topic(name)]
             if not offered and name not in _GRAPH_QOS:
                 continue  # wait for a publisher, to match its QoS
-            msgtype = types[0]
-            try:
-                cls = message_class(msgtype)
-                # A graph topic seen through its subscribers first: its publishers offer the
-                # graph's profile (acm_graph.qos), which the metadata then says.
-                in_bag = offered or [_GRAPH_QOS[name]]
-                self.recorder.add_topic(name, msgtype, offered_qos=[_bag_qos(p) for p in in_bag])
-            except UnknownTypeError as exc:
-                self.get_logger().warn(f'not recording {name}: {exc}')
-                self._skipped.add(name)
-                continue
-            self._callbacks[name] = self._callback(name)
-            self._subs[name] = self.create_subscription(
-                cls, name, self._callbacks[name], subscription_qos(name, offered), raw=True
-            )
-            self._last_new = time.monotonic()
-            self.get_logger().info(f'recording {name} ({msgtype})')
+            self._subscribe(name, types[0], offered)
         if (
             self.cfg.sync
             and self.observer is None
@@ -261,6 +289,24 @@ class RecordNode(Node):
             and time.monotonic() - self._last_new >= self.cfg.sync_settle_s
         ):
             self._start_observer()
+
+    def _subscribe(self, name: str, msgtype: str, offered: list) -> None:
+        try:
+            cls = message_class(msgtype)
+            # A graph topic not seen through a publisher (yet): its publishers offer the
+            # graph's profile (acm_graph.qos), which the metadata then says.
+            in_bag = offered or [_GRAPH_QOS[name]]
+            self.recorder.add_topic(name, msgtype, offered_qos=[_bag_qos(p) for p in in_bag])
+        except UnknownTypeError as exc:
+            self.get_logger().warn(f'not recording {name}: {exc}')
+            self._skipped.add(name)
+            return
+        self._callbacks[name] = self._callback(name)
+        self._subs[name] = self.create_subscription(
+            cls, name, self._callbacks[name], subscription_qos(name, offered), raw=True
+        )
+        self._last_new = time.monotonic()
+        self.get_logger().info(f'recording {name} ({msgtype})')
 
     def _start_observer(self) -> None:
         # Only topics with a publisher: the observer's hello waits for one on each.
@@ -463,6 +509,7 @@ def main(args: list[str] | None = None) -> int:
         pass
     finally:
         missing = node.missing_topics() if node is not None else []
+        short = node.shortfall() if node is not None else {}
         try:
             recorder.close()
         except (BagError, OSError) as exc:
@@ -478,6 +525,12 @@ def main(args: list[str] | None = None) -> int:
         guard.cancel()
     if missing:
         print(f'record: {cfg.out}: never saw {" ".join(missing)}', file=sys.stderr)
+    for topic, (got, sent) in short.items():
+        print(
+            f'record: {cfg.out}: {topic}: {got} of the {sent} messages its publishers sent '
+            '(the rest came before the recorder subscribed or after it stopped)',
+            file=sys.stderr,
+        )
     print(
         f'record: {cfg.out}: {recorder.message_count} messages on {len(recorder.counts)} topics',
         file=sys.stderr,

@@ -19,7 +19,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-__all__ = ['CLOCK', 'DATA', 'DIAGNOSTICS', 'LIVELINESS_LEASE_S', 'SYNC', 'TOPICS']
+__all__ = ['CLOCK', 'DATA', 'DIAGNOSTICS', 'LIVELINESS_LEASE_S', 'SYNC', 'TOPICS', 'TOPIC_TYPES']
 
 #: Liveliness lease of the block handshake [s]: DDS asserts each participant's
 #: BlockDone writer alive about every 2/3 of it, so a killed or stopped node is
@@ -35,7 +35,9 @@ DATA = QoSProfile(
 )
 
 #: The block handshake on /sim/block_done: reliable, keep 200, automatic liveliness with
-#: a lease of LIVELINESS_LEASE_S (compatible with subscribers that ask for none).
+#: a lease of LIVELINESS_LEASE_S. Its subscribers ask for that lease (DDS reports a lost
+#: writer only against a requested lease), so a publisher must offer it too: one that
+#: offers none (an infinite lease) does not match them.
 SYNC = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=200,
@@ -78,4 +80,23 @@ TOPICS = {
     'diagnostics': '/diagnostics',
     'block_done': '/sim/block_done',
     'enable': '/acm/enable',
+}
+
+#: Message type of each topic of :data:`TOPICS` (the graph contract), by topic name.
+TOPIC_TYPES = {
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/engine/cas': 'acm_msgs/msg/PulseTrain',
+    '/engine/cam': 'acm_msgs/msg/PulseTrain',
+    '/vehicle/engine_state': 'acm_msgs/msg/EngineState',
+    '/engine/crank_state': 'sensor_msgs/msg/JointState',
+    '/acm/harmonic': 'acm_msgs/msg/HarmonicEstimate',
+    '/acm/coil_command': 'acm_msgs/msg/CoilCommand',
+    '/acm/coil_sense': 'acm_msgs/msg/CoilSense',
+    '/lab/engine_displacement': 'acm_msgs/msg/SampledSignal',
+    '/lab/transmitted_force': 'acm_msgs/msg/SampledSignal',
+    '/lab/engine_force': 'acm_msgs/msg/SampledSignal',
+    '/lab/runner_displacement': 'acm_msgs/msg/SampledSignal',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    '/sim/block_done': 'acm_msgs/msg/BlockDone',
+    '/acm/enable': 'std_msgs/msg/Bool',
 }

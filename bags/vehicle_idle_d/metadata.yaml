@@ -2,6 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
+    acm_tools.clock: sim
     acm_tools.recorder: acm_tools record
     acm_tools.timestamps: receive
   duration:
@@ -23,22 +24,22 @@ rosbag2_bagfile_information:
   topics_with_message_count:
   - message_count: 500
     topic_metadata:
-      name: /engine/cam
+      name: /engine/cas
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
+          nsec: 0
+          sec: 0
+        depth: 200
         durability: volatile
-        history: unknown
+        history: keep_last
         lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
+          nsec: 0
+          sec: 0
+        liveliness: system_default
         liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
+          nsec: 0
+          sec: 0
         reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
@@ -46,22 +47,22 @@ rosbag2_bagfile_information:
         RIHS01_def2949bc47eb92d5ab52322dbb49938ab577185d6529ba1c04ea8058c8adcef
   - message_count: 500
     topic_metadata:
-      name: /engine/cas
+      name: /engine/cam
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
+          nsec: 0
+          sec: 0
+        depth: 200
         durability: volatile
-        history: unknown
+        history: keep_last
         lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
+          nsec: 0
+          sec: 0
+        liveliness: system_default
         liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
+          nsec: 0
+          sec: 0
         reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/PulseTrain
@@ -73,18 +74,18 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
+          nsec: 0
+          sec: 0
+        depth: 200
         durability: volatile
-        history: unknown
+        history: keep_last
         lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
+          nsec: 0
+          sec: 0
+        liveliness: system_default
         liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
+          nsec: 0
+          sec: 0
         reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/SampledSignal
@@ -96,18 +97,18 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
+          nsec: 0
+          sec: 0
+        depth: 200
         durability: volatile
-        history: unknown
+        history: keep_last
         lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
+          nsec: 0
+          sec: 0
+        liveliness: system_default
         liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
+          nsec: 0
+          sec: 0
         reliability: reliable
       serialization_format: cdr
       type: acm_msgs/msg/EngineState

@@ -33,3 +33,21 @@ def test_log_times_span_the_recorded_sim_time(bag):
             assert all(abs(a - b) <= 10_000_000 for a, b in zip(log, stamp, strict=True))
             assert all(q.reliability is not None for q in c.ext.offered_qos_profiles), c.topic
             assert c.ext.offered_qos_profiles, f'{bag.name} {c.topic}: no offered QoS'
+
+
+@pytest.mark.parametrize('bag', BAGS, ids=lambda p: p.name)
+def test_the_schemas_are_the_installed_msg_files_with_their_comments(bag):
+    # As ros2 bag record stores them: a reader that knows nothing of this project sees
+    # each field's unit in the schema text.
+    from mcap.reader import make_reader
+
+    from acm_bag.typestore import package_msg_dir
+
+    (mcap,) = bag.glob('*.mcap')
+    with mcap.open('rb') as f:
+        schemas = make_reader(f).get_summary().schemas.values()
+    ours = [s for s in schemas if s.name.startswith('acm_msgs/')]
+    assert ours
+    for s in ours:
+        own = (package_msg_dir('acm_msgs') / f'{s.name.rsplit("/", 1)[-1]}.msg').read_text()
+        assert s.data.decode().startswith(own), s.name

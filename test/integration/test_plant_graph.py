@@ -216,3 +216,29 @@ def test_engine_sim_takes_the_nodes_that_said_hello_by_default(spawn):
     assert "waiting for ['/mount_sim']" in engine.output(), engine.tail()
     assert '0 deadline misses' in engine.output(), engine.tail()
     mount.stop()
+
+
+def test_a_node_started_alone_says_once_a_second_what_it_waits_for(spawn):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from acm_graph import qos
+
+    probe = TestNode('probe_waiting')
+    probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+    try:
+        mount = spawn(node_argv('acm_plant_sim', 'mount_sim'), name='mount_alone')
+
+        def waiting():
+            return [
+                s
+                for a in probe.messages('/diagnostics')
+                for s in a.status
+                if s.hardware_id == 'acm_mount' and 'waiting for the sim-time source' in s.message
+            ]
+
+        wait_for(lambda: len(waiting()) >= 3, timeout=30.0, what='three waiting diagnostics')
+    finally:
+        probe.close()
+    assert all(s.level == s.WARN for s in waiting())
+    lines = [ln for ln in mount.output().splitlines() if 'waiting for the sim-time source' in ln]
+    assert len(lines) >= 3, mount.tail()

@@ -108,6 +108,7 @@ class _CommandNode(Node):
             self, self.sync, process=self._process, settings=self.pcfg, skip_stale=True
         )
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id=name)
+        self.gate.diagnostics = self.diag  # says there too what it waits for
         self.sequence = 0
         self.saturated_windows = 0
         self.now_ns = 0

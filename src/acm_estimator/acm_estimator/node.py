@@ -105,6 +105,7 @@ class EstimatorNode(Node):
         )
         self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='acm_estimator')
+        self.gate.diagnostics = self.diag  # says there too what it waits for
         self._cas: dict[int, PulseTrain] = {}
         self._cam: dict[int, PulseTrain] = {}
         self._load = math.nan

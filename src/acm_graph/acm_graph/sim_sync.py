@@ -112,8 +112,8 @@ A new DDS participant took up to about 2 s here to discover those already runnin
 AUTO_QUIET_S = 1.0
 """... and on, this long after the latest new hello [s]."""
 
-WAITING_LOG_S = 5.0
-"""A participant without a block for this long says once what it waits for [s]."""
+WAITING_LOG_S = 1.0
+"""Period at which a waiting node says what it waits for (log and /diagnostics) [s]."""
 
 #: Period of the BlockGate's steady poll timer [s]. The input callbacks
 #: (BlockDone included) are what complete a block; the timer only notices
@@ -436,6 +436,7 @@ class TimeSource:
         and the time source then waits for each one's hello as for named ones.
         """
         deadline = time.monotonic() + timeout_s
+        said = time.monotonic()
         if self.auto:
             me = self.sync.node.get_fully_qualified_name()
             end = time.monotonic() + min(AUTO_LISTEN_S, timeout_s)
@@ -454,6 +455,13 @@ class TimeSource:
             self.participants = tuple(sorted(found))
         while self.missing_hellos() and time.monotonic() < deadline:
             spin_once(0.05)
+            if time.monotonic() - said >= WAITING_LOG_S:
+                said = time.monotonic()
+                self.sync.node.get_logger().info(
+                    f'waiting for the hello of {", ".join(self.missing_hellos())} (start them, '
+                    f'or list the running ones in participants; going on without them after '
+                    f'{timeout_s:g} s)'
+                )
         settle_end = time.monotonic() + settle_s
         while time.monotonic() < settle_end:
             spin_once(0.02)
@@ -554,23 +562,46 @@ class BlockGate:
             POLL_PERIOD_S, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         self._started = time.monotonic()
+        #: Also told what the node waits for (``diagnostics.DiagnosticsPublisher``), if set.
+        self.diagnostics = None
         self._wait_timer = None
         if self.wait:
             self._wait_timer = node.create_timer(
                 WAITING_LOG_S, self._say_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME)
             )
 
+    def waiting_for(self) -> str | None:
+        """What the node has waited for at least :data:`WAITING_LOG_S`, or None."""
+        now = time.monotonic()
+        if not self.processed and not self._due:
+            return (
+                f'waiting for the sim-time source for {now - self._started:.0f} s: no block '
+                'yet (start engine_sim or replay BAG, which take every running node of the '
+                "block protocol by default, participants:=['auto']; -p sync_blocks:=false "
+                'runs this node on wall time instead)'
+            )
+        if self._due and now - self._due[0][2] >= WAITING_LOG_S:
+            start_ns, end_ns, since = self._due[0]
+            missing = self.sync.missing_inputs(
+                end_ns, end_ns - start_ns, first_block_end_ns=self.first_end_ns
+            )
+            return (
+                f'waiting {now - since:.0f} s for the inputs of the block ending '
+                f'{end_ns * 1e-9:.3f} s: {", ".join(missing) or "(none missing)"} '
+                f'(goes on without them after block_timeout_s = {self.block_timeout_s:g} s)'
+            )
+        return None
+
     def _say_waiting(self) -> None:
-        """A line every WAITING_LOG_S while no block has come: what the node waits for."""
-        if self.processed or self._due:
-            self._wait_timer.cancel()
+        """Every WAITING_LOG_S while the node waits: what for, on its log and /diagnostics."""
+        text = self.waiting_for()
+        if text is None:
             return
-        self.node.get_logger().info(
-            f'waiting for the sim-time source for {time.monotonic() - self._started:.0f} s: '
-            'no block yet (start engine_sim or replay BAG, which take every running node of '
-            "the block protocol by default, participants:=['auto']; -p sync_blocks:=false "
-            'runs this node on wall time instead)'
-        )
+        self.node.get_logger().info(text)
+        if self.diagnostics is not None:
+            from acm_graph import diagnostics
+
+            self.diagnostics.publish(diagnostics.WARN, text, {'waiting': 'true'})
 
     def submit(self, start_ns: int, end_ns: int) -> None:
         """A block ``[start_ns, end_ns)`` is due."""

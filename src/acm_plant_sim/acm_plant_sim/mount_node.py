@@ -116,6 +116,7 @@ class MountSimNode(Node):
         )
         self.gate = BlockGate(self, self.sync, process=self._process, settings=self.pcfg)
         self.diag = diagnostics.DiagnosticsPublisher(self, hardware_id='acm_mount')
+        self.gate.diagnostics = self.diag  # says there too what it waits for
         self._x_blocks: dict[int, SampledSignal] = {}
         self._next_start: int | None = None
         self.bad_displacement = 0

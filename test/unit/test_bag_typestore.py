@@ -128,3 +128,26 @@ def test_the_schema_text_decodes_to_the_same_types_and_hash():
 def test_an_unknown_type_has_no_schema_text():
     with pytest.raises(UnknownTypeError, match='acm_msgs/msg/Nope'):
         message_definition(project_typestore(), 'acm_msgs/msg/Nope')
+
+
+def test_a_message_rosbags_cannot_read_is_read_through_the_installed_type(tmp_path):
+    # rosbags rejects a PulseTrain without edges as Fast-CDR 2 writes it (the padding after
+    # an empty sequence); a bag reader must still get a CAS dropout window.
+    from rclpy.serialization import serialize_message
+
+    from acm_bag.recorder import BagRecorder
+    from acm_bag.replay import BagSource
+    from acm_msgs.msg import PulseTrain
+
+    raw = serialize_message(PulseTrain(window_start_ns=0, window_end_ns=10_000_000))
+    with pytest.raises(Exception, match='size mismatch'):
+        project_typestore().deserialize_cdr(raw, 'acm_msgs/msg/PulseTrain')
+    rec = BagRecorder(tmp_path / 'bag', typestore=project_typestore())
+    rec.open()
+    rec.add_topic('/engine/cas', 'acm_msgs/msg/PulseTrain')
+    rec.write('/engine/cas', 1, raw)
+    rec.close()
+    with BagSource(tmp_path / 'bag') as src:
+        (m,) = list(src.messages())
+        got = src.decode(m)
+    assert got.window_end_ns == 10_000_000 and len(got.edge_time_ns) == 0

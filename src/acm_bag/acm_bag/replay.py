@@ -306,11 +306,34 @@ class BagSource:
             )
         try:
             return self.typestore.deserialize_cdr(msg.data, msg.msgtype)
-        except Exception as exc:  # wrong bytes for the type
+        except Exception as exc:  # wrong bytes for the type, or rosbags' CDR quirk below
+            fallback = self._decode_installed(msg)
+            if fallback is not None:
+                return fallback
             raise CorruptBagError(
                 f'{self.path}: message {msg.index} on {msg.topic} does not '
                 f'decode as {msg.msgtype} ({_one_line(exc)})'
             ) from None
+
+    def _decode_installed(self, msg: BagMessage):
+        """``msg`` deserialized by rclpy, if its installed type is the bag's; else None.
+
+        rosbags (0.11) rejects some messages as Fast-CDR 2 (Jazzy) serializes them: a
+        sequence that is empty, such as the edges of a PulseTrain in a CAS dropout
+        window, is followed by padding rosbags does not expect. rclpy reads them; it
+        is used only when the installed definition has the fields of the bag's own.
+        """
+        try:
+            from rclpy.serialization import deserialize_message
+
+            from acm_bag.typestore import message_class, project_typestore
+
+            installed = project_typestore().fielddefs.get(msg.msgtype)
+            if installed is None or installed != self.typestore.fielddefs.get(msg.msgtype):
+                return None
+            return deserialize_message(msg.data, message_class(msg.msgtype))
+        except Exception:  # no rclpy here, or the bytes are wrong for it too
+            return None
 
 
 def _one_line(exc: BaseException) -> str:

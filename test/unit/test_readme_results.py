@@ -40,3 +40,9 @@ def test_update_needs_the_summary_table(tmp_path):
 
 def test_the_project_readme_has_the_results_markers():
     splice((TOP / 'README.md').read_text(), 'x')  # raises without exactly one pair
+
+
+def test_the_readme_is_a_users_page_of_at_most_12_kb():
+    # Results history, studies and design notes go to docs/ (issue #17).
+    size = len((TOP / 'README.md').read_bytes())
+    assert size <= 12_000, f'README.md has {size} bytes'

@@ -45,6 +45,15 @@ def tooth_errors(seed: int = 1, std_deg: float = 0.05, n: int = 58) -> np.ndarra
     return np.radians(np.random.default_rng(seed).normal(0.0, std_deg, n))
 
 
+def rough_wheel(seed: int, std_deg: float, runout_deg: float) -> np.ndarray:
+    """Per-tooth edge errors [rad] of a 60-2 wheel: Gaussian pitch errors plus a
+    once-per-revolution run-out of amplitude ``runout_deg`` at a random phase."""
+    rng = np.random.default_rng(seed)
+    psi = math.radians(270.0) + (TWO_PI / 60) * np.arange(58)
+    err = rng.normal(0.0, math.radians(std_deg), 58)
+    return err + math.radians(runout_deg) * np.sin(psi + rng.uniform(0.0, TWO_PI))
+
+
 class SyntheticEngine:
     """Crank angle versus time on a fine grid, and the sensor edges it produces."""
 

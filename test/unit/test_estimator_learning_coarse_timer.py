@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from synthetic_engine import RPM, TWO_PI, SyntheticEngine, coast_speed
-from test_estimator_rough_wheels import rough_wheel
+from synthetic_engine import RPM, TWO_PI, SyntheticEngine, coast_speed, rough_wheel
 
 from acm_estimator.core import EstimatorSettings, ToothErrorLearner, decode_edges
 

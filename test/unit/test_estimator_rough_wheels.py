@@ -12,21 +12,19 @@ import math
 
 import numpy as np
 import pytest
-from synthetic_engine import TWO_PI, SyntheticEngine, firing_speed, runup_mean_speed
+from synthetic_engine import (
+    TWO_PI,
+    SyntheticEngine,
+    firing_speed,
+    rough_wheel,
+    runup_mean_speed,
+)
 
 from acm_estimator.core import CrankDecoder, EstimatorSettings
 from acm_estimator.core.edge_checks import TREND_PERIODS, PeriodTest, expected_period_ns
 
 N_TEETH = 58
 PITCH = TWO_PI / 60
-
-
-def rough_wheel(seed: int, std_deg: float, runout_deg: float) -> np.ndarray:
-    """Per-tooth edge errors [rad]: Gaussian pitch errors plus a once-per-rev run-out."""
-    rng = np.random.default_rng(seed)
-    psi = math.radians(270.0) + PITCH * np.arange(N_TEETH)
-    err = rng.normal(0.0, math.radians(std_deg), N_TEETH)
-    return err + math.radians(runout_deg) * np.sin(psi + rng.uniform(0.0, TWO_PI))
 
 
 def _speed(case: str):

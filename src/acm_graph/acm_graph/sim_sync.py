@@ -185,6 +185,10 @@ class BlockSync:
         # node takes part again once it reports a block this recent (caught up).
         self.current_end_ns: int | None = None
         self._block_hint_ns = 0
+        #: How many blocks behind this node's current one a dropped node may report and
+        #: take part again: 1 for participants (a lagged input is a block behind), 0 for
+        #: the time source (a late report of the dropped block itself proves nothing).
+        self.rejoin_slack_blocks = 1
         self._sub = node.create_subscription(
             BlockDone,
             qos.TOPICS['block_done'],
@@ -246,7 +250,8 @@ class BlockSync:
             rec.done.append((msg.block_end_ns, dict(zip(msg.topics, msg.published, strict=False))))
             rec.misses = 0
             now = self.current_end_ns
-            if now is None or msg.block_end_ns >= now - 2 * self._block_hint_ns:
+            slack = self.rejoin_slack_blocks * self._block_hint_ns
+            if now is None or msg.block_end_ns >= now - slack:
                 rec.dropped = False  # (a node still catching up stays dropped)
         if self.on_upstream_done is not None:
             self.on_upstream_done()
@@ -411,6 +416,7 @@ class TimeSource:
         drop_after_misses: int,
     ) -> None:
         self.sync = sync
+        sync.rejoin_slack_blocks = 0
         names = tuple(p for p in participants if p)
         self.auto = names == (AUTO,)
         self.participants = (

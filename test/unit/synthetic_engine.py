@@ -260,10 +260,9 @@ def run_through(
     return results, np.array(dts)
 
 
-def standard_coast_down(seed: int = 3, errors_seed: int = 1):
+def coast_down_engine() -> SyntheticEngine:
     """Fuel-cut coast-down 4200 -> 1400 rev/min (about 5 s, 230 revolutions) with a
-    motoring torque of 60 N m at order 2 and 15 N m at order 4 and the tooth errors of
-    ``tooth_errors(errors_seed)``; returns (engine, cas, cam, true zero-mean errors)."""
+    motoring torque of 60 N m at order 2 and 15 N m at order 4."""
     th0 = 0.5
     w = coast_speed(
         rpm_start=4200,
@@ -273,7 +272,13 @@ def standard_coast_down(seed: int = 3, errors_seed: int = 1):
     )
     th = np.linspace(th0, th0 + 400 * TWO_PI, 100_000)
     th_end = th[np.argmax(w(th) < 1400 * RPM)]
-    eng = SyntheticEngine.from_speed(w, theta_start=th0, theta_end=th_end)
+    return SyntheticEngine.from_speed(w, theta_start=th0, theta_end=th_end)
+
+
+def standard_coast_down(seed: int = 3, errors_seed: int = 1):
+    """The :func:`coast_down_engine` with the tooth errors of ``tooth_errors(errors_seed)``;
+    returns (engine, cas, cam, true zero-mean errors)."""
+    eng = coast_down_engine()
     err = tooth_errors(errors_seed)
     cas, _, cam = eng.edges(errors_rad=err, seed=seed)
     return eng, cas, cam, err - err.mean()

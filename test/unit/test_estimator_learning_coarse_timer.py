@@ -6,24 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from synthetic_engine import RPM, TWO_PI, SyntheticEngine, coast_speed, rough_wheel
+from synthetic_engine import coast_down_engine, rough_wheel
 
 from acm_estimator.core import EstimatorSettings, ToothErrorLearner, decode_edges
 
 
 def _coast_down(errors: np.ndarray, timer_ns: int):
-    """Fuel cut 4200 -> 1400 rev/min (as ``standard_coast_down``), stamped by ``timer_ns``."""
-    th0 = 0.5
-    w = coast_speed(
-        rpm_start=4200,
-        theta_start=th0,
-        friction_nm=12.0,
-        compression={2.0: (60.0, 0.3), 4.0: (15.0, -0.5)},
-    )
-    th = np.linspace(th0, th0 + 400 * TWO_PI, 100_000)
-    th_end = th[np.argmax(w(th) < 1400 * RPM)]
-    eng = SyntheticEngine.from_speed(w, theta_start=th0, theta_end=th_end)
-    cas, _ang, cam = eng.edges(errors_rad=errors, timer_ns=timer_ns, seed=3)
+    """The coast-down of ``coast_down_engine``, stamped by ``timer_ns``."""
+    cas, _ang, cam = coast_down_engine().edges(errors_rad=errors, timer_ns=timer_ns, seed=3)
     return cas, cam
 
 

@@ -207,6 +207,7 @@ class BagSource:
             if conn.msgdef.data or conn.msgtype not in definitions:
                 definitions[conn.msgtype] = (encoding, conn.msgdef.data)
         self.typestore = bag_typestore(definitions)
+        self._installed_matches: dict[str, bool] = {}  # see _decode_installed
         self.message_count = self._reader.message_count
         self.start_ns = self._reader.start_time if self.message_count else 0
         self.end_ns = self._reader.end_time if self.message_count else 0
@@ -328,8 +329,12 @@ class BagSource:
 
             from acm_bag.typestore import message_class, project_typestore
 
-            installed = project_typestore().fielddefs.get(msg.msgtype)
-            if installed is None or installed != self.typestore.fielddefs.get(msg.msgtype):
+            if msg.msgtype not in self._installed_matches:
+                installed = project_typestore().fielddefs.get(msg.msgtype)
+                same = installed is not None
+                same = same and installed == self.typestore.fielddefs.get(msg.msgtype)
+                self._installed_matches[msg.msgtype] = same
+            if not self._installed_matches[msg.msgtype]:
                 return None
             return deserialize_message(msg.data, message_class(msg.msgtype))
         except Exception:  # no rclpy here, or the bytes are wrong for it too

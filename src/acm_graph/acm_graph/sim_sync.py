@@ -233,7 +233,7 @@ class BlockSync:
         now = time.monotonic()
         if self.not_alive <= 0 or self._last_loss is None or now - waiting_since <= span:
             return set()
-        records = {n: self.upstream.setdefault(n, UpstreamRecord()) for n in nodes}
+        records = {n: self.upstream.get(n) or UpstreamRecord() for n in nodes}
         return {
             n
             for n, rec in records.items()

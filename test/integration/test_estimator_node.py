@@ -44,7 +44,7 @@ def _edges(rpm: float, revs: float):
     return cas, cam, int(eng.t_end_s * 1e9)
 
 
-def _feed(probe, pubs, cas, cam, t_end_ns, *, tamper=lambda k, a: a):
+def _feed(probe, pubs, cas, cam, t_end_ns, *, tamper=lambda k, a: a, cas_first=False, lost_cam=()):
     from acm_msgs.msg import EngineState, PulseTrain
 
     pub_cas, pub_cam, pub_state = pubs
@@ -56,10 +56,10 @@ def _feed(probe, pubs, cas, cam, t_end_ns, *, tamper=lambda k, a: a):
         st = EngineState(load=0.3, gear=1, engine_speed_rpm=math.nan)
         st.header.stamp.sec, st.header.stamp.nanosec = divmod(we, 1_000_000_000)
         pub_state.publish(st)
-        for pub, edges, sensor in (
-            (pub_cam, b, PulseTrain.SENSOR_CAM),
-            (pub_cas, a, PulseTrain.SENSOR_CAS),
-        ):
+        order = [(pub_cam, b, PulseTrain.SENSOR_CAM), (pub_cas, a, PulseTrain.SENSOR_CAS)]
+        for pub, edges, sensor in order[::-1] if cas_first else order:
+            if sensor == PulseTrain.SENSOR_CAM and k in lost_cam:
+                continue
             m = PulseTrain(
                 sensor=sensor,
                 timer_resolution_ns=1000,
@@ -72,7 +72,7 @@ def _feed(probe, pubs, cas, cam, t_end_ns, *, tamper=lambda k, a: a):
                 m.teeth_per_rev, m.missing_teeth = 60, 2
             m.header.stamp.sec, m.header.stamp.nanosec = divmod(we, 1_000_000_000)
             pub.publish(m)
-            time.sleep(0.002)  # CAM before CAS: the CAS window triggers the block
+            time.sleep(0.002)  # either order: the block is due once both are in
     return t0
 
 
@@ -181,6 +181,37 @@ def test_estimator_node_tracks_good_pulses_and_flags_bad_ones(spawn):
     assert int(diag['fault_duplicate']) >= 1, diag
     assert int(diag['fault_dropout']) >= 1, diag
     assert int(diag['valid_estimates']) < int(diag['estimates_published'])
+
+
+def test_wall_time_estimator_takes_cas_before_cam_and_goes_on_without_a_lost_cam_block(spawn):
+    """On the wall clock a CAS block waits for the cam block of its window (a cam edge
+    must not be missed), and one whose cam block never comes goes at the next CAS block."""
+    probe, pubs = _probe('casfirst')
+    lost = set(range(100, 130, 3))  # ten cam blocks lost (those with a cam edge kept below)
+    try:
+        _start(spawn, 'casfirst', pubs)
+        cas, cam, t_end = _edges(1500.0, revs=50)  # 2 s
+        t0 = (int(cas[0]) // BLOCK_NS) * BLOCK_NS
+        cam_blocks = {(int(c) - t0) // BLOCK_NS for c in cam}
+        lost -= cam_blocks  # losing the block with the cam edge is a real cam fault
+        t0 = _feed(probe, pubs, cas, cam, t_end, cas_first=True, lost_cam=lost)
+        n_blocks = (t_end - BLOCK_NS - t0) // BLOCK_NS
+        wait_for(
+            lambda: len(probe.messages('/acm/harmonic')) >= n_blocks - 1,
+            timeout=30.0,
+            what='an estimate for every block but the last',
+        )
+    finally:
+        probe.close()
+    h = sorted(probe.messages('/acm/harmonic'), key=_stamp)
+    block = {(_stamp(m) - t0) // BLOCK_NS - 1: m for m in h}
+    assert len(block) == len(h)  # one estimate per block, none twice
+    good = [block[k] for k in range(60, n_blocks - 1) if k in block]
+    assert len(good) >= n_blocks - 62 and all(m.valid for m in good), [
+        m.status for m in good if not m.valid
+    ]
+    amp = np.array([m.speed_amplitude_rad_s[0] for m in good])
+    assert np.median(amp) == pytest.approx(AMP_RAD_S, rel=0.03)
 
 
 def test_estimator_node_refuses_an_impossible_speed(spawn):

@@ -113,6 +113,7 @@ class EstimatorNode(Node):
         self.bad_blocks = 0
         self.refused_messages: dict[str, int] = {}
         self._cas_end: int | None = None
+        self._submitted: set[int] = set()  # wall time: CAS blocks already due (window ends)
         self._cam_end: int | None = None
         self.blocks = 0
         self.published = 0
@@ -140,7 +141,10 @@ class EstimatorNode(Node):
             return
         self._cas_end = end
         self._cas[end] = msg
-        self.gate.submit(start, end)
+        if self.pcfg.sync_blocks:
+            self.gate.submit(start, end)  # the gate waits for the block's cam and state
+        else:
+            self._submit_wall(end)
 
     def _on_cam(self, msg: PulseTrain) -> None:
         self.sync.received(qos.TOPICS['cam'])
@@ -153,7 +157,28 @@ class EstimatorNode(Node):
             return
         self._cam_end = end
         self._cam[end] = msg
-        self.gate.poll()
+        if self.pcfg.sync_blocks:
+            self.gate.poll()
+        else:
+            self._submit_wall(end)
+
+    def _submit_wall(self, end_ns: int) -> None:
+        """Wall time: a CAS block is due once the cam block of the same window is in too.
+
+        Nobody waits on the wall clock, but the two sensors' blocks of one window come
+        from the same capture (ECU or replay) one after the other: taking the CAS block
+        alone would miss the cam edge its window holds. A CAS block whose cam block has
+        not come by the time the next CAS block arrives goes without it (a lost cam
+        block costs one block of delay, never a stall).
+        """
+        for end in sorted(k for k in self._cas if k not in self._submitted):
+            if end > end_ns:
+                break
+            if end not in self._cam and end == self._cas_end:
+                break  # the newest CAS block: its cam block may still come
+            self._submitted.add(end)
+            self.gate.submit(int(self._cas[end].window_start_ns), end)
+        self._submitted.intersection_update(self._cas)
 
     def _refuse(self, stream: str, problem: str) -> None:
         self.refused_messages[stream] = self.refused_messages.get(stream, 0) + 1

@@ -35,6 +35,7 @@ bench: setup
 	  && acm-demo --out $(OUT)/bench/demo \
 	  && acm-demo --bag-clock wall --out $(OUT)/bench/demo_wall \
 	  && acm-bench latency $(OUT)/bench/demo_wall/idle_closed_loop --out $(OUT)/bench \
+	  && acm-bench realtime --out $(OUT)/bench \
 	  && acm-bench memory --out $(OUT)/bench && acm-bench summary --out $(OUT)/bench \
 	  && echo "make bench: results in $(OUT)/bench (summary.md); acm-bench readme --out $(OUT)/bench writes README.md's table"
 

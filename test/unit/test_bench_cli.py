@@ -16,6 +16,7 @@ NAMES = (
     'control',
     'pullin',
     'latency',
+    'realtime',
     'stiffness',
     'thd',
     'summary',

@@ -265,3 +265,28 @@ def test_the_robustness_goal_goes_by_the_60_s_runs_where_there_are_any(tmp_path)
     table = readme_table(tmp_path, commit='abc1234', day='2026-12-16')
     assert '| firing order, idle, 12 V supply: flux median / worst 1 s frame over 60 s' in table
     assert '33.0 / 30.0 dB' in table
+
+
+def test_the_wall_clock_run_is_judged_on_p99_max_and_late_commands(tmp_path):
+    rt = {
+        'duration_s': 60.0,
+        'latency_median_ms': 2.0,
+        'latency_p99_ms': 2.9,
+        'latency_max_ms': 9.0,
+        'late': 0,
+        'over_one_block': 0,
+        'missing': 0,
+    }
+
+    def goal(**change):
+        (tmp_path / 'realtime.json').write_text(json.dumps({**rt, **change}))
+        _, data = summarize(tmp_path)
+        (row,) = [g for g in data['goals'] if g['goal'].startswith('wall-clock graph')]
+        return row
+
+    assert goal()['met'] is True
+    assert 'p99 2.9 ms, max 9.0 ms; 0 late' in goal()['measured']
+    assert goal(latency_p99_ms=3.1)['met'] is False
+    assert goal(latency_max_ms=12.0)['met'] is False
+    assert goal(late=1)['met'] is False
+    assert goal(missing=2)['met'] is False

@@ -38,6 +38,10 @@ per block; :mod:`acm_tools.bench.estimator`).
 ``acm-bench memory``: RSS of each node over a 10-minute closed-loop run of the full graph, and
 whether it stays flat (issue #7; :mod:`acm_tools.bench.memory`).
 
+``acm-bench realtime``: a vehicle bag at 1x wall time through mount_sim, the estimator and the
+controller in wall-clock mode, without the block protocol; latency and late commands
+(:mod:`acm_tools.bench.realtime`).
+
 ``acm-bench latency`` (CAS block to coil command, from a bag), ``acm-bench summary`` (all
 results of a folder against the goals) and ``acm-bench readme`` (the headline table into
 README.md): :mod:`acm_tools.bench.latency`, :mod:`acm_tools.bench.summary`,
@@ -57,6 +61,7 @@ from acm_tools.bench import (
     profile,
     pullin,
     readme,
+    realtime,
     stiffness,
     summary,
     thd,
@@ -70,6 +75,7 @@ COMMANDS = (
     control,
     pullin,
     latency,
+    realtime,
     stiffness,
     thd,
     summary,

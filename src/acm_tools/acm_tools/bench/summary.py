@@ -2,7 +2,7 @@
 
 Reads what the other ``acm-bench`` commands wrote into one folder
 (``control.json``, ``pullin.json``, ``estimator.json``, ``stiffness.json``, ``thd.json``,
-``graph.json``, ``plant.json``, ``latency.json``, ``memory.json``; whichever are
+``graph.json``, ``plant.json``, ``latency.json``, ``realtime.json``, ``memory.json``; whichever are
 there) and writes ``summary.md`` and ``summary.json``: one table of the
 operating points (firing order and RMS per drive: the flux drive, the
 current drives and the FxLMS peer; estimator error, actuator THD), the 60 s
@@ -125,6 +125,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     thd = _load(folder, 'thd.json')
     graph = _load(folder, 'graph.json')
     lat = _load(folder, 'latency.json')
+    rt = _load(folder, 'realtime.json')
     mem = _load(folder, 'memory.json')
     pull = _load(folder, 'pullin.json')
     goals: list = []
@@ -144,6 +145,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             ('thd.json', thd),
             ('graph.json', graph),
             ('latency.json', lat),
+            ('realtime.json', rt),
             ('memory.json', mem),
             ('pullin.json', pull),
         )
@@ -200,6 +202,19 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             f'median {lat["median_ms"]:.1f} ms, p99 {lat["p99_ms"]:.1f} ms',
             None,
         )
+    if rt:
+        add_goal(
+            goals,
+            f'wall-clock graph from a vehicle bag ({rt["duration_s"]:g} s at 1x): CAS block to '
+            'coil command p99 <= 3 ms, max <= 10 ms, no late command',
+            f'median {rt["latency_median_ms"]:.1f} ms, p99 {rt["latency_p99_ms"]:.1f} ms, max '
+            f'{rt["latency_max_ms"]:.1f} ms; {rt["late"]} late, {rt["over_one_block"]} over '
+            f'one block, {rt["missing"]} without a command',
+            rt['latency_p99_ms'] <= 3.0
+            and rt['latency_max_ms'] <= 10.0
+            and rt['late'] == 0
+            and rt['missing'] == 0,
+        )
     md += ['| goal | measured | met |', '|---|---|---|']
     for g in goals:
         met = '-' if g['met'] is None else ('yes' if g['met'] else '**no**')
@@ -212,7 +227,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     data = {
         'goals': goals,
         'missing': missing,
-        'found': 8 - len(missing),
+        'found': 9 - len(missing),
         'met': n_met,
         'judged': n_all,
     }

@@ -353,7 +353,9 @@ class RunnerSensing:
         self.alarm_stiffness_n_per_m = float(alarm_stiffness_n_per_m)
         #: Driven blocks taken as the runner on (or slamming into) a pole face.
         self.alarm_blocks = 0
-        self._peaks: deque[tuple[float, float]] = deque()  # (duration [s], peak [m])
+        # Held blocks, oldest first: their durations [s] and peak residuals [m].
+        self._durations: deque[float] = deque()
+        self._peaks: deque[float] = deque()
         self._hold(self.hold_s, self.prior_m)
         self._windows: deque[tuple[int, float, np.ndarray]] = deque(maxlen=6)
         self.sensed_blocks = 0
@@ -373,10 +375,12 @@ class RunnerSensing:
         """Add one block's peak; keep the last ``hold_s`` of them."""
         if duration_s <= 0.0:
             return
-        self._peaks.append((duration_s, peak_m))
-        held = sum(d for d, _ in self._peaks)
-        while len(self._peaks) > 1 and held - self._peaks[0][0] >= self.hold_s:
-            held -= self._peaks.popleft()[0]
+        self._durations.append(duration_s)
+        self._peaks.append(peak_m)
+        held = sum(self._durations)
+        while len(self._durations) > 1 and held - self._durations[0] >= self.hold_s:
+            held -= self._durations.popleft()
+            self._peaks.popleft()
 
     def _block_stiffness(self, current_1_a, current_2_a) -> float:
         """Largest magnetic stiffness of a block's currents at the nominal gap [N/m].
@@ -396,8 +400,8 @@ class RunnerSensing:
         """Stiffness-limit margin for the runner motion the plan misses [m]."""
         if not self._peaks:
             return 0.0
-        held = self.margin * max(p for _, p in self._peaks)
-        return max(held, self.fast_margin * self._peaks[-1][1])
+        held = self.margin * max(self._peaks)
+        return max(held, self.fast_margin * self._peaks[-1])
 
     @property
     def offset_m(self) -> float:

@@ -1,4 +1,4 @@
-"""The recorder core: complete bags, crash-safe chunks, CRCs, and the repair of a cut file."""
+"""The recorder core: complete bags, crash-safe chunks, CRCs; repairing a cut or damaged file."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from acm_bag.recorder import (
     McapScan,
     TopicSelection,
     qos_from_values,
-    repair_bag,
 )
+from acm_bag.repair import repair_bag
 from acm_bag.typestore import package_msg_dir, project_typestore
 from helpers.bags import decode_all_mcap, mcap_file
 
@@ -235,6 +235,7 @@ def test_bag_cores_import_without_rclpy():
         'acm_bag.errors',
         'acm_bag.typestore',
         'acm_bag.recorder',
+        'acm_bag.repair',
         'acm_bag.replay',
         'acm_tools.orders',
         'acm_tools.report',
@@ -249,3 +250,209 @@ def test_bag_cores_import_without_rclpy():
     )
     assert r.returncode == 0, r.stderr
     assert f'imported {len(mods)}' in r.stdout
+
+
+# -- salvage: the messages of a damaged chunk, record by record ------------------
+TOPIC = '/lab/transmitted_force'
+
+
+def _message_records(bag, which: int) -> list[tuple[int, int]]:
+    """(file offset, log time) of each message record of chunk ``which``."""
+    from mcap.reader import make_reader
+
+    f = mcap_file(bag)
+    with f.open('rb') as fh:
+        chunk = make_reader(fh).get_summary().chunk_indexes[which]
+    raw = f.read_bytes()
+    pos, end = chunk.chunk_start_offset + 9 + 40, chunk.chunk_start_offset + chunk.chunk_length
+    records = []
+    while pos < end:
+        if raw[pos] == 5:  # opcode, length, channel id, sequence, then the log time
+            records.append((pos, int.from_bytes(raw[pos + 15 : pos + 23], 'little')))
+        pos += 9 + int.from_bytes(raw[pos + 1 : pos + 9], 'little')
+    return records
+
+
+@pytest.fixture(scope='module')
+def good_bag(tmp_path_factory):
+    """3000 messages of 2.5 kB (58 chunks), and the message records of a chunk in the middle.
+
+    Message ``k`` has log time ``1000 + k`` and ``sequence`` ``k``.
+    """
+    bag = tmp_path_factory.mktemp('salvage') / 'good'
+    _write(bag, 3000)
+    records = _message_records(bag, 29)  # the middle one of 58
+    assert len(records) == 52
+    return bag, records
+
+
+def _damaged_copy(good_bag, tmp_path, at: int, name: str = 'bag'):
+    """A copy of the good bag with the 64 bytes from file offset ``at`` inverted."""
+    bag = tmp_path / name
+    shutil.copytree(good_bag, bag)
+    f = mcap_file(bag)
+    data = bytearray(f.read_bytes())
+    data[at : at + 64] = bytes(b ^ 0xFF for b in data[at : at + 64])
+    f.write_bytes(bytes(data))
+    return bag
+
+
+def _by_sequence(bag) -> dict[int, tuple[int, bytes, object]]:
+    """Log time, raw CDR and decoded message of each message, by ``sequence``, via AnyReader."""
+    from rosbags.highlevel import AnyReader
+
+    out = {}
+    with AnyReader([bag]) as reader:
+        for conn, t_ns, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            out[msg.sequence] = (t_ns, bytes(raw), msg)
+    return out
+
+
+def _same_message(a, b) -> bool:
+    return (
+        (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id)
+        == (b.header.stamp.sec, b.header.stamp.nanosec, b.header.frame_id)
+        and (a.start_time_ns, a.sample_rate_hz, a.sequence, a.quantity, a.unit)
+        == (b.start_time_ns, b.sample_rate_hz, b.sequence, b.quantity, b.unit)
+        and np.array_equal(a.data, b.data)
+    )
+
+
+@pytest.mark.parametrize(
+    ('where', 'skip', 'why'),
+    [
+        ('payload', 9 + 22, 'do not decode'),  # the CDR header, stamp, frame id: no decode
+        ('record header', 9, 'unknown channel'),  # channel id, sequence, times: framing holds
+    ],
+)
+def test_salvage_keeps_all_but_the_hit_message_of_a_damaged_chunk(
+    good_bag, tmp_path, where, skip, why
+):
+    good, records = good_bag
+    hit = len(records) // 2
+    seqs = [t_ns - 1000 for _, t_ns in records]  # the messages of the chunk
+    originals = _by_sequence(good)
+    plain = _damaged_copy(good, tmp_path, records[hit][0] + skip, 'plain')
+    salvaged = _damaged_copy(good, tmp_path, records[hit][0] + skip, 'salvaged')
+
+    # Without --salvage the damaged chunk goes whole, as before; its count is reported.
+    result = repair_bag(plain)
+    assert result.skipped_chunks == 1 and result.messages == 3000 - 52
+    assert result.salvaged_messages == 0 and result.salvaged_spans == []
+    (chunk,) = result.damaged_chunks
+    assert chunk.problem == 'CRC mismatch' and chunk.messages == 52 and chunk.known
+    assert chunk.kept == 0 and chunk.offset == records[0][0] - 9 - 40
+    assert not set(seqs) & set(_by_sequence(plain))
+
+    # With it, every message of the chunk but the hit one is back, exactly as it was.
+    result = repair_bag(salvaged, salvage=True)
+    lost = seqs[hit]
+    assert result.skipped_chunks == 1 and result.messages == 3000 - 1
+    assert result.salvaged_messages == 51
+    assert result.salvaged_spans == [(1000 + seqs[0], 1000 + seqs[-1])]
+    (chunk,) = result.damaged_chunks
+    assert (chunk.messages, chunk.kept, chunk.dropped, chunk.stop) == (52, 51, {why: 1}, '')
+    assert result.topics == {TOPIC: 2999}
+    repaired = _by_sequence(salvaged)  # opens with rosbags' AnyReader
+    assert set(repaired) == set(originals) - {lost}
+    for seq, (t_ns, raw, msg) in repaired.items():
+        t0, raw0, msg0 = originals[seq]
+        assert t_ns == t0 and raw == raw0 and _same_message(msg, msg0), seq
+    with Reader(salvaged) as r:
+        assert r.message_count == 2999
+
+
+def test_salvage_stops_at_a_record_that_cannot_be_framed(good_bag, tmp_path):
+    # The 64 bytes start at a record's opcode: its length is gone, and with it where every
+    # later record of the chunk starts. The records before it are kept, the rest is lost.
+    good, records = good_bag
+    hit = len(records) // 2
+    seqs = [t_ns - 1000 for _, t_ns in records]
+    plain = _damaged_copy(good, tmp_path, records[hit][0], 'plain')
+    salvaged = _damaged_copy(good, tmp_path, records[hit][0], 'salvaged')
+    (chunk,) = repair_bag(plain).damaged_chunks
+    assert chunk.messages == hit and not chunk.known  # at least that many
+    assert f'record at byte {records[hit][0]} cannot be framed' in chunk.stop
+    result = repair_bag(salvaged, salvage=True)
+    assert result.salvaged_messages == hit and result.messages == 3000 - 52 + hit
+    assert result.salvaged_spans == [(1000 + seqs[0], 1000 + seqs[hit - 1])]
+    (chunk,) = result.damaged_chunks
+    assert (chunk.messages, chunk.kept, chunk.dropped) == (hit, hit, {})
+    originals = _by_sequence(good)
+    repaired = _by_sequence(salvaged)
+    assert set(originals) - set(repaired) == set(seqs[hit:])
+    assert all(repaired[s][1] == originals[s][1] for s in seqs[:hit])
+
+
+def test_salvage_cannot_see_a_damaged_float(good_bag, tmp_path):
+    # Why --salvage is opt-in: 64 damaged bytes inside the samples of a message leave it
+    # a valid message of its type, with the 8 or 9 samples they touch wrong, and it is kept.
+    good, records = good_bag
+    hit = len(records) // 2
+    at = records[hit][0] + 9 + 22 + 1000  # inside the float64 array of 300 samples
+    bag = _damaged_copy(good, tmp_path, at)
+    result = repair_bag(bag, salvage=True)
+    assert result.salvaged_messages == 52 and result.messages == 3000
+    seq = records[hit][1] - 1000
+    kept = _by_sequence(bag)[seq][2]
+    assert not np.array_equal(kept.data, _by_sequence(good)[seq][2].data)
+    assert 8 <= np.count_nonzero(kept.data != float(seq)) <= 9
+
+
+def test_bag_repair_command_reports_the_salvaged_chunk(good_bag, tmp_path):
+    import subprocess
+
+    from helpers.procs import node_argv
+
+    good, records = good_bag
+    at = records[len(records) // 2][0] + 9 + 22
+    offset = records[0][0] - 9 - 40
+    for name, flags in (('plain', []), ('salvaged', ['--salvage'])):
+        bag = _damaged_copy(good, tmp_path, at, name)
+        proc = subprocess.run(
+            [*node_argv('acm_bag', 'bag-repair'), *flags, str(bag)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            stdin=subprocess.DEVNULL,
+            check=False,
+        )
+        assert proc.returncode == 0, proc.stderr
+        lines = proc.stdout.splitlines()
+        assert len(lines) == 3, proc.stdout
+        chunk_line, summary, last = lines
+        assert chunk_line.startswith(f'bag-repair: good.mcap: damaged chunk at byte {offset} (CRC')
+        if flags:
+            assert 'kept 51 of the 52 messages, dropped 1 (1 do not decode), log' in chunk_line
+            assert f'{3000 - 1} messages on 1 topics recovered' in summary
+            assert last == (
+                f'bag-repair: {bag}: kept 51 unverified messages from 1 damaged chunks (their CRC '
+                'failed; a damaged byte inside one of them would not show)'
+            )
+        else:
+            assert chunk_line.endswith(': 52 messages left out')
+            assert f'{3000 - 52} messages on 1 topics recovered' in summary
+            assert 'the 1 damaged chunks held 52 messages, all left out' in last
+            assert last.endswith(
+                f'to keep the ones that decode (unverified: no checksum vouches for them), put '
+                f'the original back (mv {bag}/good.mcap.orig {bag}/good.mcap) and run '
+                f'bag-repair --salvage {bag}'
+            )
+
+
+def test_salvage_takes_a_channel_defined_in_the_damaged_chunk(good_bag, tmp_path):
+    # The first chunk holds the Schema and Channel records: when it is damaged, the messages
+    # of every later chunk have no channel, unless --salvage takes the records that parse.
+    good, _ = good_bag
+    records = _message_records(good, 0)
+    plain = _damaged_copy(good, tmp_path, records[5][0] + 9 + 22, 'plain')
+    salvaged = _damaged_copy(good, tmp_path, records[5][0] + 9 + 22, 'salvaged')
+    with pytest.raises(CorruptBagError, match='message on channel 1, which was never defined'):
+        repair_bag(plain)
+    result = repair_bag(salvaged, salvage=True)
+    assert result.unverified_topics == (TOPIC,)
+    assert result.messages == 2999 and result.salvaged_messages == len(records) - 1
+    with Reader(salvaged) as r:
+        assert r.message_count == 2999
+        assert r.topics[TOPIC].msgtype == 'acm_msgs/msg/SampledSignal'

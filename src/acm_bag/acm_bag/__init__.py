@@ -15,7 +15,7 @@ reads a bag back into figures, is ``acm_tools``')::
 
     record OUT_DIR [--topics T ...] [--regex R] [--all] [--duration S] [--sync]
                    [--stamp {receive,header}] [--flush-s S] [--ros-args ...]
-    record --repair BAG            (or: bag-repair BAG [--no-backup])
+    record --repair BAG            (or: bag-repair BAG [--no-backup] [--salvage])
     replay BAG [--topics T ...] [--remap FROM:=TO ...] [--start S] [--duration S]
                [--participants NODE ...] [--block-s S] [--wall] [--rate F]
                [--progress | --no-progress] [--ros-args ...]
@@ -33,7 +33,9 @@ errors
 typestore
     The rosbags typestore with the acm_msgs types from their installed ``.msg`` files.
 recorder
-    The streaming recorder core (no rclpy), the tolerant MCAP scan and the repair.
+    The streaming recorder core (no rclpy) and the tolerant MCAP scan.
+repair
+    ``bag-repair``'s core (no rclpy): a complete bag of a killed or damaged recording.
 record_node
     ``record`` and ``bag-repair``: the ROS shell of the recorder.
 replay

@@ -4,7 +4,8 @@ Usage::
 
     record OUT_DIR [--topics T ...] [--regex R] [--all] [--duration S] [--sync]
                    [--stamp {receive,header}] [--flush-s S] [--ros-args ...]
-    record --repair BAG          (same as: bag-repair BAG)
+    record --repair BAG          (same as: bag-repair BAG; bag-repair --salvage
+                                 also keeps the messages of a damaged chunk that decode)
 
 The node (``/record``) discovers topics twice a second and subscribes to each
 selected one as it appears, raw (the CDR bytes go to the bag untouched), with
@@ -64,13 +65,8 @@ from rclpy.qos import (
 from rclpy.signals import SignalHandlerOptions
 
 from acm_bag.errors import BagError, OutputExistsError, UnknownTypeError
-from acm_bag.recorder import (
-    STAMP_MODES,
-    BagRecorder,
-    TopicSelection,
-    qos_from_values,
-    repair_bag,
-)
+from acm_bag.recorder import STAMP_MODES, BagRecorder, TopicSelection, qos_from_values
+from acm_bag.repair import ChunkSalvage, repair_bag
 from acm_bag.typestore import message_class, project_typestore
 from acm_graph import qos
 from acm_graph.node_main import teardown_watchdog
@@ -443,9 +439,9 @@ def _settings(ns: argparse.Namespace) -> RecordSettings:
     )
 
 
-def _repair(bag: Path, *, prog: str, backup: bool = True) -> int:
+def _repair(bag: Path, *, prog: str, backup: bool = True, salvage: bool = False) -> int:
     try:
-        result = repair_bag(bag, backup=backup)
+        result = repair_bag(bag, backup=backup, salvage=salvage)
     except BagError as exc:
         print(f'{prog}: {exc}', file=sys.stderr)
         return 2
@@ -455,9 +451,12 @@ def _repair(bag: Path, *, prog: str, backup: bool = True) -> int:
     if result.intact:
         print(f'{prog}: {result.bag}: complete, nothing to repair')
         return 0
+    for chunk in result.damaged_chunks:
+        print(f'{prog}: {result.mcap.name}: {_chunk_line(chunk, salvage=salvage)}')
     cut = f'; {result.dropped_bytes} bytes dropped at the cut' if result.dropped_bytes else ''
     if result.skipped_chunks:
-        cut += f'; {result.skipped_chunks} damaged chunks left out'
+        how = 'walked record by record' if salvage else 'left out'
+        cut += f'; {result.skipped_chunks} damaged chunks {how}'
     if result.problem:
         cut += f' ({result.problem})'
     kept = f'; original kept as {result.backup.name}' if result.backup else ''
@@ -465,7 +464,64 @@ def _repair(bag: Path, *, prog: str, backup: bool = True) -> int:
         f'{prog}: {result.bag}: {result.messages} messages on {len(result.topics)} topics '
         f'recovered from {result.chunks} chunks{cut}{kept}'
     )
+    damaged = result.damaged_chunks
+    if result.unverified_topics:
+        print(
+            f'{prog}: {result.bag}: the channels of {" ".join(result.unverified_topics)} '
+            'come from a damaged chunk (unverified)'
+        )
+    if damaged and salvage:
+        crc = all(d.problem == 'CRC mismatch' for d in damaged)
+        why = 'their CRC failed' if crc else 'their CRC failed or they did not parse'
+        print(
+            f'{prog}: {result.bag}: kept {result.salvaged_messages} unverified messages from '
+            f'{len(damaged)} damaged chunks ({why}; a damaged byte inside one of them would '
+            'not show)'
+        )
+    elif damaged:
+        held = sum(d.messages for d in damaged)
+        some = '' if all(d.known for d in damaged) else 'at least '
+        how = (
+            f'put the original back (mv {result.backup} {result.mcap}) and run '
+            f'bag-repair --salvage {bag}'
+            if result.backup
+            else 'run bag-repair --salvage on the original file (not kept: --no-backup)'
+        )
+        print(
+            f'{prog}: {result.bag}: the {len(damaged)} damaged chunks held {some}{held} '
+            f'messages, all left out; to keep the ones that decode (unverified: no checksum '
+            f'vouches for them), {how}'
+        )
     return 0
+
+
+def _chunk_line(chunk: ChunkSalvage, *, salvage: bool) -> str:
+    """One line on a damaged chunk: its messages, what was kept, why the rest went."""
+    head = f'damaged chunk at byte {chunk.offset} ({chunk.problem}): '
+    if not chunk.known and not chunk.messages:
+        what = 'nothing kept' if salvage else 'an unknown number of messages left out'
+        return f'{head}{what} ({chunk.stop})'
+    if not salvage:
+        if chunk.known:
+            return f'{head}{chunk.messages} messages left out'
+        return (
+            f'{head}at least {chunk.messages} messages left out; the count ends where {chunk.stop}'
+        )
+    of = 'the' if chunk.known else 'the first'
+    line = f'{head}kept {chunk.kept} of {of} {chunk.messages} messages'
+    line += f', dropped {chunk.messages - chunk.kept}'
+    if chunk.dropped:
+        line += f' ({", ".join(f"{n} {why}" for why, n in chunk.dropped.items())})'
+    if chunk.span is not None:
+        line += f', log time {_seconds(chunk.span[0])}..{_seconds(chunk.span[1])} s'
+    if chunk.stop:
+        line += f'; the rest of the chunk is lost: {chunk.stop}'
+    return line
+
+
+def _seconds(ns: int) -> str:
+    """``ns`` [ns] as seconds with all nine decimals (a float would round them)."""
+    return f'{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}'
 
 
 def main(args: list[str] | None = None) -> int:
@@ -539,11 +595,13 @@ def main(args: list[str] | None = None) -> int:
 
 
 def repair_main(args: list[str] | None = None) -> int:
-    """Entry point of ``bag-repair BAG [--no-backup]``."""
+    """Entry point of ``bag-repair BAG [--no-backup] [--salvage]``."""
     argv = list(sys.argv if args is None else args)
     p = argparse.ArgumentParser(
         prog='bag-repair',
-        description='Make a complete bag (MCAP summary, metadata.yaml) of a killed recording.',
+        description='Make a complete bag (MCAP summary, metadata.yaml) of a killed recording. '
+        'A chunk whose CRC fails or that does not parse is left out whole (one line each '
+        'says how many messages it held).',
     )
     p.add_argument('bag', type=Path, help='bag directory (or its .mcap file)')
     p.add_argument(
@@ -551,8 +609,17 @@ def repair_main(args: list[str] | None = None) -> int:
         action='store_true',
         help='do not keep the original file as <name>.mcap.orig',
     )
+    p.add_argument(
+        '--salvage',
+        action='store_true',
+        help='inside a damaged chunk, walk the records one by one and keep each message '
+        "that parses, is on a known channel, has a log time inside the chunk's span and "
+        'decodes with its schema; one line per chunk says how many were kept and dropped. '
+        'The kept messages are unverified (their CRC failed): a damaged byte inside a '
+        'float decodes fine and is wrong',
+    )
     ns = p.parse_args(argv[1:])
-    return _repair(ns.bag, prog='bag-repair', backup=not ns.no_backup)
+    return _repair(ns.bag, prog='bag-repair', backup=not ns.no_backup, salvage=ns.salvage)
 
 
 if __name__ == '__main__':

@@ -1,4 +1,4 @@
-"""Writing bags: a streaming rosbag2/MCAP recorder core, and the repair of a killed recording.
+"""Writing bags: a streaming rosbag2/MCAP recorder core, and the scan of a killed recording.
 
 A bag is a rosbag2 directory (``metadata.yaml`` plus one ``.mcap`` file), written
 through ``rosbags.rosbag2.Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)``
@@ -12,9 +12,10 @@ the chunk (with its message index) when it holds 128 KiB; :meth:`BagRecorder.flu
 also closes the pending chunk and flushes the file, and the recorder node calls
 it twice a second. After a SIGKILL the file holds every chunk flushed so far, as
 complete records, but no summary, no footer and no ``metadata.yaml``: an MCAP
-stream reader reads it up to the cut, and :func:`repair_bag` turns it back into
-a complete bag. Memory is bounded by one chunk plus a small index entry per
-chunk: nothing of the bag is kept once written.
+stream reader reads it up to the cut, :class:`McapScan` reads it record by
+record, and :func:`acm_bag.repair.repair_bag` turns it back into a complete
+bag. Memory is bounded by one chunk plus a small index entry per chunk: nothing
+of the bag is kept once written.
 
 Integrity. rosbags writes chunks without a CRC; the recorder closes every
 chunk itself and fills in the CRC-32 of its content, so that readers (rosbags,
@@ -36,17 +37,16 @@ import contextlib
 import io
 import os
 import re
-import shutil
 import zlib
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from mcap.records import Channel as McapChannel
 from mcap.records import Chunk as McapChunk
 from mcap.records import Message as McapMessage
 from mcap.records import Schema as McapSchema
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import CRCValidationError, breakup_chunk
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -55,37 +55,25 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
-from rosbags.rosbag2.metadata import parse_qos
-from rosbags.typesys import Stores, get_typestore
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys.store import Typestore
 
-from acm_bag.errors import (
-    BagError,
-    BagNotFoundError,
-    CorruptBagError,
-    NotABagError,
-    OutputExistsError,
-    UnknownTypeError,
-    UnsupportedBagError,
-)
+from acm_bag.errors import BagError, OutputExistsError
 from acm_bag.typestore import (
     ensure_type,
     has_header,
     header_stamp_ns,
     message_definition,
-    register_definition,
 )
 
 __all__ = [
     'STAMP_MODES',
     'BagRecorder',
+    'DamagedChunk',
     'McapScan',
-    'RepairResult',
     'TopicSelection',
     'mark_jazzy',
     'qos_from_values',
-    'repair_bag',
 ]
 
 #: How the bag timestamp of a message is chosen (see the module notes).
@@ -95,13 +83,18 @@ CLOCKS = ('wall', 'sim')
 
 #: A chunk is closed before it would grow past this [bytes]. Small, so that a damaged
 #: byte costs little: bag-repair keeps only chunks whose CRC checks out (the records of a
-#: damaged chunk may parse but their content cannot be trusted), about 0.1 s of the full
-#: graph's 1.2 MB/s. rosbags' own limit is 1 MiB.
+#: damaged chunk may parse but their content cannot be trusted; ``--salvage`` keeps those
+#: that decode, unverified), about 0.1 s of the full graph's 1.2 MB/s. rosbags' own limit
+#: is 1 MiB.
 CHUNK_BYTES = 2**17
 
 _MAGIC = b'\x89MCAP0\r\n'
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
 _OP_DATA_END = 0x0F
+#: The smallest body of each record a chunk holds [bytes] (the fixed fields, empty strings).
+_MIN_BODY = {_OP_SCHEMA: 14, _OP_CHANNEL: 16, _OP_MESSAGE: 22}
+#: Fields of a chunk record before its data: start, end, size, CRC, compression, data length.
+_CHUNK_HEAD = 8 + 8 + 8 + 4 + 4 + 8
 
 
 #: Topics of ROS itself that a default recording leaves out (``--all`` records them).
@@ -369,6 +362,70 @@ def _write_with_crc(writer: Writer, conn, t_ns: int, data: bytes | memoryview) -
 
 
 # -- reading a possibly truncated MCAP ------------------------------------------
+@dataclass(frozen=True)
+class DamagedChunk:
+    """A chunk whose CRC fails or that does not parse, walked record by record.
+
+    The walk frames each record of the (uncompressed) chunk data by its opcode
+    byte and uint64 little-endian length, as the mcap library's record reader
+    does, and parses it on its own: a record that does not parse is left out,
+    the walk goes on behind it. It stops at the first record whose opcode is not
+    one a chunk holds or whose length runs past the chunk's end: what follows
+    cannot be framed. No checksum vouches for any of these records.
+    """
+
+    offset: int  # where the chunk record starts in the file [bytes]
+    problem: str  # why the chunk is damaged: 'CRC mismatch' or 'does not parse (...)'
+    start_ns: int  # the chunk's own message_start_time [ns]
+    end_ns: int  # the chunk's own message_end_time [ns]
+    records: tuple[McapSchema | McapChannel | McapMessage, ...] = ()  # those that parse
+    messages: int = 0  # message records framed, parsed or not
+    stop: str = ''  # why the walk stopped before the chunk's end ('' if it did not)
+
+
+def _walk_chunk(body: bytes, *, offset: int, problem: str) -> DamagedChunk:
+    """Walk the records of a damaged chunk record's ``body`` (see :class:`DamagedChunk`)."""
+    from mcap.data_stream import ReadDataStream
+
+    def u64(at: int) -> int:
+        return int.from_bytes(body[at : at + 8], 'little')
+
+    if len(body) < _CHUNK_HEAD:
+        return DamagedChunk(offset, problem, 0, 0, stop='the chunk header is cut short')
+    start_ns, end_ns = u64(0), u64(8)
+    if int.from_bytes(body[28:32], 'little') != 0:  # a compression name: not walkable
+        why = 'the chunk is compressed (or its header damaged)'
+        return DamagedChunk(offset, problem, start_ns, end_ns, stop=why)
+    data = memoryview(body)[_CHUNK_HEAD:]  # framed by the chunk record's own length
+    records: list[McapSchema | McapChannel | McapMessage] = []
+    messages, pos, stop = 0, 0, ''
+    while pos < len(data):
+        if len(data) - pos < 9:
+            stop = f'the last {len(data) - pos} bytes are too short for a record'
+            break
+        op, length = data[pos], int.from_bytes(data[pos + 1 : pos + 9], 'little')
+        if op not in _MIN_BODY or not _MIN_BODY[op] <= length <= len(data) - pos - 9:
+            at = offset + 9 + _CHUNK_HEAD + pos
+            stop = f'the record at byte {at} cannot be framed (opcode {op}, length {length})'
+            break
+        stream = ReadDataStream(io.BytesIO(data[pos + 9 : pos + 9 + length]))
+        pos += 9 + length
+        if op == _OP_MESSAGE:
+            messages += 1
+        try:
+            if op == _OP_SCHEMA:
+                rec: McapSchema | McapChannel | McapMessage = McapSchema.read(stream)
+            elif op == _OP_CHANNEL:
+                rec = McapChannel.read(stream)
+            else:
+                rec = McapMessage.read(stream, length)
+        except Exception:  # a damaged field inside a framed record: leave it out
+            continue
+        if stream.count == length:  # a string length that points elsewhere does not
+            records.append(rec)
+    return DamagedChunk(offset, problem, start_ns, end_ns, tuple(records), messages, stop)
+
+
 class McapScan:
     """Iterates the schemas, channels and messages of an MCAP file that may be cut short.
 
@@ -379,24 +436,29 @@ class McapScan:
     readable data ends, :attr:`complete` tells whether the data section ended
     properly and :attr:`problem` says why reading stopped otherwise. A chunk
     that is whole but does not check out (CRC, contents) is skipped and counted
-    in :attr:`bad_records`.
+    in :attr:`bad_records`; with ``walk_damaged``, it is yielded instead, at its
+    place in the file, as a :class:`DamagedChunk` that holds its records as a
+    record-by-record walk finds them (unverified).
 
     Parameters
     ----------
     path : path-like
         The ``.mcap`` file.
+    walk_damaged : bool
+        Yield a :class:`DamagedChunk` for each damaged chunk.
     """
 
-    def __init__(self, path: os.PathLike | str) -> None:
+    def __init__(self, path: os.PathLike | str, *, walk_damaged: bool = False) -> None:
         self.path = Path(path)
         self.size = self.path.stat().st_size
+        self.walk_damaged = walk_damaged
         self.good_bytes = 0
         self.complete = False
         self.problem = ''
         self.chunks = 0
         self.bad_records = 0
 
-    def __iter__(self) -> Iterator[McapSchema | McapChannel | McapMessage]:
+    def __iter__(self) -> Iterator[McapSchema | McapChannel | McapMessage | DamagedChunk]:
         from mcap.data_stream import ReadDataStream
 
         with self.path.open('rb') as f:
@@ -414,6 +476,7 @@ class McapScan:
                     self.problem = f'record at byte {self.good_bytes} is cut short'
                     return
                 body = f.read(length)
+                records: list | None
                 try:
                     records = self._records(op, body, ReadDataStream)
                 except Exception as exc:  # any parse failure means damaged data
@@ -424,6 +487,13 @@ class McapScan:
                     if op != _OP_CHUNK:
                         return
                     records = []  # a damaged chunk is skipped; its neighbours are fine
+                    if self.walk_damaged:
+                        why = (
+                            'CRC mismatch'
+                            if isinstance(exc, CRCValidationError)
+                            else f'does not parse ({type(exc).__name__})'
+                        )
+                        records = [_walk_chunk(body, offset=self.good_bytes, problem=why)]
                 self.good_bytes = f.tell()
                 if records is None:
                     self.complete = True
@@ -449,183 +519,3 @@ class McapScan:
         if op == _OP_HEADER:
             return []
         return []
-
-
-# -- repair --------------------------------------------------------------------
-@dataclass(frozen=True)
-class RepairResult:
-    """What :func:`repair_bag` did."""
-
-    bag: Path
-    mcap: Path
-    intact: bool  # the bag was complete: nothing was changed
-    messages: int = 0  # messages in the repaired bag
-    topics: dict[str, int] = field(default_factory=dict)
-    chunks: int = 0  # complete chunks recovered
-    dropped_bytes: int = 0  # unreadable bytes at the cut (0 if the data ended well)
-    skipped_chunks: int = 0  # damaged chunks left out
-    problem: str = ''  # what was wrong ('' if nothing)
-    backup: Path | None = None  # the original MCAP, kept
-
-
-def _locate_for_repair(path: Path) -> tuple[Path, Path]:
-    if not path.exists():
-        raise BagNotFoundError(f'{path}: no such file or directory')
-    if path.is_file():
-        if path.suffix != '.mcap':
-            raise NotABagError(f'{path}: not a bag directory or .mcap file')
-        return path.parent, path
-    if (path / 'metadata.yaml').exists():
-        try:
-            from ruamel.yaml import YAML
-
-            meta = YAML(typ='safe').load((path / 'metadata.yaml').read_text())
-            info = meta['rosbag2_bagfile_information']
-            storage = info.get('storage_identifier', '')
-            files = info.get('relative_file_paths', [])
-        except Exception:  # unreadable metadata is what repair is for
-            storage, files = 'mcap', []
-        if storage != 'mcap':
-            raise UnsupportedBagError(
-                f'{path}: storage {storage!r}, only MCAP bags can be repaired'
-            )
-        if len(files) == 1 and (path / Path(files[0]).name).is_file():
-            return path, path / Path(files[0]).name
-    mcaps = sorted(p for p in path.glob('*.mcap') if p.is_file())
-    if not mcaps:
-        if list(path.glob('*.db3')):
-            raise UnsupportedBagError(f'{path}: a sqlite3 bag; only MCAP bags can be repaired')
-        raise NotABagError(f'{path}: not a bag (no .mcap file)')
-    if len(mcaps) > 1:
-        raise UnsupportedBagError(
-            f'{path}: holds {len(mcaps)} .mcap files; repair one with bag-repair {mcaps[0]}'
-        )
-    return path, mcaps[0]
-
-
-def _bag_is_intact(bag: Path, mcap: Path) -> bool:
-    if not (bag / 'metadata.yaml').exists():
-        return False
-    try:
-        reader = Reader(bag)
-        reader.open()
-        reader.close()
-    except Exception:  # whatever rosbags trips over, the bag needs repair
-        return False
-    scan = McapScan(mcap)
-    for _ in scan:
-        pass
-    return scan.complete and not scan.bad_records
-
-
-def repair_bag(path: os.PathLike | str, *, backup: bool = True) -> RepairResult:
-    """Make a complete bag of one whose recorder was killed.
-
-    Every complete record of the MCAP file is copied, in file order and with
-    its log time, into a new MCAP (summary, indexes, footer) written through
-    rosbags under a temporary name; then the new file replaces the old one and
-    ``metadata.yaml`` is written from the content. A bag that opens cleanly is
-    left as it is.
-
-    Parameters
-    ----------
-    path : path-like
-        The bag directory (or its ``.mcap`` file).
-    backup : bool
-        Keep the original file as ``<name>.mcap.orig`` (unless one exists).
-
-    Raises
-    ------
-    BagError
-        Not a bag, no readable data, or a channel whose type cannot be defined.
-    """
-    bag, mcap = _locate_for_repair(Path(path))
-    if _bag_is_intact(bag, mcap):
-        return RepairResult(bag=bag, mcap=mcap, intact=True)
-    for stale in bag.glob('.repair-*'):  # left by a repair that was itself killed
-        shutil.rmtree(stale, ignore_errors=True)
-    tmp_root = bag / f'.repair-{os.getpid()}'
-    writer = Writer(tmp_root / mcap.stem, version=9, storage_plugin=StoragePlugin.MCAP)
-    writer.set_custom_data('acm_tools.repaired', 'bag-repair')
-    store = get_typestore(Stores.ROS2_JAZZY)
-    scan = McapScan(mcap)
-    schemas: dict[int, McapSchema] = {}
-    conns: dict[int, object] = {}
-    counts: dict[str, int] = {}
-    try:
-        writer.open()
-        for rec in scan:
-            if isinstance(rec, McapSchema):
-                schemas[rec.id] = rec
-            elif isinstance(rec, McapChannel) and rec.id not in conns:
-                conns[rec.id] = _add_channel(writer, store, rec, schemas.get(rec.schema_id), mcap)
-                counts.setdefault(rec.topic, 0)
-            elif isinstance(rec, McapMessage):
-                conn = conns.get(rec.channel_id)
-                if conn is None:
-                    raise CorruptBagError(
-                        f'{mcap}: message on channel {rec.channel_id}, which was never defined'
-                    )
-                _write_with_crc(writer, conn, rec.log_time, rec.data)
-                counts[conn.topic] += 1
-        if scan.good_bytes <= 8:
-            raise CorruptBagError(f'{mcap}: {scan.problem}')
-        if not conns:
-            raise CorruptBagError(f'{mcap}: no complete chunk to recover ({scan.problem})')
-        _close_chunk_with_crc(writer)
-        writer.close()
-    except BaseException:
-        if writer.storage is not None:
-            writer.abort()
-        shutil.rmtree(tmp_root, ignore_errors=True)
-        raise
-    kept = None
-    orig = mcap.with_name(mcap.name + '.orig')
-    if backup and not orig.exists():
-        try:
-            os.link(mcap, orig)  # the old inode stays as the backup: no copy
-        except OSError:
-            shutil.copy2(mcap, orig)
-        kept = orig
-    new_dir = tmp_root / mcap.stem
-    os.replace(new_dir / mcap.name, mcap)
-    mark_jazzy(new_dir)
-    os.replace(new_dir / 'metadata.yaml', bag / 'metadata.yaml')
-    shutil.rmtree(tmp_root, ignore_errors=True)
-    return RepairResult(
-        bag=bag,
-        mcap=mcap,
-        intact=False,
-        messages=sum(counts.values()),
-        topics=counts,
-        chunks=scan.chunks,
-        dropped_bytes=0 if scan.complete else scan.size - scan.good_bytes,
-        skipped_chunks=scan.bad_records,
-        problem=scan.problem,
-        backup=kept,
-    )
-
-
-def _add_channel(
-    writer: Writer, store: Typestore, channel: McapChannel, schema: McapSchema | None, mcap: Path
-):
-    if schema is None or not schema.data:
-        raise UnknownTypeError(f'{mcap}: topic {channel.topic} has no stored message definition')
-    text = schema.data.decode('utf-8', errors='replace')
-    register_definition(store, schema.name, text, encoding=schema.encoding)
-    try:
-        rihs01 = store.hash_rihs01(schema.name)
-    except Exception:  # a definition rosbags can store but not hash
-        raise UnknownTypeError(f'{mcap}: cannot hash the definition of {schema.name}') from None
-    try:
-        qos = parse_qos(channel.metadata.get('offered_qos_profiles', '') or [])
-    except Exception:  # damaged QoS text: the messages matter more
-        qos = []
-    return writer.add_connection(
-        channel.topic,
-        schema.name,
-        msgdef=text,
-        rihs01=rihs01,
-        serialization_format=channel.message_encoding,
-        offered_qos_profiles=qos,
-    )

@@ -39,7 +39,7 @@ from acm_bag.errors import (
     UnknownTypeError,
     UnsupportedBagError,
 )
-from acm_bag.typestore import bag_typestore, has_header, header_stamp_ns
+from acm_bag.typestore import bag_typestore, decode_cdr, has_header, header_stamp_ns
 
 __all__ = [
     'BLOCK_TOPIC',
@@ -207,7 +207,7 @@ class BagSource:
             if conn.msgdef.data or conn.msgtype not in definitions:
                 definitions[conn.msgtype] = (encoding, conn.msgdef.data)
         self.typestore = bag_typestore(definitions)
-        self._installed_matches: dict[str, bool] = {}  # see _decode_installed
+        self._installed_matches: dict[str, bool] = {}  # see decode_cdr
         self.message_count = self._reader.message_count
         self.start_ns = self._reader.start_time if self.message_count else 0
         self.end_ns = self._reader.end_time if self.message_count else 0
@@ -306,39 +306,14 @@ class BagSource:
                 f'{msg.topic}) in the bag or installed here'
             )
         try:
-            return self.typestore.deserialize_cdr(msg.data, msg.msgtype)
-        except Exception as exc:  # wrong bytes for the type, or rosbags' CDR quirk below
-            fallback = self._decode_installed(msg)
-            if fallback is not None:
-                return fallback
+            return decode_cdr(
+                self.typestore, msg.data, msg.msgtype, installed_matches=self._installed_matches
+            )
+        except Exception as exc:  # wrong bytes for the type (rclpy could not read them either)
             raise CorruptBagError(
                 f'{self.path}: message {msg.index} on {msg.topic} does not '
                 f'decode as {msg.msgtype} ({_one_line(exc)})'
             ) from None
-
-    def _decode_installed(self, msg: BagMessage):
-        """``msg`` deserialized by rclpy, if its installed type is the bag's; else None.
-
-        rosbags (0.11) rejects some messages as Fast-CDR 2 (Jazzy) serializes them: a
-        sequence that is empty, such as the edges of a PulseTrain in a CAS dropout
-        window, is followed by padding rosbags does not expect. rclpy reads them; it
-        is used only when the installed definition has the fields of the bag's own.
-        """
-        try:
-            from rclpy.serialization import deserialize_message
-
-            from acm_bag.typestore import message_class, project_typestore
-
-            if msg.msgtype not in self._installed_matches:
-                installed = project_typestore().fielddefs.get(msg.msgtype)
-                same = installed is not None
-                same = same and installed == self.typestore.fielddefs.get(msg.msgtype)
-                self._installed_matches[msg.msgtype] = same
-            if not self._installed_matches[msg.msgtype]:
-                return None
-            return deserialize_message(msg.data, message_class(msg.msgtype))
-        except Exception:  # no rclpy here, or the bytes are wrong for it too
-            return None
 
 
 def _one_line(exc: BaseException) -> str:

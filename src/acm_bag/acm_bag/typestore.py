@@ -12,7 +12,8 @@ comments and units included, in rosbag2's layout.
 
 Readers go the other way: :func:`bag_typestore` builds a typestore from the
 definitions stored in the bag itself, so an old bag still decodes after a
-message changed.
+message changed, and :func:`decode_cdr` deserializes a message with it (the one
+decode path of the bag reader and of ``bag-repair --salvage``).
 
 Nothing here imports rclpy; :func:`message_class` imports the generated Python
 message class (for publishers and subscriptions), which the rosidl packages
@@ -38,6 +39,7 @@ __all__ = [
     'HEADER_TYPE',
     'PROJECT_PACKAGES',
     'bag_typestore',
+    'decode_cdr',
     'ensure_type',
     'has_header',
     'header_stamp_ns',
@@ -202,6 +204,65 @@ def bag_typestore(definitions: Mapping[str, tuple[str, str]]) -> Typestore:
             with contextlib.suppress(UnknownTypeError):  # stays unknown; decode() says so
                 ensure_type(store, msgtype)
     return store
+
+
+def decode_cdr(
+    store: Typestore,
+    data: bytes | memoryview,
+    msgtype: str,
+    *,
+    installed_matches: dict[str, bool] | None = None,
+):
+    """Deserialize the CDR bytes of one ``msgtype`` message with ``store``.
+
+    rosbags (0.11) rejects some messages as Fast-CDR 2 (Jazzy) serializes them: a
+    sequence that is empty, such as the edges of a PulseTrain in a CAS dropout
+    window, is followed by padding rosbags does not expect. rclpy reads them; it
+    is used only when the installed definition has the fields of the store's own.
+
+    Parameters
+    ----------
+    store : Typestore
+        Knows ``msgtype`` (a bag's typestore, :func:`bag_typestore`).
+    data : bytes
+        The serialized message, CDR encapsulation header first.
+    msgtype : str
+        ``'pkg/msg/Name'``.
+    installed_matches : dict of str to bool, optional
+        A cache the caller keeps across calls: whether the installed definition
+        of a type is the store's (checked once per type).
+
+    Raises
+    ------
+    Exception
+        rosbags' error, when neither rosbags nor rclpy reads the bytes as the type.
+    """
+    try:
+        return store.deserialize_cdr(data, msgtype)
+    except Exception:  # wrong bytes for the type, or rosbags' CDR quirk above
+        fallback = _decode_installed(
+            store, data, msgtype, {} if installed_matches is None else installed_matches
+        )
+        if fallback is None:
+            raise
+        return fallback
+
+
+def _decode_installed(
+    store: Typestore, data: bytes | memoryview, msgtype: str, matches: dict[str, bool]
+):
+    """``data`` read by rclpy, if the installed type of ``msgtype`` is the store's; else None."""
+    try:
+        from rclpy.serialization import deserialize_message
+
+        if msgtype not in matches:
+            installed = project_typestore().fielddefs.get(msgtype)
+            matches[msgtype] = installed is not None and installed == store.fielddefs.get(msgtype)
+        if not matches[msgtype]:
+            return None
+        return deserialize_message(bytes(data), message_class(msgtype))
+    except Exception:  # no rclpy here, or the bytes are wrong for it too
+        return None
 
 
 def message_definition(store: Typestore, msgtype: str) -> str:

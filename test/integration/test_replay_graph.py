@@ -15,7 +15,7 @@ pytestmark = pytest.mark.ros
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 
 
-def _replay(spawn, *, tag, bag, enable):
+def _replay(spawn, *, tag, bag, enable, wall=False):
     from sensor_msgs.msg import JointState
 
     from acm_msgs.msg import SampledSignal
@@ -27,21 +27,19 @@ def _replay(spawn, *, tag, bag, enable):
         {'/lab/transmitted_force': SampledSignal, '/engine/crank_state': JointState}
     )
     ctl = ('-p', 'enable_at_s:=2.0') if enable else ('-p', 'enable:=false')
+    mode = ('-p', 'sync_blocks:=false') if wall else ()
     procs = [
-        spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
-        spawn(node_argv('acm_estimator', 'estimator'), name=f'est_{tag}'),
-        spawn(node_argv('acm_controller', 'controller', *ctl), name=f'ctl_{tag}'),
+        spawn(node_argv('acm_plant_sim', 'mount_sim', *mode), name=f'mount_{tag}'),
+        spawn(node_argv('acm_estimator', 'estimator', *mode), name=f'est_{tag}'),
+        spawn(node_argv('acm_controller', 'controller', *ctl, *mode), name=f'ctl_{tag}'),
     ]
-    argv = [
-        *node_argv('acm_bag', 'replay'),
-        str(BAGS / bag),
-        '--no-progress',
-        '--participants',
-        'mount_sim',
-        'estimator',
-        'controller',
-        name,
-    ]
+    argv = [*node_argv('acm_bag', 'replay'), str(BAGS / bag), '--no-progress']
+    if wall:
+        # As on a vehicle: paced by the wall clock, nobody waits for anybody. replay holds
+        # its first message until every topic it publishes has a matched subscriber.
+        argv += ['--wall', '--no-clock']
+    else:
+        argv += ['--participants', 'mount_sim', 'estimator', 'controller', name]
     replay = spawn(argv, name=f'replay_{tag}')
     wait_for(lambda: replay.poll() is not None, timeout=600.0, what='the replay')
     assert replay.wait(5) == 0, replay.tail()
@@ -82,6 +80,21 @@ def test_idle_vehicle_bag_replayed_through_the_graph_is_cancelled(spawn):
     print(f'\nreplayed idle bag: firing order {a_off:.1f} N -> {a_on:.2f} N ({db:.1f} dB)')
     assert a_off > 20.0
     assert db > 15.0  # as the simulated closed loop (about 20 dB)
+
+
+def test_idle_vehicle_bag_on_the_wall_clock_is_cancelled(spawn):
+    """The same bag at 1x wall time, the nodes in wall-clock mode (no block protocol)."""
+    t, f, tj, th = _replay(spawn, tag='vwall', bag='vehicle_idle_d', enable=True, wall=True)
+    off = (t > 0.7) & (t < 1.95)
+    on = t > 3.0
+    a_off = _order_amplitude(t[off], f[off], tj, th)
+    a_on = _order_amplitude(t[on], f[on], tj, th)
+    db = 20 * math.log10(a_off / a_on)
+    print(
+        f'\nidle bag on the wall clock: firing order {a_off:.1f} N -> {a_on:.2f} N ({db:.1f} dB)'
+    )
+    assert a_off > 20.0
+    assert db > 15.0
 
 
 def test_runup_vehicle_bag_replayed_through_the_graph_is_reduced(spawn):

@@ -66,3 +66,10 @@ def test_a_missing_bag_or_a_bad_duration_gives_one_line_and_exit_2(tmp_path, cap
     assert err == [f'acm-bench: {tmp_path / "nope"}: no such bag']
     assert main(['realtime', '--duration', '0', '--out', str(tmp_path / 'out')]) == 2
     assert 'expected a sim time > 0 s' in capsys.readouterr().err
+
+
+def test_after_an_empty_window_nothing_is_late():
+    cas, cmds = _run([3.0, 3.0, 12.0, 3.0], window_blocks=2)
+    stamp, start, _, t = cmds[1]
+    cmds[1] = (stamp, start, start, t)  # the ACM disabled: zero current until the next
+    assert late_commands(cas, cmds)['late'] == 0

@@ -164,6 +164,11 @@ class _CommandNode(Node):
             self._refuse('coil_sense', problem)
         else:
             self._senses.append(msg)
+            if not self.pcfg.sync_blocks:
+                # Wall time: sense it now, while the estimate of its block is still on the
+                # way, so that the command does not wait for it. In sim time the block
+                # does the same first (before its estimate): the same order.
+                self.consume_senses(int(msg.start_time_ns) + 1)
         self.gate.poll()
 
     def _refuse(self, topic: str, problem: str) -> None:

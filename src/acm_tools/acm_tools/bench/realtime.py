@@ -56,7 +56,8 @@ def late_commands(cas: dict[int, int], commands: list[tuple[int, int, int, int]]
     -------
     dict
         ``late``: commands received after the window of the command before them had run
-        out (the amplifier held zero current meanwhile), ``over_one_block``: commands
+        out (the amplifier held zero current meanwhile; an empty window, the ACM
+        disabled, runs out never), ``over_one_block``: commands
         received more than one block after their CAS block, ``missing``: CAS blocks
         (after the first command) without a command, ``block_ms``: the block length.
 
@@ -72,8 +73,10 @@ def late_commands(cas: dict[int, int], commands: list[tuple[int, int, int, int]]
     offset = min(t - end for end, t in cas.items())
     cmds = sorted(commands)
     late = 0
-    for (_, _, prev_end, _), (_, _, _, arrival) in itertools.pairwise(cmds):
-        if arrival > prev_end + offset:
+    for (_, prev_start, prev_end, _), (_, _, _, arrival) in itertools.pairwise(cmds):
+        # An empty window (the ACM disabled: zero current) is a command of its own, held
+        # until the next one: nothing runs out.
+        if prev_end > prev_start and arrival > prev_end + offset:
             late += 1
     over = sum(1 for stamp, _, _, t in cmds if stamp in cas and t - cas[stamp] > block_ns)
     first = cmds[0][0]

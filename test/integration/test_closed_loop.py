@@ -211,10 +211,16 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
 
 
 def test_closed_loop_repeats_bit_identically(spawn):
+    """Twice the same run, once with engine_sim waiting for every block before the next
+    (lead_blocks 0) and once a block ahead (the default): the same bits."""
     traces = []
-    for tag in ('rep_a', 'rep_b'):
+    for tag, lead in (('rep_a', 0), ('rep_b', 1)):
         probe, procs = _start_graph(
-            spawn, tag=tag, duration_s=1.5, controller_args=('-p', 'enable_at_s:=0.5')
+            spawn,
+            tag=tag,
+            duration_s=1.5,
+            controller_args=('-p', 'enable_at_s:=0.5'),
+            engine_args=('-p', f'lead_blocks:={lead}'),
         )
         wait_for(
             lambda p=procs: p['engine_sim'].poll() is not None,

@@ -121,6 +121,11 @@ WAITING_LOG_S = 1.0
 #: node 500 times a second.)
 POLL_PERIOD_S = 0.02
 
+#: Blocks that may be due at a participant in a running graph: the time source publishes
+#: block k+1 once every participant has answered block k-1 (engine_sim's ``lead_blocks``),
+#: so a node still at block k can have k+1 due too. More than that: it was left behind.
+MAX_DUE_BLOCKS = 2
+
 
 @dataclass
 class UpstreamRecord:
@@ -531,12 +536,13 @@ class BlockGate:
     settings : ParticipantSettings
         Whether to wait (sim time) and for how long.
     skip_stale : bool
-        For the real-time software (the controllers): when more than one block is
-        due, the node was left behind (stopped, then dropped by the time source);
+        For the real-time software (the controllers): when more than
+        :data:`MAX_DUE_BLOCKS` are due, the node was left behind (stopped, then
+        dropped by the time source);
         it reports the stale blocks done without processing them and computes the
         newest, with every input received meanwhile, as a controller that lost
         time must. A simulator of the physical world (mount_sim) processes every
-        block. In a running graph at most one block is due at a time.
+        block. In a running graph at most :data:`MAX_DUE_BLOCKS` are due at a time.
     """
 
     def __init__(
@@ -626,7 +632,7 @@ class BlockGate:
 
     def poll(self) -> None:
         """Process every due block whose inputs are complete (or whose wait timed out)."""
-        while self.skip_stale and self.wait and len(self._due) > 1:
+        while self.skip_stale and self.wait and len(self._due) > MAX_DUE_BLOCKS:
             _, end_ns, _ = self._due.popleft()
             self.skipped += 1
             self._resync = True

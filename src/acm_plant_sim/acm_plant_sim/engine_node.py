@@ -5,8 +5,11 @@ and publishes ``/engine/cas`` and ``/engine/cam`` (edge times of the 60-2 crank
 wheel and the cam), ``/lab/engine_displacement`` (the engine-side mount motion,
 the paper's exciter input) and ``/vehicle/engine_state``. In sim time it then
 publishes its ``BlockDone`` and ``/clock`` and waits for the participants of
-the block protocol (:mod:`acm_graph.sim_sync`) before the next block, so the
-graph runs as fast as its nodes allow and deterministically. With
+the block protocol (:mod:`acm_graph.sim_sync`), one block behind
+(``lead_blocks``): it publishes block k+1 once every participant has answered
+block k-1, so the engine and the estimator work on the next block while the
+mount and the controller finish this one. Each participant's inputs still gate
+its blocks, so the graph runs as fast as its nodes allow and deterministically. With
 ``real_time: true`` the same blocks are paced to the wall clock instead.
 """
 
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass
 
 from rclpy.node import Node
@@ -89,6 +93,16 @@ class TimeSourceSettings:
         low=0.0,
         high=10.0,
         description='extra wall-clock wait after all participants appeared (DDS matching)',
+    )
+    lead_blocks: int = setting(
+        1,
+        unit='1',
+        low=0,
+        high=1,
+        description='blocks the time source runs ahead of its slowest participant: 1 lets '
+        'the engine and the estimator compute the next block while the mount and the '
+        'controller finish this one (their inputs still gate each block: the same results); '
+        '0 waits for every block before the next',
     )
     drop_after_misses: int = setting(
         3,
@@ -256,21 +270,30 @@ def _run(node: EngineSimNode, executor) -> None:
         f'engine_sim: scenario {node.ecfg.scenario}, blocks of {cfg.block_s * 1e3:g} ms, '
         f'waiting for {list(node.source.participants) or "nobody"}; {kernels.status()}'
     )
-    wall0 = time.monotonic()
-    while not stop_requested() and (end_ns is None or node.sim.time_ns < end_ns):
-        t_end = node.publish_block(0)
-        node.sync.done(t_end)
-        node.publish_clock(t_end)
-        late = node.source.wait_block(t_end, spin_once)
+
+    def wait_for(t_wait: int) -> None:
+        late = node.source.wait_block(t_wait, spin_once)
         if late:
             node.late_blocks += 1
             node.last_late = late
             node.get_logger().warn(
-                f'block ending {t_end * 1e-9:.3f} s: no answer from {late}',
+                f'block ending {t_wait * 1e-9:.3f} s: no answer from {late}',
                 throttle_duration_sec=2.0,
             )
+
+    wall0 = time.monotonic()
+    ahead: deque[int] = deque()  # blocks published and not yet answered by everybody
+    while not stop_requested() and (end_ns is None or node.sim.time_ns < end_ns):
+        t_end = node.publish_block(0)
+        node.sync.done(t_end)
+        node.publish_clock(t_end)
+        ahead.append(t_end)
+        if len(ahead) > cfg.lead_blocks:
+            wait_for(ahead.popleft())
         if node.sequence % cfg.diagnostics_period_blocks == 0:
             node.publish_diagnostics(t_end)
+    while ahead and not stop_requested():
+        wait_for(ahead.popleft())
     wall = time.monotonic() - wall0
     node.publish_diagnostics(node.sim.time_ns)
     node.get_logger().info(

@@ -282,6 +282,7 @@ def _run(node: EngineSimNode, executor) -> None:
             )
 
     wall0 = time.monotonic()
+    cpu0 = time.process_time()
     ahead: deque[int] = deque()  # blocks published and not yet answered by everybody
     while not stop_requested() and (end_ns is None or node.sim.time_ns < end_ns):
         t_end = node.publish_block(0)
@@ -295,11 +296,12 @@ def _run(node: EngineSimNode, executor) -> None:
     while ahead and not stop_requested():
         wait_for(ahead.popleft())
     wall = time.monotonic() - wall0
+    cpu = time.process_time() - cpu0
     node.publish_diagnostics(node.sim.time_ns)
     node.get_logger().info(
         f'engine_sim: simulated {node.sim.time_ns * 1e-9:.3f} s in {wall:.3f} s wall '
         f'({node.sim.time_ns * 1e-9 / max(wall, 1e-9):.2f}x real time), '
-        f'{node.source.deadline_misses} deadline misses'
+        f'{node.source.deadline_misses} deadline misses, {cpu:.3f} s CPU'
     )
 
 

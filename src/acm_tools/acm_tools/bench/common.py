@@ -19,6 +19,7 @@ __all__ = [
     'db',
     'duration_ok',
     'engine_figures',
+    'engine_loop_cpu_s',
     'error',
     'machine_reference',
     'out_folder',
@@ -29,6 +30,7 @@ DEFAULT_OUT = 'out/bench'
 """Default ``--out`` folder of every command."""
 
 _RATIO = re.compile(r'simulated ([0-9.]+) s in ([0-9.]+) s wall .*?(\d+) deadline misses')
+_LOOP_CPU = re.compile(r'simulated [0-9.]+ s in .*? deadline misses, ([0-9.]+) s CPU')
 
 
 def engine_figures(text: str) -> tuple[float, float, int] | None:
@@ -37,6 +39,12 @@ def engine_figures(text: str) -> tuple[float, float, int] | None:
     if not m:
         return None
     return float(m.group(1)), float(m.group(2)), int(m.group(3))
+
+
+def engine_loop_cpu_s(text: str) -> float | None:
+    """engine_sim's own CPU time over its block loop [s] (its last log line), or None."""
+    m = _LOOP_CPU.search(text)
+    return float(m.group(1)) if m else None
 
 
 def machine_reference(repeats: int = 3) -> dict[str, float]:

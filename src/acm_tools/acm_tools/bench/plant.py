@@ -2,7 +2,8 @@
 
 Runs engine_sim + mount_sim (``--full``: also the estimator and the controller) as separate
 processes on the sim-time block protocol and prints the sim-time / wall-time ratio, CPU time
-and peak resident memory of each node, as a Markdown table, and writes ``plant.json``
+(in all, and per block over the block loop: without the start-up) and peak resident memory of
+each node, as a Markdown table, and writes ``plant.json``
 (``graph.json`` with ``--full``) with :func:`~acm_tools.bench.common.machine_reference`.
 """
 
@@ -17,6 +18,7 @@ from acm_tools.bench.common import (
     add_out,
     duration_ok,
     engine_figures,
+    engine_loop_cpu_s,
     error,
     machine_reference,
     out_folder,
@@ -42,14 +44,33 @@ def bench_plant(
             '-p', f'scenario:={scenario}', '-p', f'steady_speed_rpm:={rpm}', duration_s=duration_s
         )
         t0 = time.monotonic()
-        rc = runner.wait(engine, timeout_s=duration_s * 20 + 120)
+        others = [n for n in runner.nodes if n is not engine]
+        # The nodes' CPU when the block loop starts (engine_sim names its participants
+        # then): what they spend starting up is not the loop's.
+        loop_cpu0: dict[str, float] = {}
+        deadline = t0 + duration_s * 20 + 120
+        while engine.proc.poll() is None:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'engine_sim did not finish; see {engine.log_path}')
+            if not loop_cpu0 and 'waiting for [' in engine.output():
+                runner.sample()
+                loop_cpu0 = {n.name: n.cpu_s for n in others}
+            runner.sample()
+            time.sleep(0.1)
+        rc = engine.proc.returncode
         wall = time.monotonic() - t0
+        runner.sample()
     finally:
         codes = runner.stop()
     figures = engine_figures(engine.output())
     if rc != 0 or figures is None:
         raise RuntimeError(f'engine_sim failed (exit {rc}); see {engine.log_path}')
     sim_s, loop_wall_s, misses = figures
+    blocks = max(round(sim_s / 0.01), 1)
+    loop_cpu = {n.name: n.cpu_s - loop_cpu0[n.name] for n in others if n.name in loop_cpu0}
+    engine_cpu = engine_loop_cpu_s(engine.output())
+    if engine_cpu is not None:
+        loop_cpu[engine.name] = engine_cpu
     return {
         'scenario': scenario,
         'sim_time_s': sim_s,
@@ -61,6 +82,9 @@ def bench_plant(
         'nodes': {
             n.name: {
                 'cpu_s': round(n.cpu_s, 3),
+                'loop_cpu_ms_per_block': round(loop_cpu[n.name] * 1e3 / blocks, 3)
+                if n.name in loop_cpu
+                else None,
                 'peak_rss_mb': round(n.peak_rss_bytes / 2**20, 1),
                 'exit_code': codes.get(n.name),
             }
@@ -109,8 +133,10 @@ def run(args: argparse.Namespace) -> int:
         f'machine reference: 2e6 Python loop turns {ref["python_loop_s"]:.3f} s, mount plant '
         f'core over 0.2 s of sim time {ref["plant_core_s"]:.3f} s\n'
     )
-    print('| node | CPU [s] | peak RSS [MB] |\n|---|---|---|')
+    print('| node | CPU [s] | CPU per block in the loop [ms] | peak RSS [MB] |\n|---|---|---|---|')
     for name, n in res['nodes'].items():
-        print(f'| {name} | {n["cpu_s"]:.2f} | {n["peak_rss_mb"]:.0f} |')
+        per = n.get('loop_cpu_ms_per_block')
+        per_text = '-' if per is None else f'{per:.2f}'
+        print(f'| {name} | {n["cpu_s"]:.2f} | {per_text} | {n["peak_rss_mb"]:.0f} |')
     print(f'\nwrote {out / (stem + ".json")}')
     return 0

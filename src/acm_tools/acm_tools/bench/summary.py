@@ -179,6 +179,19 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             else ''
         )
         add_goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
+        ctl = graph['nodes'].get('controller', {}).get('loop_cpu_ms_per_block')
+        if ctl is not None:
+            per = ', '.join(
+                f'{name} {n["loop_cpu_ms_per_block"]:.2f}'
+                for name, n in graph['nodes'].items()
+                if n.get('loop_cpu_ms_per_block') is not None
+            )
+            add_goal(
+                goals,
+                'controller <= 1 ms CPU a block in the full graph (process, block loop)',
+                f'{ctl:.2f} ms (all nodes, ms a block: {per})',
+                ctl <= 1.0,
+            )
     if mem:
         for name, n in mem['nodes'].items():
             add_goal(

@@ -290,3 +290,23 @@ def test_the_wall_clock_run_is_judged_on_p99_max_and_late_commands(tmp_path):
     assert goal(latency_max_ms=12.0)['met'] is False
     assert goal(late=1)['met'] is False
     assert goal(missing=2)['met'] is False
+
+
+def test_the_demo_with_its_recorder_is_judged_against_the_graph_alone(tmp_path):
+    graph = {'realtime_factor': 2.0, 'nodes': {}}
+    (tmp_path / 'graph.json').write_text(json.dumps(graph))
+    log = tmp_path / 'demo' / 'logs' / 'engine_sim.log'
+    log.parent.mkdir(parents=True)
+
+    def goal(wall_s):
+        log.write_text(
+            '[INFO] [1.0] [engine_sim]: engine_sim: simulated 6.000 s in '
+            f'{wall_s:.3f} s wall (x real time), 0 deadline misses, 1.0 s CPU\n'
+        )
+        _, data = summarize(tmp_path)
+        (row,) = [g for g in data['goals'] if g['goal'].startswith('acm-demo with its recorder')]
+        return row
+
+    assert goal(3.6)['met'] is True  # 1.67x against 2x: 0.83
+    assert '1.67x against 2.00x without it: 0.83' in goal(3.6)['measured']
+    assert goal(4.0)['met'] is False  # 1.5x: 0.75

@@ -23,7 +23,7 @@ import json
 import subprocess
 from pathlib import Path
 
-from acm_tools.bench.common import add_out, error
+from acm_tools.bench.common import add_out, engine_figures, error
 from acm_tools.bench.control_tables import LONG_IDLE_KEY, long_idle_table, operating_points
 from acm_tools.bench.pullin import contact_counts
 from acm_tools.bench.summary_goals import (
@@ -179,6 +179,16 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             else ''
         )
         add_goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
+        demo_log = folder / 'demo' / 'logs' / 'engine_sim.log'
+        demo = engine_figures(demo_log.read_text(errors='replace')) if demo_log.exists() else None
+        if demo is not None and demo[1] > 0:
+            with_rec = demo[0] / demo[1]
+            add_goal(
+                goals,
+                "acm-demo with its recorder (record --sync) keeps >= 0.8 of the graph's speed",
+                f'{with_rec:.2f}x against {rf:.2f}x without it: {with_rec / rf:.2f}',
+                with_rec / rf >= 0.8,
+            )
         ctl = graph['nodes'].get('controller', {}).get('loop_cpu_ms_per_block')
         if ctl is not None:
             per = ', '.join(

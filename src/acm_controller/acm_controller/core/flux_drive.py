@@ -152,11 +152,18 @@ class FluxWindow:
 
 
 def _needs(
-    actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: float, b: float
+    actuator: ActuatorParams,
+    force: np.ndarray,
+    gaps: tuple[np.ndarray, np.ndarray],
+    dt: float,
+    b: float,
 ) -> tuple[float, float]:
-    """Peak voltage [V] and peak current [A] of the split with hand-over ``b``."""
+    """Peak voltage [V] and peak current [A] of the split with hand-over ``b``.
+
+    ``gaps``: the coils' gaps along the planned runner motion (:func:`coil_gaps`) [m].
+    """
     l1, l2 = flux_for_force(actuator, force, hand_over_n=b)
-    g1, g2 = coil_gaps(actuator, runner)
+    g1, g2 = gaps
     r = actuator.coil_resistance_ohm
     peak_v = 0.0
     peak_i = 0.0
@@ -173,20 +180,21 @@ def _best_hand_over(
 ) -> tuple[float, float, float]:
     """Hand-over force with the lowest peak voltage: (b [N], peak V, peak A)."""
     peak = float(np.max(np.abs(force)))
+    gaps = coil_gaps(actuator, runner)  # the same for every b
     lo, hi = 0.02 * peak, 1.5 * peak
     x1 = hi - _GOLDEN * (hi - lo)
     x2 = lo + _GOLDEN * (hi - lo)
-    f1 = _needs(actuator, force, runner, dt, x1)
-    f2 = _needs(actuator, force, runner, dt, x2)
+    f1 = _needs(actuator, force, gaps, dt, x1)
+    f2 = _needs(actuator, force, gaps, dt, x2)
     for _ in range(18):
         if f1[0] <= f2[0]:
             hi, x2, f2 = x2, x1, f1
             x1 = hi - _GOLDEN * (hi - lo)
-            f1 = _needs(actuator, force, runner, dt, x1)
+            f1 = _needs(actuator, force, gaps, dt, x1)
         else:
             lo, x1, f1 = x1, x2, f2
             x2 = lo + _GOLDEN * (hi - lo)
-            f2 = _needs(actuator, force, runner, dt, x2)
+            f2 = _needs(actuator, force, gaps, dt, x2)
     return (x1, *f1) if f1[0] <= f2[0] else (x2, *f2)
 
 

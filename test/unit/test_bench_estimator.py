@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from acm_tools.bench.estimator import bench_estimator
+from acm_tools.bench.estimator_geometry import bench_geometry
 from acm_tools.bench.estimator_stats import error_stats, segment_phasors
-from acm_tools.bench.estimator_tables import markdown_table, wheels_table
+from acm_tools.bench.estimator_tables import geometry_table, markdown_table, wheels_table
 from acm_tools.bench.estimator_wheels import CONDITIONS, bench_wheels
 
 F0 = 10.0 * np.exp(1j * math.radians(30.0))
@@ -96,6 +97,7 @@ def test_short_benchmark_at_1500_rpm_has_finite_small_errors():
         averaging=(None, 0.5, 'all'),
         log=lambda *_: None,
         wheels=False,
+        geometry=False,
     )
     row = res['points']['steady 1500 rpm']
     # the high-passed truth matches the raw demodulation over the whole interval
@@ -146,3 +148,29 @@ def test_short_wheel_bench_10us_rough_wheel_no_false_fault_and_a_learned_table()
     assert abs(pt['variants']['learned']['whole']['phase_bias_deg']) < 3.0
     text = '\n'.join(wheels_table(rows))
     assert '10 us, 0.08 deg + 0.1 deg run-out' in text and 'steady 3000 rpm' in text
+
+
+def test_second_engine_default_geometry_is_off_at_3000_rpm_and_close_at_idle():
+    from acm_estimator.core.gain_map import load_gain_map
+    from acm_estimator.node import default_gain_map_file
+
+    res = bench_geometry(
+        gain_map=load_gain_map(default_gain_map_file()),
+        log=lambda *_: None,
+        settle_s=0.5,
+        measure_s=1.0,
+        points=['idle D 750 rpm', 'steady 3000 rpm'],
+    )
+    assert set(res['learning']['revolutions'].values()) == {400}
+    # the two tables differ by the inertia patterns' difference (0.004 deg RMS), not more
+    assert 0.002 < res['learning']['table_difference_rms_deg'] < 0.008
+    idle = res['points']['idle D 750 rpm']['default_vs_true']
+    fast = res['points']['steady 3000 rpm']['default_vs_true']
+    assert idle['segments'] == fast['segments'] == 5
+    # measured with 4 s: +0.43 % at idle, -11.7 % at 3000 rev/min (docs/engine_model.md)
+    assert 0.2 < idle['amplitude_mean_pct'] < 0.7
+    assert -14.0 < fast['amplitude_mean_pct'] < -9.0
+    for p in res['points'].values():
+        assert p['faults'] == {'true geometry': {}, 'default geometry': {}}
+    text = '\n'.join(geometry_table(res))
+    assert 'steady 3000 rpm' in text and 'stroke 0.0815 m' in text

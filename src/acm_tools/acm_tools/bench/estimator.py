@@ -65,6 +65,9 @@ Wheels and timers
     The decoder's false faults, the tooth learning and the accuracy with timers
     of 1 and 10 us and rough wheels (0.08 deg tooth errors with run-out), in short
     runs: :mod:`acm_tools.bench.estimator_wheels`.
+A second engine
+    A 1.6 l engine whose tooth table is learned with its own geometry and with the
+    defaults: what the geometry settings are worth (:mod:`acm_tools.bench.estimator_geometry`).
 
 The runs are made in :mod:`acm_tools.bench.estimator_sim`, judged in
 :mod:`acm_tools.bench.estimator_stats` and tabulated in :mod:`acm_tools.bench.estimator_tables`.
@@ -127,6 +130,7 @@ def bench_estimator(
     gain_map: GainMap | None = None,
     tooth_table: ToothTable | None = None,
     wheels: bool = True,
+    geometry: bool = True,
 ) -> dict:
     """Accuracy against averaging time, run-up tracking, lock and compute time.
 
@@ -149,6 +153,9 @@ def bench_estimator(
     wheels : bool
         Also the wheel and timer conditions
         (:func:`acm_tools.bench.estimator_wheels.bench_wheels`, about 25 s).
+    geometry : bool
+        Also the second engine
+        (:func:`acm_tools.bench.estimator_geometry.bench_geometry`, about 10 s).
 
     Returns
     -------
@@ -156,7 +163,7 @@ def bench_estimator(
         JSON-ready: ``settings``, and per operating point ``accuracy`` (per
         tooth-table variant, one row per averaging time) or ``runup``, and
         ``lock`` and ``compute``; ``wheels``: one row per wheel and timer
-        condition.
+        condition; ``geometry``: the second engine.
     """
     from acm_estimator.core.gain_map import load_gain_map
     from acm_estimator.core.settings import EstimatorSettings
@@ -252,6 +259,11 @@ def bench_estimator(
 
         res['wheels'] = bench_wheels(gain_map=gm, log=log)
         log(f'  wheels and timers ({time.monotonic() - t_start:.0f} s)')
+    if geometry:
+        from acm_tools.bench.estimator_geometry import bench_geometry
+
+        res['geometry'] = bench_geometry(gain_map=gm, log=log)
+        log(f'  second engine ({time.monotonic() - t_start:.0f} s)')
     res['wall_s'] = time.monotonic() - t_start
     res['load_average'] = {
         'before': load_before,

@@ -6,7 +6,7 @@ import math
 
 from acm_tools.bench.estimator import LOCK_PHASES, TINY
 
-__all__ = ['markdown_table', 'wheels_table']
+__all__ = ['geometry_table', 'markdown_table', 'wheels_table']
 
 
 def _avg_label(seg) -> str:
@@ -103,6 +103,7 @@ def markdown_table(res: dict) -> str:
                 f'{faults} |'
             )
     lines += wheels_table(res.get('wheels', []))
+    lines += geometry_table(res.get('geometry'))
     la = res.get('load_average', {})
     lines += [
         '',
@@ -167,4 +168,38 @@ def wheels_table(rows: list[dict]) -> list[str]:
                 f'{b["single"]["phase_rms_deg"]:.2f} | {a["whole"]["phase_bias_deg"]:+.2f} / '
                 f'{b["whole"]["phase_bias_deg"]:+.2f} | {sweep} |'
             )
+    return lines
+
+
+def geometry_table(res: dict | None) -> list[str]:
+    """Lines of the second-engine table (:mod:`acm_tools.bench.estimator_geometry`); [] if none."""
+    if not res:
+        return []
+    g = res['engine']
+    lines = [
+        '',
+        f'A second engine (stroke {g["stroke_m"]:g} m, con-rod {g["conrod_length_m"]:g} m, '
+        f'reciprocating mass {g["reciprocating_mass_kg"]:g} kg, J0 '
+        f'{g["crank_inertia_kg_m2"]:g} kg m^2): its tooth table learned in its coast-down '
+        'with its own geometry and with the default geometry (tables '
+        f'{res["learning"]["table_difference_rms_deg"]:.4f} deg RMS apart). 0.2 s segments: '
+        'the default-geometry estimate against the true-geometry one (mean / largest), and '
+        "each against the load-cell truth (the shipped gain map is the default engine's, so "
+        'these carry its mismatch). docs/engine_model.md: why the coast-down cannot find the '
+        'geometry itself.',
+        '',
+        '| operating point | default vs true geometry: amplitude [%] | phase [deg] '
+        '| vs truth, true geometry: amplitude bias [%] / phase bias [deg] '
+        '| vs truth, default geometry |',
+        '|---|---|---|---|---|',
+    ]
+    for name, p in res['points'].items():
+        d, t = p['default_vs_true'], p['vs_truth']
+        a, b = t['true geometry'], t['default geometry']
+        lines.append(
+            f'| {name} | {d["amplitude_mean_pct"]:+.2f} / {d["amplitude_max_pct"]:.2f} | '
+            f'{d["phase_mean_deg"]:+.2f} / {d["phase_max_deg"]:.2f} | '
+            f'{a["amplitude_bias_pct"]:+.1f} / {a["phase_bias_deg"]:+.2f} | '
+            f'{b["amplitude_bias_pct"]:+.1f} / {b["phase_bias_deg"]:+.2f} |'
+        )
     return lines

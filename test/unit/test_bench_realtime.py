@@ -33,10 +33,10 @@ def test_commands_within_their_windows_are_on_time():
     }
 
 
-def test_a_command_after_the_window_before_it_ran_out_is_late():
-    # Windows of two blocks: the command of block 3 comes 12 ms after its block, 2 ms after
-    # the window of block 2 ended.
-    cas, cmds = _run([3.0, 3.0, 12.0, 3.0], window_blocks=2)
+def test_a_command_after_the_block_that_needed_it_is_late():
+    # Windows of one block: the command of block 3 comes 12 ms after its block, 2 ms after
+    # the block running past the window of block 2 had arrived.
+    cas, cmds = _run([3.0, 3.0, 12.0, 3.0], window_blocks=1)
     r = late_commands(cas, cmds)
     assert r['late'] == 1 and r['over_one_block'] == 1
     # With windows of three blocks the same delay is covered by the window before.
@@ -49,9 +49,12 @@ def test_blocks_without_a_command_are_counted():
     assert late_commands(cas, cmds)['missing'] == 2
 
 
-def test_the_bag_clock_is_mapped_by_the_least_delayed_cas_block():
-    cas, cmds = _run([3.0] * 4, window_blocks=2)
-    cas[2 * BLOCK] += 4 * MS  # one CAS block delivered late does not shift the mapping
+def test_a_source_that_falls_behind_the_wall_clock_makes_nothing_late():
+    # Each block 0.5 ms later than the one before (the replay drifting): what is late is
+    # judged against the arrival of the block that needs the command, not a fixed clock.
+    cas, cmds = _run([3.0] * 200, window_blocks=1)
+    cas = {end: t + (end // BLOCK) * MS // 2 for end, t in cas.items()}
+    cmds = [(s, a, b, t + (s // BLOCK) * MS // 2) for s, a, b, t in cmds]
     assert late_commands(cas, cmds)['late'] == 0
 
 
@@ -69,7 +72,7 @@ def test_a_missing_bag_or_a_bad_duration_gives_one_line_and_exit_2(tmp_path, cap
 
 
 def test_after_an_empty_window_nothing_is_late():
-    cas, cmds = _run([3.0, 3.0, 12.0, 3.0], window_blocks=2)
+    cas, cmds = _run([3.0, 3.0, 12.0, 3.0], window_blocks=1)
     stamp, start, _, t = cmds[1]
     cmds[1] = (stamp, start, start, t)  # the ACM disabled: zero current until the next
     assert late_commands(cas, cmds)['late'] == 0

@@ -87,3 +87,17 @@ def test_a_bad_ros_argument_is_one_line_and_exit_2(args, says):
     ours = [line for line in proc.stderr.splitlines() if line.startswith('engine_sim: ')]
     assert len(ours) == 1 and says in ours[0], proc.stderr
     assert 'Traceback' not in proc.stderr and ', at /' not in ours[0]
+
+
+def test_the_start_up_objects_are_left_out_of_later_collections():
+    # In its own interpreter: a full collection after quiet_collector walks only new objects.
+    r, _ = _run("""
+        import gc, time
+        import numpy  # noqa: F401 (a start-up's worth of objects)
+        from acm_graph.node_main import quiet_collector
+        before = len(gc.get_objects())
+        quiet_collector()
+        print(gc.get_freeze_count() >= before // 2, len(gc.get_objects()) < before // 10)
+    """)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ['True', 'True']

@@ -40,6 +40,7 @@ from __future__ import annotations
 import contextlib
 import cProfile
 import faulthandler
+import gc
 import os
 import re
 import signal
@@ -61,6 +62,7 @@ __all__ = [
     'CONFIG_ERRORS',
     'TEARDOWN_S',
     'make_executor',
+    'quiet_collector',
     'run_node',
     'spin',
     'spin_once',
@@ -117,6 +119,20 @@ def make_executor() -> Executor:
     from rclpy.experimental import EventsExecutor
 
     return EventsExecutor()
+
+
+def quiet_collector() -> None:
+    """Move everything the start-up made into the collector's permanent generation.
+
+    Python's full (generation 2) collection walks every tracked object: with the modules,
+    numpy, rclpy and the node itself that took 20-70 ms in mount_sim, the estimator and
+    the controller, about once a minute, and on the wall clock such a pause delays a
+    coil command past its window (``acm-bench realtime``). Frozen, the collections walk
+    only what the run allocates (none over 2 ms in the same runs). Called once, after the
+    node is built.
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def spin_once(executor: Executor, timeout_s: float) -> None:
@@ -198,6 +214,7 @@ def run_node(
         node = factory()
         executor = make_executor()
         executor.add_node(node)
+        quiet_collector()
         if run is not None:
             run(node, executor)
         else:

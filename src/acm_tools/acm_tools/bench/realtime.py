@@ -9,9 +9,10 @@ come from that recording:
 
 * the latency from a CAS block to the coil command computed from it (median, 99th
   percentile, largest), as :func:`acm_tools.bench.latency.bench_latency` pairs them;
-* **late commands**: a command that arrived after the amplifier needed it, that is after the
-  newest window it had (the command before) had run out, so the amplifier held zero current
-  in between; and commands that took longer than one block;
+* **late commands**: a command that arrived after the amplifier needed it, that is after a
+  block running past the newest window it had (the command before's) had arrived, so the
+  amplifier held zero current for part of that block; and commands that took longer than
+  one block;
 * blocks without a command, and each node's CPU time per block during the replay.
 
 The recorder's receive time stands for the amplifier's: both subscribe to the same
@@ -55,28 +56,30 @@ def late_commands(cas: dict[int, int], commands: list[tuple[int, int, int, int]]
     Returns
     -------
     dict
-        ``late``: commands received after the window of the command before them had run
-        out (the amplifier held zero current meanwhile; an empty window, the ACM
-        disabled, runs out never), ``over_one_block``: commands
-        received more than one block after their CAS block, ``missing``: CAS blocks
-        (after the first command) without a command, ``block_ms``: the block length.
-
-    The bag's clock is mapped to the wall clock by the earliest CAS block (the smallest
-    receive time minus window end: the least delayed delivery).
+        ``late``: commands that came after the amplifier needed them: the window of the
+        command before had run out within a block that had already arrived (the CAS
+        block of the same window stands for the mount's displacement block, which comes
+        from the same source at the same time), so the amplifier held zero current for
+        part of it; an empty window (the ACM disabled) runs out never.
+        ``over_one_block``: commands received more than one block after their CAS block.
+        ``missing``: CAS blocks (after the first command) without a command.
+        ``block_ms``: the block length.
     """
+    import bisect
+
     import numpy as np
 
     if not cas or not commands:
         raise ValueError('no CAS blocks or no commands to compare')
-    ends = np.array(sorted(cas))
-    block_ns = float(np.median(np.diff(ends))) if ends.size > 1 else 0.0
-    offset = min(t - end for end, t in cas.items())
+    ends = sorted(cas)
+    block_ns = float(np.median(np.diff(ends))) if len(ends) > 1 else 0.0
     cmds = sorted(commands)
     late = 0
     for (_, prev_start, prev_end, _), (_, _, _, arrival) in itertools.pairwise(cmds):
-        # An empty window (the ACM disabled: zero current) is a command of its own, held
-        # until the next one: nothing runs out.
-        if prev_end > prev_start and arrival > prev_end + offset:
+        if prev_end <= prev_start:
+            continue
+        j = bisect.bisect_right(ends, prev_end)  # the first block that runs past the window
+        if j < len(ends) and arrival > cas[ends[j]]:
             late += 1
     over = sum(1 for stamp, _, _, t in cmds if stamp in cas and t - cas[stamp] > block_ns)
     first = cmds[0][0]

@@ -440,6 +440,15 @@ def test_shipped_parameter_file_lists_every_setting_with_its_default_and_a_comme
             assert '#' in line, line
 
 
+def test_shipped_parameter_file_lists_the_time_source_settings_too():
+    from acm_plant_sim.engine_node import TimeSourceSettings
+
+    params = yaml.safe_load(YAML_FILE.read_text())['engine_sim']['ros__parameters']
+    for f in dataclasses.fields(TimeSourceSettings):
+        want = list(f.default) if isinstance(f.default, tuple) else f.default
+        assert params[f.name] == want, f.name
+
+
 @pytest.mark.parametrize('rpm', [750.0, 1500.0, 3000.0])
 def test_every_edge_lies_in_its_block_window_even_at_the_start(rpm):
     # At 3000 rev/min with seed 1 the jitter once stamped the first edge at -1 us.

@@ -102,3 +102,17 @@ engine_sim:
     # -- outputs and integration --
     displacement_rate_hz: 10000.0           # [Hz] sample rate of the mount displacement and of the truth signals (>= 100 and <= 1e+06)
     integration_step_ns: 50000              # [ns] fixed RK4 step; must divide the displacement sample period (>= 1000 and <= 200000)
+
+    # -- time source: blocks, participants, pacing (acm_plant_sim.engine_node.TimeSourceSettings) --
+    block_s: 0.01                             # [s] block length: the time advanced per step of the graph (>= 0.001 and <= 0.1)
+    duration_s: 0.0                           # [s] simulated time to run, then stop (0: run until interrupted) (>= 0 and <= 1e+06)
+    real_time: false                          # pace blocks to the wall clock instead of sim time
+    rate_factor: 1.0                          # [1] in real_time mode, sim seconds per wall second (>= 0.01 and <= 100)
+    participants: ['auto']                    # node names the sim-time source waits for each block; ['auto']: every node of the block protocol found within 5 s of the start (and on while more appear); ['']: nobody
+    block_timeout_s: 2.0                      # [s] wall-clock wait for the participants of a block before going on (>= 0.01 and <= 60)
+    startup_timeout_s: 30.0                   # [s] wall-clock wait for every participant to appear before the first block (>= 0 and <= 600)
+    settle_s: 0.5                             # [s] extra wall-clock wait after all participants appeared (DDS matching) (>= 0 and <= 10)
+    lead_blocks: 1                            # [1] blocks the time source runs ahead of its slowest participant: 1 lets the engine and the estimator compute the next block while the mount and the controller finish this one (their inputs still gate each block: the same results); 0 waits for every block before the next (>= 0 and <= 1)
+    drop_after_misses: 3                      # [1] consecutive misses after which a participant is no longer waited for (>= 1 and <= 1000)
+    exit_when_done: true                      # exit (code 0) when duration_s has been simulated
+    diagnostics_period_blocks: 10             # [1] publish /diagnostics every this many blocks (>= 1 and <= 10000)

@@ -40,8 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         default='sim',
         choices=('sim', 'wall'),
         help='log times of the bag: sim (record --sync, the default: the graph waits for '
-        'the recorder) or wall (receive time of a recorder that only listens, for '
-        'acm-bench latency)',
+        'the recorder) or wall (receive time of a recorder that only listens, and the time '
+        'source waiting for each block before the next: for acm-bench latency)',
     )
     args = p.parse_args(argv)
     if not 0.5 < args.on_at < args.duration - 0.5:
@@ -77,8 +77,11 @@ def main(argv: list[str] | None = None) -> int:
             '-p',
             f'mode:={args.mode}',
         )
+        # For acm-bench latency the time source waits for each block before the next:
+        # a block ahead, the next CAS block goes out before this block's command.
+        lead = ('-p', 'lead_blocks:=0') if args.bag_clock == 'wall' else ()
         engine = runner.start_time_source(
-            '-p', 'scenario:=idle_d', '-p', 'settle_s:=1.0', duration_s=args.duration
+            '-p', 'scenario:=idle_d', '-p', 'settle_s:=1.0', *lead, duration_s=args.duration
         )
         rc = runner.wait(engine, timeout_s=args.duration * 60 + 120)
         time.sleep(0.5)

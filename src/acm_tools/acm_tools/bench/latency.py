@@ -8,7 +8,7 @@ from pathlib import Path
 
 from acm_tools.bench.common import add_out, error, out_folder
 
-__all__ = ['SIM_CLOCK_BEFORE_NS', 'add_parser', 'bench_latency', 'run']
+__all__ = ['SIM_CLOCK_BEFORE_NS', 'add_parser', 'bench_latency', 'latency_stats', 'run']
 
 #: Log times below this are a sim clock (it starts at 0), not the wall clock [ns].
 SIM_CLOCK_BEFORE_NS = 10**17
@@ -30,7 +30,6 @@ def bench_latency(bag: Path) -> dict:
         (``record --sync``, custom data ``acm_tools.clock: sim``) or header
         stamps: they hold no wall-clock delay.
     """
-    import numpy as np
 
     from acm_bag.errors import BagError
     from acm_bag.replay import BagSource
@@ -59,9 +58,23 @@ def bench_latency(bag: Path) -> dict:
                 cmd[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = (
                     m.log_time_ns
                 )
+    res = latency_stats(cas, cmd)
+    if res is None:
+        raise BagError(f'{bag}: no /engine/cas block with a matching /acm/coil_command')
+    return res
+
+
+def latency_stats(cas: dict[int, int], cmd: dict[int, int]) -> dict | None:
+    """Blocks, median, 99th percentile and largest latency [ms] of the paired blocks.
+
+    ``cas``: CAS window end -> receive time [ns]; ``cmd``: command stamp (the block end it
+    was computed after) -> receive time [ns]. None when no block has both.
+    """
+    import numpy as np
+
     lat = np.array([cmd[k] - cas[k] for k in cas if k in cmd]) * 1e-6
     if len(lat) == 0:
-        raise BagError(f'{bag}: no /engine/cas block with a matching /acm/coil_command')
+        return None
     return {
         'blocks': len(lat),
         'median_ms': float(np.median(lat)),

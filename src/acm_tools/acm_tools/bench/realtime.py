@@ -8,7 +8,7 @@ stamps on the wall clock) keeps ``/engine/cas`` and ``/acm/coil_command``, and t
 come from that recording:
 
 * the latency from a CAS block to the coil command computed from it (median, 99th
-  percentile, largest), as :func:`acm_tools.bench.latency.bench_latency` pairs them;
+  percentile, largest), paired as :func:`acm_tools.bench.latency.latency_stats` pairs them;
 * **late commands**: a command that arrived after the amplifier needed it, that is after a
   block running past the newest window it had (the command before's) had arrived, so the
   amplifier held zero current for part of that block; and commands that took longer than
@@ -142,7 +142,7 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
     """
     import numpy as np
 
-    from acm_tools.bench.latency import bench_latency
+    from acm_tools.bench.latency import latency_stats
     from acm_tools.graph_runner import GraphRunner
 
     folder = out / 'realtime'
@@ -190,7 +190,9 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
     if replay.proc.returncode != 0 or any(c not in (0, None) for c in codes.values()):
         raise RuntimeError(f'a node failed ({codes}); logs in {folder / "logs"}')
     cas, commands = _read_run(run_bag)
-    lat = bench_latency(run_bag)
+    lat = latency_stats(cas, {c[0]: c[3] for c in commands})
+    if lat is None:
+        raise ValueError(f'{run_bag}: no /engine/cas block with a matching /acm/coil_command')
     late = late_commands(cas, commands)
     blocks = len(cas)
     cpu = {name: (cpu1[name] - cpu0[name]) * 1e3 / max(blocks, 1) for name in cpu1}

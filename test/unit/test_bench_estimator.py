@@ -160,6 +160,8 @@ def test_second_engine_default_geometry_is_off_at_3000_rpm_and_close_at_idle():
         settle_s=0.5,
         measure_s=1.0,
         points=['idle D 750 rpm', 'steady 3000 rpm'],
+        rpm_grid=[700.0, 750.0, 800.0, 2900.0, 3000.0],
+        load_grid=[0.1, 0.2, 0.4],
     )
     assert set(res['learning']['revolutions'].values()) == {400}
     # the two tables differ by the inertia patterns' difference (0.004 deg RMS), not more
@@ -171,6 +173,12 @@ def test_second_engine_default_geometry_is_off_at_3000_rpm_and_close_at_idle():
     assert 0.2 < idle['amplitude_mean_pct'] < 0.7
     assert -14.0 < fast['amplitude_mean_pct'] < -9.0
     for p in res['points'].values():
-        assert p['faults'] == {'true geometry': {}, 'default geometry': {}}
+        assert p['faults'] == {'true geometry': {}, 'default geometry': {}, 'own map': {}}
+    # the shipped map is the 2.0 l engine's: about +52 % on this one; its own in-situ map,
+    # calibrated on another car of the model, brings idle within 2 % and 1.5 deg
+    shipped = res['points']['idle D 750 rpm']['vs_truth']['true geometry']
+    own = res['points']['idle D 750 rpm']['vs_truth']['own map']
+    assert shipped['amplitude_bias_pct'] > 40.0
+    assert abs(own['amplitude_bias_pct']) < 2.0 and abs(own['phase_bias_deg']) < 1.5
     text = '\n'.join(geometry_table(res))
     assert 'steady 3000 rpm' in text and 'stroke 0.0815 m' in text

@@ -338,6 +338,8 @@ def record_lab_bags(
     seed: int,
     duration_s: float,
     coast_down: bool = True,
+    engine_params: Path | None = None,
+    engine: EngineSettings | None = None,
     log=print,
 ) -> list[LabBag]:
     """Record one calibration bag per grid node with the simulator's node graph.
@@ -355,18 +357,23 @@ def record_lab_bags(
         The simulated car (its tooth errors, cylinders, combustion).
     duration_s : float
         Sim time per node [s] (settling plus measuring).
+    engine_params : Path, optional
+        An engine_sim parameter file for the car's engine (``--params-file``; the
+        grid node's scenario, seed, speed and load override it), and ``engine``,
+        the settings it holds (its coast-down length).
     """
     out = Path(out)
+    base_args = ['--params-file', str(engine_params)] if engine_params else []
     out.mkdir(parents=True, exist_ok=True)
     logs = out / 'logs'
     topics = INSITU_TOPICS if insitu else PREBUILT_TOPICS
     if coast_down:
-        es = EngineSettings()
+        es = engine or EngineSettings()
         _run_graph(
             out / 'coast_down',
             logs / 'coast_down',
             topics=PREBUILT_TOPICS[:3],
-            engine_args=['-p', 'scenario:=coast_down', '-p', f'seed:={seed}'],
+            engine_args=[*base_args, '-p', 'scenario:=coast_down', '-p', f'seed:={seed}'],
             duration_s=es.coast_down_duration_s,
             plant='none',
         )
@@ -382,6 +389,7 @@ def record_lab_bags(
                 duration_s=duration_s,
                 plant='insitu' if insitu else 'passive',
                 engine_args=[
+                    *base_args,
                     '-p',
                     'scenario:=steady',
                     '-p',

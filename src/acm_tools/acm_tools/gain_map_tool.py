@@ -16,7 +16,9 @@ such bags, plus a coast-down bag for the wheel's tooth-pitch errors,
 ``--coast-down BAG`` or a ``coast_down/`` bag beside them), or, without
 ``--bags``, operating points run on the simulator's cores in this process
 (fast, the same numbers the nodes would publish). ``acm-gain-map record-lab
-OUT`` records such bags with the simulator's node graph.
+OUT`` records such bags with the simulator's node graph. The simulated car is
+``engine_sim``'s default 2.0 l engine, or the engine of an ``engine_sim`` parameter file
+(``--engine-params FILE``): every engine needs its own map (``docs/engine_model.md``).
 ``acm-gain-map compare --maps A B`` reports how far one map is from another.
 
 Examples::
@@ -24,12 +26,14 @@ Examples::
     acm-gain-map record-lab out/lab --rpm-grid 700,750,800 --load-grid 0.2
     acm-gain-map prebuilt --bags out/lab --out out/map.yaml
     acm-gain-map insitu --out out/insitu.yaml          # simulated records
+    acm-gain-map insitu --engine-params my_engine.yaml --out out/my_engine.yaml
     acm-gain-map compare --maps out/map.yaml out/insitu.yaml
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import math
 import sys
@@ -54,7 +58,13 @@ from acm_estimator.core.gain_map import load_gain_map, make_gain_map, save_gain_
 from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import ToothTable
 from acm_model.errors import ModelError
-from acm_model.params import MountParams, load_actuator_params, load_mount_params
+from acm_model.params import (
+    MountParams,
+    load_actuator_params,
+    load_mount_params,
+    load_yaml_section,
+)
+from acm_model.settings import settings_from_mapping
 from acm_plant_sim.core.engine import EngineSettings
 from acm_tools.calibration_records import (
     Block,
@@ -64,7 +74,15 @@ from acm_tools.calibration_records import (
     tooth_table_from_bag,
 )
 
-__all__ = ['bag_points', 'build_map', 'find_bags', 'main', 'measure_point']
+__all__ = [
+    'bag_points',
+    'build_map',
+    'engine_from_params_file',
+    'estimator_settings_for',
+    'find_bags',
+    'main',
+    'measure_point',
+]
 
 #: 50 rev/min steps below 1000 rev/min, where the gain bends most (roll mode near 10 Hz).
 DEFAULT_RPM_GRID = ','.join(str(v) for v in [*range(600, 1000, 50), *range(1000, 3001, 100)])
@@ -162,6 +180,53 @@ def measure_point(
     )
 
 
+def engine_from_params_file(path: str | Path) -> EngineSettings:
+    """The engine of an ``engine_sim`` parameter file (the ``--params-file`` YAML).
+
+    The file's ``engine_sim`` (or ``/**``) section holds ``ros__parameters``; its
+    engine settings are read and checked as engine_sim checks them, its time-source
+    settings are not needed here, and any other key is refused with one line naming it.
+    """
+    from acm_plant_sim.engine_node import TimeSourceSettings
+
+    try:
+        node = load_yaml_section(path, 'engine_sim', error=EstimatorError)
+    except EstimatorError as exc:
+        if 'expected a top-level mapping' not in str(exc):
+            raise  # the file itself: missing, unreadable, not YAML
+        try:
+            node = load_yaml_section(path, '/**', error=EstimatorError)
+        except EstimatorError:
+            raise EstimatorError(
+                f'{path}: expected an engine_sim parameter file '
+                "(a top-level 'engine_sim' or '/**' mapping with ros__parameters)"
+            ) from None
+    params = node.get('ros__parameters')
+    if not isinstance(params, dict):
+        raise EstimatorError(f'{path}: expected ros__parameters under engine_sim')
+    not_engine = {f.name for f in dataclasses.fields(TimeSourceSettings)} | {'use_sim_time'}
+    engine = {k: v for k, v in params.items() if k not in not_engine}
+    return settings_from_mapping(EngineSettings, engine, origin=str(path))
+
+
+def estimator_settings_for(
+    engine: EngineSettings, base: EstimatorSettings | None = None
+) -> EstimatorSettings:
+    """``base`` (the defaults if omitted) with ``engine``'s crank-train geometry.
+
+    The geometry is what the estimator's tooth learning needs of the engine
+    (:mod:`acm_estimator.core.tooth_learning`); an installer sets it from the
+    engine's data, as this does from the simulated engine's.
+    """
+    return replace(
+        base or EstimatorSettings(),
+        stroke_m=engine.stroke_m,
+        conrod_m=engine.conrod_length_m,
+        reciprocating_mass_kg=engine.reciprocating_mass_kg,
+        crank_inertia_kg_m2=engine.crank_inertia_kg_m2,
+    )
+
+
 def _log_point(log, rpm: float, load: float, pt: OperatingPoint) -> None:
     g = pt.gain[0]
     log(
@@ -181,16 +246,20 @@ def build_map(
     measure_s: float,
     log=print,
     mount: MountParams | None = None,
+    engine: EngineSettings | None = None,
 ):
     """Measure every grid node on the simulator cores; return the points and the
     gains (orders, rpm, load).
 
-    The calibration car's tooth-pitch errors are learned first in a coast-down
-    and removed, so the map does not carry that one wheel's errors.
+    The calibration car is ``engine`` (engine_sim's defaults if omitted) with
+    ``seed``. Its tooth-pitch errors are learned first in a coast-down, with the
+    engine's own geometry (:func:`estimator_settings_for`), and removed, so the map
+    does not carry that one wheel's errors.
     """
     from acm_tools.loop import learn_tooth_table
 
-    table = learn_tooth_table(replace(EngineSettings(), seed=int(seed)))
+    car = replace(engine or EngineSettings(), seed=int(seed))
+    table = learn_tooth_table(car, settings=estimator_settings_for(car))
     points = []
     for rpm in rpm_grid:
         for load in load_grid:
@@ -200,6 +269,7 @@ def build_map(
                 duration_s=settle_s + measure_s,
                 seed=seed,
                 carrier_hz=2000.0 if insitu else 0.0,
+                engine=car,
                 mount=mount,
             )
             pt = measure_point(blocks, settle_s=settle_s, tooth_table=table)
@@ -350,15 +420,22 @@ def _grid(text: str, flag: str) -> list[float]:
 
 
 def _compare(a, b) -> str:
+    """Map ``b`` against map ``a`` at ``a``'s grid nodes (those inside ``b``'s grid)."""
     lines = [
         '| rpm | load | |G| a | |G| b | ratio b/a | phase b-a [deg] |',
         '|---|---|---|---|---|---|',
     ]
     worst = 0.0
+    outside = 0
     for rpm in a.rpm_grid:
         for load in a.load_grid:
             ga = complex(a.lookup(float(rpm), float(load)).gain[0])
-            gb = complex(b.lookup(float(rpm), float(load)).gain[0])
+            lb = b.lookup(float(rpm), float(load))
+            if not lb.inside:
+                outside += 1
+                lines.append(f'| {rpm:.0f} | {load:.2f} | {abs(ga):.3f} | outside B | | |')
+                continue
+            gb = complex(lb.gain[0])
             err = abs(gb - ga) / abs(ga)
             worst = max(worst, err)
             lines.append(
@@ -366,7 +443,12 @@ def _compare(a, b) -> str:
                 f'{abs(gb) / abs(ga):.3f} | '
                 f'{math.degrees(np.angle(gb / ga)):+.2f} |'
             )
+    n = len(a.rpm_grid) * len(a.load_grid)
+    if outside == n:
+        raise EstimatorError("compare: no grid node of map A lies inside map B's grid")
     lines.append(f'\nlargest complex difference |G_b - G_a| / |G_a|: {worst:.1%}')
+    if outside:
+        lines.append(f"({outside} of {n} nodes of A lie outside B's grid and are not compared)")
     return '\n'.join(lines)
 
 
@@ -436,6 +518,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument('--seed', type=int, default=7, help='seed of the simulated car')
     p.add_argument(
+        '--engine-params',
+        metavar='FILE',
+        help="simulated records: the car's engine from an engine_sim parameter file "
+        '(default: engine_sim.yaml, the 2.0 l engine)',
+    )
+    p.add_argument(
         '--settle',
         type=float,
         default=1.0,
@@ -471,6 +559,9 @@ def main(argv: list[str] | None = None) -> int:
             a, b = (load_gain_map(f) for f in args.maps)
             print(_compare(a, b))
             return 0
+        if args.engine_params and args.bags:
+            raise EstimatorError('--engine-params is for simulated records, not with --bags')
+        engine = engine_from_params_file(args.engine_params) if args.engine_params else None
         rpm_grid = _grid(args.rpm_grid, '--rpm-grid') if args.rpm_grid is not None else None
         load_grid = _grid(args.load_grid, '--load-grid') if args.load_grid is not None else None
         if args.method == 'record-lab':
@@ -496,6 +587,8 @@ def main(argv: list[str] | None = None) -> int:
                 seed=args.seed,
                 duration_s=args.settle + args.measure,
                 coast_down=not args.no_coast_down,
+                engine_params=Path(args.engine_params) if args.engine_params else None,
+                engine=engine,
             )
             return 0
         if not args.out:
@@ -535,8 +628,11 @@ def main(argv: list[str] | None = None) -> int:
                 seed=args.seed,
                 settle_s=args.settle,
                 measure_s=args.measure,
+                engine=engine,
             )
             source = 'acm_plant_sim cores (engine_sim, mount_sim)'
+            if args.engine_params:
+                source += f', engine of {args.engine_params}'
             tooth = 'learned in a coast-down and removed'
         out = _write_map(args, rpm_grid, load_grid, gains, source, tooth)
         print(f'wrote {out}')

@@ -12,8 +12,11 @@ run-up; per 0.2 s segment (:func:`acm_tools.bench.estimator_stats.segment_phasor
 default-geometry estimate is held against the true-geometry one (the issue's yardstick)
 and both against the load-cell truth. The shipped gain map is the 2.0 l engine's, so the
 errors against the truth carry its mismatch on this engine; the difference between the
-two tables does not. Why the coast-down cannot find the geometry itself:
-``docs/engine_model.md``.
+two tables does not. A third estimator has the engine's own gain map, calibrated in situ
+as an installer would (``acm-gain-map insitu`` on this engine: the default grids, another
+car of the model, seed 7, coil inductance only), and the true-geometry table: its 0.2 s
+segments against the truth are the second engine's accuracy. Why the coast-down cannot
+find the geometry itself: ``docs/engine_model.md``.
 """
 
 from __future__ import annotations
@@ -37,7 +40,9 @@ SECOND_ENGINE: dict[str, float] = {
     'reciprocating_mass_kg': 0.45,
     'crank_inertia_kg_m2': 0.13,
 }
-VARIANTS = ('true geometry', 'default geometry')
+VARIANTS = ('true geometry', 'default geometry', 'own map')
+#: The calibration car of the own map: the seed ``acm-gain-map`` uses by default.
+CALIBRATION_SEED = 7
 _SEG_S = 0.2
 
 
@@ -69,12 +74,11 @@ def _compare(run, t_from_s: float, t_to_s: float) -> dict:
             start, end, ph, run.truth, t_from_s=t_from_s, t_to_s=t_to_s, seg_s=_SEG_S
         )
     out: dict = {'vs_truth': {}}
+    keys = ('segments', 'amplitude_bias_pct', 'amplitude_max_pct', 'phase_bias_deg')
+    p95 = ('amplitude_p95_pct', 'phase_p95_deg', 'phase_max_deg')
     for v in VARIANTS:
         st = error_stats(segs[v]['est'], segs[v]['true'])
-        out['vs_truth'][v] = {
-            k: st[k]
-            for k in ('segments', 'amplitude_bias_pct', 'amplitude_max_pct', 'phase_bias_deg')
-        }
+        out['vs_truth'][v] = {k: st[k] for k in keys + (p95 if v == 'own map' else ())}
     a, b = segs['true geometry'], segs['default geometry']
     # the same pulses give the same windows; match the segments by their span all the same
     _, ia, ib = np.intersect1d(a['t1_ns'], b['t1_ns'], return_indices=True)
@@ -97,13 +101,15 @@ def bench_geometry(
     settle_s: float = 1.0,
     measure_s: float = 4.0,
     points: Sequence[str] | None = None,
+    rpm_grid: Sequence[float] | None = None,
+    load_grid: Sequence[float] | None = None,
 ) -> dict:
     """The second engine with tables learned with its own and with the default geometry.
 
     Parameters
     ----------
     gain_map : GainMap
-        The map both estimators use.
+        The map the two geometry variants use (the shipped one).
     log : callable
         Progress lines.
     settle_s, measure_s : float
@@ -111,31 +117,57 @@ def bench_geometry(
         (the run-up: 0.4 s to its end).
     points : sequence of str, optional
         Names of the points (all four by default).
+    rpm_grid, load_grid : sequence of float, optional
+        Grid of the own map [rev/min], [1] (``acm-gain-map``'s defaults if omitted).
 
     Returns
     -------
     dict
         JSON-ready: ``engine`` (the geometry), ``learning`` (revolutions per table
-        and the RMS of their difference [deg]) and per point ``vs_truth`` (per
-        table: amplitude bias and largest error [%], phase bias [deg] of the 0.2 s
-        segments) and ``default_vs_true`` (the default-geometry estimate against
-        the true-geometry one: mean and largest amplitude [%] and phase [deg]
-        differences).
+        and the RMS of their difference [deg]), ``own_map`` (how it was calibrated) and
+        per point ``vs_truth`` (per variant: amplitude bias and largest error [%], phase
+        bias [deg] of the 0.2 s segments; the own map's also 95th percentiles [%],
+        [deg] and the largest phase error) and ``default_vs_true`` (the
+        default-geometry estimate against the true-geometry one: mean and largest
+        amplitude [%] and phase [deg] differences).
     """
     from acm_estimator.core.estimator import Estimator
+    from acm_estimator.core.gain_map import make_gain_map
     from acm_estimator.core.settings import EstimatorSettings
     from acm_tools.bench.estimator_sim import simulate
+    from acm_tools.gain_map_tool import (
+        DEFAULT_LOAD_GRID,
+        DEFAULT_RPM_GRID,
+        build_map,
+        estimator_settings_for,
+    )
     from acm_tools.loop import learn_tooth_table
 
     eng = second_engine()
     defaults = EstimatorSettings()
-    own = replace(
-        defaults,
-        stroke_m=eng.stroke_m,
-        conrod_m=eng.conrod_length_m,
-        reciprocating_mass_kg=eng.reciprocating_mass_kg,
-        crank_inertia_kg_m2=eng.crank_inertia_kg_m2,
+    own = estimator_settings_for(eng, defaults)
+    rpm_grid = list(rpm_grid or [float(v) for v in DEFAULT_RPM_GRID.split(',')])
+    load_grid = list(load_grid or [float(v) for v in DEFAULT_LOAD_GRID.split(',')])
+    n_nodes = len(rpm_grid) * len(load_grid)
+    log(f'  second engine: calibrating its own gain map in situ ({n_nodes} grid nodes)')
+    done = [0]
+
+    def _node(_line: str) -> None:
+        done[0] += 1
+        if done[0] % len(load_grid) == 0 and done[0] // len(load_grid) % 7 == 0:
+            log(f'    {done[0]} of {n_nodes} nodes')
+
+    _, gains = build_map(
+        rpm_grid=rpm_grid,
+        load_grid=load_grid,
+        insitu=True,
+        seed=CALIBRATION_SEED,
+        settle_s=1.0,
+        measure_s=1.5,
+        log=_node,
+        engine=eng,
     )
+    own_map = make_gain_map(defaults.orders, rpm_grid, load_grid, gains, origin='own map')
     tables = {
         'true geometry': learn_tooth_table(eng, settings=own),
         'default geometry': learn_tooth_table(eng, settings=defaults),
@@ -147,6 +179,12 @@ def bench_geometry(
             'revolutions': {k: t.revolutions_used for k, t in tables.items()},
             'table_difference_rms_deg': float(np.degrees(np.sqrt(np.mean(diff**2)))),
         },
+        'own_map': {
+            'method': 'in situ (acm-gain-map insitu)',
+            'seed': CALIBRATION_SEED,
+            'rpm_grid': rpm_grid,
+            'load_grid': load_grid,
+        },
         'points': {},
     }
     for name, e, t0, t1 in _points(eng, settle_s, measure_s):
@@ -155,13 +193,15 @@ def bench_geometry(
         ests = {
             k: Estimator(defaults, gain_map=gain_map, tooth_table=t) for k, t in tables.items()
         }
+        ests['own map'] = Estimator(own, gain_map=own_map, tooth_table=tables['true geometry'])
         run = simulate(e, t1 + 0.3, ests)
         row = _compare(run, t0, t1)
         row['faults'] = run.faults
         res['points'][name] = row
-        d = row['default_vs_true']
+        d, o = row['default_vs_true'], row['vs_truth']['own map']
         log(
             f'  second engine {name:20s} default geometry vs true: amplitude '
-            f'{d["amplitude_mean_pct"]:+.2f} %, phase {d["phase_mean_deg"]:+.2f} deg'
+            f'{d["amplitude_mean_pct"]:+.2f} %, phase {d["phase_mean_deg"]:+.2f} deg; own map '
+            f'vs truth (p95): {o["amplitude_p95_pct"]:.2f} % / {o["phase_p95_deg"]:.2f} deg'
         )
     return res

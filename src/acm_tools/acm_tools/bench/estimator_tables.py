@@ -185,21 +185,27 @@ def geometry_table(res: dict | None) -> list[str]:
         f'{res["learning"]["table_difference_rms_deg"]:.4f} deg RMS apart). 0.2 s segments: '
         'the default-geometry estimate against the true-geometry one (mean / largest), and '
         "each against the load-cell truth (the shipped gain map is the default engine's, so "
-        'these carry its mismatch). docs/engine_model.md: why the coast-down cannot find the '
-        'geometry itself.',
+        "these carry its mismatch), and the estimate with the engine's own gain map, "
+        f'calibrated in situ on another car of the model ({len(res["own_map"]["rpm_grid"])} x '
+        f'{len(res["own_map"]["load_grid"])} grid nodes, seed {res["own_map"]["seed"]}), '
+        'against the truth: bias and 95th percentile. docs/engine_model.md: why the '
+        'coast-down cannot find the geometry itself.',
         '',
         '| operating point | default vs true geometry: amplitude [%] | phase [deg] '
         '| vs truth, true geometry: amplitude bias [%] / phase bias [deg] '
-        '| vs truth, default geometry |',
-        '|---|---|---|---|---|',
+        '| vs truth, default geometry | own map vs truth: amplitude bias / p95 [%] '
+        '| phase bias / p95 [deg] |',
+        '|---|---|---|---|---|---|---|',
     ]
     for name, p in res['points'].items():
         d, t = p['default_vs_true'], p['vs_truth']
-        a, b = t['true geometry'], t['default geometry']
+        a, b, o = t['true geometry'], t['default geometry'], t['own map']
         lines.append(
             f'| {name} | {d["amplitude_mean_pct"]:+.2f} / {d["amplitude_max_pct"]:.2f} | '
             f'{d["phase_mean_deg"]:+.2f} / {d["phase_max_deg"]:.2f} | '
             f'{a["amplitude_bias_pct"]:+.1f} / {a["phase_bias_deg"]:+.2f} | '
-            f'{b["amplitude_bias_pct"]:+.1f} / {b["phase_bias_deg"]:+.2f} |'
+            f'{b["amplitude_bias_pct"]:+.1f} / {b["phase_bias_deg"]:+.2f} | '
+            f'{o["amplitude_bias_pct"]:+.2f} / {o["amplitude_p95_pct"]:.2f} | '
+            f'{o["phase_bias_deg"]:+.2f} / {o["phase_p95_deg"]:.2f} |'
         )
     return lines

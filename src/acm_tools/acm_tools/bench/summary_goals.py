@@ -24,6 +24,7 @@ __all__ = [
     'fmt_db',
     'mode_result',
     'pullin_goal',
+    'second_engine_goals',
     'snapped',
 ]
 
@@ -276,3 +277,23 @@ def estimator_goals(e: dict, goals: list) -> None:
                 f'{worst:.2f} cycles',
                 worst <= 2.0,
             )
+    second_engine_goals(e.get('geometry'), goals)
+
+
+def second_engine_goals(g: dict | None, goals: list) -> None:
+    """Append the second engine's accuracy with its own in-situ gain map (issue #18).
+
+    0.2 s averages within 2 % and 1 deg (95th percentile), 1.5 deg at 3000 rev/min.
+    """
+    for name, p in (g or {}).get('points', {}).items():
+        o = p['vs_truth'].get('own map')
+        if o is None:
+            continue
+        phase_goal = 1.5 if '3000' in name else 1.0
+        add_goal(
+            goals,
+            f'second engine, own gain map: <= 2 % and {phase_goal:g} deg (95th pct, 0.2 s), '
+            f'{name}',
+            f'{o["amplitude_p95_pct"]:.1f} % / {o["phase_p95_deg"]:.2f} deg',
+            o['amplitude_p95_pct'] <= 2.0 and o['phase_p95_deg'] <= phase_goal,
+        )

@@ -79,6 +79,12 @@ def _compare(run, t_from_s: float, t_to_s: float) -> dict:
     for v in VARIANTS:
         st = error_stats(segs[v]['est'], segs[v]['true'])
         out['vs_truth'][v] = {k: st[k] for k in keys + (p95 if v == 'own map' else ())}
+        if v == 'own map':  # the force to cancel, and the error in N beside the error in %
+            f_true = np.abs(segs[v]['true'])
+            out['vs_truth'][v]['true_amplitude_n'] = float(np.mean(f_true))
+            out['vs_truth'][v]['error_p95_n'] = float(
+                np.percentile(np.abs(segs[v]['est'] - segs[v]['true']), 95)
+            )
     a, b = segs['true geometry'], segs['default geometry']
     # the same pulses give the same windows; match the segments by their span all the same
     _, ia, ib = np.intersect1d(a['t1_ns'], b['t1_ns'], return_indices=True)
@@ -127,7 +133,8 @@ def bench_geometry(
         and the RMS of their difference [deg]), ``own_map`` (how it was calibrated) and
         per point ``vs_truth`` (per variant: amplitude bias and largest error [%], phase
         bias [deg] of the 0.2 s segments; the own map's also 95th percentiles [%],
-        [deg] and the largest phase error) and ``default_vs_true`` (the
+        [deg], the largest phase error, the mean true amplitude [N] and the 95th
+        percentile of the complex error [N]) and ``default_vs_true`` (the
         default-geometry estimate against the true-geometry one: mean and largest
         amplitude [%] and phase [deg] differences).
     """

@@ -188,14 +188,15 @@ def geometry_table(res: dict | None) -> list[str]:
         "these carry its mismatch), and the estimate with the engine's own gain map, "
         f'calibrated in situ on another car of the model ({len(res["own_map"]["rpm_grid"])} x '
         f'{len(res["own_map"]["load_grid"])} grid nodes, seed {res["own_map"]["seed"]}), '
-        'against the truth: bias and 95th percentile. docs/engine_model.md: why the '
+        'against the truth: bias and 95th percentile, and the 95th percentile of the complex '
+        'error in N beside the force to cancel. docs/engine_model.md: why the '
         'coast-down cannot find the geometry itself.',
         '',
         '| operating point | default vs true geometry: amplitude [%] | phase [deg] '
         '| vs truth, true geometry: amplitude bias [%] / phase bias [deg] '
         '| vs truth, default geometry | own map vs truth: amplitude bias / p95 [%] '
-        '| phase bias / p95 [deg] |',
-        '|---|---|---|---|---|---|---|',
+        '| phase bias / p95 [deg] | own map: error p95 / true amplitude [N] |',
+        '|---|---|---|---|---|---|---|---|',
     ]
     for name, p in res['points'].items():
         d, t = p['default_vs_true'], p['vs_truth']
@@ -206,6 +207,7 @@ def geometry_table(res: dict | None) -> list[str]:
             f'{a["amplitude_bias_pct"]:+.1f} / {a["phase_bias_deg"]:+.2f} | '
             f'{b["amplitude_bias_pct"]:+.1f} / {b["phase_bias_deg"]:+.2f} | '
             f'{o["amplitude_bias_pct"]:+.2f} / {o["amplitude_p95_pct"]:.2f} | '
-            f'{o["phase_bias_deg"]:+.2f} / {o["phase_p95_deg"]:.2f} |'
+            f'{o["phase_bias_deg"]:+.2f} / {o["phase_p95_deg"]:.2f} | '
+            f'{o["error_p95_n"]:.3f} / {o["true_amplitude_n"]:.2f} |'
         )
     return lines

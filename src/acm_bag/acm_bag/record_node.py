@@ -53,7 +53,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -69,7 +69,7 @@ from acm_bag.recorder import STAMP_MODES, BagRecorder, TopicSelection, qos_from_
 from acm_bag.repair import ChunkSalvage, repair_bag
 from acm_bag.typestore import message_class, project_typestore
 from acm_graph import qos
-from acm_graph.node_main import teardown_watchdog
+from acm_graph.node_main import make_executor, teardown_watchdog
 from acm_graph.sim_sync import BlockObserver, ParticipantSettings
 from acm_msgs.msg import BlockDone
 
@@ -556,7 +556,7 @@ def main(args: list[str] | None = None) -> int:
     rc = 0
     try:
         node = RecordNode(cfg, recorder)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not stop and not node.done:
             executor.spin_once(timeout_sec=0.05)

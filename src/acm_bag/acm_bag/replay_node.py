@@ -50,7 +50,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -69,6 +69,7 @@ from acm_bag.replay import (
 )
 from acm_bag.typestore import message_class
 from acm_graph import diagnostics, qos
+from acm_graph.node_main import make_executor
 from acm_graph.sim_sync import BlockSync, TimeSource
 
 __all__ = ['ReplaySettings', 'main']
@@ -233,7 +234,7 @@ def _wait_for_subscribers(node: ReplayNode, spin_once) -> None:
         spin_once(0.02)
 
 
-def _run(node: ReplayNode, executor: SingleThreadedExecutor, blocks, progress: _Progress) -> None:
+def _run(node: ReplayNode, executor: Executor, blocks, progress: _Progress) -> None:
     cfg = node.cfg
 
     def spin_once(timeout_s: float) -> None:
@@ -445,7 +446,7 @@ def main(args: list[str] | None = None) -> int:
     rc = 0
     try:
         node = ReplayNode(cfg, source, topics, classes)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         _run(node, executor, blocks, _Progress(cfg.progress, source))
         node.get_logger().info(

@@ -37,7 +37,8 @@ writer lost long before the wait, such as a crashed process of an earlier run
 on the domain, does not count, nor does a node just heard of.) With the
 same inputs and no timeouts, every node sees the same messages for each block
 on every run: the results are deterministic whatever the CPU load. In
-wall-time mode nobody waits; ``BlockDone`` is still sent.
+wall-time mode nobody waits; ``BlockDone`` is still sent (recorders count with it),
+but a wall-time participant does not subscribe to it.
 
 Start-up: participants publish a hello (``BlockDone`` with ``sequence = 0``
 and ``block_end_ns = -1``) every 0.2 s until their first block, once each of
@@ -244,6 +245,16 @@ class BlockSync:
             for n, rec in records.items()
             if self._last_loss > rec.heard and rec.silent_for(now) > span
         }
+
+    def stop_listening(self) -> None:
+        """Stop hearing the others' BlockDone (a wall-clock node waits for nobody).
+
+        Its own BlockDone still goes out (recorders count with it); each BlockDone it
+        no longer receives saves a wake-up of about 0.1-0.2 ms of CPU.
+        """
+        if self._sub is not None:
+            self.node.destroy_subscription(self._sub)
+            self._sub = None
 
     def _on_done(self, msg: BlockDone) -> None:
         if msg.node == self.name:
@@ -570,6 +581,8 @@ class BlockGate:
         self._resync = False  # blocks were skipped: inputs lost meanwhile are not waited for
         self._block_ns = 0  # length of the latest ordinary block [ns]
         sync.on_upstream_done = self.poll
+        if not self.wait:
+            sync.stop_listening()  # upstream reports are only for waiting
         self._timer = node.create_timer(
             POLL_PERIOD_S, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )

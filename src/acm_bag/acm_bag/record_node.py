@@ -217,7 +217,9 @@ class RecordNode(Node):
         self._observed: frozenset[str] = frozenset()
         # What the participants of the block protocol say they published, per topic and
         # node (their BlockDone counts): what the bag should hold, to report a shortfall.
+        # (Without --sync they are heard here; with it, the observer hears them.)
         self._published: dict[tuple[str, str], int] = {}
+        self._report_subs: dict[str, object] = {}
         self.create_subscription(
             BlockDone, qos.TOPICS['block_done'], self._on_block_done, qos.SYNC
         )
@@ -253,8 +255,13 @@ class RecordNode(Node):
         first) or after it stopped. Topics of publishers outside the protocol
         are not counted.
         """
+        sent = dict(self._published)
+        if self.observer is not None:  # --sync: the reports its observer heard
+            for node, rec in self.observer.sync.upstream.items():
+                for topic, count in (rec.done[-1][1] if rec.done else {}).items():
+                    sent[(node, topic)] = max(sent.get((node, topic), 0), int(count))
         published: dict[str, int] = {}
-        for (_node, topic), count in self._published.items():
+        for (_node, topic), count in sent.items():
             published[topic] = published.get(topic, 0) + count
         out = {}
         for topic, n in sorted(published.items()):
@@ -266,6 +273,11 @@ class RecordNode(Node):
     def discover(self) -> None:
         """Subscribe to every selected topic that has appeared since the last look."""
         for name, types in self.get_topic_names_and_types():
+            if qos.is_done_topic(name) and not self.cfg.sync and name not in self._report_subs:
+                # a participant's block reports: what it published, for shortfall()
+                self._report_subs[name] = self.create_subscription(
+                    BlockDone, name, self._on_block_done, qos.SYNC_DONE
+                )
             if name in self._subs or name in self._skipped or not self.cfg.selection.matches(name):
                 continue
             if len(types) != 1:
@@ -307,7 +319,9 @@ class RecordNode(Node):
     def _start_observer(self) -> None:
         # Only topics with a publisher: the observer's hello waits for one on each.
         observed = sorted(
-            t for t in self._subs if t not in _NOT_OBSERVED and self.count_publishers(t) > 0
+            t
+            for t in self._subs
+            if t not in _NOT_OBSERVED and not qos.is_done_topic(t) and self.count_publishers(t) > 0
         )
         self.observer = BlockObserver(
             self, topics=observed, settings=ParticipantSettings(block_timeout_s=10.0)

@@ -19,7 +19,18 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-__all__ = ['CLOCK', 'DATA', 'DIAGNOSTICS', 'LIVELINESS_LEASE_S', 'SYNC', 'TOPICS', 'TOPIC_TYPES']
+__all__ = [
+    'CLOCK',
+    'DATA',
+    'DIAGNOSTICS',
+    'LIVELINESS_LEASE_S',
+    'SYNC',
+    'SYNC_DONE',
+    'TOPICS',
+    'TOPIC_TYPES',
+    'done_topic',
+    'is_done_topic',
+]
 
 #: Liveliness lease of the block handshake [s]: DDS asserts each participant's
 #: BlockDone writer alive about every 2/3 of it, so a killed or stopped node is
@@ -43,6 +54,18 @@ SYNC = QoSProfile(
     depth=200,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+    liveliness=LivelinessPolicy.AUTOMATIC,
+    liveliness_lease_duration=Duration(nanoseconds=round(LIVELINESS_LEASE_S * 1e9)),
+)
+
+#: Each participant's own block reports, on ``/sim/block_done/<node>`` (:func:`done_topic`):
+#: SYNC, and transient local, so that a reader that matched the writer late (discovery
+#: at start-up) still gets the reports sent before (up to the depth).
+SYNC_DONE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=200,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(nanoseconds=round(LIVELINESS_LEASE_S * 1e9)),
 )
@@ -81,6 +104,22 @@ TOPICS = {
     'block_done': '/sim/block_done',
     'enable': '/acm/enable',
 }
+
+
+def done_topic(node: str) -> str:
+    """The topic of a participant's block reports: ``/sim/block_done`` + its full name.
+
+    ``/mount_sim`` reports on ``/sim/block_done/mount_sim``. Only the nodes that need a
+    participant's reports subscribe to them (the time source, and whoever takes one of
+    its output topics), not every participant as on one shared topic.
+    """
+    return TOPICS['block_done'] + (node if node.startswith('/') else '/' + node)
+
+
+def is_done_topic(name: str) -> bool:
+    """Whether ``name`` is a participant's block-report topic (:func:`done_topic`)."""
+    return name.startswith(TOPICS['block_done'] + '/')
+
 
 #: Message type of each topic of :data:`TOPICS` (the graph contract), by topic name.
 TOPIC_TYPES = {

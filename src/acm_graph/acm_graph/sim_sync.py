@@ -5,12 +5,18 @@ Time advances in fixed blocks (10 ms by default). The **time source**
 ``[t_k, t_k+1)``), then its own ``BlockDone`` for ``t_k+1``, then ``/clock =
 t_k+1``. Every **participant** (``mount_sim``, ``estimator``, ``controller``,
 ...) waits until its inputs for the block are complete, computes, publishes
-its outputs, and then publishes ``acm_msgs/BlockDone`` on ``/sim/block_done``
-with the block end and the cumulative count of messages it has published on
-each output topic. The time source starts block ``k+1`` only when every
-participant has reported block ``k`` done (or the wall-clock ``block timeout``
-has passed: the miss is counted in ``/diagnostics`` and the graph goes on with
-what it has, as a real amplifier would).
+its outputs, and then publishes ``acm_msgs/BlockDone`` on its own topic
+``/sim/block_done/<node>`` (:func:`acm_graph.qos.done_topic`) with the block end
+and the cumulative count of messages it has published on each output topic. Only
+the nodes that need a participant's reports subscribe to them: the time source, and
+the participants that take one of its output topics (each BlockDone delivered costs
+the receiving process a wake-up, 0.1-0.2 ms of CPU; on one shared topic every
+participant heard every other). The shared ``/sim/block_done`` carries the hellos,
+and a report published there by a foreign participant is still heard. The time
+source starts block ``k+1`` only when every participant has reported block ``k``
+done (or the wall-clock ``block timeout`` has passed: the miss is counted in
+``/diagnostics`` and the graph goes on with what it has, as a real amplifier
+would).
 
 Inputs are complete when, for each input topic, every live upstream
 participant that publishes that topic has reported the required block done
@@ -41,9 +47,11 @@ wall-time mode nobody waits; ``BlockDone`` is still sent (recorders count with i
 but a wall-time participant does not subscribe to it.
 
 Start-up: participants publish a hello (``BlockDone`` with ``sequence = 0``
-and ``block_end_ns = -1``) every 0.2 s until their first block, once each of
-their input topics has a publisher. The time source waits for a hello from
-each expected participant (bounded by its start-up timeout) and a short
+and ``block_end_ns = -1``) on ``/sim/block_done`` every 0.2 s until their first
+block, once each of their input topics has a publisher and they hear the reports
+of each participant among those publishers (report writers are transient local,
+so a reader matched late still gets the reports sent before it). The time source
+waits for a hello from each expected participant (bounded by its start-up timeout) and a short
 settling time before the first block.
 """
 
@@ -182,7 +190,12 @@ class BlockSync:
         self._shortfall: dict[str, int] = {}
         self.upstream: dict[str, UpstreamRecord] = {}
         self.sequence = 0
+        # Hellos (and the liveliness every node's lease asserts) on the shared topic; the
+        # block reports on this node's own topic, for those that need them (listen_to).
         self._pub = node.create_publisher(BlockDone, qos.TOPICS['block_done'], qos.SYNC)
+        self._done_pub = node.create_publisher(BlockDone, qos.done_topic(self.name), qos.SYNC_DONE)
+        self._done_subs: dict[str, object] = {}
+        self._listening = True
         #: Writers on /sim/block_done that DDS says are not alive (killed, stopped).
         self.not_alive = 0
         self.liveliness_losses = 0
@@ -252,9 +265,41 @@ class BlockSync:
         Its own BlockDone still goes out (recorders count with it); each BlockDone it
         no longer receives saves a wake-up of about 0.1-0.2 ms of CPU.
         """
+        self._listening = False
         if self._sub is not None:
             self.node.destroy_subscription(self._sub)
             self._sub = None
+        for sub in self._done_subs.values():
+            self.node.destroy_subscription(sub)
+        self._done_subs = {}
+
+    def listen_to(self, node: str) -> None:
+        """Subscribe to the block reports of participant ``node`` (once; not its own)."""
+        if not self._listening or node == self.name or node in self._done_subs:
+            return
+        if '_NODE_NAME_UNKNOWN_' in node:
+            return  # an endpoint seen before its node's name: named on a later look
+        self._done_subs[node] = self.node.create_subscription(
+            BlockDone, qos.done_topic(node), self._on_done, qos.SYNC_DONE
+        )
+
+    def listen_to_upstream(self) -> bool:
+        """Listen to every publisher of an input topic; True once each one's reports match.
+
+        A reader matched to the report writer of each upstream publisher: its reports
+        reach this node (the writer keeps them for a reader that matched late too,
+        :data:`~acm_graph.qos.SYNC_DONE`).
+        """
+        ready = True
+        live = self._publishers_of(qos.TOPICS['block_done'], False)
+        for topic in self.inputs:
+            for pub in self._publishers_of(topic, False):
+                if pub == self.name or pub not in live:
+                    continue  # (a publisher outside the protocol is not waited for)
+                self.listen_to(pub)
+                sub = self._done_subs.get(pub)
+                ready = ready and sub is not None and sub.get_publisher_count() > 0
+        return ready
 
     def _on_done(self, msg: BlockDone) -> None:
         if msg.node == self.name:
@@ -330,6 +375,7 @@ class BlockSync:
             for pub in self._publishers_of(topic, refresh):
                 if pub == self.name or pub not in live:
                     continue
+                self.listen_to(pub)
                 rec = self.upstream.get(pub)
                 if rec is None or rec.dropped:
                     continue
@@ -380,13 +426,15 @@ class BlockSync:
         """Report the block done (after all outputs of the block were published)."""
         self.sequence += 1
         self._stop_hello()
-        self._pub.publish(self._message(block_end_ns, self.sequence))
+        self._done_pub.publish(self._message(block_end_ns, self.sequence))
 
     def start_hello(self, ready: Callable[[], bool] | None = None) -> None:
         """Announce this participant every 0.2 s (wall) until its first block."""
 
         def _hello() -> None:
-            if ready is None or ready():
+            # Not before this node hears its upstream publishers' reports.
+            upstream = self.listen_to_upstream()
+            if (ready is None or ready()) and upstream:
                 self._pub.publish(self._message(HELLO_BLOCK_NS, 0))
 
         self._hello_timer = self.node.create_timer(
@@ -441,6 +489,8 @@ class TimeSource:
         self.block_timeout_s = block_timeout_s
         self.drop_after_misses = drop_after_misses
         self.deadline_misses = 0
+        for p in self.participants:
+            sync.listen_to(p)
 
     def missing_hellos(self) -> list[str]:
         return [p for p in self.participants if p not in self.sync.upstream]
@@ -472,6 +522,8 @@ class TimeSource:
                 # An endpoint seen before its node's name: named on a later look.
                 now = {n for n in now if '_NODE_NAME_UNKNOWN_' not in n}
                 if now - found:
+                    for n in now - found:
+                        self.sync.listen_to(n)
                     found |= now
                     end = max(end, time.monotonic() + AUTO_QUIET_S)
             self.participants = tuple(sorted(found))

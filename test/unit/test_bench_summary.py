@@ -310,3 +310,33 @@ def test_the_demo_with_its_recorder_is_judged_against_the_graph_alone(tmp_path):
     assert goal(3.6)['met'] is True  # 1.67x against 2x: 0.83
     assert '1.67x against 2.00x without it: 0.83' in goal(3.6)['measured']
     assert goal(4.0)['met'] is False  # 1.5x: 0.75
+
+
+def test_the_second_engine_is_judged_at_1_deg_and_at_1_5_deg_only_at_3000_rpm():
+    from acm_tools.bench.summary_goals import second_engine_goals
+
+    def point(amp, phase):
+        return {'vs_truth': {'own map': {'amplitude_p95_pct': amp, 'phase_p95_deg': phase}}}
+
+    goals: list = []
+    second_engine_goals(
+        {
+            'points': {
+                'idle D 750 rpm': point(0.9, 0.9),
+                'steady 3000 rpm': point(1.5, 1.2),
+                'run-up 800-3000 rpm': point(1.5, 1.2),
+                'steady 1500 rpm': point(2.5, 0.5),
+            }
+        },
+        goals,
+    )
+    met = {g['goal'].rsplit(', ', 1)[1]: g['met'] for g in goals}
+    assert met == {
+        'idle D 750 rpm': True,
+        'steady 3000 rpm': True,  # 1.5 deg there
+        'run-up 800-3000 rpm': False,  # 1 deg through the run-up
+        'steady 1500 rpm': False,
+    }
+    assert '1.5 deg' in goals[1]['goal'] and '1 deg' in goals[2]['goal']
+    second_engine_goals(None, goals)  # an estimator run without the second engine
+    assert len(goals) == 4

@@ -289,7 +289,7 @@ def second_engine_goals(g: dict | None, goals: list) -> None:
         o = p['vs_truth'].get('own map')
         if o is None:
             continue
-        phase_goal = 1.5 if '3000' in name else 1.0
+        phase_goal = 1.5 if name.startswith('steady 3000') else 1.0  # the run-up: 1 deg
         add_goal(
             goals,
             f'second engine, own gain map: <= 2 % and {phase_goal:g} deg (95th pct, 0.2 s), '

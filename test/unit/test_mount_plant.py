@@ -182,6 +182,36 @@ def test_newer_window_replaces_older_from_its_start():
     assert valid.tolist() == [True] * 6 + [False] * 2
 
 
+def test_a_newer_current_window_replaces_an_older_flux_windows_references_too():
+    # flux references, slopes and planned gaps belong to the window that commands them:
+    # from a newer window's start on they are its own, the nominal gap outside flux windows
+    s = CommandSchedule(rate_hz=RATE, max_current_a=4.0, nominal_gap_m=1e-3)
+    kw = dict(rate_hz=RATE, voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True)
+    ramp = [0.01 + 0.001 * k for k in range(10)]
+    s.offer(
+        start_ns=0,
+        current_1_a=[1.0] * 10,
+        current_2_a=[1.0] * 10,
+        flux_1_wb=ramp,
+        flux_2_wb=ramp,
+        **kw,
+    )
+    s.offer(start_ns=200_000, current_1_a=[2.0] * 2, current_2_a=[0.0] * 2, **kw)
+    i1, _, _, _, valid, flux, l1, _, dl1, _, gp1, _ = s.sample(np.arange(8) * 50_000.0)
+    np.testing.assert_allclose(i1, [1, 1, 1, 1, 2, 2, 0, 0])
+    assert valid.tolist() == [True] * 6 + [False] * 2
+    assert flux.tolist() == [True] * 4 + [False] * 4
+    assert np.all(l1[:4] > 0) and np.all(dl1[:4] > 0)
+    np.testing.assert_array_equal(l1[4:], 0.0)  # past the flux window's reign: no reference
+    np.testing.assert_array_equal(dl1[4:], 0.0)
+    assert np.all(gp1[:4] != 1e-3)
+    np.testing.assert_array_equal(gp1[4:], 1e-3)
+    # once a newer window starts before the sampled span, the older ones leave nothing
+    s.offer(start_ns=400_000, current_1_a=[3.0] * 4, current_2_a=[0.0] * 4, **kw)
+    i1, *_ = s.sample(400_000 + np.arange(5) * 50_000.0)
+    np.testing.assert_allclose(i1, [3, 3, 3, 3, 0])
+
+
 def test_block_must_continue_and_be_whole_steps(params):
     mp, ap = params
     plant = MountPlant(MountSettings(), mp, ap)

@@ -173,6 +173,15 @@ class CommandSchedule:
         outside flux windows).
         """
         n = len(t_ns)
+        # A newer window replaces the older ones from its start on: those before the
+        # newest window that starts by the first instant leave nothing here.
+        first = 0
+        if n:
+            t0 = int(t_ns[0])
+            for k in range(len(self._windows) - 1, -1, -1):
+                if self._windows[k].start_ns <= t0:
+                    first = k
+                    break
         i1 = np.zeros(n)
         i2 = np.zeros(n)
         v1 = np.zeros(n)
@@ -182,7 +191,7 @@ class CommandSchedule:
         fl = [np.zeros(n), np.zeros(n)]
         fd = [np.zeros(n), np.zeros(n)]
         gp = [np.full(n, self.nominal_gap_m), np.full(n, self.nominal_gap_m)]
-        for w in self._windows:  # oldest first; newer windows overwrite from their start
+        for w in self._windows[first:]:  # oldest first; newer ones overwrite from their start
             pos = (t_ns - w.start_ns) * (w.rate_hz / 1e9)
             idx = np.floor(pos + 1e-9).astype(np.int64)
             inside = (idx >= 0) & (idx < len(w.i1))
@@ -194,6 +203,10 @@ class CommandSchedule:
             i2[from_start] = 0.0
             v1[from_start] = 0.0
             v2[from_start] = 0.0
+            for ref in (*fl, *fd):
+                ref[from_start] = 0.0
+            for gap in gp:
+                gap[from_start] = self.nominal_gap_m
             if not w.enable:
                 inside[:] = False
                 # A disabled command is a valid command for zero current.

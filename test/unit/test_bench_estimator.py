@@ -146,8 +146,13 @@ def test_short_wheel_bench_10us_rough_wheel_no_false_fault_and_a_learned_table()
         assert 95.0 <= d['valid_windows_pct'] <= 100.0
         assert d['lock_at_start_cycles'] < 3.0
     assert abs(pt['variants']['learned']['whole']['phase_bias_deg']) < 3.0
+    avg = pt['variants']['learned']['averaged']
+    assert avg['segments'] == 5  # 0.2 s averages over the 1 s judged
+    # each 0.2 s average takes about 5 windows: well inside one window's scatter (11 deg)
+    assert 0.0 < avg['phase_p95_deg'] < 12.0 and avg['amplitude_p95_pct'] > 0.0
     text = '\n'.join(wheels_table(rows))
     assert '10 us, 0.08 deg + 0.1 deg run-out' in text and 'steady 3000 rpm' in text
+    assert f'{avg["amplitude_p95_pct"]:.1f} / {avg["phase_p95_deg"]:.2f}' in text
 
 
 def test_second_engine_default_geometry_is_off_at_3000_rpm_and_close_at_idle():

@@ -139,14 +139,16 @@ def wheels_table(rows: list[dict]) -> list[str]:
         'Wheels and timers (clean data: every fault is a false one). Table: learned in one '
         'coast-down of that wheel and timer, held against the true tooth errors. Per '
         'operating point, with the learned table / without: faults, valid analysis windows '
-        'of the judged interval, phase error of single windows (bias / RMS) and of the whole '
-        'interval. Sweep: the decoder alone on more wheels (seeds 1..) at each point.',
+        'of the judged interval, phase error of single windows (bias / RMS), the 0.2 s '
+        'averages with the learned table (95th percentiles of amplitude and phase error) and '
+        'the phase error of the whole interval. Sweep: the decoder alone on more wheels '
+        '(seeds 1..) at each point.',
         '',
         '| wheel and timer | table: revs, wheel / left RMS [deg] | operating point '
         '| faults learned / none | valid windows [%] | phase one window, learned '
-        '[deg] | phase one window, none [deg] | phase whole, learned / none [deg] '
-        '| sweep: faults (wheels with any) |',
-        '|---|---|---|---|---|---|---|---|---|',
+        '[deg] | phase one window, none [deg] | 0.2 s averages, learned: p95 [%] / [deg] '
+        '| phase whole, learned / none [deg] | sweep: faults (wheels with any) |',
+        '|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
         lr = r['learning']
@@ -165,10 +167,18 @@ def wheels_table(rows: list[dict]) -> list[str]:
                 f'{_faults(p["faults"]["none"])} | {a["valid_windows_pct"]:.1f} / '
                 f'{b["valid_windows_pct"]:.1f} | {a["single"]["phase_bias_deg"]:+.2f} / '
                 f'{a["single"]["phase_rms_deg"]:.2f} | {b["single"]["phase_bias_deg"]:+.2f} / '
-                f'{b["single"]["phase_rms_deg"]:.2f} | {a["whole"]["phase_bias_deg"]:+.2f} / '
+                f'{b["single"]["phase_rms_deg"]:.2f} | {_averaged(a)} | '
+                f'{a["whole"]["phase_bias_deg"]:+.2f} / '
                 f'{b["whole"]["phase_bias_deg"]:+.2f} | {sweep} |'
             )
     return lines
+
+
+def _averaged(variant: dict) -> str:
+    avg = variant.get('averaged')  # (not in the results of earlier versions)
+    if not avg:
+        return '-'
+    return f'{avg["amplitude_p95_pct"]:.1f} / {avg["phase_p95_deg"]:.2f}'
 
 
 def geometry_table(res: dict | None) -> list[str]:

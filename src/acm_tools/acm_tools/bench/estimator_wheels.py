@@ -13,8 +13,8 @@ Operating points
     Idle and 3000 rev/min, ``settle_s`` + ``measure_s``, with the learned table and
     without one: the faults on this clean data (every one is false), the share of the
     analysis windows of the judged interval that gave a valid estimate, lock at the start,
-    and the single-window and whole-interval errors against the load-cell truth
-    (:func:`acm_tools.bench.estimator_stats.accuracy`).
+    and the single-window, 0.2 s average (95th percentiles) and whole-interval errors
+    against the load-cell truth (:func:`acm_tools.bench.estimator_stats.accuracy`).
 Decoder alone, many wheels
     :data:`SWEEP_WHEELS` wheels (seeds 1..) of each condition, the decoder alone over
     ``sweep_s`` at each point: false faults in all, and wheels with any.
@@ -44,6 +44,9 @@ CONDITIONS: tuple[tuple[str, int, float, float], ...] = (
 )
 SWEEP_WHEELS = 20
 _SINGLE = ('phase_bias_deg', 'phase_rms_deg', 'amplitude_bias_pct', 'amplitude_rms_pct')
+#: The averages the issue's goal is set on [s]: 2 % and 1 deg (1.5 deg at 3000 rev/min).
+AVERAGE_S = 0.2
+_AVERAGED = ('segments', 'amplitude_p95_pct', 'phase_p95_deg', 'phase_bias_deg')
 
 
 def condition_engine(
@@ -158,7 +161,11 @@ def bench_wheels(
             tables = {'learned': table, 'none': None}
             for v in ('learned', 'none'):
                 acc = accuracy(
-                    run, v, t_from_s=settle_s, t_to_s=settle_s + measure_s, averaging=(None, 'all')
+                    run,
+                    v,
+                    t_from_s=settle_s,
+                    t_to_s=settle_s + measure_s,
+                    averaging=(None, AVERAGE_S, 'all'),
                 )
                 lk = lock(run, v, settings, gain_map, tables[v], sweep_from_s=settle_s)
                 pt['variants'][v] = {
@@ -169,7 +176,8 @@ def bench_wheels(
                     'lock_at_start_cycles': lk['at_start_cycles'],
                     'lock_sweep_max_cycles': lk['sweep_max_cycles'],
                     'single': {k: acc[0][k] for k in _SINGLE},
-                    'whole': {k: acc[1][k] for k in ('phase_bias_deg', 'amplitude_bias_pct')},
+                    'averaged': {k: acc[1][k] for k in _AVERAGED},
+                    'whole': {k: acc[2][k] for k in ('phase_bias_deg', 'amplitude_bias_pct')},
                 }
             if sweep_s > 0:
                 pt['sweep'] = _sweep(eng, settings, sweep_s)

@@ -26,6 +26,7 @@ __all__ = [
     'pullin_goal',
     'second_engine_goals',
     'snapped',
+    'wheel_goals',
 ]
 
 DEFAULT = 'flux'
@@ -277,7 +278,32 @@ def estimator_goals(e: dict, goals: list) -> None:
                 f'{worst:.2f} cycles',
                 worst <= 2.0,
             )
+    wheel_goals(e.get('wheels'), goals)
     second_engine_goals(e.get('geometry'), goals)
+
+
+def _phase_goal_deg(point: str) -> float:
+    """The issue's phase goal for 0.2 s averages at ``point``: 1.5 deg at 3000 rev/min."""
+    return 1.5 if point.startswith('steady 3000') else 1.0  # (the run-up: 1 deg)
+
+
+def wheel_goals(rows: list | None, goals: list) -> None:
+    """Append, per wheel and timer and point, the 0.2 s averages with the learned table.
+
+    Within 2 % and 1 deg (95th percentile), 1.5 deg at 3000 rev/min (issue #18).
+    """
+    for r in rows or []:
+        for name, p in r['points'].items():
+            avg = p['variants']['learned'].get('averaged')
+            if not avg:
+                continue
+            goal = _phase_goal_deg(name)
+            add_goal(
+                goals,
+                f'{r["condition"]}: <= 2 % and {goal:g} deg (95th pct, 0.2 s), {name}',
+                f'{avg["amplitude_p95_pct"]:.1f} % / {avg["phase_p95_deg"]:.2f} deg',
+                avg['amplitude_p95_pct'] <= 2.0 and avg['phase_p95_deg'] <= goal,
+            )
 
 
 def second_engine_goals(g: dict | None, goals: list) -> None:
@@ -289,7 +315,7 @@ def second_engine_goals(g: dict | None, goals: list) -> None:
         o = p['vs_truth'].get('own map')
         if o is None:
             continue
-        phase_goal = 1.5 if name.startswith('steady 3000') else 1.0  # the run-up: 1 deg
+        phase_goal = _phase_goal_deg(name)
         add_goal(
             goals,
             f'second engine, own gain map: <= 2 % and {phase_goal:g} deg (95th pct, 0.2 s), '

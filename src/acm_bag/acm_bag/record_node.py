@@ -69,7 +69,7 @@ from acm_bag.recorder import STAMP_MODES, BagRecorder, TopicSelection, qos_from_
 from acm_bag.repair import ChunkSalvage, repair_bag
 from acm_bag.typestore import message_class, project_typestore
 from acm_graph import qos
-from acm_graph.node_main import make_executor, teardown_watchdog
+from acm_graph.node_main import make_executor, quiet_collector, teardown_watchdog
 from acm_graph.sim_sync import BlockObserver, ParticipantSettings
 from acm_msgs.msg import BlockDone
 
@@ -572,6 +572,7 @@ def main(args: list[str] | None = None) -> int:
         node = RecordNode(cfg, recorder)
         executor = make_executor()
         executor.add_node(node)
+        quiet_collector()  # no gen-2 collection walks the start-up objects (node_main)
         while rclpy.ok() and not stop and not node.done:
             executor.spin_once(timeout_sec=0.05)
             node.drain()

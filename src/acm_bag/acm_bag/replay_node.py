@@ -69,7 +69,7 @@ from acm_bag.replay import (
 )
 from acm_bag.typestore import message_class
 from acm_graph import diagnostics, qos
-from acm_graph.node_main import make_executor
+from acm_graph.node_main import make_executor, quiet_collector
 from acm_graph.sim_sync import BlockSync, TimeSource
 
 __all__ = ['ReplaySettings', 'main']
@@ -448,6 +448,7 @@ def main(args: list[str] | None = None) -> int:
         node = ReplayNode(cfg, source, topics, classes)
         executor = make_executor()
         executor.add_node(node)
+        quiet_collector()  # no gen-2 collection walks the start-up objects (node_main)
         _run(node, executor, blocks, _Progress(cfg.progress, source))
         node.get_logger().info(
             f'replay: {node.published} messages in {node.blocks} blocks from {cfg.bag}, '

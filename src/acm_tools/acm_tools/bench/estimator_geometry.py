@@ -161,7 +161,7 @@ def bench_geometry(
 
     def _node(_line: str) -> None:
         done[0] += 1
-        if done[0] % len(load_grid) == 0 and done[0] // len(load_grid) % 7 == 0:
+        if done[0] % (7 * len(load_grid)) == 0:  # every 7 speeds
             log(f'    {done[0]} of {n_nodes} nodes')
 
     _, gains = build_map(

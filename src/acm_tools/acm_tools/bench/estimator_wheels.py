@@ -10,7 +10,8 @@ Learning
     (:func:`acm_tools.loop.learn_tooth_table`), held against the wheel's true errors
     (RMS and largest tooth, deg); its faults.
 Operating points
-    Idle and 3000 rev/min, ``settle_s`` + ``measure_s``, with the learned table and
+    Idle, 1500 and 3000 rev/min (``settle_s`` + ``measure_s``) and the run-up (from
+    0.4 s to its end), with the learned table and
     without one: the faults on this clean data (every one is false), the share of the
     analysis windows of the judged interval that gave a valid estimate, lock at the start,
     and the single-window, 0.2 s average (95th percentiles) and whole-interval errors
@@ -61,9 +62,19 @@ def condition_engine(
     )
 
 
-def _points(base: EngineSettings) -> list[tuple[str, EngineSettings]]:
-    steady = replace(base, scenario='steady', steady_load=0.3, steady_speed_rpm=3000.0)
-    return [('idle D 750 rpm', base), ('steady 3000 rpm', steady)]
+def _points(
+    base: EngineSettings, settle_s: float, measure_s: float
+) -> list[tuple[str, EngineSettings, float, float]]:
+    """(name, engine, judged from [s], judged to [s]) of each operating point."""
+    steady = replace(base, scenario='steady', steady_load=0.3)
+    t1 = settle_s + measure_s
+    return [
+        ('idle D 750 rpm', base, settle_s, t1),
+        ('steady 1500 rpm', replace(steady, steady_speed_rpm=1500.0), settle_s, t1),
+        ('steady 3000 rpm', replace(steady, steady_speed_rpm=3000.0), settle_s, t1),
+        # the whole sweep, from the first lock on
+        ('run-up 800-3000 rpm', replace(base, scenario='runup'), 0.4, base.runup_duration_s),
+    ]
 
 
 def _valid_windows_pct(run, variant: str, t_from_s: float, t_to_s: float) -> float:
@@ -124,7 +135,7 @@ def bench_wheels(
     conditions : sequence
         :data:`CONDITIONS` entries.
     points : sequence of str, optional
-        Names of the operating points (both by default).
+        Names of the operating points (all four by default).
     """
     from acm_estimator.core.settings import EstimatorSettings
     from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
@@ -152,27 +163,19 @@ def bench_wheels(
             },
             'points': {},
         }
-        chosen = [p for p in _points(base) if points is None or p[0] in points]
-        for name, eng in chosen:
-            run = simulate(
-                eng, settle_s + measure_s + 0.3, make_estimators(gain_map, table, settings)
-            )
+        chosen = [
+            p for p in _points(base, settle_s, measure_s) if points is None or p[0] in points
+        ]
+        for name, eng, t0, t1 in chosen:
+            run = simulate(eng, t1 + 0.3, make_estimators(gain_map, table, settings))
             pt: dict = {'faults': run.faults, 'variants': {}}
             tables = {'learned': table, 'none': None}
             for v in ('learned', 'none'):
-                acc = accuracy(
-                    run,
-                    v,
-                    t_from_s=settle_s,
-                    t_to_s=settle_s + measure_s,
-                    averaging=(None, AVERAGE_S, 'all'),
-                )
-                lk = lock(run, v, settings, gain_map, tables[v], sweep_from_s=settle_s)
+                acc = accuracy(run, v, t_from_s=t0, t_to_s=t1, averaging=(None, AVERAGE_S, 'all'))
+                lk = lock(run, v, settings, gain_map, tables[v], sweep_from_s=t0)
                 pt['variants'][v] = {
                     'faults': sum(run.faults[v].values()),
-                    'valid_windows_pct': _valid_windows_pct(
-                        run, v, settle_s, settle_s + measure_s
-                    ),
+                    'valid_windows_pct': _valid_windows_pct(run, v, t0, t1),
                     'lock_at_start_cycles': lk['at_start_cycles'],
                     'lock_sweep_max_cycles': lk['sweep_max_cycles'],
                     'single': {k: acc[0][k] for k in _SINGLE},

@@ -45,30 +45,29 @@ DATA = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: The block handshake on /sim/block_done: reliable, keep 200, automatic liveliness with
-#: a lease of LIVELINESS_LEASE_S. Its subscribers ask for that lease (DDS reports a lost
-#: writer only against a requested lease), so a publisher must offer it too: one that
-#: offers none (an infinite lease) does not match them.
-SYNC = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=200,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-    liveliness=LivelinessPolicy.AUTOMATIC,
-    liveliness_lease_duration=Duration(nanoseconds=round(LIVELINESS_LEASE_S * 1e9)),
-)
+
+def _handshake(durability: DurabilityPolicy) -> QoSProfile:
+    """Reliable, keep 200, automatic liveliness with a lease of LIVELINESS_LEASE_S."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=200,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=durability,
+        liveliness=LivelinessPolicy.AUTOMATIC,
+        liveliness_lease_duration=Duration(nanoseconds=round(LIVELINESS_LEASE_S * 1e9)),
+    )
+
+
+#: The block handshake on /sim/block_done (the hellos): reliable, keep 200, automatic
+#: liveliness with a lease of LIVELINESS_LEASE_S. Its subscribers ask for that lease (DDS
+#: reports a lost writer only against a requested lease), so a publisher must offer it
+#: too: one that offers none (an infinite lease) does not match them.
+SYNC = _handshake(DurabilityPolicy.VOLATILE)
 
 #: Each participant's own block reports, on ``/sim/block_done/<node>`` (:func:`done_topic`):
 #: SYNC, and transient local, so that a reader that matched the writer late (discovery
 #: at start-up) still gets the reports sent before (up to the depth).
-SYNC_DONE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=200,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    liveliness=LivelinessPolicy.AUTOMATIC,
-    liveliness_lease_duration=Duration(nanoseconds=round(LIVELINESS_LEASE_S * 1e9)),
-)
+SYNC_DONE = _handshake(DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: /clock from the time source: reliable, keep 50.
 CLOCK = QoSProfile(

@@ -10,8 +10,8 @@ its outputs, and then publishes ``acm_msgs/BlockDone`` on its own topic
 and the cumulative count of messages it has published on each output topic. Only
 the nodes that need a participant's reports subscribe to them: the time source, and
 the participants that take one of its output topics (each BlockDone delivered costs
-the receiving process a wake-up, 0.1-0.2 ms of CPU; on one shared topic every
-participant heard every other). The shared ``/sim/block_done`` carries the hellos,
+the receiving process a wake-up; on one shared topic every participant heard every
+other). The shared ``/sim/block_done`` carries the hellos,
 and a report published there by a foreign participant is still heard. The time
 source starts block ``k+1`` only when every participant has reported block ``k``
 done (or the wall-clock ``block timeout`` has passed: the miss is counted in
@@ -263,7 +263,7 @@ class BlockSync:
         """Stop hearing the others' BlockDone (a wall-clock node waits for nobody).
 
         Its own BlockDone still goes out (recorders count with it); each BlockDone it
-        no longer receives saves a wake-up of about 0.1-0.2 ms of CPU.
+        no longer receives saves the process a wake-up.
         """
         self._listening = False
         if self._sub is not None:

@@ -53,17 +53,6 @@ def second_engine(base: EngineSettings | None = None) -> EngineSettings:
     return replace(base if base is not None else EngineSettings(), **SECOND_ENGINE)
 
 
-def _points(eng: EngineSettings, settle_s: float, measure_s: float) -> list:
-    steady = replace(eng, scenario='steady', steady_load=0.3)
-    t1 = settle_s + measure_s
-    return [
-        ('idle D 750 rpm', eng, settle_s, t1),
-        ('steady 1500 rpm', replace(steady, steady_speed_rpm=1500.0), settle_s, t1),
-        ('steady 3000 rpm', replace(steady, steady_speed_rpm=3000.0), settle_s, t1),
-        ('run-up 800-3000 rpm', replace(eng, scenario='runup'), 0.4, eng.runup_duration_s),
-    ]
-
-
 def _compare(run, t_from_s: float, t_to_s: float) -> dict:
     from acm_tools.bench.estimator_stats import error_stats, segment_phasors, window_arrays
 
@@ -141,7 +130,7 @@ def bench_geometry(
     from acm_estimator.core.estimator import Estimator
     from acm_estimator.core.gain_map import make_gain_map
     from acm_estimator.core.settings import EstimatorSettings
-    from acm_tools.bench.estimator_sim import simulate
+    from acm_tools.bench.estimator_sim import issue_points, simulate
     from acm_tools.gain_map_tool import (
         DEFAULT_LOAD_GRID,
         DEFAULT_RPM_GRID,
@@ -194,7 +183,7 @@ def bench_geometry(
         },
         'points': {},
     }
-    for name, e, t0, t1 in _points(eng, settle_s, measure_s):
+    for name, e, t0, t1 in issue_points(eng, settle_s, measure_s):
         if points is not None and name not in points:
             continue
         ests = {

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.signal import butter, sosfiltfilt, sosfreqz
@@ -24,7 +24,16 @@ from acm_model.params import load_actuator_params, load_mount_params
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
-__all__ = ['BLOCK_NS', 'HP_CORNER', 'ORDER', 'Block', 'Run', 'make_estimators', 'simulate']
+__all__ = [
+    'BLOCK_NS',
+    'HP_CORNER',
+    'ORDER',
+    'Block',
+    'Run',
+    'issue_points',
+    'make_estimators',
+    'simulate',
+]
 
 BLOCK_NS = 10_000_000
 ORDER = 2.0
@@ -96,6 +105,24 @@ class Run:
 
     def angle_at(self, t_ns: float) -> float:
         return float(np.interp(t_ns, self.t_ns, self.theta_rad))
+
+
+def issue_points(
+    base: EngineSettings, settle_s: float, measure_s: float
+) -> list[tuple[str, EngineSettings, float, float]]:
+    """(name, engine, judged from [s], judged to [s]) of issue #18's operating points.
+
+    Idle, 1500 and 3000 rev/min (load 0.3) from ``settle_s`` for ``measure_s``, and the
+    whole run-up from the first lock on (0.4 s).
+    """
+    steady = replace(base, scenario='steady', steady_load=0.3)
+    t1 = settle_s + measure_s
+    return [
+        ('idle D 750 rpm', base, settle_s, t1),
+        ('steady 1500 rpm', replace(steady, steady_speed_rpm=1500.0), settle_s, t1),
+        ('steady 3000 rpm', replace(steady, steady_speed_rpm=3000.0), settle_s, t1),
+        ('run-up 800-3000 rpm', replace(base, scenario='runup'), 0.4, base.runup_duration_s),
+    ]
 
 
 def make_estimators(

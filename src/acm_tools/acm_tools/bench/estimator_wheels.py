@@ -62,21 +62,6 @@ def condition_engine(
     )
 
 
-def _points(
-    base: EngineSettings, settle_s: float, measure_s: float
-) -> list[tuple[str, EngineSettings, float, float]]:
-    """(name, engine, judged from [s], judged to [s]) of each operating point."""
-    steady = replace(base, scenario='steady', steady_load=0.3)
-    t1 = settle_s + measure_s
-    return [
-        ('idle D 750 rpm', base, settle_s, t1),
-        ('steady 1500 rpm', replace(steady, steady_speed_rpm=1500.0), settle_s, t1),
-        ('steady 3000 rpm', replace(steady, steady_speed_rpm=3000.0), settle_s, t1),
-        # the whole sweep, from the first lock on
-        ('run-up 800-3000 rpm', replace(base, scenario='runup'), 0.4, base.runup_duration_s),
-    ]
-
-
 def _valid_windows_pct(run, variant: str, t_from_s: float, t_to_s: float) -> float:
     """Valid analysis windows ending in the interval over the most that can (one per 180 deg)."""
     stamps = np.array([r.stamp_ns for r in run.windows[variant]], dtype=np.int64)
@@ -139,7 +124,7 @@ def bench_wheels(
     """
     from acm_estimator.core.settings import EstimatorSettings
     from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
-    from acm_tools.bench.estimator_sim import make_estimators, simulate
+    from acm_tools.bench.estimator_sim import issue_points, make_estimators, simulate
     from acm_tools.bench.estimator_stats import accuracy, lock
     from acm_tools.loop import learn_tooth_table
 
@@ -164,7 +149,7 @@ def bench_wheels(
             'points': {},
         }
         chosen = [
-            p for p in _points(base, settle_s, measure_s) if points is None or p[0] in points
+            p for p in issue_points(base, settle_s, measure_s) if points is None or p[0] in points
         ]
         for name, eng, t0, t1 in chosen:
             run = simulate(eng, t1 + 0.3, make_estimators(gain_map, table, settings))

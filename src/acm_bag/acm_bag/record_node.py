@@ -18,11 +18,8 @@ deeper than the publishers' (1000) so a burst does not overflow it. The core
 flushes a chunk twice a second; see there for crash safety and for what the bag
 timestamps mean.
 
-Throughput: the node spins on the graph's EventsExecutor, which takes each message as
-an event of its own (on the SingleThreadedExecutor, ``ACM_EXECUTOR=single``, queued
-messages are taken in a loop of their own, :meth:`RecordNode.drain`, rather than one per
-executor wait; polling every subscription after each event cost the EventsExecutor about
-1 ms of CPU a block). Measured here (2 cores) with the drain, a dozen graph topics
+Throughput: queued messages are taken in a loop of their own (:meth:`RecordNode.drain`)
+rather than one per executor wait. Measured here (2 cores), a dozen graph topics
 at 10 ms blocks (about 2 MB/s of bag at real time) are recorded without a loss
 up to about 8 times real time; a sim-time graph that runs faster should use
 ``--sync``.
@@ -56,7 +53,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -576,13 +573,9 @@ def main(args: list[str] | None = None) -> int:
         executor = make_executor()
         executor.add_node(node)
         quiet_collector()  # no gen-2 collection walks the start-up objects (node_main)
-        # The EventsExecutor takes each message as its own event; only the
-        # SingleThreadedExecutor (ACM_EXECUTOR=single) needs the drain.
-        drain = isinstance(executor, SingleThreadedExecutor)
         while rclpy.ok() and not stop and not node.done:
             executor.spin_once(timeout_sec=0.05)
-            if drain:
-                node.drain()
+            node.drain()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

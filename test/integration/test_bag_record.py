@@ -206,7 +206,7 @@ def test_a_topic_seen_through_its_subscriber_first_still_names_the_offered_qos(s
     assert 'offered_qos_profiles: []' not in meta and 'reliability: reliable' in meta
 
 
-def _plant(spawn, tag, duration_s):
+def _plant(spawn, tag, duration_s, settle_s=1.0):
     mount = spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}')
     engine = spawn(
         node_argv(
@@ -217,7 +217,7 @@ def _plant(spawn, tag, duration_s):
             '-p',
             "participants:=['mount_sim']",
             '-p',
-            'settle_s:=1.0',
+            f'settle_s:={settle_s}',
         ),
         name=f'engine_{tag}',
     )
@@ -239,7 +239,11 @@ def test_a_recorder_started_first_loses_nothing_of_the_named_graph_topics(spawn,
         timeout=30.0,
         what='the recorder to subscribe before the graph exists',
     )
-    mount, engine = _plant(spawn, 'first', 1.0)
+    # The engine settles 3 s before its first block: DDS discovery of its new writers by the
+    # running recorder took over 1 s in some runs, and the 1 s run then ended before the
+    # recorder matched them (an empty bag). What is checked is that the recorder needs no
+    # publisher to subscribe, not how fast DDS discovers.
+    mount, engine = _plant(spawn, 'first', 1.0, settle_s=3.0)
     assert engine.wait(120) == 0, engine.tail()
     time.sleep(2.0)
     mount.stop()

@@ -291,7 +291,7 @@ class BlockSync:
         :data:`~acm_graph.qos.SYNC_DONE`).
         """
         ready = True
-        live = self._publishers_of(qos.TOPICS['block_done'], False)
+        live = self._publishers_of(qos.TOPICS['block_done'], True)
         for topic in self.inputs:
             for pub in self._publishers_of(topic, False):
                 if pub == self.name or pub not in live:
@@ -299,6 +299,10 @@ class BlockSync:
                 self.listen_to(pub)
                 sub = self._done_subs.get(pub)
                 ready = ready and sub is not None and sub.get_publisher_count() > 0
+        # Not kept for the blocks: the first block must read the graph afresh, or an
+        # upstream node discovered since would be taken for one outside the protocol
+        # (not waited for) for up to a second.
+        self._graph_time = -1.0
         return ready
 
     def _on_done(self, msg: BlockDone) -> None:

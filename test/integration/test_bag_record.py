@@ -273,6 +273,13 @@ def test_a_recorder_started_late_says_what_it_missed(spawn, tmp_path):
         timeout=60.0,
         what='some CAS blocks in the bag',
     )
+    # The shortfall is told from the engine's block reports: once the recorder hears them
+    # (its report topic is found by discovery, after the named topics it subscribes at once).
+    wait_for(
+        lambda: 'counting what /engine_sim reports' in recorder.output(),
+        timeout=30.0,
+        what="the recorder hearing the engine's reports",
+    )
     engine.stop()
     mount.stop()
     time.sleep(1.0)

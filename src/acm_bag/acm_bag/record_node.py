@@ -220,6 +220,7 @@ class RecordNode(Node):
         # (Without --sync they are heard here; with it, the observer hears them.)
         self._published: dict[tuple[str, str], int] = {}
         self._report_subs: dict[str, object] = {}
+        self._counted: set[str] = set()  # participants whose counts were heard
         self.create_subscription(
             BlockDone, qos.TOPICS['block_done'], self._on_block_done, qos.SYNC
         )
@@ -243,6 +244,10 @@ class RecordNode(Node):
             self._subscribe(name, msgtype, [])
 
     def _on_block_done(self, msg: BlockDone) -> None:
+        if msg.topics and msg.node not in self._counted:
+            # (from here on a shortfall of its topics can be told at the end)
+            self._counted.add(msg.node)
+            self.get_logger().info(f'counting what {msg.node} reports it published')
         for topic, count in zip(msg.topics, msg.published, strict=False):
             key = (msg.node, topic)
             self._published[key] = max(self._published.get(key, 0), int(count))

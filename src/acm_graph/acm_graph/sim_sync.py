@@ -381,7 +381,12 @@ class BlockSync:
                     continue
                 self.listen_to(pub)
                 rec = self.upstream.get(pub)
-                if rec is None or rec.dropped:
+                if rec is None:
+                    # A participant not heard of yet (the time source says no hello: its
+                    # first report may arrive after its first /clock): waited for.
+                    missing.append(f'{pub}:{topic}')
+                    continue
+                if rec.dropped:
                     continue
                 counts = rec.counts_at(required)
                 if counts is None:
@@ -410,11 +415,12 @@ class BlockSync:
         dead = set(dead)
         for entry in missing:
             node = entry.split(':', 1)[0]
-            rec = self.upstream.get(node)
-            if rec is not None:
-                rec.misses += 1
-                if rec.misses >= drop_after_misses or node in dead:
-                    rec.dropped = True
+            if node == '*':
+                continue
+            rec = self.upstream.setdefault(node, UpstreamRecord())  # (never heard: a record)
+            rec.misses += 1
+            if rec.misses >= drop_after_misses or node in dead:
+                rec.dropped = True
 
     # -- downstream ----------------------------------------------------------
     def _message(self, block_end_ns: int, sequence: int) -> BlockDone:

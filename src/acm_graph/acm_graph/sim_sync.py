@@ -260,10 +260,9 @@ class BlockSync:
         }
 
     def stop_listening(self) -> None:
-        """Stop hearing the others' BlockDone (a wall-clock node waits for nobody).
+        """Stop hearing others' BlockDone (a wall-clock node waits for nobody).
 
-        Its own BlockDone still goes out (recorders count with it); each BlockDone it
-        no longer receives saves the process a wake-up.
+        Its own still go out, for recorders; each one not received saves a wake-up.
         """
         self._listening = False
         if self._sub is not None:
@@ -381,14 +380,11 @@ class BlockSync:
                     continue
                 self.listen_to(pub)
                 rec = self.upstream.get(pub)
-                if rec is None:
-                    # A participant not heard of yet (the time source says no hello: its
-                    # first report may arrive after its first /clock): waited for.
-                    missing.append(f'{pub}:{topic}')
+                if rec is not None and rec.dropped:
                     continue
-                if rec.dropped:
-                    continue
-                counts = rec.counts_at(required)
+                # (not heard of yet: waited for; a time source's first report can come
+                # after its first /clock)
+                counts = rec.counts_at(required) if rec is not None else None
                 if counts is None:
                     missing.append(f'{pub}:{topic}')
                     continue
@@ -417,7 +413,7 @@ class BlockSync:
             node = entry.split(':', 1)[0]
             if node == '*':
                 continue
-            rec = self.upstream.setdefault(node, UpstreamRecord())  # (never heard: a record)
+            rec = self.upstream.setdefault(node, UpstreamRecord())
             rec.misses += 1
             if rec.misses >= drop_after_misses or node in dead:
                 rec.dropped = True

@@ -8,9 +8,9 @@
 #   3. .venv/local_setup.bash, which colcon chains into install/setup.bash;
 #   4. colcon build of src/ (the rosidl message package and the ament_python
 #      packages) into install/;
-#   5. the simulators' kernels compiled ahead of time (numba pycc, next to
-#      their sources; rebuilt only when a kernel source changed), so the
-#      simulator processes load no LLVM;
+#   5. the simulators' and the controller's kernels compiled ahead of time
+#      (numba pycc, next to their sources; rebuilt only when a kernel source
+#      changed), so those processes load no LLVM;
 #   6. wrappers in .venv/bin/ for every node and console script, so they are
 #      reachable on the venv's PATH as well as under install/<pkg>/lib/<pkg>/.
 # Idempotent: a second run with nothing changed only re-runs the incremental
@@ -94,14 +94,15 @@ mkdir -p log
     > log/colcon-build.txt 2>&1 || { tail -40 log/colcon-build.txt >&2; exit 1; }
 ) || die "colcon build failed (full log: log/colcon-build.txt)"
 
-# -- 5. ahead-of-time kernels of the simulators ------------------------------
-# shellcheck disable=SC1091
-if ! (source "$top/env.sh" && python -m acm_plant_sim.core.build_kernels) \
-    > log/kernels-build.txt 2>&1; then
-  tail -20 log/kernels-build.txt >&2
-  die "ahead-of-time build of the simulator kernels failed (log: log/kernels-build.txt)"
-fi
-say "$(tail -1 log/kernels-build.txt)"
+# -- 5. ahead-of-time kernels of the simulators and the controller ----------
+for build in acm_plant_sim.build_kernels acm_controller.build_kernels; do
+  # shellcheck disable=SC1091
+  if ! (source "$top/env.sh" && python -m "$build") > "log/kernels-$build.txt" 2>&1; then
+    tail -20 "log/kernels-$build.txt" >&2
+    die "ahead-of-time build of the kernels failed: $build (log: log/kernels-$build.txt)"
+  fi
+  say "$(tail -1 "log/kernels-$build.txt")"
+done
 
 # -- 6. node and tool wrappers on the venv's PATH ------------------------------
 for exe in "$top"/install/*/lib/*/*; do

@@ -1,9 +1,10 @@
-"""The simulators' ahead-of-time kernels against numba's JIT of the same sources.
+"""The simulators' and the controller's ahead-of-time kernels against numba's JIT of the same code.
 
-``tools/setup.sh`` builds ``acm_plant_sim.core._aot_kernels``; these tests
-run the engine and mount cores once with each kind of kernel, each in its own
-interpreter (the choice is made at import), and require identical outputs,
-and that the ahead-of-time process never loads numba.
+``tools/setup.sh`` builds ``acm_plant_sim.core._aot_kernels`` and
+``acm_controller.core._aot_kernels``; these tests run the engine and mount
+cores, and the controller's runner sensing and harmonic sums, once with each
+kind of kernel, each in its own interpreter (the choice is made at import), and
+require identical outputs, and that the ahead-of-time process never loads numba.
 """
 
 from __future__ import annotations
@@ -53,13 +54,48 @@ _SCRIPT = textwrap.dedent("""
                       'failsafe': sum(b.failsafe_steps for b in mnt)}))
 """)
 
+_CONTROLLER_SCRIPT = textwrap.dedent("""
+    import hashlib, json, sys
+    import numpy as np
+    from acm_controller.core import kernels
+    from acm_controller.core.force import CrankReference, harmonic_sum
+    from acm_controller.core.runner_sense import RunnerSensing
+    from acm_model.params import load_actuator_params
+
+    act = load_actuator_params()
+    sensing = RunnerSensing(act, orders=(0.0, 1.0, 2.0, 4.0), learning_s=0.2, margin=1.5,
+                            hold_s=0.2)
+    crank = CrankReference(stamp_ns=0, angle_rad=0.3, speed_rad_s=2 * np.pi * 12.5)
+    fs, n = 20000.0, 200
+    l0, g0, r = act.coil_inductance_h, act.nominal_gap_m, act.coil_resistance_ohm
+    h = hashlib.sha256()
+    taught = 0
+    for b in range(40):
+        t = (b * n + np.arange(n + 1)) / fs
+        x = 4e-5 * np.sin(2 * np.pi * 25 * t) + 1e-5 * np.sin(2 * np.pi * 12.5 * t + 1.0)
+        wave = np.sin(2 * np.pi * 25 * t)
+        i1, i2 = 1.5 + 1.3 * wave, 1.5 - 1.3 * wave
+        lam1, lam2 = l0 * g0 * i1 / (g0 - x), l0 * g0 * i2 / (g0 + x)
+        v1 = 1.02 * r * 0.5 * (i1[:-1] + i1[1:]) + np.diff(lam1) * fs  # copper 2 % warm
+        v2 = r * 0.5 * (i2[:-1] + i2[1:]) + np.diff(lam2) * fs
+        start = round(b * n * 1e9 / fs)
+        sensing.note_window(start, fs, np.zeros(n))
+        taught += sensing.on_sense(start, fs, v1, v2, i1[:-1], i2[:-1], active=True, crank=crank)
+        h.update(sensing.runner_m.tobytes())
+        h.update(np.array(sensing.observer.resistance_ohm).tobytes())
+        h.update(harmonic_sum(sensing.orders, sensing.runner_m, crank.angle_at(start, n, fs)))
+    print(json.dumps({'status': kernels.status(), 'numba': 'numba' in sys.modules,
+                      'digest': h.hexdigest(), 'taught': int(taught),
+                      'offset_m': sensing.offset_m}))
+""")
+
 pytestmark = pytest.mark.slow  # separate interpreters with numba, twice per case
 
 
-def _run(mode: str) -> dict:
+def _run(mode: str, script: str = _SCRIPT) -> dict:
     env = dict(os.environ, ACM_KERNELS=mode)
     r = subprocess.run(
-        [sys.executable, '-c', _SCRIPT], env=env, capture_output=True, text=True, timeout=300
+        [sys.executable, '-c', script], env=env, capture_output=True, text=True, timeout=300
     )
     assert r.returncode == 0, r.stderr[-2000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -70,14 +106,31 @@ def runs():
     return _run('aot'), _run('jit')
 
 
-def test_aot_build_is_current():
+@pytest.fixture(scope='module')
+def controller_runs():
+    return _run('aot', _CONTROLLER_SCRIPT), _run('jit', _CONTROLLER_SCRIPT)
+
+
+@pytest.mark.parametrize(
+    'build', ['acm_plant_sim.build_kernels', 'acm_controller.build_kernels']
+)
+def test_aot_build_is_current(build):
     r = subprocess.run(
-        [sys.executable, '-m', 'acm_plant_sim.core.build_kernels', '--check'],
+        [sys.executable, '-m', build, '--check'],
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_controller_aot_and_jit_sense_the_same_runner(controller_runs):
+    aot, jit = controller_runs
+    assert 'ahead-of-time' in aot['status'] and not aot['numba']
+    assert 'JIT' in jit['status'] and jit['numba']
+    assert aot['taught'] >= 30  # the runner was sensed and taught in most blocks
+    assert aot['digest'] == jit['digest']
+    assert aot['offset_m'] == jit['offset_m']
 
 
 def test_aot_process_loads_no_numba(runs):

@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
+from acm_controller.core import kernels
 from acm_controller.core.controller import CommandWindow, Controller, ControllerSettings, Estimate
 from acm_controller.core.errors import ControllerError
 from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
@@ -334,7 +335,7 @@ class ControllerNode(_CommandNode):
         self.get_logger().info(
             f'controller ready: mode {self.cfg.mode}, orders {list(self.cfg.orders)}, '
             f'{"enabled" if self.cfg.enable else "disabled"}, window {self.cfg.window_s:g} s '
-            f'at {self.cfg.sample_rate_hz:g} Hz'
+            f'at {self.cfg.sample_rate_hz:g} Hz; {kernels.status()}'
         )
 
     def _on_harmonic(self, msg: HarmonicEstimate) -> None:
@@ -410,7 +411,9 @@ class FxlmsNode(_CommandNode):
         self.create_subscription(SampledSignal, t['transmitted_force'], self._on_force, qos.DATA)
         self.create_subscription(JointState, t['crank_state'], self._on_crank, qos.DATA)
         self.sync.start_hello()
-        self.get_logger().info(f'fxlms_controller ready: orders {list(self.cfg.orders)}')
+        self.get_logger().info(
+            f'fxlms_controller ready: orders {list(self.cfg.orders)}; {kernels.status()}'
+        )
 
     def _on_force(self, msg: SampledSignal) -> None:
         self.sync.received(qos.TOPICS['transmitted_force'])

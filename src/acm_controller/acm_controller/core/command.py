@@ -192,6 +192,13 @@ class CommandWindow:
         return self.start_time_ns + np.round(i * (1e9 / self.sample_rate_hz)).astype(np.int64)
 
 
+def _same_orders(a: np.ndarray, b: np.ndarray) -> bool:
+    """The same orders (to rounding; the usual case, identical arrays, is decided at once)."""
+    if a.shape != b.shape:
+        return False
+    return bool(np.array_equal(a, b) or np.allclose(a, b))
+
+
 def design_is_reusable(
     old: ForcePhasors,
     new: ForcePhasors,
@@ -209,11 +216,9 @@ def design_is_reusable(
     ``runner_tol_m`` per order, which saves the per-estimate search when the
     engine runs steadily.
     """
-    if old.orders.shape != new.orders.shape or not np.allclose(old.orders, new.orders):
+    if not _same_orders(old.orders, new.orders):
         return False
-    if old.sensed_orders.shape != new.sensed_orders.shape or not np.allclose(
-        old.sensed_orders, new.sensed_orders
-    ):
+    if not _same_orders(old.sensed_orders, new.sensed_orders):
         return False
     if (
         new.sensed_runner_m.size

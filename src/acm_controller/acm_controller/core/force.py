@@ -38,6 +38,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from acm_controller.core import numeric_kernels
 from acm_controller.core.errors import InputError
 from acm_model.mount import frequency_response, runner_compliance
 from acm_model.params import MountParams
@@ -346,10 +347,13 @@ def phasors_from_actuator_force(
 def harmonic_sum(orders: np.ndarray, phasors: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
     """``sum_k Re(Z_k e^{j k theta})`` at the given crank angles."""
     theta = np.asarray(angle_rad, dtype=float)
-    out = np.zeros(theta.shape)
-    for k, z in zip(np.atleast_1d(orders), np.atleast_1d(phasors), strict=True):
-        out += np.real(z * np.exp(1j * k * theta))
-    return out
+    k = np.ascontiguousarray(np.atleast_1d(orders), dtype=float)
+    z = np.ascontiguousarray(np.atleast_1d(phasors), dtype=complex)
+    if k.shape != z.shape or k.ndim != 1:
+        raise InputError(f'one phasor per order expected, got {k.size} orders, {z.size} phasors')
+    out = np.empty(theta.size)
+    numeric_kernels.harmonic_sum(k, z, np.ascontiguousarray(theta.ravel()), out)
+    return out.reshape(theta.shape)
 
 
 def common_period_s(orders: Sequence[float] | np.ndarray, speed_rad_s: float) -> float:

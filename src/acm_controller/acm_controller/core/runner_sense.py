@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acm_controller.core import numeric_kernels as nk
 from acm_controller.core.errors import InputError
 from acm_model.actuator import magnetic_stiffness
 from acm_model.params import ActuatorParams
@@ -176,31 +177,29 @@ class RunnerObserver:
         ):
             pv, pi = self._pending
             flux0 = self._flux + pv * dt - r * 0.5 * (pi + i[:, 0]) * dt
-        # Charge and flux increments over the block (trapezoid for the current;
-        # v is already a period mean).
-        q = np.zeros_like(v)
-        q[:, 1:] = np.cumsum(0.5 * (i[:, :-1] + i[:, 1:]) * dt, axis=1)
-        inc = np.zeros_like(v)
-        inc[:, 1:] = np.cumsum(v[:, :-1] * dt, axis=1)
-        inc -= r[:, None] * q
         if flux0 is None:
             # No history: start from the runner centred, the fit corrects it.
             flux0 = self.actuator.coil_inductance_h * i[:, 0]
-        lam = flux0[:, None] + inc
+        # Charge and flux over the block (trapezoid for the current; v is already a
+        # period mean).
+        lam = np.empty_like(v)
+        q = np.empty_like(v)
+        nk.integrate_flux(v, i, dt, r, flux0, lam, q)
         self._pending = (v[:, -1].copy(), i[:, -1].copy())
         self._next_ns = int(start_ns) + round(n * 1e9 / rate)
-        use = (i[0] > self.min_current_a) & (i[1] > self.min_current_a)
-        if np.count_nonzero(use) < 16:
+        used = np.count_nonzero((i[0] > self.min_current_a) & (i[1] > self.min_current_a))
+        if used < 16:
             self._flux = lam[:, -1].copy()
             self.refusal = 'current'
             return None
-        e, dr, dc, resid = self._fit(lam[:, use], q[:, use], i[:, use])
+        p = np.empty(5)  # e_1, e_2 [Wb], dR_1, dR_2 [ohm], dC / C [1]
+        resid = self._fit(lam, q, i, p)
         if not resid <= _MAX_RESIDUAL_M:
             # The two coils do not agree on one runner: restart from the centred runner.
             self.reset()
             self.refusal = 'residual'
             return None
-        lam = lam + e[:, None] - dr[:, None] * q
+        dr, dc = p[2:4], float(p[4])
         # The coil resistances follow the fitted drift slowly (copper warms up).
         r_nom = self.actuator.coil_resistance_ohm
         step = np.clip(_R_GAIN * dr, -_R_STEP * r_nom, _R_STEP * r_nom)
@@ -215,18 +214,20 @@ class RunnerObserver:
                 2.0 * c_nom,
             )
         )
-        self._flux = lam[:, -1].copy()
-        g0 = self.actuator.nominal_gap_m
-        with np.errstate(divide='ignore', invalid='ignore'):
-            g = c_block * i / lam
-        w = np.where(i > self.position_current_a, i * i, 0.0)
-        x_each = np.vstack([g0 - g[0], g[1] - g0])
-        wsum = w[0] + w[1]
-        good = np.where(w > 0.0, np.isfinite(x_each) & (g > 0.0), True)
-        ok = (wsum > 0.0) & np.all(good, axis=0)
-        x = np.full(n, np.nan)
-        num = np.where(w > 0.0, w * np.where(np.isfinite(x_each), x_each, 0.0), 0.0).sum(axis=0)
-        x[ok] = num[ok] / wsum[ok]
+        x = np.empty(n)
+        flux_end = np.empty(2)
+        nk.runner_positions(
+            lam,
+            q,
+            i,
+            p,
+            c_block,
+            self.actuator.nominal_gap_m,
+            self.position_current_a,
+            x,
+            flux_end,
+        )
+        self._flux = flux_end
         finite = np.flatnonzero(np.isfinite(x))
         if finite.size:
             first, last = float(x[finite[0]]), float(x[finite[-1]])
@@ -245,42 +246,27 @@ class RunnerObserver:
         """The coil resistances the observer currently uses [ohm]."""
         return float(self._r[0]), float(self._r[1])
 
-    def _fit(
-        self, lam: np.ndarray, q: np.ndarray, i: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """Flux offsets e_k [Wb], resistance errors dR_k [ohm] and the relative error of C.
+    def _fit(self, lam: np.ndarray, q: np.ndarray, i: np.ndarray, p: np.ndarray) -> float:
+        """Fit the flux offsets, resistance errors and C that make the gaps complementary.
 
-        They make the two gaps complementary over the block.
+        Writes ``p = (e_1, e_2, dR_1, dR_2, dC/C)`` [Wb, Wb, ohm, ohm, 1] and returns the
+        RMS of ``g_1 + g_2 - 2 g_0`` after the fit [m], over the samples where both
+        coils carry at least ``min_current_a`` (:func:`.numeric_kernels.fit_gaps`).
         """
-        c, g0 = self._c, self.actuator.nominal_gap_m
-        p = np.zeros(5)  # e_1, e_2, dR_1, dR_2, dC / C
-        for _ in range(_GN_STEPS):
-            lk = lam + p[:2, None] - p[2:4, None] * q
-            if np.any(lk <= 0.0):
-                p = np.zeros(5)  # a bad start: fall back to the integrated flux
-                lk = np.maximum(lam, 1e-12)
-            g = (1.0 + p[4]) * c * i / lk
-            res = g[0] + g[1] - 2.0 * g0
-            dg = -g / lk  # d g_k / d lambda_k
-            # The integrated flux errs by an additive amount: weight each sample by
-            # the inverse variance that gives its gap sum (small currents count less).
-            sw = 1.0 / np.sqrt(dg[0] ** 2 + dg[1] ** 2)
-            jac = (
-                np.column_stack(
-                    [dg[0], dg[1], -dg[0] * q[0], -dg[1] * q[1], (g[0] + g[1]) / (1.0 + p[4])]
-                )
-                * sw[:, None]
+        return float(
+            nk.fit_gaps(
+                lam,
+                q,
+                i,
+                self.min_current_a,
+                self._c,
+                self.actuator.nominal_gap_m,
+                _GN_STEPS,
+                _PRIOR_REL,
+                _GAP_TOL,
+                p,
             )
-            ata = jac.T @ jac
-            damp = _PRIOR_REL * np.diag(np.diag(ata)) + 1e-30 * np.eye(5)
-            step = np.linalg.solve(ata + damp, -jac.T @ (res * sw))
-            p = p + step
-            if float(np.max(np.abs((jac @ step) / sw))) < _GAP_TOL:
-                break
-        lk = lam + p[:2, None] - p[2:4, None] * q
-        g = (1.0 + p[4]) * c * i / lk
-        resid = float(np.sqrt(np.mean((g[0] + g[1] - 2.0 * g0) ** 2)))
-        return p[:2], p[2:4], float(p[4]), resid
+        )
 
 
 class RunnerSensing:
@@ -497,10 +483,9 @@ class RunnerSensing:
             # it widens the margin but is not learned.
             return True
         mu = min(duration / self.learning_s, 1.0)
-        theta = crank.angle_at(start_ns, n, track.rate_hz)[ok]
-        for j, k in enumerate(self.orders):
-            if k == 0.0:
-                self.runner_m[j] += mu * float(np.mean(r))
-            else:
-                self.runner_m[j] += mu * 2.0 * complex(np.mean(r * np.exp(-1j * k * theta)))
+        theta = np.ascontiguousarray(crank.angle_at(start_ns, n, track.rate_hz)[ok])
+        means = np.empty(self.orders.size, dtype=complex)
+        nk.harmonic_means(self.orders, np.ascontiguousarray(r), theta, means)
+        # (order 0 is the static offset: its mean is real; the others are half of a phasor)
+        self.runner_m += mu * np.where(self.orders == 0.0, means.real, 2.0 * means)
         return True

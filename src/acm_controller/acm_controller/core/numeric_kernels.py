@@ -44,7 +44,7 @@ def integrate_flux(v, i, dt, r, flux0, lam, q):
         qk = 0.0
         inc = 0.0
         q[k, 0] = 0.0
-        lam[k, 0] = flux0[k] + (0.0 - r[k] * 0.0)
+        lam[k, 0] = flux0[k]
         for s in range(1, n):
             qk += 0.5 * (i[k, s - 1] + i[k, s]) * dt
             inc += v[k, s - 1] * dt

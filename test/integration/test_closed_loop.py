@@ -133,6 +133,41 @@ def test_idle_closed_loop_cancels_the_firing_order(spawn):
     assert int(diag['pole_contact_alarms']) == 0, diag  # idle never puts the runner on a pole
 
 
+def test_twenty_ms_blocks_close_the_loop_with_longer_command_windows(spawn):
+    # block_s 0.02 halves the messages per simulated second (about 1.7x the speed of the
+    # graph); the controller lengthens its 30 ms windows to 2.5 blocks.
+    probe, procs = _start_graph(
+        spawn,
+        tag='blk20',
+        duration_s=3.5,
+        controller_args=('-p', 'enable_at_s:=1.5'),
+        engine_args=('-p', 'block_s:=0.02'),
+    )
+    wait_for(
+        lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='engine_sim to finish'
+    )
+    assert procs['engine_sim'].wait(5) == 0
+    wait_for(
+        lambda: len(probe.messages('/lab/transmitted_force')) >= 175,
+        timeout=30.0,
+        what='all blocks',
+    )
+    probe.close()
+    t, f = _series(probe.messages('/lab/transmitted_force'), 'data')
+    est = [m for m in probe.messages('/acm/harmonic') if m.valid]
+    f_fire = float(np.median([m.frequency_hz[0] for m in est]))
+    off = (t > 0.7) & (t < 1.45)
+    on = t > 2.5
+    db = 20 * math.log10(
+        _line_amplitude(t[off], f[off], f_fire) / _line_amplitude(t[on], f[on], f_fire)
+    )
+    print(f'\n20 ms blocks: firing order {db:.1f} dB')
+    assert 'blocks of 20 ms' in procs['engine_sim'].output()
+    assert 'command windows of 0.05 s instead' in procs['controller'].output()
+    assert '0 deadline misses' in procs['engine_sim'].output()
+    assert db > 28.0
+
+
 def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
     probe, procs = _start_graph(spawn, tag='rule', duration_s=0.3)
     node = probe.node

@@ -234,6 +234,8 @@ def test_summary_of_a_folder_without_results_is_one_line_and_exit_2(tmp_path, ca
     assert len(err) == 1 and 'no benchmark results' in err[0]
     assert not (tmp_path / 'none').exists()
     assert main(['memory', '--duration', '0', '--out', str(tmp_path / 'm')]) == 2
+    assert main(['plant', '--block-s', '0.5', '--out', str(tmp_path / 'p')]) == 2
+    assert not (tmp_path / 'p').exists()
 
 
 def test_graph_speed_goal_carries_the_machine_reference(tmp_path):
@@ -247,6 +249,16 @@ def test_graph_speed_goal_carries_the_machine_reference(tmp_path):
     g = _goal(data, 'full graph >= 5x faster than real time')
     assert g['met'] is False
     assert '1.6x' in g['measured'] and 'plant core 0.004 s' in g['measured']
+
+
+def test_graph_speed_goal_shows_the_longer_blocks_beside_the_default(tmp_path):
+    (tmp_path / 'graph.json').write_text(json.dumps({'realtime_factor': 2.4, 'nodes': {}}))
+    (tmp_path / 'graph_20ms.json').write_text(json.dumps({'realtime_factor': 4.1, 'nodes': {}}))
+    _, data = summarize(tmp_path)
+    g = _goal(data, 'full graph >= 5x faster than real time')
+    assert g['met'] is False  # judged on the default 10 ms blocks
+    assert g['measured'].startswith('2.4x') and 'with 20 ms blocks' in g['measured']
+    assert '4.1x' in g['measured']
 
 
 def test_the_robustness_goal_goes_by_the_60_s_runs_where_there_are_any(tmp_path):

@@ -138,3 +138,14 @@ def test_no_ros_import_in_the_controller_core():
         text = path.read_text()
         for mod in ('rclpy', 'acm_msgs'):
             assert f'import {mod}' not in text and f'from {mod}' not in text, path
+
+
+def test_command_windows_outlast_two_blocks():
+    s = ControllerSettings()  # 30 ms
+    assert s.window_for_block(10_000_000) is None  # 3 blocks of the default 10 ms
+    assert s.window_for_block(15_000_000) is None  # exactly 2
+    assert s.window_for_block(20_000_000) == pytest.approx(0.05)  # 2.5 blocks
+    assert s.window_for_block(0) is None  # a zero-length first block says nothing
+    longer = dataclasses.replace(s, window_s=0.08)
+    assert longer.window_for_block(40_000_000) is None
+    assert FxlmsSettings().window_for_block(20_000_000) == pytest.approx(0.05)

@@ -37,6 +37,7 @@ from std_srvs.srv import SetBool
 
 from acm_controller.core import kernels
 from acm_controller.core.controller import CommandWindow, Controller, ControllerSettings, Estimate
+from acm_controller.core.controller_settings import MIN_WINDOW_BLOCKS
 from acm_controller.core.errors import ControllerError
 from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
 from acm_graph import diagnostics, qos
@@ -140,6 +141,7 @@ class _CommandNode(Node):
 
     def _process(self, start_ns: int, end_ns: int) -> None:
         self.now_ns = end_ns
+        self._fit_window_to_block(end_ns - start_ns)
         for enabled, why in self._pending_enable:
             self.core.set_enabled(enabled, now_ns=end_ns, reason=why)
         self._pending_enable.clear()
@@ -151,6 +153,28 @@ class _CommandNode(Node):
         self.saturated_windows += int(w.saturated)
         if self.sequence % self.pcfg.diagnostics_period_blocks == 0:
             self._publish_diagnostics(w)
+
+    def _fit_window_to_block(self, block_ns: int) -> None:
+        """Command windows that outlast two blocks (blocks longer than the 10 ms default).
+
+        Through the ``window_s`` parameter (so a parameter read shows it), with one log
+        line (``ControllerSettings.window_for_block``).
+        """
+        window_s = self.cfg.window_for_block(block_ns)
+        if window_s is None or block_ns == getattr(self, '_window_tried_for_ns', None):
+            return  # (long enough, or refused for this block length: said once)
+        self._window_tried_for_ns = block_ns
+        old_s = self.cfg.window_s
+        (result,) = self.set_parameters([Parameter('window_s', value=window_s)])
+        self.get_logger().info(
+            f'window_s {old_s:g} s is shorter than {MIN_WINDOW_BLOCKS} blocks of '
+            f'{block_ns * 1e-6:g} ms: '
+            + (
+                f'command windows of {window_s:g} s instead'
+                if result.successful
+                else f'cannot lengthen the windows ({result.reason})'
+            )
+        )
 
     def consume_inputs(self, end_ns: int) -> None:
         raise NotImplementedError

@@ -103,8 +103,14 @@ def run_loop(
     controller: ControllerSettings | None = None,
     estimator: EstimatorSettings | None = None,
     tooth_table: ToothTable | None = None,
+    block_ns: int = BLOCK_NS,
 ) -> LoopResult:
-    """Run the closed loop; ``mode`` is shaped, naive, bias, fxlms or off."""
+    """Run the closed loop; ``mode`` is shaped, naive, bias, fxlms or off.
+
+    ``block_ns``: the block length [ns] (the graph's ``block_s``); command windows
+    shorter than two blocks are lengthened as the controller node does
+    (``ControllerSettings.window_for_block``).
+    """
     model_mount = load_mount_params()
     actuator: ActuatorParams = load_actuator_params()
     sim = EngineSimulator(engine)
@@ -113,9 +119,12 @@ def run_loop(
     )
     est = Estimator(estimator or EstimatorSettings(), gain_map=gain_map, tooth_table=tooth_table)
     base = controller or ControllerSettings()
+    base = replace(base, window_s=base.window_for_block(block_ns) or base.window_s)
+    fx = FxlmsSettings()
+    fx = replace(fx, window_s=fx.window_for_block(block_ns) or fx.window_s)
     if mode == 'fxlms':
         ctl = FxlmsController(
-            replace(FxlmsSettings(), enable=False, supply_voltage_v=supply_voltage_v),
+            replace(fx, enable=False, supply_voltage_v=supply_voltage_v),
             model_mount,
             actuator,
         )
@@ -131,8 +140,8 @@ def run_loop(
     enabled = False
     t, f, fc, th, sp = [], [], [], [], []
     ests, stops = [], 0
-    for _ in range(round(duration_s * 1e9 / BLOCK_NS)):
-        b = sim.advance(sim.time_ns + BLOCK_NS)
+    for _ in range(round(duration_s * 1e9 / block_ns)):
+        b = sim.advance(sim.time_ns + block_ns)
         out = plant.advance(
             b.t_start_ns,
             b.t_end_ns,

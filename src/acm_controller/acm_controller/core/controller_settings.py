@@ -13,10 +13,16 @@ from acm_controller.core.shaping import MODES
 from acm_model.errors import ParameterError
 from acm_model.settings import setting
 
-__all__ = ['CONTROL_MODES', 'ControllerSettings']
+__all__ = ['CONTROL_MODES', 'MIN_WINDOW_BLOCKS', 'WINDOW_BLOCKS', 'ControllerSettings']
 
 CONTROL_MODES = ('flux', *MODES)
 """Drives of the controller: ``flux`` (flux drive) and the current drives of shaping.MODES."""
+
+MIN_WINDOW_BLOCKS = 2
+"""Blocks a command window must outlast [1] (:meth:`ControllerSettings.window_for_block`)."""
+
+WINDOW_BLOCKS = 2.5
+"""The length given to a window that does not [blocks]."""
 
 
 def _positive_orders(orders: tuple[float, ...], where: str) -> None:
@@ -296,6 +302,18 @@ class ControllerSettings:
     def n_samples(self) -> int:
         """Samples per command window."""
         return round(self.window_s * self.sample_rate_hz)
+
+    def window_for_block(self, block_ns: int) -> float | None:
+        """A longer ``window_s`` for blocks of ``block_ns`` [ns], or None when it suffices.
+
+        A window starts at the end of the block just processed and must hold until the
+        next one arrives, a block later, with a block to spare for one late message:
+        :data:`MIN_WINDOW_BLOCKS` blocks. A shorter one becomes :data:`WINDOW_BLOCKS`
+        blocks [s] (the default 30 ms over 10 ms blocks is 3).
+        """
+        if block_ns <= 0 or self.window_s * 1e9 >= MIN_WINDOW_BLOCKS * block_ns:
+            return None
+        return round(WINDOW_BLOCKS * block_ns * 1e-9, 6)
 
     def drive_options(self) -> DriveOptions:
         """The shaping and drive options of these settings."""

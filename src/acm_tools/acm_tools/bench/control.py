@@ -75,6 +75,13 @@ def _rows():
         ('idle, plant +10 %', e, {'mount': _mismatch(+1)}),
         ('idle, plant -10 %', e, {'mount': _mismatch(-1)}),
         ('idle, 12 V supply', e, {'supply': 12.0}),
+        # engine_sim's block_s 0.02 (a faster graph; one block more loop latency)
+        ('idle D, 20 ms blocks', e, {'block_ns': 20_000_000}),
+        (
+            'run-up, 20 ms blocks',
+            replace(e, scenario='runup'),
+            {'runup': True, 'block_ns': 20_000_000},
+        ),
     ]
 
 
@@ -92,7 +99,7 @@ def bench_control(*, modes=MODES, log=print, long_idle_s: float = 60.0) -> dict:
     from acm_estimator.core.settings import EstimatorSettings
     from acm_estimator.node import default_gain_map_file
     from acm_tools.gain_map_tool import build_map
-    from acm_tools.loop import learn_tooth_table, order_levels, run_loop
+    from acm_tools.loop import BLOCK_NS, learn_tooth_table, order_levels, run_loop
 
     shipped = load_gain_map(default_gain_map_file())
     out = {}
@@ -126,6 +133,7 @@ def bench_control(*, modes=MODES, log=print, long_idle_s: float = 60.0) -> dict:
             plant_mount=opt.get('mount'),
             supply_voltage_v=opt.get('supply', 13.5),
             tooth_table=learn_tooth_table(eng),
+            block_ns=opt.get('block_ns', BLOCK_NS),
         )
         if runup:
             ref = run_loop(mode='off', enable_at_s=0.0, duration_s=10.5, **kw)

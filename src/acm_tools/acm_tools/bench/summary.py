@@ -2,10 +2,10 @@
 
 Reads what the other ``acm-bench`` commands wrote into one folder
 (``control.json``, ``pullin.json``, ``estimator.json``, ``stiffness.json``, ``thd.json``,
-``graph.json``, ``plant.json``, ``latency.json``, ``realtime.json``, ``memory.json``; whichever are
-there) and writes ``summary.md`` and ``summary.json``: one table of the
-operating points (firing order and RMS per drive: the flux drive, the
-current drives and the FxLMS peer; estimator error, actuator THD), the 60 s
+``graph.json`` (and ``graph_20ms.json``), ``plant.json``, ``latency.json``,
+``realtime.json``, ``memory.json``; whichever are there) and writes ``summary.md`` and
+``summary.json``: one table of the operating points (firing order and RMS per drive:
+the flux drive, the current drives and the FxLMS peer; estimator error, actuator THD), the 60 s
 idle per drive, the paper's figures as the reference row, and a list of the
 goals with the measured value and whether it is met
 (:mod:`acm_tools.bench.summary_goals`). The goals are judged with the default drive,
@@ -124,6 +124,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     st = _load(folder, 'stiffness.json')
     thd = _load(folder, 'thd.json')
     graph = _load(folder, 'graph.json')
+    graph20 = _load(folder, 'graph_20ms.json')
     lat = _load(folder, 'latency.json')
     rt = _load(folder, 'realtime.json')
     mem = _load(folder, 'memory.json')
@@ -178,6 +179,11 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             if ref
             else ''
         )
+        if graph20:
+            text += (
+                f"; with 20 ms blocks (block_s, not the goal's default) "
+                f'{float(graph20["realtime_factor"]):.1f}x'
+            )
         add_goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
         demo_log = folder / 'demo' / 'logs' / 'engine_sim.log'
         demo = engine_figures(demo_log.read_text(errors='replace')) if demo_log.exists() else None

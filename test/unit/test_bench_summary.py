@@ -253,12 +253,15 @@ def test_graph_speed_goal_carries_the_machine_reference(tmp_path):
 
 def test_graph_speed_goal_shows_the_longer_blocks_beside_the_default(tmp_path):
     (tmp_path / 'graph.json').write_text(json.dumps({'realtime_factor': 2.4, 'nodes': {}}))
-    (tmp_path / 'graph_20ms.json').write_text(json.dumps({'realtime_factor': 4.1, 'nodes': {}}))
+    ref = {'python_loop_s': 0.09, 'plant_core_s': 0.007}  # a slow spell of the machine
+    (tmp_path / 'graph_20ms.json').write_text(
+        json.dumps({'realtime_factor': 4.1, 'nodes': {}, 'machine_reference': ref})
+    )
     _, data = summarize(tmp_path)
     g = _goal(data, 'full graph >= 5x faster than real time')
     assert g['met'] is False  # judged on the default 10 ms blocks
     assert g['measured'].startswith('2.4x') and 'with 20 ms blocks' in g['measured']
-    assert '4.1x' in g['measured']
+    assert '4.1x (Python loop 0.090 s)' in g['measured']
 
 
 def test_the_robustness_goal_goes_by_the_60_s_runs_where_there_are_any(tmp_path):

@@ -111,9 +111,7 @@ def controller_runs():
     return _run('aot', _CONTROLLER_SCRIPT), _run('jit', _CONTROLLER_SCRIPT)
 
 
-@pytest.mark.parametrize(
-    'build', ['acm_plant_sim.build_kernels', 'acm_controller.build_kernels']
-)
+@pytest.mark.parametrize('build', ['acm_plant_sim.build_kernels', 'acm_controller.build_kernels'])
 def test_aot_build_is_current(build):
     r = subprocess.run(
         [sys.executable, '-m', build, '--check'],

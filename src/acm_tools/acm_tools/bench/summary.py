@@ -180,9 +180,11 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             else ''
         )
         if graph20:
+            ref20 = graph20.get('machine_reference')
             text += (
                 f"; with 20 ms blocks (block_s, not the goal's default) "
                 f'{float(graph20["realtime_factor"]):.1f}x'
+                + (f' (Python loop {ref20["python_loop_s"]:.3f} s)' if ref20 else '')
             )
         add_goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
         demo_log = folder / 'demo' / 'logs' / 'engine_sim.log'

@@ -25,10 +25,14 @@ def _run_plant(
     spawn, *, tag, duration_s=1.0, extra_participants=(), mount_args=(), engine_args=()
 ):
     """Run the plant; return (engine, mount, probe) with the probe's messages kept."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from acm_graph import qos
     from acm_msgs.msg import CoilSense, SampledSignal
 
     probe = TestNode(f'probe_{tag}')
     name = probe.observe({'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense})
+    probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
     participants = ['mount_sim', name, *extra_participants]
     plist = '[' + ','.join(f"'{p}'" for p in participants) + ']'
     mount = spawn(node_argv('acm_plant_sim', 'mount_sim', *mount_args), name=f'mount_{tag}')
@@ -111,6 +115,16 @@ def test_amplifier_fails_safe_to_zero_current_within_20_ms(spawn):
     expiry = 0.43
     assert np.abs(i1[t > expiry + 0.020]).max() < 1e-3
     assert np.abs(i1[(t > 0.40) & (t < expiry - 0.001)]).min() > 1.4
+    # The amplifier's own count of the time without a command, once it had followed
+    # them: from the expiry to the end (0.37 s), not the start before the first command.
+    last = {}
+    for arr in probe.messages('/diagnostics'):
+        for st in arr.status:
+            if st.name.endswith('/mount_sim'):
+                last = {kv.key: kv.value for kv in st.values}
+    starved = float(last['starved_ms_total'])
+    assert abs(starved - (0.8 - expiry) * 1e3) < 1.0, last
+    assert int(last['failsafe_steps_total']) > round(starved * 200)  # the start counts there
 
 
 def test_commands_of_a_node_that_is_not_a_configured_controller_are_refused(spawn):

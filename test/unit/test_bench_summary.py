@@ -305,6 +305,10 @@ def test_the_wall_clock_run_is_judged_on_p99_max_and_late_commands(tmp_path):
     assert goal(latency_max_ms=12.0)['met'] is False
     assert goal(late=1)['met'] is False
     assert goal(missing=2)['met'] is False
+    # The amplifier's own count of the time it held no command.
+    assert goal(amplifier_starved_ms=0.0)['met'] is True
+    assert 'the amplifier without a command 0 ms' in goal(amplifier_starved_ms=0.0)['measured']
+    assert goal(amplifier_starved_ms=2.5)['met'] is False
 
 
 def test_the_demo_with_its_recorder_is_judged_against_the_graph_alone(tmp_path):

@@ -122,6 +122,10 @@ class MountSimNode(Node):
         self.bad_displacement = 0
         self.sequence = 0
         self.failsafe_steps_total = 0
+        # Fail-safe steps once the amplifier has followed commands through a whole block:
+        # the commands came too late or stopped (the start, before the first, is not).
+        self.starved_steps_total = 0
+        self._following = False
         self.saturated_steps_total = 0
         self._failsafe_now = False
         self._foreign: tuple[str, ...] = ()  # publishers of coil commands not configured
@@ -226,6 +230,10 @@ class MountSimNode(Node):
             return
         self.sequence += 1
         self.failsafe_steps_total += out.failsafe_steps
+        if self._following:
+            self.starved_steps_total += out.failsafe_steps
+        elif out.failsafe_steps == 0 and self.plant.schedule.accepted:
+            self._following = True
         self.saturated_steps_total += out.voltage_saturated_steps
         self._failsafe_now = out.failsafe_steps > 0 and self.sequence > 1
         for key, data, quantity, unit, frame in (
@@ -297,6 +305,9 @@ class MountSimNode(Node):
                 'last_reject_reason': s.last_reject_reason,
                 'clamped_current_samples': s.clamped_samples,
                 'failsafe_steps_total': self.failsafe_steps_total,
+                'starved_ms_total': round(
+                    self.starved_steps_total * 1e3 / self.cfg.integration_rate_hz, 3
+                ),
                 'voltage_saturated_steps_total': self.saturated_steps_total,
                 'deadline_misses': self.gate.deadline_misses,
                 'last_missing_inputs': ' '.join(self.gate.last_missing),

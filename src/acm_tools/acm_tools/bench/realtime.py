@@ -4,8 +4,8 @@
 at 1x wall time into mount_sim, the estimator and the controller, all three in wall-clock
 mode (``sync_blocks:=false``): no block protocol, nobody waits for anybody, the amplifier
 uses whatever command it has, as in a car. ``record`` (without ``--sync``: receive-time
-stamps on the wall clock) keeps ``/engine/cas`` and ``/acm/coil_command``, and the figures
-come from that recording:
+stamps on the wall clock) keeps ``/engine/cas``, ``/acm/coil_command`` and ``/diagnostics``,
+and the figures come from that recording:
 
 * the latency from a CAS block to the coil command computed from it (median, 99th
   percentile, largest), paired as :func:`acm_tools.bench.latency.latency_stats` pairs them;
@@ -13,7 +13,10 @@ come from that recording:
   block running past the newest window it had (the command before's) had arrived, so the
   amplifier held zero current for part of that block; and commands that took longer than
   one block;
-* blocks without a command, and each node's CPU time per block during the replay.
+* blocks without a command, and each node's CPU time per block during the replay;
+* the amplifier's own count: how long mount_sim held no valid command (its fail-safe) after
+  it had first followed commands through a whole block (``starved_ms_total`` on
+  ``/diagnostics``, recorded too), which does not depend on the recorder's timing.
 
 The recorder's receive time stands for the amplifier's: both subscribe to the same
 publisher on this machine. Without ``BAG`` a vehicle bag of the idle in D is recorded first
@@ -93,15 +96,26 @@ def late_commands(cas: dict[int, int], commands: list[tuple[int, int, int, int]]
     }
 
 
-def _read_run(bag: Path) -> tuple[dict[int, int], list[tuple[int, int, int, int]]]:
+def _read_run(bag: Path) -> tuple[dict[int, int], list[tuple[int, int, int, int]], float | None]:
+    """CAS receive times, the commands (see :func:`late_commands`) and the amplifier's
+    starved time [ms] (mount_sim's latest ``starved_ms_total`` on ``/diagnostics``, None
+    without one)."""
     from acm_bag.replay import BagSource
 
     cas: dict[int, int] = {}
     commands = []
+    starved_ms = None
     with BagSource(bag) as src:
         src.require(('/engine/cas', '/acm/coil_command'), why='the run is judged from them')
-        for m in src.messages(('/engine/cas', '/acm/coil_command')):
+        topics = ('/engine/cas', '/acm/coil_command', '/diagnostics')
+        for m in src.messages([t for t in topics if t in src.topics]):
             msg = src.decode(m)
+            if m.topic == '/diagnostics':
+                for st in msg.status:
+                    kv = {v.key: v.value for v in st.values}
+                    if st.name.endswith('/mount_sim') and 'starved_ms_total' in kv:
+                        starved_ms = float(kv['starved_ms_total'])
+                continue
             if m.topic == '/engine/cas':
                 cas[msg.window_end_ns] = m.log_time_ns
                 continue
@@ -111,7 +125,7 @@ def _read_run(bag: Path) -> tuple[dict[int, int], list[tuple[int, int, int, int]
                 round(n * 1e9 / msg.sample_rate_hz) if msg.sample_rate_hz > 0 else 0
             )
             commands.append((stamp, msg.start_time_ns, end, m.log_time_ns))
-    return cas, commands
+    return cas, commands, starved_ms
 
 
 def record_vehicle_bag(bag: Path, *, duration_s: float, log_dir: Path) -> None:
@@ -154,7 +168,7 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
         runner.start(
             'acm_bag',
             'record',
-            args=[str(run_bag), '--topics', '/engine/cas', '/acm/coil_command'],
+            args=[str(run_bag), '--topics', '/engine/cas', '/acm/coil_command', '/diagnostics'],
             participant=False,
         )
         nodes = [runner.start(p, e, '-p', 'sync_blocks:=false') for p, e in NODES]
@@ -189,7 +203,7 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
         codes = runner.stop()
     if replay.proc.returncode != 0 or any(c not in (0, None) for c in codes.values()):
         raise RuntimeError(f'a node failed ({codes}); logs in {folder / "logs"}')
-    cas, commands = _read_run(run_bag)
+    cas, commands, starved_ms = _read_run(run_bag)
     lat = latency_stats(cas, {c[0]: c[3] for c in commands})
     if lat is None:
         raise ValueError(f'{run_bag}: no /engine/cas block with a matching /acm/coil_command')
@@ -203,6 +217,7 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
         'commands': len(commands),
         **{f'latency_{k}': v for k, v in lat.items() if k != 'blocks'},
         **late,
+        'amplifier_starved_ms': starved_ms,
         'cpu_ms_per_block': {k: round(float(v), 3) for k, v in cpu.items()},
         'replay_wall_s': round(float(np.ptp(list(cas.values()))) * 1e-9, 2) if cas else 0.0,
         'run_bag': str(run_bag),
@@ -264,7 +279,10 @@ def run(args: argparse.Namespace) -> int:
         f'{res["latency_p99_ms"]:.1f} | {res["latency_max_ms"]:.1f} |\n\n'
         f"late commands (after the amplifier's window ran out): {res['late']}; over one "
         f'block ({res["block_ms"]:.0f} ms): {res["over_one_block"]}; blocks without a '
-        f'command: {res["missing"]}\nCPU per block: {cpu}\n'
+        f'command: {res["missing"]}\n'
+        f'the amplifier without a command (its own count, after it first followed one): '
+        + ('-' if res['amplifier_starved_ms'] is None else f'{res["amplifier_starved_ms"]:g} ms')
+        + f'\nCPU per block: {cpu}\n'
         f"results in {out / 'realtime.json'}, the run's bag and logs in {out / 'realtime'}"
     )
     return 0

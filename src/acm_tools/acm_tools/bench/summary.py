@@ -240,11 +240,17 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             'coil command p99 <= 3 ms, max <= 10 ms, no late command',
             f'median {rt["latency_median_ms"]:.1f} ms, p99 {rt["latency_p99_ms"]:.1f} ms, max '
             f'{rt["latency_max_ms"]:.1f} ms; {rt["late"]} late, {rt["over_one_block"]} over '
-            f'one block, {rt["missing"]} without a command',
+            f'one block, {rt["missing"]} without a command'
+            + (
+                ''
+                if rt.get('amplifier_starved_ms') is None
+                else f'; the amplifier without a command {rt["amplifier_starved_ms"]:g} ms'
+            ),
             rt['latency_p99_ms'] <= 3.0
             and rt['latency_max_ms'] <= 10.0
             and rt['late'] == 0
-            and rt['missing'] == 0,
+            and rt['missing'] == 0
+            and not rt.get('amplifier_starved_ms'),
         )
     md += ['| goal | measured | met |', '|---|---|---|']
     for g in goals:

@@ -116,6 +116,7 @@ class _CommandNode(Node):
         self.now_ns = 0
         self._last_tick: int | None = None
         self._pending_enable: list[tuple[bool, str]] = []
+        self._window_tried_for_ns: int | None = None  # block length windows were fitted to
         if self.pcfg.sync_blocks:
             self.create_subscription(ClockMsg, t['clock'], self._on_clock, qos.CLOCK)
         self.create_subscription(Bool, t['enable'], self._on_enable_topic, qos.DATA)
@@ -161,7 +162,7 @@ class _CommandNode(Node):
         line (``ControllerSettings.window_for_block``).
         """
         window_s = self.cfg.window_for_block(block_ns)
-        if window_s is None or block_ns == getattr(self, '_window_tried_for_ns', None):
+        if window_s is None or block_ns == self._window_tried_for_ns:
             return  # (long enough, or refused for this block length: said once)
         self._window_tried_for_ns = block_ns
         old_s = self.cfg.window_s

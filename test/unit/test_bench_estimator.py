@@ -9,7 +9,7 @@ import pytest
 
 from acm_tools.bench.estimator import bench_estimator
 from acm_tools.bench.estimator_geometry import bench_geometry
-from acm_tools.bench.estimator_stats import error_stats, segment_phasors
+from acm_tools.bench.estimator_stats import error_stats, segment_phasors, timer_bound
 from acm_tools.bench.estimator_tables import geometry_table, markdown_table, wheels_table
 from acm_tools.bench.estimator_wheels import CONDITIONS, bench_wheels
 
@@ -120,6 +120,28 @@ def test_short_benchmark_at_1500_rpm_has_finite_small_errors():
     assert 'steady 1500 rpm' in text and 'one window' in text
 
 
+def test_timer_bound_of_a_known_ripple():
+    from acm_tools.bench.estimator_sim import Run
+
+    w = 2 * math.pi * 25.0  # 1500 rev/min [rad/s]
+    a = math.radians(0.14)  # firing-order angle ripple
+    t_ns = np.arange(0, 2_000_000_000, 50_000).astype(float)
+    t = t_ns * 1e-9
+    theta = w * t + a * np.cos(2 * w * t + 0.4)
+    run = Run(t_ns, t * 0, theta, t * 0 + 1500.0, [], {}, {}, {}, {}, {}, {}, {}, t * 0, None)
+    b = timer_bound(run, 0.1, 1.9, timer_ns=10_000, average_s=0.2, edges=58)
+    sigma = 10e-6 / math.sqrt(12) * w
+    n = 0.2 * 25.0 * 58
+    assert b['ripple_deg'] == pytest.approx(0.14, rel=0.01)
+    assert b['edges'] == pytest.approx(n, rel=1e-3)
+    assert b['amplitude_rms_pct'] == pytest.approx(100 * sigma / a * math.sqrt(2 / n), rel=0.02)
+    assert b['phase_rms_deg'] == pytest.approx(
+        math.degrees(sigma / (a * math.sqrt(n / 2))), rel=0.02
+    )
+    b1 = timer_bound(run, 0.1, 1.9, timer_ns=1_000, average_s=0.2, edges=58)
+    assert b1['phase_rms_deg'] == pytest.approx(b['phase_rms_deg'] / 10, rel=1e-6)
+
+
 def test_short_wheel_bench_10us_rough_wheel_no_false_fault_and_a_learned_table():
     from acm_estimator.core.gain_map import load_gain_map
     from acm_estimator.node import default_gain_map_file
@@ -150,6 +172,11 @@ def test_short_wheel_bench_10us_rough_wheel_no_false_fault_and_a_learned_table()
     assert avg['segments'] == 5  # 0.2 s averages over the 1 s judged
     # each 0.2 s average takes about 5 windows: well inside one window's scatter (11 deg)
     assert 0.0 < avg['phase_p95_deg'] < 12.0 and avg['amplitude_p95_pct'] > 0.0
+    # The 10 us timer's bound there: the engine's firing-order ripple is near 0.08 deg,
+    # one edge's quantization 0.05 deg (docs/engine_model.md).
+    b = pt['timer_bound']
+    assert 0.06 < b['ripple_deg'] < 0.10 and abs(b['edge_sigma_deg'] - 0.052) < 0.002
+    assert 2.5 < b['amplitude_rms_pct'] < 6.0 and 1.5 < b['phase_rms_deg'] < 3.5
     text = '\n'.join(wheels_table(rows))
     assert '10 us, 0.08 deg + 0.1 deg run-out' in text and 'steady 3000 rpm' in text
     assert f'{avg["amplitude_p95_pct"]:.1f} / {avg["phase_p95_deg"]:.2f}' in text

@@ -359,3 +359,28 @@ def test_the_second_engine_is_judged_at_1_deg_and_at_1_5_deg_only_at_3000_rpm():
     assert '1.5 deg' in goals[1]['goal'] and '1 deg' in goals[2]['goal']
     second_engine_goals(None, goals)  # an estimator run without the second engine
     assert len(goals) == 4
+
+
+def test_the_wheel_goals_carry_the_timer_bound_where_there_is_one():
+    from acm_tools.bench.summary_goals import wheel_goals
+
+    avg = {'amplitude_p95_pct': 5.8, 'phase_p95_deg': 2.85}
+    point = {'variants': {'learned': {'averaged': avg}}}
+    bound = {'amplitude_rms_pct': 4.0, 'phase_rms_deg': 2.29}
+    rows = [
+        {
+            'condition': '10 us, 0.05 deg',
+            'points': {
+                'steady 3000 rpm': {**point, 'timer_bound': bound},
+                'run-up 800-3000 rpm': point,
+            },
+        }
+    ]
+    goals: list = []
+    wheel_goals(rows, goals)
+    steady, runup = goals
+    assert steady['met'] is False and '1.5 deg' in steady['goal']
+    assert steady['measured'] == (
+        '5.8 % / 2.85 deg (the timer alone: 4.0 % / 2.29 deg RMS at best)'
+    )
+    assert runup['measured'] == '5.8 % / 2.85 deg'

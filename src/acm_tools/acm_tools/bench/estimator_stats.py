@@ -26,7 +26,7 @@ from acm_tools.bench.estimator import (
     LOCK_PHASES,
     TINY,
 )
-from acm_tools.bench.estimator_sim import Run
+from acm_tools.bench.estimator_sim import ORDER, Run
 
 __all__ = [
     'accuracy',
@@ -35,6 +35,7 @@ __all__ = [
     'lock',
     'runup_tracking',
     'segment_phasors',
+    'timer_bound',
     'truth_check',
     'window_arrays',
 ]
@@ -191,6 +192,39 @@ def accuracy(
         }
         rows.append(st)
     return rows
+
+
+def timer_bound(
+    run: Run, t_from_s: float, t_to_s: float, *, timer_ns: float, average_s: float, edges: int
+) -> dict:
+    """What a timer of ``timer_ns`` leaves of the firing order over ``average_s`` at best.
+
+    Each edge time is off by the timer's quantization, ``timer_ns / sqrt(12)`` RMS, which is
+    ``sigma`` of crank angle at the run's mean speed. The firing-order angle ripple ``a``
+    (the true crank angle over ``[t_from_s, t_to_s]``, its mean speed and drift removed)
+    is all the estimator has to see; from ``N`` independent edges in ``average_s``
+    (``edges`` a revolution), a least-squares sine has RMS errors ``sigma / a sqrt(2 / N)``
+    in relative amplitude and ``sigma / (a sqrt(N / 2))`` rad in phase. A bound, not a
+    measurement: errors that are not independent can average better or worse.
+    """
+    i0, i1 = np.searchsorted(run.t_ns, [t_from_s * 1e9, t_to_s * 1e9])
+    t = run.t_ns[i0:i1] * 1e-9
+    th = run.theta_rad[i0:i1]
+    drift = np.polyfit(t - t.mean(), th, 2)
+    ripple = th - np.polyval(drift, t - t.mean())
+    basis = np.column_stack([np.cos(ORDER * th), np.sin(ORDER * th)])
+    (c, s), *_ = np.linalg.lstsq(basis, ripple, rcond=None)
+    a_rad = float(np.hypot(c, s))
+    speed = float(drift[1])  # [rad/s]
+    sigma = timer_ns * 1e-9 / math.sqrt(12.0) * speed
+    n = average_s * speed / (2 * math.pi) * edges
+    return {
+        'ripple_deg': math.degrees(a_rad),
+        'edge_sigma_deg': math.degrees(sigma),
+        'edges': n,
+        'amplitude_rms_pct': 100.0 * sigma / a_rad * math.sqrt(2.0 / n),
+        'phase_rms_deg': math.degrees(sigma / (a_rad * math.sqrt(n / 2.0))),
+    }
 
 
 def truth_check(run: Run, t_from_s: float, t_to_s: float) -> dict:

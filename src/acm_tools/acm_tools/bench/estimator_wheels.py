@@ -47,6 +47,7 @@ SWEEP_WHEELS = 20
 _SINGLE = ('phase_bias_deg', 'phase_rms_deg', 'amplitude_bias_pct', 'amplitude_rms_pct')
 #: The averages the issue's goal is set on [s]: 2 % and 1 deg (1.5 deg at 3000 rev/min).
 AVERAGE_S = 0.2
+EDGES = 58  # edges a revolution of the 60-2 wheel, for the timer's bound
 _AVERAGED = ('segments', 'amplitude_p95_pct', 'phase_p95_deg', 'phase_bias_deg')
 
 
@@ -125,7 +126,7 @@ def bench_wheels(
     from acm_estimator.core.settings import EstimatorSettings
     from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
     from acm_tools.bench.estimator_sim import issue_points, make_estimators, simulate
-    from acm_tools.bench.estimator_stats import accuracy, lock
+    from acm_tools.bench.estimator_stats import accuracy, lock, timer_bound
     from acm_tools.loop import learn_tooth_table
 
     rows = []
@@ -167,6 +168,10 @@ def bench_wheels(
                     'averaged': {k: acc[1][k] for k in _AVERAGED},
                     'whole': {k: acc[2][k] for k in ('phase_bias_deg', 'amplitude_bias_pct')},
                 }
+            if eng.scenario != 'runup':  # (a bound for a steady speed)
+                pt['timer_bound'] = timer_bound(
+                    run, t0, t1, timer_ns=timer_ns, average_s=AVERAGE_S, edges=EDGES
+                )
             if sweep_s > 0:
                 pt['sweep'] = _sweep(eng, settings, sweep_s)
             row['points'][name] = pt

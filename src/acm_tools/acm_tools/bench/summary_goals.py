@@ -290,7 +290,9 @@ def _phase_goal_deg(point: str) -> float:
 def wheel_goals(rows: list | None, goals: list) -> None:
     """Append, per wheel and timer and point, the 0.2 s averages with the learned table.
 
-    Within 2 % and 1 deg (95th percentile), 1.5 deg at 3000 rev/min (issue #18).
+    Within 2 % and 1 deg (95th percentile), 1.5 deg at 3000 rev/min (issue #18). At the
+    steady points the measured text carries the timer's quantization bound
+    (:func:`acm_tools.bench.estimator_stats.timer_bound`).
     """
     for r in rows or []:
         for name, p in r['points'].items():
@@ -298,10 +300,17 @@ def wheel_goals(rows: list | None, goals: list) -> None:
             if not avg:
                 continue
             goal = _phase_goal_deg(name)
+            b = p.get('timer_bound')
+            bound = (
+                f' (the timer alone: {b["amplitude_rms_pct"]:.1f} % / '
+                f'{b["phase_rms_deg"]:.2f} deg RMS at best)'
+                if b
+                else ''
+            )
             add_goal(
                 goals,
                 f'{r["condition"]}: <= 2 % and {goal:g} deg (95th pct, 0.2 s), {name}',
-                f'{avg["amplitude_p95_pct"]:.1f} % / {avg["phase_p95_deg"]:.2f} deg',
+                f'{avg["amplitude_p95_pct"]:.1f} % / {avg["phase_p95_deg"]:.2f} deg{bound}',
                 avg['amplitude_p95_pct'] <= 2.0 and avg['phase_p95_deg'] <= goal,
             )
 

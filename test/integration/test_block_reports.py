@@ -66,7 +66,12 @@ def test_a_participant_hears_the_reports_of_its_upstream_publishers_only(spawn):
             timeout=30.0,
             what="the controller's reader of the estimator's reports",
         )
-        assert 'estimator' in _writers(node, f'{DONE}/estimator')
+        # (the probe may discover the controller's reader before the estimator's writer)
+        wait_for(
+            lambda: 'estimator' in _writers(node, f'{DONE}/estimator'),
+            timeout=10.0,
+            what="the estimator's report writer",
+        )
         # the estimator takes nothing the controller publishes: it does not hear its reports
         wait_for(
             lambda: 'controller' in _writers(node, f'{DONE}/controller'),

@@ -53,6 +53,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -281,7 +282,12 @@ class RecordNode(Node):
             if qos.is_done_topic(name) and not self.cfg.sync and name not in self._report_subs:
                 # a participant's block reports: what it published, for shortfall()
                 self._report_subs[name] = self.create_subscription(
-                    BlockDone, name, self._on_block_done, qos.SYNC_DONE
+                    BlockDone,
+                    name,
+                    self._on_block_done,
+                    qos.SYNC_DONE,
+                    # (no QoS event handlers: made while discovery churns, as in sim_sync)
+                    event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
                 )
             if name in self._subs or name in self._skipped or not self.cfg.selection.matches(name):
                 continue

@@ -18,41 +18,36 @@ done (or the wall-clock ``block timeout`` has passed: the miss is counted in
 ``/diagnostics`` and the graph goes on with what it has, as a real amplifier
 would).
 
-Inputs are complete when, for each input topic, every live upstream
-participant that publishes that topic has reported the required block done
-*and* as many messages as it says it published on the topic have arrived. The
-counts make the protocol independent of the order in which DDS delivers
-messages of different topics. The required block is the current one for
-ordinary inputs (``lag_blocks = 0``) and the previous one for inputs that close
-the loop (``lag_blocks = 1``, e.g. ``mount_sim``'s coil command, computed from
-the previous block's pulses: the one block of pipeline latency the controller
-compensates).
+Inputs are complete when, for each input topic, every live upstream participant that
+publishes that topic has reported the required block done *and* as many messages as it
+says it published on the topic have arrived (the counts make the protocol independent of
+the order in which DDS delivers messages of different topics). The required block is the
+current one for ordinary inputs (``lag_blocks = 0``) and the previous one for inputs that
+close the loop (``lag_blocks = 1``, e.g. ``mount_sim``'s coil command, computed from the
+previous block's pulses: the one block of pipeline latency the controller compensates).
 
-Upstream publishers that do not take part in the protocol (a vehicle gateway,
-a tool) are not waited for. A participant that stops answering is waited for
-up to the timeout each block, and dropped after ``drop_after_misses``
-consecutive misses until it answers again. A killed or stopped (SIGSTOP)
-participant is noticed sooner, by DDS liveliness: every BlockDone writer has
-a lease of :data:`~acm_graph.qos.LIVELINESS_LEASE_S`; when DDS reports a
-writer on ``/sim/block_done`` lost around a wait, a participant's gate drops
-after two leases the upstream nodes it waits for that have been silent as
-long, and the time source after three leases (by then the others have dropped
-the dead one and answered): a dead node costs the graph about 0.6 s, not a
-timeout per block. (DDS does not say which writer died: silence tells. A
-writer lost long before the wait, such as a crashed process of an earlier run
-on the domain, does not count, nor does a node just heard of.) With the
-same inputs and no timeouts, every node sees the same messages for each block
-on every run: the results are deterministic whatever the CPU load. In
-wall-time mode nobody waits; ``BlockDone`` is still sent (recorders count with it),
-but a wall-time participant does not subscribe to it.
+Upstream publishers that do not take part in the protocol (a vehicle gateway, a tool) are
+not waited for. A participant that stops answering is waited for up to the timeout each
+block, and dropped after ``drop_after_misses`` consecutive misses until it answers again.
+A killed or stopped (SIGSTOP) participant is noticed sooner, by DDS liveliness: every
+BlockDone writer has a lease of :data:`~acm_graph.qos.LIVELINESS_LEASE_S`; when DDS
+reports a writer on ``/sim/block_done`` lost around a wait, a participant's gate drops
+after two leases the upstream nodes it waits for that have been silent as long, and the
+time source after three leases (by then the others have dropped the dead one and
+answered): a dead node costs the graph about 0.6 s, not a timeout per block.
+(DDS does not say which writer died: silence tells. A writer lost long
+before the wait, such as a crashed process of an earlier run on the domain, does not
+count, nor does a node just heard of.) With the same inputs and no timeouts, every node
+sees the same messages for each block on every run, whatever the CPU load. In wall-time
+mode nobody waits; ``BlockDone`` is still sent (recorders count with it), but a wall-time
+participant does not subscribe to it.
 
-Start-up: participants publish a hello (``BlockDone`` with ``sequence = 0``
-and ``block_end_ns = -1``) on ``/sim/block_done`` every 0.2 s until their first
-block, once each of their input topics has a publisher and they hear the reports
-of each participant among those publishers (report writers are transient local,
-so a reader matched late still gets the reports sent before it). The time source
-waits for a hello from each expected participant (bounded by its start-up timeout) and a short
-settling time before the first block.
+Start-up: participants publish a hello (``BlockDone`` with ``sequence = 0`` and
+``block_end_ns = -1``) on ``/sim/block_done`` every 0.2 s until their first block, once
+each of their input topics has a publisher and they hear the reports of each participant
+among those publishers (report writers are transient local: a reader matched late still
+gets the reports sent before it). The time source waits for a hello from each expected
+participant (bounded by its start-up timeout) and a short settling time.
 """
 
 from __future__ import annotations
@@ -109,6 +104,10 @@ class ParticipantSettings:
 
 
 HELLO_BLOCK_NS = -1
+
+#: No QoS event handlers on the report subscriptions, made while discovery churns (our own
+#: profile; rclpy's EventsExecutor crashed on such handlers, ros2/rclpy#1644).
+_NO_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 AUTO = 'auto'
 """A time source's participants ``['auto']``: whoever says hello at start-up."""
@@ -279,7 +278,11 @@ class BlockSync:
         if '_NODE_NAME_UNKNOWN_' in node:
             return  # an endpoint seen before its node's name: named on a later look
         self._done_subs[node] = self.node.create_subscription(
-            BlockDone, qos.done_topic(node), self._on_done, qos.SYNC_DONE
+            BlockDone,
+            qos.done_topic(node),
+            self._on_done,
+            qos.SYNC_DONE,
+            event_callbacks=_NO_EVENTS,
         )
 
     def listen_to_upstream(self) -> bool:
@@ -298,10 +301,7 @@ class BlockSync:
                 self.listen_to(pub)
                 sub = self._done_subs.get(pub)
                 ready = ready and sub is not None and sub.get_publisher_count() > 0
-        # Not kept for the blocks: the first block must read the graph afresh, or an
-        # upstream node discovered since would be taken for one outside the protocol
-        # (not waited for) for up to a second.
-        self._graph_time = -1.0
+        self._graph_time = -1.0  # (the first block reads the graph afresh)
         return ready
 
     def _on_done(self, msg: BlockDone) -> None:

@@ -92,16 +92,26 @@ def _last_diag(probe, node):
     return vals
 
 
-def test_idle_closed_loop_cancels_the_firing_order(spawn):
+def _idle_run(spawn, *, tag, blocks, engine_args=()):
+    """3.5 s of idle with the controller on from 1.5 s, to the end; the probe's force.
+
+    Returns the probe, the processes, the load cell's force [N], its masks off and on,
+    the estimated firing frequency [Hz] and the firing-order amplitudes off (0.7-1.45 s)
+    and on (from 2.5 s) [N].
+    """
     probe, procs = _start_graph(
-        spawn, tag='idle', duration_s=3.5, controller_args=('-p', 'enable_at_s:=1.5')
+        spawn,
+        tag=tag,
+        duration_s=3.5,
+        controller_args=('-p', 'enable_at_s:=1.5'),
+        engine_args=engine_args,
     )
     wait_for(
         lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='engine_sim to finish'
     )
     assert procs['engine_sim'].wait(5) == 0
     wait_for(
-        lambda: len(probe.messages('/lab/transmitted_force')) >= 350,
+        lambda: len(probe.messages('/lab/transmitted_force')) >= blocks,
         timeout=30.0,
         what='all blocks',
     )
@@ -113,6 +123,11 @@ def test_idle_closed_loop_cancels_the_firing_order(spawn):
     on = t > 2.5
     a_off = _line_amplitude(t[off], f[off], f_fire)
     a_on = _line_amplitude(t[on], f[on], f_fire)
+    return probe, procs, f, (off, on), f_fire, a_off, a_on
+
+
+def test_idle_closed_loop_cancels_the_firing_order(spawn):
+    probe, procs, f, (off, on), f_fire, a_off, a_on = _idle_run(spawn, tag='idle', blocks=350)
     db = 20 * math.log10(a_off / a_on)
     rms_db = 20 * math.log10(np.std(f[off]) / np.std(f[on]))
     print(
@@ -136,31 +151,10 @@ def test_idle_closed_loop_cancels_the_firing_order(spawn):
 def test_twenty_ms_blocks_close_the_loop_with_longer_command_windows(spawn):
     # block_s 0.02 halves the messages per simulated second (about 1.7x the speed of the
     # graph); the controller lengthens its 30 ms windows to 2.5 blocks.
-    probe, procs = _start_graph(
-        spawn,
-        tag='blk20',
-        duration_s=3.5,
-        controller_args=('-p', 'enable_at_s:=1.5'),
-        engine_args=('-p', 'block_s:=0.02'),
+    _, procs, _, _, _, a_off, a_on = _idle_run(
+        spawn, tag='blk20', blocks=175, engine_args=('-p', 'block_s:=0.02')
     )
-    wait_for(
-        lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='engine_sim to finish'
-    )
-    assert procs['engine_sim'].wait(5) == 0
-    wait_for(
-        lambda: len(probe.messages('/lab/transmitted_force')) >= 175,
-        timeout=30.0,
-        what='all blocks',
-    )
-    probe.close()
-    t, f = _series(probe.messages('/lab/transmitted_force'), 'data')
-    est = [m for m in probe.messages('/acm/harmonic') if m.valid]
-    f_fire = float(np.median([m.frequency_hz[0] for m in est]))
-    off = (t > 0.7) & (t < 1.45)
-    on = t > 2.5
-    db = 20 * math.log10(
-        _line_amplitude(t[off], f[off], f_fire) / _line_amplitude(t[on], f[on], f_fire)
-    )
+    db = 20 * math.log10(a_off / a_on)
     print(f'\n20 ms blocks: firing order {db:.1f} dB')
     assert 'blocks of 20 ms' in procs['engine_sim'].output()
     assert 'command windows of 0.05 s instead' in procs['controller'].output()

@@ -23,10 +23,6 @@ os.environ['ACM_KERNELS'] = 'jit'  # before any kernel module is imported
 import numpy as np
 
 from acm_controller.core import kernels
-
-if kernels.MODE != 'jit':
-    raise SystemExit('build_kernels: the kernels were imported before ACM_KERNELS=jit was set')
-
 from acm_controller.core.force import CrankReference, harmonic_sum
 from acm_controller.core.runner_sense import RunnerSensing
 from acm_model import kernel_build

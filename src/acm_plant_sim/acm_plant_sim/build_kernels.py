@@ -24,14 +24,9 @@ os.environ['ACM_KERNELS'] = 'jit'  # before any kernel module is imported
 
 import numpy as np
 
-from acm_plant_sim.core import kernels
-
-if kernels.MODE != 'jit':
-    raise SystemExit('build_kernels: the kernels were imported before ACM_KERNELS=jit was set')
-
 from acm_model import kernel_build
 from acm_model.params import load_actuator_params, load_mount_params
-from acm_plant_sim.core import crank_sensors, engine, mount_plant, scenario
+from acm_plant_sim.core import crank_sensors, engine, kernels, mount_plant, scenario
 
 
 def exercise() -> None:

@@ -104,3 +104,41 @@ def test_voltage_limited_tracking_is_the_reference_within_the_limit(actuator):
     out = track_voltage_limited(actuator, step, g, dt_s=1 / RATE, voltage_limit_v=13.5)
     assert np.all(np.diff(out) <= 13.5 / RATE + 1e-12)  # dlambda/dt never beyond V
     assert out[-1] == pytest.approx(0.05, abs=1e-6)
+
+
+def _tracking_reference(actuator, ref, gap, dt, vmax, lam):
+    """The voltage-limited tracking as a plain Python loop (its law, written out)."""
+    r_over = actuator.coil_resistance_ohm / actuator.flux_constant_h_m
+    out = [lam]
+    for k in range(len(ref) - 1):
+        drop = r_over * lam * gap[k]
+        v = min(max(drop + (ref[k + 1] - lam) / dt, -vmax), vmax)
+        lam = max(lam + (v - drop) * dt, 0.0)
+        out.append(lam)
+    return np.array(out)
+
+
+def test_compiled_design_loops_equal_their_model_references(actuator):
+    """The design's hand-over evaluation and the voltage-limited tracking, compiled, give
+    exactly what the model's numpy functions and the written-out law give."""
+    from acm_controller.core.flux_drive import _needs, hand_over_needs_reference
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(65, 1500))
+        th = np.linspace(0.0, 2 * math.pi, n)
+        f = rng.uniform(1, 80) * np.cos(th + rng.uniform(0, 6)) + rng.uniform(0, 20) * np.cos(
+            2 * th
+        )
+        gaps = coil_gaps(actuator, rng.uniform(0, 2e-4) * np.cos(th + 1.0))
+        b = float(rng.uniform(0.02, 1.5) * np.max(np.abs(f)))
+        dt = 1.0 / rng.uniform(5e3, 4e4)
+        assert _needs(actuator, f, gaps, dt, b) == hand_over_needs_reference(
+            actuator, f, gaps, dt, b
+        )
+        ref = 0.03 + 0.02 * np.sin(th * rng.uniform(1, 4)) + 0.01 * (th > 3.0)
+        vmax = float(rng.uniform(3.0, 14.0))
+        got = track_voltage_limited(actuator, ref, gaps[0], dt_s=dt, voltage_limit_v=vmax)
+        np.testing.assert_array_equal(
+            got, _tracking_reference(actuator, ref, gaps[0], dt, vmax, float(ref[0]))
+        )

@@ -2,7 +2,7 @@
 
 ``tools/setup.sh`` builds ``acm_plant_sim.core._aot_kernels`` and
 ``acm_controller.core._aot_kernels``; these tests run the engine and mount
-cores, and the controller's runner sensing and harmonic sums, once with each
+cores, and the controller's runner sensing, harmonic sums and flux-drive design, once with each
 kind of kernel, each in its own interpreter (the choice is made at import), and
 require identical outputs, and that the ahead-of-time process never loads numba.
 """
@@ -84,6 +84,17 @@ _CONTROLLER_SCRIPT = textwrap.dedent("""
         h.update(sensing.runner_m.tobytes())
         h.update(np.array(sensing.observer.resistance_ohm).tobytes())
         h.update(harmonic_sum(sensing.orders, sensing.runner_m, crank.angle_at(start, n, fs)))
+    # The flux drive's design loops: the hand-over search, and at 12 V the voltage-limited
+    # tracking of the pre-distorted plan.
+    from acm_controller.core import force
+    from acm_controller.core.flux_drive import design_flux_drive
+    from acm_model.params import load_mount_params
+
+    ph = force.phasors_from_actuator_force(load_mount_params(), orders=[2.0, 4.0],
+                                           actuator_n=[60.0 + 10j, 5.0], speed_rad_s=78.5)
+    for supply in (13.5, 12.0, 8.0):
+        d = design_flux_drive(act, ph, supply_voltage_v=supply, voltage_margin=0.03)
+        h.update(repr((d.force_scale, d.hand_over_n, d.peak_voltage_v, d.correction)).encode())
     print(json.dumps({'status': kernels.status(), 'numba': 'numba' in sys.modules,
                       'digest': h.hexdigest(), 'taught': int(taught),
                       'offset_m': sensing.offset_m}))

@@ -1,10 +1,11 @@
 """Ahead-of-time build of the controller's kernels (``python -m acm_controller.build_kernels``).
 
-Runs the runner sensing and a harmonic sum once under numba's JIT, on a
-synthetic sense block of a runner that moves at 25 and 50 Hz between two
-driven coils, to learn each entry's argument types, then compiles every entry
-of :data:`acm_controller.core.kernels.ENTRIES` with exactly those types into the
-extension module ``acm_controller.core._aot_kernels`` (:func:`acm_model.kernel_build.build`).
+Runs the runner sensing, a harmonic sum, the flux drive's hand-over search and its
+voltage-limited tracking once under numba's JIT (a synthetic sense block of a runner
+that moves at 25 and 50 Hz between two driven coils, a 25 Hz force), to learn each
+entry's argument types, then compiles every entry of
+:data:`acm_controller.core.kernels.ENTRIES` with exactly those types into the extension
+module ``acm_controller.core._aot_kernels`` (:func:`acm_model.kernel_build.build`).
 
 ``tools/setup.sh`` runs it when the hash differs; nothing is written when the
 build fails, and the controller then uses the JIT.
@@ -23,6 +24,7 @@ os.environ['ACM_KERNELS'] = 'jit'  # before any kernel module is imported
 import numpy as np
 
 from acm_controller.core import kernels
+from acm_controller.core.flux_drive import _best_hand_over, track_voltage_limited
 from acm_controller.core.force import CrankReference, harmonic_sum
 from acm_controller.core.runner_sense import RunnerSensing
 from acm_model import kernel_build
@@ -48,6 +50,10 @@ def exercise() -> None:
         sensing.note_window(start, fs, np.zeros(n))
         sensing.on_sense(start, fs, v1, v2, i1[:-1], i2[:-1], active=True, crank=crank)
     harmonic_sum(np.array([2.0, 4.0]), np.array([1.0 + 0.5j, 0.2j]), crank.angle_at(0, n, fs))
+    theta = np.linspace(0.0, 2.0 * np.pi, 801)
+    _best_hand_over(act, 40.0 * np.cos(theta), 5e-5 * np.cos(theta + 0.5), 1.0 / fs)
+    ref = 0.03 + 0.02 * np.sin(theta)
+    track_voltage_limited(act, ref, np.full(ref.size, g0), dt_s=1.0 / fs, voltage_limit_v=12.0)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acm_controller.core import numeric_kernels
 from acm_controller.core.force import CrankReference, ForcePhasors, common_period_s, harmonic_sum
 from acm_model.actuator import coil_current_from_flux, coil_gaps, flux_for_force
 from acm_model.params import ActuatorParams
@@ -151,16 +152,19 @@ class FluxWindow:
     clipped_samples: int
 
 
-def _needs(
+def hand_over_needs_reference(
     actuator: ActuatorParams,
     force: np.ndarray,
     gaps: tuple[np.ndarray, np.ndarray],
     dt: float,
     b: float,
 ) -> tuple[float, float]:
-    """Peak voltage [V] and peak current [A] of the split with hand-over ``b``.
+    """Peak voltage [V] and peak current [A] of the split with hand-over ``b``, from the model.
 
     ``gaps``: the coils' gaps along the planned runner motion (:func:`coil_gaps`) [m].
+    The design uses its compiled form (:func:`_needs`,
+    :func:`acm_controller.core.numeric_kernels.hand_over_peaks`); this is the reference it
+    is tested against.
     """
     l1, l2 = flux_for_force(actuator, force, hand_over_n=b)
     g1, g2 = gaps
@@ -175,12 +179,36 @@ def _needs(
     return peak_v, peak_i
 
 
+def _needs(
+    actuator: ActuatorParams,
+    force: np.ndarray,
+    gaps: tuple[np.ndarray, np.ndarray],
+    dt: float,
+    b: float,
+) -> tuple[float, float]:
+    """:func:`hand_over_needs_reference` as one compiled loop (the design calls it 20 times)."""
+    out = np.empty(2)
+    numeric_kernels.hand_over_peaks(
+        force,
+        gaps[0],
+        gaps[1],
+        float(dt),
+        float(b),
+        float(actuator.flux_constant_h_m),
+        float(actuator.coil_resistance_ohm),
+        out,
+    )
+    return float(out[0]), float(out[1])
+
+
 def _best_hand_over(
     actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: float
 ) -> tuple[float, float, float]:
     """Hand-over force with the lowest peak voltage: (b [N], peak V, peak A)."""
     peak = float(np.max(np.abs(force)))
-    gaps = coil_gaps(actuator, runner)  # the same for every b
+    force = np.ascontiguousarray(force, dtype=float)
+    g1, g2 = coil_gaps(actuator, runner)  # the same for every b
+    gaps = (np.ascontiguousarray(g1, dtype=float), np.ascontiguousarray(g2, dtype=float))
     lo, hi = 0.02 * peak, 1.5 * peak
     x1 = hi - _GOLDEN * (hi - lo)
     x2 = lo + _GOLDEN * (hi - lo)
@@ -214,20 +242,20 @@ def track_voltage_limited(
     ``initial_wb`` (default the reference's first sample) and stays >= 0.
     Within the limit the result is the reference itself.
     """
-    ref = np.asarray(reference_wb, dtype=float).tolist()
-    gap = np.asarray(gap_m, dtype=float).tolist()
-    r_over = actuator.coil_resistance_ohm / actuator.flux_constant_h_m
-    vmax = float(voltage_limit_v)
-    lam = float(ref[0] if initial_wb is None else initial_wb)
-    out = [lam]
-    for k in range(len(ref) - 1):
-        drop = r_over * lam * gap[k]
-        v = drop + (ref[k + 1] - lam) / dt_s
-        v = vmax if v > vmax else (-vmax if v < -vmax else v)
-        lam = lam + (v - drop) * dt_s
-        lam = 0.0 if lam < 0.0 else lam
-        out.append(lam)
-    return np.asarray(out)
+    ref = np.ascontiguousarray(reference_wb, dtype=float)
+    gap = np.ascontiguousarray(np.broadcast_to(np.asarray(gap_m, dtype=float), ref.shape))
+    out = np.empty(ref.size)
+    if ref.size:
+        numeric_kernels.track_voltage_limited(
+            ref,
+            gap,
+            float(dt_s),
+            actuator.coil_resistance_ohm / actuator.flux_constant_h_m,
+            float(voltage_limit_v),
+            float(ref[0] if initial_wb is None else initial_wb),
+            out,
+        )
+    return out
 
 
 def _limited_fundamental(

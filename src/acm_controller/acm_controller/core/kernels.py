@@ -2,9 +2,10 @@
 
 The controller's per-block numerics on a few hundred samples (the runner
 observer's flux integration and gap fit, the harmonic sums of the force and
-runner plans) are plain Python functions written for numba: as numpy
-expressions they cost a microsecond or more per operation on such small
-arrays, about 1 ms a block in all. They are decorated here
+runner plans, the flux drive's hand-over search and voltage-limited tracking)
+are plain Python functions written for numba: as numpy expressions they cost a
+microsecond or more per operation on such small arrays, about 1 ms a block in
+all, and a flux-drive design 1-7 ms. They are decorated here
 (:class:`acm_model.kernels.KernelSet`):
 
 * :func:`kernel` marks a function that only other kernels call;

@@ -1,7 +1,8 @@
 """The controller's per-block numerics as compiled kernels (numba; see :mod:`.kernels`).
 
 Each function here is the loop form of a numpy expression of the cores that call
-it (:mod:`acm_controller.core.runner_sense`, :mod:`acm_controller.core.force`);
+it (:mod:`acm_controller.core.runner_sense`, :mod:`acm_controller.core.force`,
+:mod:`acm_controller.core.flux_drive`);
 the docstrings name the equations. Arrays are float64 (complex128 for phasors),
 ``(2, n)`` for the two coils.
 """
@@ -14,7 +15,15 @@ import numpy as np
 
 from acm_controller.core.kernels import entry, kernel
 
-__all__ = ['fit_gaps', 'harmonic_sum', 'integrate_flux', 'runner_positions']
+__all__ = [
+    'fit_gaps',
+    'hand_over_peaks',
+    'harmonic_means',
+    'harmonic_sum',
+    'integrate_flux',
+    'runner_positions',
+    'track_voltage_limited',
+]
 
 
 @entry(error_model='numpy')
@@ -237,3 +246,59 @@ def harmonic_means(orders, r, theta, out):
             re += r[s] * math.cos(a)
             im -= r[s] * math.sin(a)
         out[j] = complex(re / n, im / n)
+
+
+@entry(error_model='numpy')
+def hand_over_peaks(force, g1, g2, dt, b, flux_constant, r, out):
+    """Peak coil voltage and current of the flux split of ``force`` with hand-over ``b``.
+
+    The loop form of the flux drive's reference evaluation
+    (:func:`acm_controller.core.flux_drive.hand_over_needs_reference`, on
+    :func:`acm_model.actuator.flux_for_force` and ``coil_current_from_flux``), the same
+    operations in the same order: ``lambda_{1,2} = sqrt(Lambda max(hypot(f, b) +- f, 0))``,
+    ``i_k = lambda_k g_k / Lambda``, ``v_k = R i_k[s] + (lambda_k[s+1] - lambda_k[s]) / dt``.
+    ``out[0]``: the peak ``|v|`` of both coils [V]; ``out[1]``: the peak current [A].
+    """
+    peak_v = 0.0
+    peak_i = 0.0
+    p1 = 0.0
+    p2 = 0.0
+    pi1 = 0.0
+    pi2 = 0.0
+    for s in range(force.size):
+        f = force[s]
+        root = math.hypot(f, b)
+        l1 = math.sqrt(flux_constant * max(root + f, 0.0))
+        l2 = math.sqrt(flux_constant * max(root - f, 0.0))
+        i1 = l1 * g1[s] / flux_constant
+        i2 = l2 * g2[s] / flux_constant
+        peak_i = max(peak_i, i1, i2)
+        if s > 0:
+            v1 = r * pi1 + (l1 - p1) / dt
+            v2 = r * pi2 + (l2 - p2) / dt
+            peak_v = max(peak_v, abs(v1), abs(v2))
+        p1 = l1
+        p2 = l2
+        pi1 = i1
+        pi2 = i2
+    out[0] = peak_v
+    out[1] = peak_i
+
+
+@entry(error_model='numpy')
+def track_voltage_limited(ref, gap, dt, r_over, vmax, lam0, out):
+    """Fastest tracking of the flux reference ``ref`` by a voltage-limited coil [Wb].
+
+    ``out[0] = lam0``; per step ``drop = (R / Lambda) lambda g``, ``v = clip(drop +
+    (ref[k+1] - lambda) / dt, +-vmax)``, ``lambda += (v - drop) dt``, kept >= 0
+    (:func:`acm_controller.core.flux_drive.track_voltage_limited`).
+    """
+    lam = lam0
+    out[0] = lam
+    for k in range(ref.size - 1):
+        drop = r_over * lam * gap[k]
+        v = drop + (ref[k + 1] - lam) / dt
+        v = vmax if v > vmax else (-vmax if v < -vmax else v)
+        lam = lam + (v - drop) * dt
+        lam = 0.0 if lam < 0.0 else lam
+        out[k + 1] = lam

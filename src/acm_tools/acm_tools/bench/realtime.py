@@ -36,6 +36,15 @@ from acm_tools.bench.common import add_out, duration_ok, error, out_folder, prog
 
 __all__ = ['add_parser', 'bench_realtime', 'late_commands', 'run']
 
+#: What the run's recorder keeps.
+RECORDED = ('/engine/cas', '/acm/harmonic', '/acm/coil_command', '/diagnostics')
+
+#: Table rows of the path's stages.
+STAGE_ROWS = {
+    'estimator': 'of which CAS block -> estimate',
+    'controller': 'of which estimate -> coil command',
+}
+
 #: The nodes of the wall-clock run, in start order.
 NODES = (
     ('acm_plant_sim', 'mount_sim'),
@@ -96,18 +105,22 @@ def late_commands(cas: dict[int, int], commands: list[tuple[int, int, int, int]]
     }
 
 
-def _read_run(bag: Path) -> tuple[dict[int, int], list[tuple[int, int, int, int]], float | None]:
-    """CAS receive times, the commands (see :func:`late_commands`) and the amplifier's
+def _read_run(
+    bag: Path,
+) -> tuple[dict[int, int], list[tuple[int, int, int, int]], dict[int, int], float | None]:
+    """CAS receive times, the commands (see :func:`late_commands`), the harmonic
+    estimates' receive times (stamp [ns, bag time] -> receive time [ns]) and the amplifier's
     starved time [ms] (mount_sim's latest ``starved_ms_total`` on ``/diagnostics``, None
     without one)."""
     from acm_bag.replay import BagSource
 
     cas: dict[int, int] = {}
+    harmonic: dict[int, int] = {}
     commands = []
     starved_ms = None
     with BagSource(bag) as src:
         src.require(('/engine/cas', '/acm/coil_command'), why='the run is judged from them')
-        topics = ('/engine/cas', '/acm/coil_command', '/diagnostics')
+        topics = ('/engine/cas', '/acm/harmonic', '/acm/coil_command', '/diagnostics')
         for m in src.messages([t for t in topics if t in src.topics]):
             msg = src.decode(m)
             if m.topic == '/diagnostics':
@@ -120,12 +133,15 @@ def _read_run(bag: Path) -> tuple[dict[int, int], list[tuple[int, int, int, int]
                 cas[msg.window_end_ns] = m.log_time_ns
                 continue
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if m.topic == '/acm/harmonic':
+                harmonic[stamp] = m.log_time_ns
+                continue
             n = len(msg.current_1_a)
             end = msg.start_time_ns + (
                 round(n * 1e9 / msg.sample_rate_hz) if msg.sample_rate_hz > 0 else 0
             )
             commands.append((stamp, msg.start_time_ns, end, m.log_time_ns))
-    return cas, commands, starved_ms
+    return cas, commands, harmonic, starved_ms
 
 
 def record_vehicle_bag(bag: Path, *, duration_s: float, log_dir: Path) -> None:
@@ -168,7 +184,7 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
         runner.start(
             'acm_bag',
             'record',
-            args=[str(run_bag), '--topics', '/engine/cas', '/acm/coil_command', '/diagnostics'],
+            args=[str(run_bag), '--topics', *RECORDED],
             participant=False,
         )
         nodes = [runner.start(p, e, '-p', 'sync_blocks:=false') for p, e in NODES]
@@ -203,10 +219,17 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
         codes = runner.stop()
     if replay.proc.returncode != 0 or any(c not in (0, None) for c in codes.values()):
         raise RuntimeError(f'a node failed ({codes}); logs in {folder / "logs"}')
-    cas, commands, starved_ms = _read_run(run_bag)
-    lat = latency_stats(cas, {c[0]: c[3] for c in commands})
+    cas, commands, harmonic, starved_ms = _read_run(run_bag)
+    cmd = {c[0]: c[3] for c in commands}
+    lat = latency_stats(cas, cmd)
     if lat is None:
         raise ValueError(f'{run_bag}: no /engine/cas block with a matching /acm/coil_command')
+    # The two stages of the path: the estimator (CAS block -> its estimate) and the
+    # controller (estimate -> the command computed from it), paired by stamp.
+    stages = {
+        'estimator': latency_stats(cas, harmonic),
+        'controller': latency_stats(harmonic, cmd),
+    }
     late = late_commands(cas, commands)
     blocks = len(cas)
     cpu = {name: (cpu1[name] - cpu0[name]) * 1e3 / max(blocks, 1) for name in cpu1}
@@ -216,6 +239,11 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
         'cas_blocks': blocks,
         'commands': len(commands),
         **{f'latency_{k}': v for k, v in lat.items() if k != 'blocks'},
+        'stages_ms': {
+            name: {k: round(v, 3) for k, v in st.items() if k != 'blocks'}
+            for name, st in stages.items()
+            if st is not None
+        },
         **late,
         'amplifier_starved_ms': starved_ms,
         'cpu_ms_per_block': {k: round(float(v), 3) for k, v in cpu.items()},
@@ -276,7 +304,13 @@ def run(args: argparse.Namespace) -> int:
         f'| wall-clock graph, {res["cas_blocks"]} blocks | median | p99 | max |\n'
         '|---|---|---|---|\n'
         f'| CAS block -> coil command [ms] | {res["latency_median_ms"]:.1f} | '
-        f'{res["latency_p99_ms"]:.1f} | {res["latency_max_ms"]:.1f} |\n\n'
+        f'{res["latency_p99_ms"]:.1f} | {res["latency_max_ms"]:.1f} |\n'
+        + ''.join(
+            f'| {STAGE_ROWS[name]} [ms] | {st["median_ms"]:.1f} | {st["p99_ms"]:.1f} | '
+            f'{st["max_ms"]:.1f} |\n'
+            for name, st in res['stages_ms'].items()
+        )
+        + '\n'
         f"late commands (after the amplifier's window ran out): {res['late']}; over one "
         f'block ({res["block_ms"]:.0f} ms): {res["over_one_block"]}; blocks without a '
         f'command: {res["missing"]}\n'

@@ -309,6 +309,14 @@ def test_the_wall_clock_run_is_judged_on_p99_max_and_late_commands(tmp_path):
     assert goal(amplifier_starved_ms=0.0)['met'] is True
     assert 'the amplifier without a command 0 ms' in goal(amplifier_starved_ms=0.0)['measured']
     assert goal(amplifier_starved_ms=2.5)['met'] is False
+    # The path's two stages, where the run split them.
+    stages = {
+        'estimator': {'median_ms': 1.1, 'p99_ms': 1.9, 'max_ms': 4.0},
+        'controller': {'median_ms': 0.8, 'p99_ms': 1.2, 'max_ms': 5.0},
+    }
+    text = goal(stages_ms=stages)['measured']
+    assert 'CAS block to estimate median 1.1 / p99 1.9 ms' in text
+    assert 'estimate to command median 0.8 / p99 1.2 ms' in text
 
 
 def test_the_demo_with_its_recorder_is_judged_against_the_graph_alone(tmp_path):

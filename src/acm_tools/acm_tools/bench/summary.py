@@ -245,6 +245,14 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
                 ''
                 if rt.get('amplifier_starved_ms') is None
                 else f'; the amplifier without a command {rt["amplifier_starved_ms"]:g} ms'
+            )
+            + ''.join(
+                f'; {what} median {st["median_ms"]:.1f} / p99 {st["p99_ms"]:.1f} ms'
+                for what, st in (
+                    ('CAS block to estimate', rt.get('stages_ms', {}).get('estimator')),
+                    ('estimate to command', rt.get('stages_ms', {}).get('controller')),
+                )
+                if st
             ),
             rt['latency_p99_ms'] <= 3.0
             and rt['latency_max_ms'] <= 10.0

@@ -18,8 +18,12 @@ deeper than the publishers' (1000) so a burst does not overflow it. The core
 flushes a chunk twice a second; see there for crash safety and for what the bag
 timestamps mean.
 
-Throughput: queued messages are taken in a loop of their own (:meth:`RecordNode.drain`)
-rather than one per executor wait. Measured here (2 cores), a dozen graph topics
+Throughput: the EventsExecutor (the graph's default, :mod:`acm_graph.node_main`) hands
+over each message as it arrives. Under the SingleThreadedExecutor (``ACM_EXECUTOR=single``)
+queued messages are taken in a loop of their own (:meth:`RecordNode.drain`) rather than
+one per executor wait; draining every subscription after each event under the
+EventsExecutor found nothing most of the time and was half the recorder's CPU in
+``acm-demo``. Measured here (2 cores), a dozen graph topics
 at 10 ms blocks (about 2 MB/s of bag at real time) are recorded without a loss
 up to about 8 times real time; a sim-time graph that runs faster should use
 ``--sync``.
@@ -54,7 +58,7 @@ from pathlib import Path
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -584,9 +588,11 @@ def main(args: list[str] | None = None) -> int:
         executor = make_executor()
         executor.add_node(node)
         quiet_collector()  # no gen-2 collection walks the start-up objects (node_main)
+        drain = isinstance(executor, SingleThreadedExecutor)  # (see the module notes)
         while rclpy.ok() and not stop and not node.done:
             executor.spin_once(timeout_sec=0.05)
-            node.drain()
+            if drain:
+                node.drain()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

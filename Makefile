@@ -29,7 +29,7 @@ demo: setup
 bench: setup
 	$(RUN) acm-bench plant --out $(OUT)/bench && acm-bench plant --full --out $(OUT)/bench \
 	  && acm-bench plant --full --block-s 0.02 --out $(OUT)/bench \
-	  && acm-bench profile --out $(OUT)/bench \
+	  && acm-bench profile --out $(OUT)/bench && acm-bench core --out $(OUT)/bench \
 	  && acm-bench control --out $(OUT)/bench && acm-bench pullin --out $(OUT)/bench \
 	  && acm-bench estimator --out $(OUT)/bench \
 	  && acm-bench stiffness --out $(OUT)/bench && acm-bench thd --out $(OUT)/bench \
@@ -37,6 +37,8 @@ bench: setup
 	  && acm-demo --bag-clock wall --out $(OUT)/bench/demo_wall \
 	  && acm-bench latency $(OUT)/bench/demo_wall/idle_closed_loop --out $(OUT)/bench \
 	  && acm-bench realtime --out $(OUT)/bench \
+	  && if [ "$$(id -u)" = 0 ]; then acm-bench realtime $(OUT)/bench/realtime/vehicle_idle_d \
+	       --fifo 10 --out $(OUT)/bench; else echo 'make bench: realtime --fifo needs root: skipped'; fi \
 	  && acm-bench memory --out $(OUT)/bench && acm-bench summary --out $(OUT)/bench \
 	  && echo "make bench: results in $(OUT)/bench (summary.md); acm-bench readme --out $(OUT)/bench writes README.md's table"
 

@@ -13,6 +13,7 @@ from acm_tools.bench import cli, main
 NAMES = (
     'plant',
     'profile',
+    'core',
     'control',
     'pullin',
     'latency',

@@ -69,6 +69,11 @@ def test_a_missing_bag_or_a_bad_duration_gives_one_line_and_exit_2(tmp_path, cap
     assert err == [f'acm-bench: {tmp_path / "nope"}: no such bag']
     assert main(['realtime', '--duration', '0', '--out', str(tmp_path / 'out')]) == 2
     assert 'expected a sim time > 0 s' in capsys.readouterr().err
+    assert main(['realtime', '--fifo', '-1', '--out', str(tmp_path / 'out')]) == 2
+    assert 'expected a SCHED_FIFO priority' in capsys.readouterr().err
+    assert main(['realtime', '--fifo', '500', '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'SCHED_FIFO priority 510 outside 1..99' in err[0]
 
 
 def test_after_an_empty_window_nothing_is_late():

@@ -392,3 +392,36 @@ def test_the_wheel_goals_carry_the_timer_bound_where_there_is_one():
         '5.8 % / 2.85 deg (the timer alone: 4.0 % / 2.29 deg RMS at best)'
     )
     assert runup['measured'] == '5.8 % / 2.85 deg'
+
+
+def test_the_controller_goal_shows_its_core_and_the_fifo_run_beside(tmp_path):
+    node = {'loop_cpu_ms_per_block': 2.0, 'peak_rss_mb': 80.0}
+    graph = {'realtime_factor': 2.0, 'nodes': {'controller': node}}
+    (tmp_path / 'graph.json').write_text(json.dumps(graph))
+    calls = {
+        'on_coil_sense': {'calls': 10, 'per_block_us': 200.0},
+        'on_estimate': {'calls': 10, 'per_block_us': 100.0},
+        'command': {'calls': 10, 'per_block_us': 400.0},
+        'design': {'calls': 1, 'median_us': 420.0, 'max_us': 600.0, 'per_block_us': 40.0},
+    }
+    core = {'runs': {'13.5 V': {'blocks': 10, 'calls': calls}}}
+    (tmp_path / 'core.json').write_text(json.dumps(core))
+    rt = {
+        'duration_s': 60.0,
+        'latency_median_ms': 3.0,
+        'latency_p99_ms': 8.0,
+        'latency_max_ms': 20.0,
+        'late': 0,
+        'over_one_block': 0,
+        'missing': 0,
+    }
+    (tmp_path / 'realtime.json').write_text(json.dumps(rt))
+    fifo = {**rt, 'latency_median_ms': 2.5, 'latency_p99_ms': 6.0, 'fifo_priority': 10}
+    (tmp_path / 'realtime_fifo.json').write_text(json.dumps(fifo))
+    _, data = summarize(tmp_path)
+    rows = {g['goal']: g for g in data['goals']}
+    ctl = rows['controller <= 1 ms CPU a block in the full graph (process, block loop)']
+    assert '13.5 V 0.70 ms a block, a design median 0.42 / max 0.60 ms' in ctl['measured']
+    (wall,) = [g for g in data['goals'] if g['goal'].startswith('wall-clock graph')]
+    assert 'with SCHED_FIFO (priority 10): median 2.5 ms, p99 6.0 ms' in wall['measured']
+    assert wall['met'] is False  # judged on the default scheduler's run

@@ -32,6 +32,7 @@ __all__ = [
     'abort_then_kill',
     'die_with_parent',
     'executable_path',
+    'fifo_allowed',
     'keep_dds_local',
     'pick_domain_id',
     'record_graph',
@@ -56,6 +57,26 @@ def executable_path(package: str, executable: str) -> Path:
 
 
 _PR_SET_PDEATHSIG = 1
+
+
+def fifo_allowed(priority: int) -> str | None:
+    """None when this process may start children under SCHED_FIFO ``priority``, else why not.
+
+    Tried on a short-lived child (CAP_SYS_NICE or root is needed, and a priority in the
+    policy's range).
+    """
+    low, high = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not low <= priority <= high:
+        return f'SCHED_FIFO priority {priority} outside {low}..{high}'
+    try:
+        subprocess.run(
+            ['true'],
+            preexec_fn=lambda: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority)),
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f'cannot start a process under SCHED_FIFO priority {priority} here ({exc})'
+    return None
 
 
 def die_with_parent() -> None:
@@ -148,6 +169,16 @@ def abort_then_kill(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
     proc.wait(timeout=10)
 
 
+def _fifo_child(priority: int):
+    """``preexec_fn``: :func:`die_with_parent`, then SCHED_FIFO ``priority``."""
+
+    def child() -> None:
+        die_with_parent()
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+
+    return child
+
+
 class GraphRunner:
     """A set of node processes sharing one environment (ROS domain, discovery range).
 
@@ -183,11 +214,14 @@ class GraphRunner:
         name: str | None = None,
         args: list[str] | None = None,
         participant: bool = True,
+        fifo_priority: int = 0,
     ) -> NodeRun:
         """Start ``ros2 run package executable [args] --ros-args ros_args``.
 
         ``participant=False`` for a node that does not take part in the block
         protocol (a recorder without ``--sync``): the time source does not wait for it.
+        ``fifo_priority`` > 0: the process and every thread it starts run under the real-time
+        policy SCHED_FIFO with that priority (check :func:`fifo_allowed` first).
         """
         exe = executable_path(package, executable)
         argv = [sys.executable, str(exe), *(args or [])]
@@ -203,7 +237,7 @@ class GraphRunner:
             env=self.env,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
-            preexec_fn=die_with_parent,
+            preexec_fn=die_with_parent if fifo_priority <= 0 else _fifo_child(fifo_priority),
         )
         log.close()
         run = NodeRun(name, argv, log_path, proc, participant=participant)

@@ -9,7 +9,8 @@ sim-time block protocol and prints the sim-time / wall-time ratio, CPU time
 and peak resident memory of each node, as a Markdown table, and writes JSON
 (:mod:`acm_tools.bench.plant`). ``acm-bench profile`` runs the full graph with every node
 under cProfile and splits each node's CPU per block into kinds of work
-(:mod:`acm_tools.bench.profile`).
+(:mod:`acm_tools.bench.profile`). ``acm-bench core`` times the controller's core per
+call in the batch loop, on 13.5 and 12 V (:mod:`acm_tools.bench.core`).
 
 ``acm-bench control`` sweeps the drives (flux, the default, and the current
 drives shaped, naive and bias, and the FxLMS peer) over the operating points
@@ -54,6 +55,7 @@ import argparse
 
 from acm_tools.bench import (
     control,
+    core,
     estimator,
     latency,
     memory,
@@ -72,6 +74,7 @@ __all__ = ['COMMANDS', 'build_parser', 'main']
 COMMANDS = (
     plant,
     profile,
+    core,
     control,
     pullin,
     latency,

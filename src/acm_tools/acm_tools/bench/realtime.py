@@ -21,6 +21,13 @@ and the figures come from that recording:
 The recorder's receive time stands for the amplifier's: both subscribe to the same
 publisher on this machine. Without ``BAG`` a vehicle bag of the idle in D is recorded first
 (sim time, ``--duration`` + 1 s). Writes ``realtime.json`` to ``--out``.
+
+``--fifo N`` runs the three nodes under the real-time policy SCHED_FIFO with priority N, as
+on a vehicle computer that gives its control tasks a real-time priority, and the replay and
+the recorder at N + 10, above them: the instruments must see the CAS block when it is sent,
+not when the nodes leave them a core (with the recorder below the nodes the latency looks
+small only because its CAS receive time is late). Needs CAP_SYS_NICE (root); writes
+``realtime_fifo.json``.
 """
 
 from __future__ import annotations
@@ -32,7 +39,14 @@ import shutil
 import time
 from pathlib import Path
 
-from acm_tools.bench.common import add_out, duration_ok, error, out_folder, progress
+from acm_tools.bench.common import (
+    add_out,
+    duration_ok,
+    error,
+    machine_reference,
+    out_folder,
+    progress,
+)
 
 __all__ = ['add_parser', 'bench_realtime', 'late_commands', 'run']
 
@@ -159,11 +173,12 @@ def record_vehicle_bag(bag: Path, *, duration_s: float, log_dir: Path) -> None:
     )
 
 
-def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
+def bench_realtime(bag: Path, *, duration_s: float, out: Path, fifo_priority: int = 0) -> dict:
     """Replay ``duration_s`` of ``bag`` at 1x wall time through the wall-clock graph.
 
     Returns the figures (see the module notes); the run's bag and logs stay in
-    ``out/realtime``.
+    ``out/realtime`` (``out/realtime_fifo`` with ``fifo_priority`` > 0: the nodes under
+    SCHED_FIFO with that priority, the replay and the recorder 10 above).
 
     Raises
     ------
@@ -175,7 +190,8 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
     from acm_tools.bench.latency import latency_stats
     from acm_tools.graph_runner import GraphRunner
 
-    folder = out / 'realtime'
+    folder = out / ('realtime_fifo' if fifo_priority > 0 else 'realtime')
+    instruments = fifo_priority + 10 if fifo_priority > 0 else 0
     run_bag = folder / 'run'
     if run_bag.exists():
         shutil.rmtree(run_bag)
@@ -186,8 +202,12 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
             'record',
             args=[str(run_bag), '--topics', *RECORDED],
             participant=False,
+            fifo_priority=instruments,
         )
-        nodes = [runner.start(p, e, '-p', 'sync_blocks:=false') for p, e in NODES]
+        nodes = [
+            runner.start(p, e, '-p', 'sync_blocks:=false', fifo_priority=fifo_priority)
+            for p, e in NODES
+        ]
         deadline = time.monotonic() + 60.0
         while not all(f'{n.name} ready' in n.output() for n in nodes):
             if time.monotonic() > deadline or runner.failed():
@@ -200,6 +220,7 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
             'replay',
             args=[str(bag), '--wall', '--no-clock', '--duration', f'{duration_s:g}'],
             participant=False,
+            fifo_priority=instruments,
         )
         # replay holds its first message until every topic has a matched subscriber.
         t0 = time.monotonic()
@@ -249,6 +270,8 @@ def bench_realtime(bag: Path, *, duration_s: float, out: Path) -> dict:
         'cpu_ms_per_block': {k: round(float(v), 3) for k, v in cpu.items()},
         'replay_wall_s': round(float(np.ptp(list(cas.values()))) * 1e-9, 2) if cas else 0.0,
         'run_bag': str(run_bag),
+        'fifo_priority': fifo_priority,
+        'machine_reference': machine_reference(),
     }
 
 
@@ -265,6 +288,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help='vehicle bag to replay (default: record one of the idle in D first)',
     )
     p.add_argument('--duration', type=float, default=60.0, help='wall time to replay [s]')
+    p.add_argument(
+        '--fifo',
+        type=int,
+        default=0,
+        metavar='PRIORITY',
+        help='run the nodes under SCHED_FIFO with this priority, the replay and the recorder '
+        '10 above (needs root or CAP_SYS_NICE); results in realtime_fifo.json',
+    )
     add_out(p)
     p.set_defaults(run=run)
 
@@ -274,7 +305,16 @@ def run(args: argparse.Namespace) -> int:
     if not duration_ok(args.duration):
         return 2
     from acm_bag.errors import BagError
+    from acm_tools.graph_runner import fifo_allowed
 
+    if args.fifo < 0:
+        error(f'--fifo {args.fifo}: expected a SCHED_FIFO priority (0: the default scheduler)')
+        return 2
+    if args.fifo > 0:
+        why = fifo_allowed(args.fifo + 10)
+        if why:
+            error(f'--fifo {args.fifo}: {why}')
+            return 2
     out = out_folder(args)
     bag = args.bag
     if bag is not None and not Path(bag).exists():
@@ -291,17 +331,19 @@ def run(args: argparse.Namespace) -> int:
             f'realtime: replaying {args.duration:g} s of {bag} at 1x wall time through '
             'mount_sim, estimator and controller (wall-clock mode, no block protocol)'
         )
-        res = bench_realtime(Path(bag), duration_s=args.duration, out=out)
+        res = bench_realtime(Path(bag), duration_s=args.duration, out=out, fifo_priority=args.fifo)
     except (BagError, ValueError) as exc:
         error(str(exc))
         return 2
     except RuntimeError as exc:
         error(str(exc))
         return 1
-    (out / 'realtime.json').write_text(json.dumps(res, indent=2))
+    name = 'realtime_fifo' if args.fifo > 0 else 'realtime'
+    (out / f'{name}.json').write_text(json.dumps(res, indent=2))
     cpu = ', '.join(f'{k} {v:.2f} ms' for k, v in res['cpu_ms_per_block'].items())
+    sched = f', SCHED_FIFO {args.fifo}' if args.fifo > 0 else ''
     print(
-        f'| wall-clock graph, {res["cas_blocks"]} blocks | median | p99 | max |\n'
+        f'| wall-clock graph{sched}, {res["cas_blocks"]} blocks | median | p99 | max |\n'
         '|---|---|---|---|\n'
         f'| CAS block -> coil command [ms] | {res["latency_median_ms"]:.1f} | '
         f'{res["latency_p99_ms"]:.1f} | {res["latency_max_ms"]:.1f} |\n'
@@ -317,6 +359,6 @@ def run(args: argparse.Namespace) -> int:
         f'the amplifier without a command (its own count, after it first followed one): '
         + ('-' if res['amplifier_starved_ms'] is None else f'{res["amplifier_starved_ms"]:g} ms')
         + f'\nCPU per block: {cpu}\n'
-        f"results in {out / 'realtime.json'}, the run's bag and logs in {out / 'realtime'}"
+        f"results in {out / (name + '.json')}, the run's bag and logs in {out / name}"
     )
     return 0

@@ -116,6 +116,27 @@ def _table(c: dict, e: dict | None, thd: dict | None) -> list[str]:
     return lines
 
 
+def _core_text(core: dict | None) -> str:
+    """The controller core's own time per block (``acm-bench core``), for the CPU goal."""
+    if not core:
+        return ''
+    parts = []
+    for supply, r in core['runs'].items():
+        calls = r['calls']
+        total = sum(st.get('per_block_us', 0.0) for n, st in calls.items() if n != 'design')
+        design = calls.get('design', {})
+        parts.append(
+            f'{supply} {total / 1000:.2f} ms a block'
+            + (
+                f', a design median {design["median_us"] / 1000:.2f} / max '
+                f'{design["max_us"] / 1000:.2f} ms'
+                if design.get('calls')
+                else ''
+            )
+        )
+    return '; its core alone (acm-bench core, batch loop): ' + '; '.join(parts)
+
+
 def summarize(folder: Path | str) -> tuple[str, dict]:
     """The Markdown summary and its data for the results in ``folder``."""
     folder = Path(folder)
@@ -127,6 +148,8 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     graph20 = _load(folder, 'graph_20ms.json')
     lat = _load(folder, 'latency.json')
     rt = _load(folder, 'realtime.json')
+    rt_fifo = _load(folder, 'realtime_fifo.json')
+    core = _load(folder, 'core.json')
     mem = _load(folder, 'memory.json')
     pull = _load(folder, 'pullin.json')
     goals: list = []
@@ -207,7 +230,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
             add_goal(
                 goals,
                 'controller <= 1 ms CPU a block in the full graph (process, block loop)',
-                f'{ctl:.2f} ms (all nodes, ms a block: {per})',
+                f'{ctl:.2f} ms (all nodes, ms a block: {per})' + _core_text(core),
                 ctl <= 1.0,
             )
     if mem:
@@ -253,6 +276,13 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
                     ('estimate to command', rt.get('stages_ms', {}).get('controller')),
                 )
                 if st
+            )
+            + (
+                f'; with SCHED_FIFO (priority {rt_fifo["fifo_priority"]}): median '
+                f'{rt_fifo["latency_median_ms"]:.1f} ms, p99 {rt_fifo["latency_p99_ms"]:.1f} ms, '
+                f'max {rt_fifo["latency_max_ms"]:.1f} ms, {rt_fifo["late"]} late'
+                if rt_fifo
+                else ''
             ),
             rt['latency_p99_ms'] <= 3.0
             and rt['latency_max_ms'] <= 10.0

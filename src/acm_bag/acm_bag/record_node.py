@@ -18,15 +18,16 @@ deeper than the publishers' (1000) so a burst does not overflow it. The core
 flushes a chunk twice a second; see there for crash safety and for what the bag
 timestamps mean.
 
-Throughput: the EventsExecutor (the graph's default, :mod:`acm_graph.node_main`) hands
-over each message as it arrives. Under the SingleThreadedExecutor (``ACM_EXECUTOR=single``)
-queued messages are taken in a loop of their own (:meth:`RecordNode.drain`) rather than
-one per executor wait; draining every subscription after each event under the
-EventsExecutor found nothing most of the time and was half the recorder's CPU in
-``acm-demo``. Measured here (2 cores), a dozen graph topics
-at 10 ms blocks (about 2 MB/s of bag at real time) are recorded without a loss
-up to about 8 times real time; a sim-time graph that runs faster should use
-``--sync``.
+Throughput: queued messages are taken in a loop of their own (:meth:`RecordNode.drain`)
+rather than one per executor wait. On the graph's EventsExecutor each message also comes
+as an event of its own, so there the drain runs every :data:`DRAIN_S` rather than after
+each event (polling every subscription after each event was half the recorder's CPU in
+``acm-demo``); it is not left out: a recorder started before the graph once got no event
+for a whole topic (none of 100 CAS blocks recorded, in a fresh-clone ``make test``), and
+only the drain, which takes what is queued whatever the events, keeps such a topic.
+Measured here (2 cores), a dozen graph topics at 10 ms blocks (about 2 MB/s of bag at
+real time) are recorded without a loss up to about 8 times real time; a sim-time graph
+that runs faster should use ``--sync``.
 
 ``--sync`` (sim time): the node runs on sim time (``use_sim_time``), so the bag's
 log times are the graph's clock as ``ros2 bag record --use-sim-time`` writes them
@@ -87,6 +88,9 @@ __all__ = [
     'split_ros_args',
     'subscription_qos',
 ]
+
+#: Wall time between two drains of every subscription on the EventsExecutor [s].
+DRAIN_S = 0.02
 
 #: History depth of the recorder's subscriptions [messages].
 RECORD_DEPTH = 1000
@@ -588,11 +592,17 @@ def main(args: list[str] | None = None) -> int:
         executor = make_executor()
         executor.add_node(node)
         quiet_collector()  # no gen-2 collection walks the start-up objects (node_main)
-        drain = isinstance(executor, SingleThreadedExecutor)  # (see the module notes)
+        # After every wait on the SingleThreadedExecutor, every DRAIN_S on the EventsExecutor
+        # (see the module notes).
+        single = isinstance(executor, SingleThreadedExecutor)
+        every_s, wait_s = (0.0, 0.05) if single else (DRAIN_S, DRAIN_S)
+        next_drain = 0.0
         while rclpy.ok() and not stop and not node.done:
-            executor.spin_once(timeout_sec=0.05)
-            if drain:
+            executor.spin_once(timeout_sec=wait_s)
+            now = time.monotonic()
+            if now >= next_drain:
                 node.drain()
+                next_drain = now + every_s
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

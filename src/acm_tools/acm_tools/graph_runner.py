@@ -59,6 +59,16 @@ def executable_path(package: str, executable: str) -> Path:
 _PR_SET_PDEATHSIG = 1
 
 
+def _fifo_child(priority: int):
+    """``preexec_fn``: :func:`die_with_parent`, then SCHED_FIFO ``priority``."""
+
+    def child() -> None:
+        die_with_parent()
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+
+    return child
+
+
 def fifo_allowed(priority: int) -> str | None:
     """None when this process may start children under SCHED_FIFO ``priority``, else why not.
 
@@ -71,7 +81,7 @@ def fifo_allowed(priority: int) -> str | None:
     try:
         subprocess.run(
             ['true'],
-            preexec_fn=lambda: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority)),
+            preexec_fn=_fifo_child(priority),
             check=True,
         )
     except (OSError, subprocess.SubprocessError) as exc:
@@ -167,16 +177,6 @@ def abort_then_kill(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
     with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
-
-
-def _fifo_child(priority: int):
-    """``preexec_fn``: :func:`die_with_parent`, then SCHED_FIFO ``priority``."""
-
-    def child() -> None:
-        die_with_parent()
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-
-    return child
 
 
 class GraphRunner:

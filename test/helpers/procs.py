@@ -161,7 +161,8 @@ class TestNode:
         publisher, and never runs ahead of what this node has received.
         """
         from acm_graph import qos
-        from acm_graph.sim_sync import BlockObserver, ParticipantSettings
+        from acm_graph.observer import BlockObserver
+        from acm_graph.sim_sync import ParticipantSettings
 
         self.observer = BlockObserver(
             self.node, topics=topics.keys(), settings=ParticipantSettings(block_timeout_s=10.0)

@@ -43,7 +43,8 @@ class _Probe:
         from rosgraph_msgs.msg import Clock
 
         from acm_graph import qos
-        from acm_graph.sim_sync import BlockObserver, ParticipantSettings
+        from acm_graph.observer import BlockObserver
+        from acm_graph.sim_sync import ParticipantSettings
 
         self.test_node = TestNode(name)
         node = self.test_node.node

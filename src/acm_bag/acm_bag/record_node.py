@@ -33,10 +33,12 @@ that runs faster should use ``--sync``.
 log times are the graph's clock as ``ros2 bag record --use-sim-time`` writes them
 (a message gets the latest ``/clock`` tick before it: a block's messages the
 block's start), and the recorder also takes part in the block protocol of
-:mod:`acm_graph.sim_sync` as a listening participant (``BlockObserver``) on the
+:mod:`acm_graph.sim_sync` as a listening participant (:mod:`acm_graph.observer`) on the
 topics it records, once their discovery has settled (no new topic for 1 s).
 A time source that lists ``record`` among its participants then never runs
-ahead of what the recorder has received, however fast the graph runs.
+ahead of what the recorder has received, however fast the graph runs. The observer
+hears ``/clock`` and the participants' reports through their recording (one delivery
+of each, not two), and the recorder's own reports are not recorded.
 
 SIGINT and SIGTERM close the bag cleanly (summary, footer, ``metadata.yaml``).
 They are handled by a flag the spin loop checks instead of an exception, so
@@ -68,7 +70,9 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from acm_bag.errors import BagError, OutputExistsError, UnknownTypeError
 from acm_bag.recorder import STAMP_MODES, BagRecorder, TopicSelection, qos_from_values
@@ -76,7 +80,8 @@ from acm_bag.repair import ChunkSalvage, repair_bag
 from acm_bag.typestore import message_class, project_typestore
 from acm_graph import qos
 from acm_graph.node_main import make_executor, quiet_collector, teardown_watchdog
-from acm_graph.sim_sync import BlockObserver, ParticipantSettings
+from acm_graph.observer import BlockObserver
+from acm_graph.sim_sync import ParticipantSettings
 from acm_msgs.msg import BlockDone
 
 __all__ = [
@@ -229,6 +234,9 @@ class RecordNode(Node):
         # (Without --sync they are heard here; with it, the observer hears them.)
         self._published: dict[tuple[str, str], int] = {}
         self._report_subs: dict[str, object] = {}
+        self._adopted: set[str] = set()  # report topics whose raw messages feed the observer
+        # (its own reports: an echo of the recording, not recorded)
+        self._own_reports = qos.done_topic(self.get_fully_qualified_name())
         self._counted: set[str] = set()  # participants whose counts were heard
         self.create_subscription(
             BlockDone, qos.TOPICS['block_done'], self._on_block_done, qos.SYNC
@@ -287,8 +295,15 @@ class RecordNode(Node):
     def discover(self) -> None:
         """Subscribe to every selected topic that has appeared since the last look."""
         for name, types in self.get_topic_names_and_types():
-            if qos.is_done_topic(name) and not self.cfg.sync and name not in self._report_subs:
-                # a participant's block reports: what it published, for shortfall()
+            recorded = self.cfg.selection.matches(name) and name != self._own_reports
+            if (
+                qos.is_done_topic(name)
+                and not self.cfg.sync
+                and not recorded
+                and name not in self._report_subs
+            ):
+                # a participant's block reports: what it published, for shortfall() (those
+                # recorded are heard through their recording, _report)
                 self._report_subs[name] = self.create_subscription(
                     BlockDone,
                     name,
@@ -297,7 +312,7 @@ class RecordNode(Node):
                     # (no QoS event handlers: made while discovery churns, as in sim_sync)
                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
                 )
-            if name in self._subs or name in self._skipped or not self.cfg.selection.matches(name):
+            if name in self._subs or name in self._skipped or not recorded:
                 continue
             if len(types) != 1:
                 self.get_logger().warn(
@@ -334,6 +349,15 @@ class RecordNode(Node):
         )
         self._last_new = time.monotonic()
         self.get_logger().info(f'recording {name} ({msgtype})')
+        if self.observer is not None:
+            self._adopt(name)
+
+    def _adopt(self, name: str) -> None:
+        """Feed the observer a participant's reports from their recording (not twice)."""
+        if qos.is_done_topic(name):
+            node = name[len(qos.TOPICS['block_done']) :]
+            if self.observer.adopt_reports(node, self._subs[name]):
+                self._adopted.add(name)
 
     def _start_observer(self) -> None:
         # Only topics with a publisher: the observer's hello waits for one on each.
@@ -342,9 +366,15 @@ class RecordNode(Node):
             for t in self._subs
             if t not in _NOT_OBSERVED and not qos.is_done_topic(t) and self.count_publishers(t) > 0
         )
+        # It hears /clock and the participants' reports through their recording.
         self.observer = BlockObserver(
-            self, topics=observed, settings=ParticipantSettings(block_timeout_s=10.0)
+            self,
+            topics=observed,
+            settings=ParticipantSettings(block_timeout_s=10.0),
+            fed_clock=qos.TOPICS['clock'] in self._subs,
         )
+        for name in list(self._subs):
+            self._adopt(name)
         self._observed = frozenset(observed)
         self.get_logger().info(
             f'taking part in the block protocol as '
@@ -354,16 +384,30 @@ class RecordNode(Node):
     def _callback(self, topic: str):
         clock = self.get_clock()
         write = self.recorder.write
+        report = qos.is_done_topic(topic)
+        ticks = topic == qos.TOPICS['clock']
 
         def on_message(data: bytes) -> None:
             now = clock.now().nanoseconds
             if self.first_ns is None:
                 self.first_ns = now
             write(topic, now, data)
+            if report:
+                self._report(topic, data)
+            elif ticks and self.observer is not None:
+                t = deserialize_message(data, ClockMsg).clock
+                self.observer.clock(t.sec * 1_000_000_000 + t.nanosec)
             if topic in self._observed:
                 self.observer.received(topic)
 
         return on_message
+
+    def _report(self, topic: str, data: bytes) -> None:
+        """A participant's recorded report: to the observer (--sync), or its counts."""
+        if topic in self._adopted:
+            self.observer.hear(deserialize_message(data, BlockDone))
+        elif not self.cfg.sync:
+            self._on_block_done(deserialize_message(data, BlockDone))
 
     def drain(self, limit: int = 10000) -> int:
         """Take every message already queued on the recorded topics; return how many.

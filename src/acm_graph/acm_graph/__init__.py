@@ -3,7 +3,9 @@
 Modules
 -------
 sim_sync
-    The sim-time block protocol: time source, participants, listening observers.
+    The sim-time block protocol: time source and participants.
+observer
+    Listening participants of the protocol (recorders, test probes).
 qos
     The QoS profile of each kind of stream and the topic names of the graph contract.
 node_main

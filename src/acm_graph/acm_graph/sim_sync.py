@@ -68,7 +68,6 @@ from acm_msgs.msg import BlockDone
 __all__ = [
     'AUTO',
     'BlockGate',
-    'BlockObserver',
     'BlockSync',
     'ParticipantSettings',
     'TimeSource',
@@ -285,6 +284,19 @@ class BlockSync:
             event_callbacks=_NO_EVENTS,
         )
 
+    def adopt_reports(self, node: str, sub) -> bool:
+        """Hear ``node``'s reports through ``sub``, a subscription of its report topic that
+        the caller already has and feeds to :meth:`hear` (a recorder's raw one), instead of
+        a second subscription; False (nothing changed) if this node listens to it already."""
+        if not self._listening or node == self.name or node in self._done_subs:
+            return False
+        self._done_subs[node] = sub
+        return True
+
+    def hear(self, msg: BlockDone) -> None:
+        """Take one report of a participant (from an adopted subscription)."""
+        self._on_done(msg)
+
     def listen_to_upstream(self) -> bool:
         """Listen to every publisher of an input topic; True once each one's reports match.
 
@@ -350,26 +362,24 @@ class BlockSync:
     ) -> list[str]:
         """Upstream participants whose data for the block has not all arrived.
 
-        Parameters
-        ----------
-        block_end_ns : int
-            End of the block about to be processed [ns].
-        block_ns : int
-            Block length [ns], for inputs with a lag.
-        refresh : bool
-            Re-read the ROS graph (who publishes what) instead of the cache.
-        first_block_end_ns : int, optional
-            End of the first block of the run; lagged inputs that refer to a
-            block before it are complete by definition.
-
-        Returns
-        -------
-        list of str
-            ``'node:topic'`` entries still missing; empty when ready.
+        The block ends at ``block_end_ns`` and lasts ``block_ns`` (for lagged inputs) [ns];
+        ``refresh`` re-reads the ROS graph (who publishes what) instead of the cache; lagged
+        inputs that refer to a block before the run's first (ending ``first_block_end_ns``)
+        are complete by definition. Returns the ``'node:topic'`` entries still missing
+        (empty when ready).
         """
-        live = self._publishers_of(qos.TOPICS['block_done'], refresh)
-        missing = []
         self._shortfall = {}
+        return list(self._gaps(block_end_ns, block_ns, refresh, first_block_end_ns))
+
+    def inputs_complete(self, block_end_ns: int, block_ns: int, first_block_end_ns=None) -> bool:
+        """Whether :meth:`missing_inputs` (cached graph) is empty; stops at the first gap."""
+        gaps = self._gaps(block_end_ns, block_ns, False, first_block_end_ns, {})
+        return next(gaps, None) is None
+
+    def _gaps(self, block_end_ns, block_ns, refresh, first_block_end_ns, shortfall=None):
+        """The entries of :meth:`missing_inputs`, one at a time (shortfalls into ``shortfall``)."""
+        shortfall = self._shortfall if shortfall is None else shortfall
+        live = self._publishers_of(qos.TOPICS['block_done'], refresh)
         for topic, lag in self.inputs.items():
             required = block_end_ns - lag * block_ns
             if first_block_end_ns is not None and required < first_block_end_ns:
@@ -386,14 +396,13 @@ class BlockSync:
                 # after its first /clock)
                 counts = rec.counts_at(required) if rec is not None else None
                 if counts is None:
-                    missing.append(f'{pub}:{topic}')
+                    yield f'{pub}:{topic}'
                     continue
                 expected += counts.get(topic, 0)
             have = self._received[topic] + self._offset[topic]
             if have < expected:
-                self._shortfall[topic] = expected - have
-                missing.append(f'*:{topic} ({have}/{expected})')
-        return missing
+                shortfall[topic] = expected - have
+                yield f'*:{topic} ({have}/{expected})'
 
     def note_timeout(
         self, missing: list[str], drop_after_misses: int, dead: Iterable[str] = ()
@@ -712,14 +721,17 @@ class BlockGate:
             start_ns, end_ns, since = self._due[0]
             self.sync.at_block(end_ns)
             if self.wait:
-                missing = self.sync.missing_inputs(
-                    end_ns, end_ns - start_ns, first_block_end_ns=self.first_end_ns
-                )
-                if missing and time.monotonic() - since > 0.05:
+                # (most calls come while inputs are still arriving: the first gap says so)
+                waited_s = time.monotonic() - since
+                if self.sync.inputs_complete(end_ns, end_ns - start_ns, self.first_end_ns):
+                    missing = []
+                elif waited_s <= 0.05 and waited_s < self.block_timeout_s and not self._resync:
+                    return
+                else:  # (the whole list, the ROS graph read afresh after 50 ms)
                     missing = self.sync.missing_inputs(
                         end_ns,
                         end_ns - start_ns,
-                        refresh=True,
+                        refresh=waited_s > 0.05,
                         first_block_end_ns=self.first_end_ns,
                     )
                 if missing and self._resync and all(m.startswith('*:') for m in missing):
@@ -758,43 +770,3 @@ def tick(owner, t_ns: int) -> None:
     elif t_ns > last:
         owner.gate.submit(last, t_ns)
         owner._last_tick = t_ns
-
-
-class BlockObserver:
-    """A participant that only listens: it acknowledges each block once it has all of it.
-
-    Recorders and test probes use it so that the time source neither starts
-    before their subscriptions are matched (the hello waits for a publisher
-    on every observed topic) nor runs ahead of what they have received, so no
-    message is lost. Blocks are taken from ``/clock`` ticks (the time source
-    publishes ``/clock`` after the block's data and its BlockDone).
-
-    Parameters
-    ----------
-    node : rclpy.node.Node
-        The listening node. Its subscription callbacks must call
-        :meth:`received` for each observed topic.
-    topics : iterable of str
-        Observed topics (each taken as a lag-0 input).
-    settings : ParticipantSettings
-        Waiting behaviour.
-    """
-
-    def __init__(
-        self, node: Node, *, topics: Iterable[str], settings: ParticipantSettings
-    ) -> None:
-        from rosgraph_msgs.msg import Clock as ClockMsg
-
-        self.sync = BlockSync(node, outputs=(), inputs=dict.fromkeys(topics, 0))
-        self.gate = BlockGate(node, self.sync, process=lambda s, e: None, settings=settings)
-        self._last_tick: int | None = None
-        node.create_subscription(ClockMsg, qos.TOPICS['clock'], self._on_clock, qos.CLOCK)
-        self.sync.start_hello(ready=self.sync.inputs_have_publishers)
-
-    def received(self, topic: str) -> None:
-        """Count a message on an observed topic."""
-        self.sync.received(topic)
-        self.gate.poll()
-
-    def _on_clock(self, msg) -> None:
-        tick(self, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)

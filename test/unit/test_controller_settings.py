@@ -149,3 +149,14 @@ def test_command_windows_outlast_two_blocks():
     longer = dataclasses.replace(s, window_s=0.08)
     assert longer.window_for_block(40_000_000) is None
     assert FxlmsSettings().window_for_block(20_000_000) == pytest.approx(0.05)
+
+
+def test_only_the_flux_drive_takes_the_sense_block_a_block_late():
+    # The current drives' negative stiffness needs the runner of the block itself.
+    assert ControllerSettings().sense_lag == 1  # flux, the default
+    assert dataclasses.replace(ControllerSettings(), sense_lag_blocks=0).sense_lag == 0
+    for mode in ('shaped', 'naive', 'bias'):
+        assert dataclasses.replace(ControllerSettings(), mode=mode).sense_lag == 0
+    assert FxlmsSettings().sense_lag == 1  # the FxLMS peer drives the flux too
+    with pytest.raises(ParameterError, match='sense_lag_blocks'):
+        settings_from_mapping(ControllerSettings, {'sense_lag_blocks': 2}, 'controller')

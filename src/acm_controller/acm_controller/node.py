@@ -100,9 +100,11 @@ class _CommandNode(Node):
         self.cfg = read_settings(self, self.settings_cls)
         self.pcfg = read_settings(self, ParticipantSettings)
         if self.cfg.runner_sensing:
-            # The sense block comes from mount_sim (or the amplifier) in the same block as
-            # the other inputs: it is waited for, so every run sees the same inputs.
-            inputs = {**inputs, qos.TOPICS['coil_sense']: 0}
+            # The sense block comes from mount_sim (or the amplifier): it is waited for, so
+            # every run sees the same inputs; sense_lag blocks after its own (1: the previous
+            # block's, so that mount_sim and this node compute side by side).
+            inputs = {**inputs, qos.TOPICS['coil_sense']: self.cfg.sense_lag}
+        self._senses_before_ns = 0  # the sense blocks a command takes start before this [ns]
         t = qos.TOPICS
         self.pub = self.create_publisher(CoilCommand, t['coil_command'], qos.DATA)
         self.sync = BlockSync(self, outputs=[t['coil_command']], inputs=inputs)
@@ -146,6 +148,7 @@ class _CommandNode(Node):
         for enabled, why in self._pending_enable:
             self.core.set_enabled(enabled, now_ns=end_ns, reason=why)
         self._pending_enable.clear()
+        self._senses_before_ns = start_ns if self.cfg.sense_lag else end_ns
         self.consume_inputs(end_ns)
         w = self.core.command(end_ns, now_ns=end_ns)
         self.sequence += 1
@@ -317,6 +320,8 @@ class _CommandNode(Node):
         except (ParameterError, ControllerError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.cfg = new
+        if qos.TOPICS['coil_sense'] in self.sync.inputs:  # (a new mode or lag: from now on)
+            self.sync.inputs[qos.TOPICS['coil_sense']] = new.sense_lag
         return SetParametersResult(successful=True)
 
 
@@ -392,7 +397,7 @@ class ControllerNode(_CommandNode):
         if self._enable_at_ns is not None and end_ns >= self._enable_at_ns:
             self.core.set_enabled(True, now_ns=self._enable_at_ns)
             self._enable_at_ns = None
-        self.consume_senses(end_ns)
+        self.consume_senses(self._senses_before_ns)
         keep = []
         for m in sorted(
             self._estimates, key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
@@ -453,7 +458,7 @@ class FxlmsNode(_CommandNode):
         self.gate.poll()
 
     def consume_inputs(self, end_ns: int) -> None:
-        self.consume_senses(end_ns)
+        self.consume_senses(self._senses_before_ns)
         for m in self._crank:
             t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
             if (

@@ -40,6 +40,11 @@ fxlms_controller:
     # (/acm/coil_sense): learn the runner motion the model misses (static offset, other
     # orders) and hold the stiffness limit with a margin for what is still missed
     runner_sensing: true
+    # 1, sim time, flux drive: blocks between a coil-sense block and the first command that
+    # uses it; 1 lets mount_sim and the controller compute a block side by side, 0 makes
+    # the command wait for the sense block of its own block, as the current drives always
+    # do (on a vehicle, on the wall clock, the controller takes each one as it comes)
+    sense_lag_blocks: 1
     sensed_runner_orders: [0.0, 0.5, 1.0, 1.5, 2.0, 4.0]  # 1, learned orders (0 = static offset)
     runner_learning_s: 0.3  # s, time constant of that learning
     deviation_margin: 0.8  # 1, margin = this times the largest missed motion over deviation_hold_s

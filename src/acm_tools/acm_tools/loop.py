@@ -159,8 +159,8 @@ def run_loop(
         fc.append(out.actuator_force_n)
         th.append(np.interp(ts, td, np.unwrap(b.crank_angle_rad)))
         sp.append(np.interp(ts, td, b.crank_speed_rad_s) * 60 / (2 * math.pi))
-        if ctl is not None:
-            feed_coil_sense(ctl, out)
+        if ctl is not None and not ctl.settings.sense_lag:
+            feed_coil_sense(ctl, out)  # (with a sense lag: after the command)
         est.process_block(
             b.cas_edge_ns,
             b.cam_edge_ns,
@@ -198,6 +198,8 @@ def run_loop(
                 )
             )
         w = ctl.command(b.t_end_ns, now_ns=b.t_end_ns)
+        if ctl.settings.sense_lag:
+            feed_coil_sense(ctl, out)  # the next command's, as in the graph
         plant.schedule.offer(
             start_ns=w.start_time_ns,
             rate_hz=w.sample_rate_hz,

@@ -198,6 +198,18 @@ class ControllerSettings:
             'model misses and hold the stiffness limit with a margin for the rest'
         ),
     )
+    sense_lag_blocks: int = setting(
+        1,
+        unit='1',
+        low=0,
+        high=1,
+        description=(
+            'sim time, flux drive: blocks between a coil-sense block and the first command '
+            'that uses it; 1 lets mount_sim and the controller compute a block side by side '
+            '(0: the command waits for the sense block of its own block, as the current '
+            'drives always do)'
+        ),
+    )
     sensed_runner_orders: tuple = setting(
         (0.0, 0.5, 1.0, 1.5, 2.0, 4.0),
         unit='1',
@@ -302,6 +314,17 @@ class ControllerSettings:
     def n_samples(self) -> int:
         """Samples per command window."""
         return round(self.window_s * self.sample_rate_hz)
+
+    @property
+    def sense_lag(self) -> int:
+        """Blocks between a sense block and the first command that uses it [1].
+
+        ``sense_lag_blocks`` for the flux drive; 0 for the current drives, whose
+        negative stiffness needs the runner of the block itself: a block older, a tip-in
+        at 800 rev/min put the shaped drive's runner on the poles
+        (``test_controller_pull_in.py``).
+        """
+        return self.sense_lag_blocks if self.mode == 'flux' else 0
 
     def window_for_block(self, block_ns: int) -> float | None:
         """A longer ``window_s`` for blocks of ``block_ns`` [ns], or None when it suffices.

@@ -225,13 +225,16 @@ def _run(
         fc_list.append(out.actuator_force_n)
         if ctl is None:
             continue
-        feed_coil_sense(ctl, out)  # /acm/coil_sense in the graph
+        if not ctl.settings.sense_lag:
+            feed_coil_sense(ctl, out)  # /acm/coil_sense in the graph
         # The controller starts once the excitation is fully faded in.
         if not enabled and t1 >= round(ramp_s * 1e9):
             ctl.set_enabled(True, now_ns=t1)
             enabled = True
         ctl.on_estimate(reference_estimate(model_mount, freq_hz, amplitude_m, t1))
         w = ctl.command(t1, now_ns=t1)
+        if ctl.settings.sense_lag:
+            feed_coil_sense(ctl, out)  # for the next command, as in the graph
         if t1 >= t_meas_ns - BLOCK_NS and t1 < round(duration_s * 1e9):
             # windows that drive the measured interval
             saturated |= bool(w.saturated)

@@ -382,13 +382,14 @@ class RecordNode(Node):
         )
 
     def _callback(self, topic: str):
-        clock = self.get_clock()
+        clock = self.get_clock().handle  # (its reading without a Time object per message)
         write = self.recorder.write
         report = qos.is_done_topic(topic)
         ticks = topic == qos.TOPICS['clock']
 
         def on_message(data: bytes) -> None:
-            now = clock.now().nanoseconds
+            with clock:
+                now = clock.get_now().nanoseconds
             if self.first_ns is None:
                 self.first_ns = now
             write(topic, now, data)

@@ -212,6 +212,34 @@ def test_a_newer_current_window_replaces_an_older_flux_windows_references_too():
     np.testing.assert_allclose(i1, [3, 3, 3, 3, 0])
 
 
+def test_the_compiled_lookup_equals_its_numpy_reference_bit_for_bit():
+    # Random overlapping windows: current and flux, disabled ones, starts off the step grid.
+    rng = np.random.default_rng(7)
+    for case in range(40):
+        s = CommandSchedule(
+            rate_hz=RATE, max_current_a=4.0, max_flux_wb=0.05, nominal_gap_m=1e-3,
+            gap_range_m=(2e-4, 2e-3), flux_constant_h_m=4e-5,
+        )  # fmt: skip
+        for _ in range(int(rng.integers(1, 5))):
+            n = int(rng.integers(1, 700))
+            flux = rng.uniform(-0.01, 0.06, n) if rng.random() < 0.6 else ()
+            s.offer(
+                start_ns=int(rng.integers(0, 40_000_000)),
+                rate_hz=RATE,
+                current_1_a=rng.uniform(-1.0, 5.0, n),
+                current_2_a=rng.uniform(-1.0, 5.0, n),
+                voltage_ff_1_v=rng.uniform(-10, 10, n) if rng.random() < 0.5 else (),
+                voltage_ff_2_v=rng.uniform(-10, 10, n) if rng.random() < 0.5 else (),
+                enable=bool(rng.random() < 0.85),
+                flux_1_wb=flux,
+                flux_2_wb=flux[::-1] if len(flux) else (),
+            )
+        t = int(rng.integers(0, 40_000_000)) + np.arange(200, dtype=np.int64) * 50_000
+        got, ref = s.sample(t), s.sample_reference(t)
+        for k, (a, b) in enumerate(zip(got, ref, strict=True)):
+            assert a.dtype == b.dtype and np.array_equal(a, b), (case, k)
+
+
 def test_block_must_continue_and_be_whole_steps(params):
     mp, ap = params
     plant = MountPlant(MountSettings(), mp, ap)

@@ -43,6 +43,14 @@ def exercise() -> None:
     for chassis in ('fixed', 'mass_spring'):
         plant = mount_plant.MountPlant(mount_plant.MountSettings(chassis=chassis), mp, ap)
         plant.advance(0, 1_000_000, x_start_ns=0, x_rate_hz=20000.0, x_m=np.zeros(20))
+    # The command lookup, of a current window and of a flux window.
+    sched = plant.schedule
+    for flux in ((), (0.01,) * 4):
+        sched.offer(
+            start_ns=0, rate_hz=sched.rate_hz, current_1_a=(1.0,) * 4, current_2_a=(1.0,) * 4,
+            voltage_ff_1_v=(), voltage_ff_2_v=(), enable=True, flux_1_wb=flux, flux_2_wb=flux,
+        )  # fmt: skip
+        sched.sample(np.arange(0, 200_000, 50_000, dtype=np.int64))
 
 
 def main(argv: list[str] | None = None) -> int:

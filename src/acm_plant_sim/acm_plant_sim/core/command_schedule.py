@@ -7,6 +7,10 @@ beyond I_max (or the largest flux) and, per integration step, looks up the
 reference the amplifier follows (:meth:`CommandSchedule.sample`); where
 no window covers a step, the step is marked invalid and the fail-safe of
 :mod:`acm_plant_sim.core.mount_plant` takes over.
+
+The lookup of one window runs as a compiled kernel (:func:`apply_window`, one of the
+simulators' kernels); :meth:`CommandSchedule.sample_reference` is the same in numpy,
+for the test that they agree bit for bit.
 """
 
 from __future__ import annotations
@@ -16,7 +20,59 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ['CommandSchedule']
+from acm_plant_sim.core.kernels import entry
+
+__all__ = ['CommandSchedule', 'apply_window']
+
+_EMPTY = np.zeros(0)
+
+
+@entry()
+def apply_window(
+    t_ns, start_ns, rate_hz, enable, wi1, wi2, wv1, wv2, wl1, wl2, has_flux, lam, lo, hi, gap0, out
+):
+    """Overwrite the references ``out`` from the window's start on, as sample_reference.
+
+    ``out`` is (i1, i2, v1, v2, valid, flux, l1, l2, dl1, dl2, gp1, gp2) as float rows
+    (valid and flux 0 or 1) of ``len(t_ns)``; ``wl1``, ``wl2`` the window's flux
+    references (used with ``has_flux``); ``lam`` the flux constant [H m], ``lo``, ``hi``
+    the planned gap's range and ``gap0`` the nominal gap [m].
+    """
+    m = len(wi1)
+    scale = rate_hz / 1e9
+    for s in range(len(t_ns)):
+        if t_ns[s] < start_ns:
+            continue
+        pos = (t_ns[s] - start_ns) * scale
+        j = np.int64(np.floor(pos + 1e-9))
+        for r in range(10):
+            out[r, s] = 0.0
+        out[10, s] = gap0
+        out[11, s] = gap0
+        if not enable:
+            if j < m:
+                out[4, s] = 1.0  # a disabled command is a valid command for zero current
+            continue
+        if j < 0 or j >= m:
+            continue
+        out[0, s] = wi1[j]
+        out[1, s] = wi2[j]
+        out[2, s] = wv1[j]
+        out[3, s] = wv2[j]
+        out[4, s] = 1.0
+        if has_flux:
+            out[5, s] = 1.0
+            nxt = min(j + 1, m - 1)
+            frac = min(max(pos - j, 0.0), 1.0)
+            for c in range(2):
+                ref = wl1 if c == 0 else wl2
+                cur = wi1 if c == 0 else wi2
+                step = ref[nxt] - ref[j]
+                out[6 + c, s] = ref[j] + frac * step
+                out[8 + c, s] = step * rate_hz
+                if ref[j] > 1e-6:
+                    planned = lam * cur[j] / max(ref[j], 1e-12)
+                    out[10 + c, s] = min(max(planned, lo), hi)
 
 
 @dataclass
@@ -163,8 +219,42 @@ class CommandSchedule:
         self.accepted += 1
         return True
 
+    def _first(self, t_ns: np.ndarray) -> int:
+        """Index of the newest window that starts by ``t_ns[0]`` (those before leave nothing)."""
+        if len(t_ns):
+            t0 = int(t_ns[0])
+            for k in range(len(self._windows) - 1, -1, -1):
+                if self._windows[k].start_ns <= t0:
+                    return k
+        return 0
+
     def sample(self, t_ns: np.ndarray) -> tuple[np.ndarray, ...]:
         """References at ``t_ns``: (i1, i2, vff1, vff2, valid, flux, l1, l2, dl1, dl2, gp1, gp2).
+
+        ``flux`` marks the steps of flux windows, whose references ``l1, l2``
+        [Wb] are interpolated linearly between the command samples, with their
+        slopes ``dl1, dl2`` [Wb/s] (0 past the last sample), and the gaps the
+        window plans, ``gp = Lambda i_plan / lambda_ref`` [m] (the nominal gap
+        outside flux windows). Oldest window first, each newer one overwrites
+        from its start on, even where it ends sooner (:func:`apply_window`).
+        """
+        t = np.ascontiguousarray(t_ns, dtype=np.int64)  # [ns], integers
+        out = np.zeros((12, len(t)))
+        out[10:] = self.nominal_gap_m
+        lo, hi = (float(g) for g in self.gap_range_m)
+        lam, gap0 = float(self.flux_constant_h_m), float(self.nominal_gap_m)
+        for w in self._windows[self._first(t) :]:
+            flux = w.flux1 is not None and w.flux2 is not None
+            apply_window(
+                t, int(w.start_ns), float(w.rate_hz), bool(w.enable), w.i1, w.i2, w.v1, w.v2,
+                w.flux1 if flux else _EMPTY, w.flux2 if flux else _EMPTY, flux,
+                lam, lo, hi, gap0, out,
+            )  # fmt: skip
+        valid, flux = out[4] > 0.5, out[5] > 0.5
+        return (*out[:4], valid, flux, *out[6:])
+
+    def sample_reference(self, t_ns: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`sample` in numpy (the kernel's reference).
 
         ``flux`` marks the steps of flux windows, whose references ``l1, l2``
         [Wb] are interpolated linearly between the command samples, with their
@@ -175,13 +265,7 @@ class CommandSchedule:
         n = len(t_ns)
         # A newer window replaces the older ones from its start on: those before the
         # newest window that starts by the first instant leave nothing here.
-        first = 0
-        if n:
-            t0 = int(t_ns[0])
-            for k in range(len(self._windows) - 1, -1, -1):
-                if self._windows[k].start_ns <= t0:
-                    first = k
-                    break
+        first = self._first(t_ns)
         i1 = np.zeros(n)
         i2 = np.zeros(n)
         v1 = np.zeros(n)

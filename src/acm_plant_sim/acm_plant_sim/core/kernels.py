@@ -30,6 +30,7 @@ SOURCES = (
     'acm_plant_sim.core.cylinder',
     'acm_plant_sim.core.scenario',
     'acm_plant_sim.core.mount_plant',
+    'acm_plant_sim.core.command_schedule',
     'acm_model.actuator',
     'acm_model.engine',
 )

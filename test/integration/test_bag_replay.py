@@ -226,6 +226,49 @@ def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
             assert [strip_cdr_padding(c, s) for c, s in zip(copy, src, strict=True)] == src, topic
 
 
+def test_record_all_feeds_its_observer_from_the_recording(spawn, full_bag, tmp_path):
+    """record --all --sync: /clock and the reports come once each, its own are not recorded.
+
+    The observer hears the time source's reports and /clock through the recorder's raw
+    recordings of them: no second subscription of either (rclpy's own /clock reader of a
+    node on sim time stays).
+    """
+    out = tmp_path / 'all'
+    recorder = spawn([*node_argv('acm_bag', 'record'), str(out), '--all', '--sync'], name='record')
+    probe = TestNode('probe_record_all')
+    try:
+        node = probe.node
+        replay = spawn(
+            [
+                *node_argv('acm_bag', 'replay'),
+                str(full_bag),
+                '--topics',
+                *DATA_TOPICS,
+                '--participants',
+                'record',
+            ],
+            name='replay',
+        )
+        wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
+        assert replay.wait(5) == 0, replay.tail()
+        assert '0 deadline misses' in replay.output(), replay.tail()
+
+        def readers(topic: str) -> list[str]:
+            return [i.node_name for i in node.get_subscriptions_info_by_topic(topic)]
+
+        assert readers('/sim/block_done/replay').count('record') == 1
+        assert readers('/clock').count('record') == 2  # the recording and rclpy's sim time
+    finally:
+        probe.close()
+    recorder.signal(signal.SIGTERM)
+    assert recorder.wait(10) == 0, recorder.tail()
+    with BagSource(out) as bag:
+        assert '/sim/block_done/record' not in bag.topics
+        assert sum(1 for _ in bag.messages(['/sim/block_done/replay'])) == 200
+        assert sum(1 for _ in bag.messages(['/clock'])) >= 200
+        assert sum(1 for _ in bag.messages(['/engine/cas'])) == 200
+
+
 def test_wall_replay_names_the_topics_nobody_listens_to(spawn, tmp_path):
     bag = make_bag(tmp_path / 'vehicle', duration_s=0.2, vehicle_only=True)
     replay = spawn(

@@ -79,7 +79,7 @@ from acm_bag.recorder import STAMP_MODES, BagRecorder, TopicSelection, qos_from_
 from acm_bag.repair import ChunkSalvage, repair_bag
 from acm_bag.typestore import message_class, project_typestore
 from acm_graph import qos
-from acm_graph.node_main import make_executor, quiet_collector, spin_for, teardown_watchdog
+from acm_graph.node_main import make_executor, quiet_collector, teardown_watchdog
 from acm_graph.observer import BlockObserver
 from acm_graph.sim_sync import ParticipantSettings
 from acm_msgs.msg import BlockDone
@@ -643,7 +643,7 @@ def main(args: list[str] | None = None) -> int:
         every_s, wait_s = (0.0, 0.05) if single else (DRAIN_S, DRAIN_S)
         next_drain = 0.0
         while rclpy.ok() and not stop and not node.done:
-            spin_for(executor, wait_s)  # (the EventsExecutor: every event for wait_s)
+            executor.spin_once(timeout_sec=wait_s)
             now = time.monotonic()
             if now >= next_drain:
                 node.drain()

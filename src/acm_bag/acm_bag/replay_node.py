@@ -69,7 +69,7 @@ from acm_bag.replay import (
 )
 from acm_bag.typestore import message_class
 from acm_graph import diagnostics, qos
-from acm_graph.node_main import make_executor, quiet_collector, spin_for
+from acm_graph.node_main import make_executor, quiet_collector
 from acm_graph.sim_sync import BlockSync, TimeSource
 
 __all__ = ['ReplaySettings', 'main']
@@ -240,9 +240,6 @@ def _run(node: ReplayNode, executor: Executor, blocks, progress: _Progress) -> N
     def spin_once(timeout_s: float) -> None:
         executor.spin_once(timeout_sec=timeout_s)
 
-    def spin_until(future, timeout_s: float) -> None:
-        spin_for(executor, timeout_s, until=future)
-
     first = next(blocks, None)
     if first is None:
         raise MissingTopicError(f'{cfg.bag}: no messages to replay on the selected topics')
@@ -270,13 +267,13 @@ def _run(node: ReplayNode, executor: Executor, blocks, progress: _Progress) -> N
         if pacer is not None:
             due = time.monotonic() + pacer.delay_s(blk.end_ns, time.monotonic())
             while rclpy.ok() and time.monotonic() < due:
-                spin_for(executor, max(0.0, min(0.005, due - time.monotonic())))
+                spin_once(max(0.0, min(0.005, due - time.monotonic())))
         node.publish_block(blk)
         node.sync.done(blk.end_ns)
         if not cfg.wall or cfg.clock:
             node.publish_clock(blk.end_ns)
         if not cfg.wall:
-            late = node.time_source.wait_block(blk.end_ns, spin_once, spin_until)
+            late = node.time_source.wait_block(blk.end_ns, spin_once)
             if late:
                 node.late_blocks += 1
                 node.get_logger().warn(

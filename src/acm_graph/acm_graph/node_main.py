@@ -14,14 +14,14 @@ The ``SingleThreadedExecutor`` rebuilds its wait set in Python at every
 wake-up; that was two thirds of the full graph's CPU in ``acm-bench plant
 --full``, and the EventsExecutor about halves the graph's CPU. Jazzy's
 ``EventsExecutor.spin()`` never runs timers (that is what stalled the block
-protocol in an earlier trial); its ``spin_once()`` and
-``spin_until_future_complete()`` do. :func:`spin` and :func:`spin_for` spin
-on ``spin_until_future_complete`` with a future that never completes, which
-runs every callback for the timeout in C++: ``spin_once`` returns after each
-one, and the Python loop around it cost about a third of what a node spends
-per message received (37-50 us against 63 us a message in a one-off trial,
-six topics of 1.6 kB on 2 cores). ``ACM_EXECUTOR=single`` in the environment
-selects the ``SingleThreadedExecutor`` again.
+protocol in an earlier trial); its ``spin_once()`` does, so :func:`spin`
+loops on ``spin_once``. Its ``spin_until_future_complete()`` runs timers too and
+spends less per message (one turn of the Python loop per callback less: 37-50 us
+against 63 us a message received in a one-off trial, 3-9 % of a node's CPU in the
+graph), but in these Jazzy wheels it leaks about 32 bytes a call (30000 calls: +0.97 MB
+of RSS, with one future or a new one each time; ``spin_once`` +0.0 MB): at a call a
+block, 10-35 MB an hour for a time source. It is not used. ``ACM_EXECUTOR=single`` in
+the environment selects the ``SingleThreadedExecutor`` again.
 
 SIGINT and SIGTERM only set a flag (rclpy's own handler is off): the spin
 loop ends at its next turn and the node shuts down outside any callback. With
@@ -59,7 +59,6 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 from acm_model.errors import ModelError
@@ -71,7 +70,6 @@ __all__ = [
     'quiet_collector',
     'run_node',
     'spin',
-    'spin_for',
     'spin_once',
     'stop_requested',
     'teardown_watchdog',
@@ -153,24 +151,10 @@ def spin_once(executor: Executor, timeout_s: float) -> None:
     executor.spin_once(timeout_sec=timeout_s)
 
 
-def spin_for(executor: Executor, timeout_s: float, until: Future | None = None) -> None:
-    """Run callbacks for ``timeout_s`` or until ``until`` is done.
-
-    (The SingleThreadedExecutor runs one callback, or waits as long.)
-    """
-    if isinstance(executor, SingleThreadedExecutor):
-        executor.spin_once(timeout_sec=timeout_s)
-    else:
-        executor.spin_until_future_complete(until or _NEVER, timeout_sec=timeout_s)
-
-
-_NEVER = Future()  # (what spin_for waits for without ``until``: never done)
-
-
 def spin(executor: Executor) -> None:
     """Run callbacks until a stop signal (or until rclpy is shut down)."""
     while not stop_requested():
-        spin_for(executor, 0.1)
+        executor.spin_once(timeout_sec=0.1)
 
 
 def rcl_message(exc: BaseException) -> str:

@@ -60,7 +60,6 @@ from dataclasses import dataclass, field
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.task import Future
 
 from acm_graph import qos
 from acm_model.settings import setting
@@ -568,24 +567,11 @@ class TimeSource:
                 out.append(p)
         return out
 
-    def wait_block(
-        self, block_end_ns: int, spin_once: Callable[[float], None], spin_until=None
-    ) -> list[str]:
-        """Spin until all participants reported ``block_end_ns``; return the late ones.
-
-        ``spin_until(future, timeout_s)``, if given, runs callbacks until the future is
-        done (set by the report that completes the block) instead of one at a time.
-        """
+    def wait_block(self, block_end_ns: int, spin_once: Callable[[float], None]) -> list[str]:
+        """Spin until all participants reported ``block_end_ns``; return the late ones."""
         since = time.monotonic()
         deadline = since + self.block_timeout_s
         self.sync.at_block(block_end_ns)
-        done = Future()
-
-        def _check() -> None:
-            if not done.done() and not self.pending(block_end_ns):
-                done.set_result(True)
-
-        self.sync.on_upstream_done = _check if spin_until is not None else None
         while True:
             waiting = self.pending(block_end_ns)
             if not waiting:
@@ -601,10 +587,7 @@ class TimeSource:
                     if p in dead or rec.misses >= self.drop_after_misses:
                         rec.dropped = True
                 return waiting
-            if spin_until is not None:
-                spin_until(done, 0.01)
-            else:
-                spin_once(0.01)
+            spin_once(0.01)
 
 
 class BlockGate:

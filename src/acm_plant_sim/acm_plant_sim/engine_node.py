@@ -20,13 +20,12 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from acm_graph import diagnostics, qos
 from acm_graph.msg_arrays import f64, i64
-from acm_graph.node_main import run_node, spin_for, stop_requested
+from acm_graph.node_main import run_node, stop_requested
 from acm_graph.node_main import spin_once as _spin_once
 from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
 from acm_graph.sim_sync import BlockSync, TimeSource
@@ -246,11 +245,6 @@ def _run(node: EngineSimNode, executor) -> None:
     def spin_once(timeout_s: float) -> None:
         _spin_once(executor, timeout_s)
 
-    def spin_until(future, timeout_s: float) -> None:
-        if stop_requested():
-            raise ExternalShutdownException()
-        spin_for(executor, timeout_s, until=future)
-
     if cfg.real_time:
         offset = (node.get_clock().now().nanoseconds // node.block_ns) * node.block_ns
         wall0 = time.monotonic()
@@ -278,7 +272,7 @@ def _run(node: EngineSimNode, executor) -> None:
     )
 
     def wait_for(t_wait: int) -> None:
-        late = node.source.wait_block(t_wait, spin_once, spin_until)
+        late = node.source.wait_block(t_wait, spin_once)
         if late:
             node.late_blocks += 1
             node.last_late = late

@@ -256,8 +256,15 @@ def test_record_all_feeds_its_observer_from_the_recording(spawn, full_bag, tmp_p
         def readers(topic: str) -> list[str]:
             return [i.node_name for i in node.get_subscriptions_info_by_topic(topic)]
 
-        assert readers('/sim/block_done/replay').count('record') == 1
-        assert readers('/clock').count('record') == 2  # the recording and rclpy's sim time
+        # (as the probe discovers them: a third /clock reader would be the observer's own)
+        wait_for(
+            lambda: (
+                readers('/sim/block_done/replay').count('record') == 1
+                and readers('/clock').count('record') == 2
+            ),  # the recording and rclpy's sim time
+            timeout=10.0,
+            what="the recorder's one report reader and two /clock readers",
+        )
     finally:
         probe.close()
     recorder.signal(signal.SIGTERM)

@@ -180,19 +180,12 @@ def test_wall_replay_keeps_the_recorded_timing(spawn, tmp_path):
     assert clock == sorted(clock) and len(clock) >= 199
 
 
-def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
-    """replay as fast as the graph allows, record --sync as a participant: the same bytes."""
-    out = tmp_path / 'copy'
-    recorder = spawn(
-        [*node_argv('acm_bag', 'record'), str(out), '--sync', '--topics', *DATA_TOPICS],
-        name='record',
-    )
-    # The recorder finds the topics once replay's publishers exist, and says hello a
-    # second after the last one appeared; replay waits for that hello before it starts.
+def _replay_to_the_recorder(spawn, bag) -> None:
+    """Replay ``bag``'s data topics as fast as a participant ``record`` allows, to the end."""
     replay = spawn(
         [
             *node_argv('acm_bag', 'replay'),
-            str(full_bag),
+            str(bag),
             '--topics',
             *DATA_TOPICS,
             '--participants',
@@ -202,8 +195,20 @@ def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
     )
     wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
     assert replay.wait(5) == 0, replay.tail()
-    assert 'taking part in the block protocol' in recorder.output(), recorder.tail()
     assert '0 deadline misses' in replay.output(), replay.tail()
+
+
+def test_replay_into_record_loses_nothing(spawn, full_bag, tmp_path):
+    """replay as fast as the graph allows, record --sync as a participant: the same bytes."""
+    out = tmp_path / 'copy'
+    recorder = spawn(
+        [*node_argv('acm_bag', 'record'), str(out), '--sync', '--topics', *DATA_TOPICS],
+        name='record',
+    )
+    # The recorder finds the topics once replay's publishers exist, and says hello a
+    # second after the last one appeared; replay waits for that hello before it starts.
+    _replay_to_the_recorder(spawn, full_bag)
+    assert 'taking part in the block protocol' in recorder.output(), recorder.tail()
 
     def flushed() -> int:
         files = list(Path(out).glob('*.mcap'))
@@ -238,20 +243,7 @@ def test_record_all_feeds_its_observer_from_the_recording(spawn, full_bag, tmp_p
     probe = TestNode('probe_record_all')
     try:
         node = probe.node
-        replay = spawn(
-            [
-                *node_argv('acm_bag', 'replay'),
-                str(full_bag),
-                '--topics',
-                *DATA_TOPICS,
-                '--participants',
-                'record',
-            ],
-            name='replay',
-        )
-        wait_for(lambda: replay.poll() is not None, timeout=60.0, what='replay to end')
-        assert replay.wait(5) == 0, replay.tail()
-        assert '0 deadline misses' in replay.output(), replay.tail()
+        _replay_to_the_recorder(spawn, full_bag)
 
         def readers(topic: str) -> list[str]:
             return [i.node_name for i in node.get_subscriptions_info_by_topic(topic)]

@@ -53,11 +53,21 @@ def ros_domain() -> Iterator[int]:
         yield did
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Iterator:
+    """Keep each phase's report on the test item (``spawn`` reads whether the test failed)."""
+    outcome = yield
+    report = outcome.get_result()
+    setattr(item, f'report_{report.when}', report)
+
+
 @pytest.fixture
-def spawn(ros_domain: int, tmp_path: Path) -> Iterator:
+def spawn(ros_domain: int, tmp_path: Path, request: pytest.FixtureRequest) -> Iterator:
     """Factory: ``spawn(argv, name=...)`` starts a process; all are stopped at teardown.
 
-    Each process must exit cleanly (code 0) on SIGINT, or the test fails.
+    Each process must exit cleanly (code 0) on SIGINT, or the test fails. When the test
+    failed, the end of every process's log goes to the test's report (stderr of the
+    teardown), so that a failure that does not repeat can still be read afterwards.
     """
     started: list[NodeProcess] = []
 
@@ -72,6 +82,11 @@ def spawn(ros_domain: int, tmp_path: Path) -> Iterator:
         rc = proc.stop()
         if rc != 0 and not proc.expected_exit:
             problems.append(f'{proc.name} exited with {rc}:\n{proc.tail()}')
+    call = getattr(request.node, 'report_call', None)
+    if call is not None and call.failed:
+        for proc in started:
+            head = f'--- {proc.name} ({proc.log_path}), last 60 lines:'
+            print(f'{head}\n{proc.tail(60)}', file=sys.stderr)
     if problems:
         pytest.fail('\n'.join(problems))
 

@@ -91,6 +91,16 @@ def spawn(ros_domain: int, tmp_path: Path, request: pytest.FixtureRequest) -> It
         pytest.fail('\n'.join(problems))
 
 
+@pytest.fixture(autouse=True)
+def _close_test_nodes() -> Iterator[None]:
+    """Close the probes a test left open (it failed before its own ``close``)."""
+    yield
+    from helpers.procs import TestNode
+
+    for node in list(TestNode.open_nodes):
+        node.close()
+
+
 @pytest.fixture
 def rclpy_node(ros_domain: int) -> Iterator:
     """An rclpy node in the test process, on its own context, with a spinning executor."""

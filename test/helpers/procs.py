@@ -10,7 +10,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from acm_tools.graph_runner import die_with_parent, keep_dds_local
 
@@ -123,6 +123,9 @@ class TestNode:
     """
 
     __test__ = False  # not a pytest test class
+    #: Nodes not closed yet: a test that fails before its ``close`` leaves them to the
+    #: suite's teardown (a spinning thread left at exit aborts the interpreter).
+    open_nodes: ClassVar[set[TestNode]] = set()
 
     def __init__(self, name: str = 'acm_test_probe') -> None:
         import rclpy
@@ -139,6 +142,7 @@ class TestNode:
         self._stop = False
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+        TestNode.open_nodes.add(self)
 
     def _spin(self) -> None:
         while not self._stop and self.context.ok():
@@ -183,6 +187,9 @@ class TestNode:
             return list(self.received.get(topic, []))
 
     def close(self) -> None:
+        if self not in TestNode.open_nodes:
+            return
+        TestNode.open_nodes.discard(self)
         self._stop = True
         self._thread.join(timeout=5)
         self.executor.shutdown()

@@ -33,7 +33,8 @@ def _start_graph(
     probe = TestNode(f'probe_{tag}')
     topics = topics or {'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense}
     name = probe.observe(topics)
-    probe.subscribe(HarmonicEstimate, '/acm/harmonic', qos.DATA)
+    if '/acm/harmonic' not in topics:
+        probe.subscribe(HarmonicEstimate, '/acm/harmonic', qos.DATA)
     probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
     procs = {
         'mount_sim': spawn(node_argv('acm_plant_sim', 'mount_sim'), name=f'mount_{tag}'),
@@ -193,15 +194,30 @@ def test_estimator_and_controller_never_subscribe_to_lab_topics(spawn):
     assert not [t for t in est_topics | ctl_topics if t.startswith('/lab/')]
 
 
+def _assert_only_taken_for_dead(probe, procs, dead):
+    """No gate took a node for dead but ``dead``: one that waited for it in turn says it is
+    alive while it waits (the probe, which waits for mount_sim, included)."""
+    taken = [
+        (name, set(m.group(1).split(', ')))
+        for name, proc in procs.items()
+        for m in re.finditer(r', (/\S+(?:, /\S+)*) silent for', proc.output())
+    ]
+    assert all(nodes == {dead} for _, nodes in taken), taken
+    gate = probe.observer.gate
+    probe_missed = gate.last_missing if gate.deadline_misses else []
+    assert all(m.startswith(dead + ':') for m in probe_missed), probe_missed
+
+
 def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
-    from acm_msgs.msg import CoilSense
+    from acm_msgs.msg import CoilSense, HarmonicEstimate
 
     probe, procs = _start_graph(
         spawn,
         tag='kill',
         duration_s=2.5,
         controller_args=('-p', 'enable_at_s:=0.5'),
-        topics={'/acm/coil_sense': CoilSense},
+        # (observed: the time source then never runs ahead of the estimates it has)
+        topics={'/acm/coil_sense': CoilSense, '/acm/harmonic': HarmonicEstimate},
     )
     procs['estimator'].expected_exit = True
 
@@ -217,11 +233,12 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
         what='engine_sim to finish without the estimator',
     )
     probe.close()
-    # DDS liveliness tells the graph the estimator is gone: the time source drops it at
-    # the first block it misses (no timeout per block until drop_after_misses), and the
+    # Its silence tells the graph the estimator is gone: the time source drops it at the
+    # first block it misses (no timeout per block until drop_after_misses), and the
     # controller, which waits for its estimates, likewise.
     misses = re.search(r'(\d+) deadline misses', procs['engine_sim'].output())
     assert misses and int(misses.group(1)) == 1, procs['engine_sim'].tail()
+    _assert_only_taken_for_dead(probe, procs, '/estimator')
     last_valid = max(
         m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         for m in probe.messages('/acm/harmonic')
@@ -371,6 +388,7 @@ def test_killed_controller_leaves_the_amplifier_to_fail_safe(spawn):
         if m.state == CoilSense.STATE_FAILSAFE and m.start_time_ns > 1.0e9
     ]
     assert fs, 'the amplifier never entered its fail-safe'
+    _assert_only_taken_for_dead(probe, procs, '/controller')
     first_fs = min(fs)
     assert i[(t > first_fs - 0.3) & (t < first_fs - 0.05)].max() > 0.5
     assert i[t > first_fs + 0.010 + 0.020].max() < 1e-3
@@ -403,9 +421,10 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     procs['controller'].signal(signal.SIGCONT)
     wait_for(lambda: procs['engine_sim'].poll() is not None, timeout=300.0, what='the run')
     probe.close()
-    # Liveliness: the stopped controller is dropped at the first block it misses, and
-    # the graph goes on without it (the amplifier falls back to its fail-safe); without
-    # liveliness every block waited the 2 s timeout for it and sim time stood still.
+    # Its silence: the stopped controller is dropped at the first block it misses, and the
+    # graph goes on without it (the amplifier falls back to its fail-safe), while mount_sim,
+    # which waits for it, says it is alive; otherwise every block waited the 2 s timeout for
+    # it and sim time stood still.
     assert moved > 0.5, (
         f'sim time moved {moved:.2f} s in 2.5 s while the controller was stopped\n'
         + procs['engine_sim'].tail()
@@ -414,6 +433,7 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     # waited for until it has caught up, which on a loaded machine may cost a few more.
     misses = re.search(r'(\d+) deadline misses', procs['engine_sim'].output())
     assert misses and int(misses.group(1)) <= 5, procs['engine_sim'].tail()
+    _assert_only_taken_for_dead(probe, procs, '/controller')
     # Once it runs again it takes part again: the coils carry the ACM's current at the end.
     t, i = _currents(probe)
     assert paused_at + moved < 7.0, 'the pause outlasted the run: nothing left to check'

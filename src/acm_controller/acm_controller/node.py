@@ -23,6 +23,7 @@ come from ``/clock``; in wall time from the estimator's crank state.
 from __future__ import annotations
 
 import math
+import re
 import sys
 from dataclasses import dataclass, replace
 
@@ -119,6 +120,7 @@ class _CommandNode(Node):
         self._last_tick: int | None = None
         self._pending_enable: list[tuple[bool, str]] = []
         self._window_tried_for_ns: int | None = None  # block length windows were fitted to
+        self._state_said: tuple[bool, str] | None = None  # the output state last logged
         if self.pcfg.sync_blocks:
             self.create_subscription(ClockMsg, t['clock'], self._on_clock, qos.CLOCK)
         self.create_subscription(Bool, t['enable'], self._on_enable_topic, qos.DATA)
@@ -155,8 +157,18 @@ class _CommandNode(Node):
         self.pub.publish(command_message(w, now_ns=end_ns, sequence=self.sequence))
         self.sync.published(qos.TOPICS['coil_command'])
         self.saturated_windows += int(w.saturated)
+        self._say_state(w, end_ns)
         if self.sequence % self.pcfg.diagnostics_period_blocks == 0:
             self._publish_diagnostics(w)
+
+    def _say_state(self, w: CommandWindow, end_ns: int) -> None:
+        """One log line when the output's state changes (its reason, numbers aside)."""
+        kind = (w.enable, re.sub(r'[0-9.]+', '#', w.reason))
+        if kind != self._state_said:
+            self._state_said = kind
+            self.get_logger().info(
+                f'{end_ns * 1e-9:.3f} s: output {"on" if w.enable else "off"}, {w.reason}'
+            )
 
     def _fit_window_to_block(self, block_ns: int) -> None:
         """Command windows that outlast two blocks (blocks longer than the 10 ms default).

@@ -10,11 +10,9 @@ kinds of subscriber).
 
 from __future__ import annotations
 
-from rclpy.duration import Duration
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
-    LivelinessPolicy,
     QoSProfile,
     ReliabilityPolicy,
 )
@@ -23,7 +21,6 @@ __all__ = [
     'CLOCK',
     'DATA',
     'DIAGNOSTICS',
-    'LIVELINESS_LEASE_S',
     'SYNC',
     'SYNC_DONE',
     'TOPICS',
@@ -31,11 +28,6 @@ __all__ = [
     'done_topic',
     'is_done_topic',
 ]
-
-#: Liveliness lease of the block handshake [s]: DDS asserts each participant's
-#: BlockDone writer alive about every 2/3 of it, so a killed or stopped node is
-#: noticed within about this long (see acm_graph.sim_sync).
-LIVELINESS_LEASE_S = 0.2
 
 #: Block data (pulses, sampled signals, estimates, commands): reliable, keep 200.
 DATA = QoSProfile(
@@ -47,21 +39,18 @@ DATA = QoSProfile(
 
 
 def _handshake(durability: DurabilityPolicy) -> QoSProfile:
-    """Reliable, keep 200, automatic liveliness with a lease of LIVELINESS_LEASE_S."""
+    """Reliable, keep 200 (no liveliness lease: a dead node is told by its silence,
+    :mod:`acm_graph.sim_sync`)."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=200,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=durability,
-        liveliness=LivelinessPolicy.AUTOMATIC,
-        liveliness_lease_duration=Duration(nanoseconds=round(LIVELINESS_LEASE_S * 1e9)),
     )
 
 
-#: The block handshake on /sim/block_done (the hellos): reliable, keep 200, automatic
-#: liveliness with a lease of LIVELINESS_LEASE_S. Its subscribers ask for that lease (DDS
-#: reports a lost writer only against a requested lease), so a publisher must offer it
-#: too: one that offers none (an infinite lease) does not match them.
+#: The block handshake on /sim/block_done (the hellos and the beats of waiting nodes):
+#: reliable, keep 200.
 SYNC = _handshake(DurabilityPolicy.VOLATILE)
 
 #: Each participant's own block reports, on ``/sim/block_done/<node>`` (:func:`done_topic`):

@@ -29,18 +29,18 @@ previous block's pulses: the one block of pipeline latency the controller compen
 Upstream publishers that do not take part in the protocol (a vehicle gateway, a tool) are
 not waited for. A participant that stops answering is waited for up to the timeout each
 block, and dropped after ``drop_after_misses`` consecutive misses until it answers again.
-A killed or stopped (SIGSTOP) participant is noticed sooner, by DDS liveliness: every
-BlockDone writer has a lease of :data:`~acm_graph.qos.LIVELINESS_LEASE_S`; when DDS
-reports a writer on ``/sim/block_done`` lost around a wait, a participant's gate drops
-after two leases the upstream nodes it waits for that have been silent as long, and the
-time source after three leases (by then the others have dropped the dead one and
-answered): a dead node costs the graph about 0.6 s, not a timeout per block.
-(DDS does not say which writer died: silence tells. A writer lost long
-before the wait, such as a crashed process of an earlier run on the domain, does not
-count, nor does a node just heard of.) With the same inputs and no timeouts, every node
-sees the same messages for each block on every run, whatever the CPU load. In wall-time
-mode nobody waits; ``BlockDone`` is still sent (recorders count with it), but a wall-time
-participant does not subscribe to it.
+A killed or stopped (SIGSTOP) participant is noticed sooner, by its silence: a
+participant that waits for its inputs says so with a hello on ``/sim/block_done`` every
+:data:`BEAT_S`, so a node waited for that has sent nothing for :data:`SILENT_S` (no report,
+no hello) is dead or stopped, not one that waits in turn for a dead one. A participant's
+gate then drops it at once, and the time source after :data:`SOURCE_SILENT_S` (by then the
+others have dropped the dead one and answered): a dead node costs the graph about 0.8 s,
+not a timeout per block. (DDS liveliness events would tell the same, but the
+``rmw_fastrtps`` of these wheels can deadlock a process that takes one while a sample
+arrives: its event lock and the reader's lock are taken in opposite orders.) With the
+same inputs and no timeouts, every node sees the same messages for each block on every
+run, whatever the CPU load. In wall-time mode nobody waits; ``BlockDone`` is still sent
+(recorders count with it), but a wall-time participant does not subscribe to it.
 
 Start-up: participants publish a hello (``BlockDone`` with ``sequence = 0`` and
 ``block_end_ns = -1``) on ``/sim/block_done`` every 0.2 s until their first block, once
@@ -104,8 +104,9 @@ class ParticipantSettings:
 
 HELLO_BLOCK_NS = -1
 
-#: No QoS event handlers on the report subscriptions, made while discovery churns (our own
-#: profile; rclpy's EventsExecutor crashed on such handlers, ros2/rclpy#1644).
+#: No QoS event handlers on the block-protocol subscriptions: rclpy's EventsExecutor
+#: crashed on such handlers made while discovery churns (ros2/rclpy#1644), and taking a
+#: liveliness event can deadlock rmw_fastrtps (see the module notes).
 _NO_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 AUTO = 'auto'
@@ -120,6 +121,21 @@ AUTO_QUIET_S = 1.0
 """... and on, this long after the latest new hello [s]."""
 
 WAITING_LOG_S = 1.0
+BEAT_S = 0.1
+"""A participant that waits for its inputs says it is alive this often [s] (a hello on
+``/sim/block_done``): silence then means a node is dead or stopped, not one that waits in
+turn for a dead one."""
+
+SILENT_S = 0.5
+"""A node waited for that has sent nothing for this long is taken for dead [s] (five beats;
+a computation of a block takes a few ms)."""
+
+SOURCE_SILENT_S = 0.75
+"""... by the time source, later than by the participants, which then have answered [s]."""
+
+STALLED_S = 0.25
+"""A node whose own loop did not run for this long was stopped itself [s]: the others'
+silence counts only from its return (it has their messages of meanwhile still to read)."""
 """Period at which a waiting node says what it waits for (log and /diagnostics) [s]."""
 
 #: Period of the BlockGate's steady poll timer [s]. The input callbacks
@@ -188,16 +204,12 @@ class BlockSync:
         self._shortfall: dict[str, int] = {}
         self.upstream: dict[str, UpstreamRecord] = {}
         self.sequence = 0
-        # Hellos (and the liveliness every node's lease asserts) on the shared topic; the
+        # Hellos (the start-up's, and the beats of a waiting node) on the shared topic; the
         # block reports on this node's own topic, for those that need them (listen_to).
         self._pub = node.create_publisher(BlockDone, qos.TOPICS['block_done'], qos.SYNC)
         self._done_pub = node.create_publisher(BlockDone, qos.done_topic(self.name), qos.SYNC_DONE)
         self._done_subs: dict[str, object] = {}
         self._listening = True
-        #: Writers on /sim/block_done that DDS says are not alive (killed, stopped).
-        self.not_alive = 0
-        self.liveliness_losses = 0
-        self._last_loss: float | None = None  # monotonic time of the latest loss event
         # The block this node is at [ns] and the length of its blocks: a dropped upstream
         # node takes part again once it reports a block this recent (caught up).
         self.current_end_ns: int | None = None
@@ -211,12 +223,16 @@ class BlockSync:
             qos.TOPICS['block_done'],
             self._on_done,
             qos.SYNC,
-            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness),
+            event_callbacks=_NO_EVENTS,
         )
         self._graph_cache: dict[str, set[str]] = {}
         self._graph_time = -1.0
         self._hello_timer = None
         self.on_upstream_done: Callable[[], None] | None = None
+        self._last_sent = -1.0  # monotonic time of this node's latest report or beat [s]
+        self.beats = 0
+        self._last_awake = time.monotonic()  # this node's loop ran last [s] (awake)
+        self._resumed_at = self._last_awake  # ... and came back from a stop [s]
 
     # -- counting ------------------------------------------------------------
     def published(self, topic: str, n: int = 1) -> None:
@@ -228,34 +244,33 @@ class BlockSync:
         self._received[topic] += 1
 
     # -- upstream ------------------------------------------------------------
-    def _on_liveliness(self, info) -> None:
-        self.not_alive = int(info.not_alive_count)
-        if info.not_alive_count_change > 0:
-            self.liveliness_losses += int(info.not_alive_count_change)
-            self._last_loss = time.monotonic()
-        if self.on_upstream_done is not None:
-            self.on_upstream_done()
+    def dead_among(self, nodes: Iterable[str], waiting_since: float, silent_s: float) -> set[str]:
+        """Those of ``nodes`` taken for dead: silent for ``silent_s`` of a wait as long.
 
-    def dead_among(self, nodes: Iterable[str], waiting_since: float, leases: float) -> set[str]:
-        """Those of ``nodes`` taken for dead: silent while DDS reported a BlockDone writer lost.
-
-        Once the wait has lasted ``leases`` leases, a node waited for is dead when
-        DDS reported a writer on ``/sim/block_done`` lost after the node's latest
-        BlockDone (or hello) and the node has been silent for as long. A writer
-        lost before that (a crashed process of an earlier run on the domain,
-        until its DDS participant expires) says nothing about it, and a node just
-        heard of (one that resumes) is alive.
+        A node waited for that waits in turn says so every :data:`BEAT_S`; one that has
+        sent nothing (no report, no hello) for ``silent_s`` is dead or stopped. A node
+        just heard of (one that resumes) is alive.
         """
-        span = leases * qos.LIVELINESS_LEASE_S
-        now = time.monotonic()
-        if self.not_alive <= 0 or self._last_loss is None or now - waiting_since <= span:
+        now = self.awake()
+        if now - max(waiting_since, self._resumed_at) <= silent_s:
             return set()
-        records = {n: self.upstream.get(n) or UpstreamRecord() for n in nodes}
         return {
             n
-            for n, rec in records.items()
-            if self._last_loss > rec.heard and rec.silent_for(now) > span
+            for n in nodes
+            if (self.upstream.get(n) or UpstreamRecord()).silent_for(now) > silent_s
         }
+
+    def awake(self) -> float:
+        """This node's loop runs (called often, 20 ms apart); the monotonic time now [s].
+
+        After a gap of :data:`STALLED_S` (the node was stopped or starved) the others'
+        silence is counted from now.
+        """
+        now = time.monotonic()
+        if now - self._last_awake > STALLED_S:
+            self._resumed_at = now
+        self._last_awake = now
+        return now
 
     def stop_listening(self) -> None:
         """Stop hearing others' BlockDone (a wall-clock node waits for nobody).
@@ -442,6 +457,16 @@ class BlockSync:
         self.sequence += 1
         self._stop_hello()
         self._done_pub.publish(self._message(block_end_ns, self.sequence))
+        self._last_sent = time.monotonic()
+
+    def beat(self) -> None:
+        """While waiting: a hello once :data:`BEAT_S` has passed since the latest one or
+        report, so that a node waiting for a dead one is not taken for dead itself."""
+        now = time.monotonic()
+        if now - self._last_sent >= BEAT_S:
+            self._last_sent = now
+            self.beats += 1
+            self._pub.publish(self._message(HELLO_BLOCK_NS, self.sequence))
 
     def start_hello(self, ready: Callable[[], bool] | None = None) -> None:
         """Announce this participant every 0.2 s (wall) until its first block."""
@@ -576,9 +601,9 @@ class TimeSource:
             waiting = self.pending(block_end_ns)
             if not waiting:
                 return []
-            # Three leases: the participants' own gates drop a dead upstream after two and
+            # Later than the participants' own gates, which drop a dead upstream and
             # answer, so that only the dead one is still waited for here.
-            dead = self.sync.dead_among(waiting, since, 3)
+            dead = self.sync.dead_among(waiting, since, SOURCE_SILENT_S)
             if dead or time.monotonic() > deadline:
                 self.deadline_misses += 1
                 for p in waiting:
@@ -651,7 +676,7 @@ class BlockGate:
         if not self.wait:
             sync.stop_listening()  # upstream reports are only for waiting
         self._timer = node.create_timer(
-            POLL_PERIOD_S, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            POLL_PERIOD_S, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         self._started = time.monotonic()
         #: Also told what the node waits for (``diagnostics.DiagnosticsPublisher``), if set.
@@ -661,6 +686,10 @@ class BlockGate:
             self._wait_timer = node.create_timer(
                 WAITING_LOG_S, self._say_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME)
             )
+
+    def _on_timer(self) -> None:
+        self.sync.awake()
+        self.poll()
 
     def waiting_for(self) -> str | None:
         """What the node has waited for at least :data:`WAITING_LOG_S`, or None."""
@@ -726,6 +755,7 @@ class BlockGate:
                 if self.sync.inputs_complete(end_ns, end_ns - start_ns, self.first_end_ns):
                     missing = []
                 elif waited_s <= 0.05 and waited_s < self.block_timeout_s and not self._resync:
+                    self.sync.beat()
                     return
                 else:  # (the whole list, the ROS graph read afresh after 50 ms)
                     missing = self.sync.missing_inputs(
@@ -741,12 +771,23 @@ class BlockGate:
                     missing = []
                 if missing:
                     upstream = {m.split(':', 1)[0] for m in missing} - {'*'}
-                    dead = self.sync.dead_among(upstream, since, 2)
+                    dead = self.sync.dead_among(upstream, since, SILENT_S)
                     if not dead and time.monotonic() - since < self.block_timeout_s:
+                        self.sync.beat()
                         return
                     self.deadline_misses += 1
                     self.last_missing = missing
                     self.sync.note_timeout(missing, self.drop_after_misses, dead)
+                    why = (
+                        f'{", ".join(sorted(dead))} silent for {SILENT_S:g} s: taken for dead'
+                        if dead
+                        else f'after block_timeout_s = {self.block_timeout_s:g} s'
+                    )
+                    self.node.get_logger().warn(
+                        f'block ending {end_ns * 1e-9:.3f} s: going on without '
+                        f'{", ".join(missing)}, {why}',
+                        throttle_duration_sec=2.0,
+                    )
             self._due.popleft()
             self._resync = False
             self.process(start_ns, end_ns)

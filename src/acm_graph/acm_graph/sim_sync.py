@@ -134,8 +134,14 @@ SOURCE_SILENT_S = 0.75
 """... by the time source, later than by the participants, which then have answered [s]."""
 
 STALLED_S = 0.25
-"""A node whose own loop did not run for this long was stopped itself [s]: the others'
-silence counts only from its return (it has their messages of meanwhile still to read)."""
+"""A node whose own poll timer did not run for this long was stopped or starved itself
+[s]: it takes nobody for dead until its timer runs on time again and then for as long
+again as it was away (it reads the others' messages of meanwhile first), and counts
+their silence from then."""
+
+GRAPH_REFRESH_S = 0.1
+"""A waiting node reads the ROS graph (who publishes what) afresh at most this often [s]:
+each look costs about a millisecond, and a node with a backlog polls at every message."""
 """Period at which a waiting node says what it waits for (log and /diagnostics) [s]."""
 
 #: Period of the BlockGate's steady poll timer [s]. The input callbacks
@@ -251,7 +257,9 @@ class BlockSync:
         sent nothing (no report, no hello) for ``silent_s`` is dead or stopped. A node
         just heard of (one that resumes) is alive.
         """
-        now = self.awake()
+        now = time.monotonic()
+        if now - self._last_awake > STALLED_S:
+            return set()  # (this node's own timer is late: it cannot tell)
         if now - max(waiting_since, self._resumed_at) <= silent_s:
             return set()
         return {
@@ -260,15 +268,17 @@ class BlockSync:
             if (self.upstream.get(n) or UpstreamRecord()).silent_for(now) > silent_s
         }
 
-    def awake(self) -> float:
-        """This node's loop runs (called often, 20 ms apart); the monotonic time now [s].
+    def awake(self, *, catch_up: bool = True) -> float:
+        """This node's poll timer (or the time source's loop) runs; the monotonic time [s].
 
         After a gap of :data:`STALLED_S` (the node was stopped or starved) the others'
-        silence is counted from now.
+        silence is counted from as long again after now (up to 10 s more), or from now
+        without ``catch_up`` (the time source, which has only the reports to read).
         """
         now = time.monotonic()
-        if now - self._last_awake > STALLED_S:
-            self._resumed_at = now
+        away = now - self._last_awake
+        if away > STALLED_S:
+            self._resumed_at = now + (min(away, 10.0) if catch_up else 0.0)
         self._last_awake = now
         return now
 
@@ -349,7 +359,7 @@ class BlockSync:
 
     def _publishers_of(self, topic: str, refresh: bool) -> set[str]:
         now = time.monotonic()
-        if refresh or now - self._graph_time > 1.0:
+        if (refresh and now - self._graph_time > GRAPH_REFRESH_S) or now - self._graph_time > 1.0:
             self._graph_cache = {}
             self._graph_time = now
         if topic not in self._graph_cache:
@@ -598,6 +608,7 @@ class TimeSource:
         deadline = since + self.block_timeout_s
         self.sync.at_block(block_end_ns)
         while True:
+            self.sync.awake(catch_up=False)  # (every block and turn of the wait)
             waiting = self.pending(block_end_ns)
             if not waiting:
                 return []
@@ -706,9 +717,16 @@ class BlockGate:
             missing = self.sync.missing_inputs(
                 end_ns, end_ns - start_ns, first_block_end_ns=self.first_end_ns
             )
+            silent = sorted({m.split(':', 1)[0] for m in missing} - {'*'})
+            records = {n: self.sync.upstream.get(n) or UpstreamRecord() for n in silent}
+            heard = ', '.join(
+                f'{n} silent {r.silent_for(now):.1f} s' if r.heard >= 0 else f'{n} never heard'
+                for n, r in records.items()
+            )
             return (
                 f'waiting {now - since:.0f} s for the inputs of the block ending '
                 f'{end_ns * 1e-9:.3f} s: {", ".join(missing) or "(none missing)"} '
+                f'{f"({heard}) " if heard else ""}'
                 f'(goes on without them after block_timeout_s = {self.block_timeout_s:g} s)'
             )
         return None

@@ -403,7 +403,7 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     probe, procs = _start_graph(
         spawn,
         tag='pause',
-        duration_s=8.0,
+        duration_s=12.0,
         controller_args=('-p', 'enable_at_s:=0.5'),
         topics={'/acm/coil_sense': CoilSense},
     )
@@ -436,5 +436,5 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     _assert_only_taken_for_dead(probe, procs, '/controller')
     # Once it runs again it takes part again: the coils carry the ACM's current at the end.
     t, i = _currents(probe)
-    assert paused_at + moved < 7.0, 'the pause outlasted the run: nothing left to check'
-    assert i[t > 7.5].max() > 0.5
+    assert paused_at + moved < 11.0, 'the pause outlasted the run: nothing left to check'
+    assert i[t > 11.5].max() > 0.5

@@ -70,7 +70,8 @@ from acm_bag.replay import (
 from acm_bag.typestore import message_class
 from acm_graph import diagnostics, qos
 from acm_graph.node_main import make_executor, quiet_collector
-from acm_graph.sim_sync import BlockSync, TimeSource
+from acm_graph.sim_sync import BlockSync
+from acm_graph.time_source import TimeSource
 
 __all__ = ['ReplaySettings', 'main']
 

@@ -33,7 +33,8 @@ A killed or stopped (SIGSTOP) participant is noticed sooner, by its silence: a
 participant that waits for its inputs says so with a hello on ``/sim/block_done`` every
 :data:`BEAT_S`, so a node waited for that has sent nothing for :data:`SILENT_S` (no report,
 no hello) is dead or stopped, not one that waits in turn for a dead one. A participant's
-gate then drops it at once, and the time source after :data:`SOURCE_SILENT_S` (by then the
+gate then drops it at once, and the time source later
+(:data:`acm_graph.time_source.SOURCE_SILENT_S`; by then the
 others have dropped the dead one and answered): a dead node costs the graph about 0.8 s,
 not a timeout per block. (DDS liveliness events would tell the same, but the
 ``rmw_fastrtps`` of these wheels can deadlock a process that takes one while a sample
@@ -70,7 +71,6 @@ __all__ = [
     'BlockGate',
     'BlockSync',
     'ParticipantSettings',
-    'TimeSource',
     'UpstreamRecord',
     'tick',
 ]
@@ -130,14 +130,11 @@ SILENT_S = 0.5
 """A node waited for that has sent nothing for this long is taken for dead [s] (five beats;
 a computation of a block takes a few ms)."""
 
-SOURCE_SILENT_S = 0.75
-"""... by the time source, later than by the participants, which then have answered [s]."""
-
 STALLED_S = 0.25
 """A node whose own poll timer did not run for this long was stopped or starved itself
-[s]: it takes nobody for dead until its timer runs on time again and then for as long
-again as it was away (it reads the others' messages of meanwhile first), and counts
-their silence from then."""
+[s]: it takes nobody for dead until its timer runs on time again, counts the others'
+silence from then, and does not take one it has not heard of since for dead for as long
+again as it was away (it reads their messages of meanwhile first)."""
 
 GRAPH_REFRESH_S = 0.1
 """A waiting node reads the ROS graph (who publishes what) afresh at most this often [s]:
@@ -180,6 +177,13 @@ class UpstreamRecord:
 
     def last_end(self) -> int | None:
         return self.done[-1][0] if self.done else None
+
+    def passed(self, block_end_ns: int) -> bool:
+        """Whether it reported a later block and this one is not among its kept reports:
+        reports arrive in order, so that one never comes (it skipped the block, or it is
+        older than the reports kept)."""
+        last = self.last_end()
+        return last is not None and last > block_end_ns and self.counts_at(block_end_ns) is None
 
 
 class BlockSync:
@@ -239,6 +243,7 @@ class BlockSync:
         self.beats = 0
         self._last_awake = time.monotonic()  # this node's loop ran last [s] (awake)
         self._resumed_at = self._last_awake  # ... and came back from a stop [s]
+        self._catch_up_s = 0.0  # how long after that it may still be reading old messages [s]
 
     # -- counting ------------------------------------------------------------
     def published(self, topic: str, n: int = 1) -> None:
@@ -262,23 +267,28 @@ class BlockSync:
             return set()  # (this node's own timer is late: it cannot tell)
         if now - max(waiting_since, self._resumed_at) <= silent_s:
             return set()
-        return {
-            n
-            for n in nodes
-            if (self.upstream.get(n) or UpstreamRecord()).silent_for(now) > silent_s
-        }
+        out = set()
+        for n in nodes:
+            rec = self.upstream.get(n) or UpstreamRecord()
+            if rec.heard < self._resumed_at and now < self._resumed_at + self._catch_up_s:
+                continue  # (not heard of since this node came back: its messages may be queued)
+            if rec.silent_for(now) > silent_s:
+                out.add(n)
+        return out
 
     def awake(self, *, catch_up: bool = True) -> float:
         """This node's poll timer (or the time source's loop) runs; the monotonic time [s].
 
         After a gap of :data:`STALLED_S` (the node was stopped or starved) the others'
-        silence is counted from as long again after now (up to 10 s more), or from now
-        without ``catch_up`` (the time source, which has only the reports to read).
+        silence is counted from now, and a node not heard of since is not taken for dead
+        for as long again (up to 10 s; not without ``catch_up``: the time source, which
+        has only the reports to read).
         """
         now = time.monotonic()
         away = now - self._last_awake
         if away > STALLED_S:
-            self._resumed_at = now + (min(away, 10.0) if catch_up else 0.0)
+            self._resumed_at = now
+            self._catch_up_s = min(away, 10.0) if catch_up else 0.0
         self._last_awake = now
         return now
 
@@ -421,6 +431,8 @@ class BlockSync:
                 # after its first /clock)
                 counts = rec.counts_at(required) if rec is not None else None
                 if counts is None:
+                    if rec is not None and rec.passed(required):
+                        continue  # (a node that catches up: nothing to wait for)
                     yield f'{pub}:{topic}'
                     continue
                 expected += counts.get(topic, 0)
@@ -500,130 +512,6 @@ class BlockSync:
     def inputs_have_publishers(self) -> bool:
         """True when every input topic has at least one publisher in the graph."""
         return all(self.node.count_publishers(t) > 0 for t in self.inputs)
-
-
-class TimeSource:
-    """Time-source side: waits for every expected participant to finish each block.
-
-    Parameters
-    ----------
-    sync : BlockSync
-        The time source's own BlockSync (its upstream records hold the
-        participants' reports).
-    participants : iterable of str
-        Node names to wait for (``'mount_sim'`` or ``'/mount_sim'``); ``['auto']``:
-        every node that says hello during the start-up (:meth:`wait_startup`), so a
-        graph started by hand, nodes first and the time source last, closes the
-        loop with default parameters.
-    block_timeout_s : float
-        Wall-clock time to wait for a block before going on [s].
-    drop_after_misses : int
-        Consecutive misses after which a participant is no longer waited for.
-    """
-
-    def __init__(
-        self,
-        sync: BlockSync,
-        *,
-        participants: Iterable[str],
-        block_timeout_s: float,
-        drop_after_misses: int,
-    ) -> None:
-        self.sync = sync
-        sync.rejoin_slack_blocks = 0
-        names = tuple(p for p in participants if p)
-        self.auto = names == (AUTO,)
-        self.participants = (
-            () if self.auto else tuple(p if p.startswith('/') else '/' + p for p in names)
-        )
-        self.block_timeout_s = block_timeout_s
-        self.drop_after_misses = drop_after_misses
-        self.deadline_misses = 0
-        for p in self.participants:
-            sync.listen_to(p)
-
-    def missing_hellos(self) -> list[str]:
-        return [p for p in self.participants if p not in self.sync.upstream]
-
-    def wait_startup(
-        self, spin_once: Callable[[float], None], *, timeout_s: float, settle_s: float
-    ) -> list[str]:
-        """Spin until every participant said hello; return those that did not.
-
-        With ``auto`` participants: look for :data:`AUTO_LISTEN_S`, and on while
-        new ones keep appearing (each extends the look by :data:`AUTO_QUIET_S`, up
-        to ``timeout_s``), for every node with a publisher on ``/sim/block_done``
-        (each participant has one from its start, before its hello, which waits
-        for its inputs' publishers) or that said hello; all of them take part,
-        and the time source then waits for each one's hello as for named ones.
-        """
-        deadline = time.monotonic() + timeout_s
-        said = time.monotonic()
-        if self.auto:
-            me = self.sync.node.get_fully_qualified_name()
-            end = time.monotonic() + min(AUTO_LISTEN_S, timeout_s)
-            found: set[str] = set()
-            while time.monotonic() < min(end, deadline):
-                spin_once(0.05)
-                now = set(self.sync.upstream) | self.sync._publishers_of(
-                    qos.TOPICS['block_done'], refresh=True
-                )
-                now.discard(me)
-                # An endpoint seen before its node's name: named on a later look.
-                now = {n for n in now if '_NODE_NAME_UNKNOWN_' not in n}
-                if now - found:
-                    for n in now - found:
-                        self.sync.listen_to(n)
-                    found |= now
-                    end = max(end, time.monotonic() + AUTO_QUIET_S)
-            self.participants = tuple(sorted(found))
-        while self.missing_hellos() and time.monotonic() < deadline:
-            spin_once(0.05)
-            if time.monotonic() - said >= WAITING_LOG_S:
-                said = time.monotonic()
-                self.sync.node.get_logger().info(
-                    f'waiting for the hello of {", ".join(self.missing_hellos())} (start them, '
-                    f'or list the running ones in participants; going on without them after '
-                    f'{timeout_s:g} s)'
-                )
-        settle_end = time.monotonic() + settle_s
-        while time.monotonic() < settle_end:
-            spin_once(0.02)
-        return self.missing_hellos()
-
-    def pending(self, block_end_ns: int) -> list[str]:
-        out = []
-        for p in self.participants:
-            rec = self.sync.upstream.get(p)
-            if rec is not None and rec.dropped:
-                continue
-            last = rec.last_end() if rec is not None else None
-            if last is None or last < block_end_ns:
-                out.append(p)
-        return out
-
-    def wait_block(self, block_end_ns: int, spin_once: Callable[[float], None]) -> list[str]:
-        """Spin until all participants reported ``block_end_ns``; return the late ones."""
-        since = time.monotonic()
-        deadline = since + self.block_timeout_s
-        self.sync.at_block(block_end_ns)
-        while True:
-            self.sync.awake(catch_up=False)  # (every block and turn of the wait)
-            waiting = self.pending(block_end_ns)
-            if not waiting:
-                return []
-            # Later than the participants' own gates, which drop a dead upstream and
-            # answer, so that only the dead one is still waited for here.
-            dead = self.sync.dead_among(waiting, since, SOURCE_SILENT_S)
-            if dead or time.monotonic() > deadline:
-                self.deadline_misses += 1
-                for p in waiting:
-                    rec = self.sync.upstream.setdefault(p, UpstreamRecord())
-                    rec.misses += 1
-                    if p in dead or rec.misses >= self.drop_after_misses:
-                        rec.dropped = True
-                return waiting
-            spin_once(0.01)
 
 
 class BlockGate:

@@ -28,7 +28,8 @@ from acm_graph.msg_arrays import f64, i64
 from acm_graph.node_main import run_node, stop_requested
 from acm_graph.node_main import spin_once as _spin_once
 from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
-from acm_graph.sim_sync import BlockSync, TimeSource
+from acm_graph.sim_sync import BlockSync
+from acm_graph.time_source import TimeSource
 from acm_model.errors import ParameterError
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, PulseTrain, SampledSignal

@@ -121,6 +121,8 @@ AUTO_QUIET_S = 1.0
 """... and on, this long after the latest new hello [s]."""
 
 WAITING_LOG_S = 1.0
+"""Period at which a waiting node says what it waits for (log and /diagnostics) [s]."""
+
 BEAT_S = 0.1
 """A participant that waits for its inputs says it is alive this often [s] (a hello on
 ``/sim/block_done``): silence then means a node is dead or stopped, not one that waits in
@@ -139,7 +141,6 @@ again as it was away (it reads their messages of meanwhile first)."""
 GRAPH_REFRESH_S = 0.1
 """A waiting node reads the ROS graph (who publishes what) afresh at most this often [s]:
 each look costs about a millisecond, and a node with a backlog polls at every message."""
-"""Period at which a waiting node says what it waits for (log and /diagnostics) [s]."""
 
 #: Period of the BlockGate's steady poll timer [s]. The input callbacks
 #: (BlockDone included) are what complete a block; the timer only notices

@@ -373,7 +373,9 @@ class ControllerNode(_CommandNode):
         self._estimates: list[HarmonicEstimate] = []
         self.estimates_received = 0
         self.create_subscription(HarmonicEstimate, t['harmonic'], self._on_harmonic, qos.DATA)
-        self.sync.start_hello()
+        # (not before it sees a publisher of each input: one found late is not waited for,
+        # and its first messages are lost to this node)
+        self.sync.start_hello(ready=self.sync.inputs_have_publishers)
         self.get_logger().info(
             f'controller ready: mode {self.cfg.mode}, orders {list(self.cfg.orders)}, '
             f'{"enabled" if self.cfg.enable else "disabled"}, window {self.cfg.window_s:g} s '
@@ -452,7 +454,7 @@ class FxlmsNode(_CommandNode):
         self._crank: list[JointState] = []
         self.create_subscription(SampledSignal, t['transmitted_force'], self._on_force, qos.DATA)
         self.create_subscription(JointState, t['crank_state'], self._on_crank, qos.DATA)
-        self.sync.start_hello()
+        self.sync.start_hello(ready=self.sync.inputs_have_publishers)
         self.get_logger().info(
             f'fxlms_controller ready: orders {list(self.cfg.orders)}; {kernels.status()}'
         )

@@ -241,7 +241,6 @@ class BlockSync:
         self._hello_timer = None
         self.on_upstream_done: Callable[[], None] | None = None
         self._last_sent = -1.0  # monotonic time of this node's latest report or beat [s]
-        self.beats = 0
         self._last_awake = time.monotonic()  # this node's loop ran last [s] (awake)
         self._resumed_at = self._last_awake  # ... and came back from a stop [s]
         self._catch_up_s = 0.0  # how long after that it may still be reading old messages [s]
@@ -488,7 +487,6 @@ class BlockSync:
         now = time.monotonic()
         if now - self._last_sent >= BEAT_S:
             self._last_sent = now
-            self.beats += 1
             self._pub.publish(self._message(HELLO_BLOCK_NS, self.sequence))
 
     def start_hello(self, ready: Callable[[], bool] | None = None) -> None:

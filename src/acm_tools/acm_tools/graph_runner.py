@@ -27,6 +27,7 @@ from pathlib import Path
 import psutil
 
 __all__ = [
+    'FIFO_ENV',
     'GraphRunner',
     'NodeRun',
     'abort_then_kill',
@@ -57,6 +58,15 @@ def executable_path(package: str, executable: str) -> Path:
 
 
 _PR_SET_PDEATHSIG = 1
+
+#: Environment of a node started under SCHED_FIFO (what the caller's environment does not
+#: set itself): OpenBLAS without worker threads, whose wait for work is a busy loop. At a
+#: real-time priority such loops are the likely cause of a start that never ended
+#: (``acm-bench realtime --fifo`` in ``make bench``): mount_sim and the estimator each held a
+#: core at 94 % (the kernel's real-time limit is 95 %) for a minute, the controller starved,
+#: and mount_sim was still in scipy's ``expm`` when aborted. The nodes' arrays are far too
+#: small for BLAS threads to pay.
+FIFO_ENV = {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1'}
 
 
 def _fifo_child(priority: int):
@@ -221,7 +231,8 @@ class GraphRunner:
         ``participant=False`` for a node that does not take part in the block
         protocol (a recorder without ``--sync``): the time source does not wait for it.
         ``fifo_priority`` > 0: the process and every thread it starts run under the real-time
-        policy SCHED_FIFO with that priority (check :func:`fifo_allowed` first).
+        policy SCHED_FIFO with that priority (check :func:`fifo_allowed` first), with one
+        BLAS thread (:data:`FIFO_ENV`).
         """
         exe = executable_path(package, executable)
         argv = [sys.executable, str(exe), *(args or [])]
@@ -234,7 +245,7 @@ class GraphRunner:
             argv,
             stdout=log,
             stderr=subprocess.STDOUT,
-            env=self.env,
+            env=self.env if fifo_priority <= 0 else {**FIFO_ENV, **self.env},
             stdin=subprocess.DEVNULL,
             start_new_session=True,
             preexec_fn=die_with_parent if fifo_priority <= 0 else _fifo_child(fifo_priority),

@@ -26,8 +26,9 @@ publisher on this machine. Without ``BAG`` a vehicle bag of the idle in D is rec
 on a vehicle computer that gives its control tasks a real-time priority, and the replay and
 the recorder at N + 10, above them: the instruments must see the CAS block when it is sent,
 not when the nodes leave them a core (with the recorder below the nodes the latency looks
-small only because its CAS receive time is late). Needs CAP_SYS_NICE (root); writes
-``realtime_fifo.json``.
+small only because its CAS receive time is late). The nodes then run with one BLAS thread
+(:data:`acm_tools.graph_runner.FIFO_ENV`: a BLAS worker waiting at a real-time priority
+holds its core). Needs CAP_SYS_NICE (root); writes ``realtime_fifo.json``.
 """
 
 from __future__ import annotations

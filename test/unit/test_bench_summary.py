@@ -394,6 +394,31 @@ def test_the_wheel_goals_carry_the_timer_bound_where_there_is_one():
     assert runup['measured'] == '5.8 % / 2.85 deg'
 
 
+def test_the_wheel_goals_give_the_error_in_newton_and_the_least_force():
+    from acm_tools.bench.summary_goals import wheel_goals
+
+    avg = {
+        'amplitude_p95_pct': 6.8,
+        'phase_p95_deg': 2.62,
+        'error_p95_n': 0.071,
+        'true_amplitude_n': 7.68,
+        'true_amplitude_min_n': 0.427,
+        'rpm_at_min_amplitude': 2374.2,
+    }
+    point = {'variants': {'learned': {'averaged': avg}}}
+    rows = [
+        {'condition': '1 us', 'points': {'steady 1500 rpm': point, 'run-up 800-3000 rpm': point}}
+    ]
+    goals: list = []
+    wheel_goals(rows, goals)
+    steady, runup = goals
+    assert steady['measured'] == '6.8 % / 2.62 deg, 0.071 N of a force of 7.68 N (least 0.43 N)'
+    assert runup['measured'] == (
+        '6.8 % / 2.62 deg, 0.071 N of a force of 7.68 N (least 0.43 N at 2374 rpm)'
+    )
+    assert runup['met'] is False
+
+
 def test_the_controller_goal_shows_its_core_and_the_fifo_run_beside(tmp_path):
     node = {'loop_cpu_ms_per_block': 2.0, 'peak_rss_mb': 80.0}
     graph = {'realtime_factor': 2.0, 'nodes': {'controller': node}}

@@ -164,11 +164,22 @@ def accuracy(
     for seg in averaging:
         s = segment_phasors(start, end, ph, run.truth, t_from_s=t_from_s, t_to_s=t_to_s, seg_s=seg)
         st = error_stats(s['est'], s['true'])
+        f_true = np.abs(s['true'])
+        i_min = int(np.argmin(f_true)) if len(f_true) else 0
         st.update(
             averaging_s=seg,
             mean_span_s=float(np.mean(s['span_s'])),
             windows_per_segment=float(np.mean(s['n'])),
-            true_amplitude_n=float(np.mean(np.abs(s['true']))),
+            true_amplitude_n=float(np.mean(f_true)),
+            # the error in N beside the error in %: where the order's force nearly vanishes
+            # (the run-up, gas and inertia torques cancelling) the same error is many %
+            error_p95_n=_p95(s['est'] - s['true']),
+            true_amplitude_min_n=float(f_true[i_min]) if len(f_true) else math.nan,
+            rpm_at_min_amplitude=float(
+                run.mean_rpm(s['t0_ns'][i_min : i_min + 1], s['t1_ns'][i_min : i_min + 1])[0]
+            )
+            if len(f_true)
+            else math.nan,
         )
         st['meets_goal_p95'] = bool(
             st['amplitude_p95_pct'] <= GOAL_AMP_PCT and st['phase_p95_deg'] <= GOAL_PHASE_DEG

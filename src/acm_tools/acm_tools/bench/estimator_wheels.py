@@ -48,7 +48,16 @@ _SINGLE = ('phase_bias_deg', 'phase_rms_deg', 'amplitude_bias_pct', 'amplitude_r
 #: The averages the issue's goal is set on [s]: 2 % and 1 deg (1.5 deg at 3000 rev/min).
 AVERAGE_S = 0.2
 EDGES = 58  # edges a revolution of the 60-2 wheel, for the timer's bound
-_AVERAGED = ('segments', 'amplitude_p95_pct', 'phase_p95_deg', 'phase_bias_deg')
+_AVERAGED = (
+    'segments',
+    'amplitude_p95_pct',
+    'phase_p95_deg',
+    'phase_bias_deg',
+    'error_p95_n',
+    'true_amplitude_n',
+    'true_amplitude_min_n',
+    'rpm_at_min_amplitude',
+)
 
 
 def condition_engine(

@@ -290,8 +290,11 @@ def _phase_goal_deg(point: str) -> float:
 def wheel_goals(rows: list | None, goals: list) -> None:
     """Append, per wheel and timer and point, the 0.2 s averages with the learned table.
 
-    Within 2 % and 1 deg (95th percentile), 1.5 deg at 3000 rev/min (issue #18). At the
-    steady points the measured text carries the timer's quantization bound
+    Within 2 % and 1 deg (95th percentile), 1.5 deg at 3000 rev/min (issue #18). The
+    measured text also gives the error in N (95th percentile of ``|estimate - truth|``)
+    beside the mean and the least force of the 0.2 s segments (the run-up's, and its speed:
+    the order nearly vanishes where the gas and inertia torques cancel), and at the steady
+    points the timer's quantization bound
     (:func:`acm_tools.bench.estimator_stats.timer_bound`).
     """
     for r in rows or []:
@@ -307,10 +310,21 @@ def wheel_goals(rows: list | None, goals: list) -> None:
                 if b
                 else ''
             )
+            err = ''
+            if 'error_p95_n' in avg:  # the error in N, and the least force it is relative to
+                err = (
+                    f', {avg["error_p95_n"]:.3f} N of a force of {avg["true_amplitude_n"]:.2f} N'
+                    f' (least {avg["true_amplitude_min_n"]:.2f} N'
+                    + (
+                        f' at {avg["rpm_at_min_amplitude"]:.0f} rpm)'
+                        if name.startswith('run-up')
+                        else ')'
+                    )
+                )
             add_goal(
                 goals,
                 f'{r["condition"]}: <= 2 % and {goal:g} deg (95th pct, 0.2 s), {name}',
-                f'{avg["amplitude_p95_pct"]:.1f} % / {avg["phase_p95_deg"]:.2f} deg{bound}',
+                f'{avg["amplitude_p95_pct"]:.1f} % / {avg["phase_p95_deg"]:.2f} deg{err}{bound}',
                 avg['amplitude_p95_pct'] <= 2.0 and avg['phase_p95_deg'] <= goal,
             )
 

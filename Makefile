@@ -29,7 +29,8 @@ demo: setup
 bench: setup
 	$(RUN) acm-bench plant --out $(OUT)/bench && acm-bench plant --full --out $(OUT)/bench \
 	  && acm-bench plant --full --block-s 0.02 --out $(OUT)/bench \
-	  && acm-bench profile --out $(OUT)/bench && acm-bench core --out $(OUT)/bench \
+	  && acm-bench profile --out $(OUT)/bench && acm-bench messages --out $(OUT)/bench \
+	  && acm-bench core --out $(OUT)/bench \
 	  && acm-bench control --out $(OUT)/bench && acm-bench pullin --out $(OUT)/bench \
 	  && acm-bench estimator --out $(OUT)/bench \
 	  && acm-bench stiffness --out $(OUT)/bench && acm-bench thd --out $(OUT)/bench \

@@ -18,6 +18,7 @@ NAMES = (
     'pullin',
     'latency',
     'realtime',
+    'messages',
     'stiffness',
     'thd',
     'summary',

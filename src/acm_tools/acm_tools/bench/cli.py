@@ -43,6 +43,10 @@ whether it stays flat (issue #7; :mod:`acm_tools.bench.memory`).
 controller in wall-clock mode, without the block protocol; latency and late commands
 (:mod:`acm_tools.bench.realtime`).
 
+``acm-bench messages``: what one message of each of the graph's types costs a publishing and
+a taking process here, and so what the graph's messages alone need a block
+(:mod:`acm_tools.bench.messages`).
+
 ``acm-bench latency`` (CAS block to coil command, from a bag), ``acm-bench summary`` (all
 results of a folder against the goals) and ``acm-bench readme`` (the headline table into
 README.md): :mod:`acm_tools.bench.latency`, :mod:`acm_tools.bench.summary`,
@@ -59,6 +63,7 @@ from acm_tools.bench import (
     estimator,
     latency,
     memory,
+    messages,
     plant,
     profile,
     pullin,
@@ -79,6 +84,7 @@ COMMANDS = (
     pullin,
     latency,
     realtime,
+    messages,
     stiffness,
     thd,
     summary,

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from acm_tools.bench.common import add_out, engine_figures, error
 from acm_tools.bench.control_tables import LONG_IDLE_KEY, long_idle_table, operating_points
+from acm_tools.bench.messages import message_floor
 from acm_tools.bench.pullin import contact_counts
 from acm_tools.bench.summary_goals import (
     CURRENT,
@@ -152,6 +153,8 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     core = _load(folder, 'core.json')
     mem = _load(folder, 'memory.json')
     pull = _load(folder, 'pullin.json')
+    msgs = _load(folder, 'messages.json')
+    prof = _load(folder, 'profile.json')
     goals: list = []
     md = [
         '# ACM benchmark summary',
@@ -210,6 +213,19 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
                 + (f' (Python loop {ref20["python_loop_s"]:.3f} s)' if ref20 else '')
             )
         add_goal(goals, 'full graph >= 5x faster than real time', text, rf >= 5.0)
+        floor = message_floor(msgs, prof) if msgs and prof else None
+        if floor:
+            add_goal(
+                goals,
+                "what the full graph's messages alone need (acm-bench messages, "
+                "acm-bench profile's calls)",
+                f'{floor["publishes_per_block"]:.1f} publishes and '
+                f'{floor["spins_per_block"]:.1f} takes a block, at least '
+                f'{floor["cpu_ms_per_block"]:.1f} ms of CPU a block: with nodes that computed '
+                f'nothing at most {floor["max_realtime_factor"]:.1f}x on '
+                f'{floor["cores"]} cores',
+                None,
+            )
         demo_log = folder / 'demo' / 'logs' / 'engine_sim.log'
         demo = engine_figures(demo_log.read_text(errors='replace')) if demo_log.exists() else None
         if demo is not None and demo[1] > 0:

@@ -123,17 +123,15 @@ def peer_main(argv: list[str] | None = None) -> None:
     print('ready', flush=True)
     t_main = t_proc = 0.0
     last = time.monotonic()
-    while got['n'] < a.count and time.monotonic() - last < 5.0:
+    # (up to 30 s for the first message, the sender's discovery; then 5 s between two)
+    while got['n'] < a.count and time.monotonic() - last < (5.0 if got['first'] else 30.0):
         before = got['n']
-        if got['first'] is None:
-            ex.spin_once(timeout_sec=0.1)
-            if got['n']:  # measure from the first message on
-                got['first'] = got['n']
-                t_main, t_proc = time.thread_time(), _process_cpu_s()
-        else:
-            ex.spin_once(timeout_sec=0.1)
+        ex.spin_once(timeout_sec=0.1)
         if got['n'] > before:
             last = time.monotonic()
+            if got['first'] is None:  # measure from the first message on
+                got['first'] = got['n']
+                t_main, t_proc = time.thread_time(), _process_cpu_s()
     n = got['n'] - (got['first'] or 0)
     main_s = time.thread_time() - t_main
     other_s = _process_cpu_s() - t_proc - main_s
@@ -194,7 +192,9 @@ def _one(node, case: str, count: int, period_s: float, env: dict, log) -> dict:
             peer.wait()
         node.destroy_publisher(pub)
     res = json.loads(out.strip().splitlines()[-1])
-    n = max(res['measured'], 1)
+    if res['received'] != count or res['measured'] < 1:
+        raise RuntimeError(f'{case}: {res["received"]} of {count} messages taken')
+    n = res['measured']
     row = {
         'case': case,
         'what': CASES[case],

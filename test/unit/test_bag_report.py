@@ -307,6 +307,9 @@ def test_third_octave_bands_find_the_raised_band(band_bag):
     assert rep.worst_band_centre_hz == 400.0
     assert rep.worst_band_rise_db == pytest.approx(20 * math.log10(2), abs=0.05)
     assert rep.band_goal_met is False
+    # A doubled tone is no window-to-window scatter: beyond its spread (a few dB at most).
+    assert 0.0 < rows[400.0]['spread_db'] < 3.0
+    assert rep.bands_raised_beyond_spread_hz == [400.0]
     lo, hi = report.third_octave_edges_hz(400.0)
     assert (lo, hi) == pytest.approx((398.107 / 10**0.05, 398.107 * 10**0.05), rel=1e-5)
     assert report.third_octave_edges_hz(500.0)[0] == pytest.approx(hi)  # bands abut
@@ -354,3 +357,28 @@ def test_without_switch_on_the_long_run_and_bands_are_empty(tmp_path):
     assert tmp_path / 'out' / 'third_octave.png' in files
     summary = (tmp_path / 'out' / 'summary.md').read_text()
     assert 'no whole frame of 1 s after the settle time' in summary
+
+
+@pytest.mark.parametrize('band_bins', [2.9, 11.5])
+def test_band_spread_is_what_two_windows_of_the_same_noise_exceed_one_time_in_twenty(band_bins):
+    # 3 Welch segments of 1.25 s at 50 % overlap, as `make demo`'s 3 s windows: two windows of
+    # one white noise, the band power ratio beyond the spread in about 5 % of 600 pairs.
+    from scipy.signal import welch
+
+    from acm_tools.report.bands import change_spread_db, welch_band_dof
+
+    fs, nseg, k = 400.0, 500, 3
+    rng = np.random.default_rng(11)
+    n = nseg + (k - 1) * nseg // 2
+    f, _ = welch(np.zeros(n), fs=fs, nperseg=nseg)
+    df = f[1] - f[0]
+    lo = 40.0
+    hi = lo + band_bins * df
+    dof = welch_band_dof(k, band_bins)
+    spread = change_spread_db(dof, dof)
+    over = 0
+    for _ in range(600):
+        p = [welch(rng.normal(size=n), fs=fs, nperseg=nseg)[1] for _ in range(2)]
+        a, b = (report.band_rms(f, q, lo, hi) for q in p)
+        over += 20 * math.log10(a / b) > spread
+    assert 0.025 < over / 600 < 0.085, (over, spread, dof)

@@ -54,7 +54,16 @@ overlap with the band), for the IEC 61260 base-10 nominal centres 5 Hz .. 2
 kHz; per band the RMS force off and on and ``change_db = 20 log10(on /
 off)`` (positive: the ACM raised the band). The goal "no band above 0.03 N
 RMS raised by more than 1 dB" is checked over the bands whose ACM-on level
-exceeds 0.03 N RMS (``worst_band_rise_db``, ``band_goal_met``).
+exceeds 0.03 N RMS (``worst_band_rise_db``, ``band_goal_met``). The off and
+on windows are different stretches of the run, so a band of noise-like content
+(the roll mode's response to random combustion) changes between them with
+nothing changed: ``spread_db`` is the change two windows of the same level
+exceed with 5 % probability (F distribution of the two band powers, their
+degrees of freedom from the segments and the band width,
+:func:`acm_tools.report.bands.welch_band_dof`), and
+``bands_raised_beyond_spread_hz`` lists the bands raised beyond the limit and
+beyond their spread. Order lines do not scatter so: for them the spread is
+conservative.
 
 Times in ``report.json`` and the summary (``*_window_*``, ``*_t_s``) are
 seconds after the first force sample, like ``--on-at`` and ``frames.csv``.

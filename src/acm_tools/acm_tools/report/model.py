@@ -180,7 +180,8 @@ class BagReport:
     rms_reduction_worst_db: float | None = None
     rms_reduction_worst_t_s: float | None = None
     # 1/3-octave bands of the chassis force: dicts centre_hz, lower_hz, upper_hz,
-    # off_n_rms, on_n_rms, change_db (20 log10(on / off), positive: raised).
+    # off_n_rms, on_n_rms, change_db (20 log10(on / off), positive: raised), spread_db
+    # (the change the two windows alone can show for noise-like content, 90 %).
     third_octave: list = field(default_factory=list)
     third_octave_segment_s: float | None = None
     third_octave_resolution_hz: float | None = None
@@ -193,6 +194,8 @@ class BagReport:
     worst_band_rise_db: float | None = None  # largest change_db, bands on > floor
     worst_band_centre_hz: float | None = None
     band_goal_met: bool | None = None  # worst_band_rise_db <= the limit
+    # centres [Hz] of the bands above the floor raised beyond the limit and beyond spread_db
+    bands_raised_beyond_spread_hz: list = field(default_factory=list)
     curves: dict = field(default_factory=dict, repr=False)
     frames: list = field(default_factory=list, repr=False)
     long_frames: list = field(default_factory=list, repr=False)

@@ -63,6 +63,9 @@ def window_lines(rep: BagReport) -> list[str]:
             f'{rep.worst_band_rise_db:+.1f} dB at {rep.worst_band_centre_hz:g} Hz '
             f'(goal <= {rep.band_rise_limit_db:+g} dB: {goal})'
         )
+        if not rep.band_goal_met:
+            beyond = ', '.join(f'{c:g}' for c in rep.bands_raised_beyond_spread_hz) or 'none'
+            band = f"{band}; raised beyond the two windows' spread: {beyond} (Hz)"
     elif rep.band_goal_met:
         band = f'no band above {rep.band_floor_n:g} N RMS with the ACM on'
     else:
@@ -164,10 +167,13 @@ def _third_octave_lines(rep: BagReport) -> list[str]:
         f'{rep.third_octave_segments_off} off, {rep.third_octave_segments_on} on), '
         f'integrated over the exact band edges. Change = 20 log10(on / off); bold: ACM on '
         f'above {rep.band_floor_n:g} N RMS and raised by more than '
-        f'{rep.band_rise_limit_db:g} dB.',
+        f'{rep.band_rise_limit_db:g} dB. Spread: the change the two windows alone can show '
+        f'for noise-like content (exceeded with 5 % probability by two windows of the same '
+        f'level; order lines scatter less).',
         '',
-        '| centre [Hz] | band [Hz] | ACM off [N RMS] | ACM on [N RMS] | change [dB] |',
-        '|---|---|---|---|---|',
+        '| centre [Hz] | band [Hz] | ACM off [N RMS] | ACM on [N RMS] | change [dB] '
+        '| spread [dB] |',
+        '|---|---|---|---|---|---|',
     ]
     for r in rep.third_octave:
         ch = fmt(r['change_db'], '+.1f')
@@ -181,7 +187,7 @@ def _third_octave_lines(rep: BagReport) -> list[str]:
         lines.append(
             f'| {r["centre_hz"]:g} | {r["lower_hz"]:.4g}-{r["upper_hz"]:.4g} | '
             f'{fmt(r["off_n_rms"], ".3g")} | {fmt(r["on_n_rms"], ".3g")} | '
-            f'{ch} |'
+            f'{ch} | {fmt(r.get("spread_db"), ".1f")} |'
         )
     lines.append('')
     if rep.worst_band_rise_db is not None:
@@ -192,6 +198,14 @@ def _third_octave_lines(rep: BagReport) -> list[str]:
             f'{"met" if rep.band_goal_met else "NOT met"}.',
             '',
         ]
+        if not rep.band_goal_met:
+            beyond = rep.bands_raised_beyond_spread_hz
+            lines += [
+                'Raised beyond the limit and beyond their spread: '
+                + (', '.join(f'{c:g} Hz' for c in beyond) if beyond else 'none')
+                + '; the others raised beyond the limit may be the two windows.',
+                '',
+            ]
     return lines
 
 

@@ -34,6 +34,8 @@ def test_grids_are_parsed(text, want):
         (['--load-grid', ''], 'numbers'),
         (['--settle', '-1'], '--settle -1: must be >= 0'),
         (['--measure', '0'], '--measure 0: must be > 0'),
+        (['--orders', '2', '2'], 'orders has repeated values'),
+        (['--orders', '-1'], 'orders must hold positive multiples of 0.5'),
     ],
 )
 def test_bad_grids_and_times_are_one_line_and_exit_2(tmp_path, capsys, args, needle):

@@ -81,6 +81,7 @@ __all__ = [
     'estimator_settings_for',
     'find_bags',
     'main',
+    'map_settings',
     'measure_point',
 ]
 
@@ -227,6 +228,19 @@ def estimator_settings_for(
     )
 
 
+def map_settings(orders: Sequence[float] | None = None) -> EstimatorSettings:
+    """The estimator's settings a map of ``orders`` [1] is measured with (checked).
+
+    ``None``: the defaults (the firing order). The estimator that uses the map
+    must report the same orders (its ``orders`` parameter).
+    """
+    s = EstimatorSettings()
+    if orders is not None:
+        s = replace(s, orders=tuple(float(k) for k in orders))
+    s.validate()
+    return s
+
+
 def _log_point(log, rpm: float, load: float, pt: OperatingPoint) -> None:
     g = pt.gain[0]
     log(
@@ -247,6 +261,7 @@ def build_map(
     log=print,
     mount: MountParams | None = None,
     engine: EngineSettings | None = None,
+    orders: Sequence[float] | None = None,
 ):
     """Measure every grid node on the simulator cores; return the points and the
     gains (orders, rpm, load).
@@ -254,7 +269,8 @@ def build_map(
     The calibration car is ``engine`` (engine_sim's defaults if omitted) with
     ``seed``. Its tooth-pitch errors are learned first in a coast-down, with the
     engine's own geometry (:func:`estimator_settings_for`), and removed, so the map
-    does not carry that one wheel's errors.
+    does not carry that one wheel's errors. ``orders``: the engine orders of the
+    map [1] (default the estimator's, the firing order).
     """
     from acm_tools.loop import learn_tooth_table
 
@@ -272,7 +288,9 @@ def build_map(
                 engine=car,
                 mount=mount,
             )
-            pt = measure_point(blocks, settle_s=settle_s, tooth_table=table)
+            pt = measure_point(
+                blocks, settings=map_settings(orders), settle_s=settle_s, tooth_table=table
+            )
             # Index the point by its grid node (the measured mean wanders a few rev/min).
             points.append(replace(pt, rpm=float(rpm), load=float(load)))
             _log_point(log, rpm, load, pt)
@@ -331,8 +349,9 @@ def bag_points(
     rpm_grid: Sequence[float] | None = None,
     load_grid: Sequence[float] | None = None,
     log=print,
+    orders: Sequence[float] | None = None,
 ):
-    """Measure one operating point per bag and arrange them on a grid.
+    """Measure one operating point per bag and arrange them on a grid (of ``orders``).
 
     Each bag's measured mean speed and load name its grid node: the nearest
     node of ``rpm_grid`` / ``load_grid`` (within 25 rev/min and 0.025), or,
@@ -353,6 +372,7 @@ def bag_points(
     for bag in bags:
         pt = measure_point(
             bag_blocks(bag, insitu=insitu),
+            settings=map_settings(orders),
             settle_s=settle_s,
             measure_s=measure_s,
             tooth_table=tooth_table,
@@ -472,7 +492,12 @@ def _write_map(args, rpm_grid, load_grid, gains, source: str, tooth: str) -> Pat
     if not args.bags:
         meta.update(seed=args.seed, measure_s=args.measure)
     gm = make_gain_map(
-        EstimatorSettings().orders, rpm_grid, load_grid, gains, metadata=meta, origin=args.out
+        map_settings(args.orders).orders,
+        rpm_grid,
+        load_grid,
+        gains,
+        metadata=meta,
+        origin=args.out,
     )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -515,6 +540,14 @@ def main(argv: list[str] | None = None) -> int:
         '--load-grid',
         help=f'a,b,c or start:stop:step [1] (default '
         f'{DEFAULT_LOAD_GRID}; for bags: what they cover)',
+    )
+    p.add_argument(
+        '--orders',
+        nargs='+',
+        type=float,
+        metavar='K',
+        help='engine orders of the map [1] (default: the firing order, 2); the estimator '
+        'and controller then take the same orders parameter, e.g. --orders 2 4',
     )
     p.add_argument('--seed', type=int, default=7, help='seed of the simulated car')
     p.add_argument(
@@ -559,6 +592,7 @@ def main(argv: list[str] | None = None) -> int:
             a, b = (load_gain_map(f) for f in args.maps)
             print(_compare(a, b))
             return 0
+        map_settings(args.orders)  # a bad --orders: one line before any work
         if args.engine_params and args.bags:
             raise EstimatorError('--engine-params is for simulated records, not with --bags')
         engine = engine_from_params_file(args.engine_params) if args.engine_params else None
@@ -612,6 +646,7 @@ def main(argv: list[str] | None = None) -> int:
                 tooth_table=table,
                 rpm_grid=rpm_grid,
                 load_grid=load_grid,
+                orders=args.orders,
             )
             source = 'bags: ' + ', '.join(b.name for b in bags)
         else:
@@ -629,6 +664,7 @@ def main(argv: list[str] | None = None) -> int:
                 settle_s=args.settle,
                 measure_s=args.measure,
                 engine=engine,
+                orders=args.orders,
             )
             source = 'acm_plant_sim cores (engine_sim, mount_sim)'
             if args.engine_params:

@@ -35,8 +35,18 @@ no force cap from it (the current drive's ``2 f / g`` of
 
 The window (:func:`flux_window`) evaluates the same laws at the window's
 predicted crank angles: the fluxes for the amplifier, and the planned
-currents (the amplifier's low-frequency reference, and what the runner
-sensing compares with).
+currents (the amplifier's low-frequency reference). Like the design, the
+currents and the voltage-limited tracking take the runner motion that repeats
+with the design period (the model's and the sensed static offset and orders on
+that period); the sensed orders off it (half orders, the roll mode) count only
+in the travel margin. In the currents they would close a loop: the amplifier
+corrects its flux towards the current model at the planned gap, so a sensed
+half-order motion in the plan becomes a flux error at that order, a force
+error, and more runner motion for the sensing to learn. With the firing and the
+4th order at idle that loop diverged (a one-off study in docs/coil_model.md:
+force errors up to 47 N, the runner's deviation from its plan growing from 50 to
+230 um in 4 s); the window's predicted runner, which the runner sensing
+compares with, still holds every sensed order.
 """
 
 from __future__ import annotations
@@ -133,7 +143,8 @@ class FluxWindow:
     flux_1_wb, flux_2_wb : numpy.ndarray
         Flux-linkage references of coil 1 (+x) and coil 2 (-x) [Wb], >= 0.
     current_1_a, current_2_a : numpy.ndarray
-        Currents they need at the predicted gaps, in ``[0, I_max]`` [A].
+        Currents they need at the gaps of the runner motion on the design period
+        (see the module docstring), in ``[0, I_max]`` [A].
     voltage_1_v, voltage_2_v : numpy.ndarray
         Coil voltages the plan needs per sample step, ``R i + d lambda / dt`` with the
         current at the step's start [V].
@@ -497,10 +508,13 @@ def flux_window(
         request = request * np.asarray(design.correction, dtype=complex)
     force = harmonic_sum(target.orders, request, ahead) * g_ext
     from_force = harmonic_sum(target.orders, target.runner_from_force_m, ahead)
-    runner = target.runner_at(ahead) - (1.0 - g_ext) * from_force
+    not_driven = (1.0 - g_ext) * from_force
+    runner = target.runner_at(ahead) - not_driven
+    # The currents at the runner motion of the design period only (module docstring).
+    on_period = target.runner_at(ahead, design_period_only=True) - not_driven
     lam = actuator.flux_constant_h_m
     l1, l2 = flux_for_force(actuator, force, hand_over_n=design.hand_over_n * g_ext)
-    g1, g2 = coil_gaps(actuator, runner)
+    g1, g2 = coil_gaps(actuator, on_period)
     if design.supply_limited:
         init = (None, None) if initial_flux_wb is None else initial_flux_wb
         l1 = track_voltage_limited(

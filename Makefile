@@ -32,6 +32,7 @@ bench: setup
 	  && acm-bench profile --out $(OUT)/bench && acm-bench messages --out $(OUT)/bench \
 	  && acm-bench core --out $(OUT)/bench \
 	  && acm-bench control --out $(OUT)/bench && acm-bench pullin --out $(OUT)/bench \
+	  && acm-bench orders --out $(OUT)/bench \
 	  && acm-bench estimator --out $(OUT)/bench \
 	  && acm-bench stiffness --out $(OUT)/bench && acm-bench thd --out $(OUT)/bench \
 	  && acm-demo --out $(OUT)/bench/demo \

@@ -16,6 +16,7 @@ NAMES = (
     'core',
     'control',
     'pullin',
+    'orders',
     'latency',
     'realtime',
     'messages',

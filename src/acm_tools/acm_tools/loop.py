@@ -104,12 +104,14 @@ def run_loop(
     estimator: EstimatorSettings | None = None,
     tooth_table: ToothTable | None = None,
     block_ns: int = BLOCK_NS,
+    fxlms: FxlmsSettings | None = None,
 ) -> LoopResult:
-    """Run the closed loop; ``mode`` is shaped, naive, bias, fxlms or off.
+    """Run the closed loop; ``mode`` is flux, shaped, naive, bias, fxlms or off.
 
     ``block_ns``: the block length [ns] (the graph's ``block_s``); command windows
     shorter than two blocks are lengthened as the controller node does
-    (``ControllerSettings.window_for_block``).
+    (``ControllerSettings.window_for_block``). ``controller`` and ``fxlms``: the
+    settings of the controller and of the FxLMS peer (their defaults if omitted).
     """
     model_mount = load_mount_params()
     actuator: ActuatorParams = load_actuator_params()
@@ -120,7 +122,7 @@ def run_loop(
     est = Estimator(estimator or EstimatorSettings(), gain_map=gain_map, tooth_table=tooth_table)
     base = controller or ControllerSettings()
     base = replace(base, window_s=base.window_for_block(block_ns) or base.window_s)
-    fx = FxlmsSettings()
+    fx = fxlms or FxlmsSettings()
     fx = replace(fx, window_s=fx.window_for_block(block_ns) or fx.window_s)
     if mode == 'fxlms':
         ctl = FxlmsController(

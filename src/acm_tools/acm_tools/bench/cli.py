@@ -32,6 +32,10 @@ its force cap (low speed, high load, tip-ins): the flux drive (the default), and
 current drive with its runner sensing and with the fixed limit that preceded it
 (:mod:`acm_tools.bench.pullin`).
 
+``acm-bench orders``: the firing and the 4th order cancelled together at idle over a minute,
+the flux drive against the firing order alone and the FxLMS peer, each against the same
+window of a run with the ACM off (:mod:`acm_tools.bench.orders`).
+
 ``acm-bench estimator``: the estimator against the load-cell truth (issue #4: accuracy against
 averaging time with and without the learned tooth table, run-up tracking, lock, compute time
 per block; :mod:`acm_tools.bench.estimator`).
@@ -64,6 +68,7 @@ from acm_tools.bench import (
     latency,
     memory,
     messages,
+    orders,
     plant,
     profile,
     pullin,
@@ -82,6 +87,7 @@ COMMANDS = (
     core,
     control,
     pullin,
+    orders,
     latency,
     realtime,
     messages,

@@ -38,6 +38,7 @@ from acm_tools.bench.summary_goals import (
     estimator_goals,
     firing_db,
     mode_result,
+    orders_goals,
     pullin_goal,
     snapped,
 )
@@ -155,6 +156,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     pull = _load(folder, 'pullin.json')
     msgs = _load(folder, 'messages.json')
     prof = _load(folder, 'profile.json')
+    orders = _load(folder, 'orders.json')
     goals: list = []
     md = [
         '# ACM benchmark summary',
@@ -163,21 +165,19 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
         'beside it.',
         '',
     ]
-    missing = [
-        n
-        for n, d in (
-            ('control.json', c),
-            ('estimator.json', e),
-            ('stiffness.json', st),
-            ('thd.json', thd),
-            ('graph.json', graph),
-            ('latency.json', lat),
-            ('realtime.json', rt),
-            ('memory.json', mem),
-            ('pullin.json', pull),
-        )
-        if d is None
-    ]
+    expected = (
+        ('control.json', c),
+        ('estimator.json', e),
+        ('stiffness.json', st),
+        ('thd.json', thd),
+        ('graph.json', graph),
+        ('latency.json', lat),
+        ('realtime.json', rt),
+        ('memory.json', mem),
+        ('pullin.json', pull),
+        ('orders.json', orders),
+    )
+    missing = [n for n, d in expected if d is None]
     if c:
         md += [*_table(c, e, thd), '']
         control_goals(c, goals)
@@ -185,6 +185,8 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
         estimator_goals(e, goals)
     if pull:
         pullin_goal(pull, goals)
+    if orders:
+        orders_goals(orders, goals)
     if st:
         rows = st['rows']
         bad = [r['frequency_hz'] for r in rows if not r['meets_goal']]
@@ -318,7 +320,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     data = {
         'goals': goals,
         'missing': missing,
-        'found': 9 - len(missing),
+        'found': len(expected) - len(missing),
         'met': n_met,
         'judged': n_all,
     }

@@ -23,6 +23,7 @@ __all__ = [
     'firing_db',
     'fmt_db',
     'mode_result',
+    'orders_goals',
     'pullin_goal',
     'second_engine_goals',
     'snapped',
@@ -346,3 +347,43 @@ def second_engine_goals(g: dict | None, goals: list) -> None:
             f'{o["amplitude_p95_pct"]:.1f} % / {o["phase_p95_deg"]:.2f} deg',
             o['amplitude_p95_pct'] <= 2.0 and o['phase_p95_deg'] <= phase_goal,
         )
+
+
+def orders_goals(o: dict, goals: list) -> None:
+    """Append the goal of orders.json ``o``: the firing and the 4th order at idle together.
+
+    Judged with the default drive cancelling both (``flux 2+4``): each order down by the
+    file's ``goal_db`` in the median 1 s frame; the firing order alone and the FxLMS peer
+    with both orders beside it (not judged).
+    """
+    goal = float(o['settings']['goal_db'])
+    v = o['variants']
+    secs = o['settings']['duration_s'] - o['settings']['enable_at_s']
+
+    def text(name: str) -> str:
+        r = v[name]
+        top = r['largest_band_rise']
+        band = (
+            f', band {top["change_db"]:+.1f} dB at {top["centre_hz"]:g} Hz '
+            f'({top["on_n_rms"]:.2f} N RMS)'
+            if top
+            else ''
+        )
+        return (
+            f'{name}: order 2 {r["order_2.0"]["median_db"]:.1f} / '
+            f'{r["order_2.0"]["worst_db"]:.1f} dB, order 4 {r["order_4.0"]["median_db"]:.1f} / '
+            f'{r["order_4.0"]["worst_db"]:.1f} dB, RMS {r["rms"]["median_db"]:.1f} dB{band}'
+        )
+
+    both = f'{DEFAULT} 2+4'
+    if both not in v:
+        add_goal(goals, 'firing and 4th order together', 'orders.json has no flux 2+4', None)
+        return
+    r = v[both]
+    add_goal(
+        goals,
+        f'idle, firing and 4th order together ({secs:g} s, median / worst 1 s frame): each '
+        f'order >= {goal:g} dB in the median frame',
+        '; '.join(text(n) for n in v),
+        r['order_2.0']['median_db'] >= goal and r['order_4.0']['median_db'] >= goal,
+    )

@@ -17,10 +17,9 @@ import numpy as np
 import pytest
 
 from acm_controller.core.controller import ControllerSettings
-from acm_estimator.core.gain_map import make_gain_map
 from acm_estimator.core.settings import EstimatorSettings
 from acm_plant_sim.core.engine import EngineSettings
-from acm_tools.gain_map_tool import build_map
+from acm_tools.gain_map_tool import idle_region_map
 from acm_tools.loop import learn_tooth_table, order_levels, run_loop
 
 pytestmark = pytest.mark.slow  # a map and two runs of the batch loop
@@ -30,21 +29,10 @@ ORDERS = (2.0, 4.0)
 
 @pytest.fixture(scope='module')
 def runs():
-    rg, lg = [700.0, 750.0, 800.0], [0.1, 0.2, 0.4]
-    _, g = build_map(
-        rpm_grid=rg,
-        load_grid=lg,
-        insitu=False,
-        seed=7,
-        settle_s=1.0,
-        measure_s=1.5,
-        log=lambda *_: None,
-        orders=ORDERS,
-    )
     eng = EngineSettings()
     kw = dict(
         engine=eng,
-        gain_map=make_gain_map(ORDERS, rg, lg, g),
+        gain_map=idle_region_map(orders=ORDERS),
         tooth_table=learn_tooth_table(eng),
         estimator=replace(EstimatorSettings(), orders=ORDERS),
         duration_s=9.0,

@@ -75,11 +75,14 @@ from acm_tools.calibration_records import (
 )
 
 __all__ = [
+    'IDLE_LOAD_GRID',
+    'IDLE_RPM_GRID',
     'bag_points',
     'build_map',
     'engine_from_params_file',
     'estimator_settings_for',
     'find_bags',
+    'idle_region_map',
     'main',
     'map_settings',
     'measure_point',
@@ -296,6 +299,38 @@ def build_map(
             _log_point(log, rpm, load, pt)
     gains = gains_from_points(points, rpm_grid, load_grid)
     return points, gains
+
+
+IDLE_RPM_GRID = (650.0, 700.0, 750.0, 800.0, 850.0)
+IDLE_LOAD_GRID = (0.1, 0.2, 0.4)
+
+
+def idle_region_map(
+    *,
+    mount: MountParams | None = None,
+    orders: Sequence[float] | None = None,
+    origin: str = '',
+):
+    """A pre-built map of the idle region only (:data:`IDLE_RPM_GRID` x :data:`IDLE_LOAD_GRID`).
+
+    Measured as ``acm-gain-map prebuilt`` measures one (the load cell, the car of seed 7,
+    1 s settling, 1.5 s measured per node) on ``mount`` (the shipped one if omitted), for
+    ``orders`` (the firing order if omitted): the benchmarks' maps of a mismatched mount
+    and of several orders. Returns a :class:`~acm_estimator.core.gain_map.GainMap`.
+    """
+    rg, lg = list(IDLE_RPM_GRID), list(IDLE_LOAD_GRID)
+    _, g = build_map(
+        rpm_grid=rg,
+        load_grid=lg,
+        insitu=False,
+        seed=7,
+        settle_s=1.0,
+        measure_s=1.5,
+        log=lambda *_: None,
+        mount=mount,
+        orders=orders,
+    )
+    return make_gain_map(map_settings(orders).orders, rg, lg, g, origin=origin)
 
 
 def find_bags(paths: Sequence[Path | str]) -> tuple[list[Path], Path | None]:

@@ -95,10 +95,9 @@ def bench_control(*, modes=MODES, log=print, long_idle_s: float = 60.0) -> dict:
     import numpy as np
 
     from acm_estimator.core.calibration import force_phasor
-    from acm_estimator.core.gain_map import load_gain_map, make_gain_map
-    from acm_estimator.core.settings import EstimatorSettings
+    from acm_estimator.core.gain_map import load_gain_map
     from acm_estimator.node import default_gain_map_file
-    from acm_tools.gain_map_tool import build_map
+    from acm_tools.gain_map_tool import idle_region_map
     from acm_tools.loop import BLOCK_NS, learn_tooth_table, order_levels, run_loop
 
     shipped = load_gain_map(default_gain_map_file())
@@ -108,18 +107,7 @@ def bench_control(*, modes=MODES, log=print, long_idle_s: float = 60.0) -> dict:
         gm = shipped
         if 'mount' in opt:  # the pre-built map is measured on the (mismatched) mount itself
             t0 = time.monotonic()
-            rg, lg = [650.0, 700.0, 750.0, 800.0, 850.0], [0.1, 0.2, 0.4]
-            _, g = build_map(
-                rpm_grid=rg,
-                load_grid=lg,
-                insitu=False,
-                seed=7,
-                settle_s=1.0,
-                measure_s=1.5,
-                log=lambda *_: None,
-                mount=opt['mount'],
-            )
-            gm = make_gain_map(EstimatorSettings().orders, rg, lg, g, origin=name)
+            gm = idle_region_map(mount=opt['mount'], origin=name)
             log(
                 f'  {name:22s} gain map of the mismatched mount built '
                 f'({time.monotonic() - t0:.0f} s)'
@@ -324,25 +312,12 @@ def bench_long_idle(
         t0 = time.monotonic()
         extra = {}
         if 'mount' in opt:
-            from acm_estimator.core.gain_map import make_gain_map
-            from acm_estimator.core.settings import EstimatorSettings
-            from acm_tools.gain_map_tool import build_map
+            from acm_tools.gain_map_tool import idle_region_map
 
             mount = _mismatch(opt['mount'])
-            rg, lg = [650.0, 700.0, 750.0, 800.0, 850.0], [0.1, 0.2, 0.4]
-            _, g = build_map(
-                rpm_grid=rg,
-                load_grid=lg,
-                insitu=False,
-                seed=7,
-                settle_s=1.0,
-                measure_s=1.5,
-                log=lambda *_: None,
-                mount=mount,
-            )
             extra = {
                 'plant_mount': mount,
-                'gain_map': make_gain_map(EstimatorSettings().orders, rg, lg, g, origin=key),
+                'gain_map': idle_region_map(mount=mount, origin=key),
             }
         if 'supply' in opt:
             extra = {'supply_voltage_v': opt['supply']}

@@ -57,29 +57,10 @@ FRAME_S = 1.0
 """Frame length [s]."""
 GOAL_DB = 30.0
 """Goal of each cancelled order, median frame [dB] (the project's 30 dB, multi-order)."""
-MAP_RPM = (650.0, 700.0, 750.0, 800.0, 850.0)
-MAP_LOAD = (0.1, 0.2, 0.4)
 BAND_FLOOR_N = 0.03
 """Bands judged: ACM-on level above this [N RMS] (as acm-report's)."""
 WELCH_S = 2.5
 _REPORTED = (2.0, 4.0)
-
-
-def _map_both():
-    from acm_estimator.core.gain_map import make_gain_map
-    from acm_tools.gain_map_tool import build_map
-
-    _, g = build_map(
-        rpm_grid=MAP_RPM,
-        load_grid=MAP_LOAD,
-        insitu=False,
-        seed=7,
-        settle_s=1.0,
-        measure_s=1.5,
-        log=lambda *_: None,
-        orders=_REPORTED,
-    )
-    return make_gain_map(_REPORTED, MAP_RPM, MAP_LOAD, g, origin='acm-bench orders')
 
 
 def _one(job):
@@ -96,6 +77,7 @@ def _one(job):
     from acm_estimator.core.settings import EstimatorSettings
     from acm_estimator.node import default_gain_map_file
     from acm_plant_sim.core.engine import EngineSettings
+    from acm_tools.gain_map_tool import idle_region_map
     from acm_tools.loop import learn_tooth_table, order_levels, run_loop
 
     t0 = time.monotonic()
@@ -107,7 +89,11 @@ def _one(job):
         mode=v['mode'],
         enable_at_s=ENABLE_S if v['mode'] != 'off' else 0.0,
         duration_s=ENABLE_S + on_s,
-        gain_map=_map_both() if v['map'] == 'both' else load_gain_map(default_gain_map_file()),
+        gain_map=(
+            idle_region_map(orders=_REPORTED, origin='acm-bench orders')
+            if v['map'] == 'both'
+            else load_gain_map(default_gain_map_file())
+        ),
         tooth_table=learn_tooth_table(eng),
         # (the map's orders: the peer does not read the estimate)
         estimator=replace(EstimatorSettings(), orders=orders if v['map'] == 'both' else (2.0,)),
@@ -180,6 +166,8 @@ def _bands(off: dict, on: dict) -> list[dict]:
 
 def bench_orders(*, on_s: float = 60.0, log=print) -> dict:
     """Every variant against the ACM-off run; see the module docstring for the figures."""
+    from acm_tools.gain_map_tool import IDLE_LOAD_GRID, IDLE_RPM_GRID
+
     names = ['off', *VARIANTS]
     raw: dict[str, dict] = {}
     with get_context('fork').Pool(2) as pool:
@@ -195,7 +183,11 @@ def bench_orders(*, on_s: float = 60.0, log=print) -> dict:
             'settle_s': SETTLE_S,
             'frame_s': FRAME_S,
             'goal_db': GOAL_DB,
-            'map_of_both_orders': {'rpm': list(MAP_RPM), 'load': list(MAP_LOAD), 'seed': 7},
+            'map_of_both_orders': {
+                'rpm': list(IDLE_RPM_GRID),
+                'load': list(IDLE_LOAD_GRID),
+                'seed': 7,
+            },
         },
         'off': {
             'order_n_median': {

@@ -175,3 +175,26 @@ def test_controller_cancels_the_chassis_force_of_the_time_domain_mount(
     reduction_db = 20 * math.log10(abs(residual) / abs(f_passive))
     assert reduction_db < -30.0, reduction_db
     assert not res.windows[-1].saturated
+
+
+def test_the_crank_prediction_follows_the_speed_ripple_it_is_given():
+    # A crank at idle: 78.5 rad/s with the firing order's ripple 2.3 rad/s (engine_sim's
+    # defaults), integrated finely; predicted from one stamp over 30 ms with and without it.
+    w, k, s_k = 78.54, 2.0, 2.3 * np.exp(0.7j)
+    dt, n = 1e-6, 30_000
+    theta = np.empty(n)
+    theta[0] = 1.0
+    for i in range(1, n):  # midpoint steps of d theta / dt = w + |S| cos(k theta + arg S)
+        a = theta[i - 1]
+        mid = a + 0.5 * dt * (w + abs(s_k) * np.cos(k * a + np.angle(s_k)))
+        theta[i] = a + dt * (w + abs(s_k) * np.cos(k * mid + np.angle(s_k)))
+    line = force.CrankReference(0, 1.0, w)
+    ripple = force.CrankReference(0, 1.0, w, (k,), (s_k,))
+    err_line = np.max(np.abs(line.angle_at(0, n, 1 / dt) - theta))
+    err_ripple = np.max(np.abs(ripple.angle_at(0, n, 1 / dt) - theta))
+    assert np.degrees(err_line) > 0.5  # the mean-speed line alone is off by most of a degree
+    assert np.degrees(err_ripple) < 0.1 * np.degrees(err_line)  # 0.06 of 1.2 deg measured
+    # Empty ripple: the line, bit for bit.
+    assert np.array_equal(
+        force.CrankReference(0, 1.0, w, (), ()).angle_at(0, 100, 1e4), line.angle_at(0, 100, 1e4)
+    )

@@ -25,6 +25,7 @@ from acm_tools.loop import learn_tooth_table, order_levels, run_loop
 pytestmark = pytest.mark.slow  # a map and two runs of the batch loop
 
 ORDERS = (2.0, 4.0)
+RUN: dict = {}  # the runs' common arguments, set by the fixture
 
 
 @pytest.fixture(scope='module')
@@ -37,6 +38,7 @@ def runs():
         estimator=replace(EstimatorSettings(), orders=ORDERS),
         duration_s=9.0,
     )
+    RUN.update(kw)
     off = run_loop(mode='off', enable_at_s=0.0, **kw)
     on = run_loop(
         mode='flux',
@@ -57,9 +59,23 @@ def _reduction_db(off, on, order: float) -> float:
 def test_both_orders_fall_with_the_runner_sensing_on(runs):
     off, on = runs
     assert _reduction_db(off, on, 2.0) >= 35.0
-    # The map is another car's (seed 7): its 4th order is some 15 % off this one's.
-    assert _reduction_db(off, on, 4.0) >= 10.0
+    # 25 dB measured; 17 dB without the crank's speed ripple in the prediction (below).
+    assert _reduction_db(off, on, 4.0) >= 20.0
     assert on.end_stop_steps == 0
+
+
+def test_the_crank_prediction_with_its_speed_ripple_buys_the_4th_order(runs):
+    # Along the mean speed alone the crank is up to 0.8 deg off at idle: the firing order's
+    # command, phase-modulated by it, puts some 0.8 N of 4th order in at the wrong phase.
+    off, on = runs
+    kw = dict(RUN)
+    line = run_loop(
+        mode='flux',
+        enable_at_s=2.0,
+        controller=replace(ControllerSettings(), orders=ORDERS, crank_ripple=False),
+        **kw,
+    )
+    assert _reduction_db(off, line, 4.0) < _reduction_db(off, on, 4.0) - 4.0
 
 
 def test_the_actuator_makes_no_more_force_than_the_two_orders_need(runs):

@@ -430,6 +430,8 @@ class ControllerNode(_CommandNode):
                     orders=tuple(m.order),
                     amplitude_n=tuple(m.amplitude_n),
                     phase_rad=tuple(m.phase_rad),
+                    speed_amplitude_rad_s=tuple(m.speed_amplitude_rad_s),
+                    speed_phase_rad=tuple(m.speed_phase_rad),
                 )
             )
         self._estimates = keep

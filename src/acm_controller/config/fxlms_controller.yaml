@@ -36,6 +36,9 @@ fxlms_controller:
     # s, extra group delay to compensate (amplifier current-loop lag; half a sample for a
     # zero-order-hold amplifier); the pipeline latency is handled by the crank prediction
     delay_compensation_s: 0.0
+    # -, the controller's crank prediction with the estimated speed ripple; the peer predicts
+    # from /engine/crank_state along the mean speed and does not read it
+    crank_ripple: true
     # -, sense the runner from the amplifier's own coil voltages and currents
     # (/acm/coil_sense): learn the runner motion the model misses (static offset, other
     # orders) and hold the stiffness limit with a margin for what is still missed

@@ -197,6 +197,8 @@ def run_loop(
                     r.orders,
                     r.amplitude_n,
                     r.phase_rad,
+                    r.speed_amplitude_rad_s,
+                    r.speed_phase_rad,
                 )
             )
         w = ctl.command(b.t_end_ns, now_ns=b.t_end_ns)

@@ -58,6 +58,9 @@ class Estimate:
         Engine orders [1].
     amplitude_n, phase_rad : tuple of float
         Chassis-force harmonic per order, ``A_k cos(k theta + phi_k)`` [N], [rad].
+    speed_amplitude_rad_s, speed_phase_rad : tuple of float
+        Crank-speed harmonic per order, the same convention [rad/s], [rad]; empty when
+        the estimator does not send them (then the crank prediction has no ripple).
     """
 
     stamp_ns: int
@@ -68,6 +71,8 @@ class Estimate:
     orders: tuple[float, ...] = ()
     amplitude_n: tuple[float, ...] = ()
     phase_rad: tuple[float, ...] = ()
+    speed_amplitude_rad_s: tuple[float, ...] = ()
+    speed_phase_rad: tuple[float, ...] = ()
 
     @property
     def status_name(self) -> str:
@@ -93,7 +98,23 @@ class Estimate:
             return 'non-finite amplitude or phase'
         if any(a < 0.0 for a in self.amplitude_n) or any(k <= 0.0 for k in self.orders):
             return 'negative amplitude or order'
+        ripple = (self.speed_amplitude_rad_s, self.speed_phase_rad)
+        if any(len(r) not in (0, n) for r in ripple) or len(ripple[0]) != len(ripple[1]):
+            return 'speed harmonics and orders differ in length'
+        if not all(math.isfinite(v) for v in (*ripple[0], *ripple[1])):
+            return 'non-finite speed harmonic'
+        if any(a < 0.0 for a in ripple[0]):
+            return 'negative speed harmonic'
         return ''
+
+    def speed_ripple(self) -> tuple[tuple[float, ...], tuple[complex, ...]]:
+        """``(orders, S_k)``: the crank-speed harmonics as phasors [rad/s] (empty: none)."""
+        if not self.speed_amplitude_rad_s:
+            return (), ()
+        return tuple(float(k) for k in self.orders), tuple(
+            a * complex(math.cos(p), math.sin(p))
+            for a, p in zip(self.speed_amplitude_rad_s, self.speed_phase_rad, strict=True)
+        )
 
 
 @dataclass(frozen=True)

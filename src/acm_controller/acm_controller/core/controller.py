@@ -129,8 +129,9 @@ class Controller(CommandCore[ControllerSettings]):
         pick = [
             i for i, k in enumerate(est.orders) if any(abs(float(k) - w) < 1e-6 for w in wanted)
         ]
+        ripple = est.speed_ripple() if self._settings.crank_ripple else ((), ())
         self._crank = CrankReference(
-            int(est.stamp_ns), float(est.crank_angle_rad), float(est.speed_rad_s)
+            int(est.stamp_ns), float(est.crank_angle_rad), float(est.speed_rad_s), *ripple
         )
         if not pick:
             self._phasors = None

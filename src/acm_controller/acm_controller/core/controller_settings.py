@@ -190,6 +190,14 @@ class ControllerSettings:
             'latency is compensated by the crank-angle prediction'
         ),
     )
+    crank_ripple: bool = setting(
+        True,
+        unit='',
+        description=(
+            "predict the crank angle over the window with the crank's own speed ripple at the "
+            "estimator's orders (its speed harmonics), not along the mean speed alone"
+        ),
+    )
     runner_sensing: bool = setting(
         True,
         unit='',

@@ -74,23 +74,45 @@ class CrankReference:
         720-deg cycle crank angle at the stamp [rad], 0 at cylinder-1 TDC of firing.
     speed_rad_s : float
         Mean crank speed [rad/s], > 0.
+    ripple_orders : tuple of float
+        Orders of the crank's own speed ripple the prediction follows [1] (empty: none).
+    ripple_rad_s : tuple of complex
+        The ripple per order, ``w(theta) = w + sum_k |S_k| cos(k theta + arg S_k)`` [rad/s]
+        (the estimator's crank-speed harmonics, ``speed_amplitude_rad_s`` and
+        ``speed_phase_rad``).
     """
 
     stamp_ns: int
     angle_rad: float
     speed_rad_s: float
+    ripple_orders: tuple = ()
+    ripple_rad_s: tuple = ()
 
     def angle_at(
         self, start_ns: int, n_samples: int, sample_rate_hz: float, *, advance_s: float = 0.0
     ) -> np.ndarray:
-        """Predicted crank angle ``theta_s + w (t - t_s)`` at ``start_ns + i / rate`` [rad].
+        """Predicted crank angle at ``start_ns + i / rate`` [rad].
 
+        ``theta_s + w tau`` (``tau = t - t_s``) plus, with a ripple, the angle it adds:
+        ``d theta / dt = w + sum_k |S_k| cos(k theta + arg S_k)`` integrated along the
+        mean-speed line, ``sum_k |S_k| / (k w) (sin(k theta_lin + arg S_k) - sin(k
+        theta_s + arg S_k))``. At idle the firing order's ripple moves the crank up to
+        0.8 deg off the line: a phase modulation of the firing order's command that puts
+        about a tenth of the 4th order's force into it at the wrong phase.
         The angle is not wrapped (phasor products only need ``k theta`` mod 2 pi).
         ``advance_s`` evaluates the prediction that much later (delay compensation).
         """
         offset_s = (int(start_ns) - int(self.stamp_ns)) * 1e-9 + advance_s
         t = offset_s + np.arange(int(n_samples)) / float(sample_rate_hz)
-        return self.angle_rad + self.speed_rad_s * t
+        line = self.angle_rad + self.speed_rad_s * t
+        if not self.ripple_orders:
+            return line
+        out = line.copy()
+        for k, s in zip(self.ripple_orders, self.ripple_rad_s, strict=True):
+            a, p = abs(s), float(np.angle(s))
+            at_stamp = math.sin(k * self.angle_rad + p)
+            out += a / (k * self.speed_rad_s) * (np.sin(k * line + p) - at_stamp)
+        return out
 
 
 @dataclass(frozen=True)

@@ -37,8 +37,9 @@ controller:
     # command sample of the amplifier's zero-order hold (always compensated: 25 us at
     # 20 kHz); the pipeline latency is handled by the crank prediction
     delay_compensation_s: 0.0
-    # -, predict the crank angle over the window with the crank's own speed ripple at the
-    # estimator's orders (its speed harmonics, /acm/harmonic), not along the mean speed alone
+    # -, flux drive: predict the crank angle over the window with the crank's own speed ripple
+    # at the estimator's orders (its speed harmonics, /acm/harmonic), not along the mean speed
+    # alone (the current drives keep the mean-speed line their stiffness margins were set with)
     crank_ripple: true
     # -, sense the runner from the amplifier's own coil voltages and currents
     # (/acm/coil_sense): learn the runner motion the model misses (static offset, other

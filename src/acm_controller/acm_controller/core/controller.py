@@ -129,7 +129,14 @@ class Controller(CommandCore[ControllerSettings]):
         pick = [
             i for i, k in enumerate(est.orders) if any(abs(float(k) - w) < 1e-6 for w in wanted)
         ]
-        ripple = est.speed_ripple() if self._settings.crank_ripple else ((), ())
+        # The flux drive only: the current drives' stiffness margins were set along the
+        # mean-speed line (with the ripple the shaped drive touched a pole in 1 of 35 cases
+        # of acm-bench pullin, 700 rev/min at load 0.4, 2 ms).
+        ripple = (
+            est.speed_ripple()
+            if self._settings.crank_ripple and self._settings.mode == 'flux'
+            else ((), ())
+        )
         self._crank = CrankReference(
             int(est.stamp_ns), float(est.crank_angle_rad), float(est.speed_rad_s), *ripple
         )

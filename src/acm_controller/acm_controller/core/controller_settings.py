@@ -194,8 +194,9 @@ class ControllerSettings:
         True,
         unit='',
         description=(
-            "predict the crank angle over the window with the crank's own speed ripple at the "
-            "estimator's orders (its speed harmonics), not along the mean speed alone"
+            "flux drive: predict the crank angle over the window with the crank's own speed "
+            "ripple at the estimator's orders (its speed harmonics), not along the mean speed "
+            'alone (the current drives keep the mean-speed line their margins were set with)'
         ),
     )
     runner_sensing: bool = setting(

@@ -31,7 +31,13 @@ def _start_graph(
     from acm_msgs.msg import CoilSense, HarmonicEstimate, SampledSignal
 
     probe = TestNode(f'probe_{tag}')
-    topics = topics or {'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense}
+    # The estimates are observed through the protocol too: a plain reader that matched the
+    # estimator late missed every estimate of a 0.9 s run (20 ms blocks at 4x real time).
+    topics = topics or {
+        '/lab/transmitted_force': SampledSignal,
+        '/acm/coil_sense': CoilSense,
+        '/acm/harmonic': HarmonicEstimate,
+    }
     name = probe.observe(topics)
     if '/acm/harmonic' not in topics:
         probe.subscribe(HarmonicEstimate, '/acm/harmonic', qos.DATA)
@@ -403,7 +409,7 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     probe, procs = _start_graph(
         spawn,
         tag='pause',
-        duration_s=12.0,
+        duration_s=20.0,
         controller_args=('-p', 'enable_at_s:=0.5'),
         topics={'/acm/coil_sense': CoilSense},
     )
@@ -436,5 +442,7 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     _assert_only_taken_for_dead(probe, procs, '/controller')
     # Once it runs again it takes part again: the coils carry the ACM's current at the end.
     t, i = _currents(probe)
-    assert paused_at + moved < 11.0, 'the pause outlasted the run: nothing left to check'
-    assert i[t > 11.5].max() > 0.5
+    # A resumed controller first waits out the block timeout for an estimate it lost while
+    # stopped, then catches up; 12 s runs left it too little time in 2 of 12 runs.
+    assert paused_at + moved < 19.0, 'the pause outlasted the run: nothing left to check'
+    assert i[t > 19.5].max() > 0.5

@@ -120,6 +120,7 @@ class _CommandNode(Node):
         self._last_tick: int | None = None
         self._pending_enable: list[tuple[bool, str]] = []
         self._window_tried_for_ns: int | None = None  # block length windows were fitted to
+        self._last_block_ns: int | None = None  # the previous block's length [ns]
         self._state_said: tuple[bool, str] | None = None  # the output state last logged
         if self.pcfg.sync_blocks:
             self.create_subscription(ClockMsg, t['clock'], self._on_clock, qos.CLOCK)
@@ -174,8 +175,15 @@ class _CommandNode(Node):
         """Command windows that outlast two blocks (blocks longer than the 10 ms default).
 
         Through the ``window_s`` parameter (so a parameter read shows it), with one log
-        line (``ControllerSettings.window_for_block``).
+        line (``ControllerSettings.window_for_block``). A block length counts once two
+        blocks in a row have it: the gap a node sees after its own stop, or after /clock
+        messages it lost, is not the time source's block (a controller resumed after 4.5 s
+        took a 4480 ms and then a 150 ms gap for blocks, lengthened its windows to 0.375 s
+        and fell behind the graph until the run ended without its current).
         """
+        seen, self._last_block_ns = self._last_block_ns, block_ns
+        if block_ns != seen:
+            return
         window_s = self.cfg.window_for_block(block_ns)
         if window_s is None or block_ns == self._window_tried_for_ns:
             return  # (long enough, or refused for this block length: said once)

@@ -11,21 +11,10 @@ import time
 from collections.abc import Callable, Iterable
 
 from acm_graph import qos
-from acm_graph.sim_sync import (
-    AUTO,
-    AUTO_LISTEN_S,
-    AUTO_QUIET_S,
-    WAITING_LOG_S,
-    BlockSync,
-    UpstreamRecord,
-)
+from acm_graph.block_ledger import SOURCE_SILENT_S, SourceLedger
+from acm_graph.sim_sync import AUTO, AUTO_LISTEN_S, AUTO_QUIET_S, WAITING_LOG_S, BlockSync
 
 __all__ = ['SOURCE_SILENT_S', 'TimeSource']
-
-SOURCE_SILENT_S = 0.75
-"""A participant waited for that has sent nothing for this long is taken for dead by the
-time source [s]: later than by the participants' gates
-(:data:`~acm_graph.sim_sync.SILENT_S`), which then have dropped it and answered."""
 
 
 class TimeSource:
@@ -56,20 +45,27 @@ class TimeSource:
         drop_after_misses: int,
     ) -> None:
         self.sync = sync
-        sync.rejoin_slack_blocks = 0
         names = tuple(p for p in participants if p)
         self.auto = names == (AUTO,)
         self.participants = (
             () if self.auto else tuple(p if p.startswith('/') else '/' + p for p in names)
         )
+        self.ledger = SourceLedger(
+            sync.ledger,
+            participants=self.participants,
+            block_timeout_s=block_timeout_s,
+            drop_after_misses=drop_after_misses,
+        )
         self.block_timeout_s = block_timeout_s
-        self.drop_after_misses = drop_after_misses
-        self.deadline_misses = 0
         for p in self.participants:
             sync.listen_to(p)
 
+    @property
+    def deadline_misses(self) -> int:
+        return self.ledger.deadline_misses
+
     def missing_hellos(self) -> list[str]:
-        return [p for p in self.participants if p not in self.sync.upstream]
+        return self.ledger.missing_hellos()
 
     def wait_startup(
         self, spin_once: Callable[[float], None], *, timeout_s: float, settle_s: float
@@ -103,6 +99,7 @@ class TimeSource:
                     found |= now
                     end = max(end, time.monotonic() + AUTO_QUIET_S)
             self.participants = tuple(sorted(found))
+            self.ledger.participants = self.participants
         while self.missing_hellos() and time.monotonic() < deadline:
             spin_once(0.05)
             if time.monotonic() - said >= WAITING_LOG_S:
@@ -118,35 +115,16 @@ class TimeSource:
         return self.missing_hellos()
 
     def pending(self, block_end_ns: int) -> list[str]:
-        out = []
-        for p in self.participants:
-            rec = self.sync.upstream.get(p)
-            if rec is not None and rec.dropped:
-                continue
-            last = rec.last_end() if rec is not None else None
-            if last is None or last < block_end_ns:
-                out.append(p)
-        return out
+        return self.ledger.pending(block_end_ns)
 
     def wait_block(self, block_end_ns: int, spin_once: Callable[[float], None]) -> list[str]:
-        """Spin until all participants reported ``block_end_ns``; return the late ones."""
+        """Spin until all participants reported ``block_end_ns``; return the late ones
+        (:meth:`SourceLedger.verdict <acm_graph.block_ledger.SourceLedger.verdict>`)."""
         since = time.monotonic()
-        deadline = since + self.block_timeout_s
         self.sync.at_block(block_end_ns)
         while True:
-            self.sync.awake(catch_up=False)  # (every block and turn of the wait)
-            waiting = self.pending(block_end_ns)
-            if not waiting:
-                return []
-            # Later than the participants' own gates, which drop a dead upstream and
-            # answer, so that only the dead one is still waited for here.
-            dead = self.sync.dead_among(waiting, since, SOURCE_SILENT_S)
-            if dead or time.monotonic() > deadline:
-                self.deadline_misses += 1
-                for p in waiting:
-                    rec = self.sync.upstream.setdefault(p, UpstreamRecord())
-                    rec.misses += 1
-                    if p in dead or rec.misses >= self.drop_after_misses:
-                        rec.dropped = True
-                return waiting
+            now = self.sync.awake(catch_up=False)  # (every block and turn of the wait)
+            late = self.ledger.verdict(block_end_ns, since, now)
+            if late is not None:
+                return late
             spin_once(0.01)

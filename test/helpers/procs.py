@@ -148,14 +148,24 @@ class TestNode:
         while not self._stop and self.context.ok():
             self.executor.spin_once(timeout_sec=0.05)
 
-    def subscribe(self, msg_type: Any, topic: str, qos: Any = 50) -> None:
+    def subscribe(self, msg_type: Any, topic: str, qos: Any = 50) -> Any:
+        """Keep every message of ``topic``; the subscription (to wait for its match)."""
         self.received.setdefault(topic, [])
 
         def _cb(msg: Any) -> None:
             with self._lock:
                 self.received[topic].append(msg)
 
-        self.node.create_subscription(msg_type, topic, _cb, qos)
+        return self.node.create_subscription(msg_type, topic, _cb, qos)
+
+    def matched(self, sub: Any, topic: str, node: str) -> bool:
+        """Whether ``node`` publishes ``topic`` and ``sub`` is matched to every publisher
+        of it in the graph (a volatile reader matched late loses what came before)."""
+        infos = self.node.get_publishers_info_by_topic(topic)
+        others = [i for i in infos if i.node_name != self.node.get_name()]
+        return any(i.node_name == node for i in others) and sub.get_publisher_count() >= len(
+            others
+        )
 
     def observe(self, topics: dict[str, Any]) -> str:
         """Subscribe to ``topics`` (name -> message type) as a block-protocol observer.

@@ -32,10 +32,16 @@ def _run_plant(
 
     probe = TestNode(f'probe_{tag}')
     name = probe.observe({'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense})
-    probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+    diag = probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
     participants = ['mount_sim', name, *extra_participants]
     plist = '[' + ','.join(f"'{p}'" for p in participants) + ']'
     mount = spawn(node_argv('acm_plant_sim', 'mount_sim', *mount_args), name=f'mount_{tag}')
+    # /diagnostics is volatile: the probe's reader must be matched before the run starts.
+    wait_for(
+        lambda: probe.matched(diag, '/diagnostics', 'mount_sim'),
+        timeout=30.0,
+        what="the probe's /diagnostics reader matched to mount_sim",
+    )
     engine = spawn(
         node_argv(
             'acm_plant_sim',
@@ -128,29 +134,22 @@ def test_amplifier_fails_safe_to_zero_current_within_20_ms(spawn):
 
 
 def test_commands_of_a_node_that_is_not_a_configured_controller_are_refused(spawn):
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    from acm_graph import qos
-
     commander = spawn(
         [sys.executable, str(HELPERS / 'coil_commander.py'), '--ros-args'], name='intruder'
     )
-    diag = TestNode('probe_diag_intruder')
-    diag.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-    try:
-        # Default command_publishers (controller, fxlms_controller): coil_commander is not one.
-        _, _, probe = _run_plant(
-            spawn, tag='intruder', duration_s=0.6, extra_participants=['coil_commander']
-        )
-    finally:
-        diag.close()
+    # Default command_publishers (controller, fxlms_controller): coil_commander is not one.
+    # (The probe's /diagnostics reader is matched to mount_sim before the run: a reader of
+    # its own, made beside the run, matched late in 1 of 2 fresh clones and saw nothing.)
+    _, _, probe = _run_plant(
+        spawn, tag='intruder', duration_s=0.6, extra_participants=['coil_commander']
+    )
     commander.stop()
     sense = _collect(probe, '/acm/coil_sense')
     i1 = np.concatenate([np.asarray(m.current_1_a) for m in sense])
     assert len(i1) > 0 and np.abs(i1).max() < 1e-3  # never obeyed: the coils stay at zero
     mount = [
         s
-        for a in diag.messages('/diagnostics')
+        for a in probe.messages('/diagnostics')
         for s in a.status
         if s.hardware_id == 'acm_mount' and 'coil_commander' in s.message
     ]

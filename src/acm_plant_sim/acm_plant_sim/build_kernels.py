@@ -1,7 +1,8 @@
 """Ahead-of-time build of the simulators' kernels (``python -m acm_plant_sim.build_kernels``).
 
 Runs the cores once under numba's JIT to learn each entry's argument types
-(a short engine run through a fault window, a mount block with each chassis,
+(a short engine run through a fault window, a mount block with each chassis, ideal
+and of a drawn unit,
 the Python-side helpers), then compiles every entry of
 :data:`acm_plant_sim.core.kernels.ENTRIES` with exactly those types into the
 extension module ``acm_plant_sim.core._aot_kernels`` with numba's ``pycc``,
@@ -26,7 +27,7 @@ import numpy as np
 
 from acm_model import kernel_build
 from acm_model.params import load_actuator_params, load_mount_params
-from acm_plant_sim.core import crank_sensors, engine, kernels, mount_plant, scenario
+from acm_plant_sim.core import crank_sensors, engine, hardware, kernels, mount_plant, scenario
 
 
 def exercise() -> None:
@@ -42,6 +43,11 @@ def exercise() -> None:
     mp, ap = load_mount_params(), load_actuator_params()
     for chassis in ('fixed', 'mass_spring'):
         plant = mount_plant.MountPlant(mount_plant.MountSettings(chassis=chassis), mp, ap)
+        plant.advance(0, 1_000_000, x_start_ns=0, x_rate_hz=20000.0, x_m=np.zeros(20))
+        # A real unit (every effect on): the unit's block.
+        unit = hardware.draw_unit(0)
+        settings = mount_plant.MountSettings(chassis=chassis)
+        plant = mount_plant.MountPlant(settings, mp, ap, unit=unit)
         plant.advance(0, 1_000_000, x_start_ns=0, x_rate_hz=20000.0, x_m=np.zeros(20))
     # The command lookup, of a current window and of a flux window.
     sched = plant.schedule

@@ -15,7 +15,7 @@ evaluate, never to control.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from acm_estimator.core.settings import EstimatorSettings
 from acm_estimator.core.tooth_learning import ToothTable
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.engine import EngineSettings, EngineSimulator
+from acm_plant_sim.core.hardware import HardwareUnit
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
 __all__ = ['LoopResult', 'feed_coil_sense', 'learn_tooth_table', 'order_levels', 'run_loop']
@@ -46,6 +47,14 @@ class LoopResult:
     speed_rpm: np.ndarray  # truth crank speed [rev/min]
     estimates: list  # estimator results (valid ones)
     end_stop_steps: int
+    #: Per block (:class:`~acm_plant_sim.core.mount_plant.MountBlock`): both coils' copper
+    #: loss [W], the hotter coil's copper [degC] (NaN: the copper has no temperature, the
+    #: ideal plant) and the lowest bus voltage at the bridge [V].
+    copper_loss_w: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    copper_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bus_min_v: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: The run's cores (``'plant'``, ``'estimator'``, ``'controller'``), for inspection.
+    parts: dict = field(default_factory=dict, repr=False)
 
 
 def learn_tooth_table(
@@ -105,6 +114,7 @@ def run_loop(
     tooth_table: ToothTable | None = None,
     block_ns: int = BLOCK_NS,
     fxlms: FxlmsSettings | None = None,
+    unit: HardwareUnit | None = None,
 ) -> LoopResult:
     """Run the closed loop; ``mode`` is flux, shaped, naive, bias, fxlms or off.
 
@@ -112,13 +122,23 @@ def run_loop(
     shorter than two blocks are lengthened as the controller node does
     (``ControllerSettings.window_for_block``). ``controller`` and ``fxlms``: the
     settings of the controller and of the FxLMS peer (their defaults if omitted).
+
+    ``unit``: the hardware the plant simulates (:mod:`acm_plant_sim.core.hardware`; None:
+    the datasheet unit, the ideal model). The plant and the controllers each load the
+    datasheet values themselves: no object and no parameter of the plant's truth reaches
+    a controller or the estimator (``plant_mount``, a study's override of the plant's mount,
+    included).
     """
-    model_mount = load_mount_params()
-    actuator: ActuatorParams = load_actuator_params()
     sim = EngineSimulator(engine)
     plant = MountPlant(
-        MountSettings(supply_voltage_v=supply_voltage_v), plant_mount or model_mount, actuator
+        MountSettings(supply_voltage_v=supply_voltage_v),
+        plant_mount or load_mount_params(),
+        load_actuator_params(),
+        **({} if unit is None else {'unit': unit}),
     )
+    # The controllers' own datasheet values (loaded apart from the plant's).
+    model_mount = load_mount_params()
+    actuator: ActuatorParams = load_actuator_params()
     est = Estimator(estimator or EstimatorSettings(), gain_map=gain_map, tooth_table=tooth_table)
     base = controller or ControllerSettings()
     base = replace(base, window_s=base.window_for_block(block_ns) or base.window_s)
@@ -142,6 +162,7 @@ def run_loop(
     enabled = False
     t, f, fc, th, sp = [], [], [], [], []
     ests, stops = [], 0
+    heat: list[tuple[float, float, float]] = []
     for _ in range(round(duration_s * 1e9 / block_ns)):
         b = sim.advance(sim.time_ns + block_ns)
         out = plant.advance(
@@ -152,6 +173,7 @@ def run_loop(
             x_m=b.displacement_m,
         )
         stops += out.end_stop_steps
+        heat.append((out.copper_loss_w, max(out.copper_temperature_c), out.bus_voltage_min_v))
         ts = b.t_start_ns + np.arange(len(out.transmitted_force_n)) * (1e9 / out.rate_hz)
         td = b.displacement_start_ns + np.arange(len(b.crank_angle_rad)) * (
             1e9 / b.displacement_rate_hz
@@ -223,6 +245,8 @@ def run_loop(
         np.concatenate(sp),
         ests,
         stops,
+        *np.array(heat, dtype=float).reshape(-1, 3).T,
+        parts={'plant': plant, 'estimator': est, 'controller': ctl},
     )
 
 

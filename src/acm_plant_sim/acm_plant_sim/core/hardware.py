@@ -63,8 +63,9 @@ class CoilTruth:
         Eddy currents in the solid iron, as a resistance across the magnetising branch
         [ohm] (inf: laminated, no eddy currents).
     saturation_flux_density_t : float
-        Gap flux density at which the iron path's reluctance has doubled [T]; the iron
-        gap grows as ``iron_gap (1 + (B / B_sat)^6)`` (inf: no saturation).
+        Gap flux density the iron limits the flux to [T]: the gap's flux density is
+        ``B_lin / (1 + (B_lin / B_sat)^6)^(1/6)`` of the unsaturated ``B_lin`` (0.89
+        ``B_sat`` at ``B_lin = B_sat``, 2 % short at 0.72 ``B_sat``) (inf: no saturation).
     coercive_current_a : float
         Hysteresis: the coercive magnetomotive force over the turns [A] (0: none).
     resistance_scale : tuple of float

@@ -1,8 +1,8 @@
 """The simulators' numeric kernels: ahead of time, or by numba's JIT.
 
 The inner loops of the simulators (the engine's RK4 integration with the
-crank sensors, the mount plant's 200 kHz block) are plain Python functions
-written for numba and decorated here (:class:`acm_model.kernels.KernelSet`):
+crank sensors, the mount plant's 200 kHz block, ideal and of a real unit) are
+plain Python functions written for numba and decorated here (:class:`acm_model.kernels.KernelSet`):
 
 * :func:`kernel` marks a function that only other kernels call;
 * :func:`entry` marks a kernel that Python code calls.
@@ -30,6 +30,8 @@ SOURCES = (
     'acm_plant_sim.core.cylinder',
     'acm_plant_sim.core.scenario',
     'acm_plant_sim.core.mount_plant',
+    'acm_plant_sim.core.hardware_kernel',
+    'acm_plant_sim.core.hardware',
     'acm_plant_sim.core.command_schedule',
     'acm_model.actuator',
     'acm_model.engine',

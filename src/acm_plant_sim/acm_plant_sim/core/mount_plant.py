@@ -49,13 +49,22 @@ needs:
   failsafe_ramp_s`` (4 A to 0 in 10 ms by default, so the coil current is
   zero well within 20 ms), in either drive;
 * the **chassis**: fixed (the paper's exciter test) or a mass-spring-damper
-  moved by the transmitted force.
+  moved by the transmitted force;
+* a **unit** of real hardware (:class:`~acm_plant_sim.core.hardware.HardwareUnit`,
+  ``MountPlant(..., unit=...)``) as the truth: the plant builds its own mount and
+  actuator from the nominal ones through the unit and integrates the unit's coil
+  (iron gap, saturation, leakage, eddy currents, hysteresis), amplifier (PWM with dead
+  time and drops, bus sag, current-sense offset, gain and LSB) and copper temperature
+  (:mod:`acm_plant_sim.core.hardware_kernel`); the amplifier's firmware keeps the
+  nominal values. A unit whose coil, amplifier and copper are ideal runs the ideal
+  block (with the unit's mount), bit for bit.
 
 Time is integer nanoseconds. The integration step must divide the block.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -67,7 +76,9 @@ from acm_model.errors import ParameterError
 from acm_model.mount import INPUTS, DiscreteMount
 from acm_model.params import ActuatorParams, MountParams
 from acm_model.settings import setting
+from acm_plant_sim.core import hardware_kernel as hk
 from acm_plant_sim.core.command_schedule import CommandSchedule
+from acm_plant_sim.core.hardware import AmplifierTruth, CoilTruth, HardwareUnit
 from acm_plant_sim.core.kernels import entry, kernel
 
 __all__ = ['CommandSchedule', 'MountBlock', 'MountPlant', 'MountSettings', 'resample_linear']
@@ -238,6 +249,13 @@ class MountBlock:
     end_stop_steps: int  # steps with the runner on an end stop
     flux_steps: int = 0  # steps driven by a flux window
     resistance_estimate_ohm: tuple = (math.nan, math.nan)  # the amplifier's R_hat per coil
+    #: Each coil's copper at the block's end [degC] (NaN: the copper has no temperature,
+    #: the ideal plant or a unit without the thermal effect).
+    copper_temperature_c: tuple = (math.nan, math.nan)
+    #: Both coils' copper loss over the block, ``R i^2`` of the true currents [W].
+    copper_loss_w: float = math.nan
+    #: Lowest bus voltage at the bridge over the block [V] (the supply when ideal).
+    bus_voltage_min_v: float = math.nan
 
 
 @entry()
@@ -496,14 +514,35 @@ class MountPlant:
         Mount parameters (Table 2 layout).
     actuator : ActuatorParams
         Actuator parameters (Table 3 layout).
+    unit : HardwareUnit, optional
+        The hardware simulated (None: the ideal model, the datasheet unit). With a unit,
+        ``mount`` and ``actuator`` are the nominal values: the plant builds its own truth
+        from them (:meth:`HardwareUnit.true_mount`, :meth:`HardwareUnit.true_actuator`,
+        fresh objects in :attr:`mount` and :attr:`actuator`) and keeps a copy of the
+        nominal actuator for the amplifier's firmware (:attr:`firmware_actuator`); the
+        caller's objects are neither kept nor changed.
     """
 
     def __init__(
-        self, settings: MountSettings, mount: MountParams, actuator: ActuatorParams
+        self,
+        settings: MountSettings,
+        mount: MountParams,
+        actuator: ActuatorParams,
+        *,
+        unit: HardwareUnit | None = None,
     ) -> None:
         self.settings = settings
-        self.mount = mount
-        self.actuator = actuator
+        self.unit = unit
+        if unit is None:
+            self.mount = mount
+            self.actuator = actuator
+            #: The nominal actuator the amplifier's firmware works with.
+            self.firmware_actuator = actuator
+        else:
+            self.mount = dataclasses.replace(unit.true_mount(mount))
+            self.actuator = dataclasses.replace(unit.true_actuator(actuator))
+            self.firmware_actuator = dataclasses.replace(actuator)
+        actuator = self.firmware_actuator
         self.dt_ns = round(1e9 / settings.integration_rate_hz)
         if abs(self.dt_ns - 1e9 / settings.integration_rate_hz) > 1e-6:
             raise ParameterError(
@@ -513,7 +552,7 @@ class MountPlant:
         self.dt = self.dt_ns * 1e-9
         fixed = settings.chassis == 'fixed'
         foh = ('x', 'y', 'v_y') if fixed else ('x',)
-        self._dm = DiscreteMount(mount, dt_s=self.dt, foh_inputs=foh)
+        self._dm = DiscreteMount(self.mount, dt_s=self.dt, foh_inputs=foh)
         assert INPUTS == ('x', 'y', 'v_y', 'f_c')
         self.z = np.zeros(4)
         self.st = np.zeros(16)
@@ -541,6 +580,36 @@ class MountPlant:
         w = 2 * math.pi * settings.chassis_frequency_hz
         self._k_ch = settings.chassis_mass_kg * w * w
         self._c_ch = 2 * settings.chassis_damping_ratio * settings.chassis_mass_kg * w
+        # The unit's own block when its coil, amplifier or copper is not ideal.
+        self._unit: hk.UnitBlock | None = None
+        if unit is not None and not (
+            unit.coil == CoilTruth()
+            and unit.amplifier == AmplifierTruth()
+            and not unit.thermal.enabled
+        ):
+            self._unit = hk.UnitBlock(
+                unit, settings, self.firmware_actuator, self.actuator, self.dt
+            )
+
+    @property
+    def unit_block(self) -> bool:
+        """True when the plant runs the unit's block (:mod:`.hardware_kernel`)."""
+        return self._unit is not None
+
+    @property
+    def copper_temperature_c(self) -> tuple[float, float]:
+        """Each coil's copper temperature [degC] (NaN: not modelled)."""
+        if self._unit is None:
+            return (math.nan, math.nan)
+        return self._unit.copper_temperature_c
+
+    def coil_resistance_ohm(self, t_ns: int) -> tuple[float, float]:
+        """Each simulated coil's resistance for the block at ``t_ns`` [ohm] (the unit's
+        copper at its temperature, with the drift of the settings)."""
+        r = self.true_resistance_ohm(t_ns)
+        if self._unit is None:
+            return (r, r)
+        return self._unit.resistance_ohm(r / self.actuator.coil_resistance_ohm)
 
     @property
     def coil_currents_a(self) -> tuple[float, float]:
@@ -607,6 +676,15 @@ class MountPlant:
         s = self.settings
         out = [np.empty(n) for _ in range(9)]
         fixed = s.chassis == 'fixed'
+        if self.unit_block:
+            return self._advance_unit(
+                start_ns,
+                end_ns,
+                n,
+                x_in,
+                (ref1, ref2, vff1, vff2, valid, fmode, fl1, fl2, fd1, fd2, gp1, gp2),
+                out,
+            )
         nfs, nsat, nstop, nflux = _run_block(
             n,
             self.dt,
@@ -655,6 +733,34 @@ class MountPlant:
             self.actuator.coil_resistance_ohm,
             *out,
         )
+        r = self.true_resistance_ohm(start_ns)
+        loss = r * float(
+            np.mean((out[4] - s.current_sense_offset_a) ** 2)
+            + np.mean((out[5] - s.current_sense_offset_a) ** 2)
+        )
+        return self._block(
+            start_ns,
+            end_ns,
+            n,
+            out,
+            (nfs, nsat, nstop, nflux),
+            (math.nan, math.nan),
+            loss,
+            s.supply_voltage_v,
+        )
+
+    def _advance_unit(self, start_ns, end_ns, n, x_in, sched, out) -> MountBlock:
+        """One block of the unit's kernel, then the copper's thermal RC over the block."""
+        assert self._unit is not None
+        r = self.coil_resistance_ohm(start_ns)
+        counts, loss_w, bus_v = self._unit.run(self, start_ns, end_ns, x_in, sched, out, r)
+        return self._block(
+            start_ns, end_ns, n, out, counts, self.copper_temperature_c, loss_w, bus_v
+        )
+
+    def _block(self, start_ns, end_ns, n, out, counts, copper_c, loss_w, bus_v) -> MountBlock:
+        s = self.settings
+        nfs, nsat, nstop, nflux = counts
         self.time_ns = end_ns
         self.schedule.forget_before(end_ns)
         dec = round(s.integration_rate_hz / s.output_rate_hz)
@@ -680,4 +786,7 @@ class MountPlant:
             int(nstop),
             int(nflux),
             self.resistance_estimate_ohm,
+            copper_c,
+            float(loss_w),
+            float(bus_v),
         )

@@ -7,6 +7,12 @@ Subscribes ``/lab/engine_displacement`` (the exciter input) and
 One output block per displacement block. In sim time it takes part in the
 block protocol of :mod:`acm_graph.sim_sync` (the command it applies to a block
 is the one the controller computed after the previous block).
+
+``unit_seed`` >= 0 makes the simulated hardware unit number ``unit_seed`` of the
+population of :mod:`acm_plant_sim.core.hardware` at ``ambient_temperature_c``, with the
+effects of ``hardware_effects`` on (the rest ideal); the mount and actuator files are
+then the nominal values the unit is drawn around (``docs/hardware.md``). The default,
+-1, is the ideal model.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from acm_model.params import load_actuator_params, load_mount_params
 from acm_model.settings import setting
 from acm_msgs.msg import CoilCommand, CoilSense, SampledSignal
 from acm_plant_sim.core import kernels
+from acm_plant_sim.core.hardware import EFFECTS, HardwareUnit, draw_unit
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
 __all__ = ['main']
@@ -51,6 +58,36 @@ class NodeSettings:
         "(ERROR in /diagnostics); ['*']: any node. On a vehicle, SROS2 enclaves keep "
         'others off the domain (docs/setup.md)',
     )
+    unit_seed: int = setting(
+        -1,
+        unit='',
+        low=-1,
+        high=1e9,
+        description='the simulated hardware: -1 the ideal model (the datasheet unit); N >= 0 '
+        'unit N of the population of acm_plant_sim.core.hardware, drawn from its tolerances '
+        '(docs/hardware.md), the parameter files its nominal values',
+    )
+    ambient_temperature_c: float = setting(
+        23.0,
+        unit='degC',
+        low=-40.0,
+        high=125.0,
+        description="the drawn unit's ambient temperature (its rubber, fluid and copper); "
+        'not used with unit_seed -1',
+    )
+    hardware_effects: tuple[str, ...] = setting(
+        tuple(EFFECTS),
+        unit='',
+        description="the drawn unit's effects left on, the others ideal (names of "
+        'acm_plant_sim.core.hardware.EFFECTS); not used with unit_seed -1',
+    )
+
+    def hardware_unit(self) -> HardwareUnit | None:
+        """The unit these settings name (None: the ideal model)."""
+        if self.unit_seed < 0:
+            return None
+        unit = draw_unit(self.unit_seed, ambient_c=self.ambient_temperature_c)
+        return unit.only(self.hardware_effects)
 
 
 #: How often the amplifier looks at who publishes /acm/coil_command [s] (wall clock).
@@ -60,6 +97,15 @@ PUBLISHER_CHECK_S = 0.5
 def _stamp(msg, t_ns: int) -> None:
     msg.header.stamp.sec = int(t_ns // 1_000_000_000)
     msg.header.stamp.nanosec = int(t_ns % 1_000_000_000)
+
+
+def _unit_text(unit: HardwareUnit | None) -> str:
+    """The simulated hardware in a few words, for the log."""
+    if unit is None:
+        return 'ideal (datasheet unit)'
+    off = [name for name in EFFECTS if unit.only({name}) == unit.only(())]
+    text = f'unit {unit.label} at {unit.ambient_c:g} degC'
+    return text + (f' ({", ".join(off)} ideal)' if off else '')
 
 
 def _warm_up(plant: MountPlant) -> None:
@@ -96,7 +142,10 @@ class MountSimNode(Node):
         check_overrides(self)
         mount = load_mount_params(self.ncfg.mount_params_file or None)
         actuator = load_actuator_params(self.ncfg.actuator_params_file or None)
-        self.plant = MountPlant(self.cfg, mount, actuator)
+        unit = self.ncfg.hardware_unit()
+        self.plant = MountPlant(
+            self.cfg, mount, actuator, **({} if unit is None else {'unit': unit})
+        )
         _warm_up(self.plant)
         t = qos.TOPICS
         self.pubs = {
@@ -138,7 +187,7 @@ class MountSimNode(Node):
             f'mount_sim ready: {self.cfg.integration_rate_hz:g} Hz integration, '
             f'{self.cfg.supply_voltage_v:g} V supply, chassis {self.cfg.chassis}, '
             f'{"sim-time block protocol" if self.pcfg.sync_blocks else "wall time"}; '
-            f'{kernels.status()}'
+            f'hardware {_unit_text(unit)}; {kernels.status()}'
         )
 
     # -- inputs ----------------------------------------------------------------

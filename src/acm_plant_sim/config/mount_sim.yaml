@@ -30,10 +30,13 @@ mount_sim:
     chassis_damping_ratio: 0.05               # [1] damping ratio of the chassis mode (>= 0 and <= 1)
     output_rate_hz: 20000.0                   # [Hz] sample rate of /lab/* and /acm/coil_sense (divides the integration rate) (>= 1000 and <= 200000)
 
-    # -- node: parameter files of the mount and actuator (Tables 2 and 3) (acm_plant_sim.mount_node.NodeSettings) --
+    # -- node: mount and actuator files (Tables 2 and 3), commanders, hardware unit (acm_plant_sim.mount_node.NodeSettings) --
     mount_params_file: ''                     # mount parameter YAML (Table 2 layout); empty: Table 2
     actuator_params_file: ''                  # actuator parameter YAML (Table 3 layout); empty: Table 3
     command_publishers: ['controller', 'fxlms_controller']  # the only nodes whose /acm/coil_command the amplifier obeys: while any other node publishes the topic, every command is refused and the coils go to zero (ERROR in /diagnostics); ['*']: any node. On a vehicle, SROS2 enclaves keep others off the domain (docs/setup.md)
+    unit_seed: -1                             # the simulated hardware: -1 the ideal model (the datasheet unit); N >= 0 unit N of the population of acm_plant_sim.core.hardware, drawn from its tolerances (docs/hardware.md), the parameter files its nominal values (>= -1 and <= 1e+09)
+    ambient_temperature_c: 23.0               # [degC] the drawn unit's ambient temperature (its rubber, fluid and copper); not used with unit_seed -1 (>= -40 and <= 125)
+    hardware_effects: ['pole_area', 'iron_gap', 'leakage', 'eddy', 'saturation', 'hysteresis', 'coil_resistance', 'pwm', 'supply', 'sense_offset', 'sense_gain', 'sense_quantisation', 'thermal', 'rubber_spread', 'temperature']  # the drawn unit's effects left on, the others ideal (names of acm_plant_sim.core.hardware.EFFECTS); not used with unit_seed -1
 
     # -- sim-time block protocol participant (acm_graph.sim_sync.ParticipantSettings) --
     sync_blocks: true                         # take part in the sim-time block protocol (false: wall time)

@@ -100,7 +100,10 @@ def _mount_sim() -> str:
         'mount_sim',
         [
             ('mount plant: integration, amplifier, carrier, chassis', MountSettings),
-            ('node: parameter files of the mount and actuator (Tables 2 and 3)', NodeSettings),
+            (
+                'node: mount and actuator files (Tables 2 and 3), commanders, hardware unit',
+                NodeSettings,
+            ),
             ('sim-time block protocol participant', ParticipantSettings),
         ],
         'Parameters of the acm_plant_sim `mount_sim` node: the hydraulic mount of acm_model\n'

@@ -230,7 +230,10 @@ class MountBlock:
     the coil voltages are the mean terminal voltage over each sample period
     (what an integrating sense ADC of the H-bridge reads), so that voltage
     and current samples obey the coil equation over the period when the
-    integration runs faster than the output.
+    integration runs faster than the output. With a unit's block the currents are
+    what the amplifier measures (the unit's offset, gain and LSB) and the voltages
+    what it commands (duty times its nominal supply): it does not see its bridge's
+    dead time, drops and bus sag.
     """
 
     start_ns: int

@@ -20,8 +20,12 @@ export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 if [ "${ACM_DDS_LOCALHOST:-1}" = 1 ]; then
   export FASTRTPS_DEFAULT_PROFILES_FILE="$_acm_top/src/acm_graph/config/fastdds_localhost.xml"
   export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
+  # The profile's history memory policies apply (the rmw's own defaults restated there, and
+  # readers that free a refused oversized sample: the profile's notes, issue 29).
+  export RMW_FASTRTPS_USE_QOS_FROM_XML=1
 else
   export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-SUBNET}
+  unset RMW_FASTRTPS_USE_QOS_FROM_XML  # (without the profile: Fast DDS's fixed-size defaults)
 fi
 unset ROS_LOCALHOST_ONLY
 # Compiled numba kernels of the simulator are cached here (first start compiles).

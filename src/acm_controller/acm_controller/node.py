@@ -221,6 +221,14 @@ class _CommandNode(Node):
         self.gate.poll()
 
     def _refuse(self, topic: str, problem: str) -> None:
+        """Count and log a message refused by size; nothing of it is kept.
+
+        Its memory goes back once the callback returns: rclpy's copy with the message,
+        the DDS reader's payload by the DYNAMIC history memory policy the project's
+        Fast DDS profile gives this node's input readers (src/acm_graph/config/
+        fastdds_localhost.xml; with the rmw's default a 5 M-element /acm/harmonic kept
+        the controller at 351 MB RSS, issue 29).
+        """
         self.refused_messages[topic] = self.refused_messages.get(topic, 0) + 1
         self.get_logger().warn(f'{topic} message refused: {problem}', throttle_duration_sec=5.0)
 

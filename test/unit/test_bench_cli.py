@@ -15,6 +15,7 @@ NAMES = (
     'profile',
     'core',
     'control',
+    'hardware',
     'pullin',
     'orders',
     'latency',

@@ -32,3 +32,48 @@ def test_effect_values_names_the_fields_of_the_effect():
         'thermal.thermal_resistance_k_per_w': u.thermal.thermal_resistance_k_per_w,
         'thermal.initial_rise_k': u.thermal.initial_rise_k,
     }
+
+
+def test_a_population_run_gives_one_row_per_unit_and_its_summary():
+    from acm_tools.bench.hardware import bench_population, population_table
+
+    lines: list[str] = []
+    res = bench_population(
+        units=2, temperatures=[23.0], drives=['flux'], on_s=3.0, workers=1, log=lines.append
+    )
+    assert len(res['rows']) == 2 and len(lines) == 2
+    assert [r['label'] for r in res['rows']] == [draw_unit(0).label, draw_unit(1).label]
+    for r in res['rows']:
+        assert r['frames'] == 2 and 0 <= r['collapsed_frames'] <= 2
+        assert r['copper_c_max'] > 23.0  # the copper warms
+        assert r['headroom_v_min'] < 13.5
+    (s,) = res['summary']
+    meds = sorted(r['firing_db_median'] for r in res['rows'])
+    assert s['worst_unit_db'] == meds[0] and s['median_db'] == (meds[0] + meds[1]) / 2
+    assert s['units'] == 2 and s['units_collapsed'] == sum(
+        1 for r in res['rows'] if r['collapsed_frames']
+    )
+    assert '| flux | 23 degC |' in population_table(res)
+
+
+def test_the_summary_takes_percentiles_over_the_units():
+    from acm_tools.bench.hardware import summarise
+
+    rows = [
+        {
+            'mode': 'shaped',
+            'ambient_c': -20.0,
+            'label': f'u{k}',
+            'firing_db_median': float(k),
+            'firing_db_worst': float(k) - 1.0,
+            'collapsed_frames': int(k < 10),
+            'copper_loss_w': 20.0,
+            'copper_c_max': 40.0 + k,
+            'headroom_v_min': 1.0,
+        }
+        for k in range(1, 21)
+    ]
+    (s,) = summarise(rows)
+    assert s['median_db'] == 10.5 and s['worst_unit'] == 'u1' and s['worst_frame_db'] == 0.0
+    assert abs(s['p10_db'] - 2.9) < 1e-9  # numpy's linear percentile of 1..20
+    assert s['units_collapsed'] == 9 and s['copper_c_max'] == 60.0

@@ -53,6 +53,8 @@ class LoopResult:
     copper_loss_w: np.ndarray = field(default_factory=lambda: np.zeros(0))
     copper_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bus_min_v: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: Per block: the highest coil voltage the amplifier commanded [V].
+    voltage_peak_v: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: The run's cores (``'plant'``, ``'estimator'``, ``'controller'``), for inspection.
     parts: dict = field(default_factory=dict, repr=False)
 
@@ -162,7 +164,7 @@ def run_loop(
     enabled = False
     t, f, fc, th, sp = [], [], [], [], []
     ests, stops = [], 0
-    heat: list[tuple[float, float, float]] = []
+    heat: list[tuple[float, float, float, float]] = []
     for _ in range(round(duration_s * 1e9 / block_ns)):
         b = sim.advance(sim.time_ns + block_ns)
         out = plant.advance(
@@ -173,7 +175,10 @@ def run_loop(
             x_m=b.displacement_m,
         )
         stops += out.end_stop_steps
-        heat.append((out.copper_loss_w, max(out.copper_temperature_c), out.bus_voltage_min_v))
+        v_peak = max(np.max(np.abs(out.voltage_1_v)), np.max(np.abs(out.voltage_2_v)))
+        heat.append(
+            (out.copper_loss_w, max(out.copper_temperature_c), out.bus_voltage_min_v, v_peak)
+        )
         ts = b.t_start_ns + np.arange(len(out.transmitted_force_n)) * (1e9 / out.rate_hz)
         td = b.displacement_start_ns + np.arange(len(b.crank_angle_rad)) * (
             1e9 / b.displacement_rate_hz
@@ -245,7 +250,7 @@ def run_loop(
         np.concatenate(sp),
         ests,
         stops,
-        *np.array(heat, dtype=float).reshape(-1, 3).T,
+        *np.array(heat, dtype=float).reshape(-1, 4).T,
         parts={'plant': plant, 'estimator': est, 'controller': ctl},
     )
 

@@ -22,6 +22,11 @@ chassis force, and the estimator's error; then a 60 s steady idle per drive
 (flux, shaped, FxLMS): the reduction per 1 s frame, median and worst
 (:mod:`acm_tools.bench.control`).
 
+``acm-bench hardware``: a seeded population of real hardware units (coil, amplifier, sensor,
+rubber and fluid tolerances) at -20, 23 and 80 degC, at idle for the flux drive, the shaped
+current drive and the FxLMS peer; ``--effects``: each effect's own cost on one unit
+(:mod:`acm_tools.bench.hardware`).
+
 ``acm-bench stiffness``: the paper's Fig. 17 test, dynamic stiffness |F_y|/X off vs on (0.1 mm,
 20-100 Hz, exciter as reference; :mod:`acm_tools.bench.stiffness`). ``acm-bench thd``: the
 actuator force THD of each current mode at 25, 50 and 100 Hz in the same test
@@ -65,6 +70,7 @@ from acm_tools.bench import (
     control,
     core,
     estimator,
+    hardware,
     latency,
     memory,
     messages,
@@ -86,6 +92,7 @@ COMMANDS = (
     profile,
     core,
     control,
+    hardware,
     pullin,
     orders,
     latency,

@@ -1,20 +1,328 @@
-"""Each hardware effect's own cost: the idle reduction with one effect of a unit on.
+"""``acm-bench hardware``: what survives a population of real units, side by side.
 
-A drawn unit (:func:`acm_plant_sim.core.hardware.draw_unit`) is run at a steady idle in D
-(750 rev/min) in the batch loop (:func:`acm_tools.loop.run_loop`) once with every effect
-ideal and once per effect with that effect alone (:meth:`HardwareUnit.only`), then with
-all of them; each run's firing-order reduction per 1 s frame is measured against its own
-passive start as ``acm-bench control``'s long idle does
-(:func:`acm_tools.bench.control.idle_frames`): median and worst frame. This is the table
-"Each effect's cost" of ``docs/hardware.md``.
+A seeded population of hardware units (:func:`acm_plant_sim.core.hardware.draw_unit`:
+coil, amplifier, current sensor, rubber and fluid, each drawn from its documented
+tolerance, docs/hardware.md) at three ambient temperatures, each run at a steady idle in
+D (750 rev/min) in the batch loop (:func:`acm_tools.loop.run_loop`) with every effect on,
+for the flux drive, the paper's shaped current drive and the FxLMS peer with its load
+cell. The controllers know only the nominal datasheet and what they sense or adapt
+themselves: the plant's unit never reaches them (``LoopResult.parts``, tested).
+
+Per run, against its own passive start (:func:`acm_tools.bench.control.idle_frames`):
+the median and worst 1 s frame of the firing-order reduction, a collapse (any frame below
+:data:`COLLAPSE_DB`), the mean copper loss, the peak copper temperature and the supply
+headroom (the lowest bus voltage at the bridge less the highest coil voltage commanded
+in the same block). Per drive and temperature, over the units: the median, the 10th
+percentile and the worst unit of the median frame, the collapses, the loss and the
+temperature. ``--effects`` instead runs one unit with each effect alone
+(:func:`acm_tools.bench.hardware.effect_costs`): docs/hardware.md's table of each
+effect's own cost.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ['effect_costs', 'effect_values']
+from acm_tools.bench.common import add_out, error, out_folder, progress
+
+__all__ = [
+    'COLLAPSE_DB',
+    'DRIVES',
+    'TEMPERATURES_C',
+    'add_parser',
+    'bench_population',
+    'effect_costs',
+    'effect_values',
+    'effects_table',
+    'population_table',
+    'run',
+    'run_unit',
+    'summarise',
+]
+
+COLLAPSE_DB = 10.0
+"""A 1 s frame whose firing-order reduction is below this is a collapse [dB]."""
+
+DRIVES = ('flux', 'shaped', 'fxlms')
+"""The drives compared: the default flux drive, the paper's shaped current drive (both
+sensorless) and the FxLMS peer with the load cell they do without."""
+
+TEMPERATURES_C = (-20.0, 23.0, 80.0)
+"""Ambient temperatures of the population [degC]: a cold start, the lab, a hot engine bay."""
+
+
+def run_unit(
+    seed: int,
+    ambient_c: float,
+    mode: str,
+    *,
+    on_s: float,
+    enable_at_s: float = 3.0,
+    settle_s: float = 1.0,
+    frame_s: float = 1.0,
+) -> dict:
+    """One unit at one temperature with one drive: the row of :func:`bench_population`."""
+    import numpy as np
+
+    from acm_estimator.core.gain_map import load_gain_map
+    from acm_estimator.node import default_gain_map_file
+    from acm_plant_sim.core.engine import EngineSettings
+    from acm_plant_sim.core.hardware import draw_unit
+    from acm_tools.bench.control import idle_frames
+    from acm_tools.loop import learn_tooth_table, run_loop
+
+    eng = EngineSettings()
+    unit = draw_unit(seed, ambient_c=ambient_c)
+    t0 = time.process_time()
+    res = run_loop(
+        engine=eng,
+        gain_map=load_gain_map(default_gain_map_file()),
+        tooth_table=learn_tooth_table(eng),
+        mode=mode,
+        enable_at_s=enable_at_s,
+        duration_s=enable_at_s + on_s,
+        unit=unit,
+    )
+    r = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
+    per = np.asarray(r['firing_db_frames'], dtype=float)
+    block_s = (enable_at_s + on_s) / len(res.copper_loss_w)
+    on = slice(round((enable_at_s + settle_s) / block_s), None)
+    hot = res.copper_c[np.isfinite(res.copper_c)]
+    headroom = res.bus_min_v[on] - res.voltage_peak_v[on]
+    return {
+        'seed': seed,
+        'label': unit.label,
+        'ambient_c': ambient_c,
+        'mode': mode,
+        'firing_db_median': r['firing_db_median'],
+        'firing_db_worst': r['firing_db_worst'],
+        'worst_frame_s': r['worst_frame_s'],
+        'rms_db_median': r['rms_db_median'],
+        'collapsed_frames': int(np.count_nonzero(per < COLLAPSE_DB)),
+        'frames': int(per.size),
+        'copper_loss_w': float(np.mean(res.copper_loss_w[on])),
+        'copper_c_max': float(np.max(hot)) if hot.size else math.nan,
+        'headroom_v_min': float(np.min(headroom)),
+        'end_stop_steps': int(res.end_stop_steps),
+        'cpu_s': time.process_time() - t0,
+    }
+
+
+def _job(args: tuple) -> dict:
+    seed, ambient_c, mode, kw = args
+    return run_unit(seed, ambient_c, mode, **kw)
+
+
+def bench_population(
+    *,
+    units: int = 30,
+    temperatures=TEMPERATURES_C,
+    drives=DRIVES,
+    on_s: float = 60.0,
+    workers: int = 0,
+    first_seed: int = 0,
+    log=print,
+) -> dict:
+    """Every unit of the population at every temperature with every drive.
+
+    ``workers`` processes run the units side by side (0: one per core). Logs one line
+    per run as it finishes; returns ``{'rows': [...], 'summary': [...], ...}``.
+    """
+    jobs = [
+        (seed, float(t), mode, {'on_s': on_s})
+        for t in temperatures
+        for mode in drives
+        for seed in range(first_seed, first_seed + units)
+    ]
+    n = workers or os.cpu_count() or 1
+    rows: list[dict] = []
+    t0 = time.monotonic()
+    with ProcessPoolExecutor(max_workers=n) as pool:
+        for k, row in enumerate(pool.map(_job, jobs), 1):
+            rows.append(row)
+            log(
+                f'  [{k}/{len(jobs)}] {row["mode"]:6s} {row["ambient_c"]:5.0f} degC '
+                f'{row["label"]}: median {row["firing_db_median"]:5.1f} / worst '
+                f'{row["firing_db_worst"]:5.1f} dB, {row["collapsed_frames"]} collapsed '
+                f'frames, {row["copper_loss_w"]:4.1f} W, copper <= {row["copper_c_max"]:5.1f} '
+                f'degC, headroom {row["headroom_v_min"]:5.2f} V '
+                f'({time.monotonic() - t0:.0f} s)'
+            )
+    return {
+        'units': units,
+        'first_seed': first_seed,
+        'temperatures_c': [float(t) for t in temperatures],
+        'drives': list(drives),
+        'on_s': on_s,
+        'collapse_db': COLLAPSE_DB,
+        'rows': rows,
+        'summary': summarise(rows),
+    }
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Per drive and temperature: the population's figures (see the module notes)."""
+    import numpy as np
+
+    out = []
+    keys = sorted({(r['mode'], r['ambient_c']) for r in rows}, key=lambda k: (k[0], k[1]))
+    for mode, t in sorted(keys, key=lambda k: (DRIVES.index(k[0]) if k[0] in DRIVES else 9, k[1])):
+        sel = [r for r in rows if r['mode'] == mode and r['ambient_c'] == t]
+        med = np.array([r['firing_db_median'] for r in sel])
+        worst_frame = np.array([r['firing_db_worst'] for r in sel])
+        hot = [r['copper_c_max'] for r in sel if math.isfinite(r['copper_c_max'])]
+        out.append(
+            {
+                'mode': mode,
+                'ambient_c': t,
+                'units': len(sel),
+                'median_db': float(np.median(med)),
+                'p10_db': float(np.percentile(med, 10)),
+                'worst_unit_db': float(np.min(med)),
+                'worst_unit': sel[int(np.argmin(med))]['label'],
+                'worst_frame_db': float(np.min(worst_frame)),
+                'units_collapsed': sum(1 for r in sel if r['collapsed_frames']),
+                'copper_loss_w_median': float(np.median([r['copper_loss_w'] for r in sel])),
+                'copper_c_max': float(max(hot)) if hot else math.nan,
+                'headroom_v_min': float(min(r['headroom_v_min'] for r in sel)),
+            }
+        )
+    return out
+
+
+def population_table(res: dict) -> str:
+    """Markdown: the summary per drive and temperature."""
+    md = [
+        f'{res["units"]} units (seeds {res["first_seed"]}..{res["first_seed"] + res["units"] - 1})'
+        f' at idle in D, every effect on, {res["on_s"]:g} s with the ACM on each; '
+        "firing-order reduction per 1 s frame against the unit's own passive start. "
+        "Median / 10th percentile / worst unit: of the units' median frames; worst frame: "
+        f'of all frames; collapsed: units with a frame below {res["collapse_db"]:g} dB.',
+        '',
+        '| drive | ambient | median | 10th pct | worst unit | worst frame | collapsed '
+        '| copper loss | peak copper | supply headroom |',
+        '|---|---|---|---|---|---|---|---|---|---|',
+    ]
+    for s in res['summary']:
+        md.append(
+            f'| {s["mode"]} | {s["ambient_c"]:g} degC | {s["median_db"]:.1f} dB '
+            f'| {s["p10_db"]:.1f} dB | {s["worst_unit_db"]:.1f} dB ({s["worst_unit"]}) '
+            f'| {s["worst_frame_db"]:.1f} dB | {s["units_collapsed"]}/{s["units"]} '
+            f'| {s["copper_loss_w_median"]:.1f} W | {s["copper_c_max"]:.0f} degC '
+            f'| {s["headroom_v_min"]:.2f} V |'
+        )
+    return '\n'.join(md) + '\n'
+
+
+def effects_table(rows: list[dict]) -> str:
+    """Markdown: each effect's own cost (:func:`acm_tools.bench.hardware.effect_costs`)."""
+    md = [
+        '| effect | its values in the unit | median | worst frame | cost | copper loss '
+        '| bus min |',
+        '|---|---|---|---|---|---|---|',
+    ]
+    for r in rows:
+        values = ', '.join(f'{k} {_fmt(v)}' for k, v in r['values'].items()) or '-'
+        md.append(
+            f'| {r["effect"]} | {values} | {r["firing_db_median"]:.1f} dB '
+            f'| {r["firing_db_worst"]:.1f} dB | {r["cost_db"]:.1f} dB '
+            f'| {r["copper_loss_w"]:.1f} W | {r["bus_min_v"]:.2f} V |'
+        )
+    return '\n'.join(md) + '\n'
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (tuple, list)):
+        return '(' + ', '.join(_fmt(x) for x in v) + ')'
+    if isinstance(v, float):
+        return f'{v:.4g}'
+    return str(v)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``acm-bench hardware`` (its options) with the top parser's ``subparsers``."""
+    p = subparsers.add_parser(
+        'hardware', help='a population of real units at three temperatures, three drives'
+    )
+    p.add_argument('--units', type=int, default=30, help='units of the population (default 30)')
+    p.add_argument('--first-seed', type=int, default=0, help='seed of the first unit')
+    p.add_argument(
+        '--on-s', type=float, default=60.0, help='time with the ACM on per run [s] (default 60)'
+    )
+    p.add_argument(
+        '--temperatures',
+        type=float,
+        nargs='+',
+        default=list(TEMPERATURES_C),
+        help='ambient temperatures [degC] (default -20 23 80)',
+    )
+    p.add_argument(
+        '--drives', nargs='+', default=list(DRIVES), choices=DRIVES, help='drives to compare'
+    )
+    p.add_argument('--workers', type=int, default=0, help='processes side by side (0: per core)')
+    p.add_argument(
+        '--effects',
+        action='store_true',
+        help="instead: each effect's own cost on one unit (--first-seed, first temperature)",
+    )
+    add_out(p)
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``acm-bench hardware`` with the parsed ``args``; the exit code."""
+    if not 1 <= args.units <= 10_000:
+        error(f'--units {args.units}: expected 1 to 10000')
+        return 2
+    if not (math.isfinite(args.on_s) and 3.0 <= args.on_s <= 3600.0):
+        error(f'--on-s {args.on_s}: expected 3 to 3600 s (the frames need 2 s after the settling)')
+        return 2
+    if any(not (math.isfinite(t) and -40.0 <= t <= 125.0) for t in args.temperatures):
+        error(f'--temperatures {args.temperatures}: expected -40 to 125 degC each')
+        return 2
+    if not 0 <= args.workers <= 64:
+        error(f'--workers {args.workers}: expected 0 to 64')
+        return 2
+    out = out_folder(args)
+    if args.effects:
+        t = args.temperatures[0]
+        progress(
+            f'hardware --effects: unit {args.first_seed} at {t:g} degC, each effect alone, '
+            f'{args.on_s:g} s on each'
+        )
+        rows = effect_costs(args.on_s, seed=args.first_seed, ambient_c=t, log=progress)
+        res = {'seed': args.first_seed, 'ambient_c': t, 'on_s': args.on_s, 'rows': rows}
+        (out / 'hardware_effects.json').write_text(json.dumps(res, indent=2))
+        table = effects_table(rows)
+        (out / 'hardware_effects.md').write_text(table)
+        print(table)
+        print(f'wrote {out / "hardware_effects.json"} and {out / "hardware_effects.md"}')
+        return 0
+    runs = args.units * len(args.temperatures) * len(args.drives)
+    progress(
+        f'hardware: {args.units} units x {len(args.temperatures)} temperatures x '
+        f'{len(args.drives)} drives = {runs} runs of {args.on_s:g} s with the ACM on'
+    )
+    res = bench_population(
+        units=args.units,
+        temperatures=args.temperatures,
+        drives=args.drives,
+        on_s=args.on_s,
+        workers=args.workers,
+        first_seed=args.first_seed,
+        log=progress,
+    )
+    (out / 'hardware.json').write_text(json.dumps(res, indent=2))
+    table = population_table(res)
+    (out / 'hardware.md').write_text(table)
+    print(table)
+    print(f'wrote {out / "hardware.json"} and {out / "hardware.md"}')
+    return 0
 
 
 def effect_values(unit, effect: str) -> dict:

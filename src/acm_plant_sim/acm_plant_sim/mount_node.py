@@ -147,6 +147,8 @@ class MountSimNode(Node):
             self.cfg, mount, actuator, **({} if unit is None else {'unit': unit})
         )
         _warm_up(self.plant)
+        #: The simulated hardware in a few words (log, /diagnostics, and so acm-report).
+        self.hardware = _unit_text(unit)
         t = qos.TOPICS
         self.pubs = {
             'transmitted_force': self.create_publisher(
@@ -363,6 +365,12 @@ class MountSimNode(Node):
                 'bad_displacement_blocks': self.bad_displacement,
                 'coil_1_current_a': f'{i1:.4f}',
                 'coil_2_current_a': f'{i2:.4f}',
+                'hardware': self.hardware,
+                **{
+                    f'coil_{k}_copper_c': f'{c:.1f}'
+                    for k, c in enumerate(self.plant.copper_temperature_c, 1)
+                    if math.isfinite(c)
+                },
             },
             stamp_ns=t_ns,
         )

@@ -43,7 +43,34 @@ def main(argv: list[str] | None = None) -> int:
         'the recorder) or wall (receive time of a recorder that only listens, and the time '
         'source waiting for each block before the next: for acm-bench latency)',
     )
+    p.add_argument(
+        '--unit',
+        type=int,
+        default=-1,
+        metavar='SEED',
+        help='simulate unit SEED of the hardware population (its coil, amplifier, sensor and '
+        'rubber tolerances, docs/hardware.md) instead of the ideal datasheet unit (-1)',
+    )
+    p.add_argument(
+        '--temperature',
+        type=float,
+        default=23.0,
+        metavar='C',
+        help="the drawn unit's ambient temperature [degC] (default 23; with --unit)",
+    )
     args = p.parse_args(argv)
+    if not -1 <= args.unit <= 1_000_000:
+        print(
+            f'acm-demo: --unit {args.unit}: expected -1 (ideal) or a seed 0..1000000',
+            file=sys.stderr,
+        )
+        return 2
+    if not -40.0 <= args.temperature <= 125.0:
+        print(
+            f'acm-demo: --temperature {args.temperature:g}: expected -40 to 125 degC',
+            file=sys.stderr,
+        )
+        return 2
     if not 0.5 < args.on_at < args.duration - 0.5:
         print(
             f'acm-demo: --on-at {args.on_at:g} must leave 0.5 s before and after it '
@@ -57,9 +84,14 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(bag)
     out.mkdir(parents=True, exist_ok=True)
     runner = GraphRunner(out / 'logs')
+    hardware = (
+        'the ideal datasheet unit'
+        if args.unit < 0
+        else f'hardware unit {args.unit} at {args.temperature:g} degC'
+    )
     print(
         f'acm-demo: idle in D, ACM off until {args.on_at:g} s then on ({args.mode}), '
-        f'{args.duration:g} s of sim time; logs in {out / "logs"}'
+        f'{args.duration:g} s of sim time, {hardware}; logs in {out / "logs"}'
     )
     t0 = time.monotonic()
     try:
@@ -67,7 +99,14 @@ def main(argv: list[str] | None = None) -> int:
             runner.start('acm_bag', 'record', args=[str(bag), '--all', '--sync'])
         else:
             runner.start('acm_bag', 'record', args=[str(bag), '--all'], participant=False)
-        runner.start('acm_plant_sim', 'mount_sim')
+        runner.start(
+            'acm_plant_sim',
+            'mount_sim',
+            '-p',
+            f'unit_seed:={args.unit}',
+            '-p',
+            f'ambient_temperature_c:={args.temperature}',
+        )
         runner.start('acm_estimator', 'estimator')
         runner.start(
             'acm_controller',

@@ -90,6 +90,7 @@ def _new_report(
         rpm_max=float(np.max(rpm)),
         run_up=float(np.ptp(rpm)) >= _RUNUP_RPM,
         late_or_gaps=gaps,
+        hardware=ctx.hardware,
         frame_s=cfg.frame_s,
         long_frame_s=cfg.long_frame_s,
     )

@@ -88,6 +88,8 @@ def main(args: list[str] | None = None) -> int:
         f'{fmt(rep.order_reduction_db, ".1f", " dB")}, RMS '
         f'{fmt(rep.rms_reduction_db, ".1f", " dB")}'
     )
+    if rep.hardware:
+        print(f'  simulated hardware (mount_sim): {rep.hardware}')
     for line in window_lines(rep):
         print(f'  {line}')
     return 0

@@ -30,6 +30,7 @@ FORCE_TOPIC = '/lab/transmitted_force'
 CAS_TOPIC = '/engine/cas'
 HARMONIC_TOPIC = '/acm/harmonic'
 COMMAND_TOPIC = '/acm/coil_command'
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
 #: Every file the report may write (a re-run removes those it no longer makes).
 OUTPUT_FILES = (
@@ -150,6 +151,8 @@ class BagReport:
     rpm_min: float
     rpm_max: float
     run_up: bool
+    #: The simulated hardware mount_sim ran (its /diagnostics), None if the bag does not say.
+    hardware: str | None = None
     firing_hz_off: float | None = None
     firing_hz_on: float | None = None
     order_off_n: float | None = None

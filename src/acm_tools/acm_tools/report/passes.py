@@ -27,6 +27,7 @@ from acm_tools.report.bands import third_octave_edges_hz
 from acm_tools.report.model import (
     CAS_TOPIC,
     COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
     FORCE_TOPIC,
     HARMONIC_TOPIC,
     THIRD_OCTAVE_CENTRES_HZ,
@@ -54,6 +55,8 @@ class BagContext:
     force_start_ns: int
     force_end_ns: int
     rate_hz: float  # force sample rate [Hz]
+    #: The simulated hardware mount_sim said it ran (its /diagnostics), None if not said.
+    hardware: str | None = None
 
 
 def _check_topics(src: BagSource) -> None:
@@ -85,9 +88,15 @@ class _SmallTopics:
         self.cas_rpm: list[float] = []
         self.h_rows: list[tuple] = []
         self.t_on_cmd: int | None = None
+        self.hardware: str | None = None
 
     def add(self, topic: str, m) -> None:
-        if topic == CAS_TOPIC:
+        if topic == DIAGNOSTICS_TOPIC:
+            for st in m.status:
+                if st.hardware_id == 'acm_mount':
+                    said = [kv.value for kv in st.values if kv.key == 'hardware']
+                    self.hardware = said[-1] if said else self.hardware
+        elif topic == CAS_TOPIC:
             self._cas(m)
         elif topic == HARMONIC_TOPIC:
             self._harmonic(m)
@@ -160,7 +169,9 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
     small = _SmallTopics(firing_order(cfg.cylinders))
     first_force = last_force = None
     topics = [
-        t for t in (CAS_TOPIC, HARMONIC_TOPIC, COMMAND_TOPIC, FORCE_TOPIC) if t in src.topics
+        t
+        for t in (CAS_TOPIC, HARMONIC_TOPIC, COMMAND_TOPIC, FORCE_TOPIC, DIAGNOSTICS_TOPIC)
+        if t in src.topics
     ]
     for msg in src.messages(topics):
         if msg.topic == FORCE_TOPIC:
@@ -181,7 +192,9 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
         raise MissingTopicError(
             f'{src.path}: no crank speed in {CAS_TOPIC} or valid {HARMONIC_TOPIC} messages'
         )
-    return BagContext(speed_t, speed_rpm, source, ref, small.t_on_cmd, start, end, rate)
+    return BagContext(
+        speed_t, speed_rpm, source, ref, small.t_on_cmd, start, end, rate, small.hardware
+    )
 
 
 # -- the switch-on --------------------------------------------------------------------------

@@ -41,7 +41,9 @@ bench: setup
 	  && acm-bench realtime --out $(OUT)/bench \
 	  && if [ "$$(id -u)" = 0 ]; then acm-bench realtime $(OUT)/bench/realtime/vehicle_idle_d \
 	       --fifo 10 --out $(OUT)/bench; else echo 'make bench: realtime --fifo needs root: skipped'; fi \
-	  && acm-bench memory --out $(OUT)/bench && acm-bench summary --out $(OUT)/bench \
+	  && acm-bench memory --out $(OUT)/bench && acm-bench hardware --out $(OUT)/bench \
+	  && acm-bench hardware --effects --on-s 10 --out $(OUT)/bench \
+	  && acm-bench summary --out $(OUT)/bench \
 	  && echo "make bench: results in $(OUT)/bench (summary.md); acm-bench readme --out $(OUT)/bench writes README.md's table"
 
 lint: setup

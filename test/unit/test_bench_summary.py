@@ -450,3 +450,51 @@ def test_the_controller_goal_shows_its_core_and_the_fifo_run_beside(tmp_path):
     (wall,) = [g for g in data['goals'] if g['goal'].startswith('wall-clock graph')]
     assert 'with SCHED_FIFO (priority 10): median 2.5 ms, p99 6.0 ms' in wall['measured']
     assert wall['met'] is False  # judged on the default scheduler's run
+
+
+def _hardware() -> dict:
+    from acm_tools.bench.hardware import summarise
+
+    rows = [
+        {
+            'mode': m,
+            'ambient_c': t,
+            'label': f'{m}{k}',
+            'firing_db_median': base + k,
+            'firing_db_worst': base + k - 3.0,
+            'collapsed_frames': int(base + k < 12.0),
+            'copper_loss_w': 20.0,
+            'copper_c_max': 60.0,
+            'headroom_v_min': 0.4,
+        }
+        for m, base in (('flux', 27.0), ('shaped', 10.0), ('fxlms', 30.0))
+        for t in (-20.0, 23.0)
+        for k in range(5)
+    ]
+    return {
+        'units': 5,
+        'first_seed': 0,
+        'temperatures_c': [-20.0, 23.0],
+        'drives': ['flux', 'shaped', 'fxlms'],
+        'on_s': 20.0,
+        'collapse_db': 10.0,
+        'rows': rows,
+        'summary': summarise(rows),
+    }
+
+
+def test_the_population_of_real_units_is_judged_and_heads_beside_the_ideal_plant(tmp_path):
+    (tmp_path / 'control.json').write_text(json.dumps(_control()))
+    (tmp_path / 'hardware.json').write_text(json.dumps(_hardware()))
+    text, data = summarize(tmp_path)
+    assert '## A population of real units' in text
+    flux = [g for g in data['goals'] if g['goal'].startswith('flux, 5 drawn units')]
+    assert len(flux) == 2 and all(g['met'] is False for g in flux)  # median 29 < 30 dB
+    assert 'median 29.0 dB, 10th percentile 27.4 dB, worst unit 27.0 dB' in flux[0]['measured']
+    beside = [g for g in data['goals'] if g['goal'].startswith('shaped, 5 drawn units')]
+    assert beside and all(g['met'] is None for g in beside)
+    lines = readme_table(tmp_path, commit='abc1234', day='2026-12-24').splitlines()
+    pop = [x for x in lines if '5 drawn units at 23 degC' in x]
+    assert len(pop) == 1
+    assert '| 29.0 / 27.4 / 27.0 dB; 0 of 5 | 12.0 / 10.4 / 10.0 dB; 2 of 5 |' in pop[0]
+    assert 'ideal plant' in lines[-1]

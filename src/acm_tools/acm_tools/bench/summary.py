@@ -37,6 +37,7 @@ from acm_tools.bench.summary_goals import (
     control_goals,
     estimator_goals,
     firing_db,
+    hardware_goals,
     mode_result,
     orders_goals,
     pullin_goal,
@@ -157,6 +158,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     msgs = _load(folder, 'messages.json')
     prof = _load(folder, 'profile.json')
     orders = _load(folder, 'orders.json')
+    hw = _load(folder, 'hardware.json')
     goals: list = []
     md = [
         '# ACM benchmark summary',
@@ -176,6 +178,7 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
         ('memory.json', mem),
         ('pullin.json', pull),
         ('orders.json', orders),
+        ('hardware.json', hw),
     )
     missing = [n for n, d in expected if d is None]
     if c:
@@ -187,6 +190,11 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
         pullin_goal(pull, goals)
     if orders:
         orders_goals(orders, goals)
+    if hw:
+        from acm_tools.bench.hardware import population_table
+
+        md += ['## A population of real units (`acm-bench hardware`)', '', population_table(hw)]
+        hardware_goals(hw, goals)
     if st:
         rows = st['rows']
         bad = [r['frequency_hz'] for r in rows if not r['meets_goal']]
@@ -440,6 +448,16 @@ def readme_table(
             )
         elif p in c:
             row(f'firing order, {p}', '-', [point(p, m) for m in modes], '>= 25 dB')
+    hw = _load(folder, 'hardware.json')
+    for s in _population_rows(hw):
+        row(
+            f'firing order at idle, {hw["units"]} drawn units at {s[0]:g} degC (every hardware '
+            f'effect on, {hw["on_s"]:g} s each): median / 10th percentile / worst unit; '
+            'units with a 1 s frame < 10 dB',
+            '-',
+            s[1],
+            '>= 30 / 25 / 20 dB, none',
+        )
     if pull:
         k = contact_counts(pull)
 
@@ -455,9 +473,31 @@ def readme_table(
     lines += [
         '',
         f'Commit {commit or _commit()}, {day or datetime.date.today().isoformat()} '
-        '(`acm-bench control`, `acm-bench pullin`, `acm-bench summary`).',
+        '(`acm-bench control`, `acm-bench pullin`'
+        + (', `acm-bench hardware`' if hw else '')
+        + ', `acm-bench summary`). The rows without drawn units are the ideal plant (the '
+        "datasheet unit, the controller's own model).",
     ]
     return '\n'.join(lines) + '\n'
+
+
+def _population_rows(hw: dict | None) -> list[tuple[float, list[str]]]:
+    """Per temperature of ``acm-bench hardware``: the cells of flux, shaped and FxLMS."""
+    if not hw:
+        return []
+    out = []
+    for t in hw['temperatures_c']:
+        cells = []
+        for m in (DEFAULT, CURRENT, 'fxlms'):
+            s = next((x for x in hw['summary'] if x['mode'] == m and x['ambient_c'] == t), None)
+            cells.append(
+                '-'
+                if s is None
+                else f'{s["median_db"]:.1f} / {s["p10_db"]:.1f} / {s["worst_unit_db"]:.1f} dB; '
+                f'{s["units_collapsed"]} of {s["units"]}'
+            )
+        out.append((t, cells))
+    return out
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:

@@ -39,6 +39,37 @@ RUNUP = 'run-up 800-3000 rpm'
 ROBUST = ('idle, plant +10 %', 'idle, plant -10 %', 'idle, 12 V supply')
 
 
+def hardware_goals(hw: dict, goals: list) -> None:
+    """The population's goals (``acm-bench hardware``), the flux drive sensorless: median
+    unit >= 30 dB, 10th percentile >= 25 dB, no unit below 20 dB, no collapse, at each
+    temperature; the shaped drive and FxLMS beside it, not judged."""
+    for s in hw['summary']:
+        text = (
+            f'median {s["median_db"]:.1f} dB, 10th percentile {s["p10_db"]:.1f} dB, worst '
+            f'unit {s["worst_unit_db"]:.1f} dB ({s["worst_unit"]}), worst frame '
+            f'{s["worst_frame_db"]:.1f} dB, {s["units_collapsed"]} of {s["units"]} units '
+            f'collapsed; copper {s["copper_loss_w_median"]:.1f} W, <= {s["copper_c_max"]:.0f} '
+            f'degC; supply headroom >= {s["headroom_v_min"]:.2f} V'
+        )
+        judged = s['mode'] == 'flux'
+        add_goal(
+            goals,
+            f'{s["mode"]}, {s["units"]} drawn units at {s["ambient_c"]:g} degC (every hardware '
+            'effect on): median >= 30 dB, 10th percentile >= 25 dB, none < 20 dB, no collapse'
+            if judged
+            else f'{s["mode"]}, {s["units"]} drawn units at {s["ambient_c"]:g} degC (beside it)',
+            text,
+            (
+                s['median_db'] >= 30.0
+                and s['p10_db'] >= 25.0
+                and s['worst_unit_db'] >= 20.0
+                and s['units_collapsed'] == 0
+            )
+            if judged
+            else None,
+        )
+
+
 def add_goal(rows: list, what: str, measured: str, met: bool | None) -> None:
     """Append the goal ``what`` with its ``measured`` text and verdict (None: not judged)."""
     rows.append({'goal': what, 'measured': measured, 'met': None if met is None else bool(met)})

@@ -198,48 +198,151 @@ def test_sensed_orders_off_the_design_period_are_bounded_not_planned():
     assert replace(sensed).scaled(0.5).sensed_envelope_m() == pytest.approx(20e-6)
 
 
-def test_a_driven_block_no_free_runner_fits_takes_the_margin_to_the_poles(act):
-    """Coils that disagree on the runner while the magnet pulls hard: contact, not noise."""
-    k_eq14 = runner_stiffness_eq14(load_mount_params())
-    crank = CrankReference(0, 0.0, 80.0)
-
-    def sensing():
-        sen = RunnerSensing(
-            act,
-            orders=(0.0,),
-            learning_s=0.1,
-            margin=0.8,
-            hold_s=0.05,
-            prior_m=150e-6,
-            fast_margin=1.2,
-            alarm_stiffness_n_per_m=0.25 * k_eq14,
+def _alarm_sensing(act, *, blocks: int = 5):
+    """A sensing with the controller's alarm rule that has followed a centred runner."""
+    sen = RunnerSensing(
+        act,
+        orders=(0.0,),
+        learning_s=0.1,
+        margin=0.8,
+        hold_s=0.05,
+        prior_m=150e-6,
+        fast_margin=1.2,
+        alarm_stiffness_n_per_m=0.25 * runner_stiffness_eq14(load_mount_params()),
+    )
+    for k in range(blocks):
+        v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, k * BLOCK / FS, BLOCK)
+        sen.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
+        assert sen.on_sense(
+            round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2, active=True, crank=CRANK
         )
-        for k in range(5):
-            v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, k * BLOCK / FS, BLOCK)
-            sen.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
-            assert sen.on_sense(
-                round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank
-            )
-        return sen
+    return sen
 
+
+CRANK = CrankReference(0, 0.0, 80.0)
+
+
+def test_coils_that_disagree_without_contact_are_unexplained_not_an_alarm(act):
+    """Coils that disagree on the runner while the magnet pulls hard, no gap closed: unsensed."""
+    k_eq14 = runner_stiffness_eq14(load_mount_params())
     t0 = 5 * BLOCK / FS
     v1, _, i1, _, _ = _coils(act, lambda t: 0.0 * t, t0, BLOCK)
     _, v2, _, i2, _ = _coils(act, lambda t: 0.0 * t + 400e-6, t0, BLOCK)  # coil 2 disagrees
     v1, v2, i1, i2 = (2.0 * a for a in (v1, v2, i1, i2))  # the coil law is linear in i
-    strong = sensing()
-    assert magnetic_stiffness(act, i1, i2, 0.0).max() > 0.25 * k_eq14
-    assert not strong.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=crank)
-    assert strong.observer.refusal in ('residual', 'jump')
-    assert strong.alarm_blocks == 1
-    assert strong.deviation_m == pytest.approx(1.2 * act.travel_m)
-    # The same disagreement with a quarter of the current is a weak fit, not contact.
-    weak = sensing()
-    assert magnetic_stiffness(act, i1 / 4, i2 / 4, 0.0).max() < 0.25 * k_eq14
-    assert not weak.on_sense(
-        round(t0 * 1e9), FS, v1 / 4, v2 / 4, i1 / 4, i2 / 4, active=True, crank=crank
+    for scale in (1.0, 0.25):  # strong and weak
+        sen = _alarm_sensing(act)
+        a = [x * scale for x in (v1, v2, i1, i2)]
+        assert (magnetic_stiffness(act, a[2], a[3], 0.0).max() > 0.25 * k_eq14) == (scale == 1)
+        assert not sen.on_sense(round(t0 * 1e9), FS, *a, active=True, crank=CRANK)
+        assert sen.observer.refusal in ('residual', 'jump')
+        assert sen.alarm_blocks == 0 and sen.unexplained_blocks == 1
+        assert sen.deviation_m == pytest.approx(1.2 * 150e-6)  # back to the prior
+    # Both gaps are open: neither coil's incremental inductance is far from L_0.
+    assert sen.last_contact_ratio == pytest.approx(1.0, abs=0.1)
+    # Without the contact test (contact_gap_m 0) the rule before it: strong ones alarm.
+    old = _alarm_sensing(act)
+    old.contact_gap_m = 0.0
+    assert not old.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=CRANK)
+    assert old.alarm_blocks == 1
+    assert old.deviation_m == pytest.approx(1.2 * act.travel_m)
+
+
+@pytest.mark.parametrize('pole', [+1, -1])
+def test_a_runner_on_a_pole_is_confirmed_as_contact_and_takes_the_margin_to_the_poles(act, pole):
+    """The runner slams onto a pole and stays: that coil's inductance is 15 L_0 (gap g_min)."""
+    sen = _alarm_sensing(act)
+    x_pole = pole * act.travel_m
+    for k in range(5, 10):
+        t0 = k * BLOCK / FS
+        v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t + x_pole, t0, BLOCK)
+        sen.note_window(round(t0 * 1e9), FS, np.zeros(BLOCK))
+        assert not sen.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=CRANK)
+        assert sen.observer.refusal in ('residual', 'jump', 'beyond_poles')
+        assert sen.deviation_m == pytest.approx(1.2 * act.travel_m)
+    assert sen.alarm_blocks == 5 and sen.unexplained_blocks == 0
+    slopes = sen.observer.incremental_inductance_h() / act.coil_inductance_h
+    on, off = (0, 1) if pole > 0 else (1, 0)
+    g_on, g_off = act.min_gap_m, 2 * act.nominal_gap_m - act.min_gap_m
+    assert slopes[on] == pytest.approx(act.nominal_gap_m / g_on, rel=0.03)
+    assert slopes[off] == pytest.approx(act.nominal_gap_m / g_off, rel=0.03)
+
+
+@pytest.mark.parametrize('error', ['sense offset 50 mA', 'coil constant 10 %'])
+def test_a_sensor_or_coil_error_the_fit_refuses_is_unexplained_not_contact(act, error):
+    """What the gap fit cannot explain, with the runner free, never raises the margin to the
+    travel: a 50 mA current-sense offset, or a coil constant 10 % off the parameters'."""
+    offset = 0.05 if error.startswith('sense') else 0.0
+    model = act if offset else replace(act, pole_area_m2=act.pole_area_m2 / 1.1)
+    sen = RunnerSensing(
+        model,
+        orders=(0.0,),
+        learning_s=0.1,
+        margin=0.8,
+        hold_s=0.05,
+        prior_m=150e-6,
+        fast_margin=1.2,
+        alarm_stiffness_n_per_m=0.25 * runner_stiffness_eq14(load_mount_params()),
     )
-    assert weak.alarm_blocks == 0
-    assert weak.deviation_m == pytest.approx(1.2 * 150e-6)
+    peak = 0.0
+    for k in range(40):
+        t0 = k * BLOCK / FS
+        v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, t0, BLOCK)
+        sen.note_window(round(t0 * 1e9), FS, np.zeros(BLOCK))
+        sen.on_sense(round(t0 * 1e9), FS, v1, v2, i1 + offset, i2, active=True, crank=CRANK)
+        peak = max(peak, sen.deviation_m)
+    refused = sum(sen.refused_blocks.get(w, 0) for w in ('residual', 'jump', 'beyond_poles'))
+    assert refused >= 1, sen.refused_blocks  # the fit does refuse some
+    assert sen.unexplained_blocks == refused and sen.alarm_blocks == 0
+    assert peak < 0.5 * act.travel_m
+
+
+def test_the_planner_gets_the_sensed_coil_resistance_after_a_hot_coil_run(act):
+    """Coils 25 % hotter than the datasheet's: the planner plans with the sensed R."""
+    from acm_controller.core.controller import Controller, ControllerSettings
+
+    hot = 1.25 * act.coil_resistance_ohm
+    ctl = Controller(ControllerSettings(), load_mount_params(), act)
+    off = Controller(replace(ControllerSettings(), sensed_coil_planning=False))
+    assert ctl.planning_actuator() is ctl.actuator  # nothing sensed yet: nominal
+    for k in range(80):
+        v1, v2, i1, i2, _ = _coils(act, _runner, k * BLOCK / FS, BLOCK, r_ohm=hot)
+        for c in (ctl, off):
+            c.sensing.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
+            c.on_coil_sense(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
+        if k == 10:
+            assert ctl.planning_actuator().coil_resistance_ohm == act.coil_resistance_ohm
+    plan = ctl.planning_actuator()
+    assert plan.coil_resistance_ohm == pytest.approx(hot, rel=0.02)
+    assert plan.flux_constant_h_m == pytest.approx(act.flux_constant_h_m, rel=0.01)
+    assert off.planning_actuator().coil_resistance_ohm == act.coil_resistance_ohm
+
+
+@pytest.mark.slow  # the batch loop
+def test_the_planner_follows_the_copper_of_a_warming_unit():
+    """Batch loop, a unit whose copper starts warm and heats up: the planner's R is the
+    plant's, within 3 %, and the flux drive keeps its reduction."""
+    from acm_controller.core.controller import ControllerSettings
+    from acm_estimator.core.gain_map import load_gain_map
+    from acm_estimator.node import default_gain_map_file
+    from acm_plant_sim.core.engine import EngineSettings
+    from acm_plant_sim.core.hardware import draw_unit
+    from acm_tools.loop import run_loop
+
+    unit = draw_unit(0, ambient_c=23.0).only(['thermal', 'coil_resistance'])
+    res = run_loop(
+        engine=EngineSettings(),
+        mode='flux',
+        enable_at_s=1.0,
+        duration_s=4.0,
+        gain_map=load_gain_map(default_gain_map_file()),
+        controller=ControllerSettings(),
+        unit=unit,
+    )
+    ctl, plant = res.parts['controller'], res.parts['plant']
+    true_r = max(plant.coil_resistance_ohm(4_000_000_000))
+    assert true_r > 1.1 * ctl.actuator.coil_resistance_ohm  # warm indeed
+    assert ctl.planning_actuator().coil_resistance_ohm == pytest.approx(true_r, rel=0.03)
+    assert ctl.sensing.alarm_blocks == 0 and res.end_stop_steps == 0
 
 
 def test_observer_says_why_it_sensed_nothing(act):

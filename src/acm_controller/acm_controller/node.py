@@ -252,6 +252,15 @@ class _CommandNode(Node):
             )
         self._senses = later
 
+    def _planning_coil(self) -> str:
+        """The coil resistance and coil constant the drives plan with, and whence."""
+        plan = self.core.planning_actuator()
+        whence = 'nominal' if plan is self.core.actuator else 'sensed'
+        return (
+            f'{whence}: R {plan.coil_resistance_ohm:.3f} ohm, '
+            f'L0 g0 {plan.flux_constant_h_m * 1e6:.3f} uH m'
+        )
+
     def sensing_diagnostics(self) -> dict[str, object]:
         sen = self.core.sensing
         if sen is None:
@@ -266,8 +275,12 @@ class _CommandNode(Node):
             'sensed_runner_um': ' '.join(
                 f'{k:g}:{abs(z) * 1e6:.1f}' for k, z in zip(sen.orders, sen.runner_m, strict=True)
             ),
-            # Driven blocks no free runner fitted: taken as the runner on a pole face.
+            # Driven blocks no free runner fitted whose coil inductance confirmed the
+            # runner on a pole face (the margin becomes the travel) ...
             'pole_contact_alarms': sen.alarm_blocks,
+            # ... and those without that confirmation, taken as unsensed.
+            'unexplained_sense_blocks': sen.unexplained_blocks,
+            'planning_coil': self._planning_coil(),
             'sense_blocks_refused': ' '.join(
                 f'{k}:{v}' for k, v in sorted(sen.refused_blocks.items())
             )

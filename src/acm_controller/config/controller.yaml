@@ -58,6 +58,13 @@ controller:
     # m, missed motion assumed until the runner has been sensed for deviation_hold_s (and
     # always, with runner_sensing false)
     deviation_prior_m: 0.00015
+    # m, a driven block no free runner fits is the runner on a pole only when a coil's
+    # incremental inductance exceeds L_0 g_0 / contact_gap_m (g_0 / 4): the margin becomes
+    # the whole travel; otherwise the block counts as unsensed (0: every strong one alarms)
+    contact_gap_m: 0.000375
+    # -, plan with the coil resistance and coil constant the runner sensing has fitted
+    # (bounded to +-50 % of nominal; the nominal values until it has converged)
+    sensed_coil_planning: true
     force_rise_n_per_s: 250.0  # N/s, fastest rise of the commanded force amplitude (tip-in)
     mount_params_file: ''  # -, mount parameter YAML (Table 2 layout); '' = shipped Table 2
     actuator_params_file: ''  # -, actuator parameter YAML (Table 3 layout); '' = shipped Table 3

@@ -50,6 +50,12 @@ magnet pulls with less than a quarter of the runner's restoring stiffness the
 fits fail for want of current (the force taken down after an alarm), and
 taking those for contact would hold the force down for good."""
 
+_COIL_BOUND = 0.5
+"""The planner takes a fitted coil resistance and coil constant within this share of nominal."""
+
+_COIL_REDESIGN = 0.02
+"""A planning R or C that moved by more than this share since a design makes a new one."""
+
 S = TypeVar('S', bound=ControllerSettings)
 """The settings type of a controller."""
 
@@ -145,11 +151,15 @@ class CommandCore(Generic[S]):
         'deviation_fast_margin',
         'deviation_hold_s',
         'deviation_prior_m',
+        'contact_gap_m',
         'actuator_params_file',
     )
 
     def _init_sensing(self) -> None:
         self.sensing = self._new_sensing(self._settings)
+        self._plan_act: tuple[ActuatorParams, ActuatorParams] | None = None  # (nominal, plan)
+        self._design_act: ActuatorParams | None = None  # what the current drive's design used
+        self._flux_design_act: ActuatorParams | None = None  # and the flux drive's
         self._flux_design = None
         self._flux_design_for = None
         self._flux_design_dev = 0.0
@@ -173,6 +183,48 @@ class CommandCore(Generic[S]):
             prior_m=s.deviation_prior_m,
             fast_margin=s.deviation_fast_margin,
             alarm_stiffness_n_per_m=_ALARM_STIFFNESS * runner_stiffness_eq14(self.mount),
+            contact_gap_m=s.contact_gap_m,
+        )
+
+    def planning_actuator(self) -> ActuatorParams:
+        """The actuator parameters the drives plan with.
+
+        The datasheet's, but with ``sensed_coil_planning`` and a converged runner
+        sensing (:meth:`~acm_controller.core.runner_sense.RunnerSensing.sensed_coil`)
+        the fitted coil resistance and coil constant (``Lambda = L_0 g_0``, through
+        the pole area), each bounded to :data:`_COIL_BOUND` of nominal: a warm coil
+        needs more voltage, a larger pole area less flux for the same force.
+        """
+        act = self.actuator
+        fitted = None
+        if self.sensing is not None and self._settings.sensed_coil_planning:
+            fitted = self.sensing.sensed_coil()
+        if fitted is None:
+            return act
+        lo, hi = 1.0 - _COIL_BOUND, 1.0 + _COIL_BOUND
+        r_nom, c_nom = act.coil_resistance_ohm, act.flux_constant_h_m
+        r = float(np.clip(fitted[0], lo * r_nom, hi * r_nom))
+        c = float(np.clip(fitted[1], lo * c_nom, hi * c_nom))
+        plan = self._plan_act
+        if (
+            plan is not None
+            and plan[0] is act
+            and plan[1].coil_resistance_ohm == r
+            and plan[1].flux_constant_h_m == c
+        ):
+            return plan[1]
+        sensed = replace(act, coil_resistance_ohm=r, pole_area_m2=act.pole_area_m2 * c / c_nom)
+        self._plan_act = (act, sensed)
+        return sensed
+
+    @staticmethod
+    def _coil_moved(a: ActuatorParams | None, b: ActuatorParams) -> bool:
+        """True when ``b``'s R or Lambda is more than :data:`_COIL_REDESIGN` from ``a``'s."""
+        if a is None:
+            return True
+        return (
+            abs(b.coil_resistance_ohm / a.coil_resistance_ohm - 1.0) > _COIL_REDESIGN
+            or abs(b.flux_constant_h_m / a.flux_constant_h_m - 1.0) > _COIL_REDESIGN
         )
 
     def on_coil_sense(
@@ -234,13 +286,17 @@ class CommandCore(Generic[S]):
         self._slew = (start_ns, amplitude_n * gain0 * factor)
         return factor
 
-    def _ensure_design(self, ph: ForcePhasors, options: DriveOptions) -> DriveDesign:
+    def _ensure_design(
+        self, ph: ForcePhasors, options: DriveOptions, actuator: ActuatorParams
+    ) -> DriveDesign:
         previous_for = self._design_for
         change = options.runner_deviation_m - self._design_deviation_m
         if change > _DEVIATION_TOL_M or -change > _DEVIATION_RELAX_M:
             previous_for = None  # a wider margin at once; a narrower one in steps
+        if self._coil_moved(self._design_act, actuator):
+            previous_for = None
         design = cached_design(
-            self.actuator,
+            actuator,
             self.mount,
             ph,
             self._settings,
@@ -252,6 +308,7 @@ class CommandCore(Generic[S]):
             # A new design: later requests are compared with what it was made for.
             self._design_for = ph
             self._design_deviation_m = options.runner_deviation_m
+            self._design_act = actuator
         self._design = design
         return design
 
@@ -270,6 +327,7 @@ class CommandCore(Generic[S]):
         """The flux drive's window: sensed, designed (cached), slew-limited, built."""
         s = self._settings
         ph = self._sensed(ph)
+        act = self.planning_actuator()
         dev = self.sensing.deviation_m if self.sensing is not None else s.deviation_prior_m
         design = self._flux_design
         if (
@@ -277,9 +335,10 @@ class CommandCore(Generic[S]):
             or self._flux_design_for is None
             or not design_is_reusable(self._flux_design_for, ph)
             or abs(dev - self._flux_design_dev) > 20e-6
+            or self._coil_moved(self._flux_design_act, act)
         ):
             design = design_flux_drive(
-                self.actuator,
+                act,
                 ph,
                 supply_voltage_v=s.supply_voltage_v,
                 voltage_margin=s.flux_voltage_margin,
@@ -288,6 +347,7 @@ class CommandCore(Generic[S]):
                 sample_rate_hz=s.sample_rate_hz,
             )
             self._flux_design, self._flux_design_for, self._flux_design_dev = design, ph, dev
+            self._flux_design_act = act
         cap = 1.0
         if design.saturated:  # a reused limited design: never beyond what it was made for
             a_for = float(np.sum(np.abs(self._flux_design_for.actuator_n)))
@@ -296,7 +356,7 @@ class CommandCore(Generic[S]):
         gain = gain * cap
         gain = gain * self._slew_factor(start, design.reference_amplitude_n, float(gain[0]))
         fw = flux_window(
-            self.actuator,
+            act,
             ph,
             crank,
             design,
@@ -414,11 +474,12 @@ class CommandCore(Generic[S]):
             )
         ph = self._sensed(ph)
         options = self._options()
-        design = self._ensure_design(ph, options)
+        act = self.planning_actuator()
+        design = self._ensure_design(ph, options, act)
         gain = gain * self._cap_factor(ph, design)
         gain = gain * self._slew_factor(start, design.reference_amplitude_n, float(gain[0]))
         return build_command(
-            self.actuator,
+            act,
             self.mount,
             ph,
             crank,

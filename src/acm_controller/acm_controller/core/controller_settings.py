@@ -269,6 +269,27 @@ class ControllerSettings:
             'missed runner motion assumed until the runner has been sensed for deviation_hold_s'
         ),
     )
+    contact_gap_m: float = setting(
+        0.375e-3,
+        unit='m',
+        low=0.0,
+        high=1.5e-3,
+        description=(
+            'runner sensing: a driven block no free runner fits is the runner on a pole only '
+            'when a coil inductance says its gap is below this (incremental inductance above '
+            'L_0 g_0 / contact_gap_m): the margin then becomes the whole travel; otherwise the '
+            'block counts as unsensed (0: no such test, every strong refused block alarms)'
+        ),
+    )
+    sensed_coil_planning: bool = setting(
+        True,
+        unit='',
+        description=(
+            'plan with the coil resistance and coil constant the runner sensing has fitted '
+            '(each within 50 % of nominal; the nominal values until the sensing has '
+            'converged, and without runner sensing)'
+        ),
+    )
     force_rise_n_per_s: float = setting(
         250.0,
         unit='N/s',

@@ -54,7 +54,13 @@ _LEARN_LIMIT_M = 600e-6  # [m] a block missing the plan by more than this is not
 _JUMP_M = 50e-6  # [m] largest runner step between blocks (the runner has mass)
 _MAX_RESIDUAL_M = 20e-6  # [m] RMS disagreement of the two gaps beyond which a fit is refused
 _NOT_FOLLOWED = ('residual', 'jump', 'beyond_poles')
-"""Refusals of a driven block that mean the runner is not where a free runner can be."""
+"""Refusals of a driven block: no free runner fits it (the runner on a pole, or a coil or
+sensor the gap fit cannot explain: which one, the contact test decides)."""
+_CONVERGED_FITS = 30  # [1] fitted blocks before the fitted R and C are offered to the planner
+_HEALTH_BLOCKS = 50  # [1] recent driven blocks over which the fit's health is judged
+_HEALTH_REFUSED = 0.1  # [1] largest share of them refused as unexplained or contact
+_CONTACT_SWING_A = 0.05  # [A] smallest RMS current variation of a coil whose slope is judged
+_CONTACT_MIN_SAMPLES = 32  # [1] fewest samples of a block for the contact test
 
 
 @dataclass(frozen=True)
@@ -129,6 +135,9 @@ class RunnerObserver:
         self._next_ns: int | None = None
         self._last_x: float | None = None
         self._r = np.full(2, actuator.coil_resistance_ohm)
+        self._block: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (lam, q, i)
+        #: Blocks whose gap fit was taken into the resistances and the coil constant.
+        self.fits = 0
         #: Why the last :meth:`update` sensed nothing: '' (it did), 'malformed',
         #: 'current' (a coil below the sensing current), 'residual' (the coils
         #: disagree), 'jump' (the runner would jump between blocks).
@@ -162,6 +171,7 @@ class RunnerObserver:
             or any(a.size != n or not np.all(np.isfinite(a)) for a in arrays)
         ):
             self.reset()
+            self._block = None
             self.refusal = 'malformed'
             return None
         v = np.vstack(arrays[:2])
@@ -185,6 +195,7 @@ class RunnerObserver:
         lam = np.empty_like(v)
         q = np.empty_like(v)
         nk.integrate_flux(v, i, dt, r, flux0, lam, q)
+        self._block = (lam, q, i)
         self._pending = (v[:, -1].copy(), i[:, -1].copy())
         self._next_ns = int(start_ns) + round(n * 1e9 / rate)
         used = np.count_nonzero((i[0] > self.min_current_a) & (i[1] > self.min_current_a))
@@ -200,20 +211,7 @@ class RunnerObserver:
             self.refusal = 'residual'
             return None
         dr, dc = p[2:4], float(p[4])
-        # The coil resistances follow the fitted drift slowly (copper warms up).
-        r_nom = self.actuator.coil_resistance_ohm
-        step = np.clip(_R_GAIN * dr, -_R_STEP * r_nom, _R_STEP * r_nom)
-        self._r = np.clip(r + step, 0.5 * r_nom, 2.0 * r_nom)
-        c_nom = self.actuator.coil_inductance_h * self.actuator.nominal_gap_m
         c_block = self._c * (1.0 + dc)
-        self._c = float(
-            np.clip(
-                self._c
-                + np.clip(_R_GAIN * (c_block - self._c), -_R_STEP * c_nom, _R_STEP * c_nom),
-                0.5 * c_nom,
-                2.0 * c_nom,
-            )
-        )
         x = np.empty(n)
         flux_end = np.empty(2)
         nk.runner_positions(
@@ -233,11 +231,27 @@ class RunnerObserver:
             first, last = float(x[finite[0]]), float(x[finite[-1]])
             if self._last_x is not None and abs(first - self._last_x) > _JUMP_M:
                 # The runner cannot jump between blocks: this fit found the wrong flux
-                # constants (a coil nearly unpowered for long). Start again.
+                # constants (a coil nearly unpowered for long). Start again, and learn no
+                # resistance or coil constant from it.
                 self.reset()
                 self.refusal = 'jump'
                 return None
             self._last_x = last
+        # The coil resistances follow the fitted drift slowly (copper warms up), and so
+        # does the coil constant.
+        self.fits += 1
+        r_nom = self.actuator.coil_resistance_ohm
+        step = np.clip(_R_GAIN * dr, -_R_STEP * r_nom, _R_STEP * r_nom)
+        self._r = np.clip(r + step, 0.5 * r_nom, 2.0 * r_nom)
+        c_nom = self.actuator.coil_inductance_h * self.actuator.nominal_gap_m
+        self._c = float(
+            np.clip(
+                self._c
+                + np.clip(_R_GAIN * (c_block - self._c), -_R_STEP * c_nom, _R_STEP * c_nom),
+                0.5 * c_nom,
+                2.0 * c_nom,
+            )
+        )
         self.refusal = ''
         return RunnerTrack(int(start_ns), rate, x, resid)
 
@@ -245,6 +259,43 @@ class RunnerObserver:
     def resistance_ohm(self) -> tuple[float, float]:
         """The coil resistances the observer currently uses [ohm]."""
         return float(self._r[0]), float(self._r[1])
+
+    @property
+    def coil_constant_h_m(self) -> float:
+        """The coil constant ``C = L_0 g_0`` the observer has fitted [H m] (the flux constant)."""
+        return float(self._c)
+
+    def incremental_inductance_h(self) -> np.ndarray:
+        """Each coil's incremental inductance ``d lambda / d i`` over the last block [H].
+
+        The gap fit is not needed: per coil, the block's integrated flux linkage is
+        regressed on ``[1, i, q]`` (q the charge since the block start). The constant
+        absorbs the unknown integration constant and, with the current, a current-sense
+        offset; the charge absorbs a resistance error (the flux drifts by ``dR q``). The
+        slope is ``C / g`` for a runner at rest in gap ``g`` (``L(g) = L_0 g_0 / g``): a
+        runner on pole k makes coil k's many times ``L_0``, whatever the sensor offsets
+        or a coil constant a few per cent off. NaN for a coil whose current varies by less
+        than :data:`_CONTACT_SWING_A` (RMS) over the block, and for both coils when the last
+        update integrated no block (malformed, or too short).
+        """
+        out = np.full(2, math.nan)
+        if self._block is None:
+            return out
+        lam, q, i = self._block
+        n = lam.shape[1]
+        if n < _CONTACT_MIN_SAMPLES:
+            return out
+        for k in range(2):
+            ik = i[k] - np.mean(i[k])
+            swing = float(np.sqrt(np.mean(ik * ik)))
+            if not swing >= _CONTACT_SWING_A:
+                continue
+            qk = q[k] - np.mean(q[k])
+            qs = float(np.sqrt(np.mean(qk * qk))) or 1.0
+            a = np.column_stack((ik / swing, qk / qs))
+            coef, *_ = np.linalg.lstsq(a, lam[k] - np.mean(lam[k]), rcond=None)
+            out[k] = float(coef[0]) / swing
+        return out
 
     def _fit(self, lam: np.ndarray, q: np.ndarray, i: np.ndarray, p: np.ndarray) -> float:
         """Fit the flux offsets, resistance errors and C that make the gaps complementary.
@@ -307,13 +358,22 @@ class RunnerSensing:
         Missed motion assumed before the runner has been sensed for ``hold_s``
         [m]: the margin starts at ``margin * prior_m`` and the sensed peaks
         replace it.
+    contact_gap_m : float, optional
+        The contact test of a driven block that no free runner fits (the coils
+        disagree, the runner would jump or lie beyond the poles): a coil whose
+        incremental inductance (:meth:`RunnerObserver.incremental_inductance_h`)
+        exceeds ``L_0 g_0 / contact_gap_m`` has a gap below this [m], so the
+        runner is on (or slamming into) that coil's pole: its missed motion
+        counts as the whole travel, which takes the force down at once
+        (:attr:`alarm_blocks`). A refused block without that confirmation is a
+        residual the coil model cannot explain (a current-sense offset, a coil
+        constant off, iron the model lacks): it counts as unsensed
+        (:attr:`unexplained_blocks`), the margin going back towards the prior.
+        Default ``g_0 / 4``; 0: no contact test, the rule before it (next).
     alarm_stiffness_n_per_m : float
-        A driven block that no free runner fits (the coils disagree, the
-        runner would jump or lie beyond the poles) while the magnetic
-        stiffness of its currents at the nominal gap exceeds this [N/m] means
-        the runner is on a pole face or slamming into one: its missed motion
-        counts as the whole travel, which takes the force down at once. Weaker
-        blocks that do not fit count as unsensed (0: every such block alarms).
+        Only with ``contact_gap_m`` 0: a refused driven block alarms when the
+        magnetic stiffness of its currents at the nominal gap exceeds this
+        [N/m] (0: every refused block alarms).
     """
 
     def __init__(
@@ -327,6 +387,7 @@ class RunnerSensing:
         prior_m: float = 0.0,
         fast_margin: float = 0.0,
         alarm_stiffness_n_per_m: float = 0.0,
+        contact_gap_m: float | None = None,
     ) -> None:
         self.observer = RunnerObserver(actuator)
         self.orders = np.asarray(tuple(orders), dtype=float)
@@ -337,8 +398,21 @@ class RunnerSensing:
         self.runner_m = np.zeros(self.orders.size, dtype=complex)
         self.prior_m = float(prior_m)
         self.alarm_stiffness_n_per_m = float(alarm_stiffness_n_per_m)
-        #: Driven blocks taken as the runner on (or slamming into) a pole face.
+        self.contact_gap_m = float(
+            0.25 * actuator.nominal_gap_m if contact_gap_m is None else contact_gap_m
+        )
+        if not (math.isfinite(self.contact_gap_m) and self.contact_gap_m >= 0.0):
+            raise InputError(f'contact gap must be >= 0 m, got {contact_gap_m!r}')
+        #: Driven blocks the contact test confirmed as the runner on (or slamming into) a
+        #: pole face.
         self.alarm_blocks = 0
+        #: Driven blocks no free runner fits, without contact: taken as unsensed.
+        self.unexplained_blocks = 0
+        # The last driven blocks the observer fitted (True) or refused as not followed.
+        self._health: deque[bool] = deque(maxlen=_HEALTH_BLOCKS)
+        #: The largest incremental inductance of the last block tested for contact,
+        #: over L_0 [1] (NaN: not tested, or no coil's current varied enough).
+        self.last_contact_ratio = math.nan
         # Held blocks, oldest first: their durations [s] and peak residuals [m].
         self._durations: deque[float] = deque()
         self._peaks: deque[float] = deque()
@@ -380,6 +454,39 @@ class RunnerSensing:
             0.0,
         )
         return float(np.max(k))
+
+    def sensed_coil(self) -> tuple[float, float] | None:
+        """The fitted coil resistance [ohm] (the larger coil's) and coil constant [H m].
+
+        None until the gap fit has been taken :data:`_CONVERGED_FITS` times (the
+        resistance follows at most 3 % a block, so that is well past its settling),
+        and while more than :data:`_HEALTH_REFUSED` of the last :data:`_HEALTH_BLOCKS`
+        driven blocks were refused as not followed (a fit that keeps failing also
+        teaches wrong constants in the blocks it takes); otherwise the last values,
+        which an unsensed spell keeps (the copper's temperature changes over minutes).
+        """
+        obs = self.observer
+        if obs.fits < _CONVERGED_FITS or not self._health:
+            return None
+        refused = self._health.count(False) / len(self._health)
+        if refused > _HEALTH_REFUSED:
+            return None  # the fit is refused too often to be trusted
+        return max(obs.resistance_ohm), obs.coil_constant_h_m
+
+    def _contact(self, current_1_a, current_2_a) -> bool:
+        """True when the last block's coils confirm the runner on a pole (contact test).
+
+        Without the test (``contact_gap_m`` 0) the rule before it: a block whose currents'
+        stiffness exceeds ``alarm_stiffness_n_per_m``.
+        """
+        if self.contact_gap_m <= 0.0:
+            return self._block_stiffness(current_1_a, current_2_a) > self.alarm_stiffness_n_per_m
+        act = self.observer.actuator
+        slopes = self.observer.incremental_inductance_h()
+        slopes = slopes[np.isfinite(slopes)]
+        ratio = float(np.max(slopes)) / act.coil_inductance_h if slopes.size else math.nan
+        self.last_contact_ratio = ratio
+        return ratio > act.nominal_gap_m / self.contact_gap_m
 
     @property
     def deviation_m(self) -> float:
@@ -449,17 +556,21 @@ class RunnerSensing:
         if track is None:
             why = self.observer.refusal
             self.refused_blocks[why] = self.refused_blocks.get(why, 0) + 1
-        if (
-            track is None
-            and self.observer.refusal in _NOT_FOLLOWED
-            and self._block_stiffness(current_1_a, current_2_a) > self.alarm_stiffness_n_per_m
-        ):
-            # Driven, yet no free runner fits the coils (it sits on a pole face or is
-            # slamming into one): assume the runner anywhere up to the poles until
-            # it is sensed again, which takes the force down at once.
-            self._hold(unseen, travel)
-            self.alarm_blocks += 1
-            return False
+        if track is not None:
+            self._health.append(True)
+        elif self.observer.refusal in _NOT_FOLLOWED:
+            self._health.append(False)
+        if track is None and self.observer.refusal in _NOT_FOLLOWED:
+            if self._contact(current_1_a, current_2_a):
+                # Driven, no free runner fits the coils, and a coil's inductance says its
+                # gap is closed (the runner sits on a pole face or is slamming into one):
+                # assume the runner anywhere up to the poles until it is sensed again,
+                # which takes the force down at once.
+                self._hold(unseen, travel)
+                self.alarm_blocks += 1
+                return False
+            # A residual the coil model cannot explain, not contact: nothing sensed.
+            self.unexplained_blocks += 1
         if track is None or crank is None:
             # Too little current to sense (or no crank yet): the magnet pulls little, but
             # what the runner does is unknown, so the margin goes back towards the prior.

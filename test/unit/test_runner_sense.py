@@ -237,8 +237,8 @@ def test_coils_that_disagree_without_contact_are_unexplained_not_an_alarm(act):
         assert sen.observer.refusal in ('residual', 'jump')
         assert sen.alarm_blocks == 0 and sen.unexplained_blocks == 1
         assert sen.deviation_m == pytest.approx(1.2 * 150e-6)  # back to the prior
-    # Both gaps are open: neither coil's incremental inductance is far from L_0.
-    assert sen.last_contact_ratio == pytest.approx(1.0, abs=0.1)
+        # Both gaps are open: neither coil's incremental inductance is far from L_0.
+        assert sen.last_contact_ratio == pytest.approx(1.0, abs=0.1)
     # Without the contact test (contact_gap_m 0) the rule before it: strong ones alarm.
     old = _alarm_sensing(act)
     old.contact_gap_m = 0.0

@@ -59,8 +59,32 @@ sensor the gap fit cannot explain: which one, the contact test decides)."""
 _CONVERGED_FITS = 30  # [1] fitted blocks before the fitted R and C are offered to the planner
 _HEALTH_BLOCKS = 50  # [1] recent driven blocks over which the fit's health is judged
 _HEALTH_REFUSED = 0.1  # [1] largest share of them refused as unexplained or contact
-_CONTACT_SWING_A = 0.05  # [A] smallest RMS current variation of a coil whose slope is judged
-_CONTACT_MIN_SAMPLES = 32  # [1] fewest samples of a block for the contact test
+_CONTACT_SWING_A = 0.01  # [A] smallest RMS current variation in a window whose slope is judged
+_CONTACT_LINEAR = 0.1  # [1] largest RMS misfit of the flux regression, share of the flux's RMS
+_CONTACT_AGREE = 0.15  # [1] the two coils' gaps of a contact add up to 2 g_0 within this share
+_CONTACT_MIN_SAMPLES = 32  # [1] fewest samples of a window of the contact test
+_CONTACT_WINDOW_S = 2.5e-3  # [s] windows of the contact test (a runner slamming into a pole
+# rests on it a few ms per cycle)
+
+
+def _window_slope(lam: np.ndarray, q: np.ndarray, i: np.ndarray) -> float:
+    """Incremental inductance of one coil over one window [H], NaN if not observable.
+
+    The flux regressed on ``[1, i, q]`` (:meth:`RunnerObserver.incremental_inductance_h`).
+    """
+    ik = i - np.mean(i)
+    swing = float(np.sqrt(np.mean(ik * ik)))
+    if not swing >= _CONTACT_SWING_A:
+        return math.nan
+    qk = q - np.mean(q)
+    qs = float(np.sqrt(np.mean(qk * qk))) or 1.0
+    a = np.column_stack((ik / swing, qk / qs))
+    lk = lam - np.mean(lam)
+    coef, *_ = np.linalg.lstsq(a, lk, rcond=None)
+    miss = lk - a @ coef
+    if float(np.sqrt(np.mean(miss * miss))) > _CONTACT_LINEAR * float(np.sqrt(np.mean(lk * lk))):
+        return math.nan  # no one inductance explains the flux: the gap moves (a free runner)
+    return float(coef[0]) / swing
 
 
 @dataclass(frozen=True)
@@ -136,6 +160,7 @@ class RunnerObserver:
         self._last_x: float | None = None
         self._r = np.full(2, actuator.coil_resistance_ohm)
         self._block: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (lam, q, i)
+        self._rate = 0.0  # of the block [Hz]
         #: Blocks whose gap fit was taken into the resistances and the coil constant.
         self.fits = 0
         #: Why the last :meth:`update` sensed nothing: '' (it did), 'malformed',
@@ -196,6 +221,7 @@ class RunnerObserver:
         q = np.empty_like(v)
         nk.integrate_flux(v, i, dt, r, flux0, lam, q)
         self._block = (lam, q, i)
+        self._rate = rate
         self._pending = (v[:, -1].copy(), i[:, -1].copy())
         self._next_ns = int(start_ns) + round(n * 1e9 / rate)
         used = np.count_nonzero((i[0] > self.min_current_a) & (i[1] > self.min_current_a))
@@ -266,35 +292,51 @@ class RunnerObserver:
         return float(self._c)
 
     def incremental_inductance_h(self) -> np.ndarray:
-        """Each coil's incremental inductance ``d lambda / d i`` over the last block [H].
+        """Each coil's largest incremental inductance ``d lambda / d i`` in the last block [H].
 
-        The gap fit is not needed: per coil, the block's integrated flux linkage is
-        regressed on ``[1, i, q]`` (q the charge since the block start). The constant
+        The gap fit is not needed: per coil and window of :data:`_CONTACT_WINDOW_S`
+        (overlapping by half), the integrated flux linkage is regressed on ``[1, i, q]``
+        (q the charge since the block start). The constant
         absorbs the unknown integration constant and, with the current, a current-sense
         offset; the charge absorbs a resistance error (the flux drifts by ``dR q``). The
         slope is ``C / g`` for a runner at rest in gap ``g`` (``L(g) = L_0 g_0 / g``): a
         runner on pole k makes coil k's many times ``L_0``, whatever the sensor offsets
         or a coil constant a few per cent off. NaN for a coil whose current varies by less
-        than :data:`_CONTACT_SWING_A` (RMS) over the block, and for both coils when the last
-        update integrated no block (malformed, or too short).
+        than :data:`_CONTACT_SWING_A` (RMS), or whose flux no one inductance explains (the
+        regression misses more than :data:`_CONTACT_LINEAR` of the flux's RMS variation:
+        its gap moves, the runner is free; under flux drive a free runner's flux follows
+        the plan while its current follows the gap, and their ratio of changes would say
+        nothing), in every window; both NaN when the last update integrated no block
+        (malformed, or shorter than a window).
         """
+        w = self.window_inductances_h()
         out = np.full(2, math.nan)
+        for k in range(2):
+            finite = w[np.isfinite(w[:, k]), k]
+            if finite.size:
+                out[k] = float(np.max(finite))
+        return out
+
+    def window_inductances_h(self) -> np.ndarray:
+        """Both coils' incremental inductances per window of the last block [H], (w, 2).
+
+        See :meth:`incremental_inductance_h` (NaN where not observable; no rows without
+        a block).
+        """
         if self._block is None:
-            return out
+            return np.full((0, 2), math.nan)
         lam, q, i = self._block
         n = lam.shape[1]
-        if n < _CONTACT_MIN_SAMPLES:
-            return out
-        for k in range(2):
-            ik = i[k] - np.mean(i[k])
-            swing = float(np.sqrt(np.mean(ik * ik)))
-            if not swing >= _CONTACT_SWING_A:
-                continue
-            qk = q[k] - np.mean(q[k])
-            qs = float(np.sqrt(np.mean(qk * qk))) or 1.0
-            a = np.column_stack((ik / swing, qk / qs))
-            coef, *_ = np.linalg.lstsq(a, lam[k] - np.mean(lam[k]), rcond=None)
-            out[k] = float(coef[0]) / swing
+        m = max(_CONTACT_MIN_SAMPLES, round(_CONTACT_WINDOW_S * self._rate))
+        if n < m:
+            return np.full((0, 2), math.nan)
+        starts = sorted({*range(0, n - m + 1, max(m // 2, 1)), n - m})
+        out = np.full((len(starts), 2), math.nan)
+        for row, s0 in enumerate(starts):
+            for k in range(2):
+                out[row, k] = _window_slope(
+                    lam[k, s0 : s0 + m], q[k, s0 : s0 + m], i[k, s0 : s0 + m]
+                )
         return out
 
     def _fit(self, lam: np.ndarray, q: np.ndarray, i: np.ndarray, p: np.ndarray) -> float:
@@ -482,11 +524,21 @@ class RunnerSensing:
         if self.contact_gap_m <= 0.0:
             return self._block_stiffness(current_1_a, current_2_a) > self.alarm_stiffness_n_per_m
         act = self.observer.actuator
-        slopes = self.observer.incremental_inductance_h()
-        slopes = slopes[np.isfinite(slopes)]
-        ratio = float(np.max(slopes)) / act.coil_inductance_h if slopes.size else math.nan
-        self.last_contact_ratio = ratio
-        return ratio > act.nominal_gap_m / self.contact_gap_m
+        g0, c = act.nominal_gap_m, act.flux_constant_h_m
+        w = self.observer.window_inductances_h()
+        finite = w[np.isfinite(w)]
+        self.last_contact_ratio = (
+            float(np.max(finite)) / act.coil_inductance_h if finite.size else math.nan
+        )
+        for s1, s2 in w:
+            for near, far in ((s1, s2), (s2, s1)):
+                if not (near * self.contact_gap_m > c and far > 0.0):
+                    continue  # this coil's gap is open, or either is not observed
+                # The other coil must agree: the two gaps add up to 2 g_0 (a lone steep
+                # slope is as often a free runner whose gap moves with the current).
+                if abs(c / near + c / far - 2.0 * g0) <= _CONTACT_AGREE * 2.0 * g0:
+                    return True
+        return False
 
     @property
     def deviation_m(self) -> float:

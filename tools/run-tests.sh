@@ -6,7 +6,8 @@
 #       the stress mode a developer runs before stopping (docs/setup.md): the same
 #       pytest run N times in a row, stopping at the first red one; --busy keeps one
 #       core busy with another process meanwhile, as a loaded CI machine would. Each
-#       run's output goes to .cache/stress/run-K.log; the last line says K/N green.
+#       run's output goes to .cache/stress/<start time>-<pid>/run-K.log (loops side by
+#       side keep their own); the last line says K/N green.
 #
 # pytest's exit code 5 ("no tests collected") is a failure here: a suite that
 # runs nothing proves nothing.
@@ -55,9 +56,8 @@ if [ "$count" -eq 0 ]; then
   exit $?
 fi
 
-logs=.cache/stress
+logs=.cache/stress/$(date +%Y%m%d-%H%M%S)-$$
 mkdir -p "$logs"
-rm -f "$logs"/run-*.log
 hog=
 if [ "$busy" -eq 1 ]; then
   python -c 'while True: pass' &

@@ -302,11 +302,12 @@ def test_the_planner_gets_the_sensed_coil_resistance_after_a_hot_coil_run(act):
 
     hot = 1.25 * act.coil_resistance_ohm
     ctl = Controller(ControllerSettings(), load_mount_params(), act)
-    off = Controller(replace(ControllerSettings(), sensed_coil_planning=False))
+    off = Controller(replace(ControllerSettings(), sensed_coil_planning='off'))
+    both = Controller(replace(ControllerSettings(), sensed_coil_planning='both'))
     assert ctl.planning_actuator() is ctl.actuator  # nothing sensed yet: nominal
     for k in range(80):
         v1, v2, i1, i2, _ = _coils(act, _runner, k * BLOCK / FS, BLOCK, r_ohm=hot)
-        for c in (ctl, off):
+        for c in (ctl, off, both):
             c.sensing.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
             c.on_coil_sense(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
         if k == 10:
@@ -315,6 +316,26 @@ def test_the_planner_gets_the_sensed_coil_resistance_after_a_hot_coil_run(act):
     assert plan.coil_resistance_ohm == pytest.approx(hot, rel=0.02)
     assert plan.flux_constant_h_m == pytest.approx(act.flux_constant_h_m, rel=0.01)
     assert off.planning_actuator().coil_resistance_ohm == act.coil_resistance_ohm
+    assert both.planning_actuator().coil_resistance_ohm == pytest.approx(hot, rel=0.02)
+
+
+def test_the_planner_gets_the_sensed_coil_constant_only_when_asked(act):
+    """Parameters whose pole area is 5 % small: with 'both' the planner's Lambda is the coils'."""
+    from acm_controller.core.controller import Controller, ControllerSettings
+
+    model = replace(act, pole_area_m2=0.95 * act.pole_area_m2)
+    cores = {
+        use: Controller(replace(ControllerSettings(), sensed_coil_planning=use), None, model)
+        for use in ('resistance', 'both')
+    }
+    for k in range(80):
+        v1, v2, i1, i2, _ = _coils(act, _runner, k * BLOCK / FS, BLOCK)
+        for c in cores.values():
+            c.sensing.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
+            c.on_coil_sense(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
+    got = {use: c.planning_actuator().flux_constant_h_m for use, c in cores.items()}
+    assert got['both'] == pytest.approx(act.flux_constant_h_m, rel=0.01)
+    assert got['resistance'] == model.flux_constant_h_m
 
 
 @pytest.mark.slow  # the batch loop

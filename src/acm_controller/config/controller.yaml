@@ -62,9 +62,10 @@ controller:
     # incremental inductance exceeds L_0 g_0 / contact_gap_m (g_0 / 4): the margin becomes
     # the whole travel; otherwise the block counts as unsensed (0: every strong one alarms)
     contact_gap_m: 0.000375
-    # -, plan with the coil resistance and coil constant the runner sensing has fitted
-    # (bounded to +-50 % of nominal; the nominal values until it has converged)
-    sensed_coil_planning: true
+    # -, plan with what the runner sensing has fitted (bounded to +-50 % of nominal; nominal
+    # until it has converged): resistance, both (also the coil constant L_0 g_0, which
+    # under flux drive wanders by 10-15 %) or off
+    sensed_coil_planning: resistance
     force_rise_n_per_s: 250.0  # N/s, fastest rise of the commanded force amplitude (tip-in)
     mount_params_file: ''  # -, mount parameter YAML (Table 2 layout); '' = shipped Table 2
     actuator_params_file: ''  # -, actuator parameter YAML (Table 3 layout); '' = shipped Table 3

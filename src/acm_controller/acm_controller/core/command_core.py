@@ -189,22 +189,27 @@ class CommandCore(Generic[S]):
     def planning_actuator(self) -> ActuatorParams:
         """The actuator parameters the drives plan with.
 
-        The datasheet's, but with ``sensed_coil_planning`` and a converged runner
-        sensing (:meth:`~acm_controller.core.runner_sense.RunnerSensing.sensed_coil`)
-        the fitted coil resistance and coil constant (``Lambda = L_0 g_0``, through
-        the pole area), each bounded to :data:`_COIL_BOUND` of nominal: a warm coil
-        needs more voltage, a larger pole area less flux for the same force.
+        The datasheet's, but with a converged runner sensing
+        (:meth:`~acm_controller.core.runner_sense.RunnerSensing.sensed_coil`) the fitted
+        coil resistance (``sensed_coil_planning`` 'resistance' or 'both') and coil
+        constant (``Lambda = L_0 g_0``, through the pole area; 'both'), each bounded to
+        :data:`_COIL_BOUND` of nominal: a warm coil needs more voltage, a larger pole
+        area less flux for the same force. The coil constant is not the default: under
+        the flux drive the gap fit's constant wanders (0.85 of nominal on a unit whose
+        true one is 1.03, in most idle runs with a coil effect), and planning with it
+        cost 0.6-8 dB where the resistance alone lost nothing (issue 30).
         """
         act = self.actuator
         fitted = None
-        if self.sensing is not None and self._settings.sensed_coil_planning:
+        use = self._settings.sensed_coil_planning
+        if self.sensing is not None and use != 'off':
             fitted = self.sensing.sensed_coil()
         if fitted is None:
             return act
         lo, hi = 1.0 - _COIL_BOUND, 1.0 + _COIL_BOUND
         r_nom, c_nom = act.coil_resistance_ohm, act.flux_constant_h_m
         r = float(np.clip(fitted[0], lo * r_nom, hi * r_nom))
-        c = float(np.clip(fitted[1], lo * c_nom, hi * c_nom))
+        c = float(np.clip(fitted[1], lo * c_nom, hi * c_nom)) if use == 'both' else c_nom
         plan = self._plan_act
         if (
             plan is not None

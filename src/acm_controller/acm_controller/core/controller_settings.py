@@ -13,7 +13,16 @@ from acm_controller.core.shaping import MODES
 from acm_model.errors import ParameterError
 from acm_model.settings import setting
 
-__all__ = ['CONTROL_MODES', 'MIN_WINDOW_BLOCKS', 'WINDOW_BLOCKS', 'ControllerSettings']
+__all__ = [
+    'CONTROL_MODES',
+    'MIN_WINDOW_BLOCKS',
+    'SENSED_COIL_PLANNING',
+    'WINDOW_BLOCKS',
+    'ControllerSettings',
+]
+
+SENSED_COIL_PLANNING = ('off', 'resistance', 'both')
+"""What of the sensed coil the drives plan with (``sensed_coil_planning``)."""
 
 CONTROL_MODES = ('flux', *MODES)
 """Drives of the controller: ``flux`` (flux drive) and the current drives of shaping.MODES."""
@@ -281,13 +290,15 @@ class ControllerSettings:
             'block counts as unsensed (0: no such test, every strong refused block alarms)'
         ),
     )
-    sensed_coil_planning: bool = setting(
-        True,
+    sensed_coil_planning: str = setting(
+        'resistance',
         unit='',
+        choices=SENSED_COIL_PLANNING,
         description=(
-            'plan with the coil resistance and coil constant the runner sensing has fitted '
-            '(each within 50 % of nominal; the nominal values until the sensing has '
-            'converged, and without runner sensing)'
+            'plan with what the runner sensing has fitted (within 50 % of nominal; nominal '
+            'until its fit has converged and while it is refused often, and without runner '
+            'sensing): resistance (the coil resistance), both (also the coil constant '
+            'L_0 g_0, which under flux drive wanders by 10-15 %) or off'
         ),
     )
     force_rise_n_per_s: float = setting(

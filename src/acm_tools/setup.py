@@ -22,7 +22,7 @@ setup(
     maintainer='ACM maintainers',
     maintainer_email='acm-maintainers@example.org',
     description=(
-        'Tools on top of the ACM graph: acm-report, acm-bench, acm-demo, acm-gain-map, '
+        'Tools on top of the ACM graph: acm-report, acm-bench, acm-demo, acm-eol, acm-gain-map, '
         'acm-sample-bags and the in-process batch loop.'
     ),
     license='Apache-2.0',
@@ -31,6 +31,7 @@ setup(
             'acm-bench=acm_tools.bench:main',
             'acm-gain-map=acm_tools.gain_map_tool:main',
             'acm-demo=acm_tools.demo:main',
+            'acm-eol=acm_tools.eol:main',
             'acm-sample-bags=acm_tools.sample_bags:main',
             'acm-report = acm_tools.report:main',
         ],

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from acm_controller.core.calibration import EolCorrection
 from acm_controller.core.controller import Controller, ControllerSettings, Estimate
 from acm_controller.core.fxlms import FxlmsController, FxlmsSettings
 from acm_estimator.core.calibration import force_phasor
@@ -117,6 +118,8 @@ def run_loop(
     block_ns: int = BLOCK_NS,
     fxlms: FxlmsSettings | None = None,
     unit: HardwareUnit | None = None,
+    calibration: EolCorrection | None = None,
+    temperature: tuple[float, str] | None = None,
 ) -> LoopResult:
     """Run the closed loop; ``mode`` is flux, shaped, naive, bias, fxlms or off.
 
@@ -130,6 +133,11 @@ def run_loop(
     datasheet values themselves: no object and no parameter of the plant's truth reaches
     a controller or the estimator (``plant_mount``, a study's override of the plant's mount,
     included).
+
+    ``calibration``: the mount's end-of-line record (:mod:`acm_controller.core.calibration`,
+    made on a rig by :mod:`acm_tools.eol`) the feed-forward controller corrects its force
+    with; ``temperature``: the controller's mount temperature input, ``(degC, source)``
+    (an ECU's value; None: none).
     """
     sim = EngineSimulator(engine)
     plant = MountPlant(
@@ -153,11 +161,15 @@ def run_loop(
             actuator,
         )
     elif mode != 'off':
-        ctl = Controller(
+        ff = Controller(
             replace(base, mode=mode, enable=False, supply_voltage_v=supply_voltage_v),
             model_mount,
             actuator,
+            calibration=calibration,
         )
+        if temperature is not None:
+            ff.set_temperature(temperature[0], source=temperature[1])
+        ctl = ff
     else:
         ctl = None
     enable_ns = round(enable_at_s * 1e9)

@@ -36,6 +36,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from acm_controller.core.calibration import EolCorrection, load_record, temperature_only
 from acm_controller.core.command import (
     STATUS_NAMES,
     CommandWindow,
@@ -84,6 +85,10 @@ class Controller(CommandCore[ControllerSettings]):
         Settings; defaults if omitted.
     mount_params, actuator_params : MountParams, ActuatorParams, optional
         Model parameters; by default loaded from the settings' files ('' = Tables 2, 3).
+    calibration : EolCorrection, optional
+        The mount's end-of-line record (:mod:`~acm_controller.core.calibration`): the
+        actuator force is corrected by it. Without one, a ``calibration_file`` setting
+        (if the settings have it and it is not '') is loaded.
 
     Examples
     --------
@@ -99,12 +104,21 @@ class Controller(CommandCore[ControllerSettings]):
         settings: ControllerSettings | None = None,
         mount_params: MountParams | None = None,
         actuator_params: ActuatorParams | None = None,
+        *,
+        calibration: EolCorrection | None = None,
     ) -> None:
         super().__init__(
             settings if settings is not None else ControllerSettings(),
             mount_params,
             actuator_params,
         )
+        path = str(getattr(self._settings, 'calibration_file', '') or '')
+        if calibration is None and path:
+            calibration = load_record(path)
+        self._calibration = calibration
+        self._temperature: tuple[float, str] | None = None
+        self._correction: EolCorrection | None = None
+        self._update_correction()
         self._phasors: ForcePhasors | None = None
         self._note = 'no valid estimate yet'
         self._last_estimate: Estimate | None = None
@@ -120,7 +134,38 @@ class Controller(CommandCore[ControllerSettings]):
         """The anti-vibration phasors of the latest valid estimate."""
         return self._phasors
 
+    @property
+    def correction(self) -> EolCorrection | None:
+        """The force correction in use (the EOL record, carried to the temperature input)."""
+        return self._correction
+
+    def set_temperature(self, temperature_c: float | None, *, source: str = '') -> None:
+        """The mount's temperature input [degC] and where it comes from (None: none).
+
+        An ECU knows the coolant and the ambient temperature: with this input the EOL
+        record (or, without one, the model) is carried to that temperature through the
+        nominal curves of :mod:`acm_model.temperature`.
+        """
+        self._temperature = None if temperature_c is None else (float(temperature_c), source)
+        self._update_correction()
+        if self._crank is not None and self._last_estimate is not None:
+            self._set_phasors(self._last_estimate)
+
+    def _update_correction(self) -> None:
+        t = self._temperature
+        if self._calibration is not None:
+            c = self._calibration.with_model(self.mount)
+            self._correction = c if t is None else c.at_temperature(t[0], source=t[1])
+        elif t is not None:
+            self._correction = temperature_only(self.mount, t[0], source=t[1])
+        else:
+            self._correction = None
+
     def _settings_applied(self, old: ControllerSettings) -> None:
+        path = str(getattr(self._settings, 'calibration_file', '') or '')
+        if path != str(getattr(old, 'calibration_file', '') or ''):
+            self._calibration = load_record(path) if path else None
+        self._update_correction()
         if self._crank is not None and self._last_estimate is not None:
             self._set_phasors(self._last_estimate)
 
@@ -150,6 +195,7 @@ class Controller(CommandCore[ControllerSettings]):
             amplitude_n=[est.amplitude_n[i] for i in pick],
             phase_rad=[est.phase_rad[i] for i in pick],
             speed_rad_s=est.speed_rad_s,
+            correction=self._correction,
         )
         absent = [w for w in wanted if not any(abs(float(k) - w) < 1e-6 for k in est.orders)]
         self._note = (

@@ -19,6 +19,11 @@ Actuator force that cancels the chassis harmonic (Eq. 24, base fixed)::
 with T_yc from :func:`acm_model.mount.frequency_response` (the printed T_yc of
 Eq. 11 is misprinted; acm_model's is derived again from Eqs. 1-6).
 
+With an end-of-line record of the unit (:mod:`acm_controller.core.calibration`) the
+force is ``C_k`` times the record's ``c(f_k)``: the unit's passive path over the model's
+(the estimate is the model's) over its actuator path's (force gain and T_yc) over the
+model's. The runner prediction keeps the model's compliance for the corrected force.
+
 Predicted relative runner displacement (needed by the current shaping, Eqs.
 17-18)::
 
@@ -35,6 +40,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
+from typing import Protocol
 
 import numpy as np
 
@@ -46,6 +52,7 @@ from acm_model.params import MountParams
 __all__ = [
     'MIN_SAMPLE_RATE_HZ',
     'CrankReference',
+    'ForceCorrection',
     'ForcePhasors',
     'ForceWaveform',
     'anti_vibration_phasors',
@@ -60,6 +67,15 @@ MIN_SAMPLE_RATE_HZ = 5000.0
 
 CYCLE_RAD = 4.0 * math.pi
 """One 4-stroke cycle of crank angle [rad] (720 deg)."""
+
+
+class ForceCorrection(Protocol):
+    """A per-unit correction of the actuator force (an EOL record,
+    :class:`acm_controller.core.calibration.EolCorrection`): the factor on ``C_k``."""
+
+    def at(self, frequency_hz: float) -> complex:
+        """The complex factor on the model's actuator force at ``frequency_hz`` [1]."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -225,21 +241,26 @@ class ForcePhasors:
 class ForceWaveform:
     """Time-domain samples of the actuator force request over one command window.
 
-    Attributes
-    ----------
-    time_ns : numpy.ndarray of int64
-        Sample times [ns]; sample i at ``start + i / rate``.
-    time_s : numpy.ndarray
-        The same times relative to the window start [s].
-    crank_angle_rad : numpy.ndarray
-        Predicted 720-deg cycle crank angle at the sample times, in [0, 4 pi) [rad].
-    force_n : numpy.ndarray
-        Actuator force f_c the coils must produce [N] (delay-compensated, see
-        :func:`synthesize`).
-    runner_m : numpy.ndarray
-        Predicted relative runner displacement x_r at the same instants [m].
-    runner_from_force_m : numpy.ndarray
-        The part of ``runner_m`` proportional to the actuator force [m].
+        Attributes
+        ----------
+        time_ns : numpy.ndarray of int64
+            Sample times [ns]; sample i at ``start + i / rate``.
+        time_s : numpy.ndarray
+            The same times relative to the window start [s].
+        crank_angle_rad : numpy.ndarray
+            Predicted 720-deg cycle crank angle at the sample times, in [0, 4 pi) [rad].
+        force_n : numpy.ndarray
+            Actuator force f_c the coils must produce [N] (delay-compensated, see
+            :func:`synthesize`).
+        runner_m : numpy.ndarray
+            With an end-of-line record of the unit (:mod:`acm_controller.core.calibration`) the
+    force is ``C_k`` times the record's ``c(f_k)``: the unit's passive path over the model's
+    (the estimate is the model's) over its actuator path's (force gain and T_yc) over the
+    model's. The runner prediction keeps the model's compliance for the corrected force.
+
+    Predicted relative runner displacement x_r at the same instants [m].
+        runner_from_force_m : numpy.ndarray
+            The part of ``runner_m`` proportional to the actuator force [m].
     """
 
     time_ns: np.ndarray
@@ -270,6 +291,7 @@ def _assemble(
     speed: float,
     chassis: np.ndarray | None,
     actuator: np.ndarray | None,
+    correction: ForceCorrection | None = None,
 ) -> ForcePhasors:
     freq = orders * speed / (2.0 * math.pi)
     resp = frequency_response(mount, freq)
@@ -280,6 +302,11 @@ def _assemble(
         if chassis is None:
             raise InputError('a chassis or an actuator force is needed')
         actuator = -chassis / tyc
+        if correction is not None:  # the unit's EOL correction (module notes)
+            gain = np.array([complex(correction.at(float(f))) for f in freq])
+            if not np.all(np.isfinite(gain)) or np.any(gain == 0.0):
+                raise InputError(f'the force correction is unusable at {freq.tolist()!r} Hz')
+            actuator = actuator * gain
     elif chassis is None:
         chassis = -tyc * actuator
     engine = chassis / resp.kyx
@@ -295,6 +322,7 @@ def anti_vibration_phasors(
     amplitude_n: Sequence[float],
     phase_rad: Sequence[float],
     speed_rad_s: float,
+    correction: ForceCorrection | None = None,
 ) -> ForcePhasors:
     """Actuator force that cancels the estimated chassis-force harmonics, Eq. 24.
 
@@ -308,11 +336,14 @@ def anti_vibration_phasors(
         Chassis-force harmonic ``A_k cos(k theta + phi_k)`` per order [N], [rad].
     speed_rad_s : float
         Mean crank speed w [rad/s], > 0.
+    correction : ForceCorrection, optional
+        The unit's correction (its EOL record): ``C_k`` times ``correction.at(f_k)``.
 
     Returns
     -------
     ForcePhasors
-        ``C_k = -F_k / T_yc(j k w)`` and the predicted engine and runner motion.
+        ``C_k = -F_k / T_yc(j k w)`` (times the correction) and the predicted engine and
+        runner motion.
 
     Notes
     -----
@@ -332,7 +363,7 @@ def anti_vibration_phasors(
             f'amplitudes must be finite and >= 0 N and phases finite, got '
             f'{amp.tolist()!r}, {phi.tolist()!r}'
         )
-    return _assemble(mount, k, _check_speed(speed_rad_s), amp * np.exp(1j * phi), None)
+    return _assemble(mount, k, _check_speed(speed_rad_s), amp * np.exp(1j * phi), None, correction)
 
 
 def phasors_from_actuator_force(

@@ -57,9 +57,9 @@ fxlms_controller:
     # always, with runner_sensing false)
     deviation_prior_m: 0.00015
     # m, a driven block no free runner fits is the runner on a pole only when a coil's
-    # incremental inductance exceeds L_0 g_0 / contact_gap_m (g_0 / 4): the margin becomes
+    # incremental inductance exceeds L_0 g_0 / contact_gap_m (g_0 / 6): the margin becomes
     # the whole travel; otherwise the block counts as unsensed (0: every strong one alarms)
-    contact_gap_m: 0.000375
+    contact_gap_m: 0.00025
     # -, plan with what the runner sensing has fitted (bounded to +-50 % of nominal; nominal
     # until it has converged): resistance, both (also the coil constant L_0 g_0, which
     # under flux drive wanders by 10-15 %) or off

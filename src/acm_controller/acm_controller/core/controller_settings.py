@@ -279,15 +279,16 @@ class ControllerSettings:
         ),
     )
     contact_gap_m: float = setting(
-        0.375e-3,
+        0.25e-3,
         unit='m',
         low=0.0,
         high=1.5e-3,
         description=(
             'runner sensing: a driven block no free runner fits is the runner on a pole only '
             'when a coil inductance says its gap is below this (incremental inductance above '
-            'L_0 g_0 / contact_gap_m): the margin then becomes the whole travel; otherwise the '
-            'block counts as unsensed (0: no such test, every strong refused block alarms)'
+            'L_0 g_0 / contact_gap_m) and the other coil agrees (the gaps add up to 2 g_0): '
+            'the margin then becomes the whole travel; otherwise the block counts as '
+            'unsensed (0: no such test, every strong refused block alarms)'
         ),
     )
     sensed_coil_planning: str = setting(

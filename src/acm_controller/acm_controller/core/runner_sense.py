@@ -61,7 +61,7 @@ _HEALTH_BLOCKS = 50  # [1] recent driven blocks over which the fit's health is j
 _HEALTH_REFUSED = 0.1  # [1] largest share of them refused as unexplained or contact
 _CONTACT_SWING_A = 0.01  # [A] smallest RMS current variation in a window whose slope is judged
 _CONTACT_LINEAR = 0.1  # [1] largest RMS misfit of the flux regression, share of the flux's RMS
-_CONTACT_AGREE = 0.15  # [1] the two coils' gaps of a contact add up to 2 g_0 within this share
+_CONTACT_AGREE = 0.10  # [1] the two coils' gaps of a contact add up to 2 g_0 within this share
 _CONTACT_MIN_SAMPLES = 32  # [1] fewest samples of a window of the contact test
 _CONTACT_WINDOW_S = 2.5e-3  # [s] windows of the contact test (a runner slamming into a pole
 # rests on it a few ms per cycle)
@@ -411,7 +411,8 @@ class RunnerSensing:
         residual the coil model cannot explain (a current-sense offset, a coil
         constant off, iron the model lacks): it counts as unsensed
         (:attr:`unexplained_blocks`), the margin going back towards the prior.
-        Default ``g_0 / 4``; 0: no contact test, the rule before it (next).
+        Default ``g_0 / 6`` (the end stops leave g_min = g_0 / 15, plus the iron's
+        equivalent gap); 0: no contact test, the rule before it (next).
     alarm_stiffness_n_per_m : float
         Only with ``contact_gap_m`` 0: a refused driven block alarms when the
         magnetic stiffness of its currents at the nominal gap exceeds this
@@ -441,7 +442,7 @@ class RunnerSensing:
         self.prior_m = float(prior_m)
         self.alarm_stiffness_n_per_m = float(alarm_stiffness_n_per_m)
         self.contact_gap_m = float(
-            0.25 * actuator.nominal_gap_m if contact_gap_m is None else contact_gap_m
+            actuator.nominal_gap_m / 6.0 if contact_gap_m is None else contact_gap_m
         )
         if not (math.isfinite(self.contact_gap_m) and self.contact_gap_m >= 0.0):
             raise InputError(f'contact gap must be >= 0 m, got {contact_gap_m!r}')

@@ -16,6 +16,8 @@ import pytest
 from acm_model.params import load_actuator_params, load_mount_params
 from acm_model.temperature import copper_resistance_factor
 from acm_plant_sim.core.hardware import (
+    AMPLIFIER_DATASHEET,
+    POPULATION,
     AmplifierTruth,
     CoilTruth,
     HardwareUnit,
@@ -142,12 +144,83 @@ def test_the_unit_block_with_ideal_parts_is_the_ideal_plant_closely():
 # -- each effect alone -------------------------------------------------------------------
 def test_sense_offset_moves_the_true_current_against_it():
     # +20 mA in what the firmware measures: its current loop holds the measurement at the
-    # reference, the true current 20 mA below.
+    # reference, the true current 20 mA below (commanded from the start: no idle for the
+    # auto-zero, which is off too).
     _, _, ideal_i = _run(None, 0.6, STEADY)
-    _, blocks, got_i = _run(_amp(current_sense_offset_a=(0.02, -0.01)), 0.6, STEADY)
+    no_zero = MountSettings(current_sense_auto_zero=False)
+    unit = _amp(current_sense_offset_a=(0.02, -0.01))
+    _, blocks, got_i = _run(unit, 0.6, STEADY, settings=no_zero)
     assert got_i[-1, 0] - ideal_i[-1, 0] == pytest.approx(-0.02, abs=0.002)
     assert got_i[-1, 1] - ideal_i[-1, 1] == pytest.approx(+0.01, abs=0.002)
     assert _tail_mean(blocks, 'current_1_a') == pytest.approx(1.5, abs=0.002)
+
+
+def _after(command, t0_s):
+    """``command`` from ``t0_s`` on; before it disabled commands (a valid command for zero
+    current), as a controller sends before it enables: the amplifier is idle."""
+
+    def offer(plant, start_ns, n=600):
+        if start_ns >= round(t0_s * 1e9):
+            command(plant, start_ns)
+            return
+        zeros = np.zeros(n)
+        plant.schedule.offer(
+            start_ns=start_ns, rate_hz=RATE, current_1_a=zeros, current_2_a=zeros,
+            voltage_ff_1_v=[], voltage_ff_2_v=[], enable=False,
+        )  # fmt: skip
+
+    return offer
+
+
+LSB = 10.0 / 4096
+OFFSET_UNIT = _amp(current_sense_offset_a=(0.0203, -0.0137), current_sense_lsb_a=LSB)
+
+
+def test_auto_zero_estimates_the_offset_within_an_lsb_while_idle():
+    # Idle from power-up (no command): the bridge at 0 V, the current zero; after 20 ms
+    # the firmware averages 30 ms of readings: the offset, rounded to the ADC's LSB.
+    plant, _, _ = _run(OFFSET_UNIT, 0.1, None, x_of_t=ENGINE)
+    zero = plant.current_sense_zero_a
+    for got, true in zip(zero, OFFSET_UNIT.amplifier.current_sense_offset_a, strict=True):
+        assert got != 0.0
+        assert abs(got - true) <= 0.5 * LSB + 1e-4
+    off = MountSettings(current_sense_auto_zero=False)
+    plant, _, _ = _run(OFFSET_UNIT, 0.1, None, settings=off)
+    assert plant.current_sense_zero_a == (0.0, 0.0)
+    ideal, _, _ = _run(None, 0.1, None)
+    assert ideal.current_sense_zero_a == (0.0, 0.0)
+
+
+def test_auto_zero_puts_the_true_current_on_the_command_despite_the_offset():
+    # A 20 mA offset: with the auto-zero the true mean current is within an LSB of the
+    # command; without it the loop holds the reading, the true current 20 mA off.
+    cmd = _after(STEADY, 0.1)
+    _, _, on_i = _run(OFFSET_UNIT, 0.6, cmd)
+    no_zero = MountSettings(current_sense_auto_zero=False)
+    _, _, off_i = _run(OFFSET_UNIT, 0.6, cmd, settings=no_zero)
+    assert abs(on_i[-10:, 0].mean() - 1.5) < LSB
+    assert abs(on_i[-10:, 1].mean() - 0.5) < LSB
+    assert off_i[-10:, 0].mean() - 1.5 == pytest.approx(-0.0203, abs=LSB)
+    assert off_i[-10:, 1].mean() - 0.5 == pytest.approx(+0.0137, abs=LSB)
+
+
+def test_after_a_fail_safe_the_idle_bridge_lets_the_current_decay_to_zero():
+    # Commands stop at 0.3 s: the reference ramps to zero, then the bridge holds 0 V and
+    # the true current decays to zero (the loop no longer holds the offset's reading),
+    # and the next idle window renews the estimate.
+    def until(t1_s):
+        def offer(plant, start_ns):
+            if start_ns < round(t1_s * 1e9):
+                STEADY(plant, start_ns, n=200)
+
+        return offer
+
+    plant, _, true_i = _run(OFFSET_UNIT, 0.45, until(0.3))
+    assert np.all(np.abs(true_i[-3:]) < 1e-4)
+    for got, true in zip(
+        plant.current_sense_zero_a, OFFSET_UNIT.amplifier.current_sense_offset_a, strict=True
+    ):
+        assert abs(got - true) <= 0.5 * LSB + 1e-4
 
 
 def test_sense_gain_scales_the_true_current_down():
@@ -254,14 +327,55 @@ def test_hysteresis_makes_the_flux_lag_the_current():
 def test_pwm_dead_time_and_switches_cost_voltage_the_firmware_supplies():
     # In steady state the firmware's voltage carries the dead time's 2 t_d f (V_bus + V_d)
     # and the two switches' 2 R_sw i on top of R i.
+    # (The firmware's dead-time compensation off.)
     t_d, f, vd, rsw = 1.0e-6, 20000.0, 0.8, 0.03
     unit = _amp(pwm_frequency_hz=f, dead_time_s=t_d, diode_drop_v=vd, switch_resistance_ohm=rsw)
     _, ref, _ = _run(None, 0.6, STEADY)
-    _, got, _ = _run(unit, 0.6, STEADY)
+    _, got, _ = _run(unit, 0.6, STEADY, settings=MountSettings(dead_time_compensation=False))
     dv = _tail_mean(got, 'voltage_1_v') - _tail_mean(ref, 'voltage_1_v')
     want = 2 * t_d * f * (MountSettings().supply_voltage_v + vd) + 2 * rsw * 1.5
     assert dv == pytest.approx(want, rel=0.05)
     assert _tail_mean(got, 'current_1_a') == pytest.approx(1.5, abs=0.002)
+
+
+def _pwm_unit(ds) -> HardwareUnit:
+    return _amp(
+        pwm_frequency_hz=ds.pwm_frequency_hz,
+        dead_time_s=ds.dead_time_s,
+        diode_drop_v=ds.diode_drop_v,
+        switch_resistance_ohm=ds.switch_resistance_ohm,
+    )
+
+
+def test_dead_time_compensation_removes_the_datasheet_error_and_only_that():
+    # The voltage error the current loop has to make up (its command against the ideal
+    # plant's, steady state) is the dead time's and the switches'. With the compensation
+    # it is gone for a unit at the datasheet's values, and for a unit that is not, what
+    # remains is the difference to the datasheet: the firmware knows the nominal only.
+    vs = MountSettings().supply_voltage_v
+    ds = AMPLIFIER_DATASHEET
+    _, ref, _ = _run(None, 0.6, STEADY)
+
+    def error(unit, comp):
+        _, got, _ = _run(unit, 0.6, STEADY, settings=MountSettings(dead_time_compensation=comp))
+        assert _tail_mean(got, 'current_1_a') == pytest.approx(1.5, abs=0.002)
+        return _tail_mean(got, 'voltage_1_v') - _tail_mean(ref, 'voltage_1_v')
+
+    nominal = _pwm_unit(ds)
+    full = ds.dead_time_voltage_v(vs) + 2 * ds.switch_resistance_ohm * 1.5
+    assert error(nominal, False) == pytest.approx(full, rel=0.05)
+    assert abs(error(nominal, True)) < 0.05 * full
+    other = _pwm_unit(dataclasses.replace(ds, dead_time_s=1.0e-6, diode_drop_v=0.9))
+    residual = 2 * (1.0e-6 * (vs + 0.9) - ds.dead_time_s * (vs + ds.diode_drop_v)) * 20000.0
+    assert error(other, True) == pytest.approx(residual, abs=0.03)
+
+
+def test_the_amplifier_datasheet_is_the_populations_centre():
+    ds = AMPLIFIER_DATASHEET
+    for name in ('pwm_frequency_hz', 'dead_time_s', 'diode_drop_v', 'switch_resistance_ohm'):
+        tol = POPULATION[f'amplifier.{name}']
+        assert getattr(ds, name) == pytest.approx((tol.a + tol.b) / 2, rel=1e-9), name
+    assert ds.current_sense_lsb_a == POPULATION['amplifier.current_sense_lsb_a'].a
 
 
 def test_supply_resistance_sags_the_bus_with_the_current():
@@ -374,4 +488,7 @@ def test_the_batch_loop_gives_the_controller_the_datasheet_not_the_unit():
     assert ctl.mount != plant.mount  # the unit's rubber at 0 degC
     assert plant.unit is unit and not hasattr(ctl, 'unit')
     assert len(res.copper_loss_w) == len(res.copper_c) == len(res.bus_min_v) == 50
-    assert np.all(res.bus_min_v < 13.5) and np.all(res.copper_c > 0.0)
+    # Idle until the controller enables (the firmware's bridge at 0 V, no current drawn),
+    # the bus sagging once it drives.
+    assert np.all(res.bus_min_v[:20] == 13.5) and np.all(res.bus_min_v[21:30] < 13.5)
+    assert np.all(res.copper_c > 0.0)

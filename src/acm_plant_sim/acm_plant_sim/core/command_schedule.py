@@ -320,6 +320,20 @@ class CommandSchedule:
                     )
         return i1, i2, v1, v2, valid, flux, fl[0], fl[1], fd[0], fd[1], gp[0], gp[1]
 
+    def disabled(self, t_ns: np.ndarray) -> np.ndarray:
+        """Where a disabled command holds the coils at ``t_ns`` (bool): the steps that
+        :meth:`sample` marks valid for zero current because the newest window there is
+        disabled (a real amplifier gets the enable bit; its firmware idles the bridge)."""
+        t_ns = np.asarray(t_ns)
+        out = np.zeros(len(t_ns), dtype=np.bool_)
+        for w in self._windows[self._first(t_ns) :]:
+            from_start = t_ns >= w.start_ns
+            out[from_start] = False
+            if not w.enable:
+                idx = np.floor((t_ns - w.start_ns) * (w.rate_hz / 1e9) + 1e-9)
+                out[from_start & (idx < len(w.i1))] = True
+        return out
+
     def clear(self) -> None:
         """Drop every window: from now on the fail-safe (zero current) until a new one."""
         self._windows = []

@@ -34,8 +34,10 @@ from acm_model.temperature import (
 )
 
 __all__ = [
+    'AMPLIFIER_DATASHEET',
     'EFFECTS',
     'POPULATION',
+    'AmplifierDatasheet',
     'AmplifierTruth',
     'CoilTruth',
     'HardwareUnit',
@@ -100,7 +102,9 @@ class AmplifierTruth:
     supply_resistance_ohm : float
         Battery and harness resistance [ohm]: the bus sags with the current drawn.
     current_sense_offset_a : tuple of float
-        Each coil's current-measurement offset after the amplifier's auto-zero [A].
+        Each coil's current-measurement offset [A] (the shunt amplifier's, as it comes
+        out of the ADC: the firmware's auto-zero removes it to within the ADC's LSB, see
+        :class:`AmplifierDatasheet`).
     current_sense_gain : tuple of float
         Each coil's current-measurement gain [1].
     current_sense_lsb_a : float
@@ -115,6 +119,46 @@ class AmplifierTruth:
     current_sense_offset_a: tuple[float, float] = (0.0, 0.0)
     current_sense_gain: tuple[float, float] = (1.0, 1.0)
     current_sense_lsb_a: float = 0.0
+
+
+@dataclass(frozen=True)
+class AmplifierDatasheet:
+    """The amplifier's datasheet: the nominal values its firmware is written for.
+
+    The firmware inside the plant (:mod:`acm_plant_sim.core.hardware_kernel`) compensates
+    the bridge's dead time and switch drops with these values, never with a unit's
+    (:class:`AmplifierTruth`). They are the centres of the population's ranges
+    (:data:`POPULATION`): the PWM frequency the firmware sets, the gate driver's dead time,
+    a MOSFET's body-diode drop and hot on-resistance.
+
+    Attributes
+    ----------
+    pwm_frequency_hz : float
+        Switching frequency [Hz].
+    dead_time_s : float
+        Dead time of each half-bridge [s].
+    diode_drop_v : float
+        Body-diode forward drop [V].
+    switch_resistance_ohm : float
+        On-resistance of one switch [ohm].
+    current_sense_lsb_a : float
+        Current ADC resolution [A].
+    """
+
+    pwm_frequency_hz: float = 20000.0
+    dead_time_s: float = 0.6e-6
+    diode_drop_v: float = 0.75
+    switch_resistance_ohm: float = 0.02
+    current_sense_lsb_a: float = 10.0 / 4096
+
+    def dead_time_voltage_v(self, supply_v: float) -> float:
+        """The dead time's mean voltage error at ``supply_v`` [V]: ``2 t_d f_pwm (V_s + V_d)``
+        (the bridge's model, :mod:`acm_plant_sim.core.hardware_kernel`)."""
+        return 2.0 * self.dead_time_s * self.pwm_frequency_hz * (supply_v + self.diode_drop_v)
+
+
+#: The amplifier's nominal values (what the firmware knows).
+AMPLIFIER_DATASHEET = AmplifierDatasheet()
 
 
 @dataclass(frozen=True)
@@ -383,7 +427,7 @@ POPULATION: dict[str, Tolerance] = {
         'uniform', 0.02, 0.10, source='battery internal resistance and harness'
     ),
     'amplifier.current_sense_offset_a': Tolerance(
-        'normal', 0.0, 0.015, -0.05, 0.05, source='shunt amplifier offset after auto-zero'
+        'normal', 0.0, 0.015, -0.05, 0.05, source='shunt amplifier offset (auto-zeroed)'
     ),
     'amplifier.current_sense_gain': Tolerance(
         'normal', 1.0, 0.007, 0.98, 1.02, source='shunt 0.5 % and amplifier gain, +-2 % worst'

@@ -33,6 +33,30 @@ the bridge's mean voltage over a period is ``d V_bus - s(i) 2 t_d f_pwm (V_bus +
 (``d = v_cmd / V_s`` against the nominal supply, ``s`` the current's sign, linear within
 the PWM ripple), the bus ``V_bus = V_s - R_supply (d_1 i_1 + d_2 i_2)``. Without PWM
 (``nsub`` 1, no delay) the firmware runs every step, as in the ideal block.
+
+Two things of the firmware concern the unit's amplifier (each on with its
+:class:`~acm_plant_sim.core.mount_plant.MountSettings` switch, off for the studies of
+what they buy):
+
+* **current-sense auto-zero** (``current_sense_auto_zero``): while a coil is idle (no
+  valid command or a disabled one, its reference at zero and its measured current
+  brought under :data:`IDLE_CURRENT_A`: from power-up until the controller enables, and
+  after a fail-safe) the firmware holds its bridge at 0 V (duty 0, the PI integrator
+  cleared) instead of regulating the measurement to zero, so the true current decays to
+  zero with the coil's L / R. After
+  :data:`AUTO_ZERO_SETTLE_S` of idle it averages the raw readings (then the offset,
+  quantised) over :data:`AUTO_ZERO_WINDOW_S` and subtracts that estimate from every
+  later reading (its loops, its estimates and ``/acm/coil_sense``); each further idle
+  window renews it. The residual is the ADC's rounding of the offset, within half an
+  LSB (1.2 mA);
+* **dead-time compensation** (``dead_time_compensation``): to the voltage its loops
+  command (``v``) the firmware adds the datasheet's dead-time error and switch drops,
+  ``s(i_m) 2 t_d f_pwm (V_s + V_d) + 2 R_sw i_m`` (``i_m`` the measured current, ``s``
+  the plant's sign, linear within the nominal PWM ripple), and sets the duty from the
+  sum. Its values are :data:`~acm_plant_sim.core.hardware.AMPLIFIER_DATASHEET`'s, never
+  the unit's. Its flux estimate and ``/acm/coil_sense`` carry ``v``, the voltage it means
+  the coil to get. Only an amplifier that switches (the ``pwm`` effect on) is
+  compensated: the ideal amplifier of a study has no dead time.
 """
 
 from __future__ import annotations
@@ -45,13 +69,20 @@ import numpy as np
 from acm_model.errors import ParameterError
 from acm_model.params import ActuatorParams
 from acm_model.temperature import copper_resistance_factor
-from acm_plant_sim.core.hardware import HardwareUnit
+from acm_plant_sim.core.hardware import AMPLIFIER_DATASHEET, HardwareUnit
 from acm_plant_sim.core.kernels import entry, kernel
 
 if TYPE_CHECKING:
     from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 
-__all__ = ['HW_SIZE', 'SU_SIZE', 'UnitBlock']
+__all__ = [
+    'AUTO_ZERO_SETTLE_S',
+    'AUTO_ZERO_WINDOW_S',
+    'HW_SIZE',
+    'IDLE_CURRENT_A',
+    'SU_SIZE',
+    'UnitBlock',
+]
 
 # hw: the unit's truth for one block.
 HW_LAMBDA = 0  # Lambda_u [H m]
@@ -72,7 +103,23 @@ HW_GAIN = 15  # and 16: current-sense gains [1]
 HW_LSB = 17  # current ADC resolution [A] (0: none)
 HW_R = 18  # and 19: copper resistance of each coil this block [ohm]
 HW_SIGN_BAND = 20  # current over which the dead-time error changes sign [A]
-HW_SIZE = 21
+# The firmware's own constants (nominal, AMPLIFIER_DATASHEET; not the unit's truth):
+HW_COMP = 21  # 1: dead-time and switch-drop compensation on
+HW_COMP_DEAD = 22  # the datasheet's dead-time error 2 t_d f_pwm (V_s + V_d) [V]
+HW_COMP_SWITCH = 23  # the datasheet's two switches 2 R_sw [ohm]
+HW_COMP_BAND = 24  # measured current over which the compensation changes sign [A]
+HW_ZERO = 25  # 1: current-sense auto-zero on
+HW_ZERO_SETTLE = 26  # firmware periods idle before the auto-zero averages [1]
+HW_ZERO_WINDOW = 27  # firmware periods the auto-zero averages over [1]
+HW_SIZE = 28
+
+#: The auto-zero's wait for the idle coil current to decay (L / R about 4.5 ms) [s].
+AUTO_ZERO_SETTLE_S = 0.020
+#: The auto-zero's averaging window [s].
+AUTO_ZERO_WINDOW_S = 0.030
+#: Measured current under which a coil without a command goes idle (its loop first brings
+#: it there) [A].
+IDLE_CURRENT_A = 0.1
 
 # su: the unit's state between blocks.
 SU_IA = 0  # and 1: anhysteretic magnetising currents [A]
@@ -84,7 +131,12 @@ SU_BRIDGE = 10  # and 11: bridge mean voltage over the present period [V]
 SU_PHASE = 12  # step within the PWM period
 SU_SATURATED = 13  # 1 while the firmware's voltage is at its limit
 SU_BUS = 14  # bus voltage of the present period [V]
-SU_SIZE = 15
+SU_ZERO = 15  # and 16: the firmware's current-sense offset estimates [A]
+SU_ZSUM = 17  # and 18: the auto-zero's sum of raw readings in its window [A]
+SU_ZN = 19  # and 20: readings in the window
+SU_IDLE = 21  # and 22: firmware periods idle (bridge at 0 V, no command)
+SU_PENDING_DUTY = 23  # and 24: duty voltage (with compensation) for the next period [V]
+SU_SIZE = 25
 
 
 @kernel()
@@ -153,6 +205,7 @@ def _run_block_unit(
     fd2,
     gp1,
     gp2,
+    disabled,
     g0,
     gmin,
     l0g0,
@@ -207,6 +260,13 @@ def _run_block_unit(
     rsup = hw[HW_SUPPLY_R]
     lsb = hw[HW_LSB]
     band = hw[HW_SIGN_BAND]
+    comp = hw[HW_COMP] > 0.0
+    vdead_n = hw[HW_COMP_DEAD]
+    rsw_n = hw[HW_COMP_SWITCH]
+    band_n = hw[HW_COMP_BAND]
+    zero = hw[HW_ZERO] > 0.0
+    zsettle = hw[HW_ZERO_SETTLE]
+    zwindow = hw[HW_ZERO_WINDOW]
     rc1 = hw[HW_R] + rsw
     rc2 = hw[HW_R + 1] + rsw
     dtf = dt * nsub  # the firmware's period
@@ -221,8 +281,10 @@ def _run_block_unit(
         y = st[6]
         vy = st[7]
         xr = z[0] - y
-        im1 = _sense(i1, hw[HW_GAIN], hw[HW_OFFSET], lsb)
-        im2 = _sense(i2, hw[HW_GAIN + 1], hw[HW_OFFSET + 1], lsb)
+        raw1 = _sense(i1, hw[HW_GAIN], hw[HW_OFFSET], lsb)
+        raw2 = _sense(i2, hw[HW_GAIN + 1], hw[HW_OFFSET + 1], lsb)
+        im1 = raw1 - su[SU_ZERO]
+        im2 = raw2 - su[SU_ZERO + 1]
         flux = valid[k] and fmode[k]
         if flux:
             nflux += 1
@@ -247,6 +309,13 @@ def _run_block_unit(
                 f2 = 0.0
             st[4] = r1
             st[5] = r2
+            # idle (auto-zero): no command or a disabled one, the reference at zero, and
+            # the measured current brought under IDLE_CURRENT_A: the bridge at 0 V
+            off = disabled[k] or not valid[k]
+            quiet1 = su[SU_IDLE] > 0.0 or abs(im1) < IDLE_CURRENT_A
+            quiet2 = su[SU_IDLE + 1] > 0.0 or abs(im2) < IDLE_CURRENT_A
+            idle1 = zero and off and r1 == 0.0 and quiet1
+            idle2 = zero and off and r2 == 0.0 and quiet2
             if car_a > 0.0 and (r1 > 0.0 or valid[k]):
                 r1 += car_a * math.sin(car_w * (t0 + k * dt))
             if car_a > 0.0 and (r2 > 0.0 or valid[k]):
@@ -273,6 +342,30 @@ def _run_block_unit(
                 sat2 = True
             c1 = min(max(c1, -vs), vs)
             c2 = min(max(c2, -vs), vs)
+            if idle1:
+                c1 = 0.0
+                sat1 = False
+                e1 = 0.0
+                st[2] = 0.0
+            if idle2:
+                c2 = 0.0
+                sat2 = False
+                e2 = 0.0
+                st[3] = 0.0
+            # the duty: the commanded voltage plus the datasheet's dead time and drops
+            u1 = c1
+            u2 = c2
+            if comp:
+                if not idle1:
+                    u1 += min(max(im1 / band_n, -1.0), 1.0) * vdead_n + rsw_n * im1
+                if not idle2:
+                    u2 += min(max(im2 / band_n, -1.0), 1.0) * vdead_n + rsw_n * im2
+                if u1 > vs or u1 < -vs:
+                    sat1 = True
+                if u2 > vs or u2 < -vs:
+                    sat2 = True
+                u1 = min(max(u1, -vs), vs)
+                u2 = min(max(u2, -vs), vs)
             if not sat1:
                 st[2] += ki * e1 * dtf
             if not sat2:
@@ -281,11 +374,33 @@ def _run_block_unit(
             if delay:
                 v1 = su[SU_PENDING]
                 v2 = su[SU_PENDING + 1]
+                w1 = su[SU_PENDING_DUTY]
+                w2 = su[SU_PENDING_DUTY + 1]
                 su[SU_PENDING] = c1
                 su[SU_PENDING + 1] = c2
+                su[SU_PENDING_DUTY] = u1
+                su[SU_PENDING_DUTY + 1] = u2
             else:
                 v1 = c1
                 v2 = c2
+                w1 = u1
+                w2 = u2
+            # the auto-zero: raw readings of an idle coil whose current has decayed
+            if zero:
+                for j in range(2):
+                    if idle1 if j == 0 else idle2:
+                        su[SU_IDLE + j] += 1.0
+                        if su[SU_IDLE + j] > zsettle:
+                            su[SU_ZSUM + j] += raw1 if j == 0 else raw2
+                            su[SU_ZN + j] += 1.0
+                            if su[SU_ZN + j] >= zwindow:
+                                su[SU_ZERO + j] = su[SU_ZSUM + j] / su[SU_ZN + j]
+                                su[SU_ZSUM + j] = 0.0
+                                su[SU_ZN + j] = 0.0
+                    else:
+                        su[SU_IDLE + j] = 0.0
+                        su[SU_ZSUM + j] = 0.0
+                        su[SU_ZN + j] = 0.0
             # the flux and resistance estimates, over the period with what it applies
             e1 = l0g0 * im1 / gp1[k] - st[8]
             e2 = l0g0 * im2 / gp2[k] - st[9]
@@ -300,8 +415,8 @@ def _run_block_unit(
                 st[15] = min(max(st[15], 0.5 * r_nom), 2.0 * r_nom)
             # -- the bridge over the period: duty on the nominal supply, the bus sagging
             # with the supply current, the dead time against the current's sign --
-            d1 = v1 / vs
-            d2 = v2 / vs
+            d1 = w1 / vs
+            d2 = w2 / vs
             vbus = vs - rsup * (d1 * i1 + d2 * i2)
             vbus_min = min(vbus_min, vbus)
             s1 = min(max(i1 / band, -1.0), 1.0) if band > 0.0 else 0.0
@@ -445,12 +560,32 @@ class UnitBlock:
             hw[HW_OFFSET + j] = am.current_sense_offset_a[j] + s.current_sense_offset_a
             hw[HW_GAIN + j] = am.current_sense_gain[j]
         hw[HW_LSB] = am.current_sense_lsb_a
+        # The firmware's constants: the datasheet's, never the unit's (``am``).
+        ds = AMPLIFIER_DATASHEET
+        if s.dead_time_compensation and am.pwm_frequency_hz > 0.0:
+            hw[HW_COMP] = 1.0
+            hw[HW_COMP_DEAD] = ds.dead_time_voltage_v(s.supply_voltage_v)
+            hw[HW_COMP_SWITCH] = 2.0 * ds.switch_resistance_ohm
+            hw[HW_COMP_BAND] = s.supply_voltage_v / (
+                8.0 * nom.coil_inductance_h * ds.pwm_frequency_hz
+            )
+        if s.current_sense_auto_zero:
+            f_fw = 1.0 / (nsub * dt)  # the firmware's own rate
+            hw[HW_ZERO] = 1.0
+            hw[HW_ZERO_SETTLE] = round(AUTO_ZERO_SETTLE_S * f_fw)
+            hw[HW_ZERO_WINDOW] = round(AUTO_ZERO_WINDOW_S * f_fw)
         self.hw = hw
         #: The unit's state between blocks (``SU_*``).
         self.su = np.zeros(SU_SIZE)
         self.r20 = unit.resistance_20c_ohm(true)
         t0 = unit.initial_copper_c
         self.copper_c = [t0, t0]
+
+    @property
+    def current_sense_zero_a(self) -> tuple[float, float]:
+        """The firmware's estimate of each coil's current-sense offset [A] (its
+        auto-zero's; 0 before the first idle window or without the auto-zero)."""
+        return (float(self.su[SU_ZERO]), float(self.su[SU_ZERO + 1]))
 
     @property
     def copper_temperature_c(self) -> tuple[float, float]:
@@ -467,8 +602,9 @@ class UnitBlock:
             self.r20[1] * f(self.copper_c[1]) * drift,
         )
 
-    def run(self, plant: MountPlant, start_ns, end_ns, x_in, sched, out, r_ohm):
-        """One block of ``plant`` with this unit, each coil's copper at ``r_ohm``; then the
+    def run(self, plant: MountPlant, start_ns, end_ns, x_in, sched, disabled, out, r_ohm):
+        """One block of ``plant`` with this unit, each coil's copper at ``r_ohm`` (``disabled``:
+        the steps a disabled command holds, :meth:`CommandSchedule.disabled`); then the
         copper's thermal RC over the block. Returns the step counts, the copper loss [W]
         and the lowest bus voltage [V]."""
         s, nom, hw = plant.settings, plant.firmware_actuator, self.hw
@@ -504,6 +640,7 @@ class UnitBlock:
             fd2,
             gp1,
             gp2,
+            disabled,
             plant.actuator.nominal_gap_m,
             plant.actuator.min_gap_m,
             nom.flux_constant_h_m,

@@ -56,8 +56,10 @@ needs:
   (iron gap, saturation, leakage, eddy currents, hysteresis), amplifier (PWM with dead
   time and drops, bus sag, current-sense offset, gain and LSB) and copper temperature
   (:mod:`acm_plant_sim.core.hardware_kernel`); the amplifier's firmware keeps the
-  nominal values. A unit whose coil, amplifier and copper are ideal runs the ideal
-  block (with the unit's mount), bit for bit.
+  nominal values, zeroes its current sensing while idle (``current_sense_auto_zero``)
+  and compensates the datasheet's dead time and switch drops
+  (``dead_time_compensation``). A unit whose coil, amplifier and copper are ideal runs
+  the ideal block (with the unit's mount), bit for bit.
 
 Time is integer nanoseconds. The integration step must divide the block.
 """
@@ -157,6 +159,23 @@ class MountSettings:
         high=0.2,
         description="offset of the amplifier's current measurement (coil_sense and its loops)",
     )
+    current_sense_auto_zero: bool = setting(
+        True,
+        unit='',
+        description="a drawn unit's amplifier firmware zeroes its current sensing while idle "
+        '(no command or a disabled one, reference at zero, bridge at 0 V): after 20 ms for '
+        "the current to decay it averages each coil's reading over 30 ms and subtracts the "
+        'mean from every later reading (the offset to within half an ADC LSB); the ideal '
+        'plant has no firmware offset to zero',
+    )
+    dead_time_compensation: bool = setting(
+        True,
+        unit='',
+        description="a drawn unit's amplifier firmware adds the datasheet dead-time error "
+        '2 t_d f_pwm (V_s + V_d) (with the sign of the measured current, linear within the '
+        "PWM ripple) and the two switches' 2 R_sw i to its duty (nominal values, "
+        "hardware.AMPLIFIER_DATASHEET, never the unit's); the ideal plant has no bridge",
+    )
     command_rate_hz: float = setting(
         20000.0,
         unit='Hz',
@@ -231,9 +250,10 @@ class MountBlock:
     (what an integrating sense ADC of the H-bridge reads), so that voltage
     and current samples obey the coil equation over the period when the
     integration runs faster than the output. With a unit's block the currents are
-    what the amplifier measures (the unit's offset, gain and LSB) and the voltages
-    what it commands (duty times its nominal supply): it does not see its bridge's
-    dead time, drops and bus sag.
+    what the amplifier measures (the unit's offset, gain and LSB, less its auto-zero's
+    estimate) and the voltages what it commands (duty times its nominal supply, less
+    its dead-time compensation): it does not see its bridge's dead time, drops and bus
+    sag.
     """
 
     start_ns: int
@@ -615,6 +635,14 @@ class MountPlant:
         return self._unit.resistance_ohm(r / self.actuator.coil_resistance_ohm)
 
     @property
+    def current_sense_zero_a(self) -> tuple[float, float]:
+        """The amplifier firmware's current-sense offset estimates [A] (its auto-zero's,
+        with a unit's block; 0 on the ideal plant, which has no auto-zero)."""
+        if self._unit is None:
+            return (0.0, 0.0)
+        return self._unit.current_sense_zero_a
+
+    @property
     def coil_currents_a(self) -> tuple[float, float]:
         """Present coil currents [A]."""
         return float(self.st[0]), float(self.st[1])
@@ -686,6 +714,7 @@ class MountPlant:
                 n,
                 x_in,
                 (ref1, ref2, vff1, vff2, valid, fmode, fl1, fl2, fd1, fd2, gp1, gp2),
+                self.schedule.disabled(t_steps[:-1]),
                 out,
             )
         nfs, nsat, nstop, nflux = _run_block(
@@ -752,11 +781,13 @@ class MountPlant:
             s.supply_voltage_v,
         )
 
-    def _advance_unit(self, start_ns, end_ns, n, x_in, sched, out) -> MountBlock:
+    def _advance_unit(self, start_ns, end_ns, n, x_in, sched, disabled, out) -> MountBlock:
         """One block of the unit's kernel, then the copper's thermal RC over the block."""
         assert self._unit is not None
         r = self.coil_resistance_ohm(start_ns)
-        counts, loss_w, bus_v = self._unit.run(self, start_ns, end_ns, x_in, sched, out, r)
+        counts, loss_w, bus_v = self._unit.run(
+            self, start_ns, end_ns, x_in, sched, disabled, out, r
+        )
         return self._block(
             start_ns, end_ns, n, out, counts, self.copper_temperature_c, loss_w, bus_v
         )

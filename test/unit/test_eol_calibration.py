@@ -7,6 +7,7 @@ rig (:mod:`acm_tools.eol`) on the ideal unit and on a drawn one.
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import math
 
 import numpy as np
@@ -22,10 +23,11 @@ from acm_controller.core.calibration import (
     save_record,
     temperature_only,
 )
-from acm_controller.core.controller import Controller, Estimate
+from acm_controller.core.controller import Controller, ControllerSettings, Estimate
 from acm_controller.core.force import anti_vibration_phasors
 from acm_model.mount import frequency_response
 from acm_model.params import load_mount_params
+from acm_model.settings import setting
 from acm_plant_sim.core.hardware import draw_unit
 from acm_tools import eol
 
@@ -193,3 +195,29 @@ def test_the_command_writes_a_record_and_refuses_bad_input(tmp_path, capsys):
     assert eol.main(['--unit', '0', '--out', str(tmp_path / 'no' / 'x.yaml')]) == 2
     assert 'does not exist' in capsys.readouterr().err
     assert math.isfinite(rec.rig_temperature_c)
+
+
+@dataclasses.dataclass(frozen=True)
+class _SettingsWithRecord(ControllerSettings):
+    """The settings as the integration adds them (see the report of this change)."""
+
+    calibration_file: str = setting('', unit='', description='EOL record')
+    mount_temperature_source: str = setting('', unit='', description='source')
+    mount_temperature_c: float = setting(23.0, unit='degC', description='input')
+
+
+def test_the_controller_takes_the_record_and_the_temperature_from_its_settings(tmp_path):
+    path = tmp_path / 'eol.yaml'
+    save_record(_record(), path)
+    ctl = Controller(_SettingsWithRecord(calibration_file=str(path)))
+    assert ctl.correction is not None
+    assert ctl.correction.at(25.0) == pytest.approx(load_record(path).at(25.0))
+    assert Controller(_SettingsWithRecord()).correction is None
+    hot = _SettingsWithRecord(
+        calibration_file=str(path), mount_temperature_source='ECU coolant', mount_temperature_c=80
+    )
+    ctl.apply_settings(hot, now_ns=0)
+    assert ctl.correction is not None and ctl.correction.temperature_c == 80.0
+    assert 'ECU coolant' in ctl.correction.describe()
+    with pytest.raises(CalibrationError, match='file not found'):
+        Controller(_SettingsWithRecord(calibration_file=str(tmp_path / 'none.yaml')))

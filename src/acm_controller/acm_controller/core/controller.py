@@ -144,15 +144,25 @@ class Controller(CommandCore[ControllerSettings]):
 
         An ECU knows the coolant and the ambient temperature: with this input the EOL
         record (or, without one, the model) is carried to that temperature through the
-        nominal curves of :mod:`acm_model.temperature`.
+        nominal curves of :mod:`acm_model.temperature`. It takes precedence over the
+        settings' ``mount_temperature_c`` / ``mount_temperature_source`` (if they exist);
+        None returns to them.
         """
         self._temperature = None if temperature_c is None else (float(temperature_c), source)
         self._update_correction()
         if self._crank is not None and self._last_estimate is not None:
             self._set_phasors(self._last_estimate)
 
+    def _settings_temperature(self) -> tuple[float, str] | None:
+        """The settings' temperature input (``mount_temperature_c`` when the settings have
+        a non-empty ``mount_temperature_source``), else None."""
+        source = str(getattr(self._settings, 'mount_temperature_source', '') or '')
+        if not source:
+            return None
+        return float(getattr(self._settings, 'mount_temperature_c', 23.0)), source
+
     def _update_correction(self) -> None:
-        t = self._temperature
+        t = self._temperature if self._temperature is not None else self._settings_temperature()
         if self._calibration is not None:
             c = self._calibration.with_model(self.mount)
             self._correction = c if t is None else c.at_temperature(t[0], source=t[1])

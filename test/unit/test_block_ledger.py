@@ -234,6 +234,25 @@ def test_a_killed_peer_is_taken_for_dead_after_its_silence_and_not_waited_for_ag
     assert gate.step(t + 0.01, GRAPH).kind == 'process'  # at once
 
 
+def test_a_peer_killed_between_its_report_and_its_last_message_is_not_waited_out():
+    # The controller reported block 10 (the report reached this node), then died before
+    # its command of block 10 was delivered (a shared-memory sample dies with its writer).
+    led, gate, t = killed_controller_graph()
+    report(led, '/controller', 10, t, coil=10)
+    run_block(led, gate, 11, t, coil=False)
+    t0 = t
+    while True:
+        led.awake(t)
+        hello(led, '/engine', t)
+        step = gate.step(t, GRAPH)
+        if step.kind != 'wait':
+            break
+        t += 0.02
+    assert step.missing == ('*:/coil (9/10)',) and step.dead == ('/controller',)
+    assert SILENT_S < t - t0 < SILENT_S + 0.1  # its silence, not the 2 s timeout
+    assert led.upstream['/controller'].dropped and led.have('/coil') == 10
+
+
 def test_a_peer_that_beats_while_it_waits_is_not_taken_for_dead():
     led, gate, t = killed_controller_graph()
     run_block(led, gate, 11, t, coil=False)

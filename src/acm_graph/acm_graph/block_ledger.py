@@ -21,10 +21,12 @@ diagram):
   was lost, or it skipped the block) is not waited for. A dropped node is not waited for.
 * **Silence.** A node that waits for its inputs beats (a hello) every :data:`BEAT_S`, so a
   node waited for that has sent nothing for :data:`SILENT_S` of this node's own awake
-  time is dead or stopped. Time this node itself was away (stopped, starved: its own
-  loop late by :data:`STALLED_S` or more) does not count as anybody's silence, and after
-  a stop of :data:`SILENT_S` or more a node not heard of since is given as long again to
-  be heard (its queued messages are read first).
+  time is dead or stopped. A count shortfall is waited for from the topic's publishers:
+  one that died after its report and before its last message arrived never sends it.
+  Time this node itself was away (stopped, starved: its own loop late by
+  :data:`STALLED_S` or more) does not count as anybody's silence, and after a stop of
+  :data:`SILENT_S` or more a node not heard of since is given as long again to be heard
+  (its queued messages are read first).
 * **Timeouts.** A block whose inputs are still incomplete after ``block_timeout_s`` of
   this node's awake time is computed without them (a deadline miss, counted); time the
   node was away is no wait.
@@ -360,6 +362,8 @@ class Ledger:
             rec.misses += 1
             if rec.misses >= drop_after_misses or node in dead:
                 rec.dropped = True
+        for node in dead:  # (also one waited for only through a count shortfall)
+            self.upstream.setdefault(node, UpstreamRecord()).dropped = True
 
     # -- what goes out -------------------------------------------------------
     def report(self, now: float) -> tuple[int, list[int]]:
@@ -488,6 +492,12 @@ class GateLedger:
         if not missing:
             return self._take(Step('process', start_ns, end_ns))
         upstream = {m.split(':', 1)[0] for m in missing} - {'*'}
+        # (a count shortfall is waited for from the topic's publishers: one that died after
+        # its report, before its last message reached this node, never sends it)
+        for m in missing:
+            if m.startswith('*:'):
+                topic = m[2:].split(' (', 1)[0]
+                upstream.update(p for p in publishers(topic, False) if p != led.name)
         dead = led.dead_among(upstream, since, SILENT_S, now)
         if not dead and waited < self.block_timeout_s:
             return Step('wait', start_ns, end_ns)

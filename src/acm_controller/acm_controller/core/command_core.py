@@ -53,6 +53,12 @@ taking those for contact would hold the force down for good."""
 _COIL_BOUND = 0.5
 """The planner takes a fitted coil resistance and coil constant within this share of nominal."""
 
+_COIL_DEADBAND = 0.005
+"""The planner keeps its coil values while the fitted ones stay within this share of them.
+
+(The fit's last digits move block by block; the shaped drive's idle figure on the ideal
+plant moved by 1.8 dB with a resistance 1e-5 off nominal, as its design choices flip.)"""
+
 _COIL_REDESIGN = 0.02
 """A planning R or C that moved by more than this share since a design makes a new one."""
 
@@ -205,19 +211,19 @@ class CommandCore(Generic[S]):
         if self.sensing is not None and use != 'off':
             fitted = self.sensing.sensed_coil()
         if fitted is None:
+            self._plan_act = None
             return act
         lo, hi = 1.0 - _COIL_BOUND, 1.0 + _COIL_BOUND
         r_nom, c_nom = act.coil_resistance_ohm, act.flux_constant_h_m
         r = float(np.clip(fitted[0], lo * r_nom, hi * r_nom))
         c = float(np.clip(fitted[1], lo * c_nom, hi * c_nom)) if use == 'both' else c_nom
         plan = self._plan_act
+        current = plan[1] if plan is not None and plan[0] is act else act
         if (
-            plan is not None
-            and plan[0] is act
-            and plan[1].coil_resistance_ohm == r
-            and plan[1].flux_constant_h_m == c
+            abs(r / current.coil_resistance_ohm - 1.0) <= _COIL_DEADBAND
+            and abs(c / current.flux_constant_h_m - 1.0) <= _COIL_DEADBAND
         ):
-            return plan[1]
+            return current  # (the datasheet's itself while the fit agrees with it)
         sensed = replace(act, coil_resistance_ohm=r, pole_area_m2=act.pole_area_m2 * c / c_nom)
         self._plan_act = (act, sensed)
         return sensed

@@ -395,6 +395,28 @@ def test_after_a_stop_a_node_not_heard_of_since_gets_as_long_again_to_be_heard()
     assert gate.step(t, GRAPH).kind == 'process'
 
 
+def test_a_peer_already_silent_when_this_node_stopped_gets_no_second_chance():
+    led, gate, t = killed_controller_graph()  # (the controller was last heard at t - 0.01)
+    for _ in range(22):  # 0.44 s: nothing due
+        t += 0.02
+        led.awake(t)
+    run_block(led, gate, 11, t, coil=False)
+    for _ in range(8):  # the block waits 0.16 s; the controller silent 0.6 s by then
+        t += 0.02
+        led.awake(t)
+        assert gate.step(t, GRAPH).kind == 'wait'
+    t += 1.0  # this node stopped for 1 s
+    led.awake(t)
+    t0 = t
+    while (step := gate.step(t, GRAPH)).kind == 'wait':
+        t += 0.02
+        led.awake(t)
+    assert step.dead == ('/controller',)
+    # The rest of its own wait (0.5 s less the 0.16 s), not 1 s more of catching up: the
+    # controller was silent before the stop, it has nothing queued.
+    assert t - t0 < SILENT_S - 0.16 + 0.05
+
+
 def test_a_resumed_node_behind_the_graph_does_not_wait_for_what_left_the_history():
     led, gate = mount_sim()
     engine_only = Graph(_disp=['/engine'])

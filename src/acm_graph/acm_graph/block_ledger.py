@@ -25,8 +25,10 @@ diagram):
   one that died after its report and before its last message arrived never sends it.
   Time this node itself was away (stopped, starved: its own loop late by
   :data:`STALLED_S` or more) does not count as anybody's silence, and after a stop of
-  :data:`SILENT_S` or more a node not heard of since is given as long again to be heard
-  (its queued messages are read first).
+  :data:`SILENT_S` or more a node not heard of since, that was heard shortly before the
+  stop, is given as long again to be heard (its queued messages are read first); one
+  already silent when the stop began is not. Every poll of a gate, not only its timer,
+  says the node runs.
 * **Timeouts.** A block whose inputs are still incomplete after ``block_timeout_s`` of
   this node's awake time is computed without them (a deadline miss, counted); time the
   node was away is no wait.
@@ -269,11 +271,18 @@ class Ledger:
         if self.awake_since(waiting_since, now) <= silent_s:
             return set()
         out = set()
+        left = self._away[-1][0] if self._away else self.resumed_at  # the last stop began
         for n in nodes:
             rec = self.upstream.get(n)
             heard = rec.heard if rec is not None else -1.0
-            if heard < self.resumed_at and now < self.resumed_at + self.catch_up_s:
-                continue  # (not heard of since this node came back: its messages may be queued)
+            if (
+                heard < self.resumed_at
+                and now < self.resumed_at + self.catch_up_s
+                and left - heard < silent_s
+            ):
+                # (not heard of since this node came back, but heard shortly before it
+                # stopped: its messages of meanwhile may be queued)
+                continue
             if self.silent_for(n, now) > silent_s:
                 out.add(n)
         return out

@@ -510,7 +510,6 @@ class BlockGate:
         return self.ledger.first_end_ns
 
     def _on_timer(self) -> None:
-        self.sync.awake()
         self.poll()
 
     def waiting_for(self) -> str | None:
@@ -563,6 +562,10 @@ class BlockGate:
 
     def poll(self) -> None:
         """Process every due block whose inputs are complete (or whose wait timed out)."""
+        # (any callback that polls says the node runs: under a heavy load its poll timer
+        # alone came late by 0.25 s and more while messages were taken, and the time
+        # counted as away hid a dead peer's silence for seconds)
+        self.sync.awake()
         while True:
             step = self.ledger.step(time.monotonic(), self.sync._participants_publishing)
             if step.kind == 'idle':

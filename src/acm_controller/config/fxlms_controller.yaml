@@ -67,6 +67,9 @@ fxlms_controller:
     force_rise_n_per_s: 250.0  # N/s, fastest rise of the commanded force amplitude (tip-in)
     mount_params_file: ''  # -, mount parameter YAML (Table 2 layout); '' = shipped Table 2
     actuator_params_file: ''  # -, actuator parameter YAML (Table 3 layout); '' = shipped Table 3
+    calibration_file: ''  # -, the mount's EOL calibration record (acm-eol YAML); '' = none, the nominal model
+    mount_temperature_source: ''  # -, where mount_temperature_c comes from ('ECU coolant', 'ECU ambient'); '' = no temperature input
+    mount_temperature_c: 23.0  # degC, mount temperature input (used when mount_temperature_source is set)
     step_size: 0.2  # 1, normalised LMS step per update (1 = one-update cancellation)
     leakage: 0.0001  # 1, weight leakage per update (< step_size)
     max_force_n: 200.0  # N, bound on the magnitude of each order's weight

@@ -323,6 +323,29 @@ class ControllerSettings:
         unit='',
         description=("actuator parameter YAML (Table 3 layout); '' = the shipped Table 3"),
     )
+    calibration_file: str = setting(
+        '',
+        unit='',
+        description=(
+            "the mount's end-of-line calibration record (YAML written by acm-eol); '' = none "
+            '(the nominal model)'
+        ),
+    )
+    mount_temperature_source: str = setting(
+        '',
+        unit='',
+        description=(
+            "where mount_temperature_c comes from (e.g. 'ECU coolant', 'ECU ambient'); '' = no "
+            'temperature input (the record is taken at its rig temperature)'
+        ),
+    )
+    mount_temperature_c: float = setting(
+        23.0,
+        unit='degC',
+        low=-40.0,
+        high=125.0,
+        description='mount temperature input (used when mount_temperature_source is set)',
+    )
 
     def validate(self) -> None:
         """Cross-field rules; raises :class:`~acm_model.errors.ParameterError`."""

@@ -30,6 +30,7 @@ SOURCES = (
     'acm_plant_sim.core.cylinder',
     'acm_plant_sim.core.scenario',
     'acm_plant_sim.core.mount_plant',
+    'acm_plant_sim.core.mount_settings',
     'acm_plant_sim.core.hardware_kernel',
     'acm_plant_sim.core.hardware',
     'acm_plant_sim.core.command_schedule',

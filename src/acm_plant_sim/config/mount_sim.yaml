@@ -8,7 +8,7 @@
 mount_sim:
   ros__parameters:
 
-    # -- mount plant: integration, amplifier, carrier, chassis (acm_plant_sim.core.mount_plant.MountSettings) --
+    # -- mount plant: integration, amplifier, carrier, chassis (acm_plant_sim.core.mount_settings.MountSettings) --
     integration_rate_hz: 200000.0             # [Hz] integration and amplifier loop rate; a block must be whole steps (10 steps per 20 kHz command sample: the amplifier within 1 us of continuous time; at 20 kHz its 100 Hz force came out 2.6 % short and 0.8 deg early) (>= 5000 and <= 1e+06)
     supply_voltage_v: 13.5                    # [V] coil amplifier supply voltage (>= 1 and <= 60)
     current_loop_bandwidth_hz: 1500.0         # [Hz] bandwidth of the amplifier PI current loop (at the nominal inductance) (>= 50 and <= 5000)

@@ -44,6 +44,7 @@ def test_a_population_run_gives_one_row_per_unit_and_its_summary():
     assert len(res['rows']) == 2 and len(lines) == 2
     assert [r['label'] for r in res['rows']] == [draw_unit(0).label, draw_unit(1).label]
     for r in res['rows']:
+        assert r['eol']  # (the flux drive with the unit's end-of-line record)
         assert r['frames'] == 2 and 0 <= r['collapsed_frames'] <= 2
         assert r['copper_c_max'] > 23.0  # the copper warms
         assert r['headroom_v_min'] < 13.5

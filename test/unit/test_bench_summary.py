@@ -496,5 +496,6 @@ def test_the_population_of_real_units_is_judged_and_heads_beside_the_ideal_plant
     lines = readme_table(tmp_path, commit='abc1234', day='2026-12-24').splitlines()
     pop = [x for x in lines if '5 drawn units at 23 degC' in x]
     assert len(pop) == 1
-    assert '| 29.0 / 27.4 / 27.0 dB; 0 of 5 | 12.0 / 10.4 / 10.0 dB; 2 of 5 |' in pop[0]
-    assert 'ideal plant' in lines[-1]
+    assert '| 29.0 / 27.4 / 27.0 dB; 0 | 12.0 / 10.4 / 10.0 dB; 2 |' in pop[0]
+    assert 'The other rows: the ideal plant.' in lines[-1]
+    assert not any('plant +10 %' in x for x in lines)  # (the drawn units replace them)

@@ -6,7 +6,10 @@ tolerance, docs/hardware.md) at three ambient temperatures, each run at a steady
 D (750 rev/min) in the batch loop (:func:`acm_tools.loop.run_loop`) with every effect on,
 for the flux drive, the paper's shaped current drive and the FxLMS peer with its load
 cell. The controllers know only the nominal datasheet and what they sense or adapt
-themselves: the plant's unit never reaches them (``LoopResult.parts``, tested).
+themselves: the plant's unit never reaches them (``LoopResult.parts``, tested). As a
+production unit would, each sensorless drive has the unit's end-of-line record, measured
+once on the simulated rig at 23 degC (:mod:`acm_tools.eol`), and the ambient as the
+ECU's temperature input (``--no-eol``: the nominal model alone).
 
 Per run, against its own passive start (:func:`acm_tools.bench.control.idle_frames`):
 the median and worst 1 s frame of the firing-order reduction, a collapse (any frame below
@@ -55,6 +58,9 @@ sensorless) and the FxLMS peer with the load cell they do without."""
 TEMPERATURES_C = (-20.0, 23.0, 80.0)
 """Ambient temperatures of the population [degC]: a cold start, the lab, a hot engine bay."""
 
+RIG_TEMPERATURE_C = 23.0
+"""The end-of-line rig's temperature [degC]."""
+
 
 def run_unit(
     seed: int,
@@ -65,8 +71,15 @@ def run_unit(
     enable_at_s: float = 3.0,
     settle_s: float = 1.0,
     frame_s: float = 1.0,
+    eol: bool = True,
 ) -> dict:
-    """One unit at one temperature with one drive: the row of :func:`bench_population`."""
+    """One unit at one temperature with one drive: the row of :func:`bench_population`.
+
+    With ``eol`` a sensorless drive runs as a production unit would: with the unit's
+    end-of-line record, measured once on the rig at :data:`RIG_TEMPERATURE_C`
+    (:func:`acm_tools.eol.calibrate_unit`), and the ambient as the ECU's temperature
+    input; the FxLMS peer has its load cell instead and takes neither.
+    """
     import numpy as np
 
     from acm_estimator.core.gain_map import load_gain_map
@@ -79,6 +92,17 @@ def run_unit(
     eng = EngineSettings()
     unit = draw_unit(seed, ambient_c=ambient_c)
     t0 = time.process_time()
+    calibration = temperature = None
+    if eol and mode != 'fxlms':
+        from acm_controller.core.controller_settings import ControllerSettings
+        from acm_tools.eol import calibrate_unit
+
+        calibration = calibrate_unit(
+            draw_unit(seed, ambient_c=RIG_TEMPERATURE_C),
+            rig_temperature_c=RIG_TEMPERATURE_C,
+            controller=ControllerSettings(mode=mode),
+        )
+        temperature = (ambient_c, 'ECU ambient')
     res = run_loop(
         engine=eng,
         gain_map=load_gain_map(default_gain_map_file()),
@@ -87,6 +111,8 @@ def run_unit(
         enable_at_s=enable_at_s,
         duration_s=enable_at_s + on_s,
         unit=unit,
+        calibration=calibration,
+        temperature=temperature,
     )
     r = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
     per = np.asarray(r['firing_db_frames'], dtype=float)
@@ -99,6 +125,7 @@ def run_unit(
         'label': unit.label,
         'ambient_c': ambient_c,
         'mode': mode,
+        'eol': calibration is not None,
         'firing_db_median': r['firing_db_median'],
         'firing_db_worst': r['firing_db_worst'],
         'worst_frame_s': r['worst_frame_s'],
@@ -126,6 +153,7 @@ def bench_population(
     on_s: float = 60.0,
     workers: int = 0,
     first_seed: int = 0,
+    eol: bool = True,
     log=print,
 ) -> dict:
     """Every unit of the population at every temperature with every drive.
@@ -134,7 +162,7 @@ def bench_population(
     per run as it finishes; returns ``{'rows': [...], 'summary': [...], ...}``.
     """
     jobs = [
-        (seed, float(t), mode, {'on_s': on_s})
+        (seed, float(t), mode, {'on_s': on_s, 'eol': eol})
         for t in temperatures
         for mode in drives
         for seed in range(first_seed, first_seed + units)
@@ -159,6 +187,8 @@ def bench_population(
         'temperatures_c': [float(t) for t in temperatures],
         'drives': list(drives),
         'on_s': on_s,
+        'eol': eol,
+        'rig_temperature_c': RIG_TEMPERATURE_C,
         'collapse_db': COLLAPSE_DB,
         'rows': rows,
         'summary': summarise(rows),
@@ -199,8 +229,14 @@ def population_table(res: dict) -> str:
     """Markdown: the summary per drive and temperature."""
     md = [
         f'{res["units"]} units (seeds {res["first_seed"]}..{res["first_seed"] + res["units"] - 1})'
-        f' at idle in D, every effect on, {res["on_s"]:g} s with the ACM on each; '
-        "firing-order reduction per 1 s frame against the unit's own passive start. "
+        f' at idle in D, every effect on, {res["on_s"]:g} s with the ACM on each'
+        + (
+            '; the sensorless drives with their end-of-line record (rig at '
+            f'{res.get("rig_temperature_c", 23.0):g} degC) and the ambient as ECU input; '
+            if res.get('eol')
+            else '; the nominal model alone (no end-of-line record); '
+        )
+        + "firing-order reduction per 1 s frame against the unit's own passive start. "
         "Median / 10th percentile / worst unit: of the units' median frames; worst frame: "
         f'of all frames; collapsed: units with a frame below {res["collapse_db"]:g} dB.',
         '',
@@ -266,6 +302,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument('--workers', type=int, default=0, help='processes side by side (0: per core)')
     p.add_argument(
+        '--no-eol',
+        action='store_true',
+        help='the sensorless drives without their end-of-line record and temperature input '
+        '(the nominal model alone)',
+    )
+    p.add_argument(
         '--effects',
         action='store_true',
         help="instead: each effect's own cost on one unit (--first-seed, first temperature)",
@@ -315,6 +357,7 @@ def run(args: argparse.Namespace) -> int:
         on_s=args.on_s,
         workers=args.workers,
         first_seed=args.first_seed,
+        eol=not args.no_eol,
         log=progress,
     )
     (out / 'hardware.json').write_text(json.dumps(res, indent=2))

@@ -431,7 +431,10 @@ def readme_table(
             [runup(m) for m in modes],
             '>= 15 dB mean, as good as shaped',
         )
-    for p in ROBUST:
+    hw = _load(folder, 'hardware.json')
+    # (with a population of drawn units, its rows replace the model-error rows: a unit's
+    # errors are drawn each on its own, not paired; summary.md keeps both)
+    for p in () if hw else ROBUST:
         long_key = f'{DEFAULT}, {p.removeprefix("idle, ")}'
         if long_key in idle:
             r = idle[long_key]
@@ -448,15 +451,13 @@ def readme_table(
             )
         elif p in c:
             row(f'firing order, {p}', '-', [point(p, m) for m in modes], '>= 25 dB')
-    hw = _load(folder, 'hardware.json')
     for s in _population_rows(hw):
         row(
-            f'firing order at idle, {hw["units"]} drawn units at {s[0]:g} degC (every hardware '
-            f'effect on, {hw["on_s"]:g} s each): median / 10th percentile / worst unit; '
-            'units with a 1 s frame < 10 dB',
+            f'{hw["units"]} drawn units at {s[0]:g} degC: median / 10th pct / worst unit; '
+            'collapsed',
             '-',
             s[1],
-            '>= 30 / 25 / 20 dB, none',
+            '>= 30 / 25 / 20 dB; 0',
         )
     if pull:
         k = contact_counts(pull)
@@ -475,8 +476,14 @@ def readme_table(
         f'Commit {commit or _commit()}, {day or datetime.date.today().isoformat()} '
         '(`acm-bench control`, `acm-bench pullin`'
         + (', `acm-bench hardware`' if hw else '')
-        + ', `acm-bench summary`). The rows without drawn units are the ideal plant (the '
-        "datasheet unit, the controller's own model).",
+        + ', `acm-bench summary`).'
+        + (
+            f' Drawn units: every hardware effect on, {hw["on_s"]:g} s at idle each'
+            + (', with their end-of-line records' if hw.get('eol') else '')
+            + '; collapsed: a 1 s frame < 10 dB. The other rows: the ideal plant.'
+            if hw
+            else ''
+        ),
     ]
     return '\n'.join(lines) + '\n'
 
@@ -494,7 +501,7 @@ def _population_rows(hw: dict | None) -> list[tuple[float, list[str]]]:
                 '-'
                 if s is None
                 else f'{s["median_db"]:.1f} / {s["p10_db"]:.1f} / {s["worst_unit_db"]:.1f} dB; '
-                f'{s["units_collapsed"]} of {s["units"]}'
+                f'{s["units_collapsed"]}'
             )
         out.append((t, cells))
     return out

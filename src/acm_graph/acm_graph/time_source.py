@@ -127,4 +127,8 @@ class TimeSource:
             late = self.ledger.verdict(block_end_ns, since, now)
             if late is not None:
                 return late
+            # (a waiting time source beats too: a participant that waits for one of its
+            # messages still in flight must not take it for dead while it waits up to
+            # SOURCE_SILENT_S for a dead participant)
+            self.sync.beat()
             spin_once(0.01)

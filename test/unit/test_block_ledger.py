@@ -416,6 +416,22 @@ def test_after_a_stop_a_node_not_heard_of_since_gets_as_long_again_to_be_heard()
     assert gate.step(t, GRAPH).kind == 'process'
 
 
+def test_a_short_stall_after_a_stop_keeps_the_second_chance_of_the_stop():
+    led, gate, t = killed_controller_graph()
+    run_block(led, gate, 11, t, coil=False)
+    t += 1.5  # stopped 1.5 s right after the controller was heard
+    led.awake(t)
+    for _ in range(10):
+        t += 0.02
+        led.awake(t)
+    t += 0.3  # then starved once for 0.3 s
+    led.awake(t)
+    for _ in range(30):  # still within the 1.5 s it has to be heard
+        t += 0.02
+        led.awake(t)
+        assert gate.step(t, GRAPH).kind == 'wait'
+
+
 def test_a_peer_already_silent_when_this_node_stopped_gets_no_second_chance():
     led, gate, t = killed_controller_graph()  # (the controller was last heard at t - 0.01)
     for _ in range(22):  # 0.44 s: nothing due

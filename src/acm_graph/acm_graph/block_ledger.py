@@ -273,13 +273,16 @@ class Ledger:
         if self.awake_since(waiting_since, now) <= silent_s:
             return set()
         out = set()
-        left = self._away[-1][0] if self._away else self.resumed_at  # the last stop began
         for n in nodes:
             rec = self.upstream.get(n)
             heard = rec.heard if rec is not None else -1.0
+            # (the first time away after it was last heard: it went silent because this
+            # node stopped, if that began within silent_s of its last message)
+            left = next((a for a, b in self._away if b > heard), None)
             if (
                 heard < self.resumed_at
                 and now < self.resumed_at + self.catch_up_s
+                and left is not None
                 and left - heard < silent_s
             ):
                 # (not heard of since this node came back, but heard shortly before it

@@ -244,8 +244,10 @@ class Ledger:
         if away >= STALLED_S:
             self._away.append((self.last_awake, now))
             del self._away[:-32]
-            self.resumed_at = now
             if catch_up and away >= SILENT_S:
+                # (only a stop opens a catching-up: a short stall moving it on would hold
+                # a dead peer's silence off for as long as the stalls go on)
+                self.resumed_at = now
                 self.catch_up_s = min(away, CATCH_UP_MAX_S)
         self.last_awake = now
 

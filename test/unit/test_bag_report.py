@@ -385,19 +385,22 @@ def test_band_spread_is_what_two_windows_of_the_same_noise_exceed_one_time_in_tw
 
 
 def test_the_simulated_hardware_mount_sim_names_in_diagnostics_reaches_the_report():
-    from types import SimpleNamespace as NS
+    from types import SimpleNamespace
 
     from acm_tools.report.model import DIAGNOSTICS_TOPIC
     from acm_tools.report.passes import _SmallTopics
 
     def status(hw_id, **values):
-        kv = [NS(key=k, value=v) for k, v in values.items()]
-        return NS(hardware_id=hw_id, values=kv)
+        kv = [SimpleNamespace(key=k, value=v) for k, v in values.items()]
+        return SimpleNamespace(hardware_id=hw_id, values=kv)
 
     small = _SmallTopics(2.0)
-    small.add(DIAGNOSTICS_TOPIC, NS(status=[status('acm_estimator', blocks='10')]))
+    small.add(DIAGNOSTICS_TOPIC, SimpleNamespace(status=[status('acm_estimator', blocks='10')]))
     assert small.hardware is None
     said = 'unit seed 3 at -20 degC'
-    small.add(DIAGNOSTICS_TOPIC, NS(status=[status('acm_mount', blocks='10', hardware=said)]))
-    small.add(DIAGNOSTICS_TOPIC, NS(status=[status('acm_mount', blocks='20')]))
+    small.add(
+        DIAGNOSTICS_TOPIC,
+        SimpleNamespace(status=[status('acm_mount', blocks='10', hardware=said)]),
+    )
+    small.add(DIAGNOSTICS_TOPIC, SimpleNamespace(status=[status('acm_mount', blocks='20')]))
     assert small.hardware == said

@@ -234,9 +234,10 @@ def test_a_killed_peer_is_taken_for_dead_after_its_silence_and_not_waited_for_ag
     assert gate.step(t + 0.01, GRAPH).kind == 'process'  # at once
 
 
-def test_a_peer_killed_between_its_report_and_its_last_message_is_not_waited_out():
-    # The controller reported block 10 (the report reached this node), then died before
-    # its command of block 10 was delivered (a shared-memory sample dies with its writer).
+def test_a_message_lost_after_its_report_is_absorbed_once_its_publisher_is_silent():
+    # The controller reported block 10 (the report reached this node), then its command of
+    # block 10 was lost (killed: a shared-memory sample dies with its writer; or it is
+    # idle and the sample left the history while this node was stopped).
     led, gate, t = killed_controller_graph()
     report(led, '/controller', 10, t, coil=10)
     run_block(led, gate, 11, t, coil=False)
@@ -248,9 +249,10 @@ def test_a_peer_killed_between_its_report_and_its_last_message_is_not_waited_out
         if step.kind != 'wait':
             break
         t += 0.02
-    assert step.missing == ('*:/coil (9/10)',) and step.dead == ('/controller',)
+    assert step.kind == 'process' and step.missing == () and step.dead == ()
     assert SILENT_S < t - t0 < SILENT_S + 0.1  # its silence, not the 2 s timeout
-    assert led.upstream['/controller'].dropped and led.have('/coil') == 10
+    assert gate.deadline_misses == 0 and led.have('/coil') == 10
+    assert not led.upstream['/controller'].dropped  # (not taken for dead for it)
 
 
 def test_a_peer_that_beats_while_it_waits_is_not_taken_for_dead():

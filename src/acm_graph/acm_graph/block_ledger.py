@@ -21,8 +21,10 @@ diagram):
   was lost, or it skipped the block) is not waited for. A dropped node is not waited for.
 * **Silence.** A node that waits for its inputs beats (a hello) every :data:`BEAT_S`, so a
   node waited for that has sent nothing for :data:`SILENT_S` of this node's own awake
-  time is dead or stopped. A count shortfall is waited for from the topic's publishers:
-  one that died after its report and before its last message arrived never sends it.
+  time is dead or stopped. A count shortfall whose publishers have all been silent that
+  long is a lost message (a shared-memory sample dies with a writer killed after its
+  report), absorbed without a miss; nobody is taken for dead for it (an idle publisher,
+  nothing due, is silent too).
   Time this node itself was away (stopped, starved: its own loop late by
   :data:`STALLED_S` or more) does not count as anybody's silence, and after a stop of
   :data:`SILENT_S` or more a node not heard of since, that was heard shortly before the
@@ -378,8 +380,6 @@ class Ledger:
             rec.misses += 1
             if rec.misses >= drop_after_misses or node in dead:
                 rec.dropped = True
-        for node in dead:  # (also one waited for only through a count shortfall)
-            self.upstream.setdefault(node, UpstreamRecord()).dropped = True
 
     # -- what goes out -------------------------------------------------------
     def report(self, now: float) -> tuple[int, list[int]]:
@@ -507,13 +507,22 @@ class GateLedger:
             missing = []
         if not missing:
             return self._take(Step('process', start_ns, end_ns))
+        if counts_only:
+            # Every report is in and messages are short: once every publisher of the
+            # short topics has been silent for SILENT_S, the messages are lost (a
+            # shared-memory sample dies with a writer killed after its report; one sent
+            # while this node was stopped left the history), not late: absorbed, no miss,
+            # nobody taken for dead (an idle publisher is silent too).
+            short = {
+                p
+                for m in missing
+                for p in publishers(m[2:].split(' (', 1)[0], False)
+                if p != led.name
+            }
+            if short and led.dead_among(short, since, SILENT_S, now) == short:
+                led.note_timeout([], self.drop_after_misses)
+                return self._take(Step('process', start_ns, end_ns))
         upstream = {m.split(':', 1)[0] for m in missing} - {'*'}
-        # (a count shortfall is waited for from the topic's publishers: one that died after
-        # its report, before its last message reached this node, never sends it)
-        for m in missing:
-            if m.startswith('*:'):
-                topic = m[2:].split(' (', 1)[0]
-                upstream.update(p for p in publishers(topic, False) if p != led.name)
         dead = led.dead_among(upstream, since, SILENT_S, now)
         if not dead and waited < self.block_timeout_s:
             return Step('wait', start_ns, end_ns)

@@ -185,8 +185,8 @@ class Ledger:
         self.rejoin_slack_blocks = 1
         self.last_sent = -1.0  # this node's latest report or beat [s]
         self.last_awake = now  # this node's loop ran last [s]
-        self.resumed_at = now  # ... and came back from a stop [s]
-        self.catch_up_s = 0.0  # how long after that a node not heard since is not judged
+        self.resumed_at = now  # ... and came back from time away [s]
+        self.catches_up = True  # (the time source does not: it has only the reports)
         self._away: list[tuple[float, float]] = []  # (from, to): this node did not run
 
     # -- counting ------------------------------------------------------------
@@ -243,14 +243,11 @@ class Ledger:
         which has only the reports to read).
         """
         away = now - self.last_awake
+        self.catches_up = catch_up
         if away >= STALLED_S:
             self._away.append((self.last_awake, now))
             del self._away[:-32]
-            if catch_up and away >= SILENT_S:
-                # (only a stop opens a catching-up: a short stall moving it on would hold
-                # a dead peer's silence off for as long as the stalls go on)
-                self.resumed_at = now
-                self.catch_up_s = min(away, CATCH_UP_MAX_S)
+            self.resumed_at = now
         self.last_awake = now
 
     def _away_after(self, t: float) -> float:
@@ -280,21 +277,23 @@ class Ledger:
         for n in nodes:
             rec = self.upstream.get(n)
             heard = rec.heard if rec is not None else -1.0
-            # (the first time away after it was last heard: it went silent because this
-            # node stopped, if that began within silent_s of its last message)
-            left = next((a for a, b in self._away if b > heard), None)
-            if (
-                heard < self.resumed_at
-                and now < self.resumed_at + self.catch_up_s
-                and left is not None
-                and left - heard < silent_s
-            ):
-                # (not heard of since this node came back, but heard shortly before it
-                # stopped: its messages of meanwhile may be queued)
+            if self.catches_up and self._catching_up(heard, silent_s, now):
                 continue
             if self.silent_for(n, now) > silent_s:
                 out.add(n)
         return out
+
+    def _catching_up(self, heard: float, silent_s: float, now: float) -> bool:
+        """Whether a peer last heard at ``heard`` is still given time to be heard: this
+        node stopped (for SILENT_S or more) within ``silent_s`` of its last message, and
+        since its return less time has passed than the stop lasted (up to
+        :data:`CATCH_UP_MAX_S`). Only the first stop after the message counts: later
+        stalls and stops do not prolong it."""
+        first = next(((a, b) for a, b in self._away if b > heard), None)
+        if first is None or first[0] - heard >= silent_s:
+            return False
+        stop = first[1] - first[0]
+        return stop >= SILENT_S and now < first[1] + min(stop, CATCH_UP_MAX_S)
 
     # -- inputs ----------------------------------------------------------------
     def gaps(

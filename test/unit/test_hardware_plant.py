@@ -492,3 +492,43 @@ def test_the_batch_loop_gives_the_controller_the_datasheet_not_the_unit():
     # the bus sagging once it drives.
     assert np.all(res.bus_min_v[:20] == 13.5) and np.all(res.bus_min_v[21:30] < 13.5)
     assert np.all(res.copper_c > 0.0)
+
+
+# -- the flux drive's firmware after a zero-flux window ---------------------------------
+def _flux(i_of_t):
+    """Flux windows: each coil's planned flux linkage that of ``i_of_t`` [A] at the
+    nominal gap (the window's currents the same, for information)."""
+    act = load_actuator_params()
+
+    def offer(plant, start_ns, n=600):
+        t = (start_ns + np.arange(n) * (1e9 / RATE)) * 1e-9
+        i = np.broadcast_to(i_of_t(t), t.shape).astype(float)
+        lam = act.flux_constant_h_m * i / act.nominal_gap_m
+        plant.schedule.offer(
+            start_ns=start_ns, rate_hz=RATE, current_1_a=i, current_2_a=i,
+            voltage_ff_1_v=[], voltage_ff_2_v=[], enable=True, flux_1_wb=lam, flux_2_wb=lam,
+        )  # fmt: skip
+
+    return offer
+
+
+def test_a_zero_flux_window_never_drives_a_coil_negative_under_a_sense_offset():
+    # A cold coil (R 15 % under the firmware's nominal) with a sensed-current offset: after
+    # 0.4 s of flux the window's flux goes to zero. The firmware's flux loop, R_hat i_meas
+    # plus its flux estimate's error, was positive current feedback with R_hat over the
+    # copper's R: the sensed current's error ran away negative, R_hat climbed to its bound
+    # and the bridge held the coil at several amps under zero (the runner on a stop). The
+    # flux drive plans unipolar flux: no coil is ever driven under zero.
+    unit = HardwareUnit(
+        label='test',
+        coil=CoilTruth(resistance_scale=(0.85, 0.85)),
+        amplifier=AmplifierTruth(current_sense_offset_a=(-0.012, 0.027)),
+    )
+    cmd = _flux(lambda t: np.where(t < 0.4, 1.5, 0.0))
+    plant, blocks, true_i = _run(unit, 1.5, cmd)
+    assert sum(b.flux_steps for b in blocks) > 0
+    assert true_i.min() > -0.05
+    assert _cat(blocks, 'current_1_a').min() > -0.05
+    assert _cat(blocks, 'current_2_a').min() > -0.05
+    r_nom = load_actuator_params().coil_resistance_ohm
+    assert all(0.7 * r_nom < r < 1.2 * r_nom for r in plant.resistance_estimate_ohm)

@@ -57,6 +57,21 @@ what they buy):
   the unit's. Its flux estimate and ``/acm/coil_sense`` carry ``v``, the voltage it means
   the coil to get. Only an amplifier that switches (the ``pwm`` effect on) is
   compensated: the ideal amplifier of a study has no dead time.
+
+The **flux drive** is unipolar, and its firmware keeps it so on a unit whose sensing and
+copper are not the datasheet's. At zero flux the flux loop is ``R_hat i_meas`` less the
+current model's correction, positive current feedback once ``R_hat`` is over the
+copper's ``R`` (by more than about ``1.4 omega_c L``, 0.3 ohm): a cold coil's sensed-current
+error ran away, negative, ``R_hat`` with it to its bound, and the bridge held the coil at
+-3.2 to -3.4 A, 83 W of copper loss (``draw_unit(2, ambient_c=-20.0)`` after its controller
+cut the force to zero flux: 0.1 dB). So in a flux window:
+
+* a sample of zero flux (at most :data:`ZERO_FLUX_WB`) is zero current: the current loop
+  holds the coil at zero (from the flux loop's voltage, bumpless), the flux estimate is
+  the current model's and ``R_hat`` holds;
+* ``R_hat`` learns only while the measured current is over :data:`R_ADAPT_MIN_A`;
+* a coil whose measured current is under zero is never driven further down (its voltage
+  at least zero), and the flux estimate is never under zero.
 """
 
 from __future__ import annotations
@@ -80,7 +95,9 @@ __all__ = [
     'AUTO_ZERO_WINDOW_S',
     'HW_SIZE',
     'IDLE_CURRENT_A',
+    'R_ADAPT_MIN_A',
     'SU_SIZE',
+    'ZERO_FLUX_WB',
     'UnitBlock',
 ]
 
@@ -117,6 +134,13 @@ HW_SIZE = 28
 AUTO_ZERO_SETTLE_S = 0.020
 #: The auto-zero's averaging window [s].
 AUTO_ZERO_WINDOW_S = 0.030
+#: Measured current under which a flux window's firmware holds its resistance estimate:
+#: near zero current the flux mismatch says nothing about the resistance (a sense offset's
+#: residual and the bridge's error dominate it) [A].
+R_ADAPT_MIN_A = 0.1
+#: A flux window's flux linkage at or under which the firmware holds the coil's current
+#: at zero rather than its flux (0.06 mA at the nominal gap) [Wb].
+ZERO_FLUX_WB = 1e-6
 #: Measured current under which a coil without a command goes idle (its loop first brings
 #: it there) [A].
 IDLE_CURRENT_A = 0.1
@@ -321,12 +345,31 @@ def _run_block_unit(
             if car_a > 0.0 and (r2 > 0.0 or valid[k]):
                 r2 += car_a * math.sin(car_w * (t0 + k * dt))
             if flux:
-                c1 = st[14] * im1 + fd1[k] + kflux * (fl1[k] - st[8])
-                c2 = st[15] * im2 + fd2[k] + kflux * (fl2[k] - st[9])
-                st[2] = st[14] * im1
-                st[3] = st[15] * im2
-                e1 = 0.0
-                e2 = 0.0
+                # A sample of zero flux is zero current: the current loop holds the coil
+                # at zero (from the flux loop's last voltage, bumpless). The flux loop there
+                # would be R_hat i_meas less the current model's correction, positive
+                # current feedback when R_hat is over the copper's R: with a sensed-current
+                # error a cold coil's current ran away (negative, R_hat with it to its bound).
+                if fl1[k] > ZERO_FLUX_WB:
+                    c1 = st[14] * im1 + fd1[k] + kflux * (fl1[k] - st[8])
+                    st[2] = st[14] * im1
+                    e1 = 0.0
+                else:
+                    e1 = -im1
+                    c1 = kp * e1 + st[2]
+                if fl2[k] > ZERO_FLUX_WB:
+                    c2 = st[15] * im2 + fd2[k] + kflux * (fl2[k] - st[9])
+                    st[3] = st[15] * im2
+                    e2 = 0.0
+                else:
+                    e2 = -im2
+                    c2 = kp * e2 + st[3]
+                # The flux drive is unipolar: a coil whose measured current is under zero
+                # is never driven further down.
+                if im1 < 0.0:
+                    c1 = max(c1, 0.0)
+                if im2 < 0.0:
+                    c2 = max(c2, 0.0)
             else:
                 e1 = r1 - im1
                 e2 = r2 - im2
@@ -409,10 +452,24 @@ def _run_block_unit(
             st[12] += wn * dtf * (im1 - st[12])
             st[13] += wn * dtf * (im2 - st[13])
             if flux:
-                st[14] -= wn * wn / max(st[12], 0.3) * e1 * dtf
-                st[15] -= wn * wn / max(st[13], 0.3) * e2 * dtf
+                # R_hat learns only while the coil is driven by its flux loop and carries
+                # a current that tells of its resistance; at zero flux the flux estimate
+                # is the current model's (the flux of the current it holds at zero)
+                if fl1[k] > ZERO_FLUX_WB:
+                    if im1 > R_ADAPT_MIN_A:
+                        st[14] -= wn * wn / max(st[12], 0.3) * e1 * dtf
+                else:
+                    st[8] = l0g0 * im1 / gp1[k]
+                if fl2[k] > ZERO_FLUX_WB:
+                    if im2 > R_ADAPT_MIN_A:
+                        st[15] -= wn * wn / max(st[13], 0.3) * e2 * dtf
+                else:
+                    st[9] = l0g0 * im2 / gp2[k]
                 st[14] = min(max(st[14], 0.5 * r_nom), 2.0 * r_nom)
                 st[15] = min(max(st[15], 0.5 * r_nom), 2.0 * r_nom)
+                # the flux drive plans unipolar flux: its estimate is never under zero
+                st[8] = max(st[8], 0.0)
+                st[9] = max(st[9], 0.0)
             # -- the bridge over the period: duty on the nominal supply, the bus sagging
             # with the supply current, the dead time against the current's sign --
             d1 = w1 / vs

@@ -344,27 +344,6 @@ def test_the_time_source_drops_only_the_dead_not_a_participant_that_waits_for_it
     assert source.verdict(end(6), since, t) == []
 
 
-def test_a_participant_the_time_source_took_for_dead_is_waited_for_again_once_heard():
-    src = Ledger('/engine', outputs=['/disp'], inputs={}, now=0.0)
-    source = SourceLedger(
-        src, participants=['/mount_sim'], block_timeout_s=TIMEOUT_S, drop_after_misses=3
-    )
-    report(src, '/mount_sim', 1, 0.0)
-    t, since = 0.0, 0.0
-    while (late := source.verdict(end(2), since, t)) is None:  # starved: silent
-        t += 0.01
-        src.awake(t, catch_up=False)
-    assert late == ['/mount_sim'] and src.upstream['/mount_sim'].dropped
-    assert source.pending(end(3)) == []  # (not waited for while silent)
-    hello(src, '/mount_sim', t + 0.5)  # it runs again, behind the graph
-    assert source.pending(end(30)) == ['/mount_sim']  # the graph waits for it
-    assert source.verdict(end(30), t + 0.5, t + 0.6) is None
-    for k in range(2, 31):  # it catches up
-        report(src, '/mount_sim', k, t + 0.6)
-    assert source.verdict(end(30), t + 0.5, t + 0.6) == []
-    assert not src.upstream['/mount_sim'].dropped
-
-
 def test_the_time_source_waits_the_timeout_for_an_alive_participant_and_never_drops_it():
     src = Ledger('/engine', outputs=['/disp'], inputs={}, now=0.0)
     source = SourceLedger(

@@ -39,8 +39,7 @@ diagram):
   takes part again with its first report of a block that is recent enough (the node's
   current block, less ``rejoin_slack_blocks``). The time source drops only the dead: a
   participant it hears is alive and waits in turn for somebody else, so it is waited
-  for (up to the timeout per block) and never dropped; one it dropped and hears again
-  was starved or stopped, not dead, and is waited for again while it catches up.
+  for (up to the timeout per block) and never dropped.
 * **Behind the graph.** A node whose upstream has reported a block more than
   :data:`MAX_DUE_BLOCKS` past the one it computes was left behind (it was stopped and
   dropped): what it is short of was published while it was away and has left the DDS
@@ -111,7 +110,6 @@ class UpstreamRecord:
     misses: int = 0
     dropped: bool = False
     heard: float = -1.0  # monotonic time of its latest BlockDone or hello [s]
-    dropped_at: float = -1.0  # when the time source dropped it [s]
 
     def add(self, block_end_ns: int, counts: dict[str, int]) -> None:
         """Keep one report, in block order (a late one goes in its place, a copy is one)."""
@@ -571,16 +569,11 @@ class SourceLedger:
         return [p for p in self.participants if p not in self.ledger.upstream]
 
     def pending(self, block_end_ns: int) -> list[str]:
-        """The participants that have not reported ``block_end_ns`` (or later).
-
-        A dropped one is not waited for until it is heard again: then it was starved or
-        stopped, not dead, and the graph waits for it to catch up (a simulator of the
-        physical world that the graph left behind could never take part again).
-        """
+        """The participants that have not reported ``block_end_ns`` (or later)."""
         out = []
         for p in self.participants:
             rec = self.ledger.upstream.get(p)
-            if rec is not None and rec.dropped and rec.heard <= rec.dropped_at:
+            if rec is not None and rec.dropped:
                 continue
             last = rec.last_end() if rec is not None else None
             if last is None or last < block_end_ns:
@@ -610,7 +603,6 @@ class SourceLedger:
             rec.misses += 1
             if p in dead or rec.misses >= self.drop_after_misses:
                 rec.dropped = True
-                rec.dropped_at = now
         return waiting
 
 

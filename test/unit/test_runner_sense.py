@@ -297,18 +297,21 @@ def test_a_sensor_or_coil_error_the_fit_refuses_is_unexplained_not_contact(act, 
 
 
 def test_the_planner_gets_the_sensed_coil_resistance_after_a_hot_coil_run(act):
-    """Coils 25 % hotter than the datasheet's: the planner plans with the sensed R."""
+    """Coils 25 % hotter than the datasheet's: the planner plans with the sensed R (after
+    the copper estimate's settling), with the runner sensing on or off."""
     from acm_controller.core.controller import Controller, ControllerSettings
 
     hot = 1.25 * act.coil_resistance_ohm
     ctl = Controller(ControllerSettings(), load_mount_params(), act)
     off = Controller(replace(ControllerSettings(), sensed_coil_planning='off'))
     both = Controller(replace(ControllerSettings(), sensed_coil_planning='both'))
+    unsensed = Controller(replace(ControllerSettings(), runner_sensing=False))
     assert ctl.planning_actuator() is ctl.actuator  # nothing sensed yet: nominal
-    for k in range(80):
+    for k in range(350):
         v1, v2, i1, i2, _ = _coils(act, _runner, k * BLOCK / FS, BLOCK, r_ohm=hot)
-        for c in (ctl, off, both):
-            c.sensing.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
+        for c in (ctl, off, both, unsensed):
+            if c.sensing is not None:
+                c.sensing.note_window(round(k * BLOCK / FS * 1e9), FS, np.zeros(BLOCK))
             c.on_coil_sense(round(k * BLOCK / FS * 1e9), FS, v1, v2, i1, i2)
         if k == 10:
             assert ctl.planning_actuator().coil_resistance_ohm == act.coil_resistance_ohm
@@ -317,6 +320,7 @@ def test_the_planner_gets_the_sensed_coil_resistance_after_a_hot_coil_run(act):
     assert plan.flux_constant_h_m == pytest.approx(act.flux_constant_h_m, rel=0.01)
     assert off.planning_actuator().coil_resistance_ohm == act.coil_resistance_ohm
     assert both.planning_actuator().coil_resistance_ohm == pytest.approx(hot, rel=0.02)
+    assert unsensed.planning_actuator().coil_resistance_ohm == pytest.approx(hot, rel=0.02)
 
 
 def test_the_planner_gets_the_sensed_coil_constant_only_when_asked(act):
@@ -354,13 +358,13 @@ def test_the_planner_follows_the_copper_of_a_warming_unit():
         engine=EngineSettings(),
         mode='flux',
         enable_at_s=1.0,
-        duration_s=4.0,
+        duration_s=5.0,
         gain_map=load_gain_map(default_gain_map_file()),
         controller=ControllerSettings(),
         unit=unit,
     )
     ctl, plant = res.parts['controller'], res.parts['plant']
-    true_r = max(plant.coil_resistance_ohm(4_000_000_000))
+    true_r = max(plant.coil_resistance_ohm(5_000_000_000))
     assert true_r > 1.1 * ctl.actuator.coil_resistance_ohm  # warm indeed
     assert ctl.planning_actuator().coil_resistance_ohm == pytest.approx(true_r, rel=0.03)
     assert ctl.sensing.alarm_blocks == 0 and res.end_stop_steps == 0

@@ -70,6 +70,10 @@ idle's 25 Hz among them. Not beyond: near 160 Hz the model's T_yc has its zero (
 runner's anti-resonance), where a ratio to the model means nothing and no controller
 cancels through the actuator."""
 
+RIG_KNEE_HZ = 45.0
+"""Above this frequency the rig asks for less force, ``(RIG_KNEE_HZ / f)^2`` of its
+``force_n`` [Hz]: what a warm coil's drive reaches within the supply."""
+
 RIG_ORDER = 2.0
 """The engine order the rig's synthetic estimate carries (the controller's default)."""
 
@@ -137,8 +141,9 @@ def measure_actuator_path(
         w = 2 * math.pi * float(f) / RIG_ORDER
         tyc_nom = complex(frequency_response(nominal, float(f)).tyc[0])
         tyc_rig = complex(frequency_response(model_rig, float(f)).tyc[0])
-        # above 80 Hz less force, so that the drive stays within the supply
-        c = complex(force_n * min(1.0, 80.0 / float(f)) ** 2)  # C = |C| e^{j 0}
+        # above RIG_KNEE_HZ less force, so that the drive stays within the supply of a
+        # warm coil (R 4.7 ohm: 22 N at 80 Hz on 13.5 V)
+        c = complex(force_n * min(1.0, RIG_KNEE_HZ / float(f)) ** 2)  # C = |C| e^{j 0}
         chassis = -tyc_nom * c  # the estimate the controller cancels with C
         t0_ns = t_ns
         ts, ys, planned = [], [], []

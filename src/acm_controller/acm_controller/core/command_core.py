@@ -8,11 +8,13 @@ A controller derives from it and adds how it gets its force phasors.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Generic, TypeVar
 
 import numpy as np
 
+from acm_controller.core.coil_resistance import CopperResistance
 from acm_controller.core.command import (
     CommandWindow,
     build_command,
@@ -163,6 +165,8 @@ class CommandCore(Generic[S]):
 
     def _init_sensing(self) -> None:
         self.sensing = self._new_sensing(self._settings)
+        #: Each coil's copper resistance from its mean voltage and current.
+        self.copper = CopperResistance(inductance_h=self.actuator.coil_inductance_h)
         self._plan_act: tuple[ActuatorParams, ActuatorParams] | None = None  # (nominal, plan)
         self._design_act: ActuatorParams | None = None  # what the current drive's design used
         self._flux_design_act: ActuatorParams | None = None  # and the flux drive's
@@ -195,28 +199,35 @@ class CommandCore(Generic[S]):
     def planning_actuator(self) -> ActuatorParams:
         """The actuator parameters the drives plan with.
 
-        The datasheet's, but with a converged runner sensing
-        (:meth:`~acm_controller.core.runner_sense.RunnerSensing.sensed_coil`) the fitted
-        coil resistance (``sensed_coil_planning`` 'resistance' or 'both') and coil
-        constant (``Lambda = L_0 g_0``, through the pole area; 'both'), each bounded to
+        The datasheet's, but with the coils' sensed resistance (``sensed_coil_planning``
+        'resistance' or 'both': the larger coil's, from its mean voltage over its mean
+        current, :class:`~acm_controller.core.coil_resistance.CopperResistance`, once
+        settled) and, with 'both' and a converged runner sensing
+        (:meth:`~acm_controller.core.runner_sense.RunnerSensing.sensed_coil`), its fitted
+        coil constant (``Lambda = L_0 g_0``, through the pole area), each bounded to
         :data:`_COIL_BOUND` of nominal: a warm coil needs more voltage, a larger pole
-        area less flux for the same force. The coil constant is not the default: under
+        area less flux for the same force. (The gap fit's own resistance is no planning
+        input: on a unit whose iron or leakage the coil law lacks the fit is refused as
+        often as not, and its resistance with it.) The coil constant is not the default: under
         the flux drive the gap fit's constant wanders (0.85 of nominal on a unit whose
         true one is 1.03, in most idle runs with a coil effect), and planning with it
         cost 0.6-8 dB where the resistance alone lost nothing (issue 30).
         """
         act = self.actuator
-        fitted = None
         use = self._settings.sensed_coil_planning
-        if self.sensing is not None and use != 'off':
-            fitted = self.sensing.sensed_coil()
-        if fitted is None:
+        r_nom, c_nom = act.coil_resistance_ohm, act.flux_constant_h_m
+        r, c = r_nom, c_nom
+        sensed_r = self.copper.resistance_ohm() if use != 'off' else None
+        fitted = self.sensing.sensed_coil() if use == 'both' and self.sensing else None
+        if sensed_r is None and fitted is None:
             self._plan_act = None
             return act
         lo, hi = 1.0 - _COIL_BOUND, 1.0 + _COIL_BOUND
-        r_nom, c_nom = act.coil_resistance_ohm, act.flux_constant_h_m
-        r = float(np.clip(fitted[0], lo * r_nom, hi * r_nom))
-        c = float(np.clip(fitted[1], lo * c_nom, hi * c_nom)) if use == 'both' else c_nom
+        finite = [x for x in sensed_r or () if math.isfinite(x)]
+        if finite:
+            r = float(np.clip(max(finite), lo * r_nom, hi * r_nom))
+        if fitted is not None:
+            c = float(np.clip(fitted[1], lo * c_nom, hi * c_nom))
         plan = self._plan_act
         current = plan[1] if plan is not None and plan[0] is act else act
         if (
@@ -256,6 +267,8 @@ class CommandCore(Generic[S]):
         ``active`` is False for blocks the amplifier spent idle or in
         fail-safe. Returns True when the block was used.
         """
+        if active:
+            self.copper.update(rate_hz, voltage_1_v, voltage_2_v, current_1_a, current_2_a)
         if self.sensing is None:
             return False
         return self.sensing.on_sense(
@@ -269,10 +282,16 @@ class CommandCore(Generic[S]):
             crank=self._crank,
         )
 
-    def _sensed(self, ph: ForcePhasors) -> ForcePhasors:
+    def _sensed(self, ph: ForcePhasors, *, driven: bool = True) -> ForcePhasors:
+        """``ph`` with the sensed runner correction; ``driven`` False leaves out the
+        orders the request drives (order 0 stays)."""
         if self.sensing is None:
             return ph
-        return ph.with_sensed_runner(self.sensing.orders, self.sensing.runner_m)
+        orders, runner = self.sensing.orders, self.sensing.runner_m
+        if not driven:
+            keep = (orders == 0.0) | ~np.isin(orders, np.asarray(ph.orders, dtype=float))
+            orders, runner = orders[keep], runner[keep]
+        return ph.with_sensed_runner(orders, runner)
 
     def _options(self) -> DriveOptions:
         opts = self._settings.drive_options()
@@ -335,9 +354,19 @@ class CommandCore(Generic[S]):
         mode: str,
         reason: str,
     ) -> CommandWindow:
-        """The flux drive's window: sensed, designed (cached), slew-limited, built."""
+        """The flux drive's window: sensed, designed (cached), slew-limited, built.
+
+        The flux drive's force does not depend on the runner, and at the orders it drives
+        the runner the coils sense is mostly the coil law's own error (an iron gap or a
+        leakage flux the datasheet lacks makes the fitted gap move with the force): in
+        the planned currents, which the amplifier's flux corrects towards, that motion
+        became a force error at the driven orders (on a drawn unit with the ideal copper
+        and amplifier, 26 dB at idle against 39 dB without it; 38.4 against 38.5 dB on
+        the datasheet unit). So the plan takes the sensed static offset and the orders
+        it does not drive (they count in the travel margin), not the driven ones.
+        """
         s = self._settings
-        ph = self._sensed(ph)
+        ph = self._sensed(ph, driven=False)
         act = self.planning_actuator()
         dev = self.sensing.deviation_m if self.sensing is not None else s.deviation_prior_m
         design = self._flux_design

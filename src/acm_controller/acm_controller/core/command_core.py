@@ -282,16 +282,10 @@ class CommandCore(Generic[S]):
             crank=self._crank,
         )
 
-    def _sensed(self, ph: ForcePhasors, *, driven: bool = True) -> ForcePhasors:
-        """``ph`` with the sensed runner correction; ``driven`` False leaves out the
-        orders the request drives (order 0 stays)."""
+    def _sensed(self, ph: ForcePhasors) -> ForcePhasors:
         if self.sensing is None:
             return ph
-        orders, runner = self.sensing.orders, self.sensing.runner_m
-        if not driven:
-            keep = (orders == 0.0) | ~np.isin(orders, np.asarray(ph.orders, dtype=float))
-            orders, runner = orders[keep], runner[keep]
-        return ph.with_sensed_runner(orders, runner)
+        return ph.with_sensed_runner(self.sensing.orders, self.sensing.runner_m)
 
     def _options(self) -> DriveOptions:
         opts = self._settings.drive_options()
@@ -354,19 +348,9 @@ class CommandCore(Generic[S]):
         mode: str,
         reason: str,
     ) -> CommandWindow:
-        """The flux drive's window: sensed, designed (cached), slew-limited, built.
-
-        The flux drive's force does not depend on the runner, and at the orders it drives
-        the runner the coils sense is mostly the coil law's own error (an iron gap or a
-        leakage flux the datasheet lacks makes the fitted gap move with the force): in
-        the planned currents, which the amplifier's flux corrects towards, that motion
-        became a force error at the driven orders (on a drawn unit with the ideal copper
-        and amplifier, 26 dB at idle against 39 dB without it; 38.4 against 38.5 dB on
-        the datasheet unit). So the plan takes the sensed static offset and the orders
-        it does not drive (they count in the travel margin), not the driven ones.
-        """
+        """The flux drive's window: sensed, designed (cached), slew-limited, built."""
         s = self._settings
-        ph = self._sensed(ph, driven=False)
+        ph = self._sensed(ph)
         act = self.planning_actuator()
         dev = self.sensing.deviation_m if self.sensing is not None else s.deviation_prior_m
         design = self._flux_design

@@ -98,9 +98,10 @@ def _phasor(t_s: np.ndarray, y: np.ndarray, f_hz: float, phase0: float = 0.0) ->
     return complex(2.0 * np.mean(y[keep] * np.exp(-1j * arg)))
 
 
-def _rig_plant(unit: HardwareUnit | None) -> MountPlant:
+def _rig_plant(unit: HardwareUnit | None, supply_voltage_v: float = 13.5) -> MountPlant:
+    """The rig: the chassis side fixed, the unit's amplifier on the car's bus."""
     return MountPlant(
-        MountSettings(chassis='fixed'),
+        MountSettings(chassis='fixed', supply_voltage_v=supply_voltage_v),
         load_mount_params(),
         load_actuator_params(),
         **({} if unit is None else {'unit': unit}),
@@ -127,8 +128,8 @@ def measure_actuator_path(
     """
     nominal = load_mount_params()
     model_rig = mount_at_temperature(nominal, rig_temperature_c)
-    plant = _rig_plant(unit)
     base = replace(controller or ControllerSettings(), runner_sensing=False)
+    plant = _rig_plant(unit, base.supply_voltage_v)
     base = replace(base, orders=(RIG_ORDER,), enable=False)
     base = replace(base, window_s=base.window_for_block(BLOCK_NS) or base.window_s)
     # The controller plans with the nominal (23 degC) model, as in the car.
@@ -257,7 +258,7 @@ def _commit() -> str:
 
 @functools.lru_cache(maxsize=8)
 def golden_unit(
-    frequencies_hz: tuple[float, ...], mode: str
+    frequencies_hz: tuple[float, ...], mode: str, supply_voltage_v: float = 13.5
 ) -> tuple[tuple[complex, ...], tuple[complex, ...]]:
     """The rig's golden (reference) unit: the datasheet unit's actuator and passive ratios.
 
@@ -265,7 +266,7 @@ def golden_unit(
     at 23 degC). Its actuator ratio is the drive's own shortfall on the unit the
     controller was tuned on (:mod:`acm_controller.core.calibration`, reference unit).
     """
-    settings = ControllerSettings(mode=mode)
+    settings = ControllerSettings(mode=mode, supply_voltage_v=supply_voltage_v)
     act = measure_actuator_path(None, frequencies_hz=frequencies_hz, controller=settings)
     pas = measure_passive_path(None, frequencies_hz=frequencies_hz)
     return tuple(p.ratio for p in act), tuple(p.ratio for p in pas)
@@ -285,8 +286,10 @@ def calibrate_unit(
     ``reference``: the ratios are taken over the rig's golden unit's
     (:func:`golden_unit`; False: over the model's alone).
     """
-    mode = (controller or ControllerSettings()).mode
-    golden = golden_unit(tuple(float(f) for f in frequencies_hz), mode) if reference else None
+    ctl = controller or ControllerSettings()
+    freqs = tuple(float(f) for f in frequencies_hz)
+    golden = golden_unit(freqs, ctl.mode, ctl.supply_voltage_v) if reference else None
+    mode = ctl.mode
     act = measure_actuator_path(
         unit,
         frequencies_hz=frequencies_hz,
@@ -315,8 +318,8 @@ def calibrate_unit(
             'date_utc': datetime.datetime.now(datetime.UTC).strftime('%Y-%m-%dT%H:%M:%SZ'),
             'commit': _commit(),
             'drive': mode,
-            'excitation': 'actuator force 50 N up to 80 Hz, 50 N (80 Hz / f)^2 above; '
-            'shaker 0.1 mm',
+            'excitation': f'actuator force 50 N up to {RIG_KNEE_HZ:g} Hz, 50 N '
+            f'({RIG_KNEE_HZ:g} Hz / f)^2 above, on {ctl.supply_voltage_v:g} V; shaker 0.1 mm',
         },
     )
 

@@ -72,13 +72,16 @@ def run_unit(
     settle_s: float = 1.0,
     frame_s: float = 1.0,
     eol: bool = True,
+    supply_voltage_v: float = 13.5,
 ) -> dict:
     """One unit at one temperature with one drive: the row of :func:`bench_population`.
 
     With ``eol`` a sensorless drive runs as a production unit would: with the unit's
     end-of-line record, measured once on the rig at :data:`RIG_TEMPERATURE_C`
     (:func:`acm_tools.eol.calibrate_unit`), and the ambient as the ECU's temperature
-    input; the FxLMS peer has its load cell instead and takes neither.
+    input; the FxLMS peer has its load cell instead and takes neither. The unit's
+    amplifier, on the rig as in the car, runs on ``supply_voltage_v``, which its controller
+    knows.
     """
     import numpy as np
 
@@ -100,7 +103,7 @@ def run_unit(
         calibration = calibrate_unit(
             draw_unit(seed, ambient_c=RIG_TEMPERATURE_C),
             rig_temperature_c=RIG_TEMPERATURE_C,
-            controller=ControllerSettings(mode=mode),
+            controller=ControllerSettings(mode=mode, supply_voltage_v=supply_voltage_v),
         )
         temperature = (ambient_c, 'ECU ambient')
     res = run_loop(
@@ -113,6 +116,7 @@ def run_unit(
         unit=unit,
         calibration=calibration,
         temperature=temperature,
+        supply_voltage_v=supply_voltage_v,
     )
     r = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
     per = np.asarray(r['firing_db_frames'], dtype=float)
@@ -154,6 +158,7 @@ def bench_population(
     workers: int = 0,
     first_seed: int = 0,
     eol: bool = True,
+    supply_voltage_v: float = 13.5,
     log=print,
 ) -> dict:
     """Every unit of the population at every temperature with every drive.
@@ -162,7 +167,7 @@ def bench_population(
     per run as it finishes; returns ``{'rows': [...], 'summary': [...], ...}``.
     """
     jobs = [
-        (seed, float(t), mode, {'on_s': on_s, 'eol': eol})
+        (seed, float(t), mode, {'on_s': on_s, 'eol': eol, 'supply_voltage_v': supply_voltage_v})
         for t in temperatures
         for mode in drives
         for seed in range(first_seed, first_seed + units)
@@ -188,6 +193,7 @@ def bench_population(
         'drives': list(drives),
         'on_s': on_s,
         'eol': eol,
+        'supply_voltage_v': supply_voltage_v,
         'rig_temperature_c': RIG_TEMPERATURE_C,
         'collapse_db': COLLAPSE_DB,
         'rows': rows,
@@ -229,7 +235,8 @@ def population_table(res: dict) -> str:
     """Markdown: the summary per drive and temperature."""
     md = [
         f'{res["units"]} units (seeds {res["first_seed"]}..{res["first_seed"] + res["units"] - 1})'
-        f' at idle in D, every effect on, {res["on_s"]:g} s with the ACM on each'
+        f' at idle in D, every effect on, {res["on_s"]:g} s with the ACM on each, on '
+        f'{res.get("supply_voltage_v", 13.5):g} V'
         + (
             '; the sensorless drives with their end-of-line record (rig at '
             f'{res.get("rig_temperature_c", 23.0):g} degC) and the ambient as ECU input; '
@@ -308,6 +315,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '(the nominal model alone)',
     )
     p.add_argument(
+        '--supply-v',
+        type=float,
+        default=13.5,
+        help="the amplifiers' supply on the rig and in the car [V] (default 13.5); "
+        'another one writes hardware_<V>v.json and .md',
+    )
+    p.add_argument(
         '--effects',
         action='store_true',
         help="instead: each effect's own cost on one unit (--first-seed, first temperature)",
@@ -330,6 +344,9 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= args.workers <= 64:
         error(f'--workers {args.workers}: expected 0 to 64')
         return 2
+    if not (math.isfinite(args.supply_v) and 6.0 <= args.supply_v <= 60.0):
+        error(f'--supply-v {args.supply_v}: expected 6 to 60 V')
+        return 2
     out = out_folder(args)
     if args.effects:
         t = args.temperatures[0]
@@ -348,7 +365,8 @@ def run(args: argparse.Namespace) -> int:
     runs = args.units * len(args.temperatures) * len(args.drives)
     progress(
         f'hardware: {args.units} units x {len(args.temperatures)} temperatures x '
-        f'{len(args.drives)} drives = {runs} runs of {args.on_s:g} s with the ACM on'
+        f'{len(args.drives)} drives = {runs} runs of {args.on_s:g} s with the ACM on, '
+        f'{args.supply_v:g} V'
     )
     res = bench_population(
         units=args.units,
@@ -358,13 +376,15 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         first_seed=args.first_seed,
         eol=not args.no_eol,
+        supply_voltage_v=args.supply_v,
         log=progress,
     )
-    (out / 'hardware.json').write_text(json.dumps(res, indent=2))
+    stem = 'hardware' if args.supply_v == 13.5 else f'hardware_{args.supply_v:g}v'
+    (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
     table = population_table(res)
-    (out / 'hardware.md').write_text(table)
+    (out / f'{stem}.md').write_text(table)
     print(table)
-    print(f'wrote {out / "hardware.json"} and {out / "hardware.md"}')
+    print(f'wrote {out / (stem + ".json")} and {out / (stem + ".md")}')
     return 0
 
 

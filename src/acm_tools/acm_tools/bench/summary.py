@@ -480,6 +480,7 @@ def readme_table(
         + (
             f' Drawn units: every hardware effect on, {hw["on_s"]:g} s at idle each'
             + (', with their end-of-line records' if hw.get('eol') else '')
+            + f', on {hw.get("supply_voltage_v", 13.5):g} V'
             + '; collapsed: a 1 s frame < 10 dB. The other rows: the ideal plant.'
             if hw
             else ''

@@ -30,7 +30,7 @@ W = 2 * math.pi * 1500 / 60
 )
 def test_parameter_file_lists_every_setting_with_its_default_and_a_comment(cls, name, node):
     path = PKG / 'config' / name
-    params = yaml.safe_load(path.read_text())[node]['ros__parameters']
+    params = yaml.safe_load(path.read_text())['/**']['ros__parameters']
     assert list(params) == [f.name for f in dataclasses.fields(cls)]
     assert settings_from_mapping(cls, params, origin=str(path)) == cls()
     lines = path.read_text().splitlines()

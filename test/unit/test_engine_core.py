@@ -429,7 +429,7 @@ def test_directly_built_bad_settings_are_refused_by_the_simulator():
 
 def test_shipped_parameter_file_lists_every_setting_with_its_default_and_a_comment():
     doc = yaml.safe_load(YAML_FILE.read_text())
-    params = doc['engine_sim']['ros__parameters']
+    params = doc['/**']['ros__parameters']
     fields = {f.name: f.default for f in dataclasses.fields(EngineSettings)}
     # the node may keep its own (time-source) parameters in the same file
     assert {k: params[k] for k in fields if k in params} == fields
@@ -443,7 +443,7 @@ def test_shipped_parameter_file_lists_every_setting_with_its_default_and_a_comme
 def test_shipped_parameter_file_lists_the_time_source_settings_too():
     from acm_plant_sim.engine_node import TimeSourceSettings
 
-    params = yaml.safe_load(YAML_FILE.read_text())['engine_sim']['ros__parameters']
+    params = yaml.safe_load(YAML_FILE.read_text())['/**']['ros__parameters']
     for f in dataclasses.fields(TimeSourceSettings):
         want = list(f.default) if isinstance(f.default, tuple) else f.default
         assert params[f.name] == want, f.name

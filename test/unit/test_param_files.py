@@ -18,7 +18,7 @@ def test_generated_parameter_files_are_up_to_date(capsys):
 @pytest.mark.parametrize('path', list(param_files.FILES), ids=lambda p: p.name)
 def test_parameter_file_lists_every_setting_with_its_default_and_loads(path):
     node = path.stem
-    params = yaml.safe_load(path.read_text())[node]['ros__parameters']
+    params = yaml.safe_load(path.read_text())['/**']['ros__parameters']
     text = path.read_text()
     module = {'estimator': 'acm_estimator', 'mount_sim': 'acm_plant_sim'}[node]
     classes = [c for c in _classes(text) if c.__module__.startswith((module, 'acm_graph'))]

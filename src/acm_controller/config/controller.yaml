@@ -3,7 +3,9 @@
 # shaping, Eqs. 17-18; limits; watchdog). Load with `--ros-args --params-file`.
 # One entry per field of acm_controller.core.controller.ControllerSettings, with
 # its default; each comment gives the unit ('-' for flags and names) and meaning.
-controller:
+# Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
+# namespace keeps the file; a parameter the node does not declare stops it with one line.
+/**:
   ros__parameters:
     enable: true  # -, drive the coils; false ramps the force out over ramp_s, then zero current
     # -, drive: flux (the amplifier holds each coil's flux linkage, smooth hand-over; no

@@ -3,7 +3,9 @@
 # lab reference the sensorless ACM is compared with, not the sensorless ACM itself.
 # One entry per field of FxlmsSettings (the controller's settings plus the
 # adaptation), with its default; each comment gives the unit and meaning.
-fxlms_controller:
+# Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
+# namespace keeps the file; a parameter the node does not declare stops it with one line.
+/**:
   ros__parameters:
     enable: true  # -, drive the coils; false ramps the force out over ramp_s, then zero current
     # -, drive: flux (the amplifier holds each coil's flux linkage, smooth hand-over; no

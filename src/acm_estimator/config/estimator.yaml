@@ -5,7 +5,9 @@
 # Written by `python -m acm_tools.param_files` from the settings classes
 # (each line: default  # [unit] meaning (allowed values)). Use with
 #   estimator --ros-args --params-file THIS_FILE
-estimator:
+# Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
+# namespace keeps the file; a parameter the node does not declare stops it with one line.
+/**:
   ros__parameters:
 
     # -- estimator core: decoding, tooth learning, harmonics, gain map (acm_estimator.core.settings.EstimatorSettings) --

@@ -13,7 +13,9 @@
 # Defaults give, at 750 rev/min idle in D: firing-order (25 Hz) speed ripple
 # about 2.3 rad/s (+-22 rev/min) and mount displacement about 0.1 mm; about
 # 0.9 rad/s at 1500 and 3000 rev/min (load 0.3). Roll mode 10 Hz, zeta 0.1.
-engine_sim:
+# Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
+# namespace keeps the file; a parameter the node does not declare stops it with one line.
+/**:
   ros__parameters:
 
     # -- scenario: what the engine is asked to do (acm_plant_sim/core/scenario.py) --

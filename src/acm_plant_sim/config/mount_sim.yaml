@@ -5,7 +5,9 @@
 # Written by `python -m acm_tools.param_files` from the settings classes
 # (each line: default  # [unit] meaning (allowed values)). Use with
 #   mount_sim --ros-args --params-file THIS_FILE
-mount_sim:
+# Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
+# namespace keeps the file; a parameter the node does not declare stops it with one line.
+/**:
   ros__parameters:
 
     # -- mount plant: integration, amplifier, carrier, chassis (acm_plant_sim.core.mount_settings.MountSettings) --

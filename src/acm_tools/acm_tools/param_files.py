@@ -44,7 +44,7 @@ def params_yaml(node: str, sections: Sequence[tuple[str, type]], header: str) ->
     Parameters
     ----------
     node : str
-        Node name (the top-level key).
+        Node name (its executable, named in the usage line; the key is ``/**``).
     sections : sequence of (title, settings class)
         Each class's fields, under a comment line with its title.
     header : str
@@ -56,7 +56,9 @@ def params_yaml(node: str, sections: Sequence[tuple[str, type]], header: str) ->
         '# Written by `python -m acm_tools.param_files` from the settings classes',
         '# (each line: default  # [unit] meaning (allowed values)). Use with',
         f'#   {node} --ros-args --params-file THIS_FILE',
-        f'{node}:',
+        '# Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a',
+        '# namespace keeps the file; a parameter the node does not declare stops it with one line.',
+        '/**:',
         '  ros__parameters:',
     ]
     for title, cls in sections:

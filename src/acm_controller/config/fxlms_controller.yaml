@@ -4,7 +4,7 @@
 # One entry per field of FxlmsSettings (the controller's settings plus the
 # adaptation), with its default; each comment gives the unit and meaning.
 # Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
-# namespace keeps the file; a parameter the node does not declare stops it with one line.
+# namespace keeps the file; a parameter the node does not declare stops the node.
 /**:
   ros__parameters:
     enable: true  # -, drive the coils; false ramps the force out over ramp_s, then zero current

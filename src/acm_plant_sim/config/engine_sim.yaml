@@ -14,7 +14,7 @@
 # about 2.3 rad/s (+-22 rev/min) and mount displacement about 0.1 mm; about
 # 0.9 rad/s at 1500 and 3000 rev/min (load 0.3). Roll mode 10 Hz, zeta 0.1.
 # Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
-# namespace keeps the file; a parameter the node does not declare stops it with one line.
+# namespace keeps the file; a parameter the node does not declare stops the node.
 /**:
   ros__parameters:
 

@@ -6,7 +6,7 @@
 # (each line: default  # [unit] meaning (allowed values)). Use with
 #   mount_sim --ros-args --params-file THIS_FILE
 # Keyed /** (any node name): a node renamed with -r __node:=NAME or started under a
-# namespace keeps the file; a parameter the node does not declare stops it with one line.
+# namespace keeps the file; a parameter the node does not declare stops the node.
 /**:
   ros__parameters:
 

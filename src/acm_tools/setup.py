@@ -23,7 +23,7 @@ setup(
     maintainer_email='acm-maintainers@example.org',
     description=(
         'Tools on top of the ACM graph: acm-report, acm-bench, acm-demo, acm-eol, acm-gain-map, '
-        'acm-sample-bags and the in-process batch loop.'
+        'acm-launch, acm-sample-bags and the in-process batch loop.'
     ),
     license='Apache-2.0',
     entry_points={
@@ -32,6 +32,7 @@ setup(
             'acm-gain-map=acm_tools.gain_map_tool:main',
             'acm-demo=acm_tools.demo:main',
             'acm-eol=acm_tools.eol:main',
+            'acm-launch=acm_tools.launch_files:main',
             'acm-sample-bags=acm_tools.sample_bags:main',
             'acm-report = acm_tools.report:main',
         ],

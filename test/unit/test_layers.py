@@ -25,8 +25,9 @@ LAYER = {
     'acm_controller': 2,
     'acm_bag': 2,
     'acm_tools': 3,
+    'acm_bringup': 3,
 }
-"""Layer of each package (shared/DESIGN.md): an import must go to a lower layer."""
+"""Layer of each package (docs/design.md, the graph contract): imports go to a lower layer."""
 
 PURE = {'acm_model'}
 """Packages that must not import ROS (rclpy) at all: the physics everyone shares."""
@@ -123,7 +124,7 @@ def _colcon_test_paths(package: str) -> list[str]:
 def test_colcon_test_runs_every_test_file_in_exactly_one_package():
     top = SRC.parent
     owner: dict[str, list[str]] = {}
-    for package in _python_packages():
+    for package in sorted(p.name for p in SRC.iterdir() if (p / 'pytest.ini').is_file()):
         for pattern in _colcon_test_paths(package):
             matched = sorted((SRC / package).glob(pattern))
             assert matched, f'{package}/pytest.ini: {pattern} matches no test file'

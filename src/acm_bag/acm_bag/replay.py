@@ -58,7 +58,7 @@ __all__ = [
     'select_topics',
 ]
 
-#: What a vehicle bag holds and a replay publishes by default (shared/DESIGN.md, Bags).
+#: What a vehicle bag holds and a replay publishes by default (docs/design.md, the graph contract).
 VEHICLE_TOPICS = (
     '/engine/cas',
     '/engine/cam',

@@ -74,7 +74,7 @@ DIAGNOSTICS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Topic names of the graph contract (shared/DESIGN.md).
+#: Topic names of the graph contract (docs/design.md, the graph contract).
 TOPICS = {
     'clock': '/clock',
     'cas': '/engine/cas',

@@ -1,0 +1,125 @@
+"""The installed launch files start a graph that runs, with parameters every node takes.
+
+Two parts, both with the real nodes over DDS:
+
+* each node of each launch file is started with the parameters the file gives it (its
+  installed file and the inline values, typed as ``launch`` types them) plus one parameter no
+  node declares: the node must refuse exactly that one, so every other name is declared and
+  every value is one it takes (a misspelt or out-of-range parameter in a launch file fails
+  here, with the node's own line);
+* ``acm-launch`` runs each file to its end (the time source's exit shuts the launch down)
+  and the recorded bag shows the ACM cancelling the firing order.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from acm_tools.launch_files import Workspace, check, find_launch_file
+from helpers.procs import node_argv, ros_environment
+
+pytestmark = pytest.mark.ros
+
+TOP = Path(__file__).resolve().parents[2]
+WS = Workspace(tuple(sorted(p for p in (TOP / 'install').iterdir() if p.is_dir())))
+GIVEN = {
+    'idle_closed_loop.launch.xml': {},
+    'vehicle_bag_replay.launch.xml': {'bag': str(TOP / 'bags' / 'vehicle_idle_d')},
+}
+CASES = [
+    (file, node.name)
+    for file, given in GIVEN.items()
+    for node in check(find_launch_file('acm_bringup', file, WS), given, WS)
+    if node.parameters
+]
+
+
+@pytest.mark.parametrize(('file', 'name'), CASES, ids=[f'{f.split(".")[0]}-{n}' for f, n in CASES])
+def test_every_parameter_a_launch_file_gives_is_one_the_node_takes(
+    ros_domain, tmp_path, file, name
+):
+    nodes = check(find_launch_file('acm_bringup', file, WS), GIVEN[file], WS)
+    node = next(n for n in nodes if n.name == name)
+    count = iter(range(100))
+
+    def write(block: dict) -> Path:
+        f = tmp_path / f'inline_{next(count)}.yaml'
+        f.write_text(yaml.safe_dump({'/**': {'ros__parameters': block}}))
+        return f
+
+    probe = write({'not_a_parameter': 1.0})
+    argv = node_argv(node.pkg, node.exec, *node.ros_args(write), '--params-file', str(probe))
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=60, env=ros_environment())
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2, r.stderr
+    who = node.exec if name == node.exec else f'{node.exec}: {name}'  # (as the node says it)
+    assert lines == [
+        f"{who}: unknown parameter 'not_a_parameter' "
+        f'(ros2 param list /{name} names them all)'
+    ], r.stderr
+
+
+def _launch_and_report(tmp_path: Path, file: str, *given: str) -> dict:
+    launcher = TOP / 'install' / 'acm_tools' / 'lib' / 'acm_tools' / 'acm-launch'
+    bag = tmp_path / 'run'
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(launcher),
+            'acm_bringup',
+            file,
+            *given,
+            '--logs',
+            str(tmp_path / 'logs'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=ros_environment(),
+    )
+    logs = '\n'.join(
+        f'--- {p.name}\n{p.read_text()[-1500:]}' for p in (tmp_path / 'logs').glob('*.log')
+    )
+    assert r.returncode == 0, r.stdout + r.stderr + logs
+    assert 'ended the launch' in r.stdout, r.stdout
+    report = TOP / 'install' / 'acm_tools' / 'lib' / 'acm_tools' / 'acm-report'
+    out = tmp_path / 'report'
+    rr = subprocess.run(
+        [sys.executable, str(report), str(bag), '--out', str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert rr.returncode == 0, rr.stdout + rr.stderr
+    return json.loads((out / 'report.json').read_text())
+
+
+def test_the_idle_launch_runs_the_closed_loop_to_its_end_and_records_it(ros_domain, tmp_path):
+    rep = _launch_and_report(
+        tmp_path,
+        'idle_closed_loop.launch.xml',
+        f'bag:={tmp_path / "run"}',
+        'duration_s:=3.0',
+        'enable_at_s:=1.0',
+    )
+    # The ideal plant at idle: the ACM takes the firing order down by well over 20 dB.
+    assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']
+
+
+def test_the_replay_launch_plays_a_vehicle_bag_through_the_graph_and_records_it(
+    ros_domain, tmp_path
+):
+    rep = _launch_and_report(
+        tmp_path,
+        'vehicle_bag_replay.launch.xml',
+        f'bag:={TOP / "bags" / "vehicle_idle_d"}',
+        f'out_bag:={tmp_path / "run"}',
+        'enable_at_s:=2.0',
+    )
+    assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']

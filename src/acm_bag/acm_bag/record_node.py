@@ -111,7 +111,7 @@ _NOT_OBSERVED = frozenset(
     }
 )
 
-_GRAPH_QOS = {name: qos.DATA for name in qos.TOPICS.values()}
+_GRAPH_QOS = {qos.root_name(name): qos.DATA for name in qos.TOPICS.values()}
 _GRAPH_QOS.update(
     {
         qos.TOPICS['clock']: qos.CLOCK,

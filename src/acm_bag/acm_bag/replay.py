@@ -24,7 +24,7 @@ import heapq
 import os
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from rosbags.rosbag2 import Reader
@@ -169,9 +169,13 @@ class BagSource:
     custom_data : dict of str to str
         The ``custom_data`` of ``metadata.yaml`` (the recorder's
         ``acm_tools.clock``: ``'sim'`` or ``'wall'`` log times).
+    namespace : str
+        ``''``, or one ACM's namespace (``'/front'``) in a bag of several: its topics
+        (``/front/lab/transmitted_force``) are then read under their root names
+        (``/lab/transmitted_force``), in place of any root topic of that name.
     """
 
-    def __init__(self, path: os.PathLike | str) -> None:
+    def __init__(self, path: os.PathLike | str, *, namespace: str = '') -> None:
         self.path, info = find_bag(path)
         self.files = [self.path / Path(f).name for f in info['relative_file_paths']]
         custom = info.get('custom_data') or {}
@@ -207,6 +211,19 @@ class BagSource:
             if conn.msgdef.data or conn.msgtype not in definitions:
                 definitions[conn.msgtype] = (encoding, conn.msgdef.data)
         self.typestore = bag_typestore(definitions)
+        self.namespace = namespace.rstrip('/')
+        self._stored: dict[str, str] = {}  # a topic's name as read -> as stored
+        if self.namespace:
+            if not self.namespace.startswith('/'):
+                raise MissingTopicError(f'{self.path}: namespace {namespace!r}: expected /NAME')
+            inside = [t for t in self.topics if t.startswith(self.namespace + '/')]
+            if not inside:
+                raise MissingTopicError(f'{self.path}: no topic under namespace {self.namespace}')
+            for t in inside:
+                shown = t[len(self.namespace) :]
+                self._stored[shown] = t
+                self.topics[shown] = replace(self.topics.pop(t), name=shown)
+        self._shown = {v: k for k, v in self._stored.items()}
         self._installed_matches: dict[str, bool] = {}  # see decode_cdr
         self.message_count = self._reader.message_count
         self.start_ns = self._reader.start_time if self.message_count else 0
@@ -249,8 +266,11 @@ class BagSource:
         CorruptBagError
             A chunk of the MCAP cannot be read.
         """
-        wanted = None if topics is None else set(topics)
-        conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
+        if topics is None:
+            wanted = {self._stored.get(t, t) for t in self.topics}
+        else:
+            wanted = {self._stored.get(t, t) for t in topics}
+        conns = [c for c in self._reader.connections if c.topic in wanted]
         if not conns:
             return
         it = self._reader.messages(connections=conns)
@@ -264,7 +284,9 @@ class BagSource:
                 raise CorruptBagError(
                     f'{self.files[0]}: damaged data after {index} messages ({_one_line(exc)})'
                 ) from None
-            yield BagMessage(conn.topic, conn.msgtype, t_ns, bytes(data), index)
+            yield BagMessage(
+                self._shown.get(conn.topic, conn.topic), conn.msgtype, t_ns, bytes(data), index
+            )
             index += 1
 
     def verify(self, topics: Iterable[str] | None = None) -> int:

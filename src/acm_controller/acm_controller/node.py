@@ -6,7 +6,7 @@ voltages and currents, from which it senses the runner), never ``/lab/*``,
 and publishes ``/acm/coil_command`` (the shaped coil currents for the window
 ahead) and ``/diagnostics``. It is enabled and
 disabled by its ``enable`` parameter, by ``/acm/enable`` (std_msgs/Bool) and
-by the service ``/acm/set_enabled`` (std_srvs/SetBool); the force ramps in
+by the service ``acm/set_enabled`` (std_srvs/SetBool, in the node's namespace); the force ramps in
 and out over ``ramp_s``, and a watchdog zeroes the currents when no valid
 estimate is newer than ``watchdog_s``.
 
@@ -125,7 +125,7 @@ class _CommandNode(Node):
         if self.pcfg.sync_blocks:
             self.create_subscription(ClockMsg, t['clock'], self._on_clock, qos.CLOCK)
         self.create_subscription(Bool, t['enable'], self._on_enable_topic, qos.DATA)
-        self.create_service(SetBool, '/acm/set_enabled', self._on_enable_service)
+        self.create_service(SetBool, qos.ENABLE_SERVICE, self._on_enable_service)
         self._senses: list[CoilSense] = []
         self.refused_messages: dict[str, int] = {}
         self.sense_blocks_used = 0
@@ -325,7 +325,7 @@ class _CommandNode(Node):
     def _on_enable_service(
         self, request: SetBool.Request, response: SetBool.Response
     ) -> SetBool.Response:
-        self._pending_enable.append((bool(request.data), 'disabled by /acm/set_enabled'))
+        self._pending_enable.append((bool(request.data), 'disabled by acm/set_enabled'))
         self._mirror_enable(bool(request.data))
         response.success = True
         response.message = 'enabling' if request.data else 'disabling'
@@ -361,8 +361,9 @@ class _CommandNode(Node):
         except (ParameterError, ControllerError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.cfg = new
-        if qos.TOPICS['coil_sense'] in self.sync.inputs:  # (a new mode or lag: from now on)
-            self.sync.inputs[qos.TOPICS['coil_sense']] = new.sense_lag
+        sense = self.sync.topic(qos.TOPICS['coil_sense'])
+        if sense in self.sync.inputs:  # (a new mode or lag: from now on)
+            self.sync.inputs[sense] = new.sense_lag
         return SetParametersResult(successful=True)
 
 

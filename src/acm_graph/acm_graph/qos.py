@@ -21,12 +21,14 @@ __all__ = [
     'CLOCK',
     'DATA',
     'DIAGNOSTICS',
+    'ENABLE_SERVICE',
     'SYNC',
     'SYNC_DONE',
     'TOPICS',
     'TOPIC_TYPES',
     'done_topic',
     'is_done_topic',
+    'root_name',
 ]
 
 #: Block data (pulses, sampled signals, estimates, commands): reliable, keep 200.
@@ -74,24 +76,36 @@ DIAGNOSTICS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Topic names of the graph contract (docs/design.md, the graph contract).
+#: Topic names of the graph contract (docs/design.md, the graph contract). The engine's
+#: (pulses, state), the sim-time protocol's and /diagnostics are absolute: one engine, one
+#: clock. Each ACM's own topics (estimate, coil command and sense, enable, its crank decoding)
+#: and its lab instruments are relative, so ``-r __ns:=/front`` puts one ACM's nodes and
+#: topics under /front; in the root namespace they are /acm/..., /lab/..., as always.
 TOPICS = {
     'clock': '/clock',
     'cas': '/engine/cas',
     'cam': '/engine/cam',
     'engine_state': '/vehicle/engine_state',
-    'crank_state': '/engine/crank_state',
-    'harmonic': '/acm/harmonic',
-    'coil_command': '/acm/coil_command',
-    'coil_sense': '/acm/coil_sense',
-    'engine_displacement': '/lab/engine_displacement',
-    'transmitted_force': '/lab/transmitted_force',
-    'engine_force': '/lab/engine_force',
-    'runner_displacement': '/lab/runner_displacement',
+    'crank_state': 'engine/crank_state',
+    'harmonic': 'acm/harmonic',
+    'coil_command': 'acm/coil_command',
+    'coil_sense': 'acm/coil_sense',
+    'engine_displacement': 'lab/engine_displacement',
+    'transmitted_force': 'lab/transmitted_force',
+    'engine_force': 'lab/engine_force',
+    'runner_displacement': 'lab/runner_displacement',
     'diagnostics': '/diagnostics',
     'block_done': '/sim/block_done',
-    'enable': '/acm/enable',
+    'enable': 'acm/enable',
 }
+
+#: The service that enables and disables one ACM (std_srvs/SetBool), relative as its topics.
+ENABLE_SERVICE = 'acm/set_enabled'
+
+
+def root_name(topic: str) -> str:
+    """A topic of :data:`TOPICS` as a node in the root namespace resolves it."""
+    return topic if topic.startswith('/') else '/' + topic
 
 
 def done_topic(node: str) -> str:

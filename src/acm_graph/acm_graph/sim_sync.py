@@ -179,8 +179,11 @@ class BlockSync:
     def __init__(self, node: Node, *, outputs: Iterable[str], inputs: Mapping[str, int]) -> None:
         self.node = node
         self.name = node.get_fully_qualified_name()
-        self.outputs = tuple(outputs)
-        self.inputs = dict(inputs)
+        self._full: dict[str, str] = {}
+        # Topics by their full names (the node's namespace applied): the reports carry them,
+        # and the ledger matches them against the graph and the upstream's reports.
+        self.outputs = tuple(self.topic(t) for t in outputs)
+        self.inputs = {self.topic(t): lag for t, lag in inputs.items()}
         self.ledger = Ledger(
             self.name, outputs=self.outputs, inputs=self.inputs, now=time.monotonic()
         )
@@ -224,13 +227,20 @@ class BlockSync:
         self.ledger.rejoin_slack_blocks = value
 
     # -- counting ------------------------------------------------------------
+    def topic(self, name: str) -> str:
+        """The full name of topic ``name`` for this node (its namespace applied)."""
+        full = self._full.get(name)
+        if full is None:
+            full = self._full[name] = self.node.resolve_topic_name(name)
+        return full
+
     def published(self, topic: str, n: int = 1) -> None:
         """Count ``n`` messages published on output ``topic``."""
-        self.ledger.published(topic, n)
+        self.ledger.published(self.topic(topic), n)
 
     def received(self, topic: str) -> None:
         """Count one message received on input ``topic``."""
-        self.ledger.received(topic)
+        self.ledger.received(self.topic(topic))
 
     # -- time ----------------------------------------------------------------
     def awake(self, *, catch_up: bool = True) -> float:

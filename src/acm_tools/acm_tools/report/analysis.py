@@ -47,7 +47,7 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = _DEFAULT_SETTINGS
         A bad bag, or one without the topics the report needs.
     """
     cfg.validate()
-    with BagSource(path) as src:
+    with BagSource(path, namespace=cfg.namespace) as src:
         ctx = read_small_topics(src, cfg)
         switch = switch_on(ctx, cfg)
         force = ForcePass(ctx, cfg, switch)

@@ -65,6 +65,12 @@ def main(args: list[str] | None = None) -> int:
         metavar='N',
         help='cylinders of the inline four-stroke engine (default 4)',
     )
+    p.add_argument(
+        '--namespace',
+        default='',
+        metavar='NS',
+        help='report on the ACM under NS (e.g. /front) in a bag of several',
+    )
     ns = p.parse_args(argv)
     out = ns.out if ns.out is not None else ns.bag.parent / f'{ns.bag.name}_report'
     cfg = ReportSettings(
@@ -73,6 +79,7 @@ def main(args: list[str] | None = None) -> int:
         frame_s=ns.frame_s,
         long_frame_s=ns.long_frame_s,
         cylinders=ns.cylinders,
+        namespace=ns.namespace,
     )
     try:
         rep = analyse_bag(ns.bag, cfg)

@@ -103,6 +103,8 @@ class ReportSettings:
         Longest segment of ``force_spectrum.png`` (resolution 0.5 Hz) [s].
     third_octave_segment_s : float
         Longest Welch segment of the 1/3-octave table (resolution 0.25 Hz) [s].
+    namespace : str
+        ``''``, or the namespace of the ACM to report on in a bag of several (``/front``).
     """
 
     on_at_s: float | None = None
@@ -112,6 +114,7 @@ class ReportSettings:
     spectrum_segment_s: float = 2.0
     long_frame_s: float = 1.0
     third_octave_segment_s: float = 4.0
+    namespace: str = ''
 
     def validate(self) -> None:
         """Raise :class:`BagError` (one line, the option named) for a bad setting."""
@@ -124,6 +127,10 @@ class ReportSettings:
                 f'third_octave_segment_s {self.third_octave_segment_s!r} must be '
                 f'within 0.25 .. 60 s'
             )
+        if self.namespace and not (
+            self.namespace.startswith('/') and len(self.namespace.strip('/')) > 0
+        ):
+            raise BagError(f'--namespace {self.namespace!r}: expected /NAME (e.g. /front)')
         if not self.settle_s >= 0:
             raise BagError(f'--settle {self.settle_s!r} must not be negative')
         if self.on_at_s is not None and not self.on_at_s >= 0:

@@ -31,21 +31,24 @@ WS = Workspace(tuple(sorted(p for p in (TOP / 'install').iterdir() if p.is_dir()
 GIVEN = {
     'idle_closed_loop.launch.xml': {},
     'vehicle_bag_replay.launch.xml': {'bag': str(TOP / 'bags' / 'vehicle_idle_d')},
+    'two_mounts.launch.xml': {},
 }
 CASES = [
-    (file, node.name)
+    (file, node.full_name)
     for file, given in GIVEN.items()
     for node in check(find_launch_file('acm_bringup', file, WS), given, WS)
     if node.parameters
 ]
 
 
-@pytest.mark.parametrize(('file', 'name'), CASES, ids=[f'{f.split(".")[0]}-{n}' for f, n in CASES])
+@pytest.mark.parametrize(
+    ('file', 'name'), CASES, ids=[f'{f.split(".")[0]}-{n.strip("/")}' for f, n in CASES]
+)
 def test_every_parameter_a_launch_file_gives_is_one_the_node_takes(
     ros_domain, tmp_path, file, name
 ):
     nodes = check(find_launch_file('acm_bringup', file, WS), GIVEN[file], WS)
-    node = next(n for n in nodes if n.name == name)
+    node = next(n for n in nodes if n.full_name == name)
     count = iter(range(100))
 
     def write(block: dict) -> Path:
@@ -58,14 +61,13 @@ def test_every_parameter_a_launch_file_gives_is_one_the_node_takes(
     r = subprocess.run(argv, capture_output=True, text=True, timeout=60, env=ros_environment())
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2, r.stderr
-    who = node.exec if name == node.exec else f'{node.exec}: {name}'  # (as the node says it)
+    who = node.exec if node.name == node.exec else f'{node.exec}: {node.name}'  # (its words)
     assert lines == [
-        f"{who}: unknown parameter 'not_a_parameter' "
-        f'(ros2 param list /{name} names them all)'
+        f"{who}: unknown parameter 'not_a_parameter' (ros2 param list {name} names them all)"
     ], r.stderr
 
 
-def _launch_and_report(tmp_path: Path, file: str, *given: str) -> dict:
+def _launch_and_report(tmp_path: Path, file: str, *given: str, namespace: str = '') -> dict:
     launcher = TOP / 'install' / 'acm_tools' / 'lib' / 'acm_tools' / 'acm-launch'
     bag = tmp_path / 'run'
     r = subprocess.run(
@@ -90,8 +92,9 @@ def _launch_and_report(tmp_path: Path, file: str, *given: str) -> dict:
     assert 'ended the launch' in r.stdout, r.stdout
     report = TOP / 'install' / 'acm_tools' / 'lib' / 'acm_tools' / 'acm-report'
     out = tmp_path / 'report'
+    ns = ['--namespace', namespace] if namespace else []
     rr = subprocess.run(
-        [sys.executable, str(report), str(bag), '--out', str(out)],
+        [sys.executable, str(report), str(bag), '--out', str(out), *ns],
         capture_output=True,
         text=True,
         timeout=120,
@@ -123,3 +126,37 @@ def test_the_replay_launch_plays_a_vehicle_bag_through_the_graph_and_records_it(
         'enable_at_s:=2.0',
     )
     assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']
+
+
+def test_the_two_mount_launch_cancels_both_mounts_of_one_engine(ros_domain, tmp_path):
+    rep = _launch_and_report(
+        tmp_path,
+        'two_mounts.launch.xml',
+        f'bag:={tmp_path / "run"}',
+        'duration_s:=3.0',
+        'enable_at_s:=1.0',
+        namespace='/front',
+    )
+    assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']
+    report = TOP / 'install' / 'acm_tools' / 'lib' / 'acm_tools' / 'acm-report'
+    out = tmp_path / 'rear'
+    rr = subprocess.run(
+        [
+            sys.executable,
+            str(report),
+            str(tmp_path / 'run'),
+            '--out',
+            str(out),
+            '--namespace',
+            '/rear',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert rr.returncode == 0, rr.stdout + rr.stderr
+    rear = json.loads((out / 'report.json').read_text())
+    # The rear mount moves -0.857 times the front one: its force is that much smaller ...
+    assert rear['order_off_n'] == pytest.approx(0.857 * rep['order_off_n'], rel=0.05)
+    # ... and its ACM cancels it as well.
+    assert rear['order_reduction_db'] > 20.0, rear['order_reduction_db']

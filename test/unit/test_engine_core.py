@@ -492,3 +492,29 @@ def test_no_runout_by_default_and_the_wheel_stays_the_same():
     assert np.max(np.abs(rough.wheel.tooth_error_rad - sim.wheel.tooth_error_rad)) > math.radians(
         0.05
     )
+
+
+@pytest.mark.parametrize(
+    ('names', 'ratios', 'message'),
+    [
+        (['/front', '/rear'], [1.0], 'has 1 entries for 2 mount_namespaces'),
+        (['/front', '/front'], [1.0, -0.9], 'a namespace twice'),
+        (['front'], [1.0], "'front' is not a namespace"),
+        (['/front', '/rear'], [1.0, 0.0], 'must be nonzero'),
+        (['/front', '/rear'], [1.0, 12.0], 'must be nonzero, within -10 .. 10'),
+    ],
+)
+def test_the_mounts_engine_sim_shakes_are_checked(names, ratios, message):
+    from acm_plant_sim.engine_node import MountOutputSettings
+
+    mapping = {'mount_namespaces': tuple(names), 'mount_displacement_ratios': tuple(ratios)}
+    with pytest.raises(ParameterError, match=message):
+        settings_from_mapping(MountOutputSettings, mapping, 'engine_sim')
+
+
+def test_the_shipped_parameter_file_lists_the_mounts_engine_sim_shakes():
+    from acm_plant_sim.engine_node import MountOutputSettings
+
+    params = yaml.safe_load(YAML_FILE.read_text())['/**']['ros__parameters']
+    for f in dataclasses.fields(MountOutputSettings):
+        assert params[f.name] == list(f.default), f.name

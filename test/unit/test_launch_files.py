@@ -89,7 +89,7 @@ MUTATIONS = [
         r'substitution \$\(find-pkg-prefix acm_estimator\) is not one',
     ),
     ('on_exit="shutdown"', '', r'0 nodes end the launch'),
-    ('name="estimator" output', 'name="mount_sim" output', r"two nodes named 'mount_sim'"),
+    ('name="estimator" output', 'name="mount_sim" output', r"two nodes named '/mount_sim'"),
     (
         '<param name="mode" value="$(var mode)"/>',
         '<param name="mode"/>',
@@ -111,3 +111,32 @@ def test_a_wrong_launch_file_is_refused_with_one_line_naming_it(tmp_path, old, n
         check(bad, {}, WS)
     assert '\n' not in str(err.value)
     assert str(err.value).startswith(str(bad))
+
+
+def test_the_two_mount_launch_puts_each_acm_under_its_namespace_with_one_rear_ratio():
+    nodes = check(_installed('two_mounts.launch.xml'), {'rear_lever_ratio': '-0.8'}, WS)
+    by = {n.full_name: n for n in nodes}
+    assert sorted(by) == sorted(
+        ['/record', '/engine_sim']
+        + [
+            f'/{m}/{n}'
+            for m in ('front', 'rear')
+            for n in ('mount_sim', 'estimator', 'controller')
+        ]
+    )
+    assert '-r' in by['/rear/controller'].ros_args(lambda b: Path('x'))
+    assert '__ns:=/rear' in by['/rear/controller'].ros_args(lambda b: Path('x'))
+    engine = by['/engine_sim'].inline()
+    assert engine['mount_namespaces'] == ['/front', '/rear']
+    assert engine['mount_displacement_ratios'] == [1.0, -0.8]
+    assert by['/rear/estimator'].inline()['gain_map_scale'] == -0.8
+    assert 'gain_map_scale' not in by['/front/estimator'].inline()
+    assert len(engine['participants']) == 7
+
+
+def test_a_participant_outside_the_two_mount_namespaces_is_refused(tmp_path):
+    text = _installed('two_mounts.launch.xml').read_text()
+    bad = tmp_path / 'two_mounts.launch.xml'
+    bad.write_text(text.replace("'rear/estimator'", "'rear/estimater'"))
+    with pytest.raises(LaunchFileError, match=r"waits for participant 'rear/estimater'"):
+        check(bad, {}, WS)

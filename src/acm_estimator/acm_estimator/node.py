@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 
 import numpy as np
@@ -28,6 +28,7 @@ from acm_graph import diagnostics, qos
 from acm_graph.node_main import run_node
 from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
 from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
+from acm_model.errors import ParameterError
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, HarmonicEstimate, PulseTrain
 
@@ -47,6 +48,15 @@ class NodeSettings:
         'default',
         unit='',
         description="gain map YAML; 'default': the shipped map; '': none (force fields NaN)",
+    )
+    gain_map_scale: float = setting(
+        1.0,
+        unit='1',
+        low=-10.0,
+        high=10.0,
+        description='signed factor on the gain map: this mount moves that many times the '
+        "map's mount (lever-arm ratio on the roll axis; -0.857: a rear mount 0.30 m behind "
+        'it); not 0',
     )
     tooth_table_file: str = setting(
         '', unit='', description='tooth-pitch error table to load at start ("" for none)'
@@ -68,6 +78,10 @@ class NodeSettings:
         high=10.0,
         description='every_block: newest window older than this gives an invalid estimate',
     )
+
+    def validate(self) -> None:
+        if self.gain_map_scale == 0.0:
+            raise ParameterError('gain_map_scale = 0.0: a mount that does not move has no force')
 
 
 def _stamp(header, t_ns: int) -> None:
@@ -91,6 +105,8 @@ class EstimatorNode(Node):
         if map_file == 'default':
             map_file = default_gain_map_file()
         gain_map = load_gain_map(map_file) if map_file else None
+        if gain_map is not None and self.ncfg.gain_map_scale != 1.0:
+            gain_map = replace(gain_map, gain=gain_map.gain * self.ncfg.gain_map_scale)
         table = (
             load_tooth_table(self.ncfg.tooth_table_file) if self.ncfg.tooth_table_file else None
         )

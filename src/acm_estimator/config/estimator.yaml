@@ -47,6 +47,7 @@
 
     # -- node: files and publishing (acm_estimator.node.NodeSettings) --
     gain_map_file: 'default'                  # gain map YAML; 'default': the shipped map; '': none (force fields NaN)
+    gain_map_scale: 1.0                       # [1] signed factor on the gain map: this mount moves that many times the map's mount (lever-arm ratio on the roll axis; -0.857: a rear mount 0.30 m behind it); not 0 (>= -10 and <= 10)
     tooth_table_file: ''                      # tooth-pitch error table to load at start ("" for none)
     learned_table_out: ''                     # file to write each tooth table learned in a fuel cut ("": no)
     publish: 'every_block'                    # every_block: one estimate per block, the newest window re-referenced to the block end (fresh crank angle); every_window: one per analysis window (180 deg) (one of every_block, every_window)

@@ -15,11 +15,14 @@ its blocks, so the graph runs as fast as its nodes allow and deterministically. 
 
 from __future__ import annotations
 
+import math
+import re
 import sys
 import time
 from collections import deque
 from dataclasses import dataclass
 
+import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -125,6 +128,59 @@ class TimeSourceSettings:
             raise ParameterError(f'block_s = {self.block_s!r} is not a whole number of ns')
 
 
+@dataclass(frozen=True)
+class MountOutputSettings:
+    """Which mounts engine_sim shakes: the engine-side displacement published for each.
+
+    The engine rolls about its torque-roll axis; the roll-front mount (the engine model's, at
+    ``mount_lever_arm_m``) moves ``x = -lever phi``. Another mount on the same axis moves
+    ``ratio * x``: its lever arm over the front one's, negative on the other side of the axis
+    (a rear mount 0.30 m behind it: -0.30 / 0.35 = -0.857).
+    """
+
+    mount_namespaces: tuple = setting(
+        ('',),
+        unit='',
+        description="namespace of each mount's ACM ('' the root: lab/engine_displacement; "
+        "'/front': /front/lab/engine_displacement)",
+    )
+    mount_displacement_ratios: tuple = setting(
+        (1.0,),
+        unit='1',
+        description="each mount's displacement over the roll-front mount's, one per namespace "
+        '(signed lever-arm ratio; nonzero, within -10 .. 10)',
+    )
+
+    def validate(self) -> None:
+        names, ratios = self.mount_namespaces, self.mount_displacement_ratios
+        if not names:
+            raise ParameterError('mount_namespaces: at least one mount')
+        if len(ratios) != len(names):
+            raise ParameterError(
+                f'mount_displacement_ratios has {len(ratios)} entries for '
+                f'{len(names)} mount_namespaces'
+            )
+        if len(set(names)) != len(names):
+            raise ParameterError(f'mount_namespaces {list(names)!r}: a namespace twice')
+        for n in names:
+            if n and not _NAMESPACE.fullmatch(n):
+                raise ParameterError(
+                    f"mount_namespaces: {n!r} is not a namespace ('' or /name, e.g. /front)"
+                )
+        for r in ratios:
+            if (
+                isinstance(r, bool)
+                or not isinstance(r, int | float)
+                or not (math.isfinite(r) and r != 0.0 and abs(r) <= 10.0)
+            ):
+                raise ParameterError(
+                    f'mount_displacement_ratios: {r!r} must be nonzero, within -10 .. 10'
+                )
+
+
+_NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
+
+
 def _to_time(msg_stamp, t_ns: int) -> None:
     msg_stamp.sec = int(t_ns // 1_000_000_000)
     msg_stamp.nanosec = int(t_ns % 1_000_000_000)
@@ -133,14 +189,14 @@ def _to_time(msg_stamp, t_ns: int) -> None:
 class EngineSimNode(Node):
     """Thin ROS shell around :class:`EngineSimulator`, and the time source."""
 
-    OUTPUTS = ('cas', 'cam', 'engine_displacement', 'engine_state')
-
     def __init__(self) -> None:
         super().__init__('engine_sim')
         declare_settings(self, EngineSettings)
         declare_settings(self, TimeSourceSettings)
+        declare_settings(self, MountOutputSettings)
         self.ecfg = read_settings(self, EngineSettings)
         self.tcfg = read_settings(self, TimeSourceSettings)
+        self.mcfg = read_settings(self, MountOutputSettings)
         check_overrides(self)
         self.block_ns = round(self.tcfg.block_s * 1e9)
         self.sim = EngineSimulator(self.ecfg)
@@ -148,13 +204,20 @@ class EngineSimNode(Node):
         self.pubs = {
             'cas': self.create_publisher(PulseTrain, t['cas'], qos.DATA),
             'cam': self.create_publisher(PulseTrain, t['cam'], qos.DATA),
-            'engine_displacement': self.create_publisher(
-                SampledSignal, t['engine_displacement'], qos.DATA
-            ),
             'engine_state': self.create_publisher(EngineState, t['engine_state'], qos.DATA),
         }
+        # One displacement per mount: (topic, ratio, frame, publisher).
+        self.mounts = []
+        for ns, ratio in zip(
+            self.mcfg.mount_namespaces, self.mcfg.mount_displacement_ratios, strict=True
+        ):
+            topic = f'{ns}/{t["engine_displacement"]}' if ns else t['engine_displacement']
+            frame = f'{ns.strip("/").replace("/", "_")}_mount' if ns else 'roll_front_mount'
+            pub = self.create_publisher(SampledSignal, topic, qos.DATA)
+            self.mounts.append((topic, float(ratio), frame, pub))
         self.clock_pub = self.create_publisher(Clock, t['clock'], qos.CLOCK)
-        self.sync = BlockSync(self, outputs=[t[k] for k in self.OUTPUTS], inputs={})
+        outputs = [t['cas'], t['cam'], *(m[0] for m in self.mounts), t['engine_state']]
+        self.sync = BlockSync(self, outputs=outputs, inputs={})
         self.source = TimeSource(
             self.sync,
             participants=self.tcfg.participants,
@@ -192,18 +255,20 @@ class EngineSimNode(Node):
             m.header.frame_id = 'crank_wheel' if key == 'cas' else 'camshaft'
             self.pubs[key].publish(m)
             self.sync.published(qos.TOPICS[key])
-        x = SampledSignal(
-            start_time_ns=blk.displacement_start_ns + t_offset_ns,
-            sample_rate_hz=float(blk.displacement_rate_hz),
-            sequence=self.sequence,
-            quantity='engine_displacement',
-            unit='m',
-            data=f64(blk.displacement_m),
-        )
-        _to_time(x.header.stamp, end)
-        x.header.frame_id = 'roll_front_mount'
-        self.pubs['engine_displacement'].publish(x)
-        self.sync.published(qos.TOPICS['engine_displacement'])
+        for topic, ratio, frame, pub in self.mounts:
+            data = blk.displacement_m if ratio == 1.0 else ratio * np.asarray(blk.displacement_m)
+            x = SampledSignal(
+                start_time_ns=blk.displacement_start_ns + t_offset_ns,
+                sample_rate_hz=float(blk.displacement_rate_hz),
+                sequence=self.sequence,
+                quantity='engine_displacement',
+                unit='m',
+                data=f64(data),
+            )
+            _to_time(x.header.stamp, end)
+            x.header.frame_id = frame
+            pub.publish(x)
+            self.sync.published(topic)
         es = EngineState(
             load=float(blk.load),
             throttle=float('nan'),

@@ -118,3 +118,7 @@
     drop_after_misses: 3                      # [1] consecutive misses after which a participant is no longer waited for (>= 1 and <= 1000)
     exit_when_done: true                      # exit (code 0) when duration_s has been simulated
     diagnostics_period_blocks: 10             # [1] publish /diagnostics every this many blocks (>= 1 and <= 10000)
+
+    # -- the mounts it shakes (acm_plant_sim.engine_node.MountOutputSettings) --
+    mount_namespaces: ['']                    # namespace of each mount's ACM ('' the root: lab/engine_displacement; '/front': /front/lab/engine_displacement)
+    mount_displacement_ratios: [1.0]          # [1] each mount's displacement over the roll-front mount's, one per namespace (signed lever-arm ratio; nonzero, within -10 .. 10)

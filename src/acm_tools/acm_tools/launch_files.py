@@ -17,7 +17,7 @@ ROS 2 launch XML format the project's launch files use, as ``launch_xml`` does, 
   starts them, until a node marked ``on_exit="shutdown"`` exits; then the others get SIGINT.
 
 The subset: ``<launch>``, ``<arg name default description>``, ``<node pkg exec name args
-output on_exit>`` with ``<param from>``, ``<param name value>`` and ``<remap from to>``;
+namespace output on_exit>`` with ``<param from>``, ``<param name value>`` and ``<remap from to>``;
 substitutions ``$(var NAME)`` and ``$(find-pkg-share PKG)``.
 """
 
@@ -36,7 +36,7 @@ import yaml
 ATTRIBUTES = {
     'launch': set(),
     'arg': {'name', 'default', 'description'},
-    'node': {'pkg', 'exec', 'name', 'args', 'output', 'on_exit'},
+    'node': {'pkg', 'exec', 'name', 'namespace', 'args', 'output', 'on_exit'},
     'param': {'name', 'value', 'from'},
     'remap': {'from', 'to'},
 }
@@ -90,11 +90,18 @@ class LaunchNode:
     pkg: str
     exec: str
     name: str
+    namespace: str = ''
+    """'' (the root) or /NAME, as ``-r __ns:=`` gives it."""
     args: list[str] = field(default_factory=list)
     parameters: list[Path | dict[str, object]] = field(default_factory=list)
     """Parameter files and blocks of inline parameters, in the file's order."""
     remaps: list[tuple[str, str]] = field(default_factory=list)
     shutdown_on_exit: bool = False
+
+    @property
+    def full_name(self) -> str:
+        """``/NAMESPACE/NAME`` (``/NAME`` in the root), as the block protocol names it."""
+        return f'{self.namespace}/{self.name}'
 
     def inline(self) -> dict[str, object]:
         """Every inline ``<param name value>`` (later ones win)."""
@@ -107,6 +114,8 @@ class LaunchNode:
     def ros_args(self, write_params) -> list[str]:
         """``--ros-args`` of the node; ``write_params(dict) -> Path`` writes an inline block."""
         out = ['-r', f'__node:={self.name}']
+        if self.namespace:
+            out += ['-r', f'__ns:={self.namespace}']
         for a, b in self.remaps:
             out += ['-r', f'{a}:={b}']
         for p in self.parameters:
@@ -214,6 +223,10 @@ def resolve(
             )
         node = LaunchNode(pkg=pkg, exec=exe, name=subst(el.get('name', exe), el))
         node.args = subst(el.get('args', ''), el).split()
+        ns = subst(el.get('namespace', ''), el).rstrip('/')
+        if ns and not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', ns):
+            raise fail(f'{_where(el)}: namespace {ns!r} is not /NAME')
+        node.namespace = ns
         on_exit = el.get('on_exit')
         if on_exit not in (None, 'shutdown'):
             raise fail(f'{_where(el)}: on_exit="{on_exit}": expected "shutdown"')
@@ -243,7 +256,7 @@ def resolve(
             else:
                 raise fail(f'{_where(child)} does not belong inside a <node>')
         nodes.append(node)
-    seen = [n.name for n in nodes]
+    seen = [n.full_name for n in nodes]
     dup = sorted({n for n in seen if seen.count(n) > 1})
     if dup:
         raise fail(f'two nodes named {dup[0]!r}')
@@ -258,7 +271,7 @@ def check(path: str | Path, given: Mapping[str, str], workspace: Workspace) -> l
     exactly one node ends the launch (``on_exit="shutdown"``).
     """
     _, nodes = resolve(path, given, workspace)
-    names = {n.name for n in nodes}
+    names = {n.full_name.lstrip('/') for n in nodes}
     for n in nodes:
         waits: list[str] = []
         plist = n.inline().get('participants')
@@ -270,7 +283,7 @@ def check(path: str | Path, given: Mapping[str, str], workspace: Workspace) -> l
                 waits.append(n.args[i])
                 i += 1
         for w in waits:
-            if w not in names and w not in ('auto', ''):
+            if w.lstrip('/') not in names and w not in ('auto', ''):
                 raise LaunchFileError(
                     f'{path}: node {n.name} waits for participant {w!r}, which the file does '
                     f'not start (it starts: {", ".join(sorted(names))})'
@@ -387,7 +400,9 @@ def _run(path: Path, nodes: list[LaunchNode], ws: Workspace, logs: Path, *, dry:
         return 0
     runner = GraphRunner(logs)
     print(
-        f'acm-launch: {path.name}: {", ".join(n.name for n in nodes)}; logs in {logs}', flush=True
+        f'acm-launch: {path.name}: {", ".join(n.full_name.lstrip("/") for n in nodes)}; '
+        f'logs in {logs}',
+        flush=True,
     )
     ender = None
     interrupted = False
@@ -398,7 +413,8 @@ def _run(path: Path, nodes: list[LaunchNode], ws: Workspace, logs: Path, *, dry:
     signal.signal(signal.SIGTERM, on_term)
     try:
         for n in nodes:
-            run = runner.start(n.pkg, n.exec, *n.ros_args(write), name=n.name, args=n.args)
+            label = n.full_name.strip('/').replace('/', '_')  # (its log: LABEL.log)
+            run = runner.start(n.pkg, n.exec, *n.ros_args(write), name=label, args=n.args)
             if n.shutdown_on_exit:
                 ender = run
         assert ender is not None

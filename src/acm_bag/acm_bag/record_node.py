@@ -97,6 +97,10 @@ __all__ = [
 #: Wall time between two drains of every subscription on the EventsExecutor [s].
 DRAIN_S = 0.02
 
+#: --sync: longest wait for the topics the participants named before taking part anyway [s]
+#: (the time source waits 30 s for every participant's hello by default).
+ANNOUNCED_WAIT_S = 20.0
+
 #: History depth of the recorder's subscriptions [messages].
 RECORD_DEPTH = 1000
 
@@ -136,8 +140,10 @@ class RecordSettings:
 
 
 def graph_profile(topic: str) -> QoSProfile | None:
-    """The :mod:`acm_graph.qos` profile of one of the graph's topics (None for others)."""
-    return _GRAPH_QOS.get(topic)
+    """The :mod:`acm_graph.qos` profile of one of the graph's topics (None for others),
+    also under a namespace (``/front/acm/harmonic``)."""
+    name = qos.contract_name(topic)
+    return None if name is None else _GRAPH_QOS.get(name)
 
 
 def subscription_qos(topic: str, offered: list[QoSProfile]) -> QoSProfile:
@@ -151,7 +157,7 @@ def subscription_qos(topic: str, offered: list[QoSProfile]) -> QoSProfile:
         The publishers' profiles from ``get_publishers_info_by_topic``.
     """
     any_best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in offered)
-    base = _GRAPH_QOS.get(topic)
+    base = graph_profile(topic)
     if base is not None:
         reliability = ReliabilityPolicy.BEST_EFFORT if any_best_effort else base.reliability
         durability = base.durability
@@ -238,6 +244,11 @@ class RecordNode(Node):
         # (its own reports: an echo of the recording, not recorded)
         self._own_reports = qos.done_topic(self.get_fully_qualified_name())
         self._counted: set[str] = set()  # participants whose counts were heard
+        # Output topics the participants name in their hellos and reports: with --sync the
+        # recorder takes part only once it records each selected one, so that no block of
+        # theirs is published before it listens (discovery alone can lag under load).
+        self._announced: set[str] = set()
+        self._t_start = time.monotonic()
         self.create_subscription(
             BlockDone, qos.TOPICS['block_done'], self._on_block_done, qos.SYNC
         )
@@ -261,6 +272,10 @@ class RecordNode(Node):
             self._subscribe(name, msgtype, [])
 
     def _on_block_done(self, msg: BlockDone) -> None:
+        fresh = [t for t in msg.topics if t not in self._announced]
+        if fresh:
+            self._announced.update(fresh)
+            self._subscribe_announced(fresh)
         if msg.topics and msg.node not in self._counted:
             # (from here on a shortfall of its topics can be told at the end)
             self._counted.add(msg.node)
@@ -321,7 +336,7 @@ class RecordNode(Node):
                 )
                 continue
             offered = [i.qos_profile for i in self.get_publishers_info_by_topic(name)]
-            if not offered and name not in _GRAPH_QOS:
+            if not offered and graph_profile(name) is None:
                 continue  # wait for a publisher, to match its QoS
             self._subscribe(name, types[0], offered)
         if (
@@ -329,15 +344,45 @@ class RecordNode(Node):
             and self.observer is None
             and self._subs
             and time.monotonic() - self._last_new >= self.cfg.sync_settle_s
+            and (
+                not self._unrecorded_announced()
+                or time.monotonic() - self._t_start > ANNOUNCED_WAIT_S
+            )
         ):
             self._start_observer()
+
+    def _unrecorded_announced(self) -> list[str]:
+        """Selected topics a participant named that the recorder does not record yet."""
+        return sorted(
+            t
+            for t in self._announced
+            if t not in self._subs
+            and t not in self._skipped
+            and t != self._own_reports
+            and self.cfg.selection.matches(t)
+        )
+
+    def _subscribe_announced(self, topics: list[str]) -> None:
+        """Record the graph-contract topics a participant named, before they are discovered."""
+        for name in topics:
+            contract = qos.contract_name(name)
+            msgtype = None if contract is None else qos.TOPIC_TYPES.get(contract)
+            if (
+                msgtype is None
+                or name in self._subs
+                or name in self._skipped
+                or name == self._own_reports
+                or not self.cfg.selection.matches(name)
+            ):
+                continue  # (another topic: its type comes with its discovery)
+            self._subscribe(name, msgtype, [])
 
     def _subscribe(self, name: str, msgtype: str, offered: list) -> None:
         try:
             cls = message_class(msgtype)
             # A graph topic not seen through a publisher (yet): its publishers offer the
             # graph's profile (acm_graph.qos), which the metadata then says.
-            in_bag = offered or [_GRAPH_QOS[name]]
+            in_bag = offered or [graph_profile(name) or qos.DATA]
             self.recorder.add_topic(name, msgtype, offered_qos=[_bag_qos(p) for p in in_bag])
         except UnknownTypeError as exc:
             self.get_logger().warn(f'not recording {name}: {exc}')

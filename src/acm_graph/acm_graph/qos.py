@@ -26,6 +26,7 @@ __all__ = [
     'SYNC_DONE',
     'TOPICS',
     'TOPIC_TYPES',
+    'contract_name',
     'done_topic',
     'is_done_topic',
     'root_name',
@@ -106,6 +107,20 @@ ENABLE_SERVICE = 'acm/set_enabled'
 def root_name(topic: str) -> str:
     """A topic of :data:`TOPICS` as a node in the root namespace resolves it."""
     return topic if topic.startswith('/') else '/' + topic
+
+
+def contract_name(topic: str) -> str | None:
+    """The root name of a graph-contract topic, also under a namespace; None for others.
+
+    ``/front/acm/harmonic`` -> ``/acm/harmonic``; ``/engine/cas`` -> itself; ``/front/engine/cas``
+    (the engine's topics are absolute) and ``/other`` -> None.
+    """
+    if topic in TOPIC_TYPES:
+        return topic
+    for rel in (v for v in TOPICS.values() if not v.startswith('/')):
+        if topic.endswith('/' + rel) and topic.startswith('/'):
+            return '/' + rel
+    return None
 
 
 def done_topic(node: str) -> str:

@@ -188,10 +188,11 @@ def engine_from_params_file(path: str | Path) -> EngineSettings:
     """The engine of an ``engine_sim`` parameter file (the ``--params-file`` YAML).
 
     The file's ``engine_sim`` (or ``/**``) section holds ``ros__parameters``; its
-    engine settings are read and checked as engine_sim checks them, its time-source
-    settings are not needed here, and any other key is refused with one line naming it.
+    engine settings are read and checked as engine_sim checks them, its time-source and
+    mount-output settings are not needed here, and any other key is refused with one line
+    naming it.
     """
-    from acm_plant_sim.engine_node import TimeSourceSettings
+    from acm_plant_sim.engine_node import MountOutputSettings, TimeSourceSettings
 
     try:
         node = load_yaml_section(path, 'engine_sim', error=EstimatorError)
@@ -208,7 +209,8 @@ def engine_from_params_file(path: str | Path) -> EngineSettings:
     params = node.get('ros__parameters')
     if not isinstance(params, dict):
         raise EstimatorError(f'{path}: expected ros__parameters under engine_sim')
-    not_engine = {f.name for f in dataclasses.fields(TimeSourceSettings)} | {'use_sim_time'}
+    node_only = (TimeSourceSettings, MountOutputSettings)
+    not_engine = {f.name for c in node_only for f in dataclasses.fields(c)} | {'use_sim_time'}
     engine = {k: v for k, v in params.items() if k not in not_engine}
     return settings_from_mapping(EngineSettings, engine, origin=str(path))
 

@@ -10,6 +10,8 @@ kinds of subscriber).
 
 from __future__ import annotations
 
+import re
+
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -29,6 +31,7 @@ __all__ = [
     'contract_name',
     'done_topic',
     'is_done_topic',
+    'is_namespace',
     'root_name',
 ]
 
@@ -107,6 +110,11 @@ ENABLE_SERVICE = 'acm/set_enabled'
 def root_name(topic: str) -> str:
     """A topic of :data:`TOPICS` as a node in the root namespace resolves it."""
     return topic if topic.startswith('/') else '/' + topic
+
+
+def is_namespace(name: str) -> bool:
+    """Whether ``name`` is an absolute ROS namespace such as ``/front`` or ``/car/front``."""
+    return re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', name) is not None
 
 
 def contract_name(topic: str) -> str | None:

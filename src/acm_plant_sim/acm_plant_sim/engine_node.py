@@ -16,7 +16,6 @@ its blocks, so the graph runs as fast as its nodes allow and deterministically. 
 from __future__ import annotations
 
 import math
-import re
 import sys
 import time
 from collections import deque
@@ -163,7 +162,7 @@ class MountOutputSettings:
         if len(set(names)) != len(names):
             raise ParameterError(f'mount_namespaces {list(names)!r}: a namespace twice')
         for n in names:
-            if n and not _NAMESPACE.fullmatch(n):
+            if n and not qos.is_namespace(n):
                 raise ParameterError(
                     f"mount_namespaces: {n!r} is not a namespace ('' or /name, e.g. /front)"
                 )
@@ -176,9 +175,6 @@ class MountOutputSettings:
                 raise ParameterError(
                     f'mount_displacement_ratios: {r!r} must be nonzero, within -10 .. 10'
                 )
-
-
-_NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+')
 
 
 def _to_time(msg_stamp, t_ns: int) -> None:

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import yaml
 
+from acm_graph import qos
+
 ATTRIBUTES = {
     'launch': set(),
     'arg': {'name', 'default', 'description'},
@@ -224,7 +226,7 @@ def resolve(
         node = LaunchNode(pkg=pkg, exec=exe, name=subst(el.get('name', exe), el))
         node.args = subst(el.get('args', ''), el).split()
         ns = subst(el.get('namespace', ''), el).rstrip('/')
-        if ns and not re.fullmatch(r'(/[A-Za-z_][A-Za-z0-9_]*)+', ns):
+        if ns and not qos.is_namespace(ns):
             raise fail(f'{_where(el)}: namespace {ns!r} is not /NAME')
         node.namespace = ns
         on_exit = el.get('on_exit')

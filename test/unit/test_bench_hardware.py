@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from acm_plant_sim.core.hardware import draw_unit
+from acm_plant_sim.core.hardware import draw_unit, ideal_unit
 from acm_tools.bench.hardware import effect_costs, effect_values
 
 
@@ -78,3 +78,33 @@ def test_the_summary_takes_percentiles_over_the_units():
     assert s['median_db'] == 10.5 and s['worst_unit'] == 'u1' and s['worst_frame_db'] == 0.0
     assert abs(s['p10_db'] - 2.9) < 1e-9  # numpy's linear percentile of 1..20
     assert s['units_collapsed'] == 9 and s['copper_c_max'] == 60.0
+
+
+def test_effect_costs_with_the_end_of_line_record_calibrate_each_run_on_its_own_unit(
+    monkeypatch,
+):
+    import acm_tools.bench.hardware as hw
+
+    rigs: list = []
+
+    def production(rig_unit, ambient_c, mode, supply_voltage_v):
+        rigs.append((rig_unit, ambient_c, mode, supply_voltage_v))
+        return None, (ambient_c, 'ECU ambient')
+
+    monkeypatch.setattr(hw, 'production_inputs', production)
+    rows = effect_costs(
+        1.0,
+        seed=0,
+        ambient_c=-20.0,
+        effects=['pwm'],
+        enable_at_s=2.0,
+        settle_s=0.0,
+        eol=True,
+        supply_voltage_v=24.0,
+        log=lambda _: None,
+    )
+    assert [r['effect'] for r in rows] == ['ideal', 'pwm', 'all']
+    rig = draw_unit(0, ambient_c=hw.RIG_TEMPERATURE_C)
+    assert [u for u, *_ in rigs] == [ideal_unit(), rig.only({'pwm'}), rig]
+    assert {(t, m, v) for _, t, m, v in rigs} == {(-20.0, 'flux', 24.0)}
+    assert rows[0]['bus_min_v'] == 24.0  # the supply reaches the car's amplifier

@@ -18,8 +18,9 @@ headroom (the lowest bus voltage at the bridge less the highest coil voltage com
 in the same block). Per drive and temperature, over the units: the median, the 10th
 percentile and the worst unit of the median frame, the collapses, the loss and the
 temperature. ``--effects`` instead runs one unit with each effect alone
-(:func:`acm_tools.bench.hardware.effect_costs`): docs/hardware.md's table of each
-effect's own cost.
+(:func:`acm_tools.bench.hardware.effect_costs`): docs/hardware.md's tables of each
+effect's own cost, with the end-of-line record of the unit that effect alone makes (as the
+population runs) or, ``--no-eol``, on the nominal model.
 """
 
 from __future__ import annotations
@@ -41,8 +42,10 @@ __all__ = [
     'bench_population',
     'effect_costs',
     'effect_values',
+    'effects_stem',
     'effects_table',
     'population_table',
+    'production_inputs',
     'run',
     'run_unit',
     'summarise',
@@ -95,17 +98,13 @@ def run_unit(
     eng = EngineSettings()
     unit = draw_unit(seed, ambient_c=ambient_c)
     t0 = time.process_time()
-    calibration = temperature = None
-    if eol and mode != 'fxlms':
-        from acm_controller.core.controller_settings import ControllerSettings
-        from acm_tools.eol import calibrate_unit
-
-        calibration = calibrate_unit(
-            draw_unit(seed, ambient_c=RIG_TEMPERATURE_C),
-            rig_temperature_c=RIG_TEMPERATURE_C,
-            controller=ControllerSettings(mode=mode, supply_voltage_v=supply_voltage_v),
+    calibration, temperature = (
+        production_inputs(
+            draw_unit(seed, ambient_c=RIG_TEMPERATURE_C), ambient_c, mode, supply_voltage_v
         )
-        temperature = (ambient_c, 'ECU ambient')
+        if eol
+        else (None, None)
+    )
     res = run_loop(
         engine=eng,
         gain_map=load_gain_map(default_gain_map_file()),
@@ -142,6 +141,27 @@ def run_unit(
         'end_stop_steps': int(res.end_stop_steps),
         'cpu_s': time.process_time() - t0,
     }
+
+
+def production_inputs(rig_unit, ambient_c: float, mode: str, supply_voltage_v: float) -> tuple:
+    """What a production unit's sensorless controller has beyond the datasheet.
+
+    ``(calibration, temperature)``: the end-of-line record of ``rig_unit`` (the unit as it
+    is on the rig, at :data:`RIG_TEMPERATURE_C`, :func:`acm_tools.eol.calibrate_unit`) and
+    the ambient as the ECU's temperature input; ``(None, None)`` for the FxLMS peer, which
+    has its load cell instead.
+    """
+    if mode == 'fxlms':
+        return None, None
+    from acm_controller.core.controller_settings import ControllerSettings
+    from acm_tools.eol import calibrate_unit
+
+    calibration = calibrate_unit(
+        rig_unit,
+        rig_temperature_c=RIG_TEMPERATURE_C,
+        controller=ControllerSettings(mode=mode, supply_voltage_v=supply_voltage_v),
+    )
+    return calibration, (ambient_c, 'ECU ambient')
 
 
 def _job(args: tuple) -> dict:
@@ -324,7 +344,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--effects',
         action='store_true',
-        help="instead: each effect's own cost on one unit (--first-seed, first temperature)",
+        help="instead: each effect's own cost on one unit (--first-seed, first temperature, "
+        'first drive), as the population runs it (end-of-line record unless --no-eol, '
+        '--supply-v)',
     )
     add_out(p)
     p.set_defaults(run=run)
@@ -351,16 +373,33 @@ def run(args: argparse.Namespace) -> int:
     if args.effects:
         t = args.temperatures[0]
         progress(
-            f'hardware --effects: unit {args.first_seed} at {t:g} degC, each effect alone, '
-            f'{args.on_s:g} s on each'
+            f'hardware --effects: unit {args.first_seed} at {t:g} degC, {args.drives[0]} '
+            f'drive, each effect alone, {args.on_s:g} s on each, '
+            f'{"nominal model" if args.no_eol else "end-of-line record"}, {args.supply_v:g} V'
         )
-        rows = effect_costs(args.on_s, seed=args.first_seed, ambient_c=t, log=progress)
-        res = {'seed': args.first_seed, 'ambient_c': t, 'on_s': args.on_s, 'rows': rows}
-        (out / 'hardware_effects.json').write_text(json.dumps(res, indent=2))
+        rows = effect_costs(
+            args.on_s,
+            seed=args.first_seed,
+            ambient_c=t,
+            mode=args.drives[0],
+            eol=not args.no_eol,
+            supply_voltage_v=args.supply_v,
+            log=progress,
+        )
+        res = {
+            'seed': args.first_seed,
+            'ambient_c': t,
+            'on_s': args.on_s,
+            'eol': not args.no_eol,
+            'supply_voltage_v': args.supply_v,
+            'rows': rows,
+        }
+        stem = effects_stem(t, eol=not args.no_eol, supply_voltage_v=args.supply_v)
+        (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
         table = effects_table(rows)
-        (out / 'hardware_effects.md').write_text(table)
+        (out / f'{stem}.md').write_text(table)
         print(table)
-        print(f'wrote {out / "hardware_effects.json"} and {out / "hardware_effects.md"}')
+        print(f'wrote {out / (stem + ".json")} and {out / (stem + ".md")}')
         return 0
     runs = args.units * len(args.temperatures) * len(args.drives)
     progress(
@@ -388,6 +427,21 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def effects_stem(ambient_c: float, *, eol: bool, supply_voltage_v: float) -> str:
+    """The file name (no suffix) of an effects table: ``hardware_effects_<T>c``, then
+    ``_nominal`` without the end-of-line record and ``_<V>v`` off 13.5 V.
+
+    >>> effects_stem(-20.0, eol=False, supply_voltage_v=24.0)
+    'hardware_effects_-20c_nominal_24v'
+    """
+    stem = f'hardware_effects_{ambient_c:g}c'
+    if not eol:
+        stem += '_nominal'
+    if supply_voltage_v != 13.5:
+        stem += f'_{supply_voltage_v:g}v'
+    return stem
+
+
 def effect_values(unit, effect: str) -> dict:
     """The fields (``part.field``: value) ``effect`` sets in ``unit``."""
     from acm_plant_sim.core.hardware import EFFECTS
@@ -410,6 +464,8 @@ def effect_costs(
     enable_at_s: float = 3.0,
     settle_s: float = 1.0,
     frame_s: float = 1.0,
+    eol: bool = False,
+    supply_voltage_v: float = 13.5,
     log=print,
 ) -> list[dict]:
     """The idle reduction of unit ``seed`` at ``ambient_c`` with each effect alone.
@@ -431,6 +487,13 @@ def effect_costs(
         :data:`~acm_plant_sim.core.hardware.EFFECTS`).
     enable_at_s, settle_s, frame_s : float
         As :func:`acm_tools.bench.control.idle_frames` [s].
+    eol : bool
+        Each run as a production unit (:func:`production_inputs`): the sensorless drive
+        with the end-of-line record of that run's unit (the same effects on, on the rig at
+        :data:`RIG_TEMPERATURE_C`) and the ambient as its temperature input; False: the
+        nominal model alone.
+    supply_voltage_v : float
+        The amplifier's supply, on the rig and in the car [V].
     log : callable
         Gets one line per run.
 
@@ -461,16 +524,23 @@ def effect_costs(
         controller=controller,
         enable_at_s=enable_at_s,
         duration_s=enable_at_s + seconds,
+        supply_voltage_v=supply_voltage_v,
     )
     unit = draw_unit(seed, ambient_c=ambient_c)
+    rig = draw_unit(seed, ambient_c=RIG_TEMPERATURE_C)
     names = list(EFFECTS) if effects is None else list(effects)
-    runs = [('ideal', ideal_unit(), {})]
-    runs += [(name, unit.only({name}), effect_values(unit, name)) for name in names]
-    runs.append(('all', unit, {}))
+    runs = [('ideal', ideal_unit(), ideal_unit(), {})]
+    runs += [
+        (name, unit.only({name}), rig.only({name}), effect_values(unit, name)) for name in names
+    ]
+    runs.append(('all', unit, rig, {}))
     rows: list[dict] = []
-    for name, u, values in runs:
+    for name, u, on_rig, values in runs:
         t0 = time.monotonic()
-        res = run_loop(unit=u, **kw)
+        calibration, temperature = (
+            production_inputs(on_rig, ambient_c, mode, supply_voltage_v) if eol else (None, None)
+        )
+        res = run_loop(unit=u, calibration=calibration, temperature=temperature, **kw)
         r = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
         block_s = kw['duration_s'] / len(res.copper_loss_w)
         on = slice(round((enable_at_s + settle_s) / block_s), None)
@@ -478,6 +548,7 @@ def effect_costs(
         row = {
             'effect': name,
             'values': values,
+            'eol': calibration is not None,
             'firing_db_median': r['firing_db_median'],
             'firing_db_worst': r['firing_db_worst'],
             'worst_frame_s': r['worst_frame_s'],

@@ -55,3 +55,63 @@ def test_control_on_lowers_the_transmitted_force(result: dict) -> None:
     table = stiffness_table(result)
     assert table.count('\n') == 2 + len(rows)  # header, rule, paper row, one per frequency
     assert 'Fig. 17' in table
+
+
+def test_the_drive_bound_is_what_the_drive_plans_unlimited_and_no_more() -> None:
+    from dataclasses import replace
+
+    from acm_controller.core.controller import ControllerSettings
+    from acm_controller.core.flux_drive import design_flux_drive
+    from acm_model.params import load_actuator_params
+    from acm_tools.bench.stiffness_rig import _rig_phasors, drive_bound
+
+    m, a = load_mount_params(), load_actuator_params()
+    est = reference_estimate(m, 100.0, 1e-4, 0)
+    s = ControllerSettings(mode='flux')
+    b = drive_bound(m, a, est, s)
+    assert b['bound_limit'] == 'supply'
+    ph = _rig_phasors(m, est)
+    assert b['bound_n'] == pytest.approx(b['bound_factor'] * abs(ph.actuator_n[0]))
+
+    def saturated(factor: float, supply_v: float = 13.5) -> bool:
+        return design_flux_drive(
+            a,
+            ph.scaled(factor),
+            supply_voltage_v=supply_v,
+            voltage_margin=s.flux_voltage_margin,
+            travel_margin_m=s.travel_margin_m,
+            sample_rate_hz=s.sample_rate_hz,
+        ).saturated
+
+    assert not saturated(b['bound_factor']) and saturated(1.01 * b['bound_factor'])
+    # a larger supply moves the bound up: the supply is what binds
+    assert drive_bound(m, a, est, replace(s, supply_voltage_v=24.0))['bound_n'] > b['bound_n']
+
+
+def test_a_study_runs_every_drive_on_one_passive_run_and_names_its_headline() -> None:
+    from acm_tools.bench.stiffness import study_table
+    from acm_tools.bench.stiffness_rig import stiffness_study
+
+    lines: list[str] = []
+    st = stiffness_study(
+        modes=['flux', 'shaped'],
+        amplitudes_m=[1e-4],
+        frequencies_hz=(25.0, 100.0),
+        log=lines.append,
+    )
+    assert [r['settings']['mode'] for r in st['runs']] == ['flux', 'shaped']
+    flux, shaped = (r['rows'] for r in st['runs'])
+    assert [r['k_passive_n_per_m'] for r in flux] == [r['k_passive_n_per_m'] for r in shaped]
+    assert st['headline'] == {'mode': 'flux', 'amplitude_m': 1e-4}
+    assert st['rows'] == flux  # both steps lie in the paper's 20-100 Hz
+    at25, at100 = flux
+    # 0.1 mm at 25 Hz is well within the flux drive's supply; at 100 Hz the model asks for
+    # more than the drive's bound on 13.5 V, and the shortfall is named the supply's.
+    assert at25['meets_goal'] and at25['shortfall'] == ''
+    assert at25['actuator_force_required_n'] < at25['bound_n']
+    assert not at100['meets_goal'] and at100['shortfall'] == 'supply'
+    assert at100['actuator_force_required_n'] > at100['bound_n']
+    assert at100['actuator_force_achieved_n'] <= at100['bound_n'] * 1.02
+    table = study_table(st)
+    assert '| 100 |' in table and '(supply)' in table and 'flux: ratio' in table
+    assert len(lines) == 2 + 2 * 2  # a header per drive, a line per step

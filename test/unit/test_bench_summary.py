@@ -499,3 +499,44 @@ def test_the_population_of_real_units_is_judged_and_heads_beside_the_ideal_plant
     assert '| 29.0 / 27.4 / 27.0 dB; 0 | 12.0 / 10.4 / 10.0 dB; 2 |' in pop[0]
     assert 'The other rows: the ideal plant.' in lines[-1]
     assert not any('plant +10 %' in x for x in lines)  # (the drawn units replace them)
+
+
+def _stiffness_row(f: float, ratio: float, need: float, bound: float) -> dict:
+    return {
+        'frequency_hz': f,
+        'ratio': ratio,
+        'meets_goal': ratio <= 0.25,
+        'actuator_force_required_n': need,
+        'bound_n': bound,
+        'shortfall': '' if ratio <= 0.25 else 'supply' if need > bound else 'method',
+    }
+
+
+def _study() -> dict:
+    flux = [
+        _stiffness_row(20.0, 0.0003, 57.0, 149.0),
+        _stiffness_row(50.0, 0.18, 62.0, 54.0),
+        _stiffness_row(100.0, 0.78, 87.0, 29.0),
+    ]
+    shaped = [_stiffness_row(20.0, 0.054, 57.0, 73.0), _stiffness_row(100.0, 0.61, 87.0, 36.0)]
+    runs = [
+        {'settings': {'mode': 'flux', 'amplitude_m': 1e-4}, 'rows': flux},
+        {'settings': {'mode': 'shaped', 'amplitude_m': 1e-4}, 'rows': shaped},
+        {'settings': {'mode': 'flux', 'amplitude_m': 2e-4}, 'rows': flux[:1]},
+    ]
+    return {'runs': runs, 'headline': {'mode': 'flux', 'amplitude_m': 1e-4}, 'rows': flux}
+
+
+def test_the_stiffness_row_and_the_frequency_from_which_the_supply_binds():
+    from acm_tools.bench.summary import stiffness_cells, supply_binds_above
+
+    st = _study()
+    assert stiffness_cells(st, ('flux', 'shaped', 'bias')) == [
+        '0.0003 / 0.18 / 0.78',
+        '0.054 / - / 0.61',
+        '-',
+    ]
+    # from the first step where the model asks for more than the drive's bound, not where
+    # the goal is first missed (50 Hz meets 1/4 on 54 of the 62 N)
+    assert supply_binds_above(st) == 50.0
+    assert stiffness_cells({'rows': []}, ('flux',)) == [] and supply_binds_above(None) is None

@@ -60,17 +60,25 @@ from acm_estimator.core.calibration import force_phasor
 from acm_model.mount import frequency_response
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
-from acm_tools.bench.stiffness import DEFAULT_FREQUENCIES_HZ, GOAL_RATIO
+from acm_tools.bench.stiffness import (
+    DEFAULT_FREQUENCIES_HZ,
+    GOAL_RATIO,
+    HEADLINE_AMPLITUDE_M,
+    PAPER_BAND_HZ,
+)
 from acm_tools.loop import BLOCK_NS, feed_coil_sense
 
 __all__ = [
+    'drive_bound',
     'dynamic_stiffness',
     'limiting_factors',
     'reference_estimate',
+    'stiffness_study',
 ]
 
 _CYCLE = 4.0 * math.pi
 _ORDER = 2.0
+_AMPLE_SUPPLY_V = 1000.0  # a supply that binds nothing: tells the supply's limit from the coils'
 
 
 def _crank_speed(freq_hz: float) -> float:
@@ -110,25 +118,109 @@ def _excitation(t_s: np.ndarray, freq_hz: float, amplitude_m: float, ramp_s: flo
     return amplitude_m * env * np.cos(2.0 * np.pi * freq_hz * t_s)
 
 
-def limiting_factors(
-    model_mount: MountParams, actuator: ActuatorParams, est: Estimate, settings: ControllerSettings
-) -> dict:
-    """Which limit caps the actuator force for the rig's reference (diagnosis only).
-
-    Runs the controller's own limit search
-    (:func:`acm_controller.core.shaping.force_scale_limit`, as
-    :func:`acm_controller.core.drive.design_drive` calls it) twice over one
-    period: with I_max alone (stiffness limit off) and with I_max and the
-    negative-stiffness limit ``stiffness_fraction``. A design scale below both
-    is the supply (coil voltage) limit.
-    """
-    ph = anti_vibration_phasors(
+def _rig_phasors(model_mount: MountParams, est: Estimate):
+    return anti_vibration_phasors(
         model_mount,
         orders=est.orders,
         amplitude_n=est.amplitude_n,
         phase_rad=est.phase_rad,
         speed_rad_s=est.speed_rad_s,
     )
+
+
+def drive_bound(
+    model_mount: MountParams, actuator: ActuatorParams, est: Estimate, settings: ControllerSettings
+) -> dict:
+    """The largest actuator force the drive plans without limiting it, for the rig's
+    reference: what the drive can make at this frequency on ``settings.supply_voltage_v``.
+
+    The drive's own design (:func:`acm_controller.core.flux_drive.design_flux_drive` for
+    ``flux``, :func:`acm_controller.core.drive.design_drive` for the current drives) of the
+    request times a factor, the exciter's motion of the engine side unchanged and the runner
+    where the plan puts it (no sensed deviation): the largest factor whose design neither
+    scales the force down nor misses its fundamental (pre-distortion within 2 %), found by
+    bisection, times the requested force. ``limit`` names what binds beyond it (``supply``,
+    ``current`` / ``travel`` for the flux drive, ``I_max/stiffness`` for a current drive
+    whose design still limits on an ample supply). Diagnosis of the rig only: a shortfall
+    of the controlled stiffness where the requirement exceeds this bound is the supply's
+    (or the coils'), not the method's.
+    """
+    from acm_controller.core.drive import design_drive
+    from acm_controller.core.flux_drive import design_flux_drive
+
+    ph = _rig_phasors(model_mount, est)
+    need = float(abs(ph.actuator_n[0]))
+
+    def fits(factor: float, supply_v: float) -> tuple[bool, str]:
+        p = ph.scaled(factor)
+        if settings.mode == 'flux':
+            d = design_flux_drive(
+                actuator,
+                p,
+                supply_voltage_v=supply_v,
+                voltage_margin=settings.flux_voltage_margin,
+                travel_margin_m=settings.travel_margin_m,
+                sample_rate_hz=settings.sample_rate_hz,
+            )
+            return not d.saturated, d.limit or 'supply'
+        c = design_drive(
+            actuator,
+            model_mount,
+            p,
+            options=replace(
+                settings.drive_options(), supply_voltage_v=supply_v, runner_deviation_m=0.0
+            ),
+            sample_rate_hz=settings.sample_rate_hz,
+        )
+        return not c.saturated, ''
+
+    def design(factor: float) -> tuple[bool, str]:
+        ok, why = fits(factor, settings.supply_voltage_v)
+        if ok or why:
+            return ok, why
+        # a current drive: the supply binds when an ample one would fit
+        return False, 'supply' if fits(factor, _AMPLE_SUPPLY_V)[0] else 'I_max/stiffness'
+
+    lo, hi, limit = 0.0, 1.0, ''
+    while hi < 64.0:
+        ok, why = design(hi)
+        if not ok:
+            limit = why
+            break
+        lo, hi = hi, 2.0 * hi
+    else:
+        return {'bound_n': math.inf, 'bound_limit': '', 'bound_factor': math.inf}
+    for _ in range(10):
+        mid = 0.5 * (lo + hi)
+        ok, why = design(mid)
+        if ok:
+            lo = mid
+        else:
+            hi, limit = mid, why
+    return {'bound_n': lo * need, 'bound_limit': limit, 'bound_factor': lo}
+
+
+def limiting_factors(
+    model_mount: MountParams, actuator: ActuatorParams, est: Estimate, settings: ControllerSettings
+) -> dict:
+    """Which limit caps the actuator force for the rig's reference (diagnosis only).
+
+    Current drives: runs the controller's own limit search
+    (:func:`acm_controller.core.shaping.force_scale_limit`, as
+    :func:`acm_controller.core.drive.design_drive` calls it) twice over one
+    period: with I_max alone (stiffness limit off) and with I_max and the
+    negative-stiffness limit ``stiffness_fraction``. A design scale below both
+    is the supply (coil voltage) limit. The flux drive has neither limit (its
+    force law has no negative stiffness): both scales are 1, and its bound is
+    :func:`drive_bound`'s.
+    """
+    ph = _rig_phasors(model_mount, est)
+    if settings.mode == 'flux':
+        return {
+            'scale_current_only': 1.0,
+            'scale_current_and_stiffness': 1.0,
+            'runner_amplitude_m': float(abs(ph.runner_m[0])),
+        }
     period = common_period_s(ph.orders, ph.speed_rad_s)
     n = max(math.ceil(period * settings.sample_rate_hz), 32)
     theta = ph.speed_rad_s * period / n * np.arange(n)
@@ -287,6 +379,7 @@ def dynamic_stiffness(
     ramp_s: float = 0.1,
     supply_voltage_v: float = 13.5,
     controller: ControllerSettings | None = None,
+    passive: dict | None = None,
     log: Callable[[str], None] = print,
 ) -> dict:
     """Passive and controlled dynamic stiffness ``|F_y| / X`` per excitation frequency.
@@ -298,7 +391,7 @@ def dynamic_stiffness(
     amplitude_m : float
         Displacement amplitude X [m] (paper: 0.1 mm).
     mode : str
-        Controller current mode (``shaped``, ``naive``, ``bias``).
+        The drive (``flux``, ``shaped``, ``naive``, ``bias``).
     mount : MountParams, optional
         The plant's mount parameters (default Table 2); the controller and the
         reference always use the shipped model (Table 2), as a rig would.
@@ -313,6 +406,9 @@ def dynamic_stiffness(
         Coil amplifier supply [V].
     controller : ControllerSettings, optional
         Base controller settings (mode, enable and supply are set here).
+    passive : dict, optional
+        The passive runs by ``(frequency, amplitude, supply)``, filled and reused (one
+        passive run serves every drive of a study).
     log : callable
         Progress lines.
 
@@ -324,8 +420,10 @@ def dynamic_stiffness(
         controlled stiffness [N/m], their ratio and reduction [dB], the
         actuator force (model requirement, commanded, achieved fundamental)
         the total harmonic distortion of the actuator force (harmonics 2 to 10
-        of the excitation frequency over the fundamental, RMS sum) and the
-        limit flags.
+        of the excitation frequency over the fundamental, RMS sum), the limit
+        flags, the drive's bound (:func:`drive_bound`: ``bound_n``, ``bound_limit``)
+        and, where the goal is missed, whose the shortfall is (``shortfall``: the
+        bound's limit when the requirement exceeds the bound, else ``method``).
     """
     if amplitude_m <= 0 or not math.isfinite(amplitude_m):
         raise ValueError(f'amplitude must be > 0 m, got {amplitude_m!r}')
@@ -351,11 +449,18 @@ def dynamic_stiffness(
         resp = frequency_response(model_mount, f_hz)
         k_model = complex(resp.kyx[0])
         need = abs(k_model * amplitude_m / complex(resp.tyc[0]))
-        base = replace(controller or ControllerSettings(), mode=mode)
-        lim = limiting_factors(
-            model_mount, actuator, reference_estimate(model_mount, f_hz, amplitude_m, 0), base
+        base = replace(
+            controller or ControllerSettings(), mode=mode, supply_voltage_v=supply_voltage_v
         )
-        off = _run(freq_hz=f_hz, mode='off', **kw)
+        ref = reference_estimate(model_mount, f_hz, amplitude_m, 0)
+        lim = limiting_factors(model_mount, actuator, ref, base)
+        bound = drive_bound(model_mount, actuator, ref, base)
+        key = (f_hz, amplitude_m, supply_voltage_v)
+        off = passive.get(key) if passive is not None else None
+        if off is None:
+            off = _run(freq_hz=f_hz, mode='off', **kw)
+            if passive is not None:
+                passive[key] = off
         on = _run(freq_hz=f_hz, mode=mode, **kw)
         k_off = abs(off['force_phasor_n']) / amplitude_m
         k_on = abs(on['force_phasor_n']) / amplitude_m
@@ -377,6 +482,8 @@ def dynamic_stiffness(
             'scale_current_only': lim['scale_current_only'],
             'scale_current_and_stiffness': lim['scale_current_and_stiffness'],
             'runner_amplitude_predicted_m': lim['runner_amplitude_m'],
+            'bound_n': bound['bound_n'],
+            'bound_limit': bound['bound_limit'],
             'saturated': on['saturated'],
             'supply_limited': on['supply_limited'],
             'voltage_saturated_steps': on['voltage_saturated_steps_measured'],
@@ -386,6 +493,13 @@ def dynamic_stiffness(
             'reasons': on['reasons'],
         }
         row['limits'] = _limits(row)
+        row['shortfall'] = (
+            ''
+            if row['meets_goal']
+            else (bound['bound_limit'] or 'supply')
+            if need > bound['bound_n']
+            else 'method'
+        )
         rows.append(row)
         log(
             f'  {f_hz:5.0f} Hz  passive {k_off / 1e3:6.1f} kN/m (model {abs(k_model) / 1e3:6.1f})'
@@ -405,4 +519,63 @@ def dynamic_stiffness(
         'rows': rows,
         'goal_ratio': GOAL_RATIO,
         'goal_met': all(r['meets_goal'] for r in rows),
+    }
+
+
+def stiffness_study(
+    *,
+    modes: Sequence[str],
+    amplitudes_m: Sequence[float],
+    frequencies_hz: Sequence[float] = DEFAULT_FREQUENCIES_HZ,
+    supply_voltage_v: float = 13.5,
+    log: Callable[[str], None] = print,
+) -> dict:
+    """:func:`dynamic_stiffness` for each drive and amplitude, one passive run per point.
+
+    Returns
+    -------
+    dict
+        ``settings``, ``runs`` (one :func:`dynamic_stiffness` result per drive and
+        amplitude, in that order, each with its ``settings``), ``goal_ratio``, and the
+        headline: the first drive at :data:`~acm_tools.bench.stiffness.HEADLINE_AMPLITUDE_M`
+        (else the first amplitude) over the paper's band
+        (:data:`~acm_tools.bench.stiffness.PAPER_BAND_HZ`), as ``headline`` (its drive and
+        amplitude), ``rows`` and ``goal_met``.
+    """
+    passive: dict = {}
+    runs = []
+    for amp in amplitudes_m:
+        for mode in modes:
+            log(f' {mode} drive, X = {amp * 1e3:g} mm, {supply_voltage_v:g} V:')
+            runs.append(
+                dynamic_stiffness(
+                    frequencies_hz=frequencies_hz,
+                    amplitude_m=float(amp),
+                    mode=mode,
+                    supply_voltage_v=supply_voltage_v,
+                    passive=passive,
+                    log=log,
+                )
+            )
+    amp = HEADLINE_AMPLITUDE_M if HEADLINE_AMPLITUDE_M in amplitudes_m else amplitudes_m[0]
+    head = next(
+        r
+        for r in runs
+        if r['settings']['mode'] == modes[0] and r['settings']['amplitude_m'] == amp
+    )
+    lo, hi = PAPER_BAND_HZ
+    rows = [r for r in head['rows'] if lo <= r['frequency_hz'] <= hi]
+    return {
+        'settings': {
+            'modes': list(modes),
+            'amplitudes_m': [float(a) for a in amplitudes_m],
+            'frequencies_hz': [float(f) for f in frequencies_hz],
+            'supply_voltage_v': supply_voltage_v,
+            'reference': head['settings']['reference'],
+        },
+        'runs': runs,
+        'goal_ratio': GOAL_RATIO,
+        'headline': {'mode': modes[0], 'amplitude_m': amp},
+        'rows': rows,
+        'goal_met': bool(rows) and all(r['meets_goal'] for r in rows),
     }

@@ -44,7 +44,14 @@ from acm_tools.bench.summary_goals import (
     snapped,
 )
 
-__all__ = ['add_parser', 'readme_table', 'run', 'summarize']
+__all__ = [
+    'add_parser',
+    'readme_table',
+    'run',
+    'stiffness_cells',
+    'summarize',
+    'supply_binds_above',
+]
 
 MODES = ('flux', 'shaped', 'naive', 'bias', 'fxlms')
 IDLE = 'idle D 750 rpm'
@@ -199,13 +206,27 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
         rows = st['rows']
         bad = [r['frequency_hz'] for r in rows if not r['meets_goal']]
         worst = max(rows, key=lambda r: r['ratio'])
+        drive = st.get('headline', {}).get('mode', CURRENT)
+        binds = supply_binds_above(st)
         add_goal(
             goals,
-            'dynamic stiffness <= 1/4 of passive over 20-100 Hz (paper, Fig. 17)',
+            f'dynamic stiffness <= 1/4 of passive over 20-100 Hz at 0.1 mm, {drive} drive '
+            '(paper, Fig. 17)',
             f'ratio {min(r["ratio"] for r in rows):.3f}-{worst["ratio"]:.3f}; over 1/4 at '
-            + (', '.join(f'{f:g}' for f in bad) + ' Hz' if bad else 'no frequency'),
+            + (', '.join(f'{f:g}' for f in bad) + ' Hz' if bad else 'no frequency')
+            + (
+                f'; from {binds:g} Hz the model asks for more actuator force than the drive '
+                'can make on the supply'
+                if binds is not None
+                else ''
+            ),
             not bad,
         )
+        from acm_tools.bench.stiffness import study_table
+
+        if 'runs' in st:
+            md += ['## Dynamic stiffness, the exciter test (`acm-bench stiffness`)', '']
+            md += [study_table(st), '']
     if graph:
         rf = float(graph['realtime_factor'])
         ref = graph.get('machine_reference')
@@ -471,11 +492,21 @@ def readme_table(
             [contact('flux'), contact('sensed'), '-'],
             'none',
         )
+    st = _load(folder, 'stiffness.json')
+    cells = stiffness_cells(st, (DEFAULT, CURRENT))
+    if cells:
+        row(
+            'dynamic stiffness on / off, 0.1 mm: 20 / 50 / 100 Hz (exciter, 13.5 V)',
+            '<= 0.25',
+            [*cells, '-'],
+            '<= 0.25 (20-100 Hz)',
+        )
     lines += [
         '',
         f'Commit {commit or _commit()}, {day or datetime.date.today().isoformat()} '
         '(`acm-bench control`, `acm-bench pullin`'
         + (', `acm-bench hardware`' if hw else '')
+        + (', `acm-bench stiffness`' if cells else '')
         + ', `acm-bench summary`).'
         + (
             f' Drawn units: every hardware effect on, {hw["on_s"]:g} s at idle each'
@@ -487,6 +518,50 @@ def readme_table(
         ),
     ]
     return '\n'.join(lines) + '\n'
+
+
+def stiffness_cells(
+    st: dict | None, modes: tuple[str, ...], freqs: tuple[float, ...] = (20.0, 50.0, 100.0)
+) -> list[str]:
+    """The stiffness ratio of each drive at 0.1 mm and ``freqs`` (``acm-bench stiffness``'s
+    study), a cell per drive (``-`` where it was not run); [] without a study."""
+    if not st or 'runs' not in st:
+        return []
+    out = []
+    for m in modes:
+        run = next(
+            (
+                r
+                for r in st['runs']
+                if r['settings']['mode'] == m and r['settings']['amplitude_m'] == 1e-4
+            ),
+            None,
+        )
+        rows = {r['frequency_hz']: r for r in run['rows']} if run else {}
+        out.append(
+            ' / '.join(f'{rows[f]["ratio"]:.2g}' if f in rows else '-' for f in freqs)
+            if rows
+            else '-'
+        )
+    return out
+
+
+def supply_binds_above(st: dict | None) -> float | None:
+    """The lowest step of the headline drive at the paper's amplitude where the model asks
+    for more actuator force than the drive's bound on the supply [Hz] (None: none, or no
+    study)."""
+    if not st or 'runs' not in st:
+        return None
+    head = st['headline']
+    for run in st['runs']:
+        if (
+            run['settings']['mode'] == head['mode']
+            and run['settings']['amplitude_m'] == (head['amplitude_m'])
+        ):
+            for r in run['rows']:
+                if r['actuator_force_required_n'] > r['bound_n']:
+                    return float(r['frequency_hz'])
+    return None
 
 
 def _population_rows(hw: dict | None) -> list[tuple[float, list[str]]]:

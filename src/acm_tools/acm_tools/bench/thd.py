@@ -1,4 +1,4 @@
-"""``acm-bench thd``: the actuator force THD of each current mode in the exciter test.
+"""``acm-bench thd``: the actuator force THD of each drive in the exciter test.
 
 At 25, 50 and 100 Hz, 0.04 mm, through mount_sim's amplifier and force law
 (:func:`acm_tools.bench.stiffness_rig.dynamic_stiffness`); writes ``thd.json``.
@@ -17,16 +17,16 @@ __all__ = ['add_parser', 'run', 'thd_by_mode', 'thd_table']
 
 def thd_by_mode(
     *,
-    modes: Sequence[str] = ('shaped', 'naive', 'bias'),
+    modes: Sequence[str] = ('flux', 'shaped', 'naive', 'bias'),
     frequencies_hz: Sequence[float] = (25.0, 50.0, 100.0),
     amplitude_m: float = 4e-5,
     supply_voltage_v: float = 13.5,
     log: Callable[[str], None] = print,
 ) -> dict:
-    """Actuator-force THD of each current mode in the exciter test, through the plant.
+    """Actuator-force THD of each drive in the exciter test, through the plant.
 
-    The controller's commands drive mount_sim's core (PI current loops on the
-    supply, Eq. 13 at the simulated runner position), cancelling the force of
+    The controller's commands drive mount_sim's core (its flux loops or PI current loops
+    on the supply, Eq. 13 at the simulated runner position), cancelling the force of
     an ``amplitude_m`` excitation (default 0.04 mm: about 20-35 N of actuator
     force over 25-100 Hz, under the limits at 25 Hz); the THD is harmonics 2
     to 10 of the actuator force over its fundamental.
@@ -81,7 +81,7 @@ def thd_table(res: dict) -> str:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``acm-bench thd`` (its options) with the top parser's ``subparsers``."""
-    th = subparsers.add_parser('thd', help='actuator force THD per current mode at 25, 50, 100 Hz')
+    th = subparsers.add_parser('thd', help='actuator force THD per drive at 25, 50, 100 Hz')
     th.add_argument('--supply', type=float, default=13.5, help='coil supply [V]')
     add_out(th)
     th.set_defaults(run=run)

@@ -342,6 +342,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         'another one writes hardware_<V>v.json and .md',
     )
     p.add_argument(
+        '--no-runner-sensing',
+        action='store_true',
+        help='with --effects: the sensorless drive with its runner sensing off, in the car '
+        "(the end-of-line rig runs without it anyway): the sensing's share of each cost",
+    )
+    p.add_argument(
         '--effects',
         action='store_true',
         help="instead: each effect's own cost on one unit (--first-seed, first temperature, "
@@ -376,12 +382,19 @@ def run(args: argparse.Namespace) -> int:
             f'hardware --effects: unit {args.first_seed} at {t:g} degC, {args.drives[0]} '
             f'drive, each effect alone, {args.on_s:g} s on each, '
             f'{"nominal model" if args.no_eol else "end-of-line record"}, {args.supply_v:g} V'
+            + (', runner sensing off' if args.no_runner_sensing else '')
         )
+        controller = None
+        if args.no_runner_sensing:
+            from acm_controller.core.controller_settings import ControllerSettings
+
+            controller = ControllerSettings(runner_sensing=False)
         rows = effect_costs(
             args.on_s,
             seed=args.first_seed,
             ambient_c=t,
             mode=args.drives[0],
+            controller=controller,
             eol=not args.no_eol,
             supply_voltage_v=args.supply_v,
             log=progress,
@@ -391,10 +404,13 @@ def run(args: argparse.Namespace) -> int:
             'ambient_c': t,
             'on_s': args.on_s,
             'eol': not args.no_eol,
+            'runner_sensing': not args.no_runner_sensing,
             'supply_voltage_v': args.supply_v,
             'rows': rows,
         }
         stem = effects_stem(t, eol=not args.no_eol, supply_voltage_v=args.supply_v)
+        if args.no_runner_sensing:
+            stem += '_unsensed'
         (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
         table = effects_table(rows)
         (out / f'{stem}.md').write_text(table)

@@ -97,7 +97,8 @@ class FluxDesign:
     min_gap_m : float
         Smallest air gap of the predicted runner, less the sensed deviation [m].
     limit : str
-        One of :data:`FLUX_LIMITS`: what bound the unscaled request ('' when it fits).
+        One of :data:`FLUX_LIMITS`: what bound the request ('' when it fits); of a
+        scaled-down request, the limit that binds just above the scale found.
     correction : tuple of complex
         Factor per order on the request that makes the fundamental of the
         voltage-limited plan right (1 when the sine fits the supply) [1].
@@ -449,6 +450,7 @@ def design_flux_drive(
         res = evaluate(mid)
         if res[0]:
             hi = mid
+            limit = res[0]  # what binds just above the scale found (it may not be 1.0's)
         else:
             lo = mid
             best = (mid, *res[1:])

@@ -254,7 +254,9 @@ def limiting_factors(
 
 
 def _limits(r: dict) -> str:
-    """Names of the binding limits of a row."""
+    """Names of the binding limits of a row (the flux drive: what its windows name)."""
+    if r['mode'] == 'flux':
+        return '+'.join(r['window_limits'])
     names = []
     if r['scale_current_only'] < 1 - 1e-6:
         names.append('I_max')
@@ -302,6 +304,7 @@ def _run(
     scale_min = 1.0
     cmd_amp = []
     reasons: set[str] = set()
+    bound_by: set[str] = set()
     enabled = False
     for k in range(n_blocks):
         t0, t1 = k * BLOCK_NS, (k + 1) * BLOCK_NS
@@ -334,6 +337,8 @@ def _run(
             scale_min = min(scale_min, float(w.force_scale))
             cmd_amp.append(float(w.force_amplitude_n))
             reasons.add(w.reason)
+            if w.limit:
+                bound_by.add(w.limit)
         plant.schedule.offer(
             start_ns=w.start_time_ns,
             rate_hz=w.sample_rate_hz,
@@ -365,6 +370,7 @@ def _run(
         'force_scale_min': scale_min,
         'commanded_force_n': float(np.mean(cmd_amp)) if cmd_amp else 0.0,
         'reasons': sorted(reasons),
+        'window_limits': sorted(bound_by),
     }
 
 
@@ -491,6 +497,8 @@ def dynamic_stiffness(
             'end_stop_steps_measured': on['end_stop_steps_measured'],
             'periods': on['periods'],
             'reasons': on['reasons'],
+            'mode': mode,
+            'window_limits': on['window_limits'],
         }
         row['limits'] = _limits(row)
         row['shortfall'] = (

@@ -404,3 +404,63 @@ def test_the_simulated_hardware_mount_sim_names_in_diagnostics_reaches_the_repor
     )
     small.add(DIAGNOSTICS_TOPIC, SimpleNamespace(status=[status('acm_mount', blocks='20')]))
     assert small.hardware == said
+
+
+@pytest.fixture(scope='module')
+def on_and_off_bags(tmp_path_factory):
+    d = tmp_path_factory.mktemp('baseline')
+    kw = dict(duration_s=14.0, force_amplitude_n=AMP, order4_amplitude_n=A4, noise_n=NOISE)
+    on = make_bag(d / 'on', on_at_s=3.0, reduction_db=RED, seed=5, **kw)
+    off = make_bag(d / 'off', on_at_s=None, seed=5, **kw)
+    return on, off
+
+
+def test_the_baseline_compares_the_same_window_of_an_acm_off_run(on_and_off_bags, tmp_path):
+    on, off = on_and_off_bags
+    out = tmp_path / 'rep'
+    assert report.main(['acm-report', str(on), '--out', str(out), '--baseline', str(off)]) == 0
+    res = json.loads((out / 'baseline.json').read_text())
+    assert res['window_s'][0] == pytest.approx(3.5)  # switch-on + the default settle
+    assert res['frames'] == 10  # 1 s frames to the end of the 14 s records
+    orders = {o['order']: o for o in res['orders']}
+    assert orders[2.0]['median_db'] == pytest.approx(RED, abs=0.1)
+    assert orders[2.0]['off_median_n'] == pytest.approx(AMP, rel=5e-3)
+    # the same seed: the same noise and 4th order in both, sample for sample (what the
+    # firing order leaks into the other orders' Hann-windowed tracking differs, by 1e-4 dB)
+    assert orders[4.0]['median_db'] == pytest.approx(0.0, abs=0.01) and orders[4.0]['judged']
+    # an order the engine does not make is measured but not judged
+    assert orders[0.5]['off_median_n'] < 0.5 and not orders[0.5]['judged']
+    bands = {b['centre_hz']: b for b in res['bands']}
+    assert bands[25.0]['change_db'] < -15.0
+    assert all(abs(b['change_db']) < 1e-6 for c, b in bands.items() if not 16 <= c <= 40)
+    assert res['raised_bands'] == [] and res['roll_band']['change_db'] == pytest.approx(
+        0, abs=1e-6
+    )
+    md = (out / 'baseline.md').read_text()
+    assert '| 2 |' in md and 'Bands the ACM raises: none.' in md
+
+
+def test_a_baseline_band_the_acm_raises_is_named(on_and_off_bags, tmp_path):
+    from acm_tools.report.baseline import compare_with_baseline
+
+    on, off = on_and_off_bags
+    # The off run as "on": its firing order is the on bag's twenty decibels louder.
+    res = compare_with_baseline(off, on, ReportSettings(on_at_s=3.0))
+    assert 25.0 in res['raised_bands']
+    assert res['orders'][3]['median_db'] == pytest.approx(-RED, abs=0.1)
+
+
+def test_a_baseline_without_switch_on_or_of_another_rate_is_one_line_and_exit_2(
+    on_and_off_bags, tmp_path, capsys
+):
+    on, off = on_and_off_bags
+    other = make_bag(tmp_path / 'other', duration_s=6.0, on_at_s=None, force_rate_hz=10000.0)
+    for bag, base, what in ((off, on, 'never comes on'), (on, other, 'not runs of the same')):
+        assert (
+            report.main(
+                ['acm-report', str(bag), '--out', str(tmp_path / 'r'), '--baseline', str(base)]
+            )
+            == 2
+        )
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and what in err[0]

@@ -6,7 +6,9 @@ the crank and cam pulses; the controller is off for the first half and
 switched on at ``--on-at`` seconds; ``record`` writes everything to a bag
 (rosbag2 layout, MCAP storage). Then ``acm-report`` reads the bag back and
 prints the firing-order and RMS reduction of the chassis force and writes
-its figures.
+its figures. ``--baseline`` runs the same graph once more with the ACM never on and
+gives the report that bag as its baseline (``acm-report --baseline``): the orders and
+bands of the same window of both runs.
 """
 
 from __future__ import annotations
@@ -58,6 +60,13 @@ def main(argv: list[str] | None = None) -> int:
         metavar='C',
         help="the drawn unit's ambient temperature [degC] (default 23; with --unit)",
     )
+    p.add_argument(
+        '--baseline',
+        action='store_true',
+        help='run the graph a second time with the ACM never on (same engine, same seed) and '
+        'give the report that bag as its baseline: the fair band and order table '
+        '(report/baseline.md)',
+    )
     args = p.parse_args(argv)
     if not -1 <= args.unit <= 1_000_000:
         print(
@@ -80,10 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(args.out)
     bag = out / 'idle_closed_loop'
-    if bag.exists():
-        shutil.rmtree(bag)
     out.mkdir(parents=True, exist_ok=True)
-    runner = GraphRunner(out / 'logs')
     hardware = (
         'the ideal datasheet unit'
         if args.unit < 0
@@ -93,7 +99,43 @@ def main(argv: list[str] | None = None) -> int:
         f'acm-demo: idle in D, ACM off until {args.on_at:g} s then on ({args.mode}), '
         f'{args.duration:g} s of sim time, {hardware}; logs in {out / "logs"}'
     )
+    rc = _run_graph(args, bag, out / 'logs', acm=True)
+    if rc:
+        return rc
+    base = out / 'idle_acm_off'
+    if args.baseline:
+        print(
+            f"acm-demo: the same run with the ACM never on, for the report's baseline; "
+            f'logs in {out / "logs_acm_off"}'
+        )
+        rc = _run_graph(args, base, out / 'logs_acm_off', acm=False)
+        if rc:
+            return rc
+    report = executable_path('acm_tools', 'acm-report')
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(report),
+            str(bag),
+            '--out',
+            str(out / 'report'),
+            '--on-at',
+            f'{args.on_at}',
+            *(('--baseline', str(base)) if args.baseline else ()),
+        ],
+        check=False,
+    )
+    return r.returncode
+
+
+def _run_graph(args: argparse.Namespace, bag: Path, logs: Path, *, acm: bool) -> int:
+    """Run the graph once into ``bag`` (the controller switched on at ``--on-at`` with
+    ``acm``, never without it); 0, or the exit code of a failure (said on stderr)."""
+    if bag.exists():
+        shutil.rmtree(bag)
+    runner = GraphRunner(logs)
     t0 = time.monotonic()
+    switch = ('-p', f'enable_at_s:={args.on_at}') if acm else ('-p', 'enable:=false')
     try:
         if args.bag_clock == 'sim':
             runner.start('acm_bag', 'record', args=[str(bag), '--all', '--sync'])
@@ -108,14 +150,7 @@ def main(argv: list[str] | None = None) -> int:
             f'ambient_temperature_c:={args.temperature}',
         )
         runner.start('acm_estimator', 'estimator')
-        runner.start(
-            'acm_controller',
-            'controller',
-            '-p',
-            f'enable_at_s:={args.on_at}',
-            '-p',
-            f'mode:={args.mode}',
-        )
+        runner.start('acm_controller', 'controller', *switch, '-p', f'mode:={args.mode}')
         # For acm-bench latency the time source waits for each block before the next:
         # a block ahead, the next CAS block goes out before this block's command.
         lead = ('-p', 'lead_blocks:=0') if args.bag_clock == 'wall' else ()
@@ -133,25 +168,12 @@ def main(argv: list[str] | None = None) -> int:
     bad = {k: v for k, v in codes.items() if v not in (0, None)}
     if rc != 0 or bad:
         print(
-            f'acm-demo: a node failed: {bad or {"engine_sim": rc}}; see {out / "logs"}',
+            f'acm-demo: a node failed: {bad or {"engine_sim": rc}}; see {logs}',
             file=sys.stderr,
         )
         return 1
     print(f'acm-demo: graph finished in {wall:.1f} s wall; bag {bag}')
-    report = executable_path('acm_tools', 'acm-report')
-    r = subprocess.run(
-        [
-            sys.executable,
-            str(report),
-            str(bag),
-            '--out',
-            str(out / 'report'),
-            '--on-at',
-            f'{args.on_at}',
-        ],
-        check=False,
-    )
-    return r.returncode
+    return 0
 
 
 if __name__ == '__main__':

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
 from acm_bag.errors import BagError
+from acm_tools.orders import firing_order
 from acm_tools.report.analysis import analyse_bag
+from acm_tools.report.baseline import baseline_md, compare_with_baseline
 from acm_tools.report.model import ReportSettings
 from acm_tools.report.output import write_report
 from acm_tools.report.summary import fmt, window_lines
@@ -71,6 +74,15 @@ def main(args: list[str] | None = None) -> int:
         metavar='NS',
         help='report on the ACM under NS (e.g. /front) in a bag of several',
     )
+    p.add_argument(
+        '--baseline',
+        type=Path,
+        default=None,
+        metavar='OFF_BAG',
+        help='a bag of the same scenario and seed with the ACM never on (acm-demo --baseline): '
+        'orders 0.5-4, RMS, the roll band and the 1/3-octave bands over the same window '
+        '(baseline.md, baseline.json)',
+    )
     ns = p.parse_args(argv)
     out = ns.out if ns.out is not None else ns.bag.parent / f'{ns.bag.name}_report'
     cfg = ReportSettings(
@@ -83,7 +95,12 @@ def main(args: list[str] | None = None) -> int:
     )
     try:
         rep = analyse_bag(ns.bag, cfg)
+        base = None if ns.baseline is None else compare_with_baseline(ns.bag, ns.baseline, cfg)
         files = write_report(rep, out)
+        if base is not None:
+            (out / 'baseline.json').write_text(json.dumps(base, indent=2))
+            (out / 'baseline.md').write_text(baseline_md(base))
+            files += [out / 'baseline.json', out / 'baseline.md']
     except BagError as exc:
         print(f'acm-report: {exc}', file=sys.stderr)
         return 2
@@ -99,6 +116,16 @@ def main(args: list[str] | None = None) -> int:
         print(f'  simulated hardware (mount_sim): {rep.hardware}')
     for line in window_lines(rep):
         print(f'  {line}')
+    if base is not None:
+        firing = next(o for o in base['orders'] if o['order'] == firing_order(ns.cylinders))
+        raised = base['raised_bands']
+        print(
+            f'  against {ns.baseline} over the same {base["frames"]} frames: firing order '
+            f'{firing["median_db"]:.1f} dB median / {firing["worst_db"]:.1f} dB worst, RMS '
+            f'{base["rms"]["median_db"]:.1f} dB; bands raised: '
+            + (', '.join(f'{c:g} Hz' for c in raised) if raised else 'none')
+            + ' (baseline.md)'
+        )
     return 0
 
 

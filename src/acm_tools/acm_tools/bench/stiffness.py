@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -204,6 +205,24 @@ def write_outputs(res: dict, out: Path, stem: str = 'stiffness') -> list[Path]:
             [r['k_controlled_n_per_m'] / 1e3 for r in run['rows']],
             's-',
             label=f'control on ({run["settings"]["mode"]})',
+        )
+    head = runs[0]
+    floor = np.array(
+        [
+            max(0.0, 1.0 - r['bound_n'] / r['actuator_force_required_n'])
+            if math.isfinite(r['bound_n'])
+            else 0.0
+            for r in head['rows']
+        ]
+    )
+    shown = floor > 0
+    if np.any(shown):
+        ax.loglog(
+            np.asarray(f)[shown],
+            (floor * k_off)[shown],
+            ':',
+            color='C1',
+            label=f'{head["settings"]["mode"]}: the best its supply bound allows',
         )
     ax.loglog(f, GOAL_RATIO * k_off, '--', color='grey', label='paper goal: 1/4 of passive')
     ax.axvspan(*PAPER_BAND_HZ, color='grey', alpha=0.08)

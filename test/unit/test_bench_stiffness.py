@@ -115,3 +115,19 @@ def test_a_study_runs_every_drive_on_one_passive_run_and_names_its_headline() ->
     table = study_table(st)
     assert '| 100 |' in table and '(supply)' in table and 'flux: ratio' in table
     assert len(lines) == 2 + 2 * 2  # a header per drive, a line per step
+
+
+def test_the_reach_table_stops_at_the_first_miss_from_20_hz() -> None:
+    from acm_tools.bench.stiffness import reach_table
+
+    def row(f: float, ratio: float) -> dict:
+        return {'frequency_hz': f, 'ratio': ratio, 'meets_goal': ratio <= 0.25}
+
+    rows = [row(10, 0.9), row(20, 0.001), row(50, 0.2), row(70, 0.3), row(90, 0.1), row(100, 0.7)]
+    st = {
+        'settings': {'supply_voltage_v': 13.5},
+        'runs': [{'settings': {'mode': 'flux', 'amplitude_m': 1e-4}, 'rows': rows}],
+    }
+    (line,) = reach_table([st]).splitlines()[2:]
+    # 10 Hz lies outside the paper's band; 90 Hz meets 1/4 again, but after a miss at 70
+    assert line == '| 13.5 V | flux | 0.1 | 50 Hz | 0.001 / 0.2 / 0.7 |'

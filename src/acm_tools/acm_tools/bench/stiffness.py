@@ -27,6 +27,7 @@ __all__ = [
     'PAPER_BAND_HZ',
     'STUDY_FREQUENCIES_HZ',
     'add_parser',
+    'reach_table',
     'run',
     'stiffness_table',
     'study_table',
@@ -108,9 +109,36 @@ def _cell(r: dict) -> str:
     why = f' ({r["shortfall"]})' if r['shortfall'] else ''
     snap = ' snap' if r['end_stop_steps'] else ''
     return (
-        f'{r["ratio"]:.3f}{why}{snap} | {r["actuator_force_required_n"]:.0f} / {bound} / '
+        f'{r["ratio"]:.2g}{why}{snap} | {r["actuator_force_required_n"]:.0f} / {bound} / '
         f'{r["actuator_force_achieved_n"]:.0f} | {100 * r["actuator_thd"]:.1f} %'
     )
+
+
+def reach_table(studies: list[dict]) -> str:
+    """Markdown: per supply, drive and amplitude, how far up from 20 Hz each drive meets the
+    paper's 1/4 without a miss, and its ratio at 20, 50 and 100 Hz."""
+    lines = [
+        '| supply | drive | X [mm] | <= 1/4 from 20 Hz up to | ratio at 20 / 50 / 100 Hz |',
+        '|---|---|---|---|---|',
+    ]
+    lo, hi = PAPER_BAND_HZ
+    for st in studies:
+        for run in st['runs']:
+            rows = [r for r in run['rows'] if lo <= r['frequency_hz'] <= hi]
+            upto = None
+            for r in rows:
+                if not r['meets_goal']:
+                    break
+                upto = r['frequency_hz']
+            at = {r['frequency_hz']: r['ratio'] for r in rows}
+            lines.append(
+                f'| {st["settings"]["supply_voltage_v"]:g} V | {run["settings"]["mode"]} '
+                f'| {run["settings"]["amplitude_m"] * 1e3:g} '
+                f'| {"-" if upto is None else f"{upto:g} Hz"} | '
+                + ' / '.join(f'{at[f]:.2g}' if f in at else '-' for f in (20.0, 50.0, 100.0))
+                + ' |'
+            )
+    return '\n'.join(lines)
 
 
 def study_table(study: dict) -> str:

@@ -108,3 +108,32 @@ def test_effect_costs_with_the_end_of_line_record_calibrate_each_run_on_its_own_
     assert [u for u, *_ in rigs] == [ideal_unit(), rig.only({'pwm'}), rig]
     assert {(t, m, v) for _, t, m, v in rigs} == {(-20.0, 'flux', 24.0)}
     assert rows[0]['bus_min_v'] == 24.0  # the supply reaches the car's amplifier
+
+
+def test_a_population_without_runner_sensing_says_so_and_runs_without_it(monkeypatch):
+    import acm_tools.loop as loop
+    from acm_tools.bench.hardware import bench_population, population_table, run_unit
+
+    seen: list = []
+    real = loop.run_loop
+
+    def spy(**kw):
+        seen.append(kw['controller'])
+        return real(**kw)
+
+    monkeypatch.setattr(loop, 'run_loop', spy)
+    run_unit(0, 23.0, 'flux', on_s=3.0, eol=False, runner_sensing=False)
+    run_unit(0, 23.0, 'flux', on_s=3.0, eol=False)
+    assert seen[0].runner_sensing is False and seen[1] is None  # (None: the defaults, sensing on)
+    res = bench_population(
+        units=1,
+        temperatures=[23.0],
+        drives=['flux'],
+        on_s=3.0,
+        workers=1,
+        eol=False,
+        runner_sensing=False,
+        log=lambda _: None,
+    )
+    assert res['runner_sensing'] is False and len(res['rows']) == 1
+    assert 'runner sensing off in the car' in population_table(res)

@@ -76,6 +76,7 @@ def run_unit(
     frame_s: float = 1.0,
     eol: bool = True,
     supply_voltage_v: float = 13.5,
+    runner_sensing: bool = True,
 ) -> dict:
     """One unit at one temperature with one drive: the row of :func:`bench_population`.
 
@@ -84,10 +85,11 @@ def run_unit(
     (:func:`acm_tools.eol.calibrate_unit`), and the ambient as the ECU's temperature
     input; the FxLMS peer has its load cell instead and takes neither. The unit's
     amplifier, on the rig as in the car, runs on ``supply_voltage_v``, which its controller
-    knows.
+    knows. ``runner_sensing`` False: the sensorless drive's runner sensing off in the car.
     """
     import numpy as np
 
+    from acm_controller.core.controller_settings import ControllerSettings
     from acm_estimator.core.gain_map import load_gain_map
     from acm_estimator.node import default_gain_map_file
     from acm_plant_sim.core.engine import EngineSettings
@@ -116,6 +118,7 @@ def run_unit(
         calibration=calibration,
         temperature=temperature,
         supply_voltage_v=supply_voltage_v,
+        controller=None if runner_sensing else ControllerSettings(runner_sensing=False),
     )
     r = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
     per = np.asarray(r['firing_db_frames'], dtype=float)
@@ -179,6 +182,7 @@ def bench_population(
     first_seed: int = 0,
     eol: bool = True,
     supply_voltage_v: float = 13.5,
+    runner_sensing: bool = True,
     log=print,
 ) -> dict:
     """Every unit of the population at every temperature with every drive.
@@ -187,7 +191,17 @@ def bench_population(
     per run as it finishes; returns ``{'rows': [...], 'summary': [...], ...}``.
     """
     jobs = [
-        (seed, float(t), mode, {'on_s': on_s, 'eol': eol, 'supply_voltage_v': supply_voltage_v})
+        (
+            seed,
+            float(t),
+            mode,
+            {
+                'on_s': on_s,
+                'eol': eol,
+                'supply_voltage_v': supply_voltage_v,
+                'runner_sensing': runner_sensing,
+            },
+        )
         for t in temperatures
         for mode in drives
         for seed in range(first_seed, first_seed + units)
@@ -214,6 +228,7 @@ def bench_population(
         'on_s': on_s,
         'eol': eol,
         'supply_voltage_v': supply_voltage_v,
+        'runner_sensing': runner_sensing,
         'rig_temperature_c': RIG_TEMPERATURE_C,
         'collapse_db': COLLAPSE_DB,
         'rows': rows,
@@ -263,6 +278,7 @@ def population_table(res: dict) -> str:
             if res.get('eol')
             else '; the nominal model alone (no end-of-line record); '
         )
+        + ('runner sensing off in the car; ' if res.get('runner_sensing') is False else '')
         + "firing-order reduction per 1 s frame against the unit's own passive start. "
         "Median / 10th percentile / worst unit: of the units' median frames; worst frame: "
         f'of all frames; collapsed: units with a frame below {res["collapse_db"]:g} dB.',
@@ -344,8 +360,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--no-runner-sensing',
         action='store_true',
-        help='with --effects: the sensorless drive with its runner sensing off, in the car '
-        "(the end-of-line rig runs without it anyway): the sensing's share of each cost",
+        help='the sensorless drives with their runner sensing off in the car (the '
+        "end-of-line rig measures without it anyway; with --effects: the sensing's share of "
+        'each cost); writes hardware[_<V>v]_unsensed.json and .md',
     )
     p.add_argument(
         '--effects',
@@ -432,9 +449,12 @@ def run(args: argparse.Namespace) -> int:
         first_seed=args.first_seed,
         eol=not args.no_eol,
         supply_voltage_v=args.supply_v,
+        runner_sensing=not args.no_runner_sensing,
         log=progress,
     )
     stem = 'hardware' if args.supply_v == 13.5 else f'hardware_{args.supply_v:g}v'
+    if args.no_runner_sensing:
+        stem += '_unsensed'
     (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
     table = population_table(res)
     (out / f'{stem}.md').write_text(table)

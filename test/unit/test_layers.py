@@ -133,3 +133,10 @@ def test_colcon_test_runs_every_test_file_in_exactly_one_package():
     tests = {str(p.relative_to(top)) for p in (top / 'test').glob('*/test_*.py')}
     assert tests - set(owner) == set(), 'test files that colcon test never runs'
     assert {t: o for t, o in owner.items() if len(o) > 1} == {}, 'test files run twice'
+
+
+@pytest.mark.parametrize('package', _python_packages())
+def test_every_python_package_says_it_has_types_and_installs_the_marker(package):
+    # PEP 561: without py.typed, a user's mypy ignores the annotations of an installed package.
+    assert (SRC / package / package / 'py.typed').is_file()
+    assert 'py.typed' in (SRC / package / 'setup.py').read_text(encoding='utf-8')

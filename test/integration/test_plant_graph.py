@@ -24,15 +24,17 @@ def _collect(node, topic):
 def _run_plant(
     spawn, *, tag, duration_s=1.0, extra_participants=(), mount_args=(), engine_args=()
 ):
-    """Run the plant; return (engine, mount, probe) with the probe's messages kept."""
+    """Run the plant; return (engine, mount, probe) with the probe's messages kept
+    (mount_sim's block reports among them)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from acm_graph import qos
-    from acm_msgs.msg import CoilSense, SampledSignal
+    from acm_msgs.msg import BlockDone, CoilSense, SampledSignal
 
     probe = TestNode(f'probe_{tag}')
     name = probe.observe({'/lab/transmitted_force': SampledSignal, '/acm/coil_sense': CoilSense})
     diag = probe.subscribe(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+    probe.subscribe(BlockDone, qos.done_topic('mount_sim'), qos.SYNC_DONE)
     participants = ['mount_sim', name, *extra_participants]
     plist = '[' + ','.join(f"'{p}'" for p in participants) + ']'
     mount = spawn(node_argv('acm_plant_sim', 'mount_sim', *mount_args), name=f'mount_{tag}')
@@ -83,6 +85,21 @@ def test_plant_runs_in_lockstep_and_repeats_bit_identically(spawn):
         assert '0 deadline misses' in engine.output(), engine.tail()
     assert np.abs(traces[0]).max() > 1.0  # the idle engine really shakes the mount
     assert np.array_equal(traces[0], traces[1])
+
+
+def test_lab_instruments_nobody_reads_are_not_published(spawn):
+    # The probe reads the chassis force, not the engine force or the runner: mount_sim's
+    # reports count what it published on each output topic.
+    from acm_graph import qos
+
+    _, _, probe = _run_plant(spawn, tag='unread', duration_s=0.3)
+    reports = [m for m in probe.messages(qos.done_topic('mount_sim')) if m.block_end_ns > 0]
+    assert reports, 'no block report of mount_sim'
+    counts = dict(zip(reports[-1].topics, reports[-1].published, strict=True))
+    assert counts['/lab/transmitted_force'] == 30
+    assert counts['/acm/coil_sense'] == 30
+    assert counts['/lab/engine_force'] == 0
+    assert counts['/lab/runner_displacement'] == 0
 
 
 def test_amplifier_fails_safe_to_zero_current_within_20_ms(spawn):

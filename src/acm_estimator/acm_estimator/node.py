@@ -27,7 +27,7 @@ from acm_estimator.core.tooth_learning import load_tooth_table, save_tooth_table
 from acm_graph import diagnostics, qos
 from acm_graph.node_main import run_node
 from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
-from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
+from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings, is_read
 from acm_model.errors import ParameterError
 from acm_model.settings import setting
 from acm_msgs.msg import EngineState, HarmonicEstimate, PulseTrain
@@ -233,6 +233,18 @@ class EstimatorNode(Node):
             self._last_status = r.status
         if not results:
             self._last_status = self.core.status
+        if is_read(self.pub_js):  # the crank decoding, for views and load-cell controllers
+            self._publish_crank_state(end_ns)
+        if self.core.tables_learned > learned_before and self.ncfg.learned_table_out:
+            save_tooth_table(self.core.tooth_table, self.ncfg.learned_table_out)
+            self._tables_saved += 1
+            self.get_logger().info(
+                f'tooth table learned and saved to {self.ncfg.learned_table_out}'
+            )
+        if self.blocks % self.pcfg.diagnostics_period_blocks == 0:
+            self._publish_diagnostics(end_ns)
+
+    def _publish_crank_state(self, end_ns: int) -> None:
         st = self.core.crank_state_at(end_ns)
         js = JointState(name=['crankshaft'])
         _stamp(js.header, end_ns)
@@ -242,14 +254,6 @@ class EstimatorNode(Node):
         js.effort = [math.nan]
         self.pub_js.publish(js)
         self.sync.published(qos.TOPICS['crank_state'])
-        if self.core.tables_learned > learned_before and self.ncfg.learned_table_out:
-            save_tooth_table(self.core.tooth_table, self.ncfg.learned_table_out)
-            self._tables_saved += 1
-            self.get_logger().info(
-                f'tooth table learned and saved to {self.ncfg.learned_table_out}'
-            )
-        if self.blocks % self.pcfg.diagnostics_period_blocks == 0:
-            self._publish_diagnostics(end_ns)
 
     def _to_msg(self, r: HarmonicResult) -> HarmonicEstimate:
         m = HarmonicEstimate(

@@ -91,6 +91,7 @@ __all__ = [
     'BlockSync',
     'ParticipantSettings',
     'UpstreamRecord',
+    'is_read',
     'tick',
 ]
 
@@ -149,8 +150,10 @@ GRAPH_CACHE_S = 1.0
 
 #: Period of the BlockGate's steady poll timer [s]. The input callbacks
 #: (BlockDone included) are what complete a block; the timer only notices
-#: timeouts and upstream nodes that left the graph. (At 2 ms it woke every
-#: node 500 times a second.)
+#: timeouts and upstream nodes that left the graph, so every poll starts its
+#: period again: it fires only after this long without one (a waiting node), not
+#: in a running graph, where it cost each node 0.75-0.85 executor turns a block.
+#: (At 2 ms it woke every node 500 times a second.)
 POLL_PERIOD_S = 0.02
 
 
@@ -576,6 +579,7 @@ class BlockGate:
         # alone came late by 0.25 s and more while messages were taken, and the time
         # counted as away hid a dead peer's silence for seconds)
         self.sync.awake()
+        self._timer.reset()  # the timer is for a node that nobody's messages wake
         while True:
             step = self.ledger.step(time.monotonic(), self.sync._participants_publishing)
             if step.kind == 'idle':
@@ -597,6 +601,19 @@ class BlockGate:
                     )
                 self.process(step.start_ns, step.end_ns)
             self.sync.done(step.end_ns)
+
+
+def is_read(publisher) -> bool:
+    """Whether any reader is matched to ``publisher`` now.
+
+    A participant builds and publishes an instrument output (mount_sim's ``lab/*``, the
+    estimator's ``engine/crank_state``) only while somebody reads it: a recorder, a view,
+    a load-cell controller. Nothing in the graph waits for these topics by default, and
+    unread they cost a build and a publish a block each (4 of the 17 publishes a block of
+    the four-node graph). The counts in the block reports are of what was published, so a
+    reader that joins later waits for nothing that was never sent.
+    """
+    return publisher.get_subscription_count() > 0
 
 
 def tick(owner, t_ns: int) -> None:

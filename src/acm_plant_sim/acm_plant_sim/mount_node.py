@@ -28,7 +28,7 @@ from acm_graph import diagnostics, qos
 from acm_graph.msg_arrays import MAX_ARRAY, f64, oversized
 from acm_graph.node_main import run_node
 from acm_graph.ros_settings import check_overrides, declare_settings, read_settings
-from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings
+from acm_graph.sim_sync import BlockGate, BlockSync, ParticipantSettings, is_read
 from acm_model.errors import ModelError
 from acm_model.params import load_actuator_params, load_mount_params
 from acm_model.settings import setting
@@ -298,6 +298,8 @@ class MountSimNode(Node):
                 'runner',
             ),
         ):
+            if not is_read(self.pubs[key]):
+                continue  # a lab instrument nobody reads
             m = SampledSignal(
                 start_time_ns=out.start_ns,
                 sample_rate_hz=out.rate_hz,

@@ -23,9 +23,6 @@
     precompensation: true
     voltage_margin: 0.1  # 1, current drives: fraction of the supply left to the current loop
     flux_voltage_margin: 0.03  # 1, flux drive: fraction of the supply left to the flux loop
-    # -, flux drive: the split's hand-over force shaped over the period for the lowest
-    # peak coil voltage (shaped), or one value over the period (constant)
-    flux_hand_over: shaped
     # s, flux drive: a new window is cross-faded from the previous one over this time (no
     # flux step, i.e. no force step, where the amplifier switches windows)
     flux_blend_s: 0.005

@@ -369,7 +369,6 @@ class CommandCore(Generic[S]):
                 runner_deviation_m=dev,
                 travel_margin_m=s.travel_margin_m,
                 sample_rate_hz=s.sample_rate_hz,
-                shaped=s.flux_hand_over == 'shaped',
             )
             self._flux_design, self._flux_design_for, self._flux_design_dev = design, ph, dev
             self._flux_design_act = act

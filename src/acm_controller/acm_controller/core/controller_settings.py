@@ -137,15 +137,6 @@ class ControllerSettings:
             'feed-forward is exact, so the loop only corrects)'
         ),
     )
-    flux_hand_over: str = setting(
-        'shaped',
-        unit='',
-        choices=('shaped', 'constant'),
-        description=(
-            'flux drive: the split\'s hand-over force shaped over the period for the lowest '
-            'peak coil voltage (shaped) or one value (constant)'
-        ),
-    )
     flux_blend_s: float = setting(
         0.005,
         unit='s',

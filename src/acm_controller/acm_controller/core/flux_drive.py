@@ -14,13 +14,7 @@ no force cap from it (the current drive's ``2 f / g`` of
    ``lambda_{1,2}^2 = Lambda (sqrt(f^2 + b^2) +- f)``, ``lambda_1 lambda_2 =
    Lambda b``. The hand-over force ``b`` keeps ``d lambda / dt`` finite at the
    force's zero crossings; it is chosen (golden-section search over one
-   period) for the lowest peak coil voltage. Then ``b`` is shaped over the
-   period (:func:`hand_over_profile`: ``b(t) = b_0 exp(c (1 - 2 u^2) + s u u')``
-   with ``u`` the force and ``u'`` its slope in crank angle, each over its
-   peak): any ``b(t) >= 0`` makes the same force, and a pattern search over
-   ``(b_0, c, s)`` lowers the peak voltage further (at 40-100 Hz on the
-   datasheet actuator by 4-8 %: the voltage's resistive and inductive parts
-   peak at different angles, and a ``b`` that moves over the period evens them).
+   period) for the lowest peak coil voltage.
 2. **What the coils need**, over one steady-state period of the request at
    the predicted runner motion: the currents ``i_k = lambda_k g_k / Lambda``
    and the voltages ``v_k = R i_k + d lambda_k / dt``.
@@ -73,7 +67,6 @@ __all__ = [
     'FluxWindow',
     'design_flux_drive',
     'flux_window',
-    'hand_over_profile',
     'track_voltage_limited',
 ]
 
@@ -113,11 +106,6 @@ class FluxDesign:
         Planning voltage of the voltage-limited tracking [V]; inf when the sine fits.
     fundamental_error : float
         ``max_k |achieved_k / target_k - 1|`` of the plan [1].
-    hand_over_shape : (float, float)
-        ``(c, s)`` of :func:`hand_over_profile` ((0, 0): a constant ``b``) [1].
-    hand_over_norm : (float, float)
-        The scaled request's peak force [N] and peak slope in crank angle [N/rad] over
-        the period, which :func:`hand_over_profile` divides by.
     """
 
     orders: tuple[float, ...]
@@ -131,8 +119,6 @@ class FluxDesign:
     correction: tuple[complex, ...] = ()
     voltage_limit_v: float = math.inf
     fundamental_error: float = 0.0
-    hand_over_shape: tuple[float, float] = (0.0, 0.0)
-    hand_over_norm: tuple[float, float] = (0.0, 0.0)
 
     @property
     def supply_limited(self) -> bool:
@@ -178,43 +164,16 @@ class FluxWindow:
     clipped_samples: int
 
 
-_SHAPE_LIMIT = 4.0
-"""Bound of the exponent of :func:`hand_over_profile` (a factor of at most e^4 on b)."""
-
-
-def hand_over_profile(
-    force_n: np.ndarray,
-    slope_n_rad: np.ndarray,
-    norm: tuple[float, float],
-    shape: tuple[float, float],
-) -> np.ndarray | float:
-    """Factor on the hand-over force along the period: ``exp(c (1 - 2 u^2) + s u w)`` [1].
-
-    ``u = f / F`` and ``w = f' / F'`` are the force [N] and its slope in crank angle
-    [N/rad] over their peaks ``norm = (F, F')``; ``shape = (c, s)``. For a sine, ``1 - 2 u^2
-    = cos 2 theta`` and ``u w = sin 2 theta / 2``: the second harmonic of ``log b``, which
-    any force accepts, since every ``b >= 0`` splits the force exactly. 1 for ``(0, 0)``.
-    """
-    c, s = shape
-    if c == 0.0 and s == 0.0:
-        return 1.0
-    peak, slope_peak = norm
-    u = np.asarray(force_n, dtype=float) / max(peak, 1e-12)
-    w = np.asarray(slope_n_rad, dtype=float) / max(slope_peak, 1e-12)
-    return np.exp(np.clip(c * (1.0 - 2.0 * u * u) + s * u * w, -_SHAPE_LIMIT, _SHAPE_LIMIT))
-
-
 def hand_over_needs_reference(
     actuator: ActuatorParams,
     force: np.ndarray,
     gaps: tuple[np.ndarray, np.ndarray],
     dt: float,
-    b: float | np.ndarray,
+    b: float,
 ) -> tuple[float, float]:
     """Peak voltage [V] and peak current [A] of the split with hand-over ``b``, from the model.
 
-    ``gaps``: the coils' gaps along the planned runner motion (:func:`coil_gaps`) [m];
-    ``b``: the hand-over force [N], one value or one per force sample.
+    ``gaps``: the coils' gaps along the planned runner motion (:func:`coil_gaps`) [m].
     The design uses its compiled form (:func:`_needs`,
     :func:`acm_controller.core.numeric_kernels.hand_over_peaks`); this is the reference it
     is tested against.
@@ -237,17 +196,16 @@ def _needs(
     force: np.ndarray,
     gaps: tuple[np.ndarray, np.ndarray],
     dt: float,
-    b: float | np.ndarray,
+    b: float,
 ) -> tuple[float, float]:
-    """:func:`hand_over_needs_reference` as one compiled loop (the design calls it about
-    60 times)."""
+    """:func:`hand_over_needs_reference` as one compiled loop (the design calls it 20 times)."""
     out = np.empty(2)
     numeric_kernels.hand_over_peaks(
         force,
         gaps[0],
         gaps[1],
         float(dt),
-        np.ascontiguousarray(np.broadcast_to(np.asarray(b, dtype=float), force.shape)),
+        float(b),
         float(actuator.flux_constant_h_m),
         float(actuator.coil_resistance_ohm),
         out,
@@ -256,54 +214,9 @@ def _needs(
 
 
 def _best_hand_over(
-    actuator: ActuatorParams,
-    force: np.ndarray,
-    runner: np.ndarray,
-    dt: float,
-    slope: np.ndarray | None = None,
-) -> tuple[float, float, float, tuple[float, float], tuple[float, float]]:
-    """Hand-over with the lowest peak voltage: (b_0 [N], peak V, peak A, shape, norm).
-
-    A golden-section search for a constant ``b``, then, given the force's ``slope`` in
-    crank angle [N/rad] over the same samples, a pattern search over ``(b_0, c, s)`` of
-    :func:`hand_over_profile` from there (shape ``(0, 0)`` and norm ``(0, 0)`` without it).
-    """
-    b, volts, amps = _best_constant_hand_over(actuator, force, runner, dt)
-    if slope is None or b <= 0.0:
-        return b, volts, amps, (0.0, 0.0), (0.0, 0.0)
-    force = np.ascontiguousarray(force, dtype=float)
-    g1, g2 = coil_gaps(actuator, runner)
-    gaps = (np.ascontiguousarray(g1, dtype=float), np.ascontiguousarray(g2, dtype=float))
-    norm = (float(np.max(np.abs(force))), float(np.max(np.abs(slope))))
-    if norm[1] <= 0.0:
-        return b, volts, amps, (0.0, 0.0), (0.0, 0.0)
-    best = (volts, amps, (math.log(b), 0.0, 0.0))
-
-    def needs(p: tuple[float, float, float]) -> tuple[float, float]:
-        prof = hand_over_profile(force, slope, norm, (p[1], p[2]))
-        return _needs(actuator, force, gaps, dt, math.exp(p[0]) * np.asarray(prof))
-
-    for step in (0.4, 0.2, 0.1, 0.05, 0.025):
-        moved = True
-        while moved:
-            moved = False
-            for axis in range(3):
-                for sign in (1.0, -1.0):
-                    p = list(best[2])
-                    p[axis] += sign * step
-                    if abs(p[1]) > _SHAPE_LIMIT / 2 or abs(p[2]) > _SHAPE_LIMIT:
-                        continue
-                    v, i = needs((p[0], p[1], p[2]))
-                    if v < best[0] * (1.0 - 1e-6):
-                        best, moved = (v, i, (p[0], p[1], p[2])), True
-    (volts, amps, (lb, c, s)) = best
-    return math.exp(lb), volts, amps, (c, s), norm
-
-
-def _best_constant_hand_over(
     actuator: ActuatorParams, force: np.ndarray, runner: np.ndarray, dt: float
 ) -> tuple[float, float, float]:
-    """Constant hand-over force with the lowest peak voltage: (b [N], peak V, peak A)."""
+    """Hand-over force with the lowest peak voltage: (b [N], peak V, peak A)."""
     peak = float(np.max(np.abs(force)))
     force = np.ascontiguousarray(force, dtype=float)
     g1, g2 = coil_gaps(actuator, runner)  # the same for every b
@@ -357,26 +270,6 @@ def track_voltage_limited(
     return out
 
 
-def _slope(orders, request: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Slope in crank angle of the request's force, ``d f / d theta`` [N/rad]."""
-    k = np.asarray(orders, dtype=float)
-    return harmonic_sum(k, 1j * k * np.asarray(request, dtype=complex), angle)
-
-
-def _profile(
-    orders,
-    request: np.ndarray,
-    angle: np.ndarray,
-    norm: tuple[float, float],
-    shape: tuple[float, float],
-) -> np.ndarray | float:
-    """:func:`hand_over_profile` of the request's force at the crank angles."""
-    if shape == (0.0, 0.0):
-        return 1.0
-    force = harmonic_sum(orders, np.asarray(request, dtype=complex), angle)
-    return hand_over_profile(force, _slope(orders, request, angle), norm, shape)
-
-
 def _limited_fundamental(
     actuator: ActuatorParams,
     target: ForcePhasors,
@@ -386,8 +279,6 @@ def _limited_fundamental(
     dt: float,
     b: float,
     vlim: float,
-    shape: tuple[float, float] = (0.0, 0.0),
-    norm: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[np.ndarray, float]:
     """Per-order force fundamental of the voltage-limited plan over the last of 3 periods.
 
@@ -396,9 +287,7 @@ def _limited_fundamental(
     ext = target.speed_rad_s * dt * np.arange(3 * n + 1)
     force = harmonic_sum(target.orders, request, ext)
     runner = target.runner_at(ext, design_period_only=True)
-    l1, l2 = flux_for_force(
-        actuator, force, hand_over_n=b * _profile(target.orders, request, ext, norm, shape)
-    )
+    l1, l2 = flux_for_force(actuator, force, hand_over_n=b)
     g1, g2 = coil_gaps(actuator, runner)
     t1 = track_voltage_limited(actuator, l1, g1, dt_s=dt, voltage_limit_v=vlim)
     t2 = track_voltage_limited(actuator, l2, g2, dt_s=dt, voltage_limit_v=vlim)
@@ -421,8 +310,6 @@ def _predistort(
     dt: float,
     b: float,
     vlim: float,
-    shape: tuple[float, float] = (0.0, 0.0),
-    norm: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[np.ndarray, float, float]:
     """Correction per order that makes the limited plan's fundamental the target's.
 
@@ -435,7 +322,7 @@ def _predistort(
     err, peak_i = math.inf, 0.0
     for _ in range(6):
         achieved, peak_i = _limited_fundamental(
-            actuator, target, want * corr, theta, n, dt, b, vlim, shape, norm
+            actuator, target, want * corr, theta, n, dt, b, vlim
         )
         ratio = np.ones(want.size, dtype=complex)
         ratio[live] = achieved[live] / want[live]
@@ -456,7 +343,6 @@ def design_flux_drive(
     runner_deviation_m: float = 0.0,
     travel_margin_m: float = 0.3e-3,
     sample_rate_hz: float = 20000.0,
-    shaped: bool = True,
 ) -> FluxDesign:
     """Hand-over and force scale of the flux drive over one steady-state period.
 
@@ -476,9 +362,6 @@ def design_flux_drive(
         Smallest distance from the runner to the end stop the plan allows [m].
     sample_rate_hz : float
         The period is sampled at least this finely [Hz].
-    shaped : bool
-        Shape the hand-over over the period (:func:`hand_over_profile`); False keeps
-        it constant.
 
     Returns
     -------
@@ -494,8 +377,6 @@ def design_flux_drive(
     dev = runner_deviation_m + phasors.sensed_envelope_m()
     gap_floor = actuator.min_gap_m + travel_margin_m
 
-    shapes: dict[float, tuple[tuple[float, float], tuple[float, float]]] = {}
-
     def evaluate(scale: float) -> tuple[str, float, float, float, float, float]:
         target = phasors.scaled(scale)
         force = harmonic_sum(target.orders, target.actuator_n, theta)
@@ -505,9 +386,7 @@ def design_flux_drive(
         peak = float(np.max(np.abs(force)))
         if peak <= 0.0:
             return '', 0.0, 0.0, 0.0, 0.0, min_gap
-        slope = _slope(target.orders, target.actuator_n, theta) if shaped else None
-        b, volts, amps, shape, norm = _best_hand_over(actuator, force, runner, dt, slope)
-        shapes[scale] = (shape, norm)
+        b, volts, amps = _best_hand_over(actuator, force, runner, dt)
         limit = ''
         if volts > vlim:
             limit = 'supply'
@@ -520,19 +399,13 @@ def design_flux_drive(
     ones = (1.0 + 0j,) * len(orders)
     limit, b, peak, volts, amps, min_gap = evaluate(1.0)
     if not limit:
-        return FluxDesign(
-            orders, 1.0, b, peak, volts, amps, min_gap, '', ones, math.inf, 0.0, *shapes[1.0]
-        )
-    full_shape, full_norm = shapes[1.0]
+        return FluxDesign(orders, 1.0, b, peak, volts, amps, min_gap, '', ones)
     if limit == 'supply':
         # Voltage-limited plan with a pre-distorted fundamental, at full scale if it reaches
         # the target there, else at the largest scale that does (and fits I_max, travel).
         def limited(scale: float) -> tuple[bool, np.ndarray, float, float]:
             target = phasors.scaled(scale)
-            norm = (full_norm[0] * scale, full_norm[1] * scale)
-            corr, err, peak_i = _predistort(
-                actuator, target, theta, n, dt, b, vlim, full_shape, norm
-            )
+            corr, err, peak_i = _predistort(actuator, target, theta, n, dt, b, vlim)
             ok = err <= 0.02 and peak_i <= actuator.max_current_a
             return ok, corr, err, peak_i
 
@@ -569,8 +442,6 @@ def design_flux_drive(
                 tuple(complex(c) for c in corr),
                 vlim,
                 err,
-                full_shape,
-                (full_norm[0] * scale, full_norm[1] * scale),
             )
     lo, hi = 0.0, 1.0
     best = (0.0, 0.0, 0.0, 0.0, 0.0, min_gap)
@@ -584,10 +455,7 @@ def design_flux_drive(
             lo = mid
             best = (mid, *res[1:])
     scale, b, peak, volts, amps, min_gap = best
-    shape, norm = shapes.get(scale, ((0.0, 0.0), (0.0, 0.0)))
-    return FluxDesign(
-        orders, scale, b, peak, volts, amps, min_gap, limit, ones, math.inf, 0.0, shape, norm
-    )
+    return FluxDesign(orders, scale, b, peak, volts, amps, min_gap, limit, ones)
 
 
 def flux_window(
@@ -647,8 +515,7 @@ def flux_window(
     # The currents at the runner motion of the design period only (module docstring).
     on_period = target.runner_at(ahead, design_period_only=True) - not_driven
     lam = actuator.flux_constant_h_m
-    prof = _profile(target.orders, request, ahead, design.hand_over_norm, design.hand_over_shape)
-    l1, l2 = flux_for_force(actuator, force, hand_over_n=design.hand_over_n * g_ext * prof)
+    l1, l2 = flux_for_force(actuator, force, hand_over_n=design.hand_over_n * g_ext)
     g1, g2 = coil_gaps(actuator, on_period)
     if design.supply_limited:
         init = (None, None) if initial_flux_wb is None else initial_flux_wb

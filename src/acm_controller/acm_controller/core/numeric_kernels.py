@@ -252,8 +252,7 @@ def harmonic_means(orders, r, theta, out):
 def hand_over_peaks(force, g1, g2, dt, b, flux_constant, r, out):
     """Peak coil voltage and current of the flux split of ``force`` with hand-over ``b``.
 
-    ``b`` [N] has one value per force sample (the shaped hand-over). The loop form of
-    the flux drive's reference evaluation
+    The loop form of the flux drive's reference evaluation
     (:func:`acm_controller.core.flux_drive.hand_over_needs_reference`, on
     :func:`acm_model.actuator.flux_for_force` and ``coil_current_from_flux``), the same
     operations in the same order: ``lambda_{1,2} = sqrt(Lambda max(hypot(f, b) +- f, 0))``,
@@ -268,7 +267,7 @@ def hand_over_peaks(force, g1, g2, dt, b, flux_constant, r, out):
     pi2 = 0.0
     for s in range(force.size):
         f = force[s]
-        root = math.hypot(f, b[s])
+        root = math.hypot(f, b)
         l1 = math.sqrt(flux_constant * max(root + f, 0.0))
         l2 = math.sqrt(flux_constant * max(root - f, 0.0))
         i1 = l1 * g1[s] / flux_constant

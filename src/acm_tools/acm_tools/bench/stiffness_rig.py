@@ -161,7 +161,6 @@ def drive_bound(
                 voltage_margin=settings.flux_voltage_margin,
                 travel_margin_m=settings.travel_margin_m,
                 sample_rate_hz=settings.sample_rate_hz,
-                shaped=settings.flux_hand_over == 'shaped',
             )
             return not d.saturated, d.limit or 'supply'
         c = design_drive(

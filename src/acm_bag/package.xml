@@ -14,11 +14,12 @@
   <exec_depend>acm_msgs</exec_depend>
   <exec_depend>acm_model</exec_depend>
   <exec_depend>acm_graph</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -14,6 +14,7 @@
   <exec_depend>acm_estimator</exec_depend>
   <exec_depend>acm_controller</exec_depend>
   <exec_depend>acm_bag</exec_depend>
+
   <test_depend>acm_tools</test_depend>
   <test_depend>python3-pytest</test_depend>
 

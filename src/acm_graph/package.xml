@@ -14,6 +14,8 @@
   <exec_depend>acm_msgs</exec_depend>
   <exec_depend>acm_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -15,7 +15,7 @@
   <exec_depend>acm_msgs</exec_depend>
   <exec_depend>acm_model</exec_depend>
   <exec_depend>acm_graph</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -18,8 +18,6 @@
   <exec_depend>acm_estimator</exec_depend>
   <exec_depend>acm_controller</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
@@ -27,6 +25,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>domain_coordinator</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

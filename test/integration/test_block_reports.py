@@ -85,3 +85,45 @@ def test_a_participant_hears_the_reports_of_its_upstream_publishers_only(spawn):
         assert ctl.poll() is None, ctl.tail()
     finally:
         probe.close()
+
+
+def test_a_controller_without_runner_sensing_still_takes_the_coil_sense(spawn):
+    # The drives plan with the coils' sensed resistance whether the runner is sensed or not
+    # (sensed_coil_planning: resistance); only 'datasheet' leaves the coil sense unread.
+    with_r = spawn(
+        node_argv('acm_controller', 'controller', '-p', 'runner_sensing:=false'),
+        name='ctl_unsensed',
+    )
+    without = spawn(
+        node_argv(
+            'acm_controller',
+            'controller',
+            '-r',
+            '__node:=ctl_datasheet',
+            '-p',
+            'runner_sensing:=false',
+            '-p',
+            'sensed_coil_planning:=datasheet',
+        ),
+        name='ctl_datasheet',
+    )
+    probe = TestNode('probe_coil_sense')
+    try:
+        node = probe.node
+        wait_for(
+            lambda: 'controller' in _readers(node, '/acm/coil_sense'),
+            timeout=30.0,
+            what="the unsensed controller's coil-sense reader",
+        )
+        wait_for(
+            lambda: (
+                'ctl_datasheet' in _nodes(node.get_publishers_info_by_topic('/acm/coil_command'))
+            ),
+            timeout=30.0,
+            what="the other controller's command writer",
+        )
+        assert 'ctl_datasheet' not in _readers(node, '/acm/coil_sense')
+        assert with_r.poll() is None, with_r.tail()
+        assert without.poll() is None, without.tail()
+    finally:
+        probe.close()

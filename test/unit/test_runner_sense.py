@@ -303,7 +303,7 @@ def test_the_planner_gets_the_sensed_coil_resistance_after_a_hot_coil_run(act):
 
     hot = 1.25 * act.coil_resistance_ohm
     ctl = Controller(ControllerSettings(), load_mount_params(), act)
-    off = Controller(replace(ControllerSettings(), sensed_coil_planning='off'))
+    off = Controller(replace(ControllerSettings(), sensed_coil_planning='datasheet'))
     both = Controller(replace(ControllerSettings(), sensed_coil_planning='both'))
     unsensed = Controller(replace(ControllerSettings(), runner_sensing=False))
     assert ctl.planning_actuator() is ctl.actuator  # nothing sensed yet: nominal

@@ -100,7 +100,13 @@ class _CommandNode(Node):
         declare_settings(self, ParticipantSettings)
         self.cfg = read_settings(self, self.settings_cls)
         self.pcfg = read_settings(self, ParticipantSettings)
-        if self.cfg.runner_sensing:
+        # The coils' own voltages and currents, for the runner sensing and for the coil
+        # resistance the drives plan with (sensed_coil_planning; the batch loop feeds them
+        # either way, and a warm coil needs more voltage whether the runner is sensed or not).
+        self.takes_sense = bool(
+            self.cfg.runner_sensing or getattr(self.cfg, 'sensed_coil_planning', 'datasheet') != 'datasheet'
+        )
+        if self.takes_sense:
             # The sense block comes from mount_sim (or the amplifier): it is waited for, so
             # every run sees the same inputs; sense_lag blocks after its own (1: the previous
             # block's, so that mount_sim and this node compute side by side).
@@ -129,7 +135,7 @@ class _CommandNode(Node):
         self._senses: list[CoilSense] = []
         self.refused_messages: dict[str, int] = {}
         self.sense_blocks_used = 0
-        if self.cfg.runner_sensing:
+        if self.takes_sense:
             self.create_subscription(CoilSense, t['coil_sense'], self._on_sense, qos.DATA)
         self.add_on_set_parameters_callback(self._on_parameters)
 

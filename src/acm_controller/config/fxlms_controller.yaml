@@ -62,9 +62,10 @@
     # incremental inductance exceeds L_0 g_0 / contact_gap_m (g_0 / 6): the margin becomes
     # the whole travel; otherwise the block counts as unsensed (0: every strong one alarms)
     contact_gap_m: 0.00025
-    # -, plan with what the runner sensing has fitted (bounded to +-50 % of nominal; nominal
-    # until it has converged): resistance, both (also the coil constant L_0 g_0, which
-    # under flux drive wanders by 10-15 %) or off
+    # -, plan with what the coils sense (bounded to +-50 % of nominal): resistance (from
+    # the coils' mean voltage and current, with the runner sensing on or off), both (also
+    # the runner sensing's fitted coil constant L_0 g_0, once converged; under flux drive
+    # it wanders by 10-15 %) or datasheet (neither)
     sensed_coil_planning: resistance
     force_rise_n_per_s: 250.0  # N/s, fastest rise of the commanded force amplitude (tip-in)
     mount_params_file: ''  # -, mount parameter YAML (Table 2 layout); '' = shipped Table 2

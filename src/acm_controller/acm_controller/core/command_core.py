@@ -217,7 +217,7 @@ class CommandCore(Generic[S]):
         use = self._settings.sensed_coil_planning
         r_nom, c_nom = act.coil_resistance_ohm, act.flux_constant_h_m
         r, c = r_nom, c_nom
-        sensed_r = self.copper.resistance_ohm() if use != 'off' else None
+        sensed_r = self.copper.resistance_ohm() if use != 'datasheet' else None
         fitted = self.sensing.sensed_coil() if use == 'both' and self.sensing else None
         if sensed_r is None and fitted is None:
             self._plan_act = None

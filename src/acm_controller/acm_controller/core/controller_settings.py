@@ -21,7 +21,7 @@ __all__ = [
     'ControllerSettings',
 ]
 
-SENSED_COIL_PLANNING = ('off', 'resistance', 'both')
+SENSED_COIL_PLANNING = ('datasheet', 'resistance', 'both')
 """What of the sensed coil the drives plan with (``sensed_coil_planning``)."""
 
 CONTROL_MODES = ('flux', *MODES)
@@ -296,10 +296,10 @@ class ControllerSettings:
         unit='',
         choices=SENSED_COIL_PLANNING,
         description=(
-            'plan with what the runner sensing has fitted (within 50 % of nominal; nominal '
-            'until its fit has converged and while it is refused often, and without runner '
-            'sensing): resistance (the coil resistance), both (also the coil constant '
-            'L_0 g_0, which under flux drive wanders by 10-15 %) or off'
+            'plan with what the coils sense (within 50 % of nominal): resistance (the coil '
+            'resistance, from the coils\' mean voltage and current, with or without runner '
+            'sensing), both (also the runner sensing\'s fitted coil constant L_0 g_0, once '
+            'converged; under flux drive it wanders by 10-15 %) or datasheet (neither)'
         ),
     )
     force_rise_n_per_s: float = setting(

@@ -103,9 +103,8 @@ class _CommandNode(Node):
         # The coils' own voltages and currents, for the runner sensing and for the coil
         # resistance the drives plan with (sensed_coil_planning; the batch loop feeds them
         # either way, and a warm coil needs more voltage whether the runner is sensed or not).
-        self.takes_sense = bool(
-            self.cfg.runner_sensing or getattr(self.cfg, 'sensed_coil_planning', 'datasheet') != 'datasheet'
-        )
+        planning = getattr(self.cfg, 'sensed_coil_planning', 'datasheet')
+        self.takes_sense = bool(self.cfg.runner_sensing or planning != 'datasheet')
         if self.takes_sense:
             # The sense block comes from mount_sim (or the amplifier): it is waited for, so
             # every run sees the same inputs; sense_lag blocks after its own (1: the previous

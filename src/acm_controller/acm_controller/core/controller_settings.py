@@ -297,8 +297,8 @@ class ControllerSettings:
         choices=SENSED_COIL_PLANNING,
         description=(
             'plan with what the coils sense (within 50 % of nominal): resistance (the coil '
-            'resistance, from the coils\' mean voltage and current, with or without runner '
-            'sensing), both (also the runner sensing\'s fitted coil constant L_0 g_0, once '
+            "resistance, from the coils' mean voltage and current, with or without runner "
+            "sensing), both (also the runner sensing's fitted coil constant L_0 g_0, once "
             'converged; under flux drive it wanders by 10-15 %) or datasheet (neither)'
         ),
     )

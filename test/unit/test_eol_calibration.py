@@ -196,6 +196,8 @@ def test_the_command_writes_a_record_and_refuses_bad_input(tmp_path, capsys):
     assert err.startswith('acm-eol: --temperature') and '\n' not in err
     assert eol.main(['--unit', '0', '--out', str(tmp_path / 'no' / 'x.yaml')]) == 2
     assert 'does not exist' in capsys.readouterr().err
+    assert eol.main(['--supply', '200', '--out', str(out)]) == 2
+    assert capsys.readouterr().err.strip() == 'acm-eol: --supply 200.0: expected 6 to 60 V'
     assert math.isfinite(rec.rig_temperature_c)
 
 

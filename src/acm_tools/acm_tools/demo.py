@@ -9,6 +9,13 @@ prints the firing-order and RMS reduction of the chassis force and writes
 its figures. ``--baseline`` runs the same graph once more with the ACM never on and
 gives the report that bag as its baseline (``acm-report --baseline``): the orders and
 bands of the same window of both runs.
+
+``--unit SEED`` runs a drawn unit of the hardware population instead of the datasheet unit,
+as production would: calibrated first on the end-of-line rig (:mod:`acm_tools.eol`, at
+23 degC, its record written beside the bag and given to the controller as its
+``calibration_file``), with the ambient as the ECU's temperature input (``--no-eol``: the
+controller on the datasheet alone). ``--supply`` sets the amplifier's supply once, for
+mount_sim, the controller and the rig.
 """
 
 from __future__ import annotations
@@ -61,6 +68,26 @@ def main(argv: list[str] | None = None) -> int:
         help="the drawn unit's ambient temperature [degC] (default 23; with --unit)",
     )
     p.add_argument(
+        '--no-eol',
+        action='store_true',
+        help="with --unit: the controller without the unit's end-of-line record and "
+        'temperature input (the datasheet alone)',
+    )
+    p.add_argument(
+        '--supply',
+        type=float,
+        default=13.5,
+        metavar='V',
+        help="the coil amplifier's supply [V], for mount_sim, the controller and the "
+        'end-of-line rig (default 13.5)',
+    )
+    p.add_argument(
+        '--no-runner-sensing',
+        action='store_true',
+        help="the controller's runner sensing off (it still plans with the coils' sensed "
+        'resistance)',
+    )
+    p.add_argument(
         '--baseline',
         action='store_true',
         help='run the graph a second time with the ACM never on (same engine, same seed) and '
@@ -80,6 +107,9 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    if not 6.0 <= args.supply <= 60.0:
+        print(f'acm-demo: --supply {args.supply:g}: expected 6 to 60 V', file=sys.stderr)
+        return 2
     if not 0.5 < args.on_at < args.duration - 0.5:
         print(
             f'acm-demo: --on-at {args.on_at:g} must leave 0.5 s before and after it '
@@ -95,10 +125,16 @@ def main(argv: list[str] | None = None) -> int:
         if args.unit < 0
         else f'hardware unit {args.unit} at {args.temperature:g} degC'
     )
+    sensing = '' if not args.no_runner_sensing else ', runner sensing off'
     print(
-        f'acm-demo: idle in D, ACM off until {args.on_at:g} s then on ({args.mode}), '
-        f'{args.duration:g} s of sim time, {hardware}; logs in {out / "logs"}'
+        f'acm-demo: idle in D, ACM off until {args.on_at:g} s then on ({args.mode}{sensing}), '
+        f'{args.duration:g} s of sim time, {hardware}, {args.supply:g} V; logs in '
+        f'{out / "logs"}'
     )
+    args.calibration = None
+    if args.unit >= 0 and not args.no_eol:
+        args.calibration = out / f'eol_unit{args.unit}.yaml'
+        _calibrate(args, args.calibration)
     rc = _run_graph(args, bag, out / 'logs', acm=True)
     if rc:
         return rc
@@ -128,6 +164,40 @@ def main(argv: list[str] | None = None) -> int:
     return r.returncode
 
 
+def _calibrate(args: argparse.Namespace, path: Path) -> None:
+    """The drawn unit on the end-of-line rig at 23 degC (``acm-eol``): its record to ``path``."""
+    from acm_controller.core.calibration import save_record
+    from acm_controller.core.controller_settings import ControllerSettings
+    from acm_plant_sim.core.hardware import draw_unit
+    from acm_tools.eol import calibrate_unit
+
+    t0 = time.monotonic()
+    print(f'acm-demo: unit {args.unit} on the end-of-line rig (23 degC) ...', flush=True)
+    settings = ControllerSettings(mode=args.mode, supply_voltage_v=args.supply)
+    rec = calibrate_unit(
+        draw_unit(args.unit, ambient_c=23.0), rig_temperature_c=23.0, controller=settings
+    )
+    save_record(rec, path)
+    print(f'acm-demo: its record in {path} ({time.monotonic() - t0:.0f} s)')
+
+
+def _controller_args(args: argparse.Namespace) -> list[str]:
+    """The controller's parameters for the run: drive, supply, sensing, production inputs."""
+    out = ['-p', f'mode:={args.mode}', '-p', f'supply_voltage_v:={args.supply}']
+    if args.no_runner_sensing:
+        out += ['-p', 'runner_sensing:=false']
+    if args.calibration is not None:
+        out += [
+            '-p',
+            f'calibration_file:={args.calibration.resolve()}',
+            '-p',
+            f'mount_temperature_c:={args.temperature}',
+            '-p',
+            "mount_temperature_source:='ECU ambient'",
+        ]
+    return out
+
+
 def _run_graph(args: argparse.Namespace, bag: Path, logs: Path, *, acm: bool) -> int:
     """Run the graph once into ``bag`` (the controller switched on at ``--on-at`` with
     ``acm``, never without it); 0, or the exit code of a failure (said on stderr)."""
@@ -148,9 +218,11 @@ def _run_graph(args: argparse.Namespace, bag: Path, logs: Path, *, acm: bool) ->
             f'unit_seed:={args.unit}',
             '-p',
             f'ambient_temperature_c:={args.temperature}',
+            '-p',
+            f'supply_voltage_v:={args.supply}',
         )
         runner.start('acm_estimator', 'estimator')
-        runner.start('acm_controller', 'controller', *switch, '-p', f'mode:={args.mode}')
+        runner.start('acm_controller', 'controller', *switch, *_controller_args(args))
         # For acm-bench latency the time source waits for each block before the next:
         # a block ahead, the next CAS block goes out before this block's command.
         lead = ('-p', 'lead_blocks:=0') if args.bag_clock == 'wall' else ()

@@ -376,19 +376,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         '--temperature', type=float, default=23.0, help='rig temperature [degC] (default 23)'
     )
     p.add_argument('--mode', default='flux', help='the drive the controller uses (default flux)')
+    p.add_argument(
+        '--supply',
+        type=float,
+        default=13.5,
+        help="the unit's amplifier supply on the rig, as in the car [V] (default 13.5)",
+    )
     p.add_argument('--no-passive', action='store_true', help='skip the shaker (passive path)')
     p.add_argument('--out', required=True, help='record file to write (YAML)')
     a = p.parse_args(argv)
     try:
         if not (math.isfinite(a.temperature) and -40.0 <= a.temperature <= 125.0):
             raise CalibrationError(f'--temperature {a.temperature}: expected -40 to 125 degC')
+        if not (math.isfinite(a.supply) and 6.0 <= a.supply <= 60.0):
+            raise CalibrationError(f'--supply {a.supply}: expected 6 to 60 V')
         if a.unit is not None and a.unit < 0:
             raise CalibrationError(f'--unit {a.unit}: expected a seed >= 0')
         out = Path(a.out)
         if out.parent and not out.parent.exists():
             raise CalibrationError(f'--out {a.out}: folder {out.parent} does not exist')
         unit = ideal_unit() if a.unit is None else draw_unit(a.unit, ambient_c=a.temperature)
-        settings = ControllerSettings(mode=a.mode)
+        settings = ControllerSettings(mode=a.mode, supply_voltage_v=a.supply)
         settings.validate()
         rec = calibrate_unit(
             None if a.unit is None else unit,

@@ -25,6 +25,23 @@ def test_effect_costs_rows_ideal_then_each_effect_then_all():
     assert rows[-1]['copper_c_max'] > 23.0  # every effect on: the copper is warm
 
 
+def test_leave_one_out_runs_all_then_every_effect_but_one():
+    rows = effect_costs(
+        1.0,
+        seed=0,
+        effects=['thermal'],
+        enable_at_s=2.0,
+        settle_s=0.0,
+        leave_one_out=True,
+        log=lambda _: None,
+    )
+    assert [r['effect'] for r in rows] == ['all', 'thermal']
+    every, cool = rows
+    assert every['copper_c_max'] > 23.0  # every effect on: the copper is warm
+    assert math.isnan(cool['copper_c_max'])  # all but the thermal one: no copper temperature
+    assert cool['cost_db'] == cool['firing_db_median'] - every['firing_db_median']
+
+
 def test_effect_values_names_the_fields_of_the_effect():
     u = draw_unit(1)
     assert effect_values(u, 'thermal') == {

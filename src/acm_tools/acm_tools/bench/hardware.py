@@ -298,10 +298,12 @@ def population_table(res: dict) -> str:
     return '\n'.join(md) + '\n'
 
 
-def effects_table(rows: list[dict]) -> str:
-    """Markdown: each effect's own cost (:func:`acm_tools.bench.hardware.effect_costs`)."""
+def effects_table(rows: list[dict], *, leave_one_out: bool = False) -> str:
+    """Markdown: each effect's own cost (:func:`acm_tools.bench.hardware.effect_costs`), or
+    with ``leave_one_out`` what making each one ideal alone gains."""
+    what = 'gain without it' if leave_one_out else 'cost'
     md = [
-        '| effect | its values in the unit | median | worst frame | cost | copper loss '
+        f'| effect | its values in the unit | median | worst frame | {what} | copper loss '
         '| bus min |',
         '|---|---|---|---|---|---|---|',
     ]
@@ -371,6 +373,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         'first drive), as the population runs it (end-of-line record unless --no-eol, '
         '--supply-v)',
     )
+    p.add_argument(
+        '--leave-one-out',
+        action='store_true',
+        help='with --effects: every effect but one instead of each alone, and what making '
+        'each ideal gains; writes hardware_effects_..._loo.json and .md',
+    )
     add_out(p)
     p.set_defaults(run=run)
 
@@ -392,12 +400,16 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.supply_v) and 6.0 <= args.supply_v <= 60.0):
         error(f'--supply-v {args.supply_v}: expected 6 to 60 V')
         return 2
+    if args.leave_one_out and not args.effects:
+        error('--leave-one-out: only with --effects')
+        return 2
     out = out_folder(args)
     if args.effects:
         t = args.temperatures[0]
         progress(
             f'hardware --effects: unit {args.first_seed} at {t:g} degC, {args.drives[0]} '
-            f'drive, each effect alone, {args.on_s:g} s on each, '
+            f'drive, {"every effect but one" if args.leave_one_out else "each effect alone"}, '
+            f'{args.on_s:g} s on each, '
             f'{"nominal model" if args.no_eol else "end-of-line record"}, {args.supply_v:g} V'
             + (', runner sensing off' if args.no_runner_sensing else '')
         )
@@ -414,6 +426,7 @@ def run(args: argparse.Namespace) -> int:
             controller=controller,
             eol=not args.no_eol,
             supply_voltage_v=args.supply_v,
+            leave_one_out=args.leave_one_out,
             log=progress,
         )
         res = {
@@ -423,13 +436,16 @@ def run(args: argparse.Namespace) -> int:
             'eol': not args.no_eol,
             'runner_sensing': not args.no_runner_sensing,
             'supply_voltage_v': args.supply_v,
+            'leave_one_out': args.leave_one_out,
             'rows': rows,
         }
         stem = effects_stem(t, eol=not args.no_eol, supply_voltage_v=args.supply_v)
         if args.no_runner_sensing:
             stem += '_unsensed'
+        if args.leave_one_out:
+            stem += '_loo'
         (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
-        table = effects_table(rows)
+        table = effects_table(rows, leave_one_out=args.leave_one_out)
         (out / f'{stem}.md').write_text(table)
         print(table)
         print(f'wrote {out / (stem + ".json")} and {out / (stem + ".md")}')
@@ -502,9 +518,15 @@ def effect_costs(
     frame_s: float = 1.0,
     eol: bool = False,
     supply_voltage_v: float = 13.5,
+    leave_one_out: bool = False,
     log=print,
 ) -> list[dict]:
     """The idle reduction of unit ``seed`` at ``ambient_c`` with each effect alone.
+
+    With ``leave_one_out`` instead: with every effect but one (that one ideal), after the
+    run with all of them; ``cost_db`` is then what making that effect ideal gains (this
+    row's median less the ``'all'`` row's). Effects that cost little alone can cost much
+    together (a warm coil and a bridge's drops that the supply no longer covers).
 
     Parameters
     ----------
@@ -530,6 +552,8 @@ def effect_costs(
         nominal model alone.
     supply_voltage_v : float
         The amplifier's supply, on the rig and in the car [V].
+    leave_one_out : bool
+        Every effect but one, each in turn (see above).
     log : callable
         Gets one line per run.
 
@@ -565,11 +589,20 @@ def effect_costs(
     unit = draw_unit(seed, ambient_c=ambient_c)
     rig = draw_unit(seed, ambient_c=RIG_TEMPERATURE_C)
     names = list(EFFECTS) if effects is None else list(effects)
-    runs = [('ideal', ideal_unit(), ideal_unit(), {})]
-    runs += [
-        (name, unit.only({name}), rig.only({name}), effect_values(unit, name)) for name in names
-    ]
-    runs.append(('all', unit, rig, {}))
+    if leave_one_out:
+        runs = [('all', unit, rig, {})]
+        runs += [
+            (name, unit.without({name}), rig.without({name}), effect_values(unit, name))
+            for name in names
+        ]
+    else:
+        runs = [('ideal', ideal_unit(), ideal_unit(), {})]
+        runs += [
+            (name, unit.only({name}), rig.only({name}), effect_values(unit, name))
+            for name in names
+        ]
+        runs.append(('all', unit, rig, {}))
+    sign = -1.0 if leave_one_out else 1.0
     rows: list[dict] = []
     for name, u, on_rig, values in runs:
         t0 = time.monotonic()
@@ -588,7 +621,9 @@ def effect_costs(
             'firing_db_median': r['firing_db_median'],
             'firing_db_worst': r['firing_db_worst'],
             'worst_frame_s': r['worst_frame_s'],
-            'cost_db': (rows[0]['firing_db_median'] - r['firing_db_median']) if rows else 0.0,
+            'cost_db': sign * (rows[0]['firing_db_median'] - r['firing_db_median'])
+            if rows
+            else 0.0,
             'copper_loss_w': float(np.mean(res.copper_loss_w[on])),
             'copper_c_max': float(np.max(hot)) if hot.size else math.nan,
             'bus_min_v': float(np.min(res.bus_min_v)),

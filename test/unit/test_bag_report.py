@@ -384,7 +384,7 @@ def test_band_spread_is_what_two_windows_of_the_same_noise_exceed_one_time_in_tw
     assert 0.025 < over / 600 < 0.085, (over, spread, dof)
 
 
-def test_the_simulated_hardware_mount_sim_names_in_diagnostics_reaches_the_report():
+def test_the_hardware_and_the_controller_configuration_in_diagnostics_reach_the_report():
     from types import SimpleNamespace
 
     from acm_tools.report.model import DIAGNOSTICS_TOPIC
@@ -404,6 +404,14 @@ def test_the_simulated_hardware_mount_sim_names_in_diagnostics_reaches_the_repor
     )
     small.add(DIAGNOSTICS_TOPIC, SimpleNamespace(status=[status('acm_mount', blocks='20')]))
     assert small.hardware == said
+    # the controller (any name) says its configuration the same way
+    assert small.controller is None
+    config = 'flux drive, 24 V supply, runner sensing off, no end-of-line record'
+    small.add(
+        DIAGNOSTICS_TOPIC, SimpleNamespace(status=[status('front_ctl', configuration=config)])
+    )
+    small.add(DIAGNOSTICS_TOPIC, SimpleNamespace(status=[status('front_ctl', windows='9')]))
+    assert small.controller == config
 
 
 @pytest.fixture(scope='module')

@@ -133,6 +133,18 @@ def test_the_controller_multiplies_its_force_by_the_correction():
     assert ctl.phasors.actuator_n[0] == pytest.approx(fixed.actuator_n[0])
 
 
+def test_the_controller_says_what_it_knows_beyond_the_datasheet():
+    ctl = Controller(calibration=_record())
+    assert ctl.inputs_text() == (
+        'end-of-line record of synthetic (rig at 23 degC), no temperature input'
+    )
+    ctl.set_temperature(-20.0, source='ECU ambient')
+    assert ctl.inputs_text().endswith('temperature input -20 degC (ECU ambient)')
+    bare = Controller()
+    bare.set_temperature(80.0, source='ECU coolant')
+    assert bare.inputs_text() == 'no end-of-line record, temperature input 80 degC (ECU coolant)'
+
+
 def test_the_temperature_input_carries_the_model():
     mount = load_mount_params()
     c = _record().with_model(mount)

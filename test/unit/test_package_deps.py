@@ -183,6 +183,10 @@ def test_the_workspace_rosdep_rules_install_what_the_setup_installs():
                 )
 
 
+@pytest.mark.skipif(
+    Path(sys.prefix).resolve() != (TOP / '.venv').resolve(),
+    reason="not the workspace's .venv: the ROS packages come from a system install",
+)
 def test_the_ros_packages_are_installed_here():
     # Where PyPI has the ROS package, the workspace installs it from there: a Python
     # package to import, or a CMake one's wheel.

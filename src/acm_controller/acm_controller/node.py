@@ -292,11 +292,23 @@ class _CommandNode(Node):
             or '0',
         }
 
+    def _configuration(self) -> str:
+        """The drive, the supply, the runner sensing and what the controller knows of its
+        mount, as /diagnostics says it (and acm-report from a bag)."""
+        cfg = self.cfg
+        text = (
+            f'{cfg.mode} drive, {cfg.supply_voltage_v:g} V supply, runner sensing '
+            f'{"on" if cfg.runner_sensing else "off"}'
+        )
+        inputs = getattr(self.core, 'inputs_text', None)
+        return f'{text}, {inputs()}' if inputs is not None else text
+
     def _publish_diagnostics(self, w: CommandWindow) -> None:
         level = diagnostics.OK
         if not w.enable or w.saturated or w.reason not in ('ok', 'ramping in'):
             level = diagnostics.WARN
         values = {
+            'configuration': self._configuration(),
             'mode': w.mode,
             'enable': w.enable,
             'reason': w.reason,

@@ -139,6 +139,26 @@ class Controller(CommandCore[ControllerSettings]):
         """The force correction in use (the EOL record, carried to the temperature input)."""
         return self._correction
 
+    def inputs_text(self) -> str:
+        """What the controller knows of its mount beyond the datasheet, in a few words.
+
+        >>> Controller().inputs_text()
+        'no end-of-line record, no temperature input'
+        """
+        rec = self._calibration
+        parts = [
+            'no end-of-line record'
+            if rec is None
+            else f'end-of-line record of {rec.meta.get("unit", "a unit")} '
+            f'(rig at {rec.rig_temperature_c:g} degC)'
+        ]
+        c = self._correction
+        if c is not None and c.temperature_c is not None:
+            parts.append(f'temperature input {c.temperature_c:g} degC ({c.temperature_source})')
+        else:
+            parts.append('no temperature input')
+        return ', '.join(parts)
+
     def set_temperature(self, temperature_c: float | None, *, source: str = '') -> None:
         """The mount's temperature input [degC] and where it comes from (None: none).
 

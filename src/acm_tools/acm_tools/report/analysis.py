@@ -91,6 +91,7 @@ def _new_report(
         run_up=float(np.ptp(rpm)) >= _RUNUP_RPM,
         late_or_gaps=gaps,
         hardware=ctx.hardware,
+        controller=ctx.controller,
         frame_s=cfg.frame_s,
         long_frame_s=cfg.long_frame_s,
     )

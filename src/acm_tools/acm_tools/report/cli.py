@@ -114,6 +114,8 @@ def main(args: list[str] | None = None) -> int:
     )
     if rep.hardware:
         print(f'  simulated hardware (mount_sim): {rep.hardware}')
+    if rep.controller:
+        print(f'  controller: {rep.controller}')
     for line in window_lines(rep):
         print(f'  {line}')
     if base is not None:

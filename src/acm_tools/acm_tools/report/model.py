@@ -160,6 +160,8 @@ class BagReport:
     run_up: bool
     #: The simulated hardware mount_sim ran (its /diagnostics), None if the bag does not say.
     hardware: str | None = None
+    #: The controller's configuration (its /diagnostics), None if the bag does not say.
+    controller: str | None = None
     firing_hz_off: float | None = None
     firing_hz_on: float | None = None
     order_off_n: float | None = None

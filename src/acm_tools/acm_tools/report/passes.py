@@ -57,6 +57,8 @@ class BagContext:
     rate_hz: float  # force sample rate [Hz]
     #: The simulated hardware mount_sim said it ran (its /diagnostics), None if not said.
     hardware: str | None = None
+    #: The controller's configuration (its /diagnostics), None if not said.
+    controller: str | None = None
 
 
 def _check_topics(src: BagSource) -> None:
@@ -89,6 +91,7 @@ class _SmallTopics:
         self.h_rows: list[tuple] = []
         self.t_on_cmd: int | None = None
         self.hardware: str | None = None
+        self.controller: str | None = None
 
     def add(self, topic: str, m) -> None:
         if topic == DIAGNOSTICS_TOPIC:
@@ -96,6 +99,8 @@ class _SmallTopics:
                 if st.hardware_id == 'acm_mount':
                     said = [kv.value for kv in st.values if kv.key == 'hardware']
                     self.hardware = said[-1] if said else self.hardware
+                said = [kv.value for kv in st.values if kv.key == 'configuration']
+                self.controller = said[-1] if said else self.controller
         elif topic == CAS_TOPIC:
             self._cas(m)
         elif topic == HARMONIC_TOPIC:
@@ -193,7 +198,16 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
             f'{src.path}: no crank speed in {CAS_TOPIC} or valid {HARMONIC_TOPIC} messages'
         )
     return BagContext(
-        speed_t, speed_rpm, source, ref, small.t_on_cmd, start, end, rate, small.hardware
+        speed_t,
+        speed_rpm,
+        source,
+        ref,
+        small.t_on_cmd,
+        start,
+        end,
+        rate,
+        small.hardware,
+        small.controller,
     )
 
 

@@ -115,6 +115,7 @@ def _overview_lines(rep: BagReport) -> list[str]:
         f'- crank speed from /{rep.speed_source}: {rep.rpm_min:.0f} .. {rep.rpm_max:.0f} rpm'
         f'{" (run-up)" if rep.run_up else ""}; firing order {rep.order:g}',
         *([f'- simulated hardware (mount_sim): {rep.hardware}'] if rep.hardware else []),
+        *([f'- controller: {rep.controller}'] if rep.controller else []),
         '',
         '| | ACM off | ACM on | reduction |',
         '|---|---|---|---|',

@@ -255,9 +255,16 @@ def test_killed_estimator_brings_coil_currents_to_zero_within_50_ms(spawn):
     print(f'\nlast valid estimate {last_valid:.3f} s, coil sense up to {t.max():.3f} s')
     before = (t > last_valid - 0.2) & (t < last_valid)
     assert np.abs(i1[before]).max() > 0.5  # the ACM was working
-    # The estimator's last message may reach the controller and not this probe
-    # (the kill lands at any moment): allow the probe one block of ignorance.
-    after = t > last_valid + 0.050 + BLOCK_S
+    # The controller turns the output off 50 ms after the last valid estimate it had: its
+    # log names the block. The estimator's last message may reach the controller and not
+    # this probe (the kill lands at any moment): one block of the probe's ignorance.
+    off = re.search(r'(\d+\.\d+) s: output off, no valid estimate', procs['controller'].output())
+    assert off, procs['controller'].tail()
+    off_s = float(off.group(1))
+    assert off_s <= last_valid + 0.050 + BLOCK_S + 1e-9, (off_s, last_valid)
+    # From there the amplifier drives the currents to zero (a time constant of about
+    # 0.1 ms): below 1 mA within 2 ms.
+    after = t > off_s + 0.002
     assert after.any()
     assert np.abs(i1[after]).max() < 1e-3 and np.abs(i2[after]).max() < 1e-3
 
@@ -421,7 +428,9 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     wait_for(lambda: sim_time() > 1.2, timeout=120.0, what='1.2 s of sim time')
     procs['controller'].signal(signal.SIGSTOP)
     paused_at = sim_time()
-    time.sleep(2.5)  # longer than a block timeout: the graph must not wait for it
+    # longer than a block timeout and the time source's 1.75 s of silence (SOURCE_SILENT_S):
+    # the graph must not wait for it
+    time.sleep(4.0)
     moved = sim_time() - paused_at
     print(f'\nsim time moved {moved:.2f} s from {paused_at:.2f} s while stopped')
     procs['controller'].signal(signal.SIGCONT)
@@ -432,7 +441,7 @@ def test_a_paused_controller_costs_one_miss_and_takes_part_again(spawn):
     # which waits for it, says it is alive; otherwise every block waited the 2 s timeout for
     # it and sim time stood still.
     assert moved > 0.5, (
-        f'sim time moved {moved:.2f} s in 2.5 s while the controller was stopped\n'
+        f'sim time moved {moved:.2f} s in 4 s while the controller was stopped\n'
         + procs['engine_sim'].tail()
     )
     # The drop is one miss (not one timeout per block); once it runs again it is not

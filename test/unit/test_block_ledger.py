@@ -416,7 +416,8 @@ def test_a_short_stall_after_a_stop_keeps_the_second_chance_of_the_stop():
 def test_short_stalls_after_a_stop_do_not_prolong_its_catching_up():
     led, gate, t = killed_controller_graph()
     run_block(led, gate, 11, t, coil=False)
-    t += 0.6  # stopped 0.6 s right after the controller was last heard
+    stop = SILENT_S + 0.1
+    t += stop  # stopped (a little longer than SILENT_S) right after the controller was last heard
     led.awake(t)
     t0, turns = t, 0
     while (step := gate.step(t, GRAPH)).kind == 'wait':
@@ -427,7 +428,7 @@ def test_short_stalls_after_a_stop_do_not_prolong_its_catching_up():
     assert step.dead == ('/controller',)
     # Its silence in this node's awake time (0.08 s of every 0.38 s) once the stop's
     # catching up is over, not the 2 s timeout, nor for as long as the stalls go on.
-    assert 0.6 < t - t0 < 0.6 + 0.5 / 0.08 * 0.38
+    assert stop < t - t0 < stop + SILENT_S / 0.08 * 0.38
 
 
 def test_a_peer_already_silent_when_this_node_stopped_gets_no_second_chance():

@@ -76,11 +76,15 @@ BEAT_S = 0.1
 ``/sim/block_done``): silence then means a node is dead or stopped, not one that waits in
 turn for a dead one."""
 
-SILENT_S = 0.5
-"""A node waited for that has sent nothing for this long is taken for dead [s] (five beats;
-a computation of a block takes a few ms)."""
+SILENT_S = 1.5
+"""A node waited for that has sent nothing for this long is taken for dead [s] (fifteen
+beats; a computation of a block takes a few ms). Longer than the middleware's own freeze
+when a peer dies: when a process of the graph is killed, Fast DDS holds its partners'
+loops for about a second (0.9-1.0 s measured in mount_sim, the controller and a probe
+after a SIGKILL of the estimator), unevenly, so that with 0.5 s a node that runs late came
+back to find a live peer still frozen and took it for dead."""
 
-SOURCE_SILENT_S = 0.75
+SOURCE_SILENT_S = 1.75
 """... by the time source [s]: later than by the participants' gates, which by then have
 dropped the dead one and answered, so that only the dead one is still waited for."""
 

@@ -154,3 +154,39 @@ def test_a_population_without_runner_sensing_says_so_and_runs_without_it(monkeyp
     )
     assert res['runner_sensing'] is False and len(res['rows']) == 1
     assert 'runner sensing off in the car' in population_table(res)
+
+
+def test_a_population_with_other_sensed_orders_passes_them_on_and_names_them(monkeypatch):
+    import acm_tools.loop as loop
+    from acm_tools.bench.hardware import bench_population, population_table, run_unit
+
+    seen: list = []
+    real = loop.run_loop
+
+    def spy(**kw):
+        seen.append(kw['controller'])
+        return real(**kw)
+
+    monkeypatch.setattr(loop, 'run_loop', spy)
+    run_unit(0, 23.0, 'flux', on_s=3.0, eol=False, sensed_runner_orders=(0.0, 0.5))
+    assert seen[0].runner_sensing is True and seen[0].sensed_runner_orders == (0.0, 0.5)
+    res = bench_population(
+        units=1,
+        temperatures=[23.0],
+        drives=['flux'],
+        on_s=3.0,
+        workers=1,
+        eol=False,
+        sensed_runner_orders=(),
+        log=lambda _: None,
+    )
+    assert res['sensed_runner_orders'] == [] and len(res['rows']) == 1
+    assert 'the runner sensing learning at no order' in population_table(res)
+
+
+def test_the_cli_refuses_sensed_orders_that_are_not_quarter_orders(capsys):
+    from acm_tools.bench.cli import main
+
+    assert main(['hardware', '--sensed-runner-orders', '0', '0.3', '--units', '1']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--sensed-runner-orders' in err[0] and '0.25' in err[0]

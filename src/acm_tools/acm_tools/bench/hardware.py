@@ -77,6 +77,7 @@ def run_unit(
     eol: bool = True,
     supply_voltage_v: float = 13.5,
     runner_sensing: bool = True,
+    sensed_runner_orders: tuple[float, ...] | None = None,
 ) -> dict:
     """One unit at one temperature with one drive: the row of :func:`bench_population`.
 
@@ -85,11 +86,12 @@ def run_unit(
     (:func:`acm_tools.eol.calibrate_unit`), and the ambient as the ECU's temperature
     input; the FxLMS peer has its load cell instead and takes neither. The unit's
     amplifier, on the rig as in the car, runs on ``supply_voltage_v``, which its controller
-    knows. ``runner_sensing`` False: the sensorless drive's runner sensing off in the car.
+    knows. ``runner_sensing`` False: the sensorless drive's runner sensing off in the car;
+    ``sensed_runner_orders``: the orders its sensing learns the runner at (None: the
+    controller's default).
     """
     import numpy as np
 
-    from acm_controller.core.controller_settings import ControllerSettings
     from acm_estimator.core.gain_map import load_gain_map
     from acm_estimator.node import default_gain_map_file
     from acm_plant_sim.core.engine import EngineSettings
@@ -118,7 +120,7 @@ def run_unit(
         calibration=calibration,
         temperature=temperature,
         supply_voltage_v=supply_voltage_v,
-        controller=None if runner_sensing else ControllerSettings(runner_sensing=False),
+        controller=car_controller(runner_sensing, sensed_runner_orders),
     )
     r = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
     per = np.asarray(r['firing_db_frames'], dtype=float)
@@ -144,6 +146,37 @@ def run_unit(
         'end_stop_steps': int(res.end_stop_steps),
         'cpu_s': time.process_time() - t0,
     }
+
+
+def car_controller(
+    runner_sensing: bool = True, sensed_runner_orders: tuple[float, ...] | None = None
+):
+    """The sensorless controller's settings in the car (None: its defaults).
+
+    >>> car_controller() is None
+    True
+    >>> car_controller(sensed_runner_orders=(0.0,)).sensed_runner_orders
+    (0.0,)
+    """
+    from acm_controller.core.controller_settings import ControllerSettings
+
+    overrides: dict = {}
+    if not runner_sensing:
+        overrides['runner_sensing'] = False
+    if sensed_runner_orders is not None:
+        overrides['sensed_runner_orders'] = tuple(float(k) for k in sensed_runner_orders)
+    return ControllerSettings(**overrides) if overrides else None
+
+
+def orders_suffix(sensed_runner_orders: tuple[float, ...] | None) -> str:
+    """The file-name suffix of a population whose sensing learns other orders.
+
+    >>> orders_suffix(None), orders_suffix(()), orders_suffix((0.0, 0.5, 4.0))
+    ('', '_orders_none', '_orders_0_0.5_4')
+    """
+    if sensed_runner_orders is None:
+        return ''
+    return '_orders_' + ('_'.join(f'{k:g}' for k in sensed_runner_orders) or 'none')
 
 
 def production_inputs(rig_unit, ambient_c: float, mode: str, supply_voltage_v: float) -> tuple:
@@ -183,6 +216,7 @@ def bench_population(
     eol: bool = True,
     supply_voltage_v: float = 13.5,
     runner_sensing: bool = True,
+    sensed_runner_orders: tuple[float, ...] | None = None,
     log=print,
 ) -> dict:
     """Every unit of the population at every temperature with every drive.
@@ -200,6 +234,7 @@ def bench_population(
                 'eol': eol,
                 'supply_voltage_v': supply_voltage_v,
                 'runner_sensing': runner_sensing,
+                'sensed_runner_orders': sensed_runner_orders,
             },
         )
         for t in temperatures
@@ -229,6 +264,9 @@ def bench_population(
         'eol': eol,
         'supply_voltage_v': supply_voltage_v,
         'runner_sensing': runner_sensing,
+        'sensed_runner_orders': (
+            None if sensed_runner_orders is None else list(sensed_runner_orders)
+        ),
         'rig_temperature_c': RIG_TEMPERATURE_C,
         'collapse_db': COLLAPSE_DB,
         'rows': rows,
@@ -279,6 +317,7 @@ def population_table(res: dict) -> str:
             else '; the nominal model alone (no end-of-line record); '
         )
         + ('runner sensing off in the car; ' if res.get('runner_sensing') is False else '')
+        + _orders_text(res.get('sensed_runner_orders'))
         + "firing-order reduction per 1 s frame against the unit's own passive start. "
         "Median / 10th percentile / worst unit: of the units' median frames; worst frame: "
         f'of all frames; collapsed: units with a frame below {res["collapse_db"]:g} dB.',
@@ -296,6 +335,14 @@ def population_table(res: dict) -> str:
             f'| {s["headroom_v_min"]:.2f} V |'
         )
     return '\n'.join(md) + '\n'
+
+
+def _orders_text(orders) -> str:
+    if orders is None:
+        return ''
+    if not orders:
+        return 'the runner sensing learning at no order; '
+    return f'the runner sensing learning at orders {", ".join(f"{k:g}" for k in orders)}; '
 
 
 def effects_table(rows: list[dict], *, leave_one_out: bool = False) -> str:
@@ -367,6 +414,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         'each cost); writes hardware[_<V>v]_unsensed.json and .md',
     )
     p.add_argument(
+        '--sensed-runner-orders',
+        type=float,
+        nargs='*',
+        default=None,
+        metavar='K',
+        help='the engine orders the sensorless drives learn the runner at (none given: no '
+        "learning; default the controller's sensed_runner_orders); writes "
+        'hardware..._orders_<K_K...>.json and .md',
+    )
+    p.add_argument(
         '--effects',
         action='store_true',
         help="instead: each effect's own cost on one unit (--first-seed, first temperature, "
@@ -403,6 +460,17 @@ def run(args: argparse.Namespace) -> int:
     if args.leave_one_out and not args.effects:
         error('--leave-one-out: only with --effects')
         return 2
+    orders = args.sensed_runner_orders
+    if orders is not None:
+        if args.effects:
+            error('--sensed-runner-orders: not with --effects')
+            return 2
+        if any(
+            not (math.isfinite(k) and 0.0 <= k <= 20.0 and k * 4 == round(k * 4)) for k in orders
+        ):
+            error(f'--sensed-runner-orders {orders}: expected multiples of 0.25 from 0 to 20')
+            return 2
+        orders = tuple(orders)
     out = out_folder(args)
     if args.effects:
         t = args.temperatures[0]
@@ -466,11 +534,13 @@ def run(args: argparse.Namespace) -> int:
         eol=not args.no_eol,
         supply_voltage_v=args.supply_v,
         runner_sensing=not args.no_runner_sensing,
+        sensed_runner_orders=orders,
         log=progress,
     )
     stem = 'hardware' if args.supply_v == 13.5 else f'hardware_{args.supply_v:g}v'
     if args.no_runner_sensing:
         stem += '_unsensed'
+    stem += orders_suffix(orders)
     (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
     table = population_table(res)
     (out / f'{stem}.md').write_text(table)

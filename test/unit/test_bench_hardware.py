@@ -190,3 +190,25 @@ def test_the_cli_refuses_sensed_orders_that_are_not_quarter_orders(capsys):
     assert main(['hardware', '--sensed-runner-orders', '0', '0.3', '--units', '1']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and '--sensed-runner-orders' in err[0] and '0.25' in err[0]
+
+
+def test_a_monitoring_population_passes_the_use_on_and_refuses_the_sensing_off(
+    monkeypatch, capsys
+):
+    import acm_tools.loop as loop
+    from acm_tools.bench.cli import main
+    from acm_tools.bench.hardware import run_unit
+
+    seen: list = []
+    real = loop.run_loop
+
+    def spy(**kw):
+        seen.append(kw['controller'])
+        return real(**kw)
+
+    monkeypatch.setattr(loop, 'run_loop', spy)
+    run_unit(0, 23.0, 'flux', on_s=3.0, eol=False, runner_monitor=True)
+    assert seen[0].runner_sensing is True and seen[0].sensed_runner_use == 'monitor'
+    assert main(['hardware', '--runner-monitor', '--no-runner-sensing', '--units', '1']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--runner-monitor' in err[0]

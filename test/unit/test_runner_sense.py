@@ -378,3 +378,52 @@ def test_observer_says_why_it_sensed_nothing(act):
     assert obs.update(10_000_000, 0.0, v1, v2, i1, i2) is None and obs.refusal == 'malformed'
     assert obs.update(20_000_000, FS, *_coils(act, _runner, 0.02, BLOCK)[:4]) is not None
     assert obs.refusal == ''
+
+
+def test_a_contact_alarm_is_held_as_the_whole_travel_for_hold_s(act):
+    """``alarm_hold_m``: what a monitoring sensing gives the plan (nothing without an alarm)."""
+    sen = _alarm_sensing(act)
+    assert sen.alarm_hold_m == 0.0
+    t0 = 5 * BLOCK / FS
+    v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t + act.travel_m, t0, BLOCK)
+    sen.note_window(round(t0 * 1e9), FS, np.zeros(BLOCK))
+    sen.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=CRANK)
+    assert sen.alarm_blocks == 1 and sen.alarm_hold_m == act.travel_m
+    # A centred runner sensed for longer than hold_s (0.05 s): the alarm is let go.
+    for k in range(6, 6 + math.ceil(0.05 * FS / BLOCK) + 1):
+        t = k * BLOCK / FS
+        v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t, t, BLOCK)
+        sen.note_window(round(t * 1e9), FS, np.zeros(BLOCK))
+        sen.on_sense(round(t * 1e9), FS, v1, v2, i1, i2, active=True, crank=CRANK)
+    assert sen.alarm_hold_m == 0.0
+
+
+def test_a_monitoring_controller_plans_as_one_without_sensing_until_an_alarm(act):
+    """``sensed_runner_use: monitor``: the plan without runner sensing, the alarm kept."""
+    from acm_controller.core.controller import Controller, ControllerSettings
+
+    mount = load_mount_params()
+    mon = Controller(ControllerSettings(sensed_runner_use='monitor'), mount, act)
+    off = Controller(ControllerSettings(runner_sensing=False), mount, act)
+    plan = Controller(ControllerSettings(), mount, act)
+    assert mon._options() == off._options()
+    for ctl in (mon, plan):
+        ctl._crank = CRANK  # (as an estimate would have set it)
+    # The same sensed blocks of a runner off the plan: the planning sensing learns from
+    # them and widens its margin, the monitoring one gives the plan nothing.
+    for k in range(40):
+        t = k * BLOCK / FS
+        blk = _coils(act, lambda t: 0.0 * t + 100e-6, t, BLOCK)[:4]
+        for ctl in (mon, plan):
+            ctl.sensing.note_window(round(t * 1e9), FS, np.zeros(BLOCK))
+            ctl.on_coil_sense(round(t * 1e9), FS, *blk)
+    assert plan._options() != off._options()
+    assert mon._options() == off._options() and mon.sensing.sensed_blocks > 0
+    # A runner on a pole: the monitor takes the margin to the whole travel.
+    t = 40 * BLOCK / FS
+    mon.sensing.note_window(round(t * 1e9), FS, np.zeros(BLOCK))
+    mon.on_coil_sense(
+        round(t * 1e9), FS, *_coils(act, lambda t: 0.0 * t + act.travel_m, t, BLOCK)[:4]
+    )
+    assert mon.sensing.alarm_blocks == 1
+    assert mon._options().runner_deviation_m == act.travel_m

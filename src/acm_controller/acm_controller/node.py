@@ -296,10 +296,9 @@ class _CommandNode(Node):
         """The drive, the supply, the runner sensing and what the controller knows of its
         mount, as /diagnostics says it (and acm-report from a bag)."""
         cfg = self.cfg
-        text = (
-            f'{cfg.mode} drive, {cfg.supply_voltage_v:g} V supply, runner sensing '
-            f'{"on" if cfg.runner_sensing else "off"}'
-        )
+        use = getattr(cfg, 'sensed_runner_use', 'plan')
+        sensing = ('on' if use == 'plan' else f'on ({use})') if cfg.runner_sensing else 'off'
+        text = f'{cfg.mode} drive, {cfg.supply_voltage_v:g} V supply, runner sensing {sensing}'
         inputs = getattr(self.core, 'inputs_text', None)
         return f'{text}, {inputs()}' if inputs is not None else text
 

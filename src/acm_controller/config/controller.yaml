@@ -52,6 +52,10 @@
     # the command wait for the sense block of its own block, as the current drives always
     # do (on a vehicle, on the wall clock, the controller takes each one as it comes)
     sense_lag_blocks: 1
+    # what the runner sensing gives the plan: plan (the learned runner motion below and a
+    # margin from what the plan missed) or monitor (only its pole-contact alarm: the whole
+    # travel as margin while one is held; otherwise the plan without runner sensing)
+    sensed_runner_use: plan
     sensed_runner_orders: [0.0, 0.5, 1.0, 1.5, 2.0, 4.0]  # 1, learned orders (0 = static offset)
     runner_learning_s: 0.3  # s, time constant of that learning
     deviation_margin: 0.8  # 1, margin = this times the largest missed motion over deviation_hold_s

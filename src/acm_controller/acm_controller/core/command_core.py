@@ -153,6 +153,7 @@ class CommandCore(Generic[S]):
 
     _SENSING_FIELDS = (
         'runner_sensing',
+        'sensed_runner_use',
         'sensed_runner_orders',
         'runner_learning_s',
         'deviation_margin',
@@ -282,8 +283,16 @@ class CommandCore(Generic[S]):
             crank=self._crank,
         )
 
+    def _monitoring(self) -> bool:
+        return self._settings.sensed_runner_use == 'monitor'
+
+    def _unsensed_deviation_m(self) -> float:
+        """The margin of a plan without runner sensing [m]: where sensing would start it."""
+        s = self._settings
+        return s.deviation_prior_m * max(s.deviation_margin, s.deviation_fast_margin)
+
     def _sensed(self, ph: ForcePhasors) -> ForcePhasors:
-        if self.sensing is None:
+        if self.sensing is None or self._monitoring():
             return ph
         return ph.with_sensed_runner(self.sensing.orders, self.sensing.runner_m)
 
@@ -291,11 +300,11 @@ class CommandCore(Generic[S]):
         opts = self._settings.drive_options()
         if self.sensing is None:
             # Not sensed at all: the margin stays where sensing would start it.
-            s = self._settings
+            return replace(opts, runner_deviation_m=self._unsensed_deviation_m())
+        if self._monitoring():
             return replace(
                 opts,
-                runner_deviation_m=s.deviation_prior_m
-                * max(s.deviation_margin, s.deviation_fast_margin),
+                runner_deviation_m=max(self._unsensed_deviation_m(), self.sensing.alarm_hold_m),
             )
         return replace(opts, runner_deviation_m=self.sensing.deviation_m)
 
@@ -352,7 +361,12 @@ class CommandCore(Generic[S]):
         s = self._settings
         ph = self._sensed(ph)
         act = self.planning_actuator()
-        dev = self.sensing.deviation_m if self.sensing is not None else s.deviation_prior_m
+        if self.sensing is None:
+            dev = s.deviation_prior_m
+        elif self._monitoring():
+            dev = max(s.deviation_prior_m, self.sensing.alarm_hold_m)
+        else:
+            dev = self.sensing.deviation_m
         design = self._flux_design
         if (
             design is None

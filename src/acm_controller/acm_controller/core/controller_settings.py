@@ -17,11 +17,13 @@ __all__ = [
     'CONTROL_MODES',
     'MIN_WINDOW_BLOCKS',
     'SENSED_COIL_PLANNING',
+    'SENSED_RUNNER_USE',
     'WINDOW_BLOCKS',
     'ControllerSettings',
 ]
 
 SENSED_COIL_PLANNING = ('datasheet', 'resistance', 'both')
+SENSED_RUNNER_USE = ('plan', 'monitor')
 """What of the sensed coil the drives plan with (``sensed_coil_planning``)."""
 
 CONTROL_MODES = ('flux', *MODES)
@@ -226,6 +228,17 @@ class ControllerSettings:
             'that uses it; 1 lets mount_sim and the controller compute a block side by side '
             '(0: the command waits for the sense block of its own block, as the current '
             'drives always do)'
+        ),
+    )
+    sensed_runner_use: str = setting(
+        'plan',
+        unit='',
+        choices=SENSED_RUNNER_USE,
+        description=(
+            'what the runner sensing gives the plan: plan (the learned runner motion and a '
+            'margin from what the plan missed) or monitor (nothing but its pole-contact alarm: '
+            'the whole travel as margin while an alarm is held; otherwise the plan is the one '
+            'without runner sensing)'
         ),
     )
     sensed_runner_orders: tuple = setting(

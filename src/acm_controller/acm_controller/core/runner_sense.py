@@ -459,6 +459,8 @@ class RunnerSensing:
         # Held blocks, oldest first: their durations [s] and peak residuals [m].
         self._durations: deque[float] = deque()
         self._peaks: deque[float] = deque()
+        self._alarms: deque[bool] = deque()  # (whether each held block was a contact alarm)
+        self._travel_m = float(actuator.travel_m)
         self._hold(self.hold_s, self.prior_m)
         self._windows: deque[tuple[int, float, np.ndarray]] = deque(maxlen=6)
         self.sensed_blocks = 0
@@ -474,16 +476,24 @@ class RunnerSensing:
         """
         self._hold(duration_s, self.prior_m)
 
-    def _hold(self, duration_s: float, peak_m: float) -> None:
+    def _hold(self, duration_s: float, peak_m: float, *, alarm: bool = False) -> None:
         """Add one block's peak; keep the last ``hold_s`` of them."""
         if duration_s <= 0.0:
             return
         self._durations.append(duration_s)
         self._peaks.append(peak_m)
+        self._alarms.append(alarm)
         held = sum(self._durations)
         while len(self._durations) > 1 and held - self._durations[0] >= self.hold_s:
             held -= self._durations.popleft()
             self._peaks.popleft()
+            self._alarms.popleft()
+
+    @property
+    def alarm_hold_m(self) -> float:
+        """The whole travel [m] while a contact alarm is held (the last ``hold_s`` of
+        sensed time), else 0: what a monitoring sensing gives the plan's margin."""
+        return self._travel_m if any(self._alarms) else 0.0
 
     def _block_stiffness(self, current_1_a, current_2_a) -> float:
         """Largest magnetic stiffness of a block's currents at the nominal gap [N/m].
@@ -619,7 +629,7 @@ class RunnerSensing:
                 # gap is closed (the runner sits on a pole face or is slamming into one):
                 # assume the runner anywhere up to the poles until it is sensed again,
                 # which takes the force down at once.
-                self._hold(unseen, travel)
+                self._hold(unseen, travel, alarm=True)
                 self.alarm_blocks += 1
                 return False
             # A residual the coil model cannot explain, not contact: nothing sensed.

@@ -78,6 +78,7 @@ def run_unit(
     supply_voltage_v: float = 13.5,
     runner_sensing: bool = True,
     sensed_runner_orders: tuple[float, ...] | None = None,
+    runner_monitor: bool = False,
 ) -> dict:
     """One unit at one temperature with one drive: the row of :func:`bench_population`.
 
@@ -88,7 +89,8 @@ def run_unit(
     amplifier, on the rig as in the car, runs on ``supply_voltage_v``, which its controller
     knows. ``runner_sensing`` False: the sensorless drive's runner sensing off in the car;
     ``sensed_runner_orders``: the orders its sensing learns the runner at (None: the
-    controller's default).
+    controller's default); ``runner_monitor``: its sensing only monitors
+    (``sensed_runner_use: monitor``).
     """
     import numpy as np
 
@@ -120,7 +122,7 @@ def run_unit(
         calibration=calibration,
         temperature=temperature,
         supply_voltage_v=supply_voltage_v,
-        controller=car_controller(runner_sensing, sensed_runner_orders),
+        controller=car_controller(runner_sensing, sensed_runner_orders, monitor=runner_monitor),
     )
     r = idle_frames(res, enable_at_s=enable_at_s, settle_s=settle_s, frame_s=frame_s)
     per = np.asarray(r['firing_db_frames'], dtype=float)
@@ -149,7 +151,10 @@ def run_unit(
 
 
 def car_controller(
-    runner_sensing: bool = True, sensed_runner_orders: tuple[float, ...] | None = None
+    runner_sensing: bool = True,
+    sensed_runner_orders: tuple[float, ...] | None = None,
+    *,
+    monitor: bool = False,
 ):
     """The sensorless controller's settings in the car (None: its defaults).
 
@@ -157,6 +162,8 @@ def car_controller(
     True
     >>> car_controller(sensed_runner_orders=(0.0,)).sensed_runner_orders
     (0.0,)
+    >>> car_controller(monitor=True).sensed_runner_use
+    'monitor'
     """
     from acm_controller.core.controller_settings import ControllerSettings
 
@@ -165,6 +172,8 @@ def car_controller(
         overrides['runner_sensing'] = False
     if sensed_runner_orders is not None:
         overrides['sensed_runner_orders'] = tuple(float(k) for k in sensed_runner_orders)
+    if monitor:
+        overrides['sensed_runner_use'] = 'monitor'
     return ControllerSettings(**overrides) if overrides else None
 
 
@@ -217,6 +226,7 @@ def bench_population(
     supply_voltage_v: float = 13.5,
     runner_sensing: bool = True,
     sensed_runner_orders: tuple[float, ...] | None = None,
+    runner_monitor: bool = False,
     log=print,
 ) -> dict:
     """Every unit of the population at every temperature with every drive.
@@ -235,6 +245,7 @@ def bench_population(
                 'supply_voltage_v': supply_voltage_v,
                 'runner_sensing': runner_sensing,
                 'sensed_runner_orders': sensed_runner_orders,
+                'runner_monitor': runner_monitor,
             },
         )
         for t in temperatures
@@ -267,6 +278,7 @@ def bench_population(
         'sensed_runner_orders': (
             None if sensed_runner_orders is None else list(sensed_runner_orders)
         ),
+        'runner_monitor': runner_monitor,
         'rig_temperature_c': RIG_TEMPERATURE_C,
         'collapse_db': COLLAPSE_DB,
         'rows': rows,
@@ -318,6 +330,11 @@ def population_table(res: dict) -> str:
         )
         + ('runner sensing off in the car; ' if res.get('runner_sensing') is False else '')
         + _orders_text(res.get('sensed_runner_orders'))
+        + (
+            'the runner sensing only monitoring (its pole-contact alarm); '
+            if res.get('runner_monitor')
+            else ''
+        )
         + "firing-order reduction per 1 s frame against the unit's own passive start. "
         "Median / 10th percentile / worst unit: of the units' median frames; worst frame: "
         f'of all frames; collapsed: units with a frame below {res["collapse_db"]:g} dB.',
@@ -424,6 +441,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         'hardware..._orders_<K_K...>.json and .md',
     )
     p.add_argument(
+        '--runner-monitor',
+        action='store_true',
+        help="the sensorless drives' runner sensing only monitoring (sensed_runner_use: "
+        'monitor: its pole-contact alarm, nothing else for the plan); writes '
+        'hardware..._monitor.json and .md',
+    )
+    p.add_argument(
         '--effects',
         action='store_true',
         help="instead: each effect's own cost on one unit (--first-seed, first temperature, "
@@ -471,6 +495,9 @@ def run(args: argparse.Namespace) -> int:
             error(f'--sensed-runner-orders {orders}: expected multiples of 0.25 from 0 to 20')
             return 2
         orders = tuple(orders)
+    if args.runner_monitor and (args.effects or args.no_runner_sensing):
+        error('--runner-monitor: not with --effects or --no-runner-sensing')
+        return 2
     out = out_folder(args)
     if args.effects:
         t = args.temperatures[0]
@@ -535,12 +562,15 @@ def run(args: argparse.Namespace) -> int:
         supply_voltage_v=args.supply_v,
         runner_sensing=not args.no_runner_sensing,
         sensed_runner_orders=orders,
+        runner_monitor=args.runner_monitor,
         log=progress,
     )
     stem = 'hardware' if args.supply_v == 13.5 else f'hardware_{args.supply_v:g}v'
     if args.no_runner_sensing:
         stem += '_unsensed'
     stem += orders_suffix(orders)
+    if args.runner_monitor:
+        stem += '_monitor'
     (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
     table = population_table(res)
     (out / f'{stem}.md').write_text(table)

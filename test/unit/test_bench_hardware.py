@@ -127,9 +127,9 @@ def test_effect_costs_with_the_end_of_line_record_calibrate_each_run_on_its_own_
     assert rows[0]['bus_min_v'] == 24.0  # the supply reaches the car's amplifier
 
 
-def test_a_population_without_runner_sensing_says_so_and_runs_without_it(monkeypatch):
+def _spy_controllers(monkeypatch) -> list:
+    """The controller settings each ``run_loop`` of this process is given, in order."""
     import acm_tools.loop as loop
-    from acm_tools.bench.hardware import bench_population, population_table, run_unit
 
     seen: list = []
     real = loop.run_loop
@@ -139,6 +139,13 @@ def test_a_population_without_runner_sensing_says_so_and_runs_without_it(monkeyp
         return real(**kw)
 
     monkeypatch.setattr(loop, 'run_loop', spy)
+    return seen
+
+
+def test_a_population_without_runner_sensing_says_so_and_runs_without_it(monkeypatch):
+    from acm_tools.bench.hardware import bench_population, population_table, run_unit
+
+    seen = _spy_controllers(monkeypatch)
     run_unit(0, 23.0, 'flux', on_s=3.0, eol=False, runner_sensing=False)
     run_unit(0, 23.0, 'flux', on_s=3.0, eol=False)
     assert seen[0].runner_sensing is False and seen[1] is None  # (None: the defaults, sensing on)
@@ -157,17 +164,9 @@ def test_a_population_without_runner_sensing_says_so_and_runs_without_it(monkeyp
 
 
 def test_a_population_with_other_sensed_orders_passes_them_on_and_names_them(monkeypatch):
-    import acm_tools.loop as loop
     from acm_tools.bench.hardware import bench_population, population_table, run_unit
 
-    seen: list = []
-    real = loop.run_loop
-
-    def spy(**kw):
-        seen.append(kw['controller'])
-        return real(**kw)
-
-    monkeypatch.setattr(loop, 'run_loop', spy)
+    seen = _spy_controllers(monkeypatch)
     run_unit(0, 23.0, 'flux', on_s=3.0, eol=False, sensed_runner_orders=(0.0, 0.5))
     assert seen[0].runner_sensing is True and seen[0].sensed_runner_orders == (0.0, 0.5)
     res = bench_population(
@@ -195,18 +194,10 @@ def test_the_cli_refuses_sensed_orders_that_are_not_quarter_orders(capsys):
 def test_a_monitoring_population_passes_the_use_on_and_refuses_the_sensing_off(
     monkeypatch, capsys
 ):
-    import acm_tools.loop as loop
     from acm_tools.bench.cli import main
     from acm_tools.bench.hardware import run_unit
 
-    seen: list = []
-    real = loop.run_loop
-
-    def spy(**kw):
-        seen.append(kw['controller'])
-        return real(**kw)
-
-    monkeypatch.setattr(loop, 'run_loop', spy)
+    seen = _spy_controllers(monkeypatch)
     run_unit(0, 23.0, 'flux', on_s=3.0, eol=False, runner_monitor=True)
     assert seen[0].runner_sensing is True and seen[0].sensed_runner_use == 'monitor'
     assert main(['hardware', '--runner-monitor', '--no-runner-sensing', '--units', '1']) == 2

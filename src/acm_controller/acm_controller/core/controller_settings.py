@@ -23,8 +23,10 @@ __all__ = [
 ]
 
 SENSED_COIL_PLANNING = ('datasheet', 'resistance', 'both')
-SENSED_RUNNER_USE = ('plan', 'monitor')
 """What of the sensed coil the drives plan with (``sensed_coil_planning``)."""
+
+SENSED_RUNNER_USE = ('plan', 'monitor')
+"""What the runner sensing gives the plan (``sensed_runner_use``)."""
 
 CONTROL_MODES = ('flux', *MODES)
 """Drives of the controller: ``flux`` (flux drive) and the current drives of shaping.MODES."""

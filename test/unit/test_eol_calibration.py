@@ -169,6 +169,34 @@ def test_the_temperature_input_carries_the_model():
     assert ctl.correction is None
 
 
+def test_the_runner_is_predicted_with_the_mount_at_the_temperature_input():
+    from acm_model.mount import runner_compliance
+    from acm_model.temperature import mount_at_temperature
+
+    mount = load_mount_params()
+    est = Estimate(0, True, 'OK', 0.3, 2 * math.pi * 750 / 60, (2.0,), (60.0,), (0.4,))
+    ctl = Controller()
+    ctl.on_estimate(est)
+    room = ctl.phasors
+    ctl.set_temperature(-20.0, source='ECU ambient')
+    cold = ctl.phasors
+    # the force carries the temperature through the correction, the runner through the rubber
+    assert cold.actuator_n[0] == pytest.approx(room.actuator_n[0] * ctl.correction.at(25.0))
+    m_cold = mount_at_temperature(mount, -20.0)
+    f = cold.freq_hz
+    from_force = runner_compliance(m_cold, f) * cold.actuator_n
+    assert cold.runner_from_force_m == pytest.approx(from_force)
+    txc = frequency_response(m_cold, f).txc
+    assert cold.runner_m == pytest.approx(txc * cold.engine_m + cold.runner_from_force_m)
+    assert cold.engine_m == pytest.approx(room.engine_m)  # the estimate's, through the model
+    # the stiffer cold rubber moves less for the same force
+    assert abs(cold.runner_from_force_m[0] / cold.actuator_n[0]) < 0.9 * abs(
+        room.runner_from_force_m[0] / room.actuator_n[0]
+    )
+    ctl.set_temperature(None)
+    assert ctl.phasors.runner_m == pytest.approx(room.runner_m)
+
+
 def test_on_the_ideal_unit_the_correction_is_one():
     steps = (20.0, 25.0, 40.0, 80.0)
     # against the model alone: the drive's own shortfall, a per cent or two

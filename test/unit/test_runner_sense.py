@@ -427,3 +427,29 @@ def test_a_monitoring_controller_plans_as_one_without_sensing_until_an_alarm(act
     )
     assert mon.sensing.alarm_blocks == 1
     assert mon._options().runner_deviation_m == act.travel_m
+
+
+def test_the_flux_drive_learns_no_runner_motion_by_default_the_current_drives_do(act):
+    """``flux_sensed_runner_orders`` (default none) against ``sensed_runner_orders``."""
+    from acm_controller.core.controller import Controller, ControllerSettings
+
+    mount = load_mount_params()
+    flux = Controller(ControllerSettings(), mount, act)
+    shaped = Controller(ControllerSettings(mode='shaped'), mount, act)
+    assert flux.sensing.orders.size == 0
+    assert tuple(shaped.sensing.orders) == ControllerSettings().sensed_runner_orders
+    for ctl in (flux, shaped):
+        ctl._crank = CRANK  # (as an estimate would have set it)
+    # A runner 100 um off the plan: both widen their margin, only the current drive learns.
+    for k in range(40):
+        t = k * BLOCK / FS
+        blk = _coils(act, lambda t: 0.0 * t + 100e-6, t, BLOCK)[:4]
+        for ctl in (flux, shaped):
+            ctl.sensing.note_window(round(t * 1e9), FS, np.zeros(BLOCK))
+            ctl.on_coil_sense(round(t * 1e9), FS, *blk)
+    assert flux.sensing.sensed_blocks > 0 and flux.sensing.deviation_m > 50e-6
+    assert flux.sensing.offset_m == 0.0
+    assert shaped.sensing.offset_m > 30e-6
+    # a mode changed at runtime takes the new mode's orders
+    flux.apply_settings(replace(flux.settings, mode='shaped'), now_ns=0)
+    assert tuple(flux.sensing.orders) == ControllerSettings().sensed_runner_orders

@@ -56,7 +56,11 @@
     # margin from what the plan missed) or monitor (only its pole-contact alarm: the whole
     # travel as margin while one is held; otherwise the plan without runner sensing)
     sensed_runner_use: plan
-    sensed_runner_orders: [0.0, 0.5, 1.0, 1.5, 2.0, 4.0]  # 1, learned orders (0 = static offset)
+    sensed_runner_orders: [0.0, 0.5, 1.0, 1.5, 2.0, 4.0]  # 1, current drives' learned orders (0 = static offset)
+    # 1, the flux drive's learned orders: none, the sensing gives the flux plan its margin
+    # and pole-contact alarm only (its force does not depend on the runner; at the orders
+    # it drives the sensed runner carries the coil law's own error)
+    flux_sensed_runner_orders: []
     runner_learning_s: 0.3  # s, time constant of that learning
     deviation_margin: 0.8  # 1, margin = this times the largest missed motion over deviation_hold_s
     deviation_fast_margin: 1.2  # 1, ... or this times the last block's (a transient), if larger

@@ -155,6 +155,8 @@ class CommandCore(Generic[S]):
         'runner_sensing',
         'sensed_runner_use',
         'sensed_runner_orders',
+        'flux_sensed_runner_orders',
+        'mode',
         'runner_learning_s',
         'deviation_margin',
         'deviation_fast_margin',
@@ -187,7 +189,7 @@ class CommandCore(Generic[S]):
             return None
         return RunnerSensing(
             self.actuator,
-            orders=s.sensed_runner_orders,
+            orders=s.learned_runner_orders,
             learning_s=s.runner_learning_s,
             margin=s.deviation_margin,
             hold_s=s.deviation_hold_s,

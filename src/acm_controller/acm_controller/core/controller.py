@@ -58,6 +58,7 @@ from acm_controller.core.force import (
     anti_vibration_phasors,
 )
 from acm_model.params import ActuatorParams, MountParams
+from acm_model.temperature import mount_at_temperature
 
 __all__ = [
     'CONTROL_MODES',
@@ -118,6 +119,7 @@ class Controller(CommandCore[ControllerSettings]):
         self._calibration = calibration
         self._temperature: tuple[float, str] | None = None
         self._correction: EolCorrection | None = None
+        self._runner_model: MountParams | None = None  # the mount at the temperature input
         self._update_correction()
         self._phasors: ForcePhasors | None = None
         self._note = 'no valid estimate yet'
@@ -183,6 +185,9 @@ class Controller(CommandCore[ControllerSettings]):
 
     def _update_correction(self) -> None:
         t = self._temperature if self._temperature is not None else self._settings_temperature()
+        # The runner's prediction follows the rubber and the fluid at the temperature input
+        # (the nominal curves); the force correction carries the record, not the runner.
+        self._runner_model = None if t is None else mount_at_temperature(self.mount, t[0])
         if self._calibration is not None:
             c = self._calibration.with_model(self.mount)
             self._correction = c if t is None else c.at_temperature(t[0], source=t[1])
@@ -226,6 +231,7 @@ class Controller(CommandCore[ControllerSettings]):
             phase_rad=[est.phase_rad[i] for i in pick],
             speed_rad_s=est.speed_rad_s,
             correction=self._correction,
+            runner_mount=self._runner_model,
         )
         absent = [w for w in wanted if not any(abs(float(k) - w) < 1e-6 for k in est.orders)]
         self._note = (

@@ -247,7 +247,18 @@ class ControllerSettings:
         (0.0, 0.5, 1.0, 1.5, 2.0, 4.0),
         unit='1',
         description=(
-            'engine orders of the learned runner correction (0 = static offset; multiples of 0.25)'
+            'current drives: engine orders of the learned runner correction (0 = static '
+            'offset; multiples of 0.25)'
+        ),
+    )
+    flux_sensed_runner_orders: tuple = setting(
+        (),
+        unit='1',
+        description=(
+            'flux drive: engine orders of the learned runner correction (none: the sensing '
+            'gives the flux plan its margin and pole-contact alarm, no learned motion; the '
+            "flux drive's force does not depend on the runner, and at the orders it drives "
+            "the sensed runner carries the coil law's own error)"
         ),
     )
     runner_learning_s: float = setting(
@@ -365,20 +376,19 @@ class ControllerSettings:
     def validate(self) -> None:
         """Cross-field rules; raises :class:`~acm_model.errors.ParameterError`."""
         _positive_orders(tuple(self.orders), '')
-        sensed = tuple(self.sensed_runner_orders)
-        for k in sensed:
-            if (
-                isinstance(k, bool)
-                or not isinstance(k, int | float)
-                or not math.isfinite(k)
-                or k < 0
-                or abs(4 * k - round(4 * k)) > 1e-9
-            ):
-                raise ParameterError(
-                    f'sensed_runner_orders must be multiples of 0.25 and >= 0, got {k!r}'
-                )
-        if len(set(sensed)) != len(sensed) or len(sensed) > 16:
-            raise ParameterError('sensed_runner_orders must be distinct, at most 16')
+        for name in ('sensed_runner_orders', 'flux_sensed_runner_orders'):
+            sensed = tuple(getattr(self, name))
+            for k in sensed:
+                if (
+                    isinstance(k, bool)
+                    or not isinstance(k, int | float)
+                    or not math.isfinite(k)
+                    or k < 0
+                    or abs(4 * k - round(4 * k)) > 1e-9
+                ):
+                    raise ParameterError(f'{name} must be multiples of 0.25 and >= 0, got {k!r}')
+            if len(set(sensed)) != len(sensed) or len(sensed) > 16:
+                raise ParameterError(f'{name} must be distinct, at most 16')
         if self.watchdog_ramp_s > self.watchdog_s:
             raise ParameterError(
                 f'watchdog_ramp_s ({self.watchdog_ramp_s!r} s) must not exceed watchdog_s '
@@ -389,6 +399,19 @@ class ControllerSettings:
                 f'window_s = {self.window_s!r} s holds fewer than 2 samples at '
                 f'{self.sample_rate_hz!r} Hz'
             )
+
+    @property
+    def learned_runner_orders(self) -> tuple:
+        """The orders the runner sensing learns at in this ``mode`` [1].
+
+        >>> ControllerSettings().learned_runner_orders
+        ()
+        >>> ControllerSettings(mode='shaped').learned_runner_orders
+        (0.0, 0.5, 1.0, 1.5, 2.0, 4.0)
+        """
+        if self.mode == 'flux':
+            return tuple(self.flux_sensed_runner_orders)
+        return tuple(self.sensed_runner_orders)
 
     @property
     def n_samples(self) -> int:

@@ -22,7 +22,10 @@ Eq. 11 is misprinted; acm_model's is derived again from Eqs. 1-6).
 With an end-of-line record of the unit (:mod:`acm_controller.core.calibration`) the
 force is ``C_k`` times the record's ``c(f_k)``: the unit's passive path over the model's
 (the estimate is the model's) over its actuator path's (force gain and T_yc) over the
-model's. The runner prediction keeps the model's compliance for the corrected force.
+model's. The runner prediction takes the model's compliance for the corrected force, at
+the mount's temperature when the controller has a temperature input (``runner_mount``:
+in the cold the stiffer runner spring and rubber move less); the engine motion ``X``
+stays the model's ``F_k / K_yx``, since the estimate is the model's reading of the crank.
 
 Predicted relative runner displacement (needed by the current shaping, Eqs.
 17-18)::
@@ -241,26 +244,21 @@ class ForcePhasors:
 class ForceWaveform:
     """Time-domain samples of the actuator force request over one command window.
 
-        Attributes
-        ----------
-        time_ns : numpy.ndarray of int64
-            Sample times [ns]; sample i at ``start + i / rate``.
-        time_s : numpy.ndarray
-            The same times relative to the window start [s].
-        crank_angle_rad : numpy.ndarray
-            Predicted 720-deg cycle crank angle at the sample times, in [0, 4 pi) [rad].
-        force_n : numpy.ndarray
-            Actuator force f_c the coils must produce [N] (delay-compensated, see
-            :func:`synthesize`).
-        runner_m : numpy.ndarray
-            With an end-of-line record of the unit (:mod:`acm_controller.core.calibration`) the
-    force is ``C_k`` times the record's ``c(f_k)``: the unit's passive path over the model's
-    (the estimate is the model's) over its actuator path's (force gain and T_yc) over the
-    model's. The runner prediction keeps the model's compliance for the corrected force.
-
-    Predicted relative runner displacement x_r at the same instants [m].
-        runner_from_force_m : numpy.ndarray
-            The part of ``runner_m`` proportional to the actuator force [m].
+    Attributes
+    ----------
+    time_ns : numpy.ndarray of int64
+        Sample times [ns]; sample i at ``start + i / rate``.
+    time_s : numpy.ndarray
+        The same times relative to the window start [s].
+    crank_angle_rad : numpy.ndarray
+        Predicted 720-deg cycle crank angle at the sample times, in [0, 4 pi) [rad].
+    force_n : numpy.ndarray
+        Actuator force f_c the coils must produce [N] (delay-compensated, see
+        :func:`synthesize`).
+    runner_m : numpy.ndarray
+        Predicted relative runner displacement x_r at the same instants [m].
+    runner_from_force_m : numpy.ndarray
+        The part of ``runner_m`` proportional to the actuator force [m].
     """
 
     time_ns: np.ndarray
@@ -292,6 +290,7 @@ def _assemble(
     chassis: np.ndarray | None,
     actuator: np.ndarray | None,
     correction: ForceCorrection | None = None,
+    runner_mount: MountParams | None = None,
 ) -> ForcePhasors:
     freq = orders * speed / (2.0 * math.pi)
     resp = frequency_response(mount, freq)
@@ -310,8 +309,12 @@ def _assemble(
     elif chassis is None:
         chassis = -tyc * actuator
     engine = chassis / resp.kyx
-    from_force = runner_compliance(mount, freq) * actuator
-    runner = resp.txc * engine + from_force
+    if runner_mount is None or runner_mount == mount:
+        runner_mount, txc = mount, resp.txc
+    else:
+        txc = frequency_response(runner_mount, freq).txc
+    from_force = runner_compliance(runner_mount, freq) * actuator
+    runner = txc * engine + from_force
     return ForcePhasors(orders, speed, freq, chassis, actuator, engine, runner, from_force)
 
 
@@ -323,6 +326,7 @@ def anti_vibration_phasors(
     phase_rad: Sequence[float],
     speed_rad_s: float,
     correction: ForceCorrection | None = None,
+    runner_mount: MountParams | None = None,
 ) -> ForcePhasors:
     """Actuator force that cancels the estimated chassis-force harmonics, Eq. 24.
 
@@ -338,6 +342,10 @@ def anti_vibration_phasors(
         Mean crank speed w [rad/s], > 0.
     correction : ForceCorrection, optional
         The unit's correction (its EOL record): ``C_k`` times ``correction.at(f_k)``.
+    runner_mount : MountParams, optional
+        The mount the runner prediction takes (``T_xc`` and ``H_c``; default ``mount``):
+        the controller gives its model at the mount's temperature input. The force
+        (``T_yc``, ``K_yx``) stays with ``mount``, whose errors the correction carries.
 
     Returns
     -------
@@ -363,7 +371,9 @@ def anti_vibration_phasors(
             f'amplitudes must be finite and >= 0 N and phases finite, got '
             f'{amp.tolist()!r}, {phi.tolist()!r}'
         )
-    return _assemble(mount, k, _check_speed(speed_rad_s), amp * np.exp(1j * phi), None, correction)
+    return _assemble(
+        mount, k, _check_speed(speed_rad_s), amp * np.exp(1j * phi), None, correction, runner_mount
+    )
 
 
 def phasors_from_actuator_force(

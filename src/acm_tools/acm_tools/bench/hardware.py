@@ -170,8 +170,9 @@ def car_controller(
     overrides: dict = {}
     if not runner_sensing:
         overrides['runner_sensing'] = False
-    if sensed_runner_orders is not None:
-        overrides['sensed_runner_orders'] = tuple(float(k) for k in sensed_runner_orders)
+    if sensed_runner_orders is not None:  # (the flux drive's and the current drives')
+        k = tuple(float(k) for k in sensed_runner_orders)
+        overrides['sensed_runner_orders'] = overrides['flux_sensed_runner_orders'] = k
     if monitor:
         overrides['sensed_runner_use'] = 'monitor'
     return ControllerSettings(**overrides) if overrides else None
@@ -437,7 +438,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         metavar='K',
         help='the engine orders the sensorless drives learn the runner at (none given: no '
-        "learning; default the controller's sensed_runner_orders); writes "
+        "learning; default the controller's: flux_sensed_runner_orders and "
+        'sensed_runner_orders); writes '
         'hardware..._orders_<K_K...>.json and .md',
     )
     p.add_argument(

@@ -42,6 +42,7 @@ bench: setup
 	  && if [ "$$(id -u)" = 0 ]; then acm-bench realtime $(OUT)/bench/realtime/vehicle_idle_d \
 	       --fifo 10 --out $(OUT)/bench; else echo 'make bench: realtime --fifo needs root: skipped'; fi \
 	  && acm-bench memory --out $(OUT)/bench && acm-bench hardware --out $(OUT)/bench \
+  && acm-bench hardware --supply-v 24 --drives flux --out $(OUT)/bench \
 	  && acm-bench hardware --effects --on-s 10 --out $(OUT)/bench \
 	  && acm-bench summary --out $(OUT)/bench \
 	  && echo "make bench: results in $(OUT)/bench (summary.md); acm-bench readme --out $(OUT)/bench writes README.md's table"

@@ -484,6 +484,8 @@ def _hardware() -> dict:
 
 
 def test_the_population_of_real_units_is_judged_and_heads_beside_the_ideal_plant(tmp_path):
+    from acm_tools.bench.hardware import summarise
+
     (tmp_path / 'control.json').write_text(json.dumps(_control()))
     (tmp_path / 'hardware.json').write_text(json.dumps(_hardware()))
     text, data = summarize(tmp_path)
@@ -494,11 +496,28 @@ def test_the_population_of_real_units_is_judged_and_heads_beside_the_ideal_plant
     beside = [g for g in data['goals'] if g['goal'].startswith('shaped, 5 drawn units')]
     assert beside and all(g['met'] is None for g in beside)
     lines = readme_table(tmp_path, commit='abc1234', day='2026-12-24').splitlines()
-    pop = [x for x in lines if '5 drawn units at 23 degC' in x]
+    pop = [x for x in lines if '5 units at 23 degC, 13.5 V' in x]
     assert len(pop) == 1
     assert '| 29.0 / 27.4 / 27.0 dB; 0 | 12.0 / 10.4 / 10.0 dB; 2 |' in pop[0]
     assert 'The other rows: the ideal plant.' in lines[-1]
     assert not any('plant +10 %' in x for x in lines)  # (the drawn units replace them)
+    assert not any('24 V' in x for x in lines)
+    # The population on 24 V (the flux drive only) joins the summary and the table.
+    boost = _hardware()
+    boost['rows'] = [{**r, 'firing_db_median': r['firing_db_median'] + 5.0} for r in boost['rows']]
+    boost['rows'] = [r for r in boost['rows'] if r['mode'] == 'flux']
+    boost.update(supply_voltage_v=24.0, drives=['flux'], summary=summarise(boost['rows']))
+    (tmp_path / 'hardware_24v.json').write_text(json.dumps(boost))
+    text, data = summarize(tmp_path)
+    assert '## The population on 24 V' in text
+    on24 = [
+        g for g in data['goals'] if g['goal'].startswith('flux, 5 drawn units at 23 degC on 24')
+    ]
+    assert len(on24) == 1 and on24[0]['met'] is True and 'median 34.0 dB' in on24[0]['measured']
+    lines = readme_table(tmp_path, commit='abc1234', day='2026-12-24').splitlines()
+    (row24,) = [x for x in lines if '5 units at 23 degC, 24 V' in x]
+    assert '| 34.0 / 32.4 / 32.0 dB; 0 | - | - |' in row24
+    assert 'on 13.5 V and on 24 V (flux)' in lines[-1]
 
 
 def _stiffness_row(f: float, ratio: float, need: float, bound: float) -> dict:

@@ -202,6 +202,13 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
 
         md += ['## A population of real units (`acm-bench hardware`)', '', population_table(hw)]
         hardware_goals(hw, goals)
+    hw_boost = _load(folder, BOOST_POPULATION)
+    if hw_boost:
+        from acm_tools.bench.hardware import population_table
+
+        v = hw_boost.get('supply_voltage_v', 24.0)
+        md += [f'## The population on {v:g} V', '', population_table(hw_boost)]
+        hardware_goals(hw_boost, goals)
     if st:
         rows = st['rows']
         bad = [r['frequency_hz'] for r in rows if not r['meets_goal']]
@@ -472,14 +479,16 @@ def readme_table(
             )
         elif p in c:
             row(f'firing order, {p}', '-', [point(p, m) for m in modes], '>= 25 dB')
-    for s in _population_rows(hw):
-        row(
-            f'{hw["units"]} drawn units at {s[0]:g} degC: median / 10th pct / worst unit; '
-            'collapsed',
-            '-',
-            s[1],
-            '>= 30 / 25 / 20 dB; 0',
-        )
+    hw_boost = _load(folder, BOOST_POPULATION)
+    for pop in (hw, hw_boost):
+        for s in _population_rows(pop):
+            row(
+                f'{pop["units"]} units at {s[0]:g} degC, {_supply(pop):g} V: median / 10th pct '
+                '/ worst unit; collapsed',
+                '-',
+                s[1],
+                '>= 30 / 25 / 20 dB; 0',
+            )
     if pull:
         k = contact_counts(pull)
 
@@ -511,7 +520,12 @@ def readme_table(
         + (
             f' Drawn units: every hardware effect on, {hw["on_s"]:g} s at idle each'
             + (', with their end-of-line records' if hw.get('eol') else '')
-            + f', on {hw.get("supply_voltage_v", 13.5):g} V'
+            + f', on {_supply(hw):g} V'
+            + (
+                f' and on {_supply(hw_boost):g} V ({", ".join(hw_boost["drives"])})'
+                if hw_boost
+                else ''
+            )
             + '; collapsed: a 1 s frame < 10 dB. The other rows: the ideal plant.'
             if hw
             else ''
@@ -562,6 +576,15 @@ def supply_binds_above(st: dict | None) -> float | None:
                 if r['actuator_force_required_n'] > r['bound_n']:
                     return float(r['frequency_hz'])
     return None
+
+
+BOOST_POPULATION = 'hardware_24v.json'
+"""The population on a 24 V supply (``acm-bench hardware --supply-v 24``), beside the
+13.5 V one (``hardware.json``) in the summary and the README's table when it is there."""
+
+
+def _supply(hw: dict) -> float:
+    return float(hw.get('supply_voltage_v', 13.5))
 
 
 def _population_rows(hw: dict | None) -> list[tuple[float, list[str]]]:

@@ -43,6 +43,7 @@ def hardware_goals(hw: dict, goals: list) -> None:
     """The population's goals (``acm-bench hardware``), the flux drive sensorless: median
     unit >= 30 dB, 10th percentile >= 25 dB, no unit below 20 dB, no collapse, at each
     temperature; the shaped drive and FxLMS beside it, not judged."""
+    supply = float(hw.get('supply_voltage_v', 13.5))
     for s in hw['summary']:
         text = (
             f'median {s["median_db"]:.1f} dB, 10th percentile {s["p10_db"]:.1f} dB, worst '
@@ -52,12 +53,13 @@ def hardware_goals(hw: dict, goals: list) -> None:
             f'degC; supply headroom >= {s["headroom_v_min"]:.2f} V'
         )
         judged = s['mode'] == 'flux'
+        where = f'{s["units"]} drawn units at {s["ambient_c"]:g} degC on {supply:g} V'
         add_goal(
             goals,
-            f'{s["mode"]}, {s["units"]} drawn units at {s["ambient_c"]:g} degC (every hardware '
-            'effect on): median >= 30 dB, 10th percentile >= 25 dB, none < 20 dB, no collapse'
+            f'{s["mode"]}, {where} (every hardware effect on): median >= 30 dB, 10th '
+            'percentile >= 25 dB, none < 20 dB, no collapse'
             if judged
-            else f'{s["mode"]}, {s["units"]} drawn units at {s["ambient_c"]:g} degC (beside it)',
+            else f'{s["mode"]}, {where} (beside it)',
             text,
             (
                 s['median_db'] >= 30.0

@@ -86,7 +86,7 @@ def test_header_stamp_mode_uses_the_message_stamp(tmp_path):
 
 
 def test_chunks_carry_a_crc(tmp_path):
-    _write(tmp_path / 'bag', 3000)  # several 1 MiB chunks
+    _write(tmp_path / 'bag', 3000)  # about 57 chunks of 128 KiB
     scan = McapScan(mcap_file(tmp_path / 'bag'))
     assert sum(1 for _ in scan) > 3000
     assert scan.chunks >= 3 and scan.complete and not scan.bad_records
@@ -98,6 +98,10 @@ def test_chunks_carry_a_crc(tmp_path):
     with mcap_file(tmp_path / 'bag').open('rb') as f:
         f.seek(reader.get_summary().chunk_indexes[0].chunk_start_offset + 9 + 24)
         assert f.read(4) != b'\x00\x00\x00\x00'
+    with mcap_file(tmp_path / 'bag').open('rb') as f:  # every chunk's CRC is its content's
+        reader = make_reader(f, validate_crcs=True)
+        assert sum(1 for _ in reader.iter_messages()) == 3000
+        assert len(reader.get_summary().chunk_indexes) >= 50
 
 
 def test_flushed_data_survives_a_kill_and_repair_completes_the_bag(tmp_path):
@@ -144,7 +148,7 @@ def test_repair_skips_a_damaged_chunk(tmp_path):
         fh.write(b'\xff' * 32)
     result = repair_bag(bag)
     assert result.skipped_chunks == 1
-    # One small chunk is lost (32 bytes damaged: about 52 of the 3000 messages of 2.5 kB).
+    # One small chunk is lost (32 bytes damaged: about 53 of the 3000 messages of 2.5 kB).
     assert 3000 - CHUNK_BYTES // 2400 - 1 <= result.messages < 3000
     with Reader(bag) as r:
         assert r.message_count == result.messages
@@ -273,16 +277,21 @@ def _message_records(bag, which: int) -> list[tuple[int, int]]:
     return records
 
 
+#: Messages of 2.5 kB a chunk of the good bag holds: the one that reaches CHUNK_BYTES is
+#: the chunk's last (the mcap writer closes a chunk once it holds that much).
+PER_CHUNK = 53
+
+
 @pytest.fixture(scope='module')
 def good_bag(tmp_path_factory):
-    """3000 messages of 2.5 kB (58 chunks), and the message records of a chunk in the middle.
+    """3000 messages of 2.5 kB (57 chunks), and the message records of a chunk in the middle.
 
     Message ``k`` has log time ``1000 + k`` and ``sequence`` ``k``.
     """
     bag = tmp_path_factory.mktemp('salvage') / 'good'
     _write(bag, 3000)
-    records = _message_records(bag, 29)  # the middle one of 58
-    assert len(records) == 52
+    records = _message_records(bag, 29)  # one in the middle of 57
+    assert len(records) == PER_CHUNK
     return bag, records
 
 
@@ -338,10 +347,10 @@ def test_salvage_keeps_all_but_the_hit_message_of_a_damaged_chunk(
 
     # Without --salvage the damaged chunk goes whole, as before; its count is reported.
     result = repair_bag(plain)
-    assert result.skipped_chunks == 1 and result.messages == 3000 - 52
+    assert result.skipped_chunks == 1 and result.messages == 3000 - PER_CHUNK
     assert result.salvaged_messages == 0 and result.salvaged_spans == []
     (chunk,) = result.damaged_chunks
-    assert chunk.problem == 'CRC mismatch' and chunk.messages == 52 and chunk.known
+    assert chunk.problem == 'CRC mismatch' and chunk.messages == PER_CHUNK and chunk.known
     assert chunk.kept == 0 and chunk.offset == records[0][0] - 9 - 40
     assert not set(seqs) & set(_by_sequence(plain))
 
@@ -349,10 +358,15 @@ def test_salvage_keeps_all_but_the_hit_message_of_a_damaged_chunk(
     result = repair_bag(salvaged, salvage=True)
     lost = seqs[hit]
     assert result.skipped_chunks == 1 and result.messages == 3000 - 1
-    assert result.salvaged_messages == 51
+    assert result.salvaged_messages == PER_CHUNK - 1
     assert result.salvaged_spans == [(1000 + seqs[0], 1000 + seqs[-1])]
     (chunk,) = result.damaged_chunks
-    assert (chunk.messages, chunk.kept, chunk.dropped, chunk.stop) == (52, 51, {why: 1}, '')
+    assert (chunk.messages, chunk.kept, chunk.dropped, chunk.stop) == (
+        PER_CHUNK,
+        PER_CHUNK - 1,
+        {why: 1},
+        '',
+    )
     assert result.topics == {TOPIC: 2999}
     repaired = _by_sequence(salvaged)  # opens with rosbags' AnyReader
     assert set(repaired) == set(originals) - {lost}
@@ -375,7 +389,7 @@ def test_salvage_stops_at_a_record_that_cannot_be_framed(good_bag, tmp_path):
     assert chunk.messages == hit and not chunk.known  # at least that many
     assert f'record at byte {records[hit][0]} cannot be framed' in chunk.stop
     result = repair_bag(salvaged, salvage=True)
-    assert result.salvaged_messages == hit and result.messages == 3000 - 52 + hit
+    assert result.salvaged_messages == hit and result.messages == 3000 - PER_CHUNK + hit
     assert result.salvaged_spans == [(1000 + seqs[0], 1000 + seqs[hit - 1])]
     (chunk,) = result.damaged_chunks
     assert (chunk.messages, chunk.kept, chunk.dropped) == (hit, hit, {})
@@ -393,7 +407,7 @@ def test_salvage_cannot_see_a_damaged_float(good_bag, tmp_path):
     at = records[hit][0] + 9 + 22 + 1000  # inside the float64 array of 300 samples
     bag = _damaged_copy(good, tmp_path, at)
     result = repair_bag(bag, salvage=True)
-    assert result.salvaged_messages == 52 and result.messages == 3000
+    assert result.salvaged_messages == PER_CHUNK and result.messages == 3000
     seq = records[hit][1] - 1000
     kept = _by_sequence(bag)[seq][2]
     assert not np.array_equal(kept.data, _by_sequence(good)[seq][2].data)
@@ -424,16 +438,17 @@ def test_bag_repair_command_reports_the_salvaged_chunk(good_bag, tmp_path):
         chunk_line, summary, last = lines
         assert chunk_line.startswith(f'bag-repair: good.mcap: damaged chunk at byte {offset} (CRC')
         if flags:
-            assert 'kept 51 of the 52 messages, dropped 1 (1 do not decode), log' in chunk_line
+            kept = f'kept {PER_CHUNK - 1} of the {PER_CHUNK} messages, dropped 1 (1 do not decode)'
+            assert f'{kept}, log' in chunk_line
             assert f'{3000 - 1} messages on 1 topics recovered' in summary
             assert last == (
-                f'bag-repair: {bag}: kept 51 unverified messages from 1 damaged chunks (their CRC '
-                'failed; a damaged byte inside one of them would not show)'
+                f'bag-repair: {bag}: kept {PER_CHUNK - 1} unverified messages from 1 damaged '
+                'chunks (their CRC failed; a damaged byte inside one of them would not show)'
             )
         else:
-            assert chunk_line.endswith(': 52 messages left out')
-            assert f'{3000 - 52} messages on 1 topics recovered' in summary
-            assert 'the 1 damaged chunks held 52 messages, all left out' in last
+            assert chunk_line.endswith(f': {PER_CHUNK} messages left out')
+            assert f'{3000 - PER_CHUNK} messages on 1 topics recovered' in summary
+            assert f'the 1 damaged chunks held {PER_CHUNK} messages, all left out' in last
             assert last.endswith(
                 f'to keep the ones that decode (unverified: no checksum vouches for them), put '
                 f'the original back (mv {bag}/good.mcap.orig {bag}/good.mcap) and run '

@@ -1,26 +1,27 @@
 """Writing bags: a streaming rosbag2/MCAP recorder core, and the scan of a killed recording.
 
 A bag is a rosbag2 directory (``metadata.yaml`` plus one ``.mcap`` file), written
-through ``rosbags.rosbag2.Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)``
-with the CDR bytes exactly as they came off the wire, and each topic's full
-message definition as the MCAP schema: the installed ``.msg`` text with its
-comments and units, as ``ros2 bag record`` stores it
+by :func:`bag_writer`: ``rosbags.rosbag2.Writer`` (version 9, the ``metadata.yaml``)
+on a storage of the ``mcap`` library's own writer (:class:`McapStorage`: its chunks,
+message indexes, CRCs and summary), with the CDR bytes exactly as they came off the
+wire, and each topic's full message definition as the MCAP schema: the installed
+``.msg`` text with its comments and units, as ``ros2 bag record`` stores it
 (:func:`acm_bag.typestore.message_definition`).
 
 Crash safety. The MCAP writer collects messages in a chunk in memory and writes
-the chunk (with its message index) when it holds 128 KiB; :meth:`BagRecorder.flush`
-also closes the pending chunk and flushes the file, and the recorder node calls
-it twice a second. After a SIGKILL the file holds every chunk flushed so far, as
-complete records, but no summary, no footer and no ``metadata.yaml``: an MCAP
-stream reader reads it up to the cut, :class:`McapScan` reads it record by
-record, and :func:`acm_bag.repair.repair_bag` turns it back into a complete
-bag. Memory is bounded by one chunk plus a small index entry per chunk: nothing
-of the bag is kept once written.
+the chunk (with its message index) once it holds :data:`CHUNK_BYTES`;
+:meth:`BagRecorder.flush` also closes the pending chunk and flushes the file
+(``mcap.writer.Writer.flush``), and the recorder node calls it twice a second.
+After a SIGKILL the file holds every chunk flushed so far, as complete records,
+but no summary, no footer and no ``metadata.yaml``: an MCAP stream reader reads it
+up to the cut, :class:`McapScan` reads it record by record, and
+:func:`acm_bag.repair.repair_bag` turns it back into a complete bag. Memory is
+bounded by one chunk plus a small index entry per chunk: nothing of the bag is kept
+once written.
 
-Integrity. rosbags writes chunks without a CRC; the recorder closes every
-chunk itself and fills in the CRC-32 of its content, so that readers (rosbags,
-``mcap`` with ``validate_crcs``, :class:`McapScan`) detect a damaged chunk
-instead of returning wrong numbers.
+Integrity. Every chunk carries the CRC-32 of its content (the ``mcap`` writer's
+``enable_crcs``), so that readers (rosbags, ``mcap`` with ``validate_crcs``,
+:class:`McapScan`) detect a damaged chunk instead of returning wrong numbers.
 
 Timestamps. The bag's timestamp of a message (MCAP ``log_time``, what ``ros2 bag
 play`` paces by) is its receive time on the recorder's ROS clock, as ``ros2 bag
@@ -37,17 +38,22 @@ import contextlib
 import io
 import os
 import re
-import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from importlib.metadata import version as package_version
 from pathlib import Path
+from typing import ClassVar
 
 from mcap.records import Channel as McapChannel
 from mcap.records import Chunk as McapChunk
 from mcap.records import Message as McapMessage
 from mcap.records import Schema as McapSchema
 from mcap.stream_reader import CRCValidationError, breakup_chunk
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapFileWriter
 from rosbags.interfaces import (
+    Connection,
+    MessageDefinitionFormat,
     Qos,
     QosDurability,
     QosHistory,
@@ -55,7 +61,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.typesys.store import Typestore
 
 from acm_bag.errors import BagError, OutputExistsError
@@ -71,7 +77,9 @@ __all__ = [
     'BagRecorder',
     'DamagedChunk',
     'McapScan',
+    'McapStorage',
     'TopicSelection',
+    'bag_writer',
     'mark_jazzy',
     'qos_from_values',
 ]
@@ -81,11 +89,12 @@ STAMP_MODES = ('receive', 'header')
 #: Clocks of a bag's log times (custom data ``acm_tools.clock``).
 CLOCKS = ('wall', 'sim')
 
-#: A chunk is closed before it would grow past this [bytes]. Small, so that a damaged
-#: byte costs little: bag-repair keeps only chunks whose CRC checks out (the records of a
-#: damaged chunk may parse but their content cannot be trusted; ``--salvage`` keeps those
-#: that decode, unverified), about 0.1 s of the full graph's 1.2 MB/s. rosbags' own limit
-#: is 1 MiB.
+#: A chunk is closed once it holds this much [bytes] (the ``mcap`` writer's
+#: ``chunk_size``: the message that reaches it is the chunk's last). Small, so that a
+#: damaged byte costs little: bag-repair keeps only chunks whose CRC checks out (the records
+#: of a damaged chunk may parse but their content cannot be trusted; ``--salvage`` keeps
+#: those that decode, unverified), about 0.1 s of the full graph's 1.2 MB/s. The writers'
+#: own default is 1 MiB.
 CHUNK_BYTES = 2**17
 
 _MAGIC = b'\x89MCAP0\r\n'
@@ -200,6 +209,84 @@ def mark_jazzy(bag: Path) -> None:
         meta.write_text(new, encoding='utf-8')
 
 
+class McapStorage:
+    """rosbags' rosbag2 storage interface on the ``mcap`` library's writer.
+
+    ``rosbags.rosbag2.Writer`` keeps the bag's connections, counts and ``metadata.yaml``;
+    this storage writes the ``.mcap`` file through ``mcap.writer.Writer`` (uncompressed
+    chunks of :data:`CHUNK_BYTES` with their CRCs and message indexes, the summary, and
+    rosbag2's ``rosbag2`` metadata record), so that no private part of either library is
+    touched. Schemas and channels go into the chunk of their first message, as rosbag2's
+    own MCAP storage does, so that a cut file still defines what it holds.
+    """
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        if compression != CompressionMode.NONE:
+            raise BagError(f'{path}: the recorder writes uncompressed chunks only')
+        self.path = path / f'{path.name}.mcap'
+        self._file = self.path.open('xb')
+        self._mcap = McapFileWriter(
+            self._file,
+            chunk_size=CHUNK_BYTES,
+            compression=CompressionType.NONE,
+            enable_crcs=True,
+        )
+        self._mcap.start(profile='ros2', library=f'acm_bag, mcap-{package_version("mcap")}')
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[int, int] = {}  # rosbags connection id -> MCAP channel id
+
+    def add_msgtype(self, connection: Connection) -> None:
+        """Register the connection's message definition as an MCAP schema."""
+        msgdef = connection.msgdef
+        encoding = 'ros2msg' if msgdef.format == MessageDefinitionFormat.MSG else 'ros2idl'
+        self._schemas[connection.msgtype] = self._mcap.register_schema(
+            connection.msgtype, encoding, msgdef.data.encode('utf-8')
+        )
+
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        """Register the connection's topic as an MCAP channel with its QoS (rosbag2's way)."""
+        self._channels[connection.id] = self._mcap.register_channel(
+            connection.topic,
+            connection.ext.serialization_format,
+            self._schemas[connection.msgtype],
+            {'offered_qos_profiles': offered_qos_profiles},
+        )
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        """One message, with ``timestamp`` [ns] as its log and publish time."""
+        self._mcap.add_message(
+            self._channels[connection.id], log_time=timestamp, data=data, publish_time=timestamp
+        )
+
+    def flush(self) -> None:
+        """Close the pending chunk and flush the file."""
+        self._mcap.flush()
+
+    def close(self, version: int, metadata: str) -> None:
+        """The ``rosbag2`` metadata record, the summary and the footer; the file is closed."""
+        del version  # (in ``metadata``)
+        self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata})
+        self._mcap.finish()
+        self._file.close()
+
+    def abort(self) -> None:
+        """Close the file as it is (no summary)."""
+        self._file.close()
+
+
+class _BagWriter(Writer):
+    STORAGE_PLUGINS: ClassVar = {StoragePlugin.MCAP: McapStorage}
+
+
+def bag_writer(path: os.PathLike | str) -> Writer:
+    """A rosbags ``Writer`` (rosbag2 version 9) of a new bag at ``path`` on :class:`McapStorage`.
+
+    Its ``storage`` (once open) is the :class:`McapStorage`, whose :meth:`~McapStorage.flush`
+    closes the pending chunk.
+    """
+    return _BagWriter(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
+
+
 class BagRecorder:
     """Streams serialized messages into a new rosbag2 bag in MCAP storage.
 
@@ -255,7 +342,7 @@ class BagRecorder:
         """Create the bag directory and the MCAP file."""
         if self.path.exists():
             raise OutputExistsError(f'{self.path}: exists already; choose a new bag directory')
-        writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer = bag_writer(self.path)
         writer.set_custom_data('acm_tools.recorder', self.writer_name)
         writer.set_custom_data('acm_tools.timestamps', self.stamp)
         writer.set_custom_data('acm_tools.clock', self.clock)
@@ -263,18 +350,11 @@ class BagRecorder:
             writer.open()
         except (WriterError, OSError) as exc:
             raise OutputExistsError(f'{self.path}: cannot create the bag ({exc})') from None
-        storage = writer.storage
-        if not all(hasattr(storage, a) for a in ('close_chunk', 'chunk', 'bio')):
-            raise BagError(
-                'rosbags McapWriter lacks close_chunk/chunk/bio: this rosbags '
-                'version is not supported (tools/constraints.txt pins 0.11.9)'
-            )
         self._writer = writer
 
     def close(self) -> None:
         """Write the MCAP summary and footer and ``metadata.yaml`` (the bag is complete)."""
         if self._writer is not None:
-            self._close_chunk()
             writer, self._writer = self._writer, None
             writer.close()
             mark_jazzy(self.path)
@@ -323,7 +403,7 @@ class BagRecorder:
         if self.stamp == 'header' and self._header[topic]:
             with contextlib.suppress(ValueError):  # too short for a stamp: keep receive time
                 t_ns = header_stamp_ns(data)
-        _write_with_crc(self._writer, self._connections[topic], t_ns, data)
+        self._writer.write(self._connections[topic], t_ns, data)
         self.counts[topic] += 1
         self.bytes_written += len(data)
 
@@ -331,34 +411,7 @@ class BagRecorder:
         """Close the pending chunk and flush the file: what was written survives a crash."""
         if self._writer is None:
             return
-        self._close_chunk()
-        self._writer.storage.bio.flush()
-
-    def _close_chunk(self) -> None:
-        _close_chunk_with_crc(self._writer)
-
-
-def _close_chunk_with_crc(writer: Writer) -> None:
-    """Close the pending chunk through rosbags, then write its CRC-32 into the record."""
-    storage = writer.storage
-    if not storage.chunk.msgs:
-        return
-    crc = zlib.crc32(storage.chunk.bio.getvalue())
-    storage.close_chunk()
-    start = int.from_bytes(storage.chunks[-1].getvalue()[16:24], 'little')
-    bio = storage.bio
-    end = bio.tell()
-    bio.seek(start + 9 + 24)  # opcode, length, start, end, size: then the CRC
-    bio.write(crc.to_bytes(4, 'little'))
-    bio.seek(end)
-
-
-def _write_with_crc(writer: Writer, conn, t_ns: int, data: bytes | memoryview) -> None:
-    """``writer.write``, closing the chunk first (with a CRC) when it would overflow."""
-    chunk = writer.storage.chunk
-    if chunk.msgs and chunk.bio.tell() + len(data) + 64 > CHUNK_BYTES:
-        _close_chunk_with_crc(writer)
-    writer.write(conn, t_ns, data)
+        self._writer.storage.flush()
 
 
 # -- reading a possibly truncated MCAP ------------------------------------------

@@ -22,7 +22,7 @@ from typing import Any
 from mcap.records import Channel as McapChannel
 from mcap.records import Message as McapMessage
 from mcap.records import Schema as McapSchema
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
@@ -38,8 +38,7 @@ from acm_bag.errors import (
 from acm_bag.recorder import (
     DamagedChunk,
     McapScan,
-    _close_chunk_with_crc,
-    _write_with_crc,
+    bag_writer,
     mark_jazzy,
 )
 from acm_bag.typestore import decode_cdr, register_definition
@@ -177,7 +176,7 @@ def repair_bag(
     for stale in bag.glob('.repair-*'):  # left by a repair that was itself killed
         shutil.rmtree(stale, ignore_errors=True)
     tmp_root = bag / f'.repair-{os.getpid()}'
-    writer = Writer(tmp_root / mcap.stem, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer = bag_writer(tmp_root / mcap.stem)
     writer.set_custom_data('acm_tools.repaired', 'bag-repair')
     store = get_typestore(Stores.ROS2_JAZZY)
     scan = McapScan(mcap, walk_damaged=True)
@@ -202,7 +201,7 @@ def repair_bag(
                     raise CorruptBagError(
                         f'{mcap}: message on channel {rec.channel_id}, which was never defined'
                     )
-                _write_with_crc(writer, conn, rec.log_time, rec.data)
+                writer.write(conn, rec.log_time, rec.data)
                 counts[conn.topic] += 1
             elif isinstance(rec, DamagedChunk):
                 if unverified is not None:
@@ -213,7 +212,6 @@ def repair_bag(
             raise CorruptBagError(f'{mcap}: {scan.problem}')
         if not conns:
             raise CorruptBagError(f'{mcap}: no complete chunk to recover ({scan.problem})')
-        _close_chunk_with_crc(writer)
         writer.close()
     except BaseException:
         if writer.storage is not None:
@@ -334,7 +332,7 @@ class _Salvage:
                     why = why or 'no usable definition'
                     dropped[why] = dropped.get(why, 0) + 1
                     continue
-                _write_with_crc(self.writer, conn, rec.log_time, rec.data)
+                self.writer.write(conn, rec.log_time, rec.data)
                 self.counts[conn.topic] += 1
                 times.append(rec.log_time)
         if chunk.messages > parsed:

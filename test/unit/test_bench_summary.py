@@ -559,3 +559,33 @@ def test_the_stiffness_row_and_the_frequency_from_which_the_supply_binds():
     # the goal is first missed (50 Hz meets 1/4 on 54 of the 62 N)
     assert supply_binds_above(st) == 50.0
     assert stiffness_cells({'rows': []}, ('flux',)) == [] and supply_binds_above(None) is None
+
+
+def test_the_table_names_the_commits_its_benchmarks_recorded(tmp_path, monkeypatch):
+    from acm_tools.bench import common
+    from acm_tools.bench.summary import commit_text
+
+    (tmp_path / 'control.json').write_text(json.dumps(_control()))
+    monkeypatch.setattr(common, 'source_commit', lambda: 'abc1234')
+    common.record_commit(tmp_path, 'control.json')
+    common.record_commit(tmp_path, 'pullin.json')
+    assert commit_text(tmp_path) == 'Commit abc1234'
+    assert (
+        readme_table(tmp_path, day='2026-12-25')
+        .splitlines()[-1]
+        .startswith('Commit abc1234, 2026-12-25 (')
+    )
+    monkeypatch.setattr(common, 'source_commit', lambda: 'def5678+dirty')
+    common.record_commit(tmp_path, 'hardware.json')
+    common.record_commit(tmp_path, 'other.json')  # (not an input of the table)
+    assert commit_text(tmp_path) == 'Commits abc1234 (control, pullin), def5678+dirty (hardware)'
+    assert commit_text(tmp_path, 'fff0000') == 'Commit fff0000'
+
+
+def test_source_commit_names_this_checkout():
+    from acm_tools.bench.common import source_commit
+
+    import re
+
+    # (the suite runs from a git checkout: HEAD's short hash, +dirty with src/ changed)
+    assert re.fullmatch(r'[0-9a-f]{7,40}(\+dirty)?', source_commit())

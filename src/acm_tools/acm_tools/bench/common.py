@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -24,6 +25,9 @@ __all__ = [
     'machine_reference',
     'out_folder',
     'progress',
+    'record_commit',
+    'run_commits',
+    'source_commit',
 ]
 
 DEFAULT_OUT = 'out/bench'
@@ -31,6 +35,74 @@ DEFAULT_OUT = 'out/bench'
 
 _RATIO = re.compile(r'simulated ([0-9.]+) s in ([0-9.]+) s wall .*?(\d+) deadline misses')
 _LOOP_CPU = re.compile(r'simulated [0-9.]+ s in .*? deadline misses, ([0-9.]+) s CPU')
+
+
+def source_commit() -> str:
+    """The commit of the code a benchmark runs, for its JSON (``commit``).
+
+    ``git rev-parse --short HEAD`` of the checkout this package is in, with ``+dirty``
+    when a tracked file under ``src/`` differs from it (the figures are then not that
+    commit's); 'unknown' outside a git checkout.
+    """
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ['git', 'rev-parse', '--short', 'HEAD'],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            cwd=here,
+        )
+        if head.returncode != 0 or not head.stdout.strip():
+            return 'unknown'
+        top = subprocess.run(
+            ['git', 'rev-parse', '--show-toplevel'],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            cwd=here,
+        ).stdout.strip()
+        clean = subprocess.run(
+            ['git', 'diff', '--quiet', 'HEAD', '--', 'src'],
+            capture_output=True,
+            timeout=30,
+            cwd=top or here,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+    return head.stdout.strip() + ('' if clean.returncode == 0 else '+dirty')
+
+
+COMMITS_FILE = 'commits.json'
+"""In an ``--out`` folder: the commit (:func:`source_commit`) each result file was made at."""
+
+
+def record_commit(out: Path, filename: str) -> None:
+    """Note in ``out``/:data:`COMMITS_FILE` the commit ``filename`` was just written at."""
+    import json
+
+    path = Path(out) / COMMITS_FILE
+    try:
+        known = json.loads(path.read_text())
+    except (OSError, ValueError):
+        known = {}
+    if not isinstance(known, dict):
+        known = {}
+    known[filename] = source_commit()
+    path.write_text(json.dumps(known, indent=2, sort_keys=True) + '\n')
+
+
+def run_commits(out: Path, filenames) -> dict[str, str]:
+    """The recorded commit of each of ``filenames`` in ``out`` that has one."""
+    import json
+
+    try:
+        known = json.loads((Path(out) / COMMITS_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(known, dict):
+        return {}
+    return {f: str(known[f]) for f in filenames if f in known}
 
 
 def engine_figures(text: str) -> tuple[float, float, int] | None:

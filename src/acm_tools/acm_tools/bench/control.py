@@ -16,7 +16,7 @@ import argparse
 import json
 import time
 
-from acm_tools.bench.common import add_out, db, error, out_folder, progress
+from acm_tools.bench.common import add_out, db, error, out_folder, progress, record_commit
 from acm_tools.bench.control_tables import (
     LONG_IDLE_KEY,
     control_table,
@@ -371,6 +371,7 @@ def run(args: argparse.Namespace) -> int:
     )
     res = bench_control(modes=modes, long_idle_s=args.long_idle, log=progress)
     (out / 'control.json').write_text(json.dumps(res, indent=2))
+    record_commit(out, 'control.json')
     print()
     print(control_table(res, modes))
     print(f'\n({time.monotonic() - t0:.0f} s; "snap": the runner hit a pole face)')

@@ -32,7 +32,7 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from acm_tools.bench.common import add_out, error, out_folder, progress
+from acm_tools.bench.common import add_out, error, out_folder, progress, record_commit
 
 __all__ = [
     'COLLAPSE_DB',
@@ -542,6 +542,7 @@ def run(args: argparse.Namespace) -> int:
         if args.leave_one_out:
             stem += '_loo'
         (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
+        record_commit(out, f'{stem}.json')
         table = effects_table(rows, leave_one_out=args.leave_one_out)
         (out / f'{stem}.md').write_text(table)
         print(table)
@@ -574,6 +575,7 @@ def run(args: argparse.Namespace) -> int:
     if args.runner_monitor:
         stem += '_monitor'
     (out / f'{stem}.json').write_text(json.dumps(res, indent=2))
+    record_commit(out, f'{stem}.json')
     table = population_table(res)
     (out / f'{stem}.md').write_text(table)
     print(table)

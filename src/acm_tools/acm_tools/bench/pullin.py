@@ -31,7 +31,7 @@ import time
 from dataclasses import replace
 from multiprocessing import get_context
 
-from acm_tools.bench.common import add_out, error, out_folder, progress
+from acm_tools.bench.common import add_out, error, out_folder, progress, record_commit
 
 __all__ = [
     'VARIANTS',
@@ -329,6 +329,7 @@ def run(args: argparse.Namespace) -> int:
         )
         res, table, path = bench_pullin(log=progress), pullin_table, out / 'pullin.json'
     path.write_text(json.dumps(res, indent=2))
+    record_commit(out, path.name)
     print()
     print(table(res))
     print(f'\n({time.monotonic() - t0:.0f} s)')

@@ -15,7 +15,7 @@ import math
 import time
 from pathlib import Path
 
-from acm_tools.bench.common import add_out, error, out_folder
+from acm_tools.bench.common import add_out, error, out_folder, record_commit
 
 __all__ = [
     'DEFAULT_AMPLITUDES_M',
@@ -182,6 +182,7 @@ def write_outputs(res: dict, out: Path, stem: str = 'stiffness') -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f'{stem}.{ext}' for ext in ('json', 'csv', 'png')]
     paths[0].write_text(json.dumps(res, indent=2))
+    record_commit(out, paths[0].name)
     cols = (
         'frequency_hz',
         'k_model_n_per_m',

@@ -23,7 +23,7 @@ import json
 import subprocess
 from pathlib import Path
 
-from acm_tools.bench.common import add_out, engine_figures, error
+from acm_tools.bench.common import add_out, engine_figures, error, run_commits
 from acm_tools.bench.control_tables import LONG_IDLE_KEY, long_idle_table, operating_points
 from acm_tools.bench.messages import message_floor
 from acm_tools.bench.pullin import contact_counts
@@ -512,7 +512,7 @@ def readme_table(
         )
     lines += [
         '',
-        f'Commit {commit or _commit()}, {day or datetime.date.today().isoformat()} '
+        f'{commit_text(folder, commit)}, {day or datetime.date.today().isoformat()} '
         '(`acm-bench control`, `acm-bench pullin`'
         + (', `acm-bench hardware`' if hw else '')
         + (', `acm-bench stiffness`' if cells else '')
@@ -532,6 +532,38 @@ def readme_table(
         ),
     ]
     return '\n'.join(lines) + '\n'
+
+
+BOOST_POPULATION = 'hardware_24v.json'
+"""The population on a 24 V supply (``acm-bench hardware --supply-v 24``), beside the
+13.5 V one (``hardware.json``) in the summary and the README's table when it is there."""
+
+
+#: The result files the README's table is made of.
+README_INPUTS = (
+    'control.json',
+    'pullin.json',
+    'hardware.json',
+    BOOST_POPULATION,
+    'stiffness.json',
+)
+
+
+def commit_text(folder: Path | str, commit: str | None = None) -> str:
+    """'Commit X' of the table: ``commit``, else the commits the benchmarks recorded for
+    their files (:func:`acm_tools.bench.common.record_commit`; 'Commits X (files), Y
+    (files)' when they differ), else this checkout's HEAD."""
+    if commit:
+        return f'Commit {commit}'
+    known = run_commits(Path(folder), README_INPUTS)
+    if not known:
+        return f'Commit {_commit()}'
+    by: dict[str, list[str]] = {}
+    for name, c in known.items():
+        by.setdefault(c, []).append(name.removesuffix('.json'))
+    if len(by) == 1:
+        return f'Commit {next(iter(by))}'
+    return 'Commits ' + ', '.join(f'{c} ({", ".join(n)})' for c, n in by.items())
 
 
 def stiffness_cells(
@@ -576,11 +608,6 @@ def supply_binds_above(st: dict | None) -> float | None:
                 if r['actuator_force_required_n'] > r['bound_n']:
                     return float(r['frequency_hz'])
     return None
-
-
-BOOST_POPULATION = 'hardware_24v.json'
-"""The population on a 24 V supply (``acm-bench hardware --supply-v 24``), beside the
-13.5 V one (``hardware.json``) in the summary and the README's table when it is there."""
 
 
 def _supply(hw: dict) -> float:

@@ -583,9 +583,9 @@ def test_the_table_names_the_commits_its_benchmarks_recorded(tmp_path, monkeypat
 
 
 def test_source_commit_names_this_checkout():
-    from acm_tools.bench.common import source_commit
-
     import re
+
+    from acm_tools.bench.common import source_commit
 
     # (the suite runs from a git checkout: HEAD's short hash, +dirty with src/ changed)
     assert re.fullmatch(r'[0-9a-f]{7,40}(\+dirty)?', source_commit())

@@ -18,7 +18,7 @@ import pytest
 
 #: (firing-order, RMS) reduction [dB] of the 1 s frame 2.5-3.5 s, ACM on from 2 s.
 FIGURES = {
-    'flux': (44.409, 10.242),
+    'flux': (44.339, 10.238),
     'shaped': (19.318, 10.724),
 }
 

@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from acm_controller.core.errors import InputError
 from acm_controller.core.force import CrankReference, anti_vibration_phasors
 from acm_controller.core.runner_sense import RunnerObserver, RunnerSensing
 from acm_model.actuator import (
@@ -453,3 +454,43 @@ def test_the_flux_drive_learns_no_runner_motion_by_default_the_current_drives_do
     # a mode changed at runtime takes the new mode's orders
     flux.apply_settings(replace(flux.settings, mode='shaped'), now_ns=0)
     assert tuple(flux.sensing.orders) == ControllerSettings().sensed_runner_orders
+
+
+def test_the_first_fits_after_a_restart_count_as_unsensed_with_settle_fits(act):
+    """``settle_fits``: a fresh fit's first blocks neither widen the margin nor learn."""
+    kw = dict(orders=(0.0,), learning_s=0.1, margin=0.8, hold_s=0.2, prior_m=150e-6)
+    settling = RunnerSensing(act, settle_fits=5, **kw)
+    at_once = RunnerSensing(act, **kw)
+    off = 300e-6  # a runner 300 um off the plan (a centred one)
+    for k in range(20):
+        t0 = k * BLOCK / FS
+        v1, v2, i1, i2, _ = _coils(act, lambda t: 0.0 * t + off, t0, BLOCK)
+        for sen in (settling, at_once):
+            sen.note_window(round(t0 * 1e9), FS, np.zeros(BLOCK))
+            taught = sen.on_sense(round(t0 * 1e9), FS, v1, v2, i1, i2, active=True, crank=CRANK)
+            fitted = sen.observer.refusal == ''
+            if sen is settling and fitted and sen.observer.fits_since_start <= 5:
+                assert not taught and sen.deviation_m == pytest.approx(0.8 * 150e-6), k
+            elif fitted:
+                assert taught, (k, sen.settle_fits)
+    # (the synthetic coils restart the fit once, after its first block: 6 settling fits)
+    assert settling.settling_blocks == 6 and at_once.settling_blocks == 0
+    assert settling.observer.fits_since_start > 5
+    assert settling.deviation_m == pytest.approx(at_once.deviation_m, rel=0.05)
+    assert settling.deviation_m > 0.8 * 250e-6  # once settled, the missed 300 um counts
+    assert settling.offset_m > 100e-6  # and is learned
+    # An idle amplifier restarts the integration: the next fits settle again.
+    idle = _coils(act, lambda t: 0.0 * t, 0.0, BLOCK)[:4]
+    settling.on_sense(0, FS, *idle, active=False, crank=CRANK)
+    assert settling.observer.fits_since_start == 0
+    with pytest.raises(InputError, match='settle fits'):
+        RunnerSensing(act, settle_fits=-1, **kw)
+
+
+def test_only_the_flux_drive_lets_its_sensing_settle(act):
+    from acm_controller.core.controller import Controller, ControllerSettings
+
+    mount = load_mount_params()
+    assert Controller(ControllerSettings(), mount, act).sensing.settle_fits == 5
+    shaped = Controller(ControllerSettings(mode='shaped'), mount, act)
+    assert shaped.sensing.settle_fits == 0

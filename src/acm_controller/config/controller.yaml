@@ -72,6 +72,10 @@
     # incremental inductance exceeds L_0 g_0 / contact_gap_m (g_0 / 6): the margin becomes
     # the whole travel; otherwise the block counts as unsensed (0: every strong one alarms)
     contact_gap_m: 0.00025
+    # 1, flux drive: fitted blocks after each restart of the coils' flux integration that
+    # count as unsensed, not as missed runner motion (a fresh fit starts from the centred
+    # runner; the contact test still applies; the current drives take every block)
+    sensing_settle_fits: 5
     # -, plan with what the coils sense (bounded to +-50 % of nominal): resistance (from
     # the coils' mean voltage and current, with the runner sensing on or off), both (also
     # the runner sensing's fitted coil constant L_0 g_0, once converged; under flux drive

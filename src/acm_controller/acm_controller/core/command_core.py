@@ -163,6 +163,7 @@ class CommandCore(Generic[S]):
         'deviation_hold_s',
         'deviation_prior_m',
         'contact_gap_m',
+        'sensing_settle_fits',
         'actuator_params_file',
     )
 
@@ -197,6 +198,7 @@ class CommandCore(Generic[S]):
             fast_margin=s.deviation_fast_margin,
             alarm_stiffness_n_per_m=_ALARM_STIFFNESS * runner_stiffness_eq14(self.mount),
             contact_gap_m=s.contact_gap_m,
+            settle_fits=s.sensing_settle_fits if s.mode == 'flux' else 0,
         )
 
     def planning_actuator(self) -> ActuatorParams:

@@ -317,6 +317,18 @@ class ControllerSettings:
             'unsensed (0: no such test, every strong refused block alarms)'
         ),
     )
+    sensing_settle_fits: int = setting(
+        5,
+        unit='1',
+        low=0,
+        high=1000,
+        description=(
+            "flux drive: fitted blocks after each restart of the coils' flux integration "
+            'that count as unsensed, not as missed runner motion (a fresh fit starts from '
+            'the centred runner; the contact test still applies; the current drives take '
+            'every block)'
+        ),
+    )
     sensed_coil_planning: str = setting(
         'resistance',
         unit='',

@@ -163,6 +163,8 @@ class RunnerObserver:
         self._rate = 0.0  # of the block [Hz]
         #: Blocks whose gap fit was taken into the resistances and the coil constant.
         self.fits = 0
+        #: Fits since the flux integration last (re)started (from the centred runner).
+        self.fits_since_start = 0
         #: Why the last :meth:`update` sensed nothing: '' (it did), 'malformed',
         #: 'current' (a coil below the sensing current), 'residual' (the coils
         #: disagree), 'jump' (the runner would jump between blocks).
@@ -172,6 +174,7 @@ class RunnerObserver:
         """Forget the flux (a gap in the sense stream, the amplifier in fail-safe)."""
         self._flux = self._pending = self._next_ns = None
         self._last_x = None
+        self.fits_since_start = 0
 
     def update(
         self, start_ns: int, rate_hz: float, voltage_1_v, voltage_2_v, current_1_a, current_2_a
@@ -266,6 +269,7 @@ class RunnerObserver:
         # The coil resistances follow the fitted drift slowly (copper warms up), and so
         # does the coil constant.
         self.fits += 1
+        self.fits_since_start += 1
         r_nom = self.actuator.coil_resistance_ohm
         step = np.clip(_R_GAIN * dr, -_R_STEP * r_nom, _R_STEP * r_nom)
         self._r = np.clip(r + step, 0.5 * r_nom, 2.0 * r_nom)
@@ -417,6 +421,13 @@ class RunnerSensing:
         Only with ``contact_gap_m`` 0: a refused driven block alarms when the
         magnetic stiffness of its currents at the nominal gap exceeds this
         [N/m] (0: every refused block alarms).
+    settle_fits : int
+        Fitted blocks after each (re)start of the coils' flux integration that count as
+        unsensed, not as missed motion (0: none). A fresh fit starts from the centred
+        runner and the first ones can miss the plan by most of the travel with the
+        runner where it should be: under the flux drive, whose force does not depend on
+        the runner, they took the force down for the first second of a drive. The
+        contact test still applies to them.
     """
 
     def __init__(
@@ -431,8 +442,14 @@ class RunnerSensing:
         fast_margin: float = 0.0,
         alarm_stiffness_n_per_m: float = 0.0,
         contact_gap_m: float | None = None,
+        settle_fits: int = 0,
     ) -> None:
         self.observer = RunnerObserver(actuator)
+        self.settle_fits = int(settle_fits)
+        if self.settle_fits < 0:
+            raise InputError(f'settle fits must be >= 0, got {settle_fits!r}')
+        #: Fitted blocks counted as unsensed while the fit settled (``settle_fits``).
+        self.settling_blocks = 0
         self.orders = np.asarray(tuple(orders), dtype=float)
         self.learning_s = float(learning_s)
         self.margin = float(margin)
@@ -647,6 +664,10 @@ class RunnerSensing:
             self._unseen(unseen)
             return False
         r = r[ok]
+        if self.observer.fits_since_start <= self.settle_fits:
+            self.settling_blocks += 1
+            self._unseen(unseen)
+            return False
         duration = n / track.rate_hz
         peak = float(np.max(np.abs(r)))
         self._hold(duration, peak)

@@ -60,6 +60,44 @@ def test_idle_reductions_match_the_known_signal(idle_bag, tmp_path):
     assert f'{nums["order_reduction_db"]:.1f} dB' in summary
 
 
+def _renamed(bag, out, old: str, new: str):
+    """A copy of ``bag`` with topic ``old`` recorded as ``new`` (the bytes unchanged)."""
+    from rosbags.rosbag2 import Reader
+
+    from acm_bag.recorder import BagRecorder
+    from acm_bag.typestore import project_typestore
+
+    rec = BagRecorder(out, typestore=project_typestore())
+    rec.open()
+    with Reader(bag) as r:
+        for conn in r.connections:
+            rec.add_topic(new if conn.topic == old else conn.topic, conn.msgtype)
+        for conn, t_ns, raw in r.messages():
+            rec.write(new if conn.topic == old else conn.topic, t_ns, raw)
+    rec.close()
+    return out
+
+
+def test_topic_names_the_chassis_force_to_report_on(idle_bag, tmp_path, capsys):
+    bag = _renamed(idle_bag, tmp_path / 'bag', '/lab/transmitted_force', '/chassis/load_cell')
+    out = tmp_path / 'rep'
+    assert report.main(['acm-report', str(bag), '--out', str(out)]) == 2  # (the default)
+    err = capsys.readouterr().err.strip()
+    assert '/lab/transmitted_force' in err and '\n' not in err
+    args = ['acm-report', str(bag), '--out', str(out), '--topic', '/chassis/load_cell']
+    assert report.main(args) == 0
+    nums = json.loads((out / 'report.json').read_text())
+    assert nums['force_topic'] == '/chassis/load_cell'
+    assert nums['order_reduction_db'] == pytest.approx(RED, abs=0.05)
+    assert '- force: /chassis/load_cell,' in (out / 'summary.md').read_text()
+    capsys.readouterr()
+    assert report.main([*args[:-1], 'chassis']) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("acm-report: --topic 'chassis': expected an absolute topic name")
+    assert report.main([*args[:-1], '/engine/cas']) == 2  # a topic of another type
+    assert 'acm_msgs/msg/SampledSignal' in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_the_db_numbers_recomputed_from_the_bag_alone(idle_bag, tmp_path):
     """Decode with mcap + mcap_ros2 only, fit the firing order by least squares."""

@@ -89,6 +89,7 @@ def _new_report(
         rpm_min=float(np.min(rpm)),
         rpm_max=float(np.max(rpm)),
         run_up=float(np.ptp(rpm)) >= _RUNUP_RPM,
+        force_topic=cfg.force_topic,
         late_or_gaps=gaps,
         hardware=ctx.hardware,
         controller=ctx.controller,

@@ -36,7 +36,7 @@ from acm_bag.errors import BagError
 from acm_bag.replay import BagSource
 from acm_tools.orders import ac_rms, order_amplitude
 from acm_tools.report.bands import band_rms, third_octave_edges_hz
-from acm_tools.report.model import FORCE_TOPIC, THIRD_OCTAVE_CENTRES_HZ, ReportSettings
+from acm_tools.report.model import THIRD_OCTAVE_CENTRES_HZ, ReportSettings
 from acm_tools.report.passes import read_small_topics, switch_on
 
 __all__ = [
@@ -74,32 +74,32 @@ WELCH_SEGMENT_S = 4.0
 """Welch segment of the band spectra [s] (0.25 Hz resolution: the 5 Hz band holds 4 bins)."""
 
 
-def _force(src: BagSource) -> tuple[int, float, np.ndarray]:
+def _force(src: BagSource, topic: str) -> tuple[int, float, np.ndarray]:
     """The whole force record: first sample time [ns], rate [Hz], samples [N] (gapless)."""
     start = rate = None
     parts: list[np.ndarray] = []
     next_ns = None
-    for msg in src.messages([FORCE_TOPIC]):
+    for msg in src.messages([topic]):
         m = src.decode(msg)
         t0, r = int(m.start_time_ns), float(m.sample_rate_hz)
         if start is None:
             start, rate = t0, r
         elif r != rate:
-            raise BagError(f'{src.path}: {FORCE_TOPIC} changes its rate ({rate:g} -> {r:g} Hz)')
+            raise BagError(f'{src.path}: {topic} changes its rate ({rate:g} -> {r:g} Hz)')
         elif next_ns is not None and abs(t0 - next_ns) > 0.5e9 / r:
-            raise BagError(f'{src.path}: {FORCE_TOPIC} has a gap at {t0 * 1e-9:.3f} s')
+            raise BagError(f'{src.path}: {topic} has a gap at {t0 * 1e-9:.3f} s')
         x = np.asarray(m.data, dtype=float)
         parts.append(x)
         next_ns = t0 + round(x.size * 1e9 / r)
     if start is None or rate is None:
-        raise BagError(f'{src.path}: {FORCE_TOPIC} has no messages')
+        raise BagError(f'{src.path}: {topic} has no messages')
     return start, rate, np.concatenate(parts)
 
 
 def _read(path: os.PathLike | str, cfg: ReportSettings):
     with BagSource(path, namespace=cfg.namespace) as src:
         ctx = read_small_topics(src, cfg)
-        start, rate, x = _force(src)
+        start, rate, x = _force(src, cfg.force_topic)
     return ctx, switch_on(ctx, cfg), start, rate, x
 
 

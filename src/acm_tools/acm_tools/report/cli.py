@@ -11,7 +11,7 @@ from acm_bag.errors import BagError
 from acm_tools.orders import firing_order
 from acm_tools.report.analysis import analyse_bag
 from acm_tools.report.baseline import baseline_md, compare_with_baseline
-from acm_tools.report.model import ReportSettings
+from acm_tools.report.model import FORCE_TOPIC, ReportSettings
 from acm_tools.report.output import write_report
 from acm_tools.report.summary import fmt, window_lines
 
@@ -75,6 +75,13 @@ def main(args: list[str] | None = None) -> int:
         help='report on the ACM under NS (e.g. /front) in a bag of several',
     )
     p.add_argument(
+        '--topic',
+        default=FORCE_TOPIC,
+        metavar='TOPIC',
+        help=f'the chassis force to report on, an acm_msgs/SampledSignal topic [N] (default '
+        f'{FORCE_TOPIC}, under --namespace)',
+    )
+    p.add_argument(
         '--baseline',
         type=Path,
         default=None,
@@ -92,6 +99,7 @@ def main(args: list[str] | None = None) -> int:
         long_frame_s=ns.long_frame_s,
         cylinders=ns.cylinders,
         namespace=ns.namespace,
+        force_topic=ns.topic,
     )
     try:
         rep = analyse_bag(ns.bag, cfg)

@@ -105,6 +105,9 @@ class ReportSettings:
         Longest Welch segment of the 1/3-octave table (resolution 0.25 Hz) [s].
     namespace : str
         ``''``, or the namespace of the ACM to report on in a bag of several (``/front``).
+    force_topic : str
+        The chassis force the report is about (``acm_msgs/SampledSignal`` [N]), under
+        ``namespace``; default :data:`FORCE_TOPIC`, the mount's load cell.
     """
 
     on_at_s: float | None = None
@@ -115,6 +118,7 @@ class ReportSettings:
     long_frame_s: float = 1.0
     third_octave_segment_s: float = 4.0
     namespace: str = ''
+    force_topic: str = FORCE_TOPIC
 
     def validate(self) -> None:
         """Raise :class:`BagError` (one line, the option named) for a bad setting."""
@@ -131,6 +135,9 @@ class ReportSettings:
             self.namespace.startswith('/') and len(self.namespace.strip('/')) > 0
         ):
             raise BagError(f'--namespace {self.namespace!r}: expected /NAME (e.g. /front)')
+        t = self.force_topic
+        if not (t.startswith('/') and t.strip('/') and '//' not in t and ' ' not in t):
+            raise BagError(f'--topic {t!r}: expected an absolute topic name (e.g. {FORCE_TOPIC})')
         if not self.settle_s >= 0:
             raise BagError(f'--settle {self.settle_s!r} must not be negative')
         if self.on_at_s is not None and not self.on_at_s >= 0:
@@ -158,6 +165,8 @@ class BagReport:
     rpm_min: float
     rpm_max: float
     run_up: bool
+    #: The chassis-force topic the report read (``--topic``).
+    force_topic: str = FORCE_TOPIC
     #: The simulated hardware mount_sim ran (its /diagnostics), None if the bag does not say.
     hardware: str | None = None
     #: The controller's configuration (its /diagnostics), None if the bag does not say.

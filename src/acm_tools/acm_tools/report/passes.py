@@ -28,7 +28,6 @@ from acm_tools.report.model import (
     CAS_TOPIC,
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
-    FORCE_TOPIC,
     HARMONIC_TOPIC,
     THIRD_OCTAVE_CENTRES_HZ,
     ReportSettings,
@@ -61,10 +60,10 @@ class BagContext:
     controller: str | None = None
 
 
-def _check_topics(src: BagSource) -> None:
+def _check_topics(src: BagSource, force_topic: str) -> None:
     """Raise for a missing force or crank speed topic, or a topic of the wrong type."""
-    src.require([FORCE_TOPIC], why='the chassis force is what the report is about')
-    src.require_type(FORCE_TOPIC, 'acm_msgs/msg/SampledSignal')
+    src.require([force_topic], why='the chassis force is what the report is about')
+    src.require_type(force_topic, 'acm_msgs/msg/SampledSignal')
     have_cas = CAS_TOPIC in src.topics
     have_h = HARMONIC_TOPIC in src.topics
     if not (have_cas or have_h):
@@ -147,15 +146,15 @@ class _SmallTopics:
         return h[np.argsort(h[:, 0], kind='stable')]
 
 
-def _force_extent(src: BagSource, first_force, last_force) -> tuple[int, int, float]:
+def _force_extent(src: BagSource, topic: str, first_force, last_force) -> tuple[int, int, float]:
     """``(start_ns, end_ns, rate_hz)`` of the force from its first and last message."""
     if first_force is None:
-        raise MissingTopicError(f'{src.path}: {FORCE_TOPIC} has no messages')
+        raise MissingTopicError(f'{src.path}: {topic} has no messages')
     f0 = src.decode(first_force)
     f1 = src.decode(last_force)
     rate = float(f0.sample_rate_hz)
     if not rate > 0:
-        raise BagError(f'{src.path}: {FORCE_TOPIC} sample rate {rate!r} Hz')
+        raise BagError(f'{src.path}: {topic} sample rate {rate!r} Hz')
     start = int(f0.start_time_ns)
     end = int(f1.start_time_ns + round(len(f1.data) * 1e9 / rate))
     return start, end, rate
@@ -170,22 +169,23 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
         A topic missing or of the wrong type, no force, a bad sample rate, or
         no crank speed.
     """
-    _check_topics(src)
+    force = cfg.force_topic
+    _check_topics(src, force)
     small = _SmallTopics(firing_order(cfg.cylinders))
     first_force = last_force = None
     topics = [
         t
-        for t in (CAS_TOPIC, HARMONIC_TOPIC, COMMAND_TOPIC, FORCE_TOPIC, DIAGNOSTICS_TOPIC)
+        for t in (CAS_TOPIC, HARMONIC_TOPIC, COMMAND_TOPIC, force, DIAGNOSTICS_TOPIC)
         if t in src.topics
     ]
     for msg in src.messages(topics):
-        if msg.topic == FORCE_TOPIC:
+        if msg.topic == force:
             if first_force is None:
                 first_force = msg
             last_force = msg
             continue
         small.add(msg.topic, src.decode(msg))
-    start, end, rate = _force_extent(src, first_force, last_force)
+    start, end, rate = _force_extent(src, force, first_force, last_force)
     h = small.harmonic()
     ref = None if h is None else (h[:, 0].astype(np.int64), h[:, 1], h[:, 2], h[:, 3], h[:, 4])
     if small.cas_t:
@@ -329,6 +329,7 @@ class ForcePass:
             return np.interp(t_ns, ctx.speed_t, ctx.speed_rpm)
 
         self.rate_hz = ctx.rate_hz
+        self.topic = cfg.force_topic
         self.t_on_ns = switch.t_on_ns
         self.tracker = OrderTracker(
             rate_hz=ctx.rate_hz, frame_s=cfg.frame_s, speed=speed, order=order, reference=ctx.ref
@@ -359,14 +360,14 @@ class ForcePass:
         BagError
             The force changes its sample rate.
         """
-        for msg in src.messages([FORCE_TOPIC]):
+        for msg in src.messages([self.topic]):
             m = src.decode(msg)
             x = np.asarray(m.data, dtype=float)
             if not x.size:
                 continue
             if abs(float(m.sample_rate_hz) - self.rate_hz) > 1e-6 * self.rate_hz:
                 raise BagError(
-                    f'{src.path}: {FORCE_TOPIC} changes its sample rate to '
+                    f'{src.path}: {self.topic} changes its sample rate to '
                     f'{m.sample_rate_hz!r} Hz at message {msg.index}'
                 )
             self.add(int(m.start_time_ns), x)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from acm_tools.report.model import FORCE_TOPIC, BagReport
+from acm_tools.report.model import BagReport
 
 __all__ = ['fmt', 'fmt_win', 'frames_of', 'summary_md', 'window_lines', 'write_frames_csv']
 
@@ -109,7 +109,7 @@ def _overview_lines(rep: BagReport) -> list[str]:
     lines = [
         f'# ACM report: `{rep.bag}`',
         '',
-        f'- force: {FORCE_TOPIC}, {(rep.force_end_ns - rep.force_start_ns) * 1e-9:.2f} s at '
+        f'- force: {rep.force_topic}, {(rep.force_end_ns - rep.force_start_ns) * 1e-9:.2f} s at '
         f'{rep.rate_hz:g} Hz',
         f'- ACM on: {on}',
         f'- crank speed from /{rep.speed_source}: {rep.rpm_min:.0f} .. {rep.rpm_max:.0f} rpm'

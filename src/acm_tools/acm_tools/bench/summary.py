@@ -513,10 +513,10 @@ def readme_table(
     lines += [
         '',
         f'{commit_text(folder, commit)}, {day or datetime.date.today().isoformat()} '
-        '(`acm-bench control`, `acm-bench pullin`'
-        + (', `acm-bench hardware`' if hw else '')
-        + (', `acm-bench stiffness`' if cells else '')
-        + ', `acm-bench summary`).'
+        '(`acm-bench` control, pullin'
+        + (', hardware' if hw else '')
+        + (', stiffness' if cells else '')
+        + ', summary).'
         + (
             f' Drawn units: every hardware effect on, {hw["on_s"]:g} s at idle each'
             + (', with their end-of-line records' if hw.get('eol') else '')

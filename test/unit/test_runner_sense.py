@@ -399,6 +399,19 @@ def test_a_contact_alarm_is_held_as_the_whole_travel_for_hold_s(act):
     assert sen.alarm_hold_m == 0.0
 
 
+def _sense_a_runner_off_the_plan(act, controllers, *, offset_m=100e-6, blocks=40):
+    """Feed each controller the same coil-sense blocks of a runner ``offset_m`` off a
+    centred plan, with a crank reference as an estimate would have set it."""
+    for ctl in controllers:
+        ctl._crank = CRANK
+    for k in range(blocks):
+        t = k * BLOCK / FS
+        blk = _coils(act, lambda t: 0.0 * t + offset_m, t, BLOCK)[:4]
+        for ctl in controllers:
+            ctl.sensing.note_window(round(t * 1e9), FS, np.zeros(BLOCK))
+            ctl.on_coil_sense(round(t * 1e9), FS, *blk)
+
+
 def test_a_monitoring_controller_plans_as_one_without_sensing_until_an_alarm(act):
     """``sensed_runner_use: monitor``: the plan without runner sensing, the alarm kept."""
     from acm_controller.core.controller import Controller, ControllerSettings
@@ -408,16 +421,9 @@ def test_a_monitoring_controller_plans_as_one_without_sensing_until_an_alarm(act
     off = Controller(ControllerSettings(runner_sensing=False), mount, act)
     plan = Controller(ControllerSettings(), mount, act)
     assert mon._options() == off._options()
-    for ctl in (mon, plan):
-        ctl._crank = CRANK  # (as an estimate would have set it)
     # The same sensed blocks of a runner off the plan: the planning sensing learns from
     # them and widens its margin, the monitoring one gives the plan nothing.
-    for k in range(40):
-        t = k * BLOCK / FS
-        blk = _coils(act, lambda t: 0.0 * t + 100e-6, t, BLOCK)[:4]
-        for ctl in (mon, plan):
-            ctl.sensing.note_window(round(t * 1e9), FS, np.zeros(BLOCK))
-            ctl.on_coil_sense(round(t * 1e9), FS, *blk)
+    _sense_a_runner_off_the_plan(act, (mon, plan))
     assert plan._options() != off._options()
     assert mon._options() == off._options() and mon.sensing.sensed_blocks > 0
     # A runner on a pole: the monitor takes the margin to the whole travel.
@@ -439,15 +445,8 @@ def test_the_flux_drive_learns_no_runner_motion_by_default_the_current_drives_do
     shaped = Controller(ControllerSettings(mode='shaped'), mount, act)
     assert flux.sensing.orders.size == 0
     assert tuple(shaped.sensing.orders) == ControllerSettings().sensed_runner_orders
-    for ctl in (flux, shaped):
-        ctl._crank = CRANK  # (as an estimate would have set it)
     # A runner 100 um off the plan: both widen their margin, only the current drive learns.
-    for k in range(40):
-        t = k * BLOCK / FS
-        blk = _coils(act, lambda t: 0.0 * t + 100e-6, t, BLOCK)[:4]
-        for ctl in (flux, shaped):
-            ctl.sensing.note_window(round(t * 1e9), FS, np.zeros(BLOCK))
-            ctl.on_coil_sense(round(t * 1e9), FS, *blk)
+    _sense_a_runner_off_the_plan(act, (flux, shaped))
     assert flux.sensing.sensed_blocks > 0 and flux.sensing.deviation_m > 50e-6
     assert flux.sensing.offset_m == 0.0
     assert shaped.sensing.offset_m > 30e-6

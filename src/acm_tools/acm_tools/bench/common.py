@@ -22,6 +22,7 @@ __all__ = [
     'engine_figures',
     'engine_loop_cpu_s',
     'error',
+    'head_commit',
     'machine_reference',
     'out_folder',
     'progress',
@@ -37,40 +38,45 @@ _RATIO = re.compile(r'simulated ([0-9.]+) s in ([0-9.]+) s wall .*?(\d+) deadlin
 _LOOP_CPU = re.compile(r'simulated [0-9.]+ s in .*? deadline misses, ([0-9.]+) s CPU')
 
 
-def source_commit() -> str:
-    """The commit of the code a benchmark runs, for its JSON (``commit``).
-
-    ``git rev-parse --short HEAD`` of the checkout this package is in, with ``+dirty``
-    when a tracked file under ``src/`` differs from it (the figures are then not that
-    commit's); 'unknown' outside a git checkout.
-    """
-    here = Path(__file__).resolve().parent
+def _git(*args: str, timeout_s: float = 10.0) -> subprocess.CompletedProcess | None:
+    """``git ARGS`` in the checkout this package is in; None when git cannot run."""
     try:
-        head = subprocess.run(
-            ['git', 'rev-parse', '--short', 'HEAD'],
+        return subprocess.run(
+            ['git', *args],
             capture_output=True,
             text=True,
-            timeout=10,
-            cwd=here,
-        )
-        if head.returncode != 0 or not head.stdout.strip():
-            return 'unknown'
-        top = subprocess.run(
-            ['git', 'rev-parse', '--show-toplevel'],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            cwd=here,
-        ).stdout.strip()
-        clean = subprocess.run(
-            ['git', 'diff', '--quiet', 'HEAD', '--', 'src'],
-            capture_output=True,
-            timeout=30,
-            cwd=top or here,
+            timeout=timeout_s,
+            cwd=Path(__file__).resolve().parent,
         )
     except (OSError, subprocess.SubprocessError):
-        return 'unknown'
-    return head.stdout.strip() + ('' if clean.returncode == 0 else '+dirty')
+        return None
+
+
+def head_commit() -> str:
+    """``git rev-parse --short HEAD`` of this checkout, or 'unknown' outside one."""
+    r = _git('rev-parse', '--short', 'HEAD')
+    return (
+        r.stdout.strip()
+        if r is not None and r.returncode == 0 and r.stdout.strip()
+        else ('unknown')
+    )
+
+
+def source_commit() -> str:
+    """The commit of the code a benchmark runs (:func:`record_commit`).
+
+    :func:`head_commit`, with ``+dirty`` when a tracked file under ``src/`` differs from
+    it (the figures are then not that commit's); 'unknown' outside a git checkout.
+    """
+    head = head_commit()
+    if head == 'unknown':
+        return head
+    top = _git('rev-parse', '--show-toplevel')
+    src = (
+        str(Path(top.stdout.strip()) / 'src') if top is not None and top.returncode == 0 else 'src'
+    )
+    clean = _git('diff', '--quiet', 'HEAD', '--', src, timeout_s=30.0)
+    return head + ('' if clean is not None and clean.returncode == 0 else '+dirty')
 
 
 COMMITS_FILE = 'commits.json'

@@ -20,10 +20,9 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import subprocess
 from pathlib import Path
 
-from acm_tools.bench.common import add_out, engine_figures, error, run_commits
+from acm_tools.bench.common import add_out, engine_figures, error, head_commit, run_commits
 from acm_tools.bench.control_tables import LONG_IDLE_KEY, long_idle_table, operating_points
 from acm_tools.bench.messages import message_floor
 from acm_tools.bench.pullin import contact_counts
@@ -363,21 +362,6 @@ def summarize(folder: Path | str) -> tuple[str, dict]:
     return '\n'.join(md) + '\n', data
 
 
-def _commit() -> str:
-    """``git rev-parse --short HEAD`` of the checkout this module is in, or 'unknown'."""
-    try:
-        r = subprocess.run(
-            ['git', 'rev-parse', '--short', 'HEAD'],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            cwd=Path(__file__).resolve().parent,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return 'unknown'
-    return r.stdout.strip() if r.returncode == 0 and r.stdout.strip() else 'unknown'
-
-
 def readme_table(
     folder: Path | str, *, commit: str | None = None, day: str | None = None
 ) -> str | None:
@@ -557,7 +541,7 @@ def commit_text(folder: Path | str, commit: str | None = None) -> str:
         return f'Commit {commit}'
     known = run_commits(Path(folder), README_INPUTS)
     if not known:
-        return f'Commit {_commit()}'
+        return f'Commit {head_commit()}'
     by: dict[str, list[str]] = {}
     for name, c in known.items():
         by.setdefault(c, []).append(name.removesuffix('.json'))

@@ -393,6 +393,40 @@ def test_flux_window_ends_in_the_fail_safe_ramp_to_zero_current(params):
     assert np.all(_cat(blocks, 'current_2_a')[t > 0.22] == pytest.approx(0.0, abs=1e-6))
 
 
+def test_a_disabled_command_after_a_flux_window_takes_the_currents_to_zero_at_once(params):
+    # The controller's "output off": a disabled command right after flux windows. The
+    # current loop takes over with nothing held in its integrators: below 1 mA within
+    # 2 ms, no tail through zero (before: -4 mA decaying over a millisecond).
+    mp, ap = params
+    plant = MountPlant(MountSettings(), mp, ap)
+    w = 2 * np.pi * 25.0
+    off_ns = 200_000_000 - 2_500_000  # within a block, mid-swing
+
+    def cmd(p, s):
+        if s < 200_000_000:
+            _flux_command(p, s, ap, lambda t: 10.0 * np.sin(w * t), hand_over_n=5.0, n=200)
+        if s == 190_000_000:
+            p.schedule.offer(
+                start_ns=off_ns,
+                rate_hz=RATE,
+                current_1_a=np.zeros(400),
+                current_2_a=np.zeros(400),
+                voltage_ff_1_v=[],
+                voltage_ff_2_v=[],
+                enable=False,
+            )
+
+    blocks = _run(plant, 0.22, lambda t: 0.0 * t, cmd)
+    i1, i2 = _cat(blocks, 'current_1_a'), _cat(blocks, 'current_2_a')
+    t = np.arange(i1.size) / RATE
+    on = t < off_ns * 1e-9
+    assert max(np.abs(i1[on][-40:]).max(), np.abs(i2[on][-40:]).max()) > 0.3
+    after = (t > off_ns * 1e-9 + 0.002) & (t < 0.2175)
+    assert after.any()
+    assert np.abs(i1[after]).max() < 1e-3 and np.abs(i2[after]).max() < 1e-3
+    assert min(i1[t > off_ns * 1e-9].min(), i2[t > off_ns * 1e-9].min()) > -1e-4  # no tail
+
+
 def test_a_command_beyond_the_horizon_is_refused_and_the_coils_go_to_zero(params):
     # 500 s at 3 A from a stray publisher: refused before its samples are copied; the
     # fail-safe ramps the last valid command's current to zero when that window ends.

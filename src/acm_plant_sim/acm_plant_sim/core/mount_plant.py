@@ -241,6 +241,12 @@ def _run_block(
             e1 = 0.0
             e2 = 0.0
         else:
+            if r1 == 0.0 and r2 == 0.0 and f1 == 0.0 and f2 == 0.0:
+                # Zero current asked of both coils (a disabled command, the end of the
+                # fail-safe ramp): the integrators hold nothing, or the resistive voltage
+                # they held for the last current drives a 1 ms tail through zero.
+                st[2] = 0.0
+                st[3] = 0.0
             e1 = r1 - im1
             e2 = r2 - im2
             v1 = f1 + kp * e1 + st[2]

@@ -39,6 +39,7 @@ from acm_bag.errors import (
     UnknownTypeError,
     UnsupportedBagError,
 )
+from acm_bag.mcap_file import McapFileReader
 from acm_bag.typestore import bag_typestore, decode_cdr, has_header, header_stamp_ns
 
 __all__ = [
@@ -99,6 +100,9 @@ class BagMessage:
 def find_bag(path: os.PathLike | str) -> tuple[Path, dict]:
     """Check that ``path`` is a rosbag2 bag in MCAP storage; return its folder and metadata.
 
+    A plain ``.mcap`` file with no ``metadata.yaml`` beside it is taken as it is (its
+    path and a minimal metadata), read by :class:`acm_bag.mcap_file.McapFileReader`.
+
     Raises
     ------
     BagNotFoundError, NotABagError, UnsupportedBagError, CorruptBagError
@@ -115,11 +119,8 @@ def find_bag(path: os.PathLike | str) -> tuple[Path, dict]:
             )
         if p.suffix == '.mcap' and (p.parent / 'metadata.yaml').exists():
             p = p.parent
-        elif p.suffix == '.mcap':
-            raise NotABagError(
-                f'{p}: an MCAP file without metadata.yaml beside it; run '
-                f'bag-repair {p.parent} if its recorder was killed'
-            )
+        elif p.suffix == '.mcap':  # a plain MCAP file: its own summary says what it holds
+            return p, {'relative_file_paths': [p.name], 'custom_data': {}}
         else:
             raise NotABagError(f'{p}: not a bag (a rosbag2 bag is a directory with metadata.yaml)')
     meta_path = p / 'metadata.yaml'
@@ -157,7 +158,7 @@ class BagSource:
     Parameters
     ----------
     path : path-like
-        The bag directory (or its ``.mcap`` file).
+        The bag directory (or its ``.mcap`` file), or a plain ``.mcap`` file.
 
     Attributes
     ----------
@@ -177,19 +178,23 @@ class BagSource:
 
     def __init__(self, path: os.PathLike | str, *, namespace: str = '') -> None:
         self.path, info = find_bag(path)
-        self.files = [self.path / Path(f).name for f in info['relative_file_paths']]
+        folder = self.path.parent if self.path.is_file() else self.path
+        self.files = [folder / Path(f).name for f in info['relative_file_paths']]
         custom = info.get('custom_data') or {}
         self.custom_data = (
             {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
         )
-        self._reader = Reader(self.path)
+        plain = self.path.is_file()
+        self._repair = f'bag-repair {folder}'  # (a plain file's folder becomes its bag)
+        self._reader = McapFileReader(self.path) if plain else Reader(self.path)
         try:
             self._reader.open()
-        except Exception as exc:  # a damaged file fails in many ways inside rosbags
+        except BagError:
+            raise
+        except Exception as exc:  # a damaged file fails in many ways inside rosbags or mcap
             raise CorruptBagError(
                 f'{self.files[0] if self.files else self.path}: truncated or '
-                f'damaged ({_one_line(exc)}); bag-repair {self.path} may '
-                f'recover it'
+                f'damaged ({_one_line(exc)}); {self._repair} may recover it'
             ) from None
         self.topics: dict[str, BagTopic] = {}
         definitions: dict[str, tuple[str, str]] = {}
@@ -308,7 +313,7 @@ class BagSource:
         if n != indexed:
             raise CorruptBagError(
                 f'{self.files[0]}: {n} messages readable of the {indexed} its metadata lists; '
-                f'bag-repair {self.path} may recover it'
+                f'{self._repair} may recover it'
             )
         return n
 

@@ -24,13 +24,15 @@ def main(args: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog='acm-report', description='Figures and a summary of what the ACM did, from a bag.'
     )
-    p.add_argument('bag', type=Path, help='rosbag2 bag directory (MCAP storage)')
+    p.add_argument(
+        'bag', type=Path, help='rosbag2 bag directory (MCAP storage), or a plain .mcap file'
+    )
     p.add_argument(
         '--out',
         type=Path,
         default=None,
         metavar='DIR',
-        help='output folder (default: <BAG>_report beside the bag)',
+        help='output folder (default: <BAG>_report beside the bag, without .mcap)',
     )
     p.add_argument(
         '--on-at',
@@ -91,7 +93,8 @@ def main(args: list[str] | None = None) -> int:
         '(baseline.md, baseline.json)',
     )
     ns = p.parse_args(argv)
-    out = ns.out if ns.out is not None else ns.bag.parent / f'{ns.bag.name}_report'
+    name = ns.bag.stem if ns.bag.suffix == '.mcap' else ns.bag.name
+    out = ns.out if ns.out is not None else ns.bag.parent / f'{name}_report'
     cfg = ReportSettings(
         on_at_s=ns.on_at,
         settle_s=ns.settle,

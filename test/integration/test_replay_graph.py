@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -14,9 +15,16 @@ from helpers.procs import TestNode, node_argv, wait_for
 pytestmark = pytest.mark.ros
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
+HELPERS = Path(__file__).resolve().parents[1] / 'helpers'
+VEHICLE_TOPICS = (
+    '/engine/cas',
+    '/engine/cam',
+    '/lab/engine_displacement',
+    '/vehicle/engine_state',
+)
 
 
-def _replay(spawn, *, tag, bag, enable, wall=False):
+def _replay(spawn, *, tag, bag, enable, wall=False, standard_player=False):
     from sensor_msgs.msg import JointState
 
     from acm_msgs.msg import SampledSignal
@@ -28,7 +36,10 @@ def _replay(spawn, *, tag, bag, enable, wall=False):
         {'/lab/transmitted_force': SampledSignal, '/engine/crank_state': JointState}
     )
     ctl = ('-p', 'enable_at_s:=2.0') if enable else ('-p', 'enable:=false')
+    wall = wall or standard_player
     mode = ('-p', 'sync_blocks:=false') if wall else ()
+    if standard_player:  # as under `ros2 bag play --clock`: the nodes on the bag's time
+        mode += ('-p', 'use_sim_time:=true')
     procs = [
         spawn(node_argv('acm_plant_sim', 'mount_sim', *mode), name=f'mount_{tag}'),
         spawn(node_argv('acm_estimator', 'estimator', *mode), name=f'est_{tag}'),
@@ -46,7 +57,13 @@ def _replay(spawn, *, tag, bag, enable, wall=False):
         )
         time.sleep(0.5)
     argv = [*node_argv('acm_bag', 'replay'), str(BAGS / bag), '--no-progress']
-    if wall:
+    if standard_player:
+        # Only what `ros2 bag play BAG --clock 40 --delay 2 --topics ...` publishes: the
+        # recorded messages at their log times and /clock; no block report, no waiting for
+        # subscribers (the delay lets the nodes discover the player first).
+        argv = [sys.executable, str(HELPERS / 'standard_player.py'), str(BAGS / bag)]
+        argv += ['--topics', *VEHICLE_TOPICS, '--clock', '40', '--delay', '2']
+    elif wall:
         # As on a vehicle: paced by the wall clock, nobody waits for anybody. replay holds
         # its first message until every topic it publishes has a matched subscriber.
         argv += ['--wall', '--no-clock']
@@ -109,6 +126,31 @@ def test_idle_vehicle_bag_on_the_wall_clock_is_cancelled(spawn):
     # 36 dB on a quiet machine; with a core kept busy by another process the commands come
     # later and 12-19 dB remain (acm-bench realtime measures the latency): this checks that
     # the wall-clock graph locks and cancels, not how well.
+    assert db > 10.0
+
+
+def test_idle_vehicle_bag_from_a_standard_player_is_cancelled(spawn):
+    """A player that publishes only /clock and the bag's data drives the wall-clock graph.
+
+    The nodes run with ``sync_blocks:=false`` and ``use_sim_time:=true``, as a ROS user
+    would start them under ``ros2 bag play --clock``.
+    """
+    t, f, tj, th = _replay(
+        spawn, tag='vstd', bag='vehicle_idle_d', enable=True, standard_player=True
+    )
+    off = (t > 0.7) & (t < 1.95)
+    on = t > 3.0
+    assert off.sum() > 0.5 * 20000 and on.sum() > 0.5 * 20000, 'the forces do not cover the bag'
+    a_off = _order_amplitude(t[off], f[off], tj, th)
+    a_on = _order_amplitude(t[on], f[on], tj, th)
+    db = 20 * math.log10(a_off / a_on)
+    print(
+        f'\nidle bag from a standard player: firing order {a_off:.1f} N -> {a_on:.2f} N '
+        f'({db:.1f} dB)'
+    )
+    assert a_off > 20.0
+    # As the project's replay on the wall clock: this checks that the graph locks and
+    # cancels without block reports, not how well (a busy core costs latency).
     assert db > 10.0
 
 

@@ -18,6 +18,7 @@ TOP = Path(__file__).resolve().parents[2]
 WS = Workspace(tuple(sorted(p for p in (TOP / 'install').iterdir() if p.is_dir())))
 IDLE = 'idle_closed_loop.launch.xml'
 REPLAY = 'vehicle_bag_replay.launch.xml'
+PLAYER = 'bag_play_graph.launch.xml'
 
 
 def _installed(name: str) -> Path:
@@ -67,6 +68,18 @@ def test_the_replay_launch_needs_a_bag_and_names_its_participants():
     assert [n for n, v in nodes.items() if v.shutdown_on_exit] == ['replay']
 
 
+def test_the_player_launch_runs_every_acm_node_off_the_block_protocol_on_the_bags_time():
+    nodes = {n.name: n for n in check(_installed(PLAYER), {'mode': 'shaped'}, WS)}
+    assert list(nodes) == ['record', 'mount_sim', 'estimator', 'controller']
+    assert not any(n.shutdown_on_exit for n in nodes.values())  # the player is outside
+    assert '--sync' not in nodes['record'].args  # nobody waits for a block report
+    for n in ('mount_sim', 'estimator', 'controller'):
+        inline = nodes[n].inline()
+        assert inline['sync_blocks'] is False, n
+        assert inline['use_sim_time'] is True, n
+    assert nodes['controller'].inline()['mode'] == 'shaped'
+
+
 def test_an_argument_the_file_does_not_declare_is_refused():
     with pytest.raises(LaunchFileError, match=r"no argument 'supply_v' \(arguments: bag, "):
         check(_installed(IDLE), {'supply_v': '24'}, WS)
@@ -88,7 +101,12 @@ MUTATIONS = [
         '$(find-pkg-prefix acm_estimator)',
         r'substitution \$\(find-pkg-prefix acm_estimator\) is not one',
     ),
-    ('on_exit="shutdown"', '', r'0 nodes end the launch'),
+    ('on_exit="shutdown"', '', r'0 nodes end the launch .*expected the time source, engine_sim'),
+    (
+        'name="record" args',
+        'name="record" on_exit="shutdown" args',
+        r'2 nodes end the launch \(on_exit="shutdown": record, engine_sim\)',
+    ),
     ('name="estimator" output', 'name="mount_sim" output', r"two nodes named '/mount_sim'"),
     (
         '<param name="mode" value="$(var mode)"/>',

@@ -14,7 +14,8 @@ ROS 2 launch XML format the project's launch files use, as ``launch_xml`` does, 
   parameter files and inline parameters in their order (inline values typed as YAML, as
   ``launch`` does);
 * runs a file (``acm-launch PKG FILE [name:=value ...]``): every node at once, as ``launch``
-  starts them, until a node marked ``on_exit="shutdown"`` exits; then the others get SIGINT.
+  starts them, until a node marked ``on_exit="shutdown"`` exits (a file without one: until
+  interrupted); then the others get SIGINT.
 
 The subset: ``<launch>``, ``<arg name default description>``, ``<node pkg exec name args
 namespace output on_exit>`` with ``<param from>``, ``<param name value>`` and ``<remap from to>``;
@@ -269,11 +270,14 @@ def check(path: str | Path, given: Mapping[str, str], workspace: Workspace) -> l
     """:func:`resolve` plus the graph's own rule: the time source waits for nodes of the file.
 
     engine_sim's ``participants`` and replay's ``--participants`` must each name a node the
-    file starts (a misspelt one would hold the first block for the startup timeout), and
-    exactly one node ends the launch (``on_exit="shutdown"``).
+    file starts (a misspelt one would hold the first block for the startup timeout); the
+    time source ends the launch (``on_exit="shutdown"``), and no other node does. A file
+    without a time source (the nodes a bag player outside the launch drives) may have no
+    node that ends it: it runs until interrupted.
     """
     _, nodes = resolve(path, given, workspace)
     names = {n.full_name.lstrip('/') for n in nodes}
+    sources = []
     for n in nodes:
         waits: list[str] = []
         plist = n.inline().get('participants')
@@ -284,6 +288,8 @@ def check(path: str | Path, given: Mapping[str, str], workspace: Workspace) -> l
             while i < len(n.args) and not n.args[i].startswith('--'):
                 waits.append(n.args[i])
                 i += 1
+        if waits:
+            sources.append(n.name)
         for w in waits:
             if w.lstrip('/') not in names and w not in ('auto', ''):
                 raise LaunchFileError(
@@ -291,9 +297,11 @@ def check(path: str | Path, given: Mapping[str, str], workspace: Workspace) -> l
                     f'not start (it starts: {", ".join(sorted(names))})'
                 )
     ends = [n.name for n in nodes if n.shutdown_on_exit]
-    if len(ends) != 1:
+    if len(ends) > 1 or (sources and ends != sources[:1]):
+        expected = f'the time source, {sources[0]}' if sources else 'one at most'
         raise LaunchFileError(
-            f'{path}: {len(ends)} nodes end the launch (on_exit="shutdown"): expected one'
+            f'{path}: {len(ends)} nodes end the launch (on_exit="shutdown"{": " if ends else ""}'
+            f'{", ".join(ends)}): expected {expected}'
         )
     return nodes
 
@@ -419,8 +427,7 @@ def _run(path: Path, nodes: list[LaunchNode], ws: Workspace, logs: Path, *, dry:
             run = runner.start(n.pkg, n.exec, *n.ros_args(write), name=label, args=n.args)
             if n.shutdown_on_exit:
                 ender = run
-        assert ender is not None
-        while ender.proc.poll() is None:
+        while ender is None or ender.proc.poll() is None:  # (no ender: until interrupted)
             dead = runner.failed()
             if dead:
                 print(
@@ -437,7 +444,8 @@ def _run(path: Path, nodes: list[LaunchNode], ws: Workspace, logs: Path, *, dry:
     if bad and not interrupted:
         print(f'acm-launch: nodes failed: {bad}; logs in {logs}', file=sys.stderr)
         return 1
-    print(f'acm-launch: done ({ender.name if ender else "?"} ended the launch); logs in {logs}')
+    why = 'interrupted' if interrupted else f'{ender.name if ender else "?"} ended the launch'
+    print(f'acm-launch: done ({why}); logs in {logs}')
     return 130 if interrupted else 0
 
 

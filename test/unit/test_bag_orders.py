@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from acm_tools.orders import (
+    CampbellAccumulator,
     CrankSpeedTracker,
     OrderTracker,
     SpectrumAccumulator,
@@ -160,3 +161,36 @@ def test_order_tracker_measures_in_the_estimators_crank_angle():
     assert np.angle(f.measured) == pytest.approx(-1.2, abs=1e-3)
     assert abs(f.estimated) == pytest.approx(50.0)
     assert np.angle(f.estimated) == pytest.approx(-1.2)
+
+
+def test_campbell_frames_read_a_sweeping_order_and_restart_at_a_gap():
+    """A 3 N second order through a run-up: each frame reads it at the speed of its middle."""
+
+    def rpm_at(t_ns):
+        return 900.0 + 300.0 * np.asarray(t_ns, dtype=float) * 1e-9  # 300 rpm/s
+
+    camp = CampbellAccumulator(rate_hz=FS, frame_s=0.2, speed=rpm_at, max_frequency_hz=300.0)
+    block = 200
+    t = np.arange(round(3.0 * FS)) / FS
+    angle = 2 * np.pi * (900.0 * t + 150.0 * t**2) / 60.0  # crank angle [rad]
+    x = 3.0 * np.cos(2 * angle) + 0.5
+    for k in range(0, t.size, block):
+        if 1.5 <= k / FS < 1.6:
+            continue  # 0.1 s lost
+        camp.add(round(k / FS * 1e9), x[k : k + block])
+    amp, rpm, mid = camp.amplitude, camp.rpm, camp.mid_ns * 1e-9
+    assert camp.frequencies_hz[-1] <= 300.0 and amp.shape == (mid.size, camp.frequencies_hz.size)
+    # Frames of 0.2 s every 0.1 s: 0.0-1.5 s gives middles 0.1 .. 1.4 s, 1.6-3.0 s gives
+    # 1.7 .. 2.9 s; none over the gap.
+    np.testing.assert_allclose(
+        mid, np.r_[np.arange(1, 15), np.arange(17, 30)] * 0.1 - 0.5 / FS, atol=1e-9
+    )
+    np.testing.assert_allclose(rpm, 900.0 + 300.0 * mid)
+    hz = 2 * rpm / 60.0  # the order's frequency at each frame's middle
+    near = np.abs(camp.frequencies_hz[None, :] - hz[:, None]) <= 5.0
+    peak = np.where(near, amp, 0.0).max(axis=1)
+    np.testing.assert_allclose(peak, 3.0, rtol=0.16)  # Hann scalloping: at most -1.4 dB
+    far = (np.abs(camp.frequencies_hz[None, :] - hz[:, None]) > 25.0) & (
+        camp.frequencies_hz[None, :] > 10.0
+    )
+    assert amp[far].max() < 0.02 * 3.0  # nothing but the order (and the removed mean)

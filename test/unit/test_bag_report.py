@@ -98,6 +98,64 @@ def test_topic_names_the_chassis_force_to_report_on(idle_bag, tmp_path, capsys):
     assert 'acm_msgs/msg/SampledSignal' in capsys.readouterr().err
 
 
+def test_every_estimated_order_is_tracked_with_its_reduction_and_estimate_error(tmp_path):
+    bag = make_bag(
+        tmp_path / 'orders',
+        duration_s=6.0,
+        on_at_s=3.0,
+        force_amplitude_n=AMP,
+        order4_amplitude_n=A4,
+        order4_reduction_db=12.0,
+        estimate_order4=True,
+        noise_n=NOISE,
+        reduction_db=RED,
+    )
+    out = tmp_path / 'rep'
+    assert report.main(['acm-report', str(bag), '--out', str(out)]) == 0
+    rows = {
+        r['order']: r for r in json.loads((out / 'report.json').read_text())['estimated_orders']
+    }
+    assert sorted(rows) == [2.0, 4.0]
+    for order, amp, red in ((2.0, AMP, RED), (4.0, A4, 12.0)):
+        r = rows[order]
+        assert r['off_n'] == pytest.approx(amp, rel=0.01), order
+        assert r['reduction_db'] == pytest.approx(red, abs=0.3), order
+        assert r['estimate_frames'] > 0
+        assert r['estimate_amplitude_error_db'] == pytest.approx(0.0, abs=0.05), order
+        assert r['estimate_phase_error_deg'] == pytest.approx(0.0, abs=0.5), order
+    summary = (out / 'summary.md').read_text()
+    assert '| 4 | 6 | 1.51 | 12.0 dB |' in summary
+    # A bag estimating the firing order only has its one row, and no table.
+    assert (
+        report.main(
+            [
+                'acm-report',
+                str(make_bag(tmp_path / 'one', duration_s=2.0, on_at_s=1.0)),
+                '--out',
+                str(tmp_path / 'one_rep'),
+            ]
+        )
+        == 0
+    )
+    one = json.loads((tmp_path / 'one_rep' / 'report.json').read_text())
+    assert [r['order'] for r in one['estimated_orders']] == [2.0]
+    assert 'Every estimated order' not in (tmp_path / 'one_rep' / 'summary.md').read_text()
+
+
+def test_a_plain_mcap_file_reports_as_the_bag_it_came_from(idle_bag, tmp_path):
+    plain = tmp_path / 'plain' / 'run.mcap'  # the bag's file alone, no metadata.yaml
+    plain.parent.mkdir()
+    plain.write_bytes(mcap_file(idle_bag).read_bytes())
+    assert report.main(['acm-report', str(idle_bag), '--out', str(tmp_path / 'a')]) == 0
+    assert report.main(['acm-report', str(plain)]) == 0  # default out: beside the file
+    a = json.loads((tmp_path / 'a' / 'report.json').read_text())
+    b = json.loads((tmp_path / 'plain' / 'run_report' / 'report.json').read_text())
+    assert b['order_reduction_db'] == a['order_reduction_db']
+    assert b['rms_reduction_db'] == a['rms_reduction_db']
+    assert a.pop('bag') != b.pop('bag')
+    assert b == a  # every figure
+
+
 @pytest.mark.slow
 def test_the_db_numbers_recomputed_from_the_bag_alone(idle_bag, tmp_path):
     """Decode with mcap + mcap_ros2 only, fit the firing order by least squares."""
@@ -153,11 +211,20 @@ def test_a_run_up_gets_an_order_versus_rpm_plot(tmp_path):
     assert rep.order_reduction_db == pytest.approx(RED, abs=0.1)
     files = write_report(rep, tmp_path / 'out')
     assert tmp_path / 'out' / 'order_vs_rpm.png' in files
+    assert tmp_path / 'out' / 'campbell.png' in files
+    freqs, rpm, amp, mid = rep.curves['campbell']
+    assert rpm[0] < 1000 and rpm[-1] > 2900 and freqs[-1] >= 8 * 2900 / 60
+    off = mid < 4e9 - 0.1e9  # frames ending before the switch-on
+    near = np.abs(freqs[None, :] - (2 * rpm / 60.0)[:, None]) <= 5.0
+    firing = np.where(near, amp, 0.0).max(axis=1)  # the firing order along its line
+    np.testing.assert_allclose(firing[off], AMP, rtol=0.16)
+    assert np.median(firing[mid > 4.6e9]) < AMP * 10 ** (-(RED - 3) / 20)
     # A later report of an idle bag into the same folder removes the stale plot.
     write_report(
         analyse_bag(make_bag(tmp_path / 'idle', duration_s=2.0, on_at_s=1.0)), tmp_path / 'out'
     )
     assert not (tmp_path / 'out' / 'order_vs_rpm.png').exists()
+    assert not (tmp_path / 'out' / 'campbell.png').exists()
 
 
 def test_without_switch_on_there_is_no_reduction(tmp_path):

@@ -16,9 +16,10 @@ crank speed ramps linearly from ``rpm_start`` to ``rpm_end``; the crank angle
 (720 deg cycle, 0 at cylinder-1 TDC) is its integral from 0. The chassis force
 is ``F(t) = A(t) cos(2 theta(t) + phase) + A4 cos(4 theta(t) + phase4) + noise``
 with ``A = force_amplitude_n`` before ``on_at_s`` and ``A 10**(-reduction_db/20)``
-from then on (the ACM switched on); the 4th order is unchanged. The harmonic
-estimates are exact (amplitude ``A`` and ``phase`` of the force to cancel, in
-the phase convention of HarmonicEstimate.msg), and the first enabled coil
+from then on (the ACM switched on); the 4th order ``A4`` likewise with
+``order4_reduction_db`` (default 0: unchanged). The harmonic estimates are exact
+(amplitude ``A`` and ``phase`` of the force to cancel, in the phase convention of
+HarmonicEstimate.msg; the 4th order's too with ``estimate_order4``), and the first enabled coil
 command starts at the first block end at or after ``on_at_s``.
 """
 
@@ -71,7 +72,10 @@ class SynthSettings:
     rpm_end: float = 750.0
     force_amplitude_n: float = 60.0  # firing-order (2nd) force amplitude, ACM off [N]
     phase_rad: float = 0.7  # its phase, HarmonicEstimate convention [rad]
-    order4_amplitude_n: float = 6.0  # 4th-order force amplitude (not controlled) [N]
+    order4_amplitude_n: float = 6.0  # 4th-order force amplitude, ACM off [N]
+    order4_phase_rad: float = 1.1  # its phase, HarmonicEstimate convention [rad]
+    order4_reduction_db: float = 0.0  # 4th-order reduction when on (0: not controlled) [dB]
+    estimate_order4: bool = False  # /acm/harmonic estimates the 4th order too
     on_at_s: float | None = 10.0  # ACM switched on (None: never) [s]
     reduction_db: float = 20.0  # firing-order reduction when on [dB]
     noise_n: float = 0.5  # white force noise, standard deviation [N]
@@ -123,7 +127,10 @@ def _force(t_s: np.ndarray, cfg: SynthSettings, rng: np.random.Generator) -> np.
     amp = np.full_like(t_s, cfg.force_amplitude_n)
     if cfg.on_at_s is not None:
         amp[t_s >= cfg.on_at_s] *= 10 ** (-cfg.reduction_db / 20)
-    f = amp * np.cos(2 * theta + cfg.phase_rad) + cfg.order4_amplitude_n * np.cos(4 * theta + 1.1)
+    amp4 = np.full_like(t_s, cfg.order4_amplitude_n)
+    if cfg.on_at_s is not None:
+        amp4[t_s >= cfg.on_at_s] *= 10 ** (-cfg.order4_reduction_db / 20)
+    f = amp * np.cos(2 * theta + cfg.phase_rad) + amp4 * np.cos(4 * theta + cfg.order4_phase_rad)
     if cfg.noise_n > 0:
         f = f + rng.normal(0.0, cfg.noise_n, size=t_s.shape)
     return f
@@ -300,6 +307,7 @@ def write_synthetic_bag(
                 ),
             )
             f2 = 2 * w_end / (2 * math.pi)
+            n_orders = 2 if cfg.estimate_order4 else 1
             put(
                 '/acm/harmonic',
                 t_log,
@@ -312,13 +320,15 @@ def write_synthetic_bag(
                     engine_speed_rpm=w_end * 60 / (2 * math.pi),
                     load=0.25,
                     window_s=0.16,
-                    order=np.array([2.0]),
-                    frequency_hz=np.array([f2]),
-                    amplitude_n=np.array([cfg.force_amplitude_n]),
-                    phase_rad=np.array([cfg.phase_rad]),
-                    speed_amplitude_rad_s=np.array([1.0]),
-                    speed_phase_rad=np.array([0.0]),
-                    quality=np.array([1.0]),
+                    order=np.array([2.0, 4.0][:n_orders]),
+                    frequency_hz=np.array([f2, 2 * f2][:n_orders]),
+                    amplitude_n=np.array(
+                        [cfg.force_amplitude_n, cfg.order4_amplitude_n][:n_orders]
+                    ),
+                    phase_rad=np.array([cfg.phase_rad, cfg.order4_phase_rad][:n_orders]),
+                    speed_amplitude_rad_s=np.array([1.0, 0.1][:n_orders]),
+                    speed_phase_rad=np.array([0.0, 0.0][:n_orders]),
+                    quality=np.array([1.0, 1.0][:n_orders]),
                 ),
             )
             enable = on_ns is not None and e_ns >= on_ns

@@ -25,7 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    'CampbellAccumulator',
     'CrankSpeedTracker',
+    'CrossSpectrumAccumulator',
     'OrderFrame',
     'OrderTracker',
     'SpectrumAccumulator',
@@ -224,6 +226,162 @@ class SpectrumAccumulator:
         if not self.segments:
             return np.full(self._keep, np.nan)
         return np.sqrt(self._power / self.segments)
+
+
+class CampbellAccumulator:
+    """Amplitude spectra of consecutive frames with their crank speed: a Campbell diagram.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sample rate [Hz].
+    frame_s : float
+        Frame length [s] (resolution ``1 / frame_s`` Hz); frames overlap by half.
+    speed : callable
+        ``speed(t_ns) -> rpm`` for an array of times [ns] (the crank speed table).
+    max_frequency_hz : float
+        Keep bins up to this frequency [Hz].
+
+    Notes
+    -----
+    Each frame: Hann window, mean removed, peak-amplitude scaling ``2 |X(f)| / sum w``
+    (a sinusoid on a bin reads its amplitude), the crank speed at the frame's middle.
+    Samples are fed as blocks with their start time; a block that does not continue the
+    previous one starts the frames afresh. Memory: one row of ``max_frequency_hz *
+    frame_s`` numbers per frame.
+    """
+
+    def __init__(
+        self,
+        *,
+        rate_hz: float,
+        frame_s: float,
+        speed: Callable[[np.ndarray], np.ndarray],
+        max_frequency_hz: float,
+    ) -> None:
+        self.rate_hz = float(rate_hz)
+        self.n = max(16, round(frame_s * rate_hz))
+        self.hop = self.n // 2
+        self._w = np.hanning(self.n)
+        freqs = np.fft.rfftfreq(self.n, 1.0 / self.rate_hz)
+        self._keep = int(np.searchsorted(freqs, max_frequency_hz, side='right'))
+        self.frequencies_hz = freqs[: self._keep]
+        self._speed = speed
+        self._period_ns = 1e9 / self.rate_hz
+        self._rows: list[np.ndarray] = []
+        self._mid_ns: list[float] = []
+        self._buf = _Pieces()
+        self._head_ns = 0.0  # time of the buffer's first sample [ns]
+        self._next_ns: float | None = None  # start of a block that continues [ns]
+
+    def add(self, start_ns: int, samples: np.ndarray) -> None:
+        """One block of samples, the first at ``start_ns`` [ns]."""
+        x = np.asarray(samples, dtype=float)
+        if self._next_ns is None or abs(start_ns - self._next_ns) > 0.5 * self._period_ns:
+            self._buf.clear()
+            self._head_ns = float(start_ns)
+        self._next_ns = start_ns + x.size * self._period_ns
+        self._buf.append(x)
+        while self._buf.size >= self.n:
+            seg = self._buf.take(self.n, self.hop)
+            spec = np.fft.rfft(self._w * (seg - seg.mean()))[: self._keep]
+            self._rows.append(2.0 * np.abs(spec) / self._w.sum())
+            self._mid_ns.append(self._head_ns + 0.5 * (self.n - 1) * self._period_ns)
+            self._head_ns += self.hop * self._period_ns
+
+    @property
+    def mid_ns(self) -> np.ndarray:
+        """Middle of each frame [ns]."""
+        return np.asarray(self._mid_ns, dtype=float)
+
+    @property
+    def rpm(self) -> np.ndarray:
+        """Crank speed at the middle of each frame [rev/min]."""
+        t = self.mid_ns
+        return np.asarray(self._speed(t), dtype=float) if t.size else np.zeros(0)
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        """Amplitude spectra, one row per frame [unit of the signal]."""
+        if not self._rows:
+            return np.zeros((0, self._keep))
+        return np.vstack(self._rows)
+
+
+class CrossSpectrumAccumulator:
+    """Welch averages of an input's and an output's auto- and cross-spectra, fed in pieces.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sample rate of both signals, on one time grid [Hz].
+    segment_s : float
+        Segment length [s] (resolution ``1 / segment_s`` Hz).
+    max_frequency_hz : float
+        Keep bins up to this frequency [Hz].
+
+    Notes
+    -----
+    Hann window, 50 % overlap, mean removed per segment; ``S_xx = <|X|^2>``,
+    ``S_yy = <|Y|^2>``, ``S_xy = <conj(X) Y>`` over the segments. The H1 estimate of
+    the frequency response ``H1 = S_xy / S_xx`` is unbiased by noise on the output, and
+    the coherence ``|S_xy|^2 / (S_xx S_yy)`` (0..1) says how much of the output is the
+    input's linear response (Bendat & Piersol, Random Data, ch. 9). :meth:`break_` drops a
+    partial segment (a gap, a change of the ACM state).
+    """
+
+    def __init__(self, *, rate_hz: float, segment_s: float, max_frequency_hz: float) -> None:
+        self.rate_hz = float(rate_hz)
+        self.n = max(16, round(segment_s * rate_hz))
+        self.hop = self.n // 2
+        self._w = np.hanning(self.n)
+        freqs = np.fft.rfftfreq(self.n, 1.0 / self.rate_hz)
+        self._keep = int(np.searchsorted(freqs, max_frequency_hz, side='right'))
+        self.frequencies_hz = freqs[: self._keep]
+        self._sxx = np.zeros(self._keep)
+        self._syy = np.zeros(self._keep)
+        self._sxy = np.zeros(self._keep, dtype=complex)
+        self.segments = 0
+        self._x = _Pieces()
+        self._y = _Pieces()
+
+    def add(self, x: np.ndarray, y: np.ndarray) -> None:
+        """Append contiguous samples of the input ``x`` and the output ``y`` (same length)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if x.shape != y.shape:
+            raise ValueError(f'input and output pieces differ: {x.shape} and {y.shape}')
+        self._x.append(x)
+        self._y.append(y)
+        while self._x.size >= self.n:
+            a = self._x.take(self.n, self.hop)
+            b = self._y.take(self.n, self.hop)
+            fa = np.fft.rfft(self._w * (a - a.mean()))[: self._keep]
+            fb = np.fft.rfft(self._w * (b - b.mean()))[: self._keep]
+            self._sxx += np.abs(fa) ** 2
+            self._syy += np.abs(fb) ** 2
+            self._sxy += np.conj(fa) * fb
+            self.segments += 1
+
+    def break_(self) -> None:
+        """The next samples do not continue the previous ones."""
+        self._x.clear()
+        self._y.clear()
+
+    @property
+    def h1(self) -> np.ndarray:
+        """``S_xy / S_xx`` [output unit / input unit]; NaN without a segment or input."""
+        with np.errstate(divide='ignore', invalid='ignore'):
+            h = self._sxy / self._sxx
+        return np.where(self._sxx > 0, h, np.nan + 0j) if self.segments else h * np.nan
+
+    @property
+    def coherence(self) -> np.ndarray:
+        """``|S_xy|^2 / (S_xx S_yy)`` [1]; NaN without a segment or signal."""
+        den = self._sxx * self._syy
+        with np.errstate(divide='ignore', invalid='ignore'):
+            g = np.abs(self._sxy) ** 2 / den
+        return np.where(den > 0, np.minimum(g, 1.0), np.nan) if self.segments else g * np.nan
 
 
 @dataclass(frozen=True)

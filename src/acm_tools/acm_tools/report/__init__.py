@@ -3,9 +3,11 @@
 Usage::
 
     acm-report BAG [--out DIR] [--on-at S] [--settle S] [--frame-s S] [--long-frame-s S]
-               [--cylinders N]
+               [--cylinders N] [--namespace NS] [--topic TOPIC] [--baseline OFF_BAG]
 
-Writes into DIR (default ``<BAG>_report`` beside the bag):
+BAG is a rosbag2 folder (MCAP storage) or a plain ``.mcap`` file (Foxglove, ``mcap``
+tools, another recorder: its summary lists the topics). Writes into DIR (default
+``<BAG>_report`` beside the bag):
 
 ``force_time.png``
     The chassis force ``/lab/transmitted_force`` over time with the ACM off
@@ -17,6 +19,18 @@ Writes into DIR (default ``<BAG>_report`` beside the bag):
 ``order_vs_rpm.png``
     For a run-up (crank speed spanning 200 rpm or more): the firing-order cut
     and the overall level against rpm.
+``campbell.png``
+    For a run-up: the Campbell diagram, the force's amplitude spectrum (dB re
+    1 N, frames of 0.2 s overlapping by half, Hann, 5 Hz resolution, up to the 8th
+    order at the top speed) against the crank speed at each frame's middle, the
+    orders 0.5, 1, 2, 4 and 6 drawn on it and the switch-on marked.
+``frf.png``, ``frf.csv``
+    When the bag has ``/lab/engine_displacement`` (the exciter's or the engine's
+    motion at the mount): the measured frequency response from it to the chassis
+    force, ``|F / X|`` [N/m] as the H1 estimate with its coherence, ACM off and on
+    (Welch, 1 s Hann segments overlapping by half, the displacement interpolated
+    onto the force's samples), beside the datasheet model's ``|K_yx|`` (chassis
+    fixed); :mod:`acm_tools.report.frf`.
 ``harmonic_estimate.png``
     When the bag has ``/acm/harmonic``: estimated against measured amplitude
     and phase of the firing harmonic.
@@ -27,7 +41,11 @@ Writes into DIR (default ``<BAG>_report`` beside the bag):
     The numbers: firing-order and RMS reduction in dB, their median and worst
     1 s frame over the ACM-on part, the 1/3-octave table, the estimator's
     errors, and the per-frame values they come from (every figure with the
-    window it is over).
+    window it is over). ``estimated_orders``: every order ``/acm/harmonic``
+    estimates (the firing order and any other the estimator was given), each
+    tracked through the force as the firing order is, with its level off and
+    on, its reduction and its estimate's amplitude and phase error (ACM off);
+    ``summary.md`` tables them when there are several.
 
 Definitions (all computable from the bag alone; :mod:`acm_tools.orders`):
 ``t_on`` is ``--on-at`` seconds after the first force sample, or else the
@@ -69,7 +87,8 @@ Times in ``report.json`` and the summary (``*_window_*``, ``*_t_s``) are
 seconds after the first force sample, like ``--on-at`` and ``frames.csv``.
 
 The bag is read twice, streaming: first the small topics (crank speed,
-estimates, commands), then the force, frame by frame; memory does not grow
+estimates, commands), then the force, frame by frame (and a third time, force
+and displacement together, for the frequency response); memory does not grow
 with the bag beyond a few numbers per block. Outputs are written under a
 temporary name and renamed when all are complete.
 
@@ -85,6 +104,8 @@ passes
     The two streaming passes over the bag: small topics, then the force.
 bands
     1/3-octave band edges, band RMS from a Welch PSD, the table and goal.
+frf
+    Pass 3: the measured frequency response, displacement to force.
 analysis
     :func:`analyse_bag`: the passes, then the numbers step by step.
 plots, summary, output

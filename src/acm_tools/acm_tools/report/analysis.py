@@ -16,6 +16,7 @@ import numpy as np
 from acm_bag.replay import BagSource
 from acm_tools.orders import db, firing_order, wrap_rad
 from acm_tools.report.bands import band_goal, third_octave_table
+from acm_tools.report.frf import DISPLACEMENT_TOPIC, FRF_SEGMENT_S, FrfPass
 from acm_tools.report.model import BagReport, ReportSettings
 from acm_tools.report.passes import BagContext, ForcePass, SwitchOn, read_small_topics, switch_on
 
@@ -52,6 +53,11 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = _DEFAULT_SETTINGS
         switch = switch_on(ctx, cfg)
         force = ForcePass(ctx, cfg, switch)
         force.run(src)
+        frf = None
+        if DISPLACEMENT_TOPIC in src.topics:
+            src.require_type(DISPLACEMENT_TOPIC, 'acm_msgs/msg/SampledSignal')
+            frf = FrfPass(ctx.rate_hz, force.span, cfg.force_topic)
+            frf.run(src)
     frames = force.frames
     states = [switch.state(f.start_ns, f.end_ns) for f in frames]
     rep = _new_report(path, ctx, cfg, switch, frames, gaps=force.gaps)
@@ -60,7 +66,17 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = _DEFAULT_SETTINGS
     _third_octave(rep, force, ctx)
     band_goal(rep)
     _estimate_errors(rep, frames, states)
+    rep.estimated_orders = [
+        _order_row(k, t.frames, switch)
+        for k, t in sorted(force.order_trackers.items())
+        if k in ctx.refs
+    ]
     rep.curves = force.curves(has_estimate=ctx.ref is not None)
+    if frf is not None:
+        rep.curves['frf'] = frf.curves()
+        rep.frf_segment_s = FRF_SEGMENT_S
+        rep.frf_segments_off = rep.curves['frf']['off'][2]
+        rep.frf_segments_on = rep.curves['frf']['on'][2]
     rep.frames = list(zip(frames, states, strict=True))
     rep.long_frames = [(f, switch.state(f.start_ns, f.end_ns)) for f in force.long_frames]
     return rep
@@ -168,8 +184,29 @@ def _third_octave(rep: BagReport, force: ForcePass, ctx: BagContext) -> None:
         )
 
 
-def _estimate_errors(rep: BagReport, frames: list, states: list[str]) -> None:
-    """Estimated against measured firing harmonic over the ACM-off frames, into ``rep``."""
+def _order_row(order: float, frames: list, switch: SwitchOn) -> dict:
+    """One estimated order: its level off and on, the reduction, the estimate's errors."""
+    states = [switch.state(f.start_ns, f.end_ns) for f in frames]
+    row: dict = {'order': order}
+    for s in ('off', 'on'):
+        sel = [abs(f.order) for f, st in zip(frames, states, strict=True) if st == s]
+        row[f'frames_{s}'] = len(sel)
+        row[f'{s}_n'] = math.sqrt(float(np.mean(np.square(sel)))) if sel else None
+    row['reduction_db'] = (
+        db(row['off_n'] / max(row['on_n'], _AMPLITUDE_FLOOR_N))
+        if row['off_n'] is not None and row['on_n'] is not None
+        else None
+    )
+    n, amp_db, phase_deg, _ = _estimate_error(frames, states)
+    row['estimate_frames'] = n
+    row['estimate_amplitude_error_db'] = amp_db
+    row['estimate_phase_error_deg'] = phase_deg
+    return row
+
+
+def _estimate_error(frames: list, states: list[str]) -> tuple:
+    """Estimated against measured harmonic over the ACM-off frames: ``(frames, mean
+    amplitude error [dB], mean phase error [deg], RMS phase error [deg])``, Nones without."""
     est = [
         f
         for f, st in zip(frames, states, strict=True)
@@ -179,11 +216,17 @@ def _estimate_errors(rep: BagReport, frames: list, states: list[str]) -> None:
         and abs(f.measured) > 0
     ]
     if not est:
-        return
-    rep.estimate_frames = len(est)
-    rep.estimate_amplitude_error_db = float(
-        np.mean([db(abs(f.estimated) / abs(f.measured)) for f in est])
-    )
+        return 0, None, None, None
+    amp = float(np.mean([db(abs(f.estimated) / abs(f.measured)) for f in est]))
     err = np.degrees(wrap_rad([np.angle(f.estimated) - np.angle(f.measured) for f in est]))
-    rep.estimate_phase_error_deg = float(np.mean(err))
-    rep.estimate_phase_rms_deg = float(np.sqrt(np.mean(err**2)))
+    return len(est), amp, float(np.mean(err)), float(np.sqrt(np.mean(err**2)))
+
+
+def _estimate_errors(rep: BagReport, frames: list, states: list[str]) -> None:
+    """Estimated against measured firing harmonic over the ACM-off frames, into ``rep``."""
+    n, amp, phase, phase_rms = _estimate_error(frames, states)
+    if n:
+        rep.estimate_frames = n
+        rep.estimate_amplitude_error_db = amp
+        rep.estimate_phase_error_deg = phase
+        rep.estimate_phase_rms_deg = phase_rms

@@ -36,6 +36,9 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 OUTPUT_FILES = (
     'force_time.png',
     'force_spectrum.png',
+    'campbell.png',
+    'frf.png',
+    'frf.csv',
     'order_vs_rpm.png',
     'harmonic_estimate.png',
     'third_octave.png',
@@ -185,6 +188,16 @@ class BagReport:
     estimate_amplitude_error_db: float | None = None  # mean 20 log10(est / measured), ACM off
     estimate_phase_error_deg: float | None = None  # mean wrap(est - measured), ACM off
     estimate_phase_rms_deg: float | None = None
+    # Per order /acm/harmonic estimates (the firing order among them), dicts: order,
+    # frames_off, frames_on, off_n, on_n, reduction_db (ACM off against on, as the firing
+    # order's above), estimate_frames, estimate_amplitude_error_db, estimate_phase_error_deg
+    # (ACM off; None where a part is missing).
+    estimated_orders: list = field(default_factory=list)
+    # The measured frequency response /lab/engine_displacement -> force (frf.csv, frf.png):
+    # Welch segments per state (0: none), their length [s]; None without the displacement.
+    frf_segment_s: float | None = None
+    frf_segments_off: int = 0
+    frf_segments_on: int = 0
     late_or_gaps: int = 0
     # Windows of the figures above: [start, end] of their frames, s after the first force sample.
     off_window_s: list | None = None

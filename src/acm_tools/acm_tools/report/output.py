@@ -10,7 +10,7 @@ from pathlib import Path
 from acm_bag.errors import OutputExistsError
 from acm_tools.report.model import OUTPUT_FILES, BagReport
 from acm_tools.report.plots import plot_figures
-from acm_tools.report.summary import summary_md, write_frames_csv
+from acm_tools.report.summary import summary_md, write_frames_csv, write_frf_csv
 
 __all__ = ['write_report']
 
@@ -37,11 +37,12 @@ def write_report(rep: BagReport, out: os.PathLike | str) -> list[Path]:
     try:
         made = plot_figures(rep, tmp)
         write_frames_csv(rep, tmp / 'frames.csv')
+        tables = ['frames.csv', *(['frf.csv'] if write_frf_csv(rep, tmp / 'frf.csv') else [])]
         (tmp / 'report.json').write_text(
             json.dumps(rep.numbers(), indent=2) + '\n', encoding='utf-8'
         )
         (tmp / 'summary.md').write_text(summary_md(rep, made), encoding='utf-8')
-        files = [*made, 'frames.csv', 'report.json', 'summary.md']
+        files = [*made, *tables, 'report.json', 'summary.md']
         if not out.exists():
             os.rename(tmp, out)
         else:

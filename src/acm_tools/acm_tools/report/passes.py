@@ -10,7 +10,7 @@ memory does not grow with the bag beyond a few numbers per block.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -18,6 +18,7 @@ import numpy as np
 from acm_bag.errors import BagError, MissingTopicError
 from acm_bag.replay import BagSource
 from acm_tools.orders import (
+    CampbellAccumulator,
     CrankSpeedTracker,
     OrderTracker,
     SpectrumAccumulator,
@@ -36,6 +37,8 @@ from acm_tools.report.model import (
 __all__ = ['BagContext', 'Envelope', 'ForcePass', 'SwitchOn', 'read_small_topics', 'switch_on']
 
 _ENVELOPE_POINTS = 3000  # buckets of the min/max envelope of the time plot [1]
+_CAMPBELL_FRAME_S = 0.2  # frame of the Campbell diagram: 5 Hz resolution [s]
+_CAMPBELL_ORDERS = 8.0  # its frequency axis reaches this order at the top speed [1]
 _ZOOM_S = 0.25  # half width of the full-resolution zoom on the switch-on [s]
 
 
@@ -58,6 +61,9 @@ class BagContext:
     hardware: str | None = None
     #: The controller's configuration (its /diagnostics), None if not said.
     controller: str | None = None
+    #: Every order /acm/harmonic estimates: its reference rows as ``ref`` (the firing
+    #: order's is ``ref``).
+    refs: dict = field(default_factory=dict)
 
 
 def _check_topics(src: BagSource, force_topic: str) -> None:
@@ -87,7 +93,7 @@ class _SmallTopics:
         self.tracker: CrankSpeedTracker | None = None
         self.cas_t: list[int] = []
         self.cas_rpm: list[float] = []
-        self.h_rows: list[tuple] = []
+        self.h_rows: dict[float, list[tuple]] = {}  # per estimated order
         self.t_on_cmd: int | None = None
         self.hardware: str | None = None
         self.controller: str | None = None
@@ -121,29 +127,37 @@ class _SmallTopics:
     def _harmonic(self, m) -> None:
         if not m.valid:
             return
-        orders = np.asarray(m.order, dtype=float)
-        hit = np.flatnonzero(np.abs(orders - self.order) < 1e-6)
-        if not hit.size:
-            return
-        i = int(hit[0])
         t = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
-        self.h_rows.append(
-            (
-                t,
-                float(m.crank_angle_rad),
-                float(m.engine_speed_rad_s),
-                float(m.amplitude_n[i]),
-                float(m.phase_rad[i]),
-                float(m.engine_speed_rpm),
+        for i, k in enumerate(np.asarray(m.order, dtype=float)):
+            if i >= min(len(m.amplitude_n), len(m.phase_rad)):
+                break
+            key = self.order if abs(k - self.order) < 1e-6 else round(float(k), 6)
+            self.h_rows.setdefault(key, []).append(
+                (
+                    t,
+                    float(m.crank_angle_rad),
+                    float(m.engine_speed_rad_s),
+                    float(m.amplitude_n[i]),
+                    float(m.phase_rad[i]),
+                    float(m.engine_speed_rpm),
+                )
             )
-        )
 
-    def harmonic(self) -> np.ndarray | None:
-        """The harmonic rows sorted by time (stable), None without any."""
-        if not self.h_rows:
+    def harmonic(self, order: float | None = None) -> np.ndarray | None:
+        """The rows of ``order`` (default the firing order) sorted by time, None without."""
+        rows = self.h_rows.get(self.order if order is None else order)
+        if not rows:
             return None
-        h = np.array(self.h_rows, dtype=float)
+        h = np.array(rows, dtype=float)
         return h[np.argsort(h[:, 0], kind='stable')]
+
+    def references(self) -> dict:
+        """Per estimated order: ``(t_ns, angle_rad, speed_rad_s, amplitude_n, phase_rad)``."""
+        out = {}
+        for k in sorted(self.h_rows):
+            h = self.harmonic(k)
+            out[k] = (h[:, 0].astype(np.int64), h[:, 1], h[:, 2], h[:, 3], h[:, 4])
+        return out
 
 
 def _force_extent(src: BagSource, topic: str, first_force, last_force) -> tuple[int, int, float]:
@@ -187,7 +201,8 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
         small.add(msg.topic, src.decode(msg))
     start, end, rate = _force_extent(src, force, first_force, last_force)
     h = small.harmonic()
-    ref = None if h is None else (h[:, 0].astype(np.int64), h[:, 1], h[:, 2], h[:, 3], h[:, 4])
+    refs = small.references()
+    ref = refs.get(small.order)
     if small.cas_t:
         speed_t, speed_rpm = np.array(small.cas_t, np.int64), np.array(small.cas_rpm)
         source = 'engine/cas'
@@ -208,6 +223,7 @@ def read_small_topics(src: BagSource, cfg: ReportSettings) -> BagContext:
         rate,
         small.hardware,
         small.controller,
+        refs,
     )
 
 
@@ -334,6 +350,14 @@ class ForcePass:
         self.tracker = OrderTracker(
             rate_hz=ctx.rate_hz, frame_s=cfg.frame_s, speed=speed, order=order, reference=ctx.ref
         )
+        # Every other order the estimator published, tracked the same way.
+        self.order_trackers = {order: self.tracker} | {
+            k: OrderTracker(
+                rate_hz=ctx.rate_hz, frame_s=cfg.frame_s, speed=speed, order=k, reference=ref
+            )
+            for k, ref in ctx.refs.items()
+            if k != order
+        }
         # The long-run frames: the same per-frame measurement, a second frame length.
         self.long_tracker = (
             None
@@ -341,6 +365,13 @@ class ForcePass:
             else OrderTracker(
                 rate_hz=ctx.rate_hz, frame_s=cfg.long_frame_s, speed=speed, order=order
             )
+        )
+        top_hz = _CAMPBELL_ORDERS * float(np.max(ctx.speed_rpm)) / 60.0 + 20.0
+        self.campbell = CampbellAccumulator(
+            rate_hz=ctx.rate_hz,
+            frame_s=_CAMPBELL_FRAME_S,
+            speed=speed,
+            max_frequency_hz=min(top_hz, 0.5 * ctx.rate_hz),
         )
         self.span = switch.spans(ctx.force_start_ns, ctx.force_end_ns)
         self.spectra = _spectra(ctx, cfg, self.span, order)
@@ -380,7 +411,9 @@ class ForcePass:
                 acc.break_()
         self.expected = start_ns + x.size * self.period
         t = start_ns + np.arange(x.size) * self.period
-        self.tracker.add(start_ns, x)
+        for tracker in self.order_trackers.values():
+            tracker.add(start_ns, x)
+        self.campbell.add(start_ns, x)
         if self.long_tracker is not None:
             self.long_tracker.add(start_ns, x)
         self.env.add(t.astype(np.int64), x)
@@ -429,4 +462,10 @@ class ForcePass:
                 s: (a.frequencies_hz, a.amplitude, a.segments) for s, a in self.spectra.items()
             },
             'has_estimate': has_estimate,
+            'campbell': (
+                self.campbell.frequencies_hz,
+                self.campbell.rpm,
+                self.campbell.amplitude,
+                self.campbell.mid_ns,
+            ),
         }

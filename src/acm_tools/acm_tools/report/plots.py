@@ -1,7 +1,8 @@
 """The figures of ``acm-report`` (matplotlib, Agg), one function each.
 
 ``force_time.png`` and ``force_spectrum.png`` (the paper's Fig. 18 c and d),
-``order_vs_rpm.png`` for a run-up, ``harmonic_estimate.png`` when the bag has
+``order_vs_rpm.png`` and ``campbell.png`` for a run-up, ``frf.png`` when the bag has the
+engine-side displacement, ``harmonic_estimate.png`` when the bag has
 estimates, ``third_octave.png`` when there are band levels. Time axes are
 seconds after ``t_on`` (else after the first force sample).
 """
@@ -46,8 +47,12 @@ def plot_figures(rep: BagReport, out: Path) -> list[str]:
     made.append('force_spectrum.png')
     if _plot_order_vs_rpm(rep, out / 'order_vs_rpm.png', plt):
         made.append('order_vs_rpm.png')
+    if _plot_campbell(rep, out / 'campbell.png', plt):
+        made.append('campbell.png')
     if _plot_harmonic_estimate(rep, out / 'harmonic_estimate.png', plt):
         made.append('harmonic_estimate.png')
+    if _plot_frf(rep, out / 'frf.png', plt):
+        made.append('frf.png')
     if _plot_third_octave(rep, out / 'third_octave.png', plt):
         made.append('third_octave.png')
     return made
@@ -167,6 +172,76 @@ def _plot_order_vs_rpm(rep: BagReport, path: Path, plt) -> bool:
     )
     ax.grid(True, alpha=0.3)
     ax.legend()
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return True
+
+
+def _plot_campbell(rep: BagReport, path: Path, plt) -> bool:
+    """A run-up: the chassis force's spectrum against crank speed, the engine orders on it."""
+    freqs, rpm, amp, _ = rep.curves.get('campbell', (None, np.zeros(0), None, None))
+    if not (rep.run_up and rpm.size >= 2):
+        return False
+    order = np.argsort(rpm, kind='stable')  # (a run-down reads left to right too)
+    level = 20.0 * np.log10(np.maximum(amp[order], LEVEL_FLOOR_N))
+    top = float(np.max(level))
+    fig, ax = plt.subplots(figsize=(9, 6), constrained_layout=True)
+    mesh = ax.pcolormesh(
+        rpm[order], freqs, level.T, shading='nearest', cmap='viridis', vmin=top - 60.0, vmax=top
+    )
+    fig.colorbar(mesh, ax=ax, label='amplitude [dB re 1 N]')
+    r = np.array([float(np.min(rpm)), float(np.max(rpm))])
+    for k in (0.5, 1.0, 2.0, 4.0, 6.0):
+        ax.plot(r, k * r / 60.0, color='w', lw=0.6, ls='--')
+        ax.annotate(
+            f'{k:g}',
+            (r[1], k * r[1] / 60.0),
+            color='w',
+            fontsize=8,
+            xytext=(2, 0),
+            textcoords='offset points',
+        )
+    if rep.t_on_ns is not None:
+        mids = rep.curves['campbell'][3]
+        on = np.flatnonzero(mids >= rep.t_on_ns)
+        if on.size:
+            ax.axvline(float(rpm[on[0]]), color='r', lw=0.8, ls=':', label='ACM on')
+            ax.legend(loc='upper left')
+    ax.set(
+        xlabel='crank speed [rev/min]',
+        ylabel='frequency [Hz]',
+        ylim=(0.0, float(freqs[-1])),
+        title=f'Campbell diagram of {rep.force_topic} (0.2 s frames; orders dashed)',
+    )
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return True
+
+
+def _plot_frf(rep: BagReport, path: Path, plt) -> bool:
+    """The measured |F / X| per state with its coherence, the datasheet model beside it."""
+    frf = rep.curves.get('frf')
+    if frf is None or not (rep.frf_segments_off or rep.frf_segments_on):
+        return False
+    f = frf['frequencies_hz']
+    band = f >= 1.0
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), constrained_layout=True, sharex=True)
+    axes[0].semilogy(f[band], frf['model_n_per_m'][band], 'k--', lw=1.0, label='model |K_yx|')
+    for s in ('off', 'on'):
+        h, coh, segs = frf[s]
+        if segs:
+            label = f'ACM {s} ({segs} segments of {rep.frf_segment_s:g} s)'
+            axes[0].semilogy(f[band], np.abs(h[band]), color=_COLORS[s], lw=0.9, label=label)
+            axes[1].plot(f[band], coh[band], color=_COLORS[s], lw=0.9, label=f'ACM {s}')
+    axes[0].set(
+        ylabel='|F_y / X| [N/m]',
+        title='Measured frequency response, engine-side displacement to chassis force (H1)',
+    )
+    axes[0].legend()
+    axes[0].grid(True, which='both', alpha=0.3)
+    axes[1].set(xlabel='frequency [Hz]', ylabel='coherence [1]', ylim=(0.0, 1.05))
+    axes[1].grid(True, alpha=0.3)
+    axes[1].legend()
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)
     return True

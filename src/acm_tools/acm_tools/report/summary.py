@@ -87,6 +87,16 @@ def summary_md(rep: BagReport, figures: list[str]) -> str:
         lines += _third_octave_lines(rep)
     if rep.estimate_frames:
         lines += _estimate_lines(rep)
+    if len(rep.estimated_orders) > 1:
+        lines += _orders_lines(rep)
+    if rep.frf_segments_off or rep.frf_segments_on:
+        lines += [
+            'Measured frequency response /lab/engine_displacement -> chassis force (H1 and '
+            f'coherence, frf.png and frf.csv): {rep.frf_segments_off} segments ACM off, '
+            f"{rep.frf_segments_on} on, of {rep.frf_segment_s:g} s; the datasheet model's "
+            '|K_yx| beside them.',
+            '',
+        ]
     if rep.late_or_gaps:
         lines += [f'Note: {rep.late_or_gaps} gaps in the force samples.', '']
     lines += [
@@ -220,6 +230,45 @@ def _estimate_lines(rep: BagReport) -> list[str]:
         f'(RMS {fmt(rep.estimate_phase_rms_deg, ".1f", " deg")}).',
         '',
     ]
+
+
+def _orders_lines(rep: BagReport) -> list[str]:
+    """Every order the estimator published: levels, reduction, estimate errors."""
+    lines = [
+        'Every estimated order (/acm/harmonic): its level in the chassis force, ACM off and on '
+        f'({rep.frame_s:g} s frames), and the estimate against it with the ACM off:',
+        '',
+        '| order | off [N] | on [N] | reduction | estimate amplitude | estimate phase |',
+        '|---|---|---|---|---|---|',
+    ]
+    for r in rep.estimated_orders:
+        lines.append(
+            f'| {r["order"]:g} | {fmt(r["off_n"], ".3g")} | {fmt(r["on_n"], ".3g")} | '
+            f'{fmt(r["reduction_db"], ".1f", " dB")} | '
+            f'{fmt(r["estimate_amplitude_error_db"], "+.2f", " dB")} | '
+            f'{fmt(r["estimate_phase_error_deg"], "+.1f", " deg")} |'
+        )
+    return [*lines, '']
+
+
+def write_frf_csv(rep: BagReport, path: Path) -> bool:
+    """``frf.csv``: the measured frequency response per state and the model's; False
+    (nothing written) without a displacement in the bag."""
+    frf = rep.curves.get('frf')
+    if frf is None or not (rep.frf_segments_off or rep.frf_segments_on):
+        return False
+    cols = ['frequency_hz', 'model_abs_n_per_m']
+    data = [frf['frequencies_hz'], frf['model_n_per_m']]
+    for s in ('off', 'on'):
+        h, coh, segs = frf[s]
+        if segs:
+            cols += [f'{s}_abs_n_per_m', f'{s}_phase_deg', f'{s}_coherence']
+            data += [np.abs(h), np.degrees(np.angle(h)), coh]
+    with path.open('w', encoding='utf-8') as fh:
+        fh.write(','.join(cols) + '\n')
+        for row in zip(*data, strict=True):
+            fh.write(','.join(f'{v:.6g}' for v in row) + '\n')
+    return True
 
 
 def write_frames_csv(rep: BagReport, path: Path) -> None:

@@ -3,7 +3,7 @@
 <package format="3">
   <name>acm_bringup</name>
   <version>0.1.0</version>
-  <description>Launch files of the ACM graph: the idle closed loop on sim time and the vehicle-bag replay.</description>
+  <description>Launch files of the ACM graph (the idle closed loop on sim time, the vehicle-bag replay, two mounts, the nodes for a standard bag player) and viewer layouts (Foxglove, PlotJuggler).</description>
   <maintainer email="acm-maintainers@example.org">ACM maintainers</maintainer>
   <license>Apache-2.0</license>
 

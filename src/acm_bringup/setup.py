@@ -1,4 +1,4 @@
-"""ament_python setup of acm_bringup: launch files only, no Python package."""
+"""ament_python setup of acm_bringup: launch files and viewer layouts, no Python package."""
 
 from glob import glob
 
@@ -14,6 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', glob('launch/*.launch.xml')),
+        ('share/' + package_name + '/layouts', glob('layouts/*')),
     ],
     install_requires=['setuptools'],
     extras_require={'test': ['pytest']},  # colcon test runs pytest (pytest.ini)
@@ -21,8 +22,9 @@ setup(
     maintainer='ACM maintainers',
     maintainer_email='acm-maintainers@example.org',
     description=(
-        'Launch files of the ACM graph: the idle closed loop on sim time and the '
-        'vehicle-bag replay.'
+        'Launch files of the ACM graph (the idle closed loop on sim time, the vehicle-bag '
+        'replay, two mounts, the nodes for a standard bag player) and viewer layouts '
+        '(Foxglove, PlotJuggler).'
     ),
     license='Apache-2.0',
 )

@@ -21,7 +21,9 @@ from pathlib import Path
 import pytest
 import yaml
 
+from acm_bag.replay import BagSource
 from acm_tools.launch_files import Workspace, check, find_launch_file
+from helpers.layouts import layout_problems
 from helpers.procs import node_argv, ros_environment
 
 pytestmark = pytest.mark.ros
@@ -32,6 +34,7 @@ GIVEN = {
     'idle_closed_loop.launch.xml': {},
     'vehicle_bag_replay.launch.xml': {'bag': str(TOP / 'bags' / 'vehicle_idle_d')},
     'two_mounts.launch.xml': {},
+    'bag_play_graph.launch.xml': {},
 }
 CASES = [
     (file, node.full_name)
@@ -113,6 +116,10 @@ def test_the_idle_launch_runs_the_closed_loop_to_its_end_and_records_it(ros_doma
     )
     # The ideal plant at idle: the ACM takes the firing order down by well over 20 dB.
     assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']
+    # The shipped viewer layouts find every topic and field they plot in the recorded bag.
+    with BagSource(tmp_path / 'run') as bag:
+        topics = {t: v.msgtype for t, v in bag.topics.items()}
+        assert layout_problems(topics, bag.typestore.fielddefs) == []
 
 
 def test_the_replay_launch_plays_a_vehicle_bag_through_the_graph_and_records_it(

@@ -344,6 +344,65 @@ def test_the_time_source_drops_only_the_dead_not_a_participant_that_waits_for_it
     assert source.verdict(end(6), since, t) == []
 
 
+def test_the_time_source_takes_back_a_resumed_participant_that_lags_and_waits_for_it():
+    """A controller stopped for a while, then slower than the graph without it: the time
+    source takes it back with its first report after the drop (up to MAX_DUE_BLOCKS behind),
+    so the graph waits for it and it catches up; a late report of the block it was dropped
+    at does not."""
+    src = Ledger('/engine', outputs=['/disp'], inputs={}, now=0.0)
+    source = SourceLedger(
+        src,
+        participants=['/mount_sim', '/controller'],
+        block_timeout_s=TIMEOUT_S,
+        drop_after_misses=3,
+    )
+    t = 0.0
+    for k in range(1, 6):
+        src.at_block(end(k))
+        for p in source.participants:
+            report(src, p, k, t)
+        assert source.verdict(end(k), t, t) == []
+        t += 0.01
+    # SIGSTOP at block 6: silent, dropped once the silence is long enough.
+    src.at_block(end(6))
+    since = t
+    while (late := source.verdict(end(6), since, t)) is None:
+        src.awake(t, catch_up=False)
+        hello(src, '/mount_sim', t)
+        t += 0.01
+    assert late == ['/mount_sim', '/controller']  # (mount_sim waits for it, and beats)
+    assert src.upstream['/controller'].dropped and not src.upstream['/mount_sim'].dropped
+    report(src, '/mount_sim', 6, t)
+    for k in range(7, 40):  # the graph runs on without it
+        src.at_block(end(k))
+        report(src, '/mount_sim', k, t)
+        assert source.verdict(end(k), t, t) == []
+        t += 0.005
+    # SIGCONT: a late report of the block it was stopped at brings nothing back.
+    report(src, '/controller', 6, t)
+    assert src.upstream['/controller'].dropped
+    # It computes the newest block it has (skip_stale), 2 behind the source: taken back.
+    report(src, '/controller', 37, t)
+    assert not src.upstream['/controller'].dropped
+    src.at_block(end(40))
+    report(src, '/mount_sim', 40, t)
+    assert source.pending(end(40)) == ['/controller']  # waited for again: the pace is its
+    assert source.verdict(end(40), t, t + 0.1) is None
+    # Three blocks or more behind is not following yet.
+    src2 = Ledger('/engine', outputs=['/disp'], inputs={}, now=0.0)
+    s2 = SourceLedger(src2, participants=['/c'], block_timeout_s=TIMEOUT_S, drop_after_misses=1)
+    src2.at_block(end(1))
+    report(src2, '/c', 1, 0.0)
+    src2.at_block(end(2))
+    assert s2.verdict(end(2), 0.0, 10.0) == ['/c'] and src2.upstream['/c'].dropped
+    for k in range(3, 20):
+        src2.at_block(end(k))
+    report(src2, '/c', 16, 10.0)
+    assert src2.upstream['/c'].dropped
+    report(src2, '/c', 17, 10.0)
+    assert not src2.upstream['/c'].dropped
+
+
 def test_the_time_source_waits_the_timeout_for_an_alive_participant_and_never_drops_it():
     src = Ledger('/engine', outputs=['/disp'], inputs={}, now=0.0)
     source = SourceLedger(

@@ -39,7 +39,12 @@ diagram):
   takes part again with its first report of a block that is recent enough (the node's
   current block, less ``rejoin_slack_blocks``). The time source drops only the dead: a
   participant it hears is alive and waits in turn for somebody else, so it is waited
-  for (up to the timeout per block) and never dropped.
+  for (up to the timeout per block) and never dropped. It takes a dropped node back
+  with its first report of a block after the one it was dropped at, up to
+  :data:`MAX_DUE_BLOCKS` behind: waited for again, the node sets the graph's pace and
+  catches up. Left to itself, a resumed node slower than the graph that no longer waits
+  for it (a loaded machine) can stay behind for good: a controller resumed after a 4 s
+  stop had no current at the coils at the end of a 20 s run.
 * **Behind the graph.** A node whose upstream has reported a block more than
   :data:`MAX_DUE_BLOCKS` past the one it computes was left behind (it was stopped and
   dropped): what it is short of was published while it was away and has left the DDS
@@ -113,6 +118,7 @@ class UpstreamRecord:
     topics: tuple[str, ...] = ()
     misses: int = 0
     dropped: bool = False
+    dropped_at_ns: int | None = None  # the block end it was dropped at (the time source's)
     heard: float = -1.0  # monotonic time of its latest BlockDone or hello [s]
 
     def add(self, block_end_ns: int, counts: dict[str, int]) -> None:
@@ -185,6 +191,11 @@ class Ledger:
         #: take part again: 1 for participants (a lagged input is a block behind), 0 for
         #: the time source (a late report of the dropped block itself proves nothing).
         self.rejoin_slack_blocks = 1
+        #: The time source's: a dropped node that reports a block after the one it was
+        #: dropped at, at most this many blocks behind, takes part again (None: no such
+        #: rule). Waited for again, it sets the graph's pace and catches up; see
+        #: SourceLedger.
+        self.rejoin_after_drop_blocks: int | None = None
         self.last_sent = -1.0  # this node's latest report or beat [s]
         self.last_awake = now  # this node's loop ran last [s]
         self.resumed_at = now  # ... and came back from time away [s]
@@ -224,8 +235,17 @@ class Ledger:
             rec.misses = 0
             here = self.current_end_ns
             slack = self.rejoin_slack_blocks * self.block_hint_ns
+            after = self.rejoin_after_drop_blocks
             if here is None or block_end_ns >= here - slack:
                 rec.dropped = False  # (a node still catching up stays dropped)
+            elif (
+                rec.dropped
+                and after is not None
+                and rec.dropped_at_ns is not None
+                and block_end_ns > rec.dropped_at_ns
+                and block_end_ns >= here - after * self.block_hint_ns
+            ):
+                rec.dropped = False  # (back and following: it sets the pace again)
         return True
 
     def at_block(self, block_end_ns: int) -> None:
@@ -564,6 +584,7 @@ class SourceLedger:
     ) -> None:
         self.ledger = ledger
         ledger.rejoin_slack_blocks = 0
+        ledger.rejoin_after_drop_blocks = MAX_DUE_BLOCKS
         self.participants = tuple(participants)
         self.block_timeout_s = block_timeout_s
         self.drop_after_misses = drop_after_misses
@@ -607,6 +628,7 @@ class SourceLedger:
             rec.misses += 1
             if p in dead or rec.misses >= self.drop_after_misses:
                 rec.dropped = True
+                rec.dropped_at_ns = block_end_ns
         return waiting
 
 

@@ -111,8 +111,11 @@ def test_the_idle_launch_runs_the_closed_loop_to_its_end_and_records_it(ros_doma
         tmp_path,
         'idle_closed_loop.launch.xml',
         f'bag:={tmp_path / "run"}',
-        'duration_s:=3.0',
-        'enable_at_s:=1.0',
+        # (mount_sim builds its lab outputs only once a reader has matched: on a loaded
+        # machine the recorder's lab force began at 0.85 s of sim time once, which left
+        # no whole ACM-off frame before a switch-on at 1 s)
+        'duration_s:=4.0',
+        'enable_at_s:=2.0',
     )
     # The ideal plant at idle: the ACM takes the firing order down by well over 20 dB.
     assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']

@@ -169,6 +169,24 @@ class _Pieces:
         return out
 
 
+def _hann_segments(
+    rate_hz: float, segment_s: float, max_frequency_hz: float | None
+) -> tuple[int, np.ndarray, int, np.ndarray]:
+    """Segment length, Hann window, bins kept and their frequencies of a spectral estimate.
+
+    ``n = segment_s * rate_hz`` samples (at least 16), the bins up to ``max_frequency_hz``
+    (all without it); the accumulators step by half a segment.
+    """
+    n = max(16, round(segment_s * rate_hz))
+    freqs = np.fft.rfftfreq(n, 1.0 / rate_hz)
+    keep = (
+        freqs.size
+        if max_frequency_hz is None
+        else int(np.searchsorted(freqs, max_frequency_hz, side='right'))
+    )
+    return n, np.hanning(n), keep, freqs[:keep]
+
+
 class SpectrumAccumulator:
     """Welch average of the amplitude spectrum of a signal fed in pieces.
 
@@ -193,16 +211,10 @@ class SpectrumAccumulator:
         self, *, rate_hz: float, segment_s: float, max_frequency_hz: float | None = None
     ) -> None:
         self.rate_hz = float(rate_hz)
-        self.n = max(16, round(segment_s * rate_hz))
-        self.hop = self.n // 2
-        self._w = np.hanning(self.n)
-        freqs = np.fft.rfftfreq(self.n, 1.0 / self.rate_hz)
-        self._keep = (
-            freqs.size
-            if max_frequency_hz is None
-            else int(np.searchsorted(freqs, max_frequency_hz, side='right'))
+        self.n, self._w, self._keep, self.frequencies_hz = _hann_segments(
+            self.rate_hz, segment_s, max_frequency_hz
         )
-        self.frequencies_hz = freqs[: self._keep]
+        self.hop = self.n // 2
         self._power = np.zeros(self._keep)
         self.segments = 0
         self._buf = _Pieces()
@@ -260,12 +272,10 @@ class CampbellAccumulator:
         max_frequency_hz: float,
     ) -> None:
         self.rate_hz = float(rate_hz)
-        self.n = max(16, round(frame_s * rate_hz))
+        self.n, self._w, self._keep, self.frequencies_hz = _hann_segments(
+            self.rate_hz, frame_s, max_frequency_hz
+        )
         self.hop = self.n // 2
-        self._w = np.hanning(self.n)
-        freqs = np.fft.rfftfreq(self.n, 1.0 / self.rate_hz)
-        self._keep = int(np.searchsorted(freqs, max_frequency_hz, side='right'))
-        self.frequencies_hz = freqs[: self._keep]
         self._speed = speed
         self._period_ns = 1e9 / self.rate_hz
         self._rows: list[np.ndarray] = []
@@ -332,12 +342,10 @@ class CrossSpectrumAccumulator:
 
     def __init__(self, *, rate_hz: float, segment_s: float, max_frequency_hz: float) -> None:
         self.rate_hz = float(rate_hz)
-        self.n = max(16, round(segment_s * rate_hz))
+        self.n, self._w, self._keep, self.frequencies_hz = _hann_segments(
+            self.rate_hz, segment_s, max_frequency_hz
+        )
         self.hop = self.n // 2
-        self._w = np.hanning(self.n)
-        freqs = np.fft.rfftfreq(self.n, 1.0 / self.rate_hz)
-        self._keep = int(np.searchsorted(freqs, max_frequency_hz, side='right'))
-        self.frequencies_hz = freqs[: self._keep]
         self._sxx = np.zeros(self._keep)
         self._syy = np.zeros(self._keep)
         self._sxy = np.zeros(self._keep, dtype=complex)

@@ -55,7 +55,7 @@ def test_the_nodes_of_a_killed_tool_do_not_stay_on_the_domain(tmp_path, ros_doma
 
 
 def test_a_node_listens_on_the_loopback_interface_only(spawn):
-    # env.sh's Fast DDS profile: UDP on 127.0.0.1 and shared memory; no socket on the
+    # env.sh's Fast DDS profile: UDP on 127.0.0.1 only; no socket on the
     # machine's external addresses or on 0.0.0.0 (the multicast group of discovery
     # is joined on loopback).
     from helpers.procs import node_argv

@@ -236,7 +236,7 @@ def test_a_killed_peer_is_taken_for_dead_after_its_silence_and_not_waited_for_ag
 
 def test_a_message_lost_after_its_report_is_absorbed_once_its_publisher_is_silent():
     # The controller reported block 10 (the report reached this node), then its command of
-    # block 10 was lost (killed: a shared-memory sample dies with its writer; or it is
+    # block 10 was lost (killed: a sample not yet delivered dies with its writer; or it is
     # idle and the sample left the history while this node was stopped).
     led, gate, t = killed_controller_graph()
     report(led, '/controller', 10, t, coil=10)

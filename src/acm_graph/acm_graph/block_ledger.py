@@ -22,8 +22,8 @@ diagram):
 * **Silence.** A node that waits for its inputs beats (a hello) every :data:`BEAT_S`, so a
   node waited for that has sent nothing for :data:`SILENT_S` of this node's own awake
   time is dead or stopped. A count shortfall whose publishers have all been silent that
-  long is a lost message (a shared-memory sample dies with a writer killed after its
-  report), absorbed without a miss; nobody is taken for dead for it (an idle publisher,
+  long is a lost message (a sample not yet delivered dies with a writer killed after
+  its report), absorbed without a miss; nobody is taken for dead for it (an idle publisher,
   nothing due, is silent too).
   Time this node itself was away (stopped, starved: its own loop late by
   :data:`STALLED_S` or more) does not count as anybody's silence, and after a stop of
@@ -531,7 +531,7 @@ class GateLedger:
         if counts_only:
             # Every report is in and messages are short: once every publisher of the
             # short topics has been silent for SILENT_S, the messages are lost (a
-            # shared-memory sample dies with a writer killed after its report; one sent
+            # sample not yet delivered dies with a writer killed after its report; one sent
             # while this node was stopped left the history), not late: absorbed, no miss,
             # nobody taken for dead (an idle publisher is silent too).
             short = {

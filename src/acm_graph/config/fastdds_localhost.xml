@@ -1,10 +1,23 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
   Fast DDS profile of the ACM graph on one machine: UDP on the loopback
-  interface only (no socket on the machine's external addresses) and shared
-  memory between the local processes. env.sh makes it the default
-  (FASTRTPS_DEFAULT_PROFILES_FILE) unless ACM_DDS_LOCALHOST=0; for a graph over
-  several machines see docs/setup.md ("Network and security").
+  interface only (no socket on the machine's external addresses). env.sh makes
+  it the default (FASTRTPS_DEFAULT_PROFILES_FILE) unless ACM_DDS_LOCALHOST=0;
+  for a graph over several machines see docs/setup.md ("Network and security").
+
+  No shared-memory transport (issue 29). Fast DDS's shared memory hands a sample
+  to a reader process through a port guarded by a mutex in the shared segment: a
+  reader stopped (SIGSTOP, a debugger, a starved process) while its listener
+  holds that mutex blocks every writer that sends to it until it runs again. In
+  the graph, mount_sim's synchronous publish to a stopped controller waited the
+  whole stop, and with it the graph: 4 of 225 stops of 0.3 s caught mount_sim's
+  main thread in boost::interprocess_mutex::lock under SharedMemManager::
+  Port::try_push (py-spy, a controller stopped and continued once a second over
+  a 60 s run). Its listener health check also held every partner of a killed
+  process for about a second. Over UDP a stopped or killed reader holds nobody:
+  the kernel drops what its full socket buffer cannot take, and the reliable
+  protocol resends. The sockets get 4 MiB buffers (the kernel's rmem_max and
+  wmem_max bound what it grants) for the large samples of a 20 kHz block.
 
   Memory given back (issue 29). rmw_fastrtps gives every reader and writer the
   history memory policy PREALLOCATED_WITH_REALLOC: a payload buffer grows to the
@@ -35,20 +48,17 @@
     <transport_descriptor>
       <transport_id>acm_loopback_udp</transport_id>
       <type>UDPv4</type>
+      <sendBufferSize>4194304</sendBufferSize>
+      <receiveBufferSize>4194304</receiveBufferSize>
       <interfaceWhiteList>
         <address>127.0.0.1</address>
       </interfaceWhiteList>
-    </transport_descriptor>
-    <transport_descriptor>
-      <transport_id>acm_shm</transport_id>
-      <type>SHM</type>
     </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="acm_localhost" is_default_profile="true">
     <rtps>
       <userTransports>
         <transport_id>acm_loopback_udp</transport_id>
-        <transport_id>acm_shm</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
       <builtin>

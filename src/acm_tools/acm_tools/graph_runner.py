@@ -112,7 +112,7 @@ def die_with_parent() -> None:
 
 
 LOCALHOST_PROFILE = 'fastdds_localhost.xml'
-"""The Fast DDS profile env.sh sets (src/acm_graph/config): UDP on loopback and shared memory."""
+"""The Fast DDS profile env.sh sets (src/acm_graph/config): UDP on loopback only."""
 
 
 def keep_dds_local(env: dict[str, str]) -> None:

@@ -138,35 +138,38 @@ def test_the_replay_launch_plays_a_vehicle_bag_through_the_graph_and_records_it(
     assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']
 
 
-def test_the_two_mount_launch_cancels_both_mounts_of_one_engine(ros_domain, tmp_path):
-    rep = _launch_and_report(
-        tmp_path,
-        'two_mounts.launch.xml',
-        f'bag:={tmp_path / "run"}',
-        'duration_s:=3.0',
-        'enable_at_s:=1.0',
-        namespace='/front',
-    )
-    assert rep['order_reduction_db'] > 20.0, rep['order_reduction_db']
-    report = TOP / 'install' / 'acm_tools' / 'lib' / 'acm_tools' / 'acm-report'
-    out = tmp_path / 'rear'
-    rr = subprocess.run(
+def test_the_two_mount_demo_cancels_both_mounts_of_one_engine(ros_domain, tmp_path):
+    # acm-demo's two-mount scenario runs two_mounts.launch.xml through acm-launch, then
+    # reports each mount from the one bag.
+    demo = TOP / 'install' / 'acm_tools' / 'lib' / 'acm_tools' / 'acm-demo'
+    out = tmp_path / 'demo'
+    r = subprocess.run(
         [
             sys.executable,
-            str(report),
-            str(tmp_path / 'run'),
+            str(demo),
+            '--scenario',
+            'two_mounts',
+            '--duration',
+            '3',
+            '--on-at',
+            '1',
             '--out',
             str(out),
-            '--namespace',
-            '/rear',
         ],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=300,
+        env=ros_environment(),
     )
-    assert rr.returncode == 0, rr.stdout + rr.stderr
-    rear = json.loads((out / 'report.json').read_text())
+    logs = '\n'.join(
+        f'--- {p.name}\n{p.read_text()[-1500:]}' for p in (out / 'logs').glob('*.log')
+    )
+    assert r.returncode == 0, r.stdout + r.stderr + logs
+    assert 'ended the launch' in r.stdout, r.stdout
+    front = json.loads((out / 'report_front' / 'report.json').read_text())
+    rear = json.loads((out / 'report_rear' / 'report.json').read_text())
+    assert front['order_reduction_db'] > 20.0, front['order_reduction_db']
     # The rear mount moves -0.857 times the front one: its force is that much smaller ...
-    assert rear['order_off_n'] == pytest.approx(0.857 * rep['order_off_n'], rel=0.05)
+    assert rear['order_off_n'] == pytest.approx(0.857 * front['order_off_n'], rel=0.05)
     # ... and its ACM cancels it as well.
     assert rear['order_reduction_db'] > 20.0, rear['order_reduction_db']

@@ -44,3 +44,22 @@ def test_bad_values_are_refused_with_one_line(argv, says, capsys, tmp_path):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err
     assert not (tmp_path / 'out').exists()
+
+
+@pytest.mark.parametrize(
+    'argv',
+    [
+        ['--unit', '3'],
+        ['--temperature', '-20'],
+        ['--no-eol'],
+        ['--no-runner-sensing'],
+        ['--baseline'],
+        ['--bag-clock', 'wall'],
+    ],
+)
+def test_the_two_mount_scenario_refuses_the_idle_scenarios_options(argv, capsys, tmp_path):
+    rc = demo.main(['--scenario', 'two_mounts', *argv, '--out', str(tmp_path / 'out')])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f'{argv[0]} goes with --scenario idle only' in err[0], err
+    assert not (tmp_path / 'out').exists()

@@ -16,6 +16,11 @@ as production would: calibrated first on the end-of-line rig (:mod:`acm_tools.eo
 ``calibration_file``), with the ambient as the ECU's temperature input (``--no-eol``: the
 controller on the datasheet alone). ``--supply`` sets the amplifier's supply once, for
 mount_sim, the controller and the rig.
+
+``--scenario two_mounts`` runs one engine with two ACMs (a front mount under ``/front``,
+a rear one under ``/rear``, each with its own mount_sim, estimator and controller) from the
+launch file ``acm_bringup/launch/two_mounts.launch.xml`` through ``acm-launch``, into one bag
+(``OUT/two_mounts``), and reports each mount (``OUT/report_front``, ``OUT/report_rear``).
 """
 
 from __future__ import annotations
@@ -29,13 +34,33 @@ from pathlib import Path
 
 from acm_tools.graph_runner import GraphRunner, executable_path
 
-__all__ = ['main']
+__all__ = ['SCENARIOS', 'main']
+
+#: What ``--scenario`` runs.
+SCENARIOS = ('idle', 'two_mounts')
+
+#: Options of the idle scenario that the two-mount launch file does not take.
+_IDLE_ONLY = {
+    'unit': ('--unit', -1),
+    'temperature': ('--temperature', 23.0),
+    'no_eol': ('--no-eol', False),
+    'no_runner_sensing': ('--no-runner-sensing', False),
+    'baseline': ('--baseline', False),
+    'bag_clock': ('--bag-clock', 'sim'),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acm-demo`` console script."""
     p = argparse.ArgumentParser(prog='acm-demo', description=__doc__.splitlines()[0])
     p.add_argument('--out', default='out/demo', help='output folder (default: out/demo)')
+    p.add_argument(
+        '--scenario',
+        default='idle',
+        choices=SCENARIOS,
+        help='idle: one ACM at idle in D (default); two_mounts: one engine, a front and a rear '
+        'ACM, each in its namespace (the launch file two_mounts.launch.xml)',
+    )
     p.add_argument('--duration', type=float, default=6.0, help='sim time to run [s]')
     p.add_argument('--on-at', type=float, default=3.0, help='sim time the ACM is enabled [s]')
     p.add_argument(
@@ -118,6 +143,18 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     out = Path(args.out)
+    if args.scenario == 'two_mounts':
+        given = [
+            flag for key, (flag, default) in _IDLE_ONLY.items() if getattr(args, key) != default
+        ]
+        if given:
+            print(
+                f'acm-demo: {given[0]} goes with --scenario idle only (two_mounts runs the '
+                'datasheet unit on both mounts, from its launch file)',
+                file=sys.stderr,
+            )
+            return 2
+        return _two_mounts(args, out)
     bag = out / 'idle_closed_loop'
     out.mkdir(parents=True, exist_ok=True)
     hardware = (
@@ -162,6 +199,59 @@ def main(argv: list[str] | None = None) -> int:
         check=False,
     )
     return r.returncode
+
+
+def _two_mounts(args: argparse.Namespace, out: Path) -> int:
+    """The two-mount car from its launch file, then a report of each mount."""
+    bag = out / 'two_mounts'
+    if bag.exists():
+        shutil.rmtree(bag)
+    out.mkdir(parents=True, exist_ok=True)
+    print(
+        f'acm-demo: one engine at idle in D, a front and a rear ACM ({args.mode}), off until '
+        f'{args.on_at:g} s then on, {args.duration:g} s of sim time, {args.supply:g} V; logs '
+        f'in {out / "logs"}',
+        flush=True,
+    )
+    launch = subprocess.run(
+        [
+            sys.executable,
+            str(executable_path('acm_tools', 'acm-launch')),
+            'acm_bringup',
+            'two_mounts.launch.xml',
+            f'bag:={bag}',
+            f'duration_s:={args.duration}',
+            f'enable_at_s:={args.on_at}',
+            f'mode:={args.mode}',
+            f'supply_voltage_v:={args.supply}',
+            '--logs',
+            str(out / 'logs'),
+        ],
+        check=False,
+    )
+    if launch.returncode != 0:
+        print(f'acm-demo: the two-mount launch failed; see {out / "logs"}', file=sys.stderr)
+        return 1
+    report = executable_path('acm_tools', 'acm-report')
+    for ns in ('/front', '/rear'):
+        print(f'acm-demo: the {ns[1:]} mount ({ns})', flush=True)
+        r = subprocess.run(
+            [
+                sys.executable,
+                str(report),
+                str(bag),
+                '--out',
+                str(out / f'report_{ns[1:]}'),
+                '--on-at',
+                f'{args.on_at}',
+                '--namespace',
+                ns,
+            ],
+            check=False,
+        )
+        if r.returncode != 0:
+            return r.returncode
+    return 0
 
 
 def _calibrate(args: argparse.Namespace, path: Path) -> None:

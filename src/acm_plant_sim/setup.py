@@ -29,6 +29,7 @@ setup(
     entry_points={
         'console_scripts': [
             'engine_sim=acm_plant_sim.engine_node:main',
+            'exciter_sim=acm_plant_sim.exciter_node:main',
             'mount_sim=acm_plant_sim.mount_node:main',
         ],
     },

@@ -151,3 +151,27 @@ def test_a_bag_without_the_displacement_has_no_frequency_response(tmp_path):
     report.write_report(rep, out)
     assert not (out / 'frf.csv').exists() and not (out / 'frf.png').exists()
     assert 'Measured frequency response' not in (out / 'summary.md').read_text()
+
+
+def test_the_stiffness_is_read_at_the_peaks_both_states_share():
+    from acm_tools.report.frf import stiffness_at_peaks
+
+    f = np.arange(0.0, 11.0)
+    sxx = np.full(f.size, 1e-6)
+    sxx[[3, 7]] = 1.0  # the exciter's two steps
+    sxx[2] = sxx[4] = 0.25  # (a Hann window's leakage: not peaks)
+    h_off = np.full(f.size, 2.0e5 + 0j)
+    h_on = h_off * 0.1
+    coh = np.ones(f.size)
+    curves = {
+        'frequencies_hz': f,
+        'off': (h_off, coh, 4),
+        'on': (h_on, coh, 4),
+        'sxx': {'off': sxx, 'on': np.where(f == 7, 1e-5, sxx)},  # 7 Hz not excited when on
+    }
+    rows = stiffness_at_peaks(curves)
+    assert [r['frequency_hz'] for r in rows] == [3.0]
+    assert rows[0]['ratio'] == pytest.approx(0.1)
+    assert rows[0]['off_n_per_m'] == pytest.approx(2.0e5)
+    # a state without segments: nothing to compare
+    assert stiffness_at_peaks({**curves, 'on': (h_on, coh, 0)}) == []

@@ -63,3 +63,14 @@ def test_the_two_mount_scenario_refuses_the_idle_scenarios_options(argv, capsys,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f'{argv[0]} goes with --scenario idle only' in err[0], err
     assert not (tmp_path / 'out').exists()
+
+
+@pytest.mark.parametrize(
+    'argv', [['--duration', '10'], ['--on-at', '2'], ['--unit', '1'], ['--baseline']]
+)
+def test_the_exciter_scenario_runs_its_own_program(argv, capsys, tmp_path):
+    rc = demo.main(['--scenario', 'exciter', *argv, '--out', str(tmp_path / 'out')])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f'{argv[0]} does not go with --scenario exciter' in err[0], err
+    assert not (tmp_path / 'out').exists()

@@ -158,3 +158,19 @@ def test_a_participant_outside_the_two_mount_namespaces_is_refused(tmp_path):
     bad.write_text(text.replace("'rear/estimator'", "'rear/estimater'"))
     with pytest.raises(LaunchFileError, match=r"waits for participant 'rear/estimater'"):
         check(bad, {}, WS)
+
+
+def test_the_exciter_launch_runs_the_rig_as_the_time_source_and_switches_at_its_sweep():
+    from acm_plant_sim.core.exciter import ExciterProgram, ExciterSettings
+
+    nodes = {n.name: n for n in check(_installed('exciter.launch.xml'), {}, WS)}
+    assert list(nodes) == ['record', 'mount_sim', 'controller', 'exciter_sim']  # no estimator
+    assert [n for n, v in nodes.items() if v.shutdown_on_exit] == ['exciter_sim']
+    # The ACM goes on where the rig's second sweep begins (exciter_sim.yaml's program).
+    sweep_s = ExciterProgram(ExciterSettings()).sweep_s
+    assert nodes['controller'].inline()['enable_at_s'] == sweep_s
+    given = {'dwell_s': '1.0', 'enable_at_s': '9.0', 'amplitude_m': '0.00005'}
+    nodes = {n.name: n for n in check(_installed('exciter.launch.xml'), given, WS)}
+    assert nodes['exciter_sim'].inline()['dwell_s'] == 1.0
+    assert nodes['exciter_sim'].inline()['amplitude_m'] == 0.00005
+    assert nodes['controller'].inline()['enable_at_s'] == 9.0

@@ -24,7 +24,8 @@ CLASSES = (
     'acm_plant_sim.core.mount_plant.MountSettings',
     'acm_plant_sim.mount_node.NodeSettings',
     'acm_plant_sim.core.engine.EngineSettings',
-    'acm_plant_sim.engine_node.TimeSourceSettings',
+    'acm_plant_sim.time_source_node.TimeSourceSettings',
+    'acm_plant_sim.core.exciter.ExciterSettings',
     'acm_plant_sim.engine_node.MountOutputSettings',
     'acm_graph.sim_sync.ParticipantSettings',
 )

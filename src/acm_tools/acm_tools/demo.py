@@ -21,6 +21,12 @@ mount_sim, the controller and the rig.
 a rear one under ``/rear``, each with its own mount_sim, estimator and controller) from the
 launch file ``acm_bringup/launch/two_mounts.launch.xml`` through ``acm-launch``, into one bag
 (``OUT/two_mounts``), and reports each mount (``OUT/report_front``, ``OUT/report_rear``).
+
+``--scenario exciter`` runs the paper's dynamic-stiffness test (Fig. 17) from
+``exciter.launch.xml``: ``exciter_sim`` moves the engine side of the mount in a stepped sine
+(``exciter_sim.yaml``: 0.1 mm, 20 to 100 Hz) twice, the ACM off in the first sweep and on in
+the second, with the rig's reference in place of the estimator; the report
+(``OUT/report``) gives the dynamic stiffness off and on at each frequency.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from acm_tools.graph_runner import GraphRunner, executable_path
 __all__ = ['SCENARIOS', 'main']
 
 #: What ``--scenario`` runs.
-SCENARIOS = ('idle', 'two_mounts')
+SCENARIOS = ('idle', 'two_mounts', 'exciter')
 
 #: Options of the idle scenario that the two-mount launch file does not take.
 _IDLE_ONLY = {
@@ -59,10 +65,22 @@ def main(argv: list[str] | None = None) -> int:
         default='idle',
         choices=SCENARIOS,
         help='idle: one ACM at idle in D (default); two_mounts: one engine, a front and a rear '
-        'ACM, each in its namespace (the launch file two_mounts.launch.xml)',
+        'ACM, each in its namespace (two_mounts.launch.xml); exciter: the dynamic-stiffness '
+        "test of the paper's Fig. 17, a stepped sine of the engine-side motion with the ACM off "
+        'and then on (exciter.launch.xml)',
     )
-    p.add_argument('--duration', type=float, default=6.0, help='sim time to run [s]')
-    p.add_argument('--on-at', type=float, default=3.0, help='sim time the ACM is enabled [s]')
+    p.add_argument(
+        '--duration',
+        type=float,
+        default=None,
+        help='sim time to run [s] (default 6; the exciter runs its program)',
+    )
+    p.add_argument(
+        '--on-at',
+        type=float,
+        default=None,
+        help='sim time the ACM is enabled [s] (default 3; the exciter: its second sweep)',
+    )
     p.add_argument(
         '--mode',
         default='flux',
@@ -135,6 +153,21 @@ def main(argv: list[str] | None = None) -> int:
     if not 6.0 <= args.supply <= 60.0:
         print(f'acm-demo: --supply {args.supply:g}: expected 6 to 60 V', file=sys.stderr)
         return 2
+    if args.scenario == 'exciter':
+        given = [
+            f for f, v in (('--duration', args.duration), ('--on-at', args.on_at)) if v is not None
+        ]
+        given += [f for key, (f, default) in _IDLE_ONLY.items() if getattr(args, key) != default]
+        if given:
+            print(
+                f'acm-demo: {given[0]} does not go with --scenario exciter (it runs its '
+                'program, exciter_sim.yaml, the ACM on for the second sweep)',
+                file=sys.stderr,
+            )
+            return 2
+        return _exciter(args, Path(args.out))
+    args.duration = 6.0 if args.duration is None else args.duration
+    args.on_at = 3.0 if args.on_at is None else args.on_at
     if not 0.5 < args.on_at < args.duration - 0.5:
         print(
             f'acm-demo: --on-at {args.on_at:g} must leave 0.5 s before and after it '
@@ -252,6 +285,57 @@ def _two_mounts(args: argparse.Namespace, out: Path) -> int:
         if r.returncode != 0:
             return r.returncode
     return 0
+
+
+def _exciter(args: argparse.Namespace, out: Path) -> int:
+    """The exciter test from its launch file, the ACM on for the second sweep; its report."""
+    from acm_plant_sim.core.exciter import ExciterProgram, ExciterSettings
+
+    program = ExciterProgram(ExciterSettings())  # (exciter_sim.yaml's defaults)
+    bag = out / 'exciter'
+    if bag.exists():
+        shutil.rmtree(bag)
+    out.mkdir(parents=True, exist_ok=True)
+    freqs = ', '.join(f'{f:g}' for f in program.settings.frequencies_hz)
+    print(
+        f'acm-demo: exciter, {program.settings.amplitude_m * 1e3:g} mm at [{freqs}] Hz, '
+        f'{program.settings.dwell_s:g} s each, the ACM ({args.mode}) off in the first sweep and '
+        f'on from {program.sweep_s:g} s, {program.length_s:g} s of sim time, {args.supply:g} V; '
+        f'logs in {out / "logs"}',
+        flush=True,
+    )
+    launch = subprocess.run(
+        [
+            sys.executable,
+            str(executable_path('acm_tools', 'acm-launch')),
+            'acm_bringup',
+            'exciter.launch.xml',
+            f'bag:={bag}',
+            f'enable_at_s:={program.sweep_s}',
+            f'mode:={args.mode}',
+            f'supply_voltage_v:={args.supply}',
+            '--logs',
+            str(out / 'logs'),
+        ],
+        check=False,
+    )
+    if launch.returncode != 0:
+        print(f'acm-demo: the exciter launch failed; see {out / "logs"}', file=sys.stderr)
+        return 1
+    report = executable_path('acm_tools', 'acm-report')
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(report),
+            str(bag),
+            '--out',
+            str(out / 'report'),
+            '--on-at',
+            f'{program.sweep_s}',
+        ],
+        check=False,
+    )
+    return r.returncode
 
 
 def _calibrate(args: argparse.Namespace, path: Path) -> None:

@@ -384,6 +384,12 @@ class CrossSpectrumAccumulator:
         return np.where(self._sxx > 0, h, np.nan + 0j) if self.segments else h * np.nan
 
     @property
+    def sxx(self) -> np.ndarray:
+        """The input's auto-spectrum, averaged over the segments [input unit^2 / Hz, up to a
+        constant]; zeros without a segment."""
+        return self._sxx / max(self.segments, 1)
+
+    @property
     def coherence(self) -> np.ndarray:
         """``|S_xy|^2 / (S_xx S_yy)`` [1]; NaN without a segment or signal."""
         den = self._sxx * self._syy

@@ -114,8 +114,25 @@ def _mount_sim() -> str:
     )
 
 
+def _exciter_sim() -> str:
+    from acm_plant_sim.core.exciter import ExciterSettings
+    from acm_plant_sim.time_source_node import TimeSourceSettings
+
+    return params_yaml(
+        'exciter_sim',
+        [
+            ('exciter rig: the stepped sine of the dynamic-stiffness test', ExciterSettings),
+            ('time source: blocks, participants, pacing', TimeSourceSettings),
+        ],
+        "Parameters of the acm_plant_sim `exciter_sim` node: the exciter rig of the paper's\n"
+        "Fig. 17 (a stepped sine of the engine-side displacement, the rig's reference on\n"
+        "acm/harmonic in place of the estimator) and the graph's time source.",
+    )
+
+
 #: Parameter file -> function producing its text.
 FILES = {
+    _SRC / 'acm_plant_sim' / 'config' / 'exciter_sim.yaml': _exciter_sim,
     _SRC / 'acm_estimator' / 'config' / 'estimator.yaml': _estimator,
     _SRC / 'acm_plant_sim' / 'config' / 'mount_sim.yaml': _mount_sim,
 }

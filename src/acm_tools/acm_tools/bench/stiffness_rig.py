@@ -59,6 +59,7 @@ from acm_controller.core.shaping import effective_bias_current, force_scale_limi
 from acm_estimator.core.calibration import force_phasor
 from acm_model.mount import frequency_response
 from acm_model.params import ActuatorParams, MountParams, load_actuator_params, load_mount_params
+from acm_plant_sim.core.exciter import passive_force, virtual_crank
 from acm_plant_sim.core.mount_plant import MountPlant, MountSettings
 from acm_tools.bench.stiffness import (
     DEFAULT_FREQUENCIES_HZ,
@@ -76,14 +77,13 @@ __all__ = [
     'stiffness_study',
 ]
 
-_CYCLE = 4.0 * math.pi
 _ORDER = 2.0
 _AMPLE_SUPPLY_V = 1000.0  # a supply that binds nothing: tells the supply's limit from the coils'
 
 
 def _crank_speed(freq_hz: float) -> float:
     """Virtual crank speed whose order 2 is at ``freq_hz`` [rad/s]."""
-    return 2.0 * math.pi * freq_hz / _ORDER
+    return virtual_crank(freq_hz, 0)[1]
 
 
 def reference_estimate(
@@ -94,9 +94,8 @@ def reference_estimate(
     ``F = K_yx(j w) X`` (:func:`acm_model.mount.frequency_response`), on the
     virtual crank ``theta = w t / 2`` in the ``HarmonicEstimate`` convention.
     """
-    speed = _crank_speed(freq_hz)
-    f = complex(frequency_response(mount, freq_hz).kyx[0]) * amplitude_m
-    theta = math.fmod(speed * stamp_ns * 1e-9, _CYCLE)
+    f = passive_force(mount, freq_hz, amplitude_m)
+    theta, speed = virtual_crank(freq_hz, stamp_ns)
     return Estimate(
         int(stamp_ns),
         True,

@@ -16,7 +16,7 @@ import numpy as np
 from acm_bag.replay import BagSource
 from acm_tools.orders import db, firing_order, wrap_rad
 from acm_tools.report.bands import band_goal, third_octave_table
-from acm_tools.report.frf import DISPLACEMENT_TOPIC, FRF_SEGMENT_S, FrfPass
+from acm_tools.report.frf import DISPLACEMENT_TOPIC, FRF_SEGMENT_S, FrfPass, stiffness_at_peaks
 from acm_tools.report.model import BagReport, ReportSettings
 from acm_tools.report.passes import BagContext, ForcePass, SwitchOn, read_small_topics, switch_on
 
@@ -77,6 +77,7 @@ def analyse_bag(path: os.PathLike | str, cfg: ReportSettings = _DEFAULT_SETTINGS
         rep.frf_segment_s = FRF_SEGMENT_S
         rep.frf_segments_off = rep.curves['frf']['off'][2]
         rep.frf_segments_on = rep.curves['frf']['on'][2]
+        rep.stiffness_at_peaks = stiffness_at_peaks(rep.curves['frf'])
     rep.frames = list(zip(frames, states, strict=True))
     rep.long_frames = [(f, switch.state(f.start_ns, f.end_ns)) for f in force.long_frames]
     return rep

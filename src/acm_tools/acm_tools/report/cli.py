@@ -13,7 +13,7 @@ from acm_tools.report.analysis import analyse_bag
 from acm_tools.report.baseline import baseline_md, compare_with_baseline
 from acm_tools.report.model import FORCE_TOPIC, ReportSettings
 from acm_tools.report.output import write_report
-from acm_tools.report.summary import fmt, window_lines
+from acm_tools.report.summary import fmt, stiffness_line, window_lines
 
 __all__ = ['main']
 
@@ -129,6 +129,9 @@ def main(args: list[str] | None = None) -> int:
         print(f'  controller: {rep.controller}')
     for line in window_lines(rep):
         print(f'  {line}')
+    stiff = stiffness_line(rep)
+    if stiff:
+        print(f'  {stiff}')
     if base is not None:
         firing = next(o for o in base['orders'] if o['order'] == firing_order(ns.cylinders))
         raised = base['raised_bands']

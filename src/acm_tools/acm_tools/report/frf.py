@@ -24,12 +24,21 @@ import numpy as np
 from acm_bag.replay import BagSource
 from acm_tools.orders import CrossSpectrumAccumulator
 
-__all__ = ['DISPLACEMENT_TOPIC', 'FRF_MAX_HZ', 'FRF_SEGMENT_S', 'FrfPass', 'model_transfer']
+__all__ = [
+    'DISPLACEMENT_TOPIC',
+    'FRF_MAX_HZ',
+    'FRF_SEGMENT_S',
+    'PEAK_FLOOR',
+    'FrfPass',
+    'model_transfer',
+    'stiffness_at_peaks',
+]
 
 DISPLACEMENT_TOPIC = '/lab/engine_displacement'
 FRF_SEGMENT_S = 1.0  # Welch segment: 1 Hz resolution [s]
 FRF_MAX_HZ = 250.0  # highest frequency kept [Hz]
 _MAX_PENDING = 100  # force blocks kept waiting for their displacement [1]
+PEAK_FLOOR = 0.01  # a displacement peak: at least this part of the largest's power [1]
 
 
 def model_transfer(freq_hz: np.ndarray) -> np.ndarray:
@@ -149,4 +158,40 @@ class FrfPass:
         }
         for s, acc in self.acc.items():
             out[s] = (acc.h1, acc.coherence, acc.segments)
+        out['sxx'] = {s: acc.sxx for s, acc in self.acc.items()}
         return out
+
+
+def stiffness_at_peaks(curves: dict, floor: float = PEAK_FLOOR) -> list[dict]:
+    """The measured stiffness off and on where the displacement has its peaks.
+
+    A bin is a peak of a state's displacement when its auto-spectrum is a local maximum
+    at ``floor`` or more of that state's largest; the rows are the bins that are peaks of
+    both states (an exciter's steps, an engine's orders): frequency [Hz], ``|H1|`` off and
+    on [N/m], their ratio (the dynamic stiffness on / off, the paper's Fig. 17) and the
+    coherence of each.
+    """
+    if not (curves.get('off', (0, 0, 0))[2] and curves.get('on', (0, 0, 0))[2]):
+        return []
+    freqs = curves['frequencies_hz']
+    peaks = []
+    for s in ('off', 'on'):
+        p = np.asarray(curves['sxx'][s], float)
+        top = float(np.max(p)) if p.size else 0.0
+        left = np.r_[-np.inf, p[:-1]]
+        right = np.r_[p[1:], -np.inf]
+        peaks.append((p >= left) & (p > right) & (p >= floor * top) & (top > 0))
+    rows = []
+    for k in np.flatnonzero(peaks[0] & peaks[1]):
+        off, on = curves['off'][0][k], curves['on'][0][k]
+        rows.append(
+            {
+                'frequency_hz': float(freqs[k]),
+                'off_n_per_m': float(abs(off)),
+                'on_n_per_m': float(abs(on)),
+                'ratio': float(abs(on) / abs(off)) if abs(off) > 0 else float('nan'),
+                'coherence_off': float(curves['off'][1][k]),
+                'coherence_on': float(curves['on'][1][k]),
+            }
+        )
+    return rows

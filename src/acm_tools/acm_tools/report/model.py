@@ -198,6 +198,10 @@ class BagReport:
     frf_segment_s: float | None = None
     frf_segments_off: int = 0
     frf_segments_on: int = 0
+    # Where the displacement has its peaks in both states (an exciter's steps, an engine's
+    # orders): dicts frequency_hz, off_n_per_m, on_n_per_m, ratio (on / off), coherence_off,
+    # coherence_on (acm_tools.report.frf.stiffness_at_peaks).
+    stiffness_at_peaks: list = field(default_factory=list)
     late_or_gaps: int = 0
     # Windows of the figures above: [start, end] of their frames, s after the first force sample.
     off_window_s: list | None = None

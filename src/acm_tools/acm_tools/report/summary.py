@@ -14,7 +14,15 @@ import numpy as np
 
 from acm_tools.report.model import BagReport
 
-__all__ = ['fmt', 'fmt_win', 'frames_of', 'summary_md', 'window_lines', 'write_frames_csv']
+__all__ = [
+    'fmt',
+    'fmt_win',
+    'frames_of',
+    'stiffness_line',
+    'summary_md',
+    'window_lines',
+    'write_frames_csv',
+]
 
 
 def fmt(x, spec: str = '.2f', unit: str = '') -> str:
@@ -97,6 +105,8 @@ def summary_md(rep: BagReport, figures: list[str]) -> str:
             '|K_yx| beside them.',
             '',
         ]
+    if rep.stiffness_at_peaks:
+        lines += _stiffness_lines(rep)
     if rep.late_or_gaps:
         lines += [f'Note: {rep.late_or_gaps} gaps in the force samples.', '']
     lines += [
@@ -249,6 +259,34 @@ def _orders_lines(rep: BagReport) -> list[str]:
             f'{fmt(r["estimate_phase_error_deg"], "+.1f", " deg")} |'
         )
     return [*lines, '']
+
+
+def _stiffness_lines(rep: BagReport) -> list[str]:
+    """The measured dynamic stiffness off and on at the displacement's peaks (Fig. 17)."""
+    lines = [
+        "Dynamic stiffness |F_y / X| at the peaks of the displacement (an exciter's steps, "
+        "an engine's orders; H1, frf.csv):",
+        '',
+        '| frequency | ACM off | ACM on | on / off | coherence off / on |',
+        '|---|---|---|---|---|',
+    ]
+    for r in rep.stiffness_at_peaks:
+        lines.append(
+            f'| {r["frequency_hz"]:g} Hz | {r["off_n_per_m"]:.4g} N/m | '
+            f'{r["on_n_per_m"]:.4g} N/m | {r["ratio"]:.3g} | '
+            f'{r["coherence_off"]:.3f} / {r["coherence_on"]:.3f} |'
+        )
+    return [*lines, '']
+
+
+def stiffness_line(rep: BagReport) -> str | None:
+    """One line of the dynamic stiffness on / off at the displacement's peaks, or None."""
+    if not rep.stiffness_at_peaks:
+        return None
+    ratios = ', '.join(
+        f'{r["frequency_hz"]:g} Hz {r["ratio"]:.3g}' for r in rep.stiffness_at_peaks
+    )
+    return f'dynamic stiffness on / off at the displacement peaks: {ratios}'
 
 
 def write_frf_csv(rep: BagReport, path: Path) -> bool:

@@ -1,4 +1,5 @@
-"""The generated parameter files of estimator and mount_sim match their settings classes."""
+"""The generated parameter files of estimator, mount_sim and exciter_sim match their settings
+classes."""
 
 from __future__ import annotations
 
@@ -20,9 +21,13 @@ def test_parameter_file_lists_every_setting_with_its_default_and_loads(path):
     node = path.stem
     params = yaml.safe_load(path.read_text())['/**']['ros__parameters']
     text = path.read_text()
-    module = {'estimator': 'acm_estimator', 'mount_sim': 'acm_plant_sim'}[node]
+    module, sections = {
+        'estimator': ('acm_estimator', 3),
+        'mount_sim': ('acm_plant_sim', 3),
+        'exciter_sim': ('acm_plant_sim', 2),
+    }[node]
     classes = [c for c in _classes(text) if c.__module__.startswith((module, 'acm_graph'))]
-    assert len(classes) == 3
+    assert len(classes) == sections
     for cls in classes:
         fields = {f.name: f.default for f in dataclasses.fields(cls)}
         present = {k: v for k, v in fields.items() if v != ()}

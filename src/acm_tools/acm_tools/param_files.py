@@ -132,9 +132,9 @@ def _exciter_sim() -> str:
 
 #: Parameter file -> function producing its text.
 FILES = {
-    _SRC / 'acm_plant_sim' / 'config' / 'exciter_sim.yaml': _exciter_sim,
     _SRC / 'acm_estimator' / 'config' / 'estimator.yaml': _estimator,
     _SRC / 'acm_plant_sim' / 'config' / 'mount_sim.yaml': _mount_sim,
+    _SRC / 'acm_plant_sim' / 'config' / 'exciter_sim.yaml': _exciter_sim,
 }
 
 

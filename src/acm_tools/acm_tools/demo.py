@@ -217,73 +217,61 @@ def main(argv: list[str] | None = None) -> int:
         rc = _run_graph(args, base, out / 'logs_acm_off', acm=False)
         if rc:
             return rc
-    report = executable_path('acm_tools', 'acm-report')
-    r = subprocess.run(
-        [
-            sys.executable,
-            str(report),
-            str(bag),
-            '--out',
-            str(out / 'report'),
-            '--on-at',
-            f'{args.on_at}',
-            *(('--baseline', str(base)) if args.baseline else ()),
-        ],
-        check=False,
-    )
-    return r.returncode
+    baseline = ('--baseline', str(base)) if args.baseline else ()
+    return _report(bag, out / 'report', args.on_at, *baseline)
+
+
+def _tool(name: str, *argv: str) -> int:
+    """Run the acm_tools console script ``name`` with ``argv``; its exit code."""
+    exe = executable_path('acm_tools', name)
+    return subprocess.run([sys.executable, str(exe), *argv], check=False).returncode
+
+
+def _report(bag: Path, out: Path, on_at_s: float, *more: str) -> int:
+    """``acm-report BAG --out OUT --on-at ON_AT_S [MORE]``; its exit code."""
+    return _tool('acm-report', str(bag), '--out', str(out), '--on-at', f'{on_at_s}', *more)
+
+
+def _launch(file: str, out: Path, what: str, *given: str) -> int:
+    """``acm-launch acm_bringup FILE GIVEN`` with its logs in ``OUT/logs``; 0, or 1 said."""
+    if _tool('acm-launch', 'acm_bringup', file, *given, '--logs', str(out / 'logs')):
+        print(f'acm-demo: the {what} launch failed; see {out / "logs"}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def _fresh_bag(out: Path, name: str) -> Path:
+    """``OUT/NAME``, removed if it exists (``OUT`` made)."""
+    bag = out / name
+    if bag.exists():
+        shutil.rmtree(bag)
+    out.mkdir(parents=True, exist_ok=True)
+    return bag
 
 
 def _two_mounts(args: argparse.Namespace, out: Path) -> int:
     """The two-mount car from its launch file, then a report of each mount."""
-    bag = out / 'two_mounts'
-    if bag.exists():
-        shutil.rmtree(bag)
-    out.mkdir(parents=True, exist_ok=True)
+    bag = _fresh_bag(out, 'two_mounts')
     print(
         f'acm-demo: one engine at idle in D, a front and a rear ACM ({args.mode}), off until '
         f'{args.on_at:g} s then on, {args.duration:g} s of sim time, {args.supply:g} V; logs '
         f'in {out / "logs"}',
         flush=True,
     )
-    launch = subprocess.run(
-        [
-            sys.executable,
-            str(executable_path('acm_tools', 'acm-launch')),
-            'acm_bringup',
-            'two_mounts.launch.xml',
-            f'bag:={bag}',
-            f'duration_s:={args.duration}',
-            f'enable_at_s:={args.on_at}',
-            f'mode:={args.mode}',
-            f'supply_voltage_v:={args.supply}',
-            '--logs',
-            str(out / 'logs'),
-        ],
-        check=False,
+    given = (
+        f'bag:={bag}',
+        f'duration_s:={args.duration}',
+        f'enable_at_s:={args.on_at}',
+        f'mode:={args.mode}',
+        f'supply_voltage_v:={args.supply}',
     )
-    if launch.returncode != 0:
-        print(f'acm-demo: the two-mount launch failed; see {out / "logs"}', file=sys.stderr)
+    if _launch('two_mounts.launch.xml', out, 'two-mount', *given):
         return 1
-    report = executable_path('acm_tools', 'acm-report')
     for ns in ('/front', '/rear'):
         print(f'acm-demo: the {ns[1:]} mount ({ns})', flush=True)
-        r = subprocess.run(
-            [
-                sys.executable,
-                str(report),
-                str(bag),
-                '--out',
-                str(out / f'report_{ns[1:]}'),
-                '--on-at',
-                f'{args.on_at}',
-                '--namespace',
-                ns,
-            ],
-            check=False,
-        )
-        if r.returncode != 0:
-            return r.returncode
+        rc = _report(bag, out / f'report_{ns[1:]}', args.on_at, '--namespace', ns)
+        if rc != 0:
+            return rc
     return 0
 
 
@@ -292,10 +280,7 @@ def _exciter(args: argparse.Namespace, out: Path) -> int:
     from acm_plant_sim.core.exciter import ExciterProgram, ExciterSettings
 
     program = ExciterProgram(ExciterSettings())  # (exciter_sim.yaml's defaults)
-    bag = out / 'exciter'
-    if bag.exists():
-        shutil.rmtree(bag)
-    out.mkdir(parents=True, exist_ok=True)
+    bag = _fresh_bag(out, 'exciter')
     freqs = ', '.join(f'{f:g}' for f in program.settings.frequencies_hz)
     print(
         f'acm-demo: exciter, {program.settings.amplitude_m * 1e3:g} mm at [{freqs}] Hz, '
@@ -304,38 +289,15 @@ def _exciter(args: argparse.Namespace, out: Path) -> int:
         f'logs in {out / "logs"}',
         flush=True,
     )
-    launch = subprocess.run(
-        [
-            sys.executable,
-            str(executable_path('acm_tools', 'acm-launch')),
-            'acm_bringup',
-            'exciter.launch.xml',
-            f'bag:={bag}',
-            f'enable_at_s:={program.sweep_s}',
-            f'mode:={args.mode}',
-            f'supply_voltage_v:={args.supply}',
-            '--logs',
-            str(out / 'logs'),
-        ],
-        check=False,
+    given = (
+        f'bag:={bag}',
+        f'enable_at_s:={program.sweep_s}',
+        f'mode:={args.mode}',
+        f'supply_voltage_v:={args.supply}',
     )
-    if launch.returncode != 0:
-        print(f'acm-demo: the exciter launch failed; see {out / "logs"}', file=sys.stderr)
+    if _launch('exciter.launch.xml', out, 'exciter', *given):
         return 1
-    report = executable_path('acm_tools', 'acm-report')
-    r = subprocess.run(
-        [
-            sys.executable,
-            str(report),
-            str(bag),
-            '--out',
-            str(out / 'report'),
-            '--on-at',
-            f'{program.sweep_s}',
-        ],
-        check=False,
-    )
-    return r.returncode
+    return _report(bag, out / 'report', program.sweep_s)
 
 
 def _calibrate(args: argparse.Namespace, path: Path) -> None:
